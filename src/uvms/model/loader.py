@@ -1,0 +1,210 @@
+"""Load a vehicle TOML file into a validated :class:`VehicleDescription`.
+
+Checks (each a ConfigError naming the field path): unknown keys, non-positive masses and lengths (schema);
+joints whose parents and children do not form a tree rooted at one base link; zero or non-unit axes and
+thruster directions; non-positive-definite inertias; references to links that do not exist.
+"""
+
+from __future__ import annotations
+
+import math
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+
+from uvms.configfile import read_toml, validate
+from uvms.errors import ConfigError
+from uvms.model import hydro
+from uvms.model.description import CameraMount, Joint, Link, Thruster, VehicleDescription
+from uvms.model.schema import HydroCoefficients, VehicleSpec
+
+_UNIT_TOLERANCE = 1e-6
+
+
+def builtin_vehicles() -> list[str]:
+    """Names of the vehicles that ship with uvms."""
+    data = resources.files("uvms.model") / "data"
+    return sorted(p.name.removesuffix(".toml") for p in data.iterdir() if p.name.endswith(".toml"))
+
+
+def resolve_vehicle_path(name_or_path: str | Path) -> Path:
+    """A built-in vehicle name (``"aiauv"``) or a path to a TOML file."""
+    text = str(name_or_path)
+    if text in builtin_vehicles():
+        return Path(str(resources.files("uvms.model") / "data" / f"{text}.toml"))
+    path = Path(text)
+    if path.suffix == ".toml" or path.exists():
+        return path
+    raise ConfigError("vehicle", f"unknown vehicle {text!r}", f"a TOML file or one of {builtin_vehicles()}")
+
+
+def load_description(name_or_path: str | Path) -> VehicleDescription:
+    """Parse, validate and resolve a vehicle file."""
+    path = resolve_vehicle_path(name_or_path)
+    spec = validate(VehicleSpec, read_toml(path))
+    return describe(spec, source=str(path))
+
+
+def _check_unit(vec, field: str) -> np.ndarray:
+    v = np.asarray(vec, dtype=float)
+    n = float(np.linalg.norm(v))
+    if n == 0.0:
+        raise ConfigError(field, "zero vector", "a unit vector")
+    if abs(n - 1.0) > _UNIT_TOLERANCE:
+        raise ConfigError(field, f"norm {n:.6g} is not 1", "a unit vector (norm 1 within 1e-6)")
+    return v / n
+
+
+def _check_spd(matrix: np.ndarray, field: str, what: str) -> None:
+    if not np.allclose(matrix, matrix.T, rtol=0.0, atol=1e-9 * max(1.0, np.abs(matrix).max())):
+        raise ConfigError(field, f"{what} is not symmetric", "a symmetric positive-definite matrix")
+    eig = np.linalg.eigvalsh(0.5 * (matrix + matrix.T))
+    if eig.min() <= 0.0:
+        raise ConfigError(
+            field, f"{what} is not positive definite (smallest eigenvalue {eig.min():.3g})",
+            "a symmetric positive-definite matrix",
+        )
+
+
+def _coefficients(vehicle: HydroCoefficients, link: HydroCoefficients) -> dict[str, float]:
+    defaults = VehicleSpec.model_fields["hydrodynamics"].default
+    out = {}
+    for key in HydroCoefficients.model_fields:
+        for source in (link, vehicle, defaults):
+            value = getattr(source, key)
+            if value is not None:
+                out[key] = value
+                break
+    return out
+
+
+def _tree_order(spec: VehicleSpec) -> tuple[int, list[int]]:
+    """Index of the base link and the joints in topological order; ConfigError if they do not form a tree."""
+    names = [link.name for link in spec.links]
+    index = {}
+    for i, name in enumerate(names):
+        if name in index:
+            raise ConfigError(f"links[{i}].name", f"duplicate link name {name!r}", "unique names")
+        index[name] = i
+    children: dict[str, int] = {}
+    for j, joint in enumerate(spec.joints):
+        for role in ("parent", "child"):
+            if getattr(joint, role) not in index:
+                raise ConfigError(f"joints[{j}].{role}", f"unknown link {getattr(joint, role)!r}", f"one of {names}")
+        if joint.child in children:
+            raise ConfigError(
+                f"joints[{j}].child", f"link {joint.child!r} already has a parent (joints[{children[joint.child]}])",
+                "each link is the child of at most one joint (a tree)",
+            )
+        if joint.child == joint.parent:
+            raise ConfigError(f"joints[{j}].child", "a joint cannot connect a link to itself", "a different link")
+        children[joint.child] = j
+    roots = [n for n in names if n not in children]
+    if len(roots) != 1:
+        raise ConfigError(
+            "joints", f"the joints leave {len(roots)} links without a parent ({roots})",
+            "exactly one base link without a parent; every other link the child of one joint (a tree)",
+        )
+    placed = {roots[0]}
+    order: list[int] = []
+    remaining = list(range(len(spec.joints)))
+    while remaining:
+        ready = [j for j in remaining if spec.joints[j].parent in placed]
+        if not ready:
+            j = remaining[0]
+            raise ConfigError(
+                f"joints[{j}].parent", f"joint {spec.joints[j].name!r} is part of a cycle or disconnected",
+                "joints whose parents form a tree rooted at the base link",
+            )
+        for j in ready:
+            order.append(j)
+            placed.add(spec.joints[j].child)
+            remaining.remove(j)
+    return index[roots[0]], order
+
+
+def describe(spec: VehicleSpec, source: str = "") -> VehicleDescription:
+    """Resolve a validated spec: compute every omitted quantity from the geometry (strip theory)."""
+    rho = spec.fluid_density_kg_m3
+    base, joint_order = _tree_order(spec)
+    link_index = {ls.name: i for i, ls in enumerate(spec.links)}
+    body_of_link = [base] + [link_index[spec.joints[j].child] for j in joint_order]
+    position = {li: body for body, li in enumerate(body_of_link)}
+
+    links = []
+    for body, li in enumerate(body_of_link):
+        ls = spec.links[li]
+        where = f"links[{li}]"
+        L, r = ls.length_m, ls.radius_m
+        volume = hydro.displaced_volume_m3(L, r)
+        mass = ls.mass_kg if ls.mass_kg is not None else rho * volume
+        cog = np.array(ls.cog_m if ls.cog_m is not None else (L / 2, 0.0, 0.0))
+        cob = np.array(ls.cob_m if ls.cob_m is not None else (L / 2, 0.0, 0.0))
+        if ls.inertia_cog_kg_m2 is not None:
+            inertia_cog = np.array(ls.inertia_cog_kg_m2, dtype=float)
+            _check_spd(inertia_cog, f"{where}.inertia_cog_kg_m2", "the inertia about the CoG")
+        else:
+            inertia_cog = hydro.solid_cylinder_inertia_cog(mass, L, r)
+        c = _coefficients(spec.hydrodynamics, ls.hydrodynamics)
+        if ls.added_mass is not None:
+            added = np.array(ls.added_mass, dtype=float)
+            if not np.allclose(added, added.T, atol=1e-9 * max(1.0, np.abs(added).max())):
+                raise ConfigError(f"{where}.added_mass", "not symmetric", "a symmetric 6x6 matrix")
+        else:
+            added = hydro.strip_added_mass(L, r, rho, c["lateral_added_mass_coefficient"], c["axial_added_mass_ratio"])
+        rigid = hydro.rigid_body_inertia(mass, cog, inertia_cog)
+        _check_spd(rigid + added, where, "the 6x6 generalized inertia M_RB + M_A")
+        damping = (np.array(ls.linear_damping, dtype=float) if ls.linear_damping is not None
+                   else hydro.strip_linear_damping(L, r, rho, c["linear_damping_coefficient"]))
+        k_cross, k_surge, k_roll = hydro.quadratic_drag_gains(
+            L, r, rho, c["cross_flow_drag_coefficient"], c["surge_drag_coefficient"], c["roll_drag_coefficient"])
+        links.append(Link(
+            name=ls.name, length_m=L, radius_m=r, mass_kg=mass, displaced_volume_m3=volume, cog_m=cog, cob_m=cob,
+            inertia_cog_kg_m2=inertia_cog, rigid_inertia=rigid, added_mass=added, linear_damping=damping,
+            cross_flow_drag_gain=k_cross, surge_drag_gain=k_surge, roll_drag_gain=k_roll,
+        ))
+
+    joints = []
+    for j in joint_order:
+        js = spec.joints[j]
+        parent_li = link_index[js.parent]
+        axis = _check_unit(js.axis, f"joints[{j}].axis")
+        offset = np.array(js.offset_m if js.offset_m is not None else (spec.links[parent_li].length_m, 0.0, 0.0))
+        lo, hi = js.angle_limits_deg
+        if not lo < hi:
+            raise ConfigError(f"joints[{j}].angle_limits_deg", f"[{lo}, {hi}] is empty", "[lower, upper] with lower < upper")
+        joints.append(Joint(
+            name=js.name, parent=position[parent_li], child=position[link_index[js.child]], axis=axis,
+            offset_m=offset, torque_limit_Nm=js.torque_limit_Nm, angle_limits_rad=(math.radians(lo), math.radians(hi)),
+        ))
+
+    def body(name: str, field: str) -> int:
+        if name not in link_index:
+            raise ConfigError(field, f"unknown link {name!r}", f"one of {list(link_index)}")
+        return position[link_index[name]]
+
+    thrusters = tuple(
+        Thruster(
+            name=ts.name, link=body(ts.link, f"thrusters[{k}].link"), position_m=np.array(ts.position_m, dtype=float),
+            direction=_check_unit(ts.direction, f"thrusters[{k}].direction"), max_thrust_N=ts.max_thrust_N,
+            time_constant_s=ts.time_constant_s,
+        )
+        for k, ts in enumerate(spec.thrusters)
+    )
+    camera = None
+    if spec.camera is not None:
+        cs = spec.camera
+        R = np.array(cs.rotation, dtype=float)
+        if not np.allclose(R @ R.T, np.eye(3), atol=1e-9) or np.linalg.det(R) < 0:
+            raise ConfigError("camera.rotation", "not a proper rotation matrix", "an orthonormal matrix with det +1")
+        camera = CameraMount(
+            link=body(cs.link, "camera.link"), position_m=np.array(cs.position_m, dtype=float), rotation=R,
+            width_px=cs.width_px, height_px=cs.height_px, fx_px=cs.fx_px, fy_px=cs.fy_px, cx_px=cs.cx_px,
+            cy_px=cs.cy_px,
+        )
+    return VehicleDescription(
+        name=spec.name, description=spec.description, fluid_density_kg_m3=rho, gravity_m_s2=spec.gravity_m_s2,
+        drag_strips=spec.drag_strips, links=tuple(links), joints=tuple(joints), thrusters=thrusters, camera=camera,
+        source=source,
+    )

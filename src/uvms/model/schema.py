@@ -1,0 +1,98 @@
+"""The vehicle file format: a floating-base tree of cylindrical links, as pydantic models.
+
+Unknown keys are rejected, every length and mass must be positive. Values that are omitted are computed from
+the geometry by strip theory (:mod:`uvms.model.hydro`). The physical checks that need more than one field
+(tree structure, unit thruster directions, positive-definite inertias) live in :mod:`uvms.model.loader`.
+"""
+
+from __future__ import annotations
+
+from typing import Annotated
+
+from pydantic import BaseModel, ConfigDict, Field
+
+Positive = Annotated[float, Field(gt=0.0)]
+NonNegative = Annotated[float, Field(ge=0.0)]
+Vec3 = tuple[float, float, float]
+Mat3 = tuple[Vec3, Vec3, Vec3]
+Vec6 = tuple[float, float, float, float, float, float]
+Mat6 = tuple[Vec6, Vec6, Vec6, Vec6, Vec6, Vec6]
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class HydroCoefficients(_Strict):
+    """Strip-theory coefficients (VEHICLE.md table rows 7-12). Per link they override the vehicle defaults."""
+
+    lateral_added_mass_coefficient: NonNegative | None = None  # C_A [-]
+    axial_added_mass_ratio: NonNegative | None = None  # alpha: A11 = alpha * C_A rho pi r^2 L [-]
+    cross_flow_drag_coefficient: NonNegative | None = None  # C_D [-]
+    surge_drag_coefficient: NonNegative | None = None  # C_x [-]
+    roll_drag_coefficient: NonNegative | None = None  # C_K [-]
+    linear_damping_coefficient: NonNegative | None = None  # c_l [-]
+
+
+class LinkSpec(_Strict):
+    name: str
+    length_m: Positive
+    radius_m: Positive
+    mass_kg: Positive | None = None  # default: neutrally buoyant, rho * pi r^2 L
+    cog_m: Vec3 | None = None  # centre of gravity in the link frame; default (L/2, 0, 0)
+    cob_m: Vec3 | None = None  # centre of buoyancy in the link frame; default (L/2, 0, 0)
+    inertia_cog_kg_m2: Mat3 | None = None  # rotational inertia about the CoG; default: solid cylinder
+    added_mass: Mat6 | None = None  # 6x6 about the link origin, (linear, angular); default: strip theory
+    linear_damping: Mat6 | None = None  # 6x6 about the link origin; default: VEHICLE.md row 12
+    hydrodynamics: HydroCoefficients = HydroCoefficients()
+
+
+class JointSpec(_Strict):
+    name: str
+    parent: str
+    child: str
+    axis: Vec3  # revolute axis in the child frame (unit)
+    offset_m: Vec3 | None = None  # joint position in the parent frame; default (L_parent, 0, 0)
+    torque_limit_Nm: Positive = 20.0
+    angle_limits_deg: tuple[float, float] = (-90.0, 90.0)
+
+
+class ThrusterSpec(_Strict):
+    name: str
+    link: str
+    position_m: Vec3  # in the link frame
+    direction: Vec3  # unit vector of positive thrust, in the link frame
+    max_thrust_N: Positive = 60.0
+    time_constant_s: NonNegative = 0.0  # first-order lag; 0 = none
+
+
+class CameraSpec(_Strict):
+    link: str
+    position_m: Vec3  # camera centre in the link frame
+    rotation: Mat3 = ((0.0, 0.0, 1.0), (1.0, 0.0, 0.0), (0.0, 1.0, 0.0))  # R_link_camera (z_c along x_link)
+    width_px: Annotated[int, Field(gt=0)] = 640
+    height_px: Annotated[int, Field(gt=0)] = 480
+    fx_px: Positive = 500.0
+    fy_px: Positive = 500.0
+    cx_px: float = 320.0
+    cy_px: float = 240.0
+
+
+class VehicleSpec(_Strict):
+    name: str
+    description: str = ""
+    fluid_density_kg_m3: Positive = 1026.0
+    gravity_m_s2: Positive = 9.81
+    drag_strips: Annotated[int, Field(ge=2, le=64)] = 9
+    hydrodynamics: HydroCoefficients = HydroCoefficients(
+        lateral_added_mass_coefficient=1.0,
+        axial_added_mass_ratio=0.2,
+        cross_flow_drag_coefficient=0.5,
+        surge_drag_coefficient=0.2,
+        roll_drag_coefficient=0.1,
+        linear_damping_coefficient=0.1,
+    )
+    links: list[LinkSpec] = Field(min_length=1)
+    joints: list[JointSpec] = []
+    thrusters: list[ThrusterSpec] = []
+    camera: CameraSpec | None = None

@@ -1,0 +1,210 @@
+"""``VehicleModel``: the frozen, compiled form of a vehicle description.
+
+The model is built once and never changes (Pinocchio's model/data split): the dynamics are free functions of
+``(model, q, zeta)``. Switching an effect off (added mass, damping, restoring) or on (quadratic drag, a uniform
+current) gives a new model of the same vehicle, so the plant and the controller can each hold their own.
+
+For the numba kernels the model is packed into one float array and one int array (:attr:`VehicleModel.arrays`);
+the layout is private to :mod:`uvms.dynamics.kernels` and this module.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+
+import numpy as np
+
+from uvms.errors import ConfigError
+from uvms.model.description import VehicleDescription
+from uvms.model.loader import load_description
+
+# Header of the int array: n_bodies, n_frames, n_strips, then the offsets of the float segments, then the
+# offsets of the int segments. Must match uvms.dynamics.kernels.unpack.
+FLOAT_SEGMENTS = ("R_tree", "p_tree", "axis", "inertia", "damping", "drag", "restoring", "frame_R", "frame_p")
+INT_SEGMENTS = ("parent", "frame_body")
+HEADER = 3 + len(FLOAT_SEGMENTS) + len(INT_SEGMENTS)
+
+
+@dataclass(frozen=True, eq=False)
+class VehicleModel:
+    """A floating-base tree of rigid cylinders in a fluid, ready for the dynamics kernels.
+
+    Attributes: ``description`` (the resolved vehicle file), the effect switches, the uniform ocean current
+    ``current_m_s`` (inertial frame), and the sizes ``nq = 7 + n``, ``nv = 6 + n``.
+    """
+
+    description: VehicleDescription
+    added_mass: bool = True
+    damping: bool = True
+    quadratic_drag: bool = False
+    restoring: bool = True
+    current_m_s: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    arrays: tuple[np.ndarray, np.ndarray] = field(init=False, repr=False)
+
+    def __post_init__(self):
+        object.__setattr__(self, "current_m_s", tuple(float(c) for c in self.current_m_s))
+        object.__setattr__(self, "arrays", _pack(self))
+
+    # --- sizes and names -------------------------------------------------------------------------------------
+    @property
+    def name(self) -> str:
+        return self.description.name
+
+    @property
+    def n_bodies(self) -> int:
+        return len(self.description.links)
+
+    @property
+    def n_joints(self) -> int:
+        return len(self.description.joints)
+
+    @property
+    def nq(self) -> int:
+        return 7 + self.n_joints
+
+    @property
+    def nv(self) -> int:
+        return 6 + self.n_joints
+
+    @property
+    def n_thrusters(self) -> int:
+        return len(self.description.thrusters)
+
+    @property
+    def link_names(self) -> tuple[str, ...]:
+        return self.description.link_names
+
+    @property
+    def frame_names(self) -> tuple[str, ...]:
+        """Frames that :func:`uvms.dynamics.frame_pose` accepts: ``"base"``, the links, ``"camera"``."""
+        names = ("base",) + self.link_names
+        return names + (("camera",) if self.description.camera is not None else ())
+
+    @property
+    def has_current(self) -> bool:
+        return any(c != 0.0 for c in self.current_m_s)
+
+    def frame_index(self, frame: str) -> int:
+        """Kernel index of a named frame: bodies first (the base is body 0), then the camera."""
+        if frame == "base":
+            return 0
+        if frame == "camera" and self.description.camera is not None:
+            return self.n_bodies
+        try:
+            return self.link_names.index(frame)
+        except ValueError:
+            raise ConfigError("frame", f"unknown frame {frame!r}", f"one of {list(self.frame_names)}") from None
+
+    # --- limits ----------------------------------------------------------------------------------------------
+    @property
+    def joint_torque_limits_Nm(self) -> np.ndarray:
+        return np.array([j.torque_limit_Nm for j in self.description.joints])
+
+    @property
+    def joint_angle_limits_rad(self) -> np.ndarray:
+        """(n_joints, 2): lower and upper limit of each joint."""
+        return np.array([j.angle_limits_rad for j in self.description.joints]).reshape(-1, 2)
+
+    @property
+    def thrust_limits_N(self) -> np.ndarray:
+        return np.array([t.max_thrust_N for t in self.description.thrusters])
+
+    # --- construction ----------------------------------------------------------------------------------------
+    def with_options(self, **changes) -> VehicleModel:
+        """The same vehicle with some effect switches or the current changed."""
+        return replace(self, **changes)
+
+    def neutral_configuration(self) -> np.ndarray:
+        """Straight body at the origin, level: q = [0, 0, 0, 1, 0, 0, 0, 0, ...]."""
+        q = np.zeros(self.nq)
+        q[3] = 1.0
+        return q
+
+    def total_mass_kg(self) -> float:
+        return float(sum(link.mass_kg for link in self.description.links))
+
+    def __repr__(self) -> str:
+        flags = [k for k in ("added_mass", "damping", "quadratic_drag", "restoring") if getattr(self, k)]
+        return (f"VehicleModel({self.name!r}, bodies={self.n_bodies}, nv={self.nv}, thrusters={self.n_thrusters}, "
+                f"effects={flags}, current_m_s={self.current_m_s})")
+
+
+def load_vehicle(
+    name_or_path: str | Path,
+    *,
+    added_mass: bool = True,
+    damping: bool = True,
+    restoring: bool = True,
+    quadratic_drag: bool = False,
+    current_m_s: tuple[float, float, float] = (0.0, 0.0, 0.0),
+) -> VehicleModel:
+    """Load a built-in vehicle (``"aiauv"``) or a vehicle TOML file.
+
+    ``added_mass``, ``damping`` (linear) and ``restoring`` (gravity and buoyancy) switch effects off for tests and
+    studies; ``quadratic_drag`` adds the cross-flow, surge and roll drag of VEHICLE.md (the plant uses it, the
+    controller model need not); ``current_m_s`` is a uniform, constant ocean current in the inertial frame.
+    """
+    return VehicleModel(
+        load_description(name_or_path), added_mass=added_mass, damping=damping, restoring=restoring,
+        quadratic_drag=quadratic_drag, current_m_s=current_m_s,
+    )
+
+
+def _pack(model: VehicleModel) -> tuple[np.ndarray, np.ndarray]:
+    d = model.description
+    nb = len(d.links)
+    rho, g = d.fluid_density_kg_m3, d.gravity_m_s2
+    R_tree = np.tile(np.eye(3), (nb, 1, 1))
+    p_tree = np.zeros((nb, 3))
+    axis = np.zeros((nb, 3))
+    parent = np.full(nb, -1, dtype=np.int64)
+    for joint in d.joints:
+        i = joint.child
+        p_tree[i] = joint.offset_m
+        axis[i] = joint.axis
+        parent[i] = joint.parent
+    inertia = np.empty((nb, 6, 6))
+    damping = np.zeros((nb, 6, 6))
+    drag = np.zeros((nb, 4))
+    restoring = np.zeros((nb, 4))
+    for i, link in enumerate(d.links):
+        inertia[i] = link.rigid_inertia + (link.added_mass if model.added_mass else 0.0)
+        if model.damping:
+            damping[i] = link.linear_damping
+        drag[i, 0] = link.length_m
+        if model.quadratic_drag:
+            drag[i, 1:] = (link.cross_flow_drag_gain, link.surge_drag_gain, link.roll_drag_gain)
+        if model.restoring:
+            buoyancy_mass = rho * link.displaced_volume_m3
+            restoring[i, 0] = (link.mass_kg - buoyancy_mass) * g
+            restoring[i, 1:] = g * (link.mass_kg * link.cog_m - buoyancy_mass * link.cob_m)
+    frame_R = [np.eye(3)] * nb
+    frame_p = [np.zeros(3)] * nb
+    frame_body = list(range(nb))
+    if d.camera is not None:
+        frame_R.append(d.camera.rotation)
+        frame_p.append(d.camera.position_m)
+        frame_body.append(d.camera.link)
+    floats = {
+        "R_tree": R_tree, "p_tree": p_tree, "axis": axis, "inertia": inertia, "damping": damping, "drag": drag,
+        "restoring": restoring, "frame_R": np.array(frame_R), "frame_p": np.array(frame_p),
+    }
+    ints = {"parent": parent, "frame_body": np.array(frame_body, dtype=np.int64)}
+    header = np.zeros(HEADER, dtype=np.int64)
+    header[0], header[1], header[2] = nb, len(frame_body), d.drag_strips
+    chunks, offset = [], 0
+    for k, name in enumerate(FLOAT_SEGMENTS):
+        header[3 + k] = offset
+        chunks.append(np.ascontiguousarray(floats[name], dtype=float).ravel())
+        offset += chunks[-1].size
+    int_chunks, ioffset = [], HEADER
+    for k, name in enumerate(INT_SEGMENTS):
+        header[3 + len(FLOAT_SEGMENTS) + k] = ioffset
+        int_chunks.append(ints[name])
+        ioffset += ints[name].size
+    fm = np.concatenate(chunks + [np.asarray(model.current_m_s, dtype=float)])
+    im = np.concatenate([header] + int_chunks)
+    fm.setflags(write=False)
+    im.setflags(write=False)
+    return fm, im

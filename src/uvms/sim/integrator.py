@@ -1,0 +1,105 @@
+"""Integration on the configuration manifold R³ × S³ × Rⁿ with RK4.
+
+One step is the classical RK4 in the exponential coordinates of the step's starting configuration
+(Munthe-Kaas RKMK4): q(δ) = q₀ ⊕ δ with p = p₀ + R₀ δ_p, R = R₀ exp(S(δ_φ)), θ = θ₀ + δ_θ, whose
+derivative is δ̇ = [exp(S(δ_φ)) v; J_r(δ_φ)⁻¹ ω; θ̇]. It is fourth-order accurate on the manifold and keeps the
+quaternion unit. The generalized force is held constant over the step (zero-order hold).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from uvms.dynamics.kernels import forward_dynamics_kernel
+from uvms.model.vehicle import VehicleModel
+from uvms.spatial import jit, quat_exp, quat_multiply, quat_to_rotation, rotation_about_axis
+
+
+@jit
+def retract(q0, delta):
+    """q₀ ⊕ δ: δ = [δ_p (base frame of q₀), δ_φ (rotation vector, body), δ_θ]."""
+    q = q0.copy()
+    R0 = quat_to_rotation(q0[3:7])
+    for r in range(3):
+        q[r] = q0[r] + R0[r, 0] * delta[0] + R0[r, 1] * delta[1] + R0[r, 2] * delta[2]
+    quat = quat_multiply(q0[3:7], quat_exp(delta[3:6]))
+    n = math.sqrt(quat[0] ** 2 + quat[1] ** 2 + quat[2] ** 2 + quat[3] ** 2)
+    q[3:7] = quat / n
+    for k in range(6, delta.shape[0]):
+        q[k + 1] = q0[k + 1] + delta[k]
+    return q
+
+
+@jit
+def _delta_dot(delta, zeta):
+    """δ̇ of the exponential coordinates for the velocity ζ (body twist of the base + joint rates)."""
+    out = zeta.copy()
+    phi = delta[3:6]
+    angle = math.sqrt(phi[0] ** 2 + phi[1] ** 2 + phi[2] ** 2)
+    if angle > 0.0:
+        R = rotation_about_axis(phi / angle, angle)
+        for r in range(3):
+            out[r] = R[r, 0] * zeta[0] + R[r, 1] * zeta[1] + R[r, 2] * zeta[2]
+    # J_r⁻¹(φ) ω = ω + ½ φ × ω + c φ × (φ × ω), c = 1/θ² − (1 + cos θ)/(2 θ sin θ)
+    w = zeta[3:6]
+    if angle < 1e-4:
+        c = 1.0 / 12.0 + angle * angle / 720.0
+    else:
+        c = 1.0 / angle**2 - (1.0 + math.cos(angle)) / (2.0 * angle * math.sin(angle))
+    pw = np.array([phi[1] * w[2] - phi[2] * w[1], phi[2] * w[0] - phi[0] * w[2], phi[0] * w[1] - phi[1] * w[0]])
+    ppw = np.array([phi[1] * pw[2] - phi[2] * pw[1], phi[2] * pw[0] - phi[0] * pw[2], phi[0] * pw[1] - phi[1] * pw[0]])
+    for r in range(3):
+        out[3 + r] = w[r] + 0.5 * pw[r] + c * ppw[r]
+    return out
+
+
+@jit
+def rk4_step_kernel(fm, im, q, zeta, tau, dt):
+    """One RK4 step of (q, ζ) under a constant generalized force τ."""
+    nv = zeta.shape[0]
+    d0 = np.zeros(nv)
+    a1 = forward_dynamics_kernel(fm, im, q, zeta, tau)
+    k1 = _delta_dot(d0, zeta)
+    d = 0.5 * dt * k1
+    z2 = zeta + 0.5 * dt * a1
+    a2 = forward_dynamics_kernel(fm, im, retract(q, d), z2, tau)
+    k2 = _delta_dot(d, z2)
+    d = 0.5 * dt * k2
+    z3 = zeta + 0.5 * dt * a2
+    a3 = forward_dynamics_kernel(fm, im, retract(q, d), z3, tau)
+    k3 = _delta_dot(d, z3)
+    d = dt * k3
+    z4 = zeta + dt * a3
+    a4 = forward_dynamics_kernel(fm, im, retract(q, d), z4, tau)
+    k4 = _delta_dot(d, z4)
+    q_next = retract(q, dt / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4))
+    zeta_next = zeta + dt / 6.0 * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
+    return q_next, zeta_next
+
+
+@jit
+def rk4_rollout_kernel(fm, im, q, zeta, tau, dt, n_steps):
+    """``n_steps`` RK4 steps under a constant τ, without leaving compiled code."""
+    for _ in range(n_steps):
+        q, zeta = rk4_step_kernel(fm, im, q, zeta, tau, dt)
+    return q, zeta
+
+
+def rk4_step(model: VehicleModel, q, zeta, tau, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """One RK4 step of the plant: returns (q_next, ζ_next)."""
+    fm, im = model.arrays
+    return rk4_step_kernel(fm, im, np.asarray(q, float), np.asarray(zeta, float), np.asarray(tau, float), float(dt))
+
+
+def integrate_configuration(q, delta) -> np.ndarray:
+    """q ⊕ δ on the configuration manifold (δ in the base frame and joint space; nv entries)."""
+    return retract(np.asarray(q, float), np.asarray(delta, float))
+
+
+def simulate_free(model: VehicleModel, q, zeta, tau, dt: float, n_steps: int) -> tuple[np.ndarray, np.ndarray]:
+    """Roll the plant out for ``n_steps`` RK4 steps under a constant generalized force."""
+    fm, im = model.arrays
+    return rk4_rollout_kernel(fm, im, np.asarray(q, float), np.asarray(zeta, float), np.asarray(tau, float),
+                              float(dt), int(n_steps))

@@ -1,0 +1,175 @@
+"""Small, pure spatial-algebra helpers: skew matrices, adjoints, SO(3)/SE(3), quaternions.
+
+Twists and wrenches are (linear, angular). ``Ad(R, p)`` maps a twist expressed in frame B to frame A for
+``T_A_B = (R, p)``; ``ad(nu)`` is the twist cross product. Quaternions are ``[w, x, y, z]``. Everything here is
+``numba``-compiled (``cache=True``) so the dynamics kernels can call it, and callable from Python as well.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba as nb
+import numpy as np
+
+jit = nb.njit(cache=True, fastmath=False, error_model="numpy")
+
+
+@jit
+def skew(a):
+    """S(a) with S(a) b = a × b."""
+    S = np.zeros((3, 3))
+    S[0, 1] = -a[2]
+    S[0, 2] = a[1]
+    S[1, 0] = a[2]
+    S[1, 2] = -a[0]
+    S[2, 0] = -a[1]
+    S[2, 1] = a[0]
+    return S
+
+
+@jit
+def ad(nu):
+    """Twist cross product ad_ν = [[S(ω), S(v)], [0, S(ω)]] (linear first)."""
+    A = np.zeros((6, 6))
+    Sw = skew(nu[3:6])
+    Sv = skew(nu[0:3])
+    A[0:3, 0:3] = Sw
+    A[0:3, 3:6] = Sv
+    A[3:6, 3:6] = Sw
+    return A
+
+
+@jit
+def Ad(R, p):
+    """Adjoint of T = (R, p): Ad_T = [[R, S(p) R], [0, R]], mapping twists from the child to the parent frame."""
+    A = np.zeros((6, 6))
+    A[0:3, 0:3] = R
+    A[0:3, 3:6] = skew(p) @ R
+    A[3:6, 3:6] = R
+    return A
+
+
+@jit
+def Ad_inv(R, p):
+    """Adjoint of T⁻¹ for T = (R, p): [[Rᵀ, −Rᵀ S(p)], [0, Rᵀ]], mapping twists from the parent to the child."""
+    A = np.zeros((6, 6))
+    Rt = R.T.copy()
+    A[0:3, 0:3] = Rt
+    A[0:3, 3:6] = -Rt @ skew(p)
+    A[3:6, 3:6] = Rt
+    return A
+
+
+@jit
+def rotation_about_axis(axis, angle):
+    """Rodrigues: rotation by ``angle`` (rad) about the unit vector ``axis``."""
+    c = math.cos(angle)
+    s = math.sin(angle)
+    x, y, z = axis[0], axis[1], axis[2]
+    C = 1.0 - c
+    R = np.empty((3, 3))
+    R[0, 0] = c + x * x * C
+    R[0, 1] = x * y * C - z * s
+    R[0, 2] = x * z * C + y * s
+    R[1, 0] = y * x * C + z * s
+    R[1, 1] = c + y * y * C
+    R[1, 2] = y * z * C - x * s
+    R[2, 0] = z * x * C - y * s
+    R[2, 1] = z * y * C + x * s
+    R[2, 2] = c + z * z * C
+    return R
+
+
+@jit
+def quat_to_rotation(quat):
+    """Rotation matrix of the unit quaternion [w, x, y, z] (normalised here)."""
+    n = math.sqrt(quat[0] ** 2 + quat[1] ** 2 + quat[2] ** 2 + quat[3] ** 2)
+    w, x, y, z = quat[0] / n, quat[1] / n, quat[2] / n, quat[3] / n
+    R = np.empty((3, 3))
+    R[0, 0] = 1.0 - 2.0 * (y * y + z * z)
+    R[0, 1] = 2.0 * (x * y - w * z)
+    R[0, 2] = 2.0 * (x * z + w * y)
+    R[1, 0] = 2.0 * (x * y + w * z)
+    R[1, 1] = 1.0 - 2.0 * (x * x + z * z)
+    R[1, 2] = 2.0 * (y * z - w * x)
+    R[2, 0] = 2.0 * (x * z - w * y)
+    R[2, 1] = 2.0 * (y * z + w * x)
+    R[2, 2] = 1.0 - 2.0 * (x * x + y * y)
+    return R
+
+
+@jit
+def quat_multiply(a, b):
+    """Hamilton product a ⊗ b of quaternions [w, x, y, z]."""
+    out = np.empty(4)
+    out[0] = a[0] * b[0] - a[1] * b[1] - a[2] * b[2] - a[3] * b[3]
+    out[1] = a[0] * b[1] + a[1] * b[0] + a[2] * b[3] - a[3] * b[2]
+    out[2] = a[0] * b[2] - a[1] * b[3] + a[2] * b[0] + a[3] * b[1]
+    out[3] = a[0] * b[3] + a[1] * b[2] - a[2] * b[1] + a[3] * b[0]
+    return out
+
+
+@jit
+def quat_exp(phi):
+    """Quaternion of the rotation vector ``phi`` (rad): exp(φ/2)."""
+    angle = math.sqrt(phi[0] ** 2 + phi[1] ** 2 + phi[2] ** 2)
+    out = np.empty(4)
+    half = 0.5 * angle
+    out[0] = math.cos(half)
+    # sin(θ/2)/θ, with its Taylor series near zero
+    k = 0.5 - angle * angle / 48.0 if angle < 1e-6 else math.sin(half) / angle
+    out[1] = k * phi[0]
+    out[2] = k * phi[1]
+    out[3] = k * phi[2]
+    return out
+
+
+@jit
+def rotation_log(R):
+    """Rotation vector φ (rad) with exp(S(φ)) = R."""
+    cos_angle = min(1.0, max(-1.0, 0.5 * (R[0, 0] + R[1, 1] + R[2, 2] - 1.0)))
+    angle = math.acos(cos_angle)
+    w = np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])
+    if angle < 1e-8:
+        return 0.5 * w
+    if math.pi - angle < 1e-6:
+        # near π: axis from the symmetric part
+        B = 0.5 * (R + np.eye(3))
+        i = np.argmax(np.array([B[0, 0], B[1, 1], B[2, 2]]))
+        axis = B[:, i] / math.sqrt(max(B[i, i], 1e-300))
+        if axis @ w < 0.0:
+            axis = -axis
+        return angle * axis / np.linalg.norm(axis)
+    return angle / (2.0 * math.sin(angle)) * w
+
+
+def rpy_to_quat(roll: float, pitch: float, yaw: float) -> np.ndarray:
+    """Quaternion [w, x, y, z] of ZYX Euler angles (rad): R = Rz(yaw) Ry(pitch) Rx(roll)."""
+    cr, sr = math.cos(roll / 2), math.sin(roll / 2)
+    cp, sp = math.cos(pitch / 2), math.sin(pitch / 2)
+    cy, sy = math.cos(yaw / 2), math.sin(yaw / 2)
+    return np.array(
+        [
+            cr * cp * cy + sr * sp * sy,
+            sr * cp * cy - cr * sp * sy,
+            cr * sp * cy + sr * cp * sy,
+            cr * cp * sy - sr * sp * cy,
+        ]
+    )
+
+
+def rotation_to_rpy(R: np.ndarray) -> np.ndarray:
+    """ZYX Euler angles (roll, pitch, yaw) in rad of a rotation matrix (for reporting only)."""
+    pitch = -math.asin(max(-1.0, min(1.0, R[2, 0])))
+    roll = math.atan2(R[2, 1], R[2, 2])
+    yaw = math.atan2(R[1, 0], R[0, 0])
+    return np.array([roll, pitch, yaw])
+
+
+def transform(R: np.ndarray, p: np.ndarray) -> np.ndarray:
+    """4×4 homogeneous transform of (R, p)."""
+    T = np.eye(4)
+    T[:3, :3] = R
+    T[:3, 3] = p
+    return T
