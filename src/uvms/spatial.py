@@ -12,7 +12,7 @@ import math
 import numba as nb
 import numpy as np
 
-jit = nb.njit(cache=True, fastmath=False, error_model="numpy")
+jit = nb.njit(cache=True, fastmath={"reassoc", "contract", "nsz", "arcp"}, error_model="numpy")
 
 
 @jit

@@ -88,6 +88,10 @@ def test_margin(camera):
     assert not camera.visible(T, P, margin_px=10.0)
     with pytest.raises(VisibilityError, match="marker 1 left the image"):
         camera.observe(T, P, margin_px=10.0)
+    for u_px, v_px in ((635.0, 240.0), (320.0, 5.0), (320.0, 475.0)):
+        P = np.array([[(u_px - 320.0) / 500.0, (v_px - 240.0) / 500.0, 1.0]])
+        assert camera.visible(T, P) and not camera.visible(T, P, margin_px=10.0)
+    assert not camera.visible(T, np.array([[0.65, 0.0, 1.0]]))  # u = 645 px
 
 
 def test_pixel_noise_statistics(camera):
@@ -107,7 +111,7 @@ def test_invalid_camera_is_a_config_error():
     assert info.value.field == "camera.fx_px"
 
 
-# -- docking station -------------------------------------------------------------------------------------------
+# -- docking station -----------------------------------------------------------------------------------------
 
 
 @pytest.mark.parametrize("yaw_rad", [0.0, 0.7, -2.5])
@@ -116,7 +120,8 @@ def test_facing_station_frame(yaw_rad):
     R = station.rotation
     np.testing.assert_allclose(R.T @ R, np.eye(3), atol=1e-15)
     assert np.linalg.det(R) == pytest.approx(1.0)
-    np.testing.assert_allclose(station.face_normal_world, [math.cos(yaw_rad), math.sin(yaw_rad), 0.0], atol=1e-15)
+    normal = [math.cos(yaw_rad), math.sin(yaw_rad), 0.0]
+    np.testing.assert_allclose(station.face_normal_world, normal, atol=1e-15)
     np.testing.assert_allclose(R[:, 2], [0.0, 0.0, 1.0], atol=1e-15)  # z_station down
     markers = station.markers_world()
     # the markers lie in the face plane and form a square of side 0.30 m centred on the connector
@@ -151,8 +156,20 @@ def test_general_station_desired_features(camera):
     station = DockingStation(np.array([1.0, 2.0, 3.0]), R, square_marker_offsets(0.4))
     np.testing.assert_allclose(
         camera.to_pixels(station.desired_features(camera, 1.0).reshape(4, 2)),
-        [[220, 140], [420, 140], [420, 340], [220, 340]], atol=1e-9,
+        [[220, 140], [420, 140], [420, 340], [220, 340]],
+        atol=1e-9,
     )
+
+
+def test_desired_depths_of_markers_off_the_face_plane(camera):
+    # a two-layer layout: markers 0.05 m in front of and 0.1 m behind the face
+    offsets = square_marker_offsets(0.3) + np.array([[0.05, 0, 0], [0.0, 0, 0], [-0.1, 0, 0], [0.0, 0, 0]])
+    station = DockingStation(
+        np.array([1.0, 2.0, 3.0]), rotation_about_axis(np.array([0.0, 0.0, 1.0]), 1.0), offsets
+    )
+    obs = station.desired_observation(camera, 0.6)
+    np.testing.assert_allclose(station.desired_depths_m(0.6), obs.depth_m, atol=1e-15)
+    np.testing.assert_allclose(obs.depth_m, [0.55, 0.6, 0.7, 0.6], atol=1e-15)
 
 
 def test_invalid_station_is_a_config_error():

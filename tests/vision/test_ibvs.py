@@ -10,7 +10,14 @@ from scipy.linalg import expm
 
 from uvms.errors import ConfigError
 from uvms.spatial import rotation_about_axis, rotation_log, skew, transform
-from uvms.vision import IBVS, DockingStation, FilteredDerivative, PinholeCamera, interaction_matrix
+from uvms.vision import (
+    IBVS,
+    DockingStation,
+    FilteredDerivative,
+    PinholeCamera,
+    interaction_matrix,
+    interaction_matrix_for_mode,
+)
 
 DT_S = 0.01
 STANDOFF_M = 0.5
@@ -25,7 +32,8 @@ def twist_hat(nu: np.ndarray) -> np.ndarray:
 
 def displaced(T: np.ndarray, offset_camera_m, axis, angle_deg: float) -> np.ndarray:
     axis = np.asarray(axis, dtype=float) / np.linalg.norm(axis)
-    return T @ transform(rotation_about_axis(axis, math.radians(angle_deg)), np.asarray(offset_camera_m, float))
+    R = rotation_about_axis(axis, math.radians(angle_deg))
+    return T @ transform(R, np.asarray(offset_camera_m, float))
 
 
 def fly(ibvs: IBVS, station: DockingStation, T0: np.ndarray, duration_s: float):
@@ -36,7 +44,7 @@ def fly(ibvs: IBVS, station: DockingStation, T0: np.ndarray, duration_s: float):
     markers = station.markers_world()
     T = T0.copy()
     twists, errors, features = [], [], []
-    for k in range(int(round(duration_s / DT_S))):
+    for k in range(round(duration_s / DT_S)):
         obs = camera.observe(T, markers, t=k * DT_S)  # raises if a marker leaves the image
         nu = ibvs.velocity(obs.features, p_star, obs.depth_m, Z_star)
         twists.append(nu)
@@ -74,12 +82,34 @@ def test_caps_are_respected_and_keep_the_direction(station):
     w = np.linalg.norm(twists[:, 3:], axis=1)
     assert np.all(v <= 0.2 * (1 + 1e-12)) and np.all(w <= 0.2 * (1 + 1e-12))
     assert np.sum(np.isclose(v, 0.2, rtol=1e-9)) > 100  # the cap was active for a while
-    for nu, (p, Z) in zip(twists[::50], features[::50]):
+    for nu, (p, Z) in zip(twists[::50], features[::50], strict=True):
         nu_free = free.velocity(p, p_star, Z, Z_star)
         scale = np.linalg.norm(nu) / np.linalg.norm(nu_free)
         assert scale <= 1.0 + 1e-12
         np.testing.assert_allclose(nu, scale * nu_free, rtol=0, atol=1e-12)
     assert final_error < 1e-4
+
+
+@pytest.mark.parametrize("rotation_deg, offset_m", [(40.0, [0.0, 0.0, 0.0]), (2.0, [0.1, 0.05, -0.8])])
+def test_caps_on_one_twist(station, rotation_deg, offset_m):
+    # a rotation about the optical axis makes the angular cap bind, a translation the linear one
+    camera = PinholeCamera()
+    T = displaced(station.docked_camera_pose(STANDOFF_M), offset_m, [0.0, 0.0, 1.0], rotation_deg)
+    obs = camera.observe(T, station.markers_world())
+    p_star, Z_star = station.desired_features(camera, STANDOFF_M), station.desired_depths_m(STANDOFF_M)
+    nu_free = IBVS(gain=1.0, max_linear_m_s=None, max_angular_rad_s=None).velocity(
+        obs.features, p_star, obs.depth_m, Z_star
+    )
+    capped = IBVS(gain=1.0, max_linear_m_s=0.2, max_angular_rad_s=0.2)
+    nu = capped.velocity(obs.features, p_star, obs.depth_m, Z_star)
+    v_free, w_free = np.linalg.norm(nu_free[:3]), np.linalg.norm(nu_free[3:])
+    expected_scale = min(1.0, 0.2 / v_free, 0.2 / w_free)
+    assert expected_scale < 0.5
+    np.testing.assert_allclose(nu, expected_scale * nu_free, rtol=1e-12, atol=1e-15)
+    assert max(np.linalg.norm(nu[:3]), np.linalg.norm(nu[3:])) == pytest.approx(0.2, rel=1e-12)
+    assert np.linalg.norm(nu[:3]) <= 0.2 * (1 + 1e-12) and np.linalg.norm(nu[3:]) <= 0.2 * (1 + 1e-12)
+    binding = "angular" if 0.2 / w_free < 0.2 / v_free else "linear"
+    assert binding == ("angular" if rotation_deg > 10 else "linear")
 
 
 def test_sign_convention_error_is_desired_minus_actual():
@@ -94,6 +124,29 @@ def test_sign_convention_error_is_desired_minus_actual():
     np.testing.assert_allclose(nu, 0.4 * delta, rtol=1e-9)
     np.testing.assert_allclose(E @ nu, 0.4 * (p_star - p), rtol=1e-9)
     np.testing.assert_array_equal(IBVS().velocity(p, p, Z, Z), np.zeros(6))
+
+
+@pytest.mark.parametrize("depth", ["true", "desired", "mean"])
+def test_velocity_is_the_pseudo_inverse_solution(depth):
+    rng = np.random.default_rng(12)
+    ibvs = IBVS(gain=0.7, max_linear_m_s=None, max_angular_rad_s=None, depth=depth)
+    for _ in range(10):
+        p, p_star = rng.uniform(-0.4, 0.4, 8), rng.uniform(-0.4, 0.4, 8)
+        Z, Z_star = rng.uniform(0.4, 3.0, 4), rng.uniform(0.4, 3.0, 4)
+        E = interaction_matrix_for_mode(depth, p, Z, p_star, Z_star)
+        expected = 0.7 * np.linalg.pinv(E) @ (p_star - p)
+        np.testing.assert_allclose(ibvs.velocity(p, p_star, Z, Z_star), expected, rtol=1e-9, atol=1e-13)
+
+
+def test_rank_deficient_interaction_matrix_gives_the_minimum_norm_twist():
+    # four coincident image points: E has rank 2, E⁺ e is the minimum-norm least-squares solution
+    p = np.tile([0.1, -0.05], 4)
+    Z = np.full(4, 1.2)
+    p_star = p + np.array([0.01, 0.02, -0.01, 0.0, 0.03, 0.01, 0.0, -0.02])
+    E = interaction_matrix(p, Z)
+    assert np.linalg.matrix_rank(E) == 2
+    nu = IBVS(gain=0.5, max_linear_m_s=None, max_angular_rad_s=None).velocity(p, p_star, Z, Z)
+    np.testing.assert_allclose(nu, 0.5 * np.linalg.pinv(E) @ (p_star - p), rtol=1e-9, atol=1e-14)
 
 
 def test_adaptive_gain():
@@ -122,7 +175,7 @@ def test_invalid_configuration():
     assert info.value.field == "vision.adaptive"
 
 
-# -- filtered derivative -----------------------------------------------------------------------------------------
+# -- filtered derivative -------------------------------------------------------------------------------------
 
 
 def test_derivative_of_a_ramp_is_the_exact_first_order_response():
@@ -166,7 +219,8 @@ def test_derivative_of_sine_is_a_lagging_cosine():
     a = math.exp(-h / tau_s)
     z_inv = np.exp(-1j * omega * h)
     H = (1 - z_inv) / h * (1 - a) / (1 - a * z_inv)
-    np.testing.assert_allclose(y[steady], np.abs(H) * np.sin(omega * t[steady] + np.angle(H)), rtol=0, atol=1e-6)
+    exact = np.abs(H) * np.sin(omega * t[steady] + np.angle(H))
+    np.testing.assert_allclose(y[steady], exact, rtol=0, atol=1e-6)
     # close to the continuous low-pass: cos(t − atan(τω)) / sqrt(1 + (τω)²), about 0.1 rad behind cos(t)
     lagged = np.cos(omega * t - math.atan(tau_s * omega)) / math.hypot(1.0, tau_s * omega)
     assert np.max(np.abs(y[steady] - lagged[steady])) < 5e-3

@@ -26,7 +26,7 @@ def twist_hat(nu: np.ndarray) -> np.ndarray:
 
 
 def features_after_motion(P_camera0: np.ndarray, nu: np.ndarray, eps: float) -> np.ndarray:
-    """Features of points static in the world after the camera moved by T ← T·exp(ε ν̂) (ν in the camera frame)."""
+    """Features of world-static points after the camera moved by T ← T·exp(ε ν̂), ν in the camera frame."""
     T_c0_c = expm(eps * twist_hat(nu))
     P_h = np.c_[P_camera0, np.ones(len(P_camera0))]
     P_new = (np.linalg.inv(T_c0_c) @ P_h.T).T[:, :3]
@@ -97,8 +97,9 @@ def test_depth_modes():
     assert DEPTH_MODES == ("true", "desired", "mean")
     np.testing.assert_array_equal(interaction_matrix_for_mode("true", p, Z, p_star, Z_star), E)
     np.testing.assert_array_equal(interaction_matrix_for_mode("desired", p, Z, p_star, Z_star), E_star)
-    np.testing.assert_allclose(interaction_matrix_for_mode("mean", p, Z, p_star, Z_star), 0.5 * (E + E_star),
-                               rtol=0, atol=1e-15)
+    np.testing.assert_allclose(
+        interaction_matrix_for_mode("mean", p, Z, p_star, Z_star), 0.5 * (E + E_star), rtol=0, atol=1e-15
+    )
     np.testing.assert_array_equal(depth_for_interaction("true", Z, Z_star), Z)
     np.testing.assert_array_equal(depth_for_interaction("desired", Z, Z_star), Z_star)
     np.testing.assert_allclose(depth_for_interaction("mean", Z, Z_star), 0.5 * (Z + Z_star))

@@ -105,3 +105,10 @@ def body_velocities(model: VehicleModel, q, zeta) -> np.ndarray:
     """(n_bodies, 6) body twists of every link in its own frame."""
     fm, im = model.arrays
     return K.body_velocities_kernel(fm, im, _vec(q, model.nq, "q"), _vec(zeta, model.nv, "zeta"))
+
+
+def frame_jacobian_derivative(model: VehicleModel, q, zeta, frame: str) -> tuple[np.ndarray, np.ndarray]:
+    """(J, J̇ζ) of a frame's body Jacobian: the frame acceleration is ν̇_frame = J ζ̇ + J̇ζ (analytic)."""
+    fm, im = model.arrays
+    return K.frame_jacobian_and_derivative_kernel(
+        fm, im, _vec(q, model.nq, "q"), _vec(zeta, model.nv, "zeta"), model.frame_index(frame))

@@ -16,7 +16,7 @@ import math
 
 import numpy as np
 
-from uvms.spatial import jit, quat_to_rotation, rotation_about_axis
+from uvms.spatial import jit, quat_to_rotation
 
 
 @jit
@@ -184,25 +184,52 @@ def restoring_wrench(restoring, R_world_body, out):
 # kinematics
 # --------------------------------------------------------------------------------------------------------------
 @jit
-def forward_kinematics(mdl, q):
-    """Poses of every body in the world (R, p) and the parent-to-child twist transforms X."""
+def _rotation_about_axis_into(axis, angle, R):
+    """Rodrigues, written into R."""
+    c = math.cos(angle)
+    s = math.sin(angle)
+    x, y, z = axis[0], axis[1], axis[2]
+    C = 1.0 - c
+    R[0, 0] = c + x * x * C
+    R[0, 1] = x * y * C - z * s
+    R[0, 2] = x * z * C + y * s
+    R[1, 0] = y * x * C + z * s
+    R[1, 1] = c + y * y * C
+    R[1, 2] = y * z * C - x * s
+    R[2, 0] = z * x * C - y * s
+    R[2, 1] = z * y * C + x * s
+    R[2, 2] = c + z * z * C
+
+
+@jit
+def forward_kinematics_into(mdl, q, R_w, p_w, X, R_rel, R_joint):
+    """World poses (R_w, p_w) of every body and the parent-to-child twist transforms X, written in place."""
     R_tree, p_tree, axis, _, _, _, _, _, _, parent, _ = mdl
     nb = parent.shape[0]
-    R_w = np.empty((nb, 3, 3))
-    p_w = np.empty((nb, 3))
-    X = np.empty((nb, 6, 6))
     R_w[0] = quat_to_rotation(q[3:7])
     p_w[0] = q[0:3]
-    _ad_inv(np.eye(3), np.zeros(3), X[0])
-    R_rel = np.empty((3, 3))
+    for r in range(6):
+        for c in range(6):
+            X[0, r, c] = 1.0 if r == c else 0.0
     for i in range(1, nb):
         lam = parent[i]
-        _mat3_mul(R_tree[i], rotation_about_axis(axis[i], q[6 + i]), R_rel)
+        _rotation_about_axis_into(axis[i], q[6 + i], R_joint)
+        _mat3_mul(R_tree[i], R_joint, R_rel)
         _mat3_mul(R_w[lam], R_rel, R_w[i])
         for r in range(3):
             p_w[i, r] = p_w[lam, r] + R_w[lam, r, 0] * p_tree[i, 0] + R_w[lam, r, 1] * p_tree[i, 1] \
                 + R_w[lam, r, 2] * p_tree[i, 2]
         _ad_inv(R_rel, p_tree[i], X[i])
+
+
+@jit
+def forward_kinematics(mdl, q):
+    """Poses of every body in the world (R, p) and the parent-to-child twist transforms X."""
+    nb = mdl[9].shape[0]
+    R_w = np.empty((nb, 3, 3))
+    p_w = np.empty((nb, 3))
+    X = np.empty((nb, 6, 6))
+    forward_kinematics_into(mdl, q, R_w, p_w, X, np.empty((3, 3)), np.empty((3, 3)))
     return R_w, p_w, X
 
 
@@ -238,13 +265,15 @@ def body_jacobians(mdl, X, zeta, with_derivative):
         for r in range(6):
             for c in range(ncol):
                 s = 0.0
-                sd = 0.0
                 for k in range(6):
                     s += X[i, r, k] * J[lam, k, c]
-                    sd += X[i, r, k] * Jd[lam, k, c]
                 XJ[r, c] = s
                 J[i, r, c] = s
-                Jd[i, r, c] = sd
+                if with_derivative:
+                    sd = 0.0
+                    for k in range(6):
+                        sd += X[i, r, k] * Jd[lam, k, c]
+                    Jd[i, r, c] = sd
         for r in range(3):
             J[i, 3 + r, ncol] = axis[i, r]
         if with_derivative:
@@ -299,12 +328,12 @@ def frame_jacobian_kernel(fm, im, q, frame):
 # dynamics
 # --------------------------------------------------------------------------------------------------------------
 @jit
-def _external_bias(mdl, n_strips, R_w, nu, i, D_tmp, w_tmp, out):
-    """out = D_i(ν_i) ν_i − w_restoring,i: the hydrodynamic-damping and hydrostatic part of body i's bias."""
-    _, _, _, _, damping, drag, restoring, _, _, _, _ = mdl
-    link_damping_matrix(damping[i], drag[i], n_strips, nu[i], D_tmp)
-    _mv6(D_tmp, nu[i], out)
-    restoring_wrench(restoring[i], R_w[i], w_tmp)
+def _external_bias(damping, drag, restoring, n_strips, R_w, nu, D_tmp, w_tmp, out):
+    """out = D_i(ν_i) ν_i − w_restoring,i: the hydrodynamic-damping and hydrostatic part of body i's bias
+    (arguments are body i's rows)."""
+    link_damping_matrix(damping, drag, n_strips, nu, D_tmp)
+    _mv6(D_tmp, nu, out)
+    restoring_wrench(restoring, R_w, w_tmp)
     for r in range(6):
         out[r] -= w_tmp[r]
 
@@ -313,7 +342,7 @@ def _external_bias(mdl, n_strips, R_w, nu, i, D_tmp, w_tmp, out):
 def rnea(fm, im, q, zeta, zeta_dot):
     """Inverse dynamics τ = M ζ̇ + C ζ + D ζ + g (recursive Newton-Euler with general body inertias)."""
     mdl = unpack(fm, im)
-    _, _, axis, inertia, _, _, _, _, _, parent, _ = mdl
+    _, _, axis, inertia, damping, drag, restoring, _, _, parent, _ = mdl
     nb = im[0]
     nv = zeta.shape[0]
     R_w, p_w, X = forward_kinematics(mdl, q)
@@ -335,7 +364,7 @@ def rnea(fm, im, q, zeta, zeta_dot):
         _mv6(inertia[i], a[i], f[i])
         _mv6(inertia[i], nu[i], Mnu)
         _cross_bias(nu[i], Mnu, tmp6)
-        _external_bias(mdl, im[2], R_w, nu, i, D_tmp, Mnu, ext)
+        _external_bias(damping[i], drag[i], restoring[i], im[2], R_w[i], nu[i], D_tmp, Mnu, ext)
         for r in range(6):
             f[i, r] += tmp6[r] + ext[r]
     tau = np.zeros(nv)
@@ -350,7 +379,7 @@ def rnea(fm, im, q, zeta, zeta_dot):
 def crba(fm, im, q):
     """Mass matrix M(θ) by the composite-rigid-body algorithm with general 6×6 inertias (added mass inside)."""
     mdl = unpack(fm, im)
-    _, _, axis, inertia, _, _, _, _, _, parent, _ = mdl
+    _, _, axis, inertia, damping, drag, restoring, _, _, parent, _ = mdl
     nb = im[0]
     nv = 5 + nb
     _, _, X = forward_kinematics(mdl, q)
@@ -390,9 +419,8 @@ def crba(fm, im, q):
 
 
 @jit
-def _solve_spd6(A, b, out):
-    """Solve A x = b for a 6×6 SPD matrix by Cholesky (loops)."""
-    L = np.zeros((6, 6))
+def _solve_spd6(A, b, out, L, y):
+    """Solve A x = b for a 6×6 SPD matrix by Cholesky (loops; L and y are scratch)."""
     for j in range(6):
         s = A[j, j]
         for k in range(j):
@@ -403,7 +431,6 @@ def _solve_spd6(A, b, out):
             for k in range(j):
                 s -= L[i, k] * L[j, k]
             L[i, j] = s / L[j, j]
-    y = np.empty(6)
     for i in range(6):
         s = b[i]
         for k in range(i):
@@ -417,35 +444,39 @@ def _solve_spd6(A, b, out):
 
 
 @jit
-def aba(fm, im, q, zeta, tau):
+def aba_workspace(nb):
+    """Scratch arrays of the articulated-body algorithm, allocated once per rollout."""
+    return (np.empty((nb, 3, 3)), np.empty((nb, 3)), np.empty((nb, 6, 6)), np.empty((nb, 6)),
+            np.empty((nb, 6, 6)), np.empty((nb, 6)), np.empty((nb, 6)), np.empty((nb, 6)), np.empty(nb),
+            np.empty(nb), np.empty((nb, 6)), np.empty((6, 6)), np.empty((6, 6)), np.empty((6, 6)),
+            np.empty(6), np.empty(6), np.empty(6), np.empty((3, 3)), np.empty((3, 3)))
+
+
+@jit
+def aba_into(mdl, n_strips, q, zeta, tau, ws, zeta_dot):
     """Forward dynamics ζ̇ = M⁻¹(τ − C ζ − D ζ − g) by the articulated-body algorithm (Featherstone, RBDA
-    Table 7.1) with general body inertias: O(n), no mass matrix."""
-    mdl = unpack(fm, im)
-    _, _, axis, inertia, _, _, _, _, _, parent, _ = mdl
-    nb = im[0]
-    nv = zeta.shape[0]
-    R_w, p_w, X = forward_kinematics(mdl, q)
-    nu = body_velocities(mdl, X, zeta)
-    IA = inertia.copy()
-    pA = np.empty((nb, 6))
-    c = np.zeros((nb, 6))
-    U = np.empty((nb, 6))
-    d = np.empty(nb)
-    u = np.empty(nb)
-    Mnu = np.empty(6)
-    ext = np.empty(6)
-    D_tmp = np.empty((6, 6))
+    Table 7.1) with general body inertias: O(n), no mass matrix. Fluid-relative ζ; result in ``zeta_dot``."""
+    _, _, axis, inertia, damping, drag, restoring, _, _, parent, _ = mdl
+    R_w, p_w, X, nu, IA, pA, c, U, d, u, a, Ia, tmp, D_tmp, pa, v6, w6, R_rel, R_joint = ws
+    nb = parent.shape[0]
+    forward_kinematics_into(mdl, q, R_w, p_w, X, R_rel, R_joint)
+    for r in range(6):
+        nu[0, r] = zeta[r]
+    for i in range(1, nb):
+        _mv6(X[i], nu[parent[i]], nu[i])
+        for r in range(3):
+            nu[i, 3 + r] += axis[i, r] * zeta[5 + i]
     for i in range(nb):
-        _mv6(inertia[i], nu[i], Mnu)
-        _cross_bias(nu[i], Mnu, pA[i])
-        _external_bias(mdl, im[2], R_w, nu, i, D_tmp, Mnu, ext)
         for r in range(6):
-            pA[i, r] += ext[r]
+            for k in range(6):
+                IA[i, r, k] = inertia[i, r, k]
+        _mv6(inertia[i], nu[i], v6)
+        _cross_bias(nu[i], v6, pA[i])
+        _external_bias(damping[i], drag[i], restoring[i], n_strips, R_w[i], nu[i], D_tmp, v6, w6)
+        for r in range(6):
+            pA[i, r] += w6[r]
         if i > 0:
             _twist_cross_screw(nu[i], axis[i], zeta[5 + i], c[i])
-    Ia = np.empty((6, 6))
-    pa = np.empty(6)
-    tmp = np.empty((6, 6))
     for i in range(nb - 1, 0, -1):
         for r in range(6):
             U[i, r] = IA[i, r, 3] * axis[i, 0] + IA[i, r, 4] * axis[i, 1] + IA[i, r, 5] * axis[i, 2]
@@ -460,25 +491,30 @@ def aba(fm, im, q, zeta, tau):
         lam = parent[i]
         _congruence_add(X[i], Ia, IA[lam], tmp)
         _mtv6_add(X[i], pa, pA[lam])
-    a = np.empty((nb, 6))
-    rhs = np.empty(6)
     for r in range(6):
-        rhs[r] = tau[r] - pA[0, r]
-    _solve_spd6(IA[0], rhs, a[0])
-    zeta_dot = np.empty(nv)
-    zeta_dot[0:6] = a[0]
-    ap = np.empty(6)
+        v6[r] = tau[r] - pA[0, r]
+    _solve_spd6(IA[0], v6, a[0], tmp, w6)
+    for r in range(6):
+        zeta_dot[r] = a[0, r]
     for i in range(1, nb):
-        _mv6(X[i], a[parent[i]], ap)
+        _mv6(X[i], a[parent[i]], v6)
         s = u[i]
         for r in range(6):
-            ap[r] += c[i, r]
-            s -= U[i, r] * ap[r]
+            v6[r] += c[i, r]
+            s -= U[i, r] * v6[r]
         qdd = s / d[i]
         zeta_dot[5 + i] = qdd
         for r in range(3):
-            a[i, r] = ap[r]
-            a[i, 3 + r] = ap[3 + r] + axis[i, r] * qdd
+            a[i, r] = v6[r]
+            a[i, 3 + r] = v6[3 + r] + axis[i, r] * qdd
+
+
+@jit
+def aba(fm, im, q, zeta, tau):
+    """Forward dynamics for fluid-relative ζ (see :func:`aba_into`)."""
+    mdl = unpack(fm, im)
+    zeta_dot = np.empty(zeta.shape[0])
+    aba_into(mdl, im[2], q, zeta, tau, aba_workspace(im[0]), zeta_dot)
     return zeta_dot
 
 
@@ -569,17 +605,35 @@ def relative_velocity(fm, q, zeta):
 
 
 @jit
-def forward_dynamics_kernel(fm, im, q, zeta, tau):
+def forward_dynamics_into(mdl, n_strips, vc, q, zeta, tau, ws, zr, zeta_dot):
     """ζ̇ for absolute ζ. A constant uniform current leaves the fluid frame inertial, so the equations hold in
     ζ_r (Fossen 2021 §10.3 for an irrotational current): ζ̇ = ζ̇_r + d/dt[R_bᵀ v_c; 0] = ζ̇_r − [ω × R_bᵀ v_c; 0]."""
-    zr = relative_velocity(fm, q, zeta)
-    zd = aba(fm, im, q, zr, tau)
+    for r in range(zeta.shape[0]):
+        zr[r] = zeta[r]
+    c0 = c1 = c2 = 0.0
+    if vc[0] != 0.0 or vc[1] != 0.0 or vc[2] != 0.0:
+        R = quat_to_rotation(q[3:7])
+        c0 = R[0, 0] * vc[0] + R[1, 0] * vc[1] + R[2, 0] * vc[2]
+        c1 = R[0, 1] * vc[0] + R[1, 1] * vc[1] + R[2, 1] * vc[2]
+        c2 = R[0, 2] * vc[0] + R[1, 2] * vc[1] + R[2, 2] * vc[2]
+        zr[0] -= c0
+        zr[1] -= c1
+        zr[2] -= c2
+    aba_into(mdl, n_strips, q, zr, tau, ws, zeta_dot)
     w0, w1, w2 = zeta[3], zeta[4], zeta[5]
-    c0, c1, c2 = zeta[0] - zr[0], zeta[1] - zr[1], zeta[2] - zr[2]
-    zd[0] -= w1 * c2 - w2 * c1
-    zd[1] -= w2 * c0 - w0 * c2
-    zd[2] -= w0 * c1 - w1 * c0
-    return zd
+    zeta_dot[0] -= w1 * c2 - w2 * c1
+    zeta_dot[1] -= w2 * c0 - w0 * c2
+    zeta_dot[2] -= w0 * c1 - w1 * c0
+
+
+@jit
+def forward_dynamics_kernel(fm, im, q, zeta, tau):
+    """ζ̇ for absolute ζ (with the model's current, see :func:`forward_dynamics_into`)."""
+    nv = zeta.shape[0]
+    zeta_dot = np.empty(nv)
+    forward_dynamics_into(unpack(fm, im), im[2], current(fm), q, zeta, tau, aba_workspace(im[0]), np.empty(nv),
+                          zeta_dot)
+    return zeta_dot
 
 
 @jit
@@ -600,3 +654,28 @@ def body_velocities_kernel(fm, im, q, zeta):
     mdl = unpack(fm, im)
     _, _, X = forward_kinematics(mdl, q)
     return body_velocities(mdl, X, zeta)
+
+
+@jit
+def frame_jacobian_and_derivative_kernel(fm, im, q, zeta, frame):
+    """(J_f, J̇_f ζ) of a frame: J_f = X_f J_b and J̇_f = X_f J̇_b (the mount is fixed on body b)."""
+    mdl = unpack(fm, im)
+    _, _, _, _, _, _, _, frame_R, frame_p, _, frame_body = mdl
+    nv = zeta.shape[0]
+    _, _, X = forward_kinematics(mdl, q)
+    J, Jd = body_jacobians(mdl, X, zeta, True)
+    Xf = np.empty((6, 6))
+    _ad_inv(frame_R[frame], frame_p[frame], Xf)
+    b = frame_body[frame]
+    Jf = np.zeros((6, nv))
+    Jdz = np.zeros(6)
+    for r in range(6):
+        for c in range(nv):
+            s = 0.0
+            sd = 0.0
+            for k in range(6):
+                s += Xf[r, k] * J[b, k, c]
+                sd += Xf[r, k] * Jd[b, k, c]
+            Jf[r, c] = s
+            Jdz[r] += sd * zeta[c]
+    return Jf, Jdz

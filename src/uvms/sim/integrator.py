@@ -12,7 +12,7 @@ import math
 
 import numpy as np
 
-from uvms.dynamics.kernels import forward_dynamics_kernel
+from uvms.dynamics.kernels import aba_workspace, current, forward_dynamics_into, unpack
 from uvms.model.vehicle import VehicleModel
 from uvms.spatial import jit, quat_exp, quat_multiply, quat_to_rotation, rotation_about_axis
 
@@ -56,41 +56,53 @@ def _delta_dot(delta, zeta):
 
 
 @jit
-def rk4_step_kernel(fm, im, q, zeta, tau, dt):
-    """One RK4 step of (q, ζ) under a constant generalized force τ."""
+def rk4_workspace(nb, nv):
+    """Scratch of one RK4 step: the ABA workspace, five stage velocities and accelerations, and vectors."""
+    return aba_workspace(nb), np.empty((4, nv)), np.empty((4, nv)), np.empty(nv), np.empty(nv), np.empty(nv)
+
+
+@jit
+def rk4_into(mdl, n_strips, vc, ws, q, zeta, tau, dt):
+    """One RK4 step of (q, ζ) under a constant generalized force τ; returns (q_next, ζ_next)."""
+    aba_ws, acc, vel, delta, z_stage, zr = ws
     nv = zeta.shape[0]
-    d0 = np.zeros(nv)
-    a1 = forward_dynamics_kernel(fm, im, q, zeta, tau)
-    k1 = _delta_dot(d0, zeta)
-    d = 0.5 * dt * k1
-    z2 = zeta + 0.5 * dt * a1
-    a2 = forward_dynamics_kernel(fm, im, retract(q, d), z2, tau)
-    k2 = _delta_dot(d, z2)
-    d = 0.5 * dt * k2
-    z3 = zeta + 0.5 * dt * a2
-    a3 = forward_dynamics_kernel(fm, im, retract(q, d), z3, tau)
-    k3 = _delta_dot(d, z3)
-    d = dt * k3
-    z4 = zeta + dt * a3
-    a4 = forward_dynamics_kernel(fm, im, retract(q, d), z4, tau)
-    k4 = _delta_dot(d, z4)
-    q_next = retract(q, dt / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4))
-    zeta_next = zeta + dt / 6.0 * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
-    return q_next, zeta_next
+    weights = (0.5, 0.5, 1.0)
+    for r in range(nv):
+        delta[r] = 0.0
+        z_stage[r] = zeta[r]
+    q_stage = q
+    for k in range(4):
+        forward_dynamics_into(mdl, n_strips, vc, q_stage, z_stage, tau, aba_ws, zr, acc[k])
+        vel[k] = _delta_dot(delta, z_stage)
+        if k < 3:
+            h = weights[k] * dt
+            for r in range(nv):
+                delta[r] = h * vel[k, r]
+                z_stage[r] = zeta[r] + h * acc[k, r]
+            q_stage = retract(q, delta)
+    zeta_next = np.empty(nv)
+    for r in range(nv):
+        delta[r] = dt / 6.0 * (vel[0, r] + 2.0 * vel[1, r] + 2.0 * vel[2, r] + vel[3, r])
+        zeta_next[r] = zeta[r] + dt / 6.0 * (acc[0, r] + 2.0 * acc[1, r] + 2.0 * acc[2, r] + acc[3, r])
+    return retract(q, delta), zeta_next
 
 
 @jit
 def rk4_rollout_kernel(fm, im, q, zeta, tau, dt, n_steps):
     """``n_steps`` RK4 steps under a constant τ, without leaving compiled code."""
+    mdl = unpack(fm, im)
+    vc = current(fm)
+    ws = rk4_workspace(im[0], zeta.shape[0])
     for _ in range(n_steps):
-        q, zeta = rk4_step_kernel(fm, im, q, zeta, tau, dt)
+        q, zeta = rk4_into(mdl, im[2], vc, ws, q, zeta, tau, dt)
     return q, zeta
 
 
 def rk4_step(model: VehicleModel, q, zeta, tau, dt: float) -> tuple[np.ndarray, np.ndarray]:
     """One RK4 step of the plant: returns (q_next, ζ_next)."""
     fm, im = model.arrays
-    return rk4_step_kernel(fm, im, np.asarray(q, float), np.asarray(zeta, float), np.asarray(tau, float), float(dt))
+    return rk4_rollout_kernel(fm, im, np.asarray(q, float), np.asarray(zeta, float), np.asarray(tau, float),
+                              float(dt), 1)
 
 
 def integrate_configuration(q, delta) -> np.ndarray:

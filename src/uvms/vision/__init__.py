@@ -1,8 +1,8 @@
 """Vision: pinhole camera, docking-station markers, interaction matrix and the IBVS law (CONTROLLER.md §8).
 
-Frames: the camera frame has z along the optical axis, x right, y down (``uvms.conventions``); the station frame
-has x out of the dock face, towards the vehicle (``uvms.vision.markers``). Twists are (linear, angular), the
-camera twist ν_c is expressed in the camera frame.
+Frames: the camera frame has z along the optical axis, x right, y down (``uvms.conventions``); the station
+frame has x out of the dock face, towards the vehicle (``uvms.vision.markers``). Twists are (linear,
+angular), the camera twist ν_c is expressed in the camera frame.
 """
 
 from __future__ import annotations
@@ -29,11 +29,11 @@ __all__ = [
     "DEFAULT_STANDOFF_M",
     "DEPTH_MODES",
     "IBVS",
+    "R_STATION_CAMERA_DOCKED",
     "DockingStation",
     "FilteredDerivative",
     "Observation",
     "PinholeCamera",
-    "R_STATION_CAMERA_DOCKED",
     "depth_for_interaction",
     "interaction_matrix",
     "interaction_matrix_for_mode",

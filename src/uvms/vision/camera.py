@@ -1,9 +1,9 @@
 """Pinhole camera: projection of world points, pixel conversion, visibility, pixel noise.
 
 Camera frame (``uvms.conventions``): z along the optical axis, x to the right of the image, y down the image.
-Normalized image coordinates are ``(x, y) = (X/Z, Y/Z)`` of a point ``(X, Y, Z)`` in the camera frame; pixels are
-``u = f_x x + c_x``, ``v = f_y y + c_y`` (no distortion). Defaults are the camera of VEHICLE.md §4: 640×480 px,
-f_x = f_y = 500 px, principal point (320, 240) px.
+Normalized image coordinates are ``(x, y) = (X/Z, Y/Z)`` of a point ``(X, Y, Z)`` in the camera frame;
+pixels are ``u = f_x x + c_x``, ``v = f_y y + c_y`` (no distortion). Defaults are the camera of VEHICLE.md §4:
+640×480 px, f_x = f_y = 500 px, principal point (320, 240) px.
 
 Marker numbers in errors are 1-based (``marker 1`` is row 0 of the points), both in the message and in
 ``VisibilityError.marker``.
@@ -66,8 +66,8 @@ class Observation:
     """What the camera sees of N points at one instant.
 
     ``normalized`` (N, 2) normalized image coordinates (x, y); ``pixels`` (N, 2) pixel coordinates (u, v);
-    ``depth_m`` (N,) depth Z of each point in the camera frame; ``points_camera`` (N, 3) the points in the camera
-    frame. The arrays are read-only.
+    ``depth_m`` (N,) depth Z of each point in the camera frame; ``points_camera`` (N, 3) the points in the
+    camera frame. The arrays are read-only.
     """
 
     normalized: np.ndarray
@@ -77,7 +77,7 @@ class Observation:
 
     @property
     def features(self) -> np.ndarray:
-        """Stacked feature vector p = [x1, y1, x2, y2, ...] (2N,) of Eq. (20) of the paper (a read-only view)."""
+        """Stacked features p = [x1, y1, x2, y2, ...] (2N,) of Eq. (20) of the paper (a read-only view)."""
         return self.normalized.reshape(-1)
 
 
@@ -104,7 +104,9 @@ class PinholeCamera:
             value = getattr(self, name)
             if not (np.isfinite(value) and 0.0 <= value <= limit):
                 raise ConfigError(
-                    f"camera.{name}", f"principal point {value!r} px lies outside the image", f"0 to {limit} px"
+                    f"camera.{name}",
+                    f"principal point {value!r} px lies outside the image",
+                    f"0 to {limit} px",
                 )
 
     # -- projection and pixel conversion -------------------------------------------------------------------
@@ -148,8 +150,9 @@ class PinholeCamera:
         """Project world points (N, 3, inertial NED frame) seen from the camera pose ``T_world_camera`` (4×4).
 
         A point is visible when its depth is at least ``min_depth_m`` and its pixel lies in
-        [margin, width − margin] × [margin, height − margin]. The first point (in row order) that is not raises
-        :class:`~uvms.errors.VisibilityError`, naming the marker (1-based) and, when given, the time ``t`` (s).
+        [margin, width − margin] × [margin, height − margin]. The first point (in row order) that is not
+        raises :class:`~uvms.errors.VisibilityError`, naming the marker (1-based) and, when given, the time
+        ``t`` (s).
         """
         measured = self._measure(T_world_camera, points_world, margin_px, min_depth_m)
         P_camera, xy, uv, depth_m, kind, row = measured
@@ -170,14 +173,18 @@ class PinholeCamera:
         """Whether :meth:`observe` would succeed with the same arguments (never raises VisibilityError)."""
         return self._measure(T_world_camera, points_world, margin_px, min_depth_m)[4] == _VISIBLE
 
-    def add_pixel_noise(self, normalized: np.ndarray, sigma_px: float, rng: np.random.Generator) -> np.ndarray:
+    def add_pixel_noise(
+        self, normalized: np.ndarray, sigma_px: float, rng: np.random.Generator
+    ) -> np.ndarray:
         """Normalized coordinates (..., 2) plus white Gaussian pixel noise of standard deviation ``sigma_px``.
 
         The noise is drawn in pixels and converted with f_x, f_y (σ_x = σ/f_x, σ_y = σ/f_y); the input is not
         modified.
         """
         if not (np.isfinite(sigma_px) and sigma_px >= 0.0):
-            raise ConfigError("camera.noise_sigma_px", f"must be a non-negative number, got {sigma_px!r}", ">= 0")
+            raise ConfigError(
+                "camera.noise_sigma_px", f"must be a non-negative number, got {sigma_px!r}", ">= 0"
+            )
         xy = np.array(normalized, dtype=float)
         if sigma_px == 0.0:
             return xy
@@ -199,8 +206,16 @@ class PinholeCamera:
         if P_world.ndim != 2 or P_world.shape[1] != 3:
             raise ValueError(f"points_world must have shape (N, 3), got {P_world.shape}")
         return _project_and_check(
-            T, P_world, self.fx_px, self.fy_px, self.cx_px, self.cy_px, float(self.width_px),
-            float(self.height_px), float(margin_px), float(min_depth_m),
+            T,
+            P_world,
+            self.fx_px,
+            self.fy_px,
+            self.cx_px,
+            self.cy_px,
+            float(self.width_px),
+            float(self.height_px),
+            float(margin_px),
+            float(min_depth_m),
         )
 
     def _visibility_error(

@@ -1,8 +1,8 @@
 """Image-based visual servoing law and a filtered numerical derivative (CONTROLLER.md §8, VEHICLE.md §4).
 
 Sign convention (Corke style): the feature error is p̃ = p* − p, **desired minus actual**, and the gain λ is
-positive: ν_c = λ E⁺ (p* − p), which is the paper's Eq. (22) (= −λ E⁺ (p − p*), Chaumette & Hutchinson). This is
-the opposite of the controller's x̃ = x − x^d (CONTROLLER.md §3); do not mix the two.
+positive: ν_c = λ E⁺ (p* − p), which is the paper's Eq. (22) (= −λ E⁺ (p − p*), Chaumette & Hutchinson).
+This is the opposite of the controller's x̃ = x − x^d (CONTROLLER.md §3); do not mix the two.
 """
 
 from __future__ import annotations
@@ -28,9 +28,81 @@ def _adaptive_gain(error_inf, lambda0, lambda_inf, slope0):
     return a * math.exp(-slope0 * error_inf / a) + lambda_inf
 
 
+_RANK_TOLERANCE = 1e-10
+"""E counts as rank deficient when min |R_kk| < _RANK_TOLERANCE · max |R_kk| in its QR factorisation."""
+
+
 @_jit
-def _ibvs_twist(code, p, Z, p_star, Z_star, gain, adaptive, lambda0, lambda_inf, slope0, v_max, w_max):
-    """ν_c = s λ E⁺ (p* − p) with one common scale s ≤ 1 for the caps (see IBVS.velocity)."""
+def _least_squares_qr(A, b, x):
+    """Least-squares solution x of A x ≈ b (A m×n, m ≥ n) by Householder QR; A and b are overwritten.
+
+    Returns False, leaving x undefined, when A is (numerically) rank deficient: then E⁺ needs the SVD.
+    For full column rank the least-squares solution is unique and equals pinv(A) b.
+    """
+    m, n = A.shape
+    for k in range(n):
+        norm = 0.0
+        for i in range(k, m):
+            norm += A[i, k] * A[i, k]
+        norm = math.sqrt(norm)
+        if norm == 0.0:
+            return False
+        alpha = -norm if A[k, k] >= 0.0 else norm
+        # Householder vector v = a_k − α e_k stored in place of column k (rows k..m−1)
+        A[k, k] -= alpha
+        v_norm2 = 0.0
+        for i in range(k, m):
+            v_norm2 += A[i, k] * A[i, k]
+        if v_norm2 > 0.0:
+            for j in range(k + 1, n):
+                dot = 0.0
+                for i in range(k, m):
+                    dot += A[i, k] * A[i, j]
+                factor = 2.0 * dot / v_norm2
+                for i in range(k, m):
+                    A[i, j] -= factor * A[i, k]
+            dot = 0.0
+            for i in range(k, m):
+                dot += A[i, k] * b[i]
+            factor = 2.0 * dot / v_norm2
+            for i in range(k, m):
+                b[i] -= factor * A[i, k]
+        A[k, k] = alpha  # R_kk; the rest of column k is no longer needed
+    r_max = 0.0
+    r_min = math.inf
+    for k in range(n):
+        r_max = max(r_max, abs(A[k, k]))
+        r_min = min(r_min, abs(A[k, k]))
+    if r_min < _RANK_TOLERANCE * r_max:
+        return False
+    for k in range(n - 1, -1, -1):
+        acc = b[k]
+        for j in range(k + 1, n):
+            acc -= A[k, j] * x[j]
+        x[k] = acc / A[k, k]
+    return True
+
+
+@_jit
+def _scale_twist(nu, error_inf, gain, adaptive, lambda0, lambda_inf, slope0, v_max, w_max):
+    """In place: ν ← s λ ν with λ the (adaptive) gain and one common s ≤ 1 for the caps."""
+    lam = _adaptive_gain(error_inf, lambda0, lambda_inf, slope0) if adaptive else gain
+    speed = math.sqrt(nu[0] ** 2 + nu[1] ** 2 + nu[2] ** 2)
+    turn = math.sqrt(nu[3] ** 2 + nu[4] ** 2 + nu[5] ** 2)
+    scale = lam
+    if scale * speed > v_max:
+        scale = v_max / speed
+    if scale * turn > w_max:
+        scale = w_max / turn
+    for k in range(6):
+        nu[k] *= scale
+    return nu
+
+
+@_jit
+def _ibvs_twist(code, p, Z, p_star, Z_star, gain, adaptive, lambda0, lambda_inf, slope0, v_max, w_max, nu):
+    """ν_c = s λ E⁺ (p* − p) into ``nu`` (see IBVS.velocity). Returns (solved, ‖e‖_∞); solved is False when
+    E is rank deficient, and the caller then solves with the SVD."""
     m = p.shape[0]
     E = np.empty((m, 6))
     _fill_interaction_for_mode(code, p, Z, p_star, Z_star, E)
@@ -39,22 +111,10 @@ def _ibvs_twist(code, p, Z, p_star, Z_star, gain, adaptive, lambda0, lambda_inf,
     for i in range(m):
         e[i] = p_star[i] - p[i]
         e_inf = max(e_inf, abs(e[i]))
-    lam = _adaptive_gain(e_inf, lambda0, lambda_inf, slope0) if adaptive else gain
-    # minimum-norm least-squares solution = E⁺ e (SVD, LAPACK gelsd)
-    nu = np.linalg.lstsq(E, e)[0]
-    v2 = nu[0] ** 2 + nu[1] ** 2 + nu[2] ** 2
-    w2 = nu[3] ** 2 + nu[4] ** 2 + nu[5] ** 2
-    scale = lam
-    speed = lam * math.sqrt(v2)
-    if speed > v_max:
-        scale = v_max / math.sqrt(v2)
-    turn = scale * math.sqrt(w2)
-    if turn > w_max:
-        scale = w_max / math.sqrt(w2)
-    out = np.empty(6)
-    for k in range(6):
-        out[k] = scale * nu[k]
-    return out
+    if not _least_squares_qr(E, e, nu):
+        return False, e_inf
+    _scale_twist(nu, e_inf, gain, adaptive, lambda0, lambda_inf, slope0, v_max, w_max)
+    return True, e_inf
 
 
 def _check_positive(field: str, value: float | None, allow_none: bool) -> float:
@@ -68,13 +128,13 @@ def _check_positive(field: str, value: float | None, allow_none: bool) -> float:
 
 @dataclass(frozen=True)
 class IBVS:
-    """IBVS velocity law ν_c = λ E⁺ (p* − p), Eq. (22) of the paper with E of Eqs. (19)–(20) (CONTROLLER.md §8).
+    """IBVS law ν_c = λ E⁺ (p* − p), Eq. (22) of the paper with E of Eqs. (19)–(20) (CONTROLLER.md §8).
 
     Parameters
         gain: λ (1/s), positive (the error is desired − actual, module docstring).
         max_linear_m_s: cap on ‖v_c‖ (m/s), None for no cap.
         max_angular_rad_s: cap on ‖ω_c‖ (rad/s), None for no cap.
-        depth: depth mode of E, one of ``"true"``, ``"desired"``, ``"mean"`` (see ``uvms.vision.interaction``).
+        depth: depth mode of E, ``"true"``, ``"desired"`` or ``"mean"`` (see ``uvms.vision.interaction``).
         adaptive: ``(lambda0, lambda_inf, slope0)`` for ViSP's adaptive gain
             λ(x) = (λ0 − λ∞) exp(−λ′0 x / (λ0 − λ∞)) + λ∞ with x = ‖p* − p‖_∞ (ViSP ``vpAdaptiveGain``);
             λ(0) = λ0, λ(∞) = λ∞, dλ/dx(0) = −λ′0. When given, it replaces ``gain``. None: constant gain.
@@ -102,12 +162,14 @@ class IBVS:
                 lambda0, lambda_inf, slope0 = (float(a) for a in self.adaptive)
             except (TypeError, ValueError):
                 raise ConfigError(
-                    "vision.adaptive", f"must be three numbers, got {self.adaptive!r}",
+                    "vision.adaptive",
+                    f"must be three numbers, got {self.adaptive!r}",
                     "(lambda0, lambda_inf, slope0) or None",
                 ) from None
             if not (0.0 < lambda_inf <= lambda0 < math.inf and 0.0 < slope0 < math.inf):
                 raise ConfigError(
-                    "vision.adaptive", f"invalid gains {self.adaptive!r}",
+                    "vision.adaptive",
+                    f"invalid gains {self.adaptive!r}",
                     "0 < lambda_inf <= lambda0 and slope0 > 0 (1/s)",
                 )
             adaptive = (lambda0, lambda_inf, slope0)
@@ -123,14 +185,13 @@ class IBVS:
             return float(self.gain)
         return float(_adaptive_gain(float(error_inf), *self._adaptive_args))
 
-    def velocity(
-        self, p: np.ndarray, p_star: np.ndarray, Z_m: np.ndarray, Z_star_m: np.ndarray
-    ) -> np.ndarray:
+    def velocity(self, p: np.ndarray, p_star: np.ndarray, Z: np.ndarray, Z_star: np.ndarray) -> np.ndarray:
         """Camera twist ν_c = (v_c, ω_c) (6,) in the camera frame, Eq. (22): ν_c = λ E⁺ (p* − p), then capped.
 
-        ``p``, ``p_star``: current and desired features (2N,) or (N, 2); ``Z_m``, ``Z_star_m`` (N,) current and
-        desired depths (m); E is chosen by the depth mode. E⁺ e is the minimum-norm least-squares solution
-        (= pinv(E) e). Caps: **one common factor** s = min(1, v_max/‖v‖, ω_max/‖ω‖) scales the whole 6-vector,
+        ``p``, ``p_star``: current and desired features (2N,) or (N, 2); ``Z``, ``Z_star`` (N,) current
+        and desired depths (m); E is chosen by the depth mode. E⁺ e is the minimum-norm least-squares solution
+        (= pinv(E) e): by Householder QR when E has full column rank, by the SVD (``np.linalg.pinv``)
+        otherwise. Caps: **one common factor** s = min(1, v_max/‖v‖, ω_max/‖ω‖) scales the whole 6-vector,
         so the direction of the twist is kept and both ‖v_c‖ ≤ max_linear_m_s and ‖ω_c‖ ≤ max_angular_rad_s.
         """
         p_now = _as_features(p)
@@ -138,30 +199,39 @@ class IBVS:
         n = p_now.shape[0] // 2
         if p_goal.shape[0] != 2 * n:
             raise ValueError(f"p and p_star differ in size: {2 * n} and {p_goal.shape[0]}")
-        lambda0, lambda_inf, slope0 = self._adaptive_args
-        return _ibvs_twist(
-            self._code, p_now, _as_depths(Z_m, n), p_goal, _as_depths(Z_star_m, n), float(self.gain),
-            self.adaptive is not None, lambda0, lambda_inf, slope0, self._v_max, self._w_max,
-        )
+        Z_now = _as_depths(Z, n)
+        Z_goal = _as_depths(Z_star, n)
+        args = (float(self.gain), self.adaptive is not None, *self._adaptive_args, self._v_max, self._w_max)
+        nu = np.empty(6)
+        solved, error_inf = _ibvs_twist(self._code, p_now, Z_now, p_goal, Z_goal, *args, nu)
+        if not solved:
+            # rank-deficient E (degenerate marker image): minimum-norm solution by the SVD
+            E = np.empty((2 * n, 6))
+            _fill_interaction_for_mode(self._code, p_now, Z_now, p_goal, Z_goal, E)
+            nu = np.linalg.pinv(E) @ (p_goal - p_now)
+            _scale_twist(nu, error_inf, *args)
+        return nu
 
 
 class FilteredDerivative:
     """First-order low-pass filtered numerical derivative of a vector signal (for ẍ_c^des, CONTROLLER.md §8).
 
-    Discretisation: the backward difference d_k = (x_k − x_{k−1}) / h_k, h_k = t_k − t_{k−1}, drives the filter
-    τ ẏ = d − y, discretised **exactly** for a d held constant over the step (zero-order hold):
+    Discretisation: the backward difference d_k = (x_k − x_{k−1}) / h_k, h_k = t_k − t_{k−1}, drives the
+    filter τ ẏ = d − y, discretised **exactly** for a d held constant over the step (zero-order hold):
     y_k = a_k y_{k−1} + (1 − a_k) d_k with a_k = exp(−h_k / τ). This is exact for any, also varying, period.
     ``tau_s = 0`` gives the plain backward difference.
 
     After construction or :meth:`reset` the filter state is y = 0: the first :meth:`update` stores the sample
-    and returns zeros, and the output then rises smoothly from zero (no kick at a mode switch; reset it there).
+    and returns zeros; the output then rises smoothly from zero (no kick at a mode switch; reset it there).
     An update at the same time as the previous one returns the current estimate unchanged; an earlier time
     raises ValueError.
     """
 
     def __init__(self, tau_s: float = 0.1):
         if not (isinstance(tau_s, numbers.Real) and 0.0 <= tau_s < math.inf):
-            raise ConfigError("vision.derivative_tau_s", f"must be a non-negative time, got {tau_s!r}", ">= 0 s")
+            raise ConfigError(
+                "vision.derivative_tau_s", f"must be a non-negative time, got {tau_s!r}", ">= 0 s"
+            )
         self.tau_s = float(tau_s)
         self._t_s: float | None = None
         self._last: np.ndarray | None = None
@@ -181,25 +251,25 @@ class FilteredDerivative:
         """The current derivative estimate (a copy), None before the first update."""
         return None if self._y is None else self._y.copy()
 
-    def update(self, t_s: float, value: np.ndarray) -> np.ndarray:
-        """Add the sample ``value`` taken at time ``t_s`` (s); return the filtered derivative (a new array)."""
+    def update(self, t: float, value: np.ndarray) -> np.ndarray:
+        """Add the sample ``value`` taken at time ``t`` (s); return the filtered derivative (new array)."""
         x = np.asarray(value, dtype=float)
         if self._t_s is None:
-            self._t_s = float(t_s)
+            self._t_s = float(t)
             self._last = x.copy()
             self._y = np.zeros_like(self._last)
             return self._y.copy()
         if x.shape != self._last.shape:
             raise ValueError(f"sample shape {x.shape} differs from the first sample's {self._last.shape}")
-        h = float(t_s) - self._t_s
+        h = float(t) - self._t_s
         if h < 0.0:
-            raise ValueError(f"time went backwards: t = {t_s} s after t = {self._t_s} s; call reset() first")
+            raise ValueError(f"time went backwards: t = {t} s after t = {self._t_s} s; call reset() first")
         if h == 0.0:
             return self._y.copy()
-        a = 1.0 - h / self.tau_s
+        a = math.exp(-h / self.tau_s) if self.tau_s > 0.0 else 0.0
         # y ← a y + (1 − a)(x − x_prev)/h, in place
         self._y *= a
         self._y += ((1.0 - a) / h) * (x - self._last)
         self._last[...] = x
-        self._t_s = float(t_s)
+        self._t_s = float(t)
         return self._y.copy()

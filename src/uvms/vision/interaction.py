@@ -114,22 +114,20 @@ def point_interaction_matrix(x: float, y: float, Z: float) -> np.ndarray:
     return _fill_interaction(np.array([x, y], dtype=float), np.array([Z], dtype=float), out)
 
 
-def interaction_matrix(
-    features: np.ndarray, depths_m: np.ndarray, out: np.ndarray | None = None
-) -> np.ndarray:
+def interaction_matrix(features: np.ndarray, depths: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
     """Stacked interaction matrix E (2N×6) of N points, Eq. (20) of the paper (rows 2i, 2i+1 = L of point i).
 
-    ``features``: (2N,) stacked [x1, y1, x2, y2, ...] or (N, 2) normalized coordinates; ``depths_m`` (N,) depths
-    Z_i > 0 in the camera frame. ``out`` (optional, C-contiguous float64 2N×6) receives the result without an
-    allocation.
+    ``features``: (2N,) stacked [x1, y1, x2, y2, ...] or (N, 2) normalized coordinates; ``depths`` (N,)
+    depths Z_i > 0 (m) in the camera frame. ``out`` (optional, C-contiguous float64 2N×6) receives the result
+    without an allocation.
     """
     p = _as_features(features)
     n = p.shape[0] // 2
-    Z = _as_depths(depths_m, n)
+    Z = _as_depths(depths, n)
     return _fill_interaction(p, Z, _output(out, n))
 
 
-def depth_for_interaction(mode: str, true_depth_m: np.ndarray, desired_depth_m: np.ndarray) -> np.ndarray:
+def depth_for_interaction(mode: str, true_depth: np.ndarray, desired_depth: np.ndarray) -> np.ndarray:
     """The depths (N,) that go with the *current* features in a single-matrix E(p, Z) approximation.
 
     ``"true"`` → Z, ``"desired"`` → Z*, ``"mean"`` → ½(Z + Z*). Note that :func:`interaction_matrix_for_mode`,
@@ -137,8 +135,8 @@ def depth_for_interaction(mode: str, true_depth_m: np.ndarray, desired_depth_m: 
     depths) in the ``"mean"`` mode, as in the literature (module docstring).
     """
     code = depth_mode_code(mode)
-    Z = np.asarray(true_depth_m, dtype=float)
-    Z_star = np.asarray(desired_depth_m, dtype=float)
+    Z = np.asarray(true_depth, dtype=float)
+    Z_star = np.asarray(desired_depth, dtype=float)
     if code == 0:
         return Z.copy()
     if code == 1:
@@ -149,14 +147,14 @@ def depth_for_interaction(mode: str, true_depth_m: np.ndarray, desired_depth_m: 
 def interaction_matrix_for_mode(
     mode: str,
     p: np.ndarray,
-    Z_m: np.ndarray,
+    Z: np.ndarray,
     p_star: np.ndarray,
-    Z_star_m: np.ndarray,
+    Z_star: np.ndarray,
     out: np.ndarray | None = None,
 ) -> np.ndarray:
-    """E (2N×6) for the depth mode: ``"true"`` E(p, Z), ``"desired"`` E(p*, Z*), ``"mean"`` ½(E(p, Z) + E(p*, Z*)).
+    """E (2N×6) of a depth mode: "true" E(p, Z), "desired" E(p*, Z*), "mean" ½(E(p, Z) + E(p*, Z*)).
 
-    ``p``, ``p_star``: current and desired features (2N,) or (N, 2); ``Z_m``, ``Z_star_m`` (N,) their depths.
+    ``p``, ``p_star``: current and desired features (2N,) or (N, 2); ``Z``, ``Z_star`` (N,) their depths (m).
     Raises ConfigError (field ``vision.depth``) for an unknown mode.
     """
     code = depth_mode_code(mode)
@@ -166,5 +164,5 @@ def interaction_matrix_for_mode(
     if p_goal.shape[0] != 2 * n:
         raise ValueError(f"p and p_star differ in size: {2 * n} and {p_goal.shape[0]}")
     return _fill_interaction_for_mode(
-        code, p_now, _as_depths(Z_m, n), p_goal, _as_depths(Z_star_m, n), _output(out, n)
+        code, p_now, _as_depths(Z, n), p_goal, _as_depths(Z_star, n), _output(out, n)
     )

@@ -64,6 +64,11 @@ def square_marker_offsets(side_m: float = DEFAULT_MARKER_SIDE_M) -> np.ndarray:
     )
 
 
+def _check_standoff(standoff_m: float) -> None:
+    if not (np.isfinite(standoff_m) and standoff_m > 0.0):
+        raise ConfigError("dock.standoff_m", f"must be a positive distance, got {standoff_m!r}", "> 0 m")
+
+
 @dataclass(frozen=True, eq=False)
 class DockingStation:
     """A docking station face with marker lights (frames in the module docstring).
@@ -82,19 +87,24 @@ class DockingStation:
         R = np.array(self.rotation, dtype=float)
         M = np.array(self.marker_offsets_m, dtype=float)
         if p.shape != (3,) or not np.all(np.isfinite(p)):
-            raise ConfigError("dock.position_m", f"must be 3 finite numbers, got shape {p.shape}", "[x, y, z] m")
+            raise ConfigError(
+                "dock.position_m", f"must be 3 finite numbers, got shape {p.shape}", "[x, y, z] m"
+            )
         if R.shape != (3, 3) or not np.all(np.isfinite(R)):
             raise ConfigError("dock.rotation", f"must be a finite 3×3 matrix, got shape {R.shape}")
         orthogonality = float(np.max(np.abs(R.T @ R - np.eye(3))))
         if orthogonality > 1e-9 or np.linalg.det(R) < 0.0:
             raise ConfigError(
                 "dock.rotation",
-                f"is not a rotation matrix (max |RᵀR − I| = {orthogonality:.1e}, det = {np.linalg.det(R):.3f})",
+                f"is not a rotation matrix (max |RᵀR − I| = {orthogonality:.1e}, "
+                f"det = {np.linalg.det(R):.3f})",
                 "a 3×3 orthonormal matrix with determinant +1",
             )
         if M.ndim != 2 or M.shape[1] != 3 or M.shape[0] < 4 or not np.all(np.isfinite(M)):
             raise ConfigError(
-                "dock.marker_offsets_m", f"must be N ≥ 4 finite points (N, 3), got shape {M.shape}", "(N, 3), N ≥ 4"
+                "dock.marker_offsets_m",
+                f"must be N ≥ 4 finite points (N, 3), got shape {M.shape}",
+                "(N, 3), N ≥ 4",
             )
         for name, a in (("position_m", p), ("rotation", R), ("marker_offsets_m", M)):
             a.setflags(write=False)
@@ -106,12 +116,15 @@ class DockingStation:
     ) -> DockingStation:
         """A vertical face whose outward normal has heading ``yaw_rad`` (NED, rotation about +z).
 
-        R_world_station = R_z(yaw): x_station = (cos ψ, sin ψ, 0), z_station = (0, 0, 1) (down). A vehicle docks
-        with heading ψ + π. Markers: the square of side ``side_m``.
+        R_world_station = R_z(yaw): x_station = (cos ψ, sin ψ, 0), z_station = (0, 0, 1) (down). A vehicle
+        docks with heading ψ + π. Markers: the square of side ``side_m``.
         """
         R = rotation_about_axis(np.array([0.0, 0.0, 1.0]), float(yaw_rad))
-        return cls(position_m=np.asarray(position_m, dtype=float), rotation=R,
-                   marker_offsets_m=square_marker_offsets(side_m))
+        return cls(
+            position_m=np.asarray(position_m, dtype=float),
+            rotation=R,
+            marker_offsets_m=square_marker_offsets(side_m),
+        )
 
     @property
     def n_markers(self) -> int:
@@ -124,7 +137,7 @@ class DockingStation:
         return self.rotation[:, 0].copy()
 
     def markers_world(self) -> np.ndarray:
-        """Marker positions (N, 3) in the inertial NED frame: p_world = position + R_world_station · offset."""
+        """Marker positions (N, 3) in the inertial NED frame: position_m + R_world_station · offset."""
         return self.position_m + self.marker_offsets_m @ self.rotation.T
 
     def docked_camera_pose(self, standoff_m: float = DEFAULT_STANDOFF_M) -> np.ndarray:
@@ -132,8 +145,7 @@ class DockingStation:
 
         Orientation R_world_camera = R_world_station · R_STATION_CAMERA_DOCKED (module docstring).
         """
-        if not (np.isfinite(standoff_m) and standoff_m > 0.0):
-            raise ConfigError("dock.standoff_m", f"must be a positive distance, got {standoff_m!r}", "> 0 m")
+        _check_standoff(standoff_m)
         R_world_camera = self.rotation @ R_STATION_CAMERA_DOCKED
         o_world_camera = self.position_m + standoff_m * self.rotation[:, 0]
         return transform(R_world_camera, o_world_camera)
@@ -150,4 +162,5 @@ class DockingStation:
 
     def desired_depths_m(self, standoff_m: float = DEFAULT_STANDOFF_M) -> np.ndarray:
         """Desired depths Z*_i (N,) of the markers in the docked camera frame: standoff − x_offset_i."""
+        _check_standoff(standoff_m)
         return standoff_m - self.marker_offsets_m[:, 0]

@@ -1,0 +1,82 @@
+"""Allocation of a generalized force to thrusters and joint servos, saturation, and thruster lag."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from uvms.actuators.thrusters import actuator_limits, actuator_matrix
+from uvms.errors import ConfigError
+from uvms.model.vehicle import VehicleModel
+
+
+@dataclass(frozen=True)
+class Allocation:
+    """Result of one allocation: the command before and after saturation and the force actually applied."""
+
+    u_requested: np.ndarray  # [f_1 … f_7, τ_1 … τ_8] before the limits [N, N m]
+    u: np.ndarray  # after saturation
+    tau_applied: np.ndarray  # B(q) u: the generalized force that reaches the plant
+    saturated: np.ndarray  # bool per actuator: the request exceeded the limit
+    residual: float  # ‖B u_requested − τ‖ / max(‖τ‖, 1): zero when B has full row rank
+
+    @property
+    def any_saturated(self) -> bool:
+        return bool(self.saturated.any())
+
+
+@dataclass(eq=False)
+class ThrusterAllocator:
+    """u = W⁻¹Bᵀ(BW⁻¹Bᵀ)⁻¹τ, the weighted pseudo-inverse with W = diag(1/u_max²) (each actuator's effort relative
+    to its limit), then saturation at the limits of the vehicle file.
+
+    ``saturation="clip"`` clips each actuator independently; ``"scale"`` scales the whole command by one factor
+    so that it keeps its direction (the generalized force keeps its direction, only its size shrinks).
+    """
+
+    model: VehicleModel
+    saturation: str = "clip"
+
+    def __post_init__(self):
+        if self.saturation not in ("clip", "scale"):
+            raise ConfigError("actuators.saturation", f"got {self.saturation!r}", "'clip' or 'scale'")
+        self.limits = actuator_limits(self.model)
+        self._w_inv = self.limits**2
+
+    def allocate(self, q, tau) -> Allocation:
+        B = actuator_matrix(self.model, q)
+        tau = np.asarray(tau, dtype=float)
+        BW = B * self._w_inv  # B W⁻¹
+        u_req = BW.T @ np.linalg.solve(BW @ B.T, tau)
+        residual = float(np.linalg.norm(B @ u_req - tau) / max(np.linalg.norm(tau), 1.0))
+        ratio = np.abs(u_req) / self.limits
+        saturated = ratio > 1.0
+        if self.saturation == "scale" and saturated.any():
+            u = u_req / ratio.max()
+        else:
+            u = np.clip(u_req, -self.limits, self.limits)
+        return Allocation(u_req, u, B @ u, saturated, residual)
+
+
+@dataclass(eq=False)
+class FirstOrderLag:
+    """Thruster dynamics u̇ = (u_cmd − u)/T_k, discretized exactly for a zero-order-held command over dt."""
+
+    time_constants_s: np.ndarray
+
+    def __post_init__(self):
+        self.time_constants_s = np.asarray(self.time_constants_s, dtype=float)
+        self.state = None
+
+    def reset(self, u0=None):
+        self.state = None if u0 is None else np.asarray(u0, dtype=float).copy()
+
+    def step(self, u_cmd, dt: float) -> np.ndarray:
+        u_cmd = np.asarray(u_cmd, dtype=float)
+        if self.state is None:
+            self.state = np.zeros_like(u_cmd)
+        T = self.time_constants_s
+        alpha = np.where(T > 0.0, 1.0 - np.exp(-dt / np.where(T > 0.0, T, 1.0)), 1.0)
+        self.state = self.state + alpha * (u_cmd - self.state)
+        return self.state.copy()

@@ -1,0 +1,55 @@
+"""The configuration-dependent actuator matrix: thruster forces and joint torques to generalized forces.
+
+A thruster k on body b at r_k with unit direction d_k (body frame) applies the wrench B_k = [d_k; r_k × d_k]
+f_k on body b, i.e. the generalized force J_bᵀ B_k f_k (VEHICLE.md §2.3). Joint servos act on their own
+coordinate. Stacking: τ = B(q) u with u = [f_1 … f_7, τ_joint,1 … τ_joint,8].
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from uvms.dynamics.kernels import body_jacobians, forward_kinematics, unpack
+from uvms.model.vehicle import VehicleModel
+from uvms.spatial import jit
+
+
+def thruster_wrenches(model: VehicleModel) -> tuple[np.ndarray, np.ndarray]:
+    """(bodies (n_thrusters,), unit wrenches (n_thrusters, 6)) of every thruster in its body frame."""
+    ts = model.description.thrusters
+    bodies = np.array([t.link for t in ts], dtype=np.int64)
+    wrenches = np.array([np.concatenate([t.direction, np.cross(t.position_m, t.direction)]) for t in ts])
+    return bodies, wrenches.reshape(len(ts), 6)
+
+
+@jit
+def actuator_matrix_kernel(fm, im, q, thruster_body, thruster_wrench):
+    mdl = unpack(fm, im)
+    nv = q.shape[0] - 1
+    n_thr = thruster_body.shape[0]
+    n_joints = nv - 6
+    _, _, X = forward_kinematics(mdl, q)
+    J, _ = body_jacobians(mdl, X, np.zeros(nv), False)
+    B = np.zeros((nv, n_thr + n_joints))
+    for k in range(n_thr):
+        b = thruster_body[k]
+        for c in range(nv):
+            s = 0.0
+            for r in range(6):
+                s += J[b, r, c] * thruster_wrench[k, r]
+            B[c, k] = s
+    for j in range(n_joints):
+        B[6 + j, n_thr + j] = 1.0
+    return B
+
+
+def actuator_matrix(model: VehicleModel, q) -> np.ndarray:
+    """B(q) (nv × (n_thrusters + n_joints)) with τ = B(q) u."""
+    fm, im = model.arrays
+    bodies, wrenches = thruster_wrenches(model)
+    return actuator_matrix_kernel(fm, im, np.ascontiguousarray(q, dtype=float), bodies, wrenches)
+
+
+def actuator_limits(model: VehicleModel) -> np.ndarray:
+    """|u| bounds: thrust limits [N] then joint torque limits [N m]."""
+    return np.concatenate([model.thrust_limits_N, model.joint_torque_limits_Nm])

@@ -1,0 +1,176 @@
+"""The hierarchical compliance controller (the paper's Section III, CONTROLLER.md §2-6).
+
+Strict, dynamically consistent task priority at torque level: every level i is inertially decoupled with its
+natural inertia Λ_i and shaped damping D_i and stiffness K_i, and no level's force changes the acceleration of a
+higher level. One step is §6: kinematics, model terms, §5 decomposition, J̄̇ and Ȧ by a directional central
+difference along ξ̇ = T_θζ (§4a), then the compact torque law (§3).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from uvms import dynamics
+from uvms.control.hierarchy import compact_torque_kernel, decompose_kernel, extended_jacobian_kernel, level_offsets
+from uvms.control.tasks.base import Task, TaskReference
+from uvms.errors import ConfigError, SingularityError
+from uvms.model.vehicle import VehicleModel
+from uvms.sim.integrator import integrate_configuration
+
+
+def gain_matrix(value, dim: int, field_name: str) -> np.ndarray:
+    """A gain given as a scalar (× I), a vector (diagonal) or a full m × m matrix; must be symmetric PSD."""
+    a = np.asarray(value, dtype=float)
+    if a.ndim == 0:
+        G = float(a) * np.eye(dim)
+    elif a.shape == (dim,):
+        G = np.diag(a)
+    elif a.shape == (dim, dim):
+        G = a.copy()
+    else:
+        raise ConfigError(field_name, f"shape {a.shape} does not fit a level of dimension {dim}",
+                          f"a scalar, a vector of {dim}, or a {dim}x{dim} matrix")
+    if not np.allclose(G, G.T) or np.linalg.eigvalsh(0.5 * (G + G.T)).min() < -1e-12:
+        raise ConfigError(field_name, "not symmetric positive semi-definite", "a symmetric PSD gain")
+    return G
+
+
+@dataclass(eq=False)
+class Level:
+    """One priority level: a task with its stiffness K_i and damping D_i (eq. 16)."""
+
+    task: Task
+    stiffness: object = 0.0  # K_i: scalar, vector or matrix [N/m, N m/rad, ...]
+    damping: object = 1.0  # D_i: scalar, vector or matrix [N s/m, ...]
+
+    @property
+    def name(self) -> str:
+        return self.task.name
+
+
+@dataclass(frozen=True)
+class ControlOutput:
+    """τ and the per-level diagnostics of one controller step."""
+
+    tau: np.ndarray  # generalized force (nv): base wrench in the base frame + joint torques
+    level_names: tuple[str, ...]
+    offsets: np.ndarray  # level start indices in the stacked task vectors
+    task_error: np.ndarray  # x̃ stacked (x − x^d)
+    task_velocity_error: np.ndarray  # ẋ̃ stacked (Aζ − ẋ^d)
+    nullspace_velocity_error: np.ndarray  # ṽ = T ẋ̃
+    forces: np.ndarray  # F stacked: τ = g + (C + D)ζ + J̄ᵀF
+    sigma_min: np.ndarray  # σ_min(L_ii) per level
+    singular_levels: tuple[int, ...] = ()  # levels below the bound (when reporting instead of raising)
+
+    def level(self, name: str, quantity: str = "task_velocity_error") -> np.ndarray:
+        i = self.level_names.index(name)
+        return getattr(self, quantity)[self.offsets[i]:self.offsets[i + 1]]
+
+
+@dataclass(eq=False)
+class HierarchicalComplianceController:
+    """Hierarchical compliance controller on its own model (normally linear damping, no current).
+
+    ``levels`` is the ordered hierarchy (highest priority first); their dimensions must add up to nv
+    (the paper's Assumption 1). ``singular_value_bound`` is the smallest acceptable σ_min(L_ii) (§5.4):
+    below it ``on_singularity="raise"`` raises :class:`SingularityError`, ``"report"`` flags the level in the output.
+    ``fd_step`` is h‖ξ̇‖ of the directional central difference for J̄̇ (§4a).
+    """
+
+    model: VehicleModel
+    levels: Sequence[Level]
+    singular_value_bound: float = 1e-6
+    on_singularity: str = "raise"
+    fd_step: float = 1e-6
+    _offsets: np.ndarray = field(init=False, repr=False)
+    _K: np.ndarray = field(init=False, repr=False)
+    _D: np.ndarray = field(init=False, repr=False)
+
+    def __post_init__(self):
+        self.levels = tuple(self.levels)
+        if self.on_singularity not in ("raise", "report"):
+            raise ConfigError("on_singularity", f"got {self.on_singularity!r}", "'raise' or 'report'")
+        dims = [lv.task.dim for lv in self.levels]
+        if sum(dims) != self.model.nv:
+            raise ConfigError(
+                "levels", f"task dimensions {dims} add up to {sum(dims)}, not nv = {self.model.nv}",
+                "levels whose dimensions add up to the number of DOF (the paper's Assumption 1)",
+            )
+        names = [lv.name for lv in self.levels]
+        if len(set(names)) != len(names):
+            raise ConfigError("levels", f"duplicate task names {names}", "unique task names")
+        self._offsets = level_offsets(dims)
+        n = self.model.nv
+        self._K = np.zeros((n, n))
+        self._D = np.zeros((n, n))
+        for i, lv in enumerate(self.levels):
+            s = slice(self._offsets[i], self._offsets[i + 1])
+            self._K[s, s] = gain_matrix(lv.stiffness, lv.task.dim, f"levels[{i}].stiffness")
+            self._D[s, s] = gain_matrix(lv.damping, lv.task.dim, f"levels[{i}].damping")
+
+    @property
+    def level_names(self) -> tuple[str, ...]:
+        return tuple(lv.name for lv in self.levels)
+
+    @property
+    def offsets(self) -> np.ndarray:
+        return self._offsets
+
+    def stacked_jacobian(self, q) -> np.ndarray:
+        """A = J^aug_r: the task Jacobians stacked in priority order."""
+        return np.vstack([lv.task.jacobian(self.model, q) for lv in self.levels])
+
+    def _references(self, q, references: Mapping[str, TaskReference] | None):
+        n = self.model.nv
+        xd, xdd, x_err = np.zeros(n), np.zeros(n), np.zeros(n)
+        references = references or {}
+        for i, lv in enumerate(self.levels):
+            s = slice(self._offsets[i], self._offsets[i + 1])
+            ref = references.get(lv.name)
+            if ref is None:
+                continue
+            if ref.velocity is not None:
+                xd[s] = ref.velocity
+            if ref.acceleration is not None:
+                xdd[s] = ref.acceleration
+            if ref.position is not None:
+                x_err[s] = lv.task.error(self.model, q, ref)
+        return xd, xdd, x_err
+
+    def derivatives(self, q, zeta):
+        """(J̄̇, Ȧ) by the directional central difference of §4a along q ⊕ ±hζ (zero at rest)."""
+        n = self.model.nv
+        speed = float(np.linalg.norm(zeta))
+        if speed == 0.0:
+            return np.zeros((n, n)), np.zeros((n, n))
+        h = self.fd_step / speed
+        out = []
+        for sign in (1.0, -1.0):
+            qs = integrate_configuration(q, sign * h * zeta)
+            As = self.stacked_jacobian(qs)
+            Jbar_s = extended_jacobian_kernel(dynamics.mass_matrix(self.model, qs), As, self._offsets)
+            out.append((Jbar_s, As))
+        (Jp, Ap), (Jm, Am) = out
+        return (Jp - Jm) / (2.0 * h), (Ap - Am) / (2.0 * h)
+
+    def compute(self, t: float, q, zeta, references: Mapping[str, TaskReference] | None = None) -> ControlOutput:
+        """τ for the state (q, ζ) and the per-level references (keyed by task name) at time ``t``."""
+        q = np.ascontiguousarray(q, dtype=float)
+        zeta = np.ascontiguousarray(zeta, dtype=float)
+        M, C, D, g = dynamics.dynamics_terms(self.model, q, zeta)
+        A = self.stacked_jacobian(q)
+        Jbar, Lam, Jbar_inv, T, A_inv, sigma = decompose_kernel(M, A, self._offsets)
+        singular = tuple(int(i) for i in np.flatnonzero(sigma < self.singular_value_bound))
+        if singular and self.on_singularity == "raise":
+            i = singular[0]
+            raise SingularityError(i + 1, self.levels[i].name, float(sigma[i]), self.singular_value_bound, t)
+        Jbar_dot, A_dot = self.derivatives(q, zeta)
+        xd, xdd, x_err = self._references(q, references)
+        tau, F, xd_err, v_err = compact_torque_kernel(
+            C + D, g, zeta, A, A_dot, Jbar, Jbar_dot, Jbar_inv, Lam, T, A_inv, self._offsets, xd, xdd, x_err,
+            self._K, self._D,
+        )
+        return ControlOutput(tau, self.level_names, self._offsets, x_err, xd_err, v_err, F, sigma, singular)

@@ -1,0 +1,221 @@
+"""The core numerics of the hierarchical compliance controller: pure functions on matrices.
+
+They work on any mechanical system (M SPD, stacked task Jacobians A square and invertible), so they are tested
+on synthetic systems as well as on the vehicle. References are to ``CONTROLLER.md`` (the paper's equations with
+its typos corrected, §9).
+
+* :func:`extended_jacobian` — J̄ and Λ_i by Cholesky + QR (§5), never by explicit inverses.
+* :func:`decompose` — everything else §5 gives: J̄⁻¹ = [J̄_1^{M+} … J̄_r^{M+}], T = J̄A⁻¹, A⁻¹, σ_min(L_ii).
+* :func:`compact_torque` — the torque law in its compact form (§3), with J̄̇ and Ȧ given.
+* :func:`textbook_torque` — the same law from the textbook projector formulas with explicit inverses (eqs. 10-16
+  corrected); the reference for tests and the benchmark baseline. Not for the control loop.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from uvms.control.linalg import cholesky_lower, householder_qr, smallest_singular_value, solve_lower, solve_upper
+from uvms.spatial import jit
+
+
+def level_offsets(dims) -> np.ndarray:
+    """Start index of each level in the stacked task vector, plus the total: [0, m_1, m_1 + m_2, …, N]."""
+    return np.concatenate([[0], np.cumsum(np.asarray(dims, dtype=np.int64))]).astype(np.int64)
+
+
+@jit
+def _whitened_lq(M, A):
+    """L (M = LLᵀ), L_b and Q with B = A L⁻ᵀ = L_b Q (Householder QR of Bᵀ)."""
+    L = cholesky_lower(M)
+    Bt = solve_lower(L, A.T.copy())  # Bᵀ = L⁻¹ Aᵀ
+    Qt, Rt = householder_qr(Bt)  # Bᵀ = Qt Rt  ⇒  B = Rtᵀ Qtᵀ = L_b Q
+    return L, Rt.T.copy(), Qt
+
+
+@jit
+def extended_jacobian_kernel(M, A, offsets):
+    """J̄ alone (§5): J̄_i = L_ii Q_i Lᵀ; what the directional difference of §4a needs."""
+    n = M.shape[0]
+    L, Lb, Qt = _whitened_lq(M, A)
+    Ld = np.zeros((n, n))
+    for lvl in range(offsets.shape[0] - 1):
+        a, b = offsets[lvl], offsets[lvl + 1]
+        Ld[a:b, a:b] = Lb[a:b, a:b]
+    return Ld @ (Qt.T @ L.T)
+
+
+@jit
+def decompose_kernel(M, A, offsets):
+    """§5: M = L Lᵀ, B = A L⁻ᵀ = L_b Q (LQ by Householder QR of Bᵀ), then
+    J̄_i = L_ii Q_i Lᵀ, Λ_i = L_ii⁻ᵀ L_ii⁻¹, J̄⁻¹ = L⁻ᵀ Qᵀ blkdiag(L_ii)⁻¹, T = blkdiag(L_ii) L_b⁻¹,
+    A⁻¹ = L⁻ᵀ Qᵀ L_b⁻¹, and σ_min(L_ii) per level.
+
+    Returns (Jbar, Lam, Jbar_inv, T, A_inv, sigma_min) with Lam = blkdiag(Λ_i) as an n × n matrix.
+    """
+    n = M.shape[0]
+    r = offsets.shape[0] - 1
+    L, Lb, Qt = _whitened_lq(M, A)
+    Ld = np.zeros((n, n))
+    Ld_inv = np.zeros((n, n))
+    sigma = np.empty(r)
+    for lvl in range(r):
+        a, b = offsets[lvl], offsets[lvl + 1]
+        block = Lb[a:b, a:b].copy()
+        Ld[a:b, a:b] = block
+        Ld_inv[a:b, a:b] = solve_lower(block, np.eye(b - a))
+        sigma[lvl] = smallest_singular_value(block)
+    Jbar = Ld @ (Qt.T @ L.T)
+    Lam = Ld_inv.T @ Ld_inv
+    Lt = L.T.copy()
+    Qt_Ldinv = Qt @ Ld_inv
+    Jbar_inv = solve_upper(Lt, Qt_Ldinv)
+    Lb_inv = solve_lower(Lb, np.eye(n))
+    T = Ld @ Lb_inv
+    A_inv = solve_upper(Lt, Qt @ Lb_inv)
+    return Jbar, Lam, Jbar_inv, T, A_inv, sigma
+
+
+@jit
+def compact_torque_kernel(CD, g, zeta, A, A_dot, Jbar, Jbar_dot, Jbar_inv, Lam, T, A_inv, offsets,
+                          xd_des, xdd_des, x_err, K, D):
+    """Compact torque law (CONTROLLER.md §3, recommended form), written with J̄ᵀM̄ = M J̄⁻¹:
+
+        τ = g + (C + D)ζ + J̄ᵀ F,   F = Λ(v̇^d − J̄̇ζ) − bd(μ + δ) ṽ − D_K ẋ̃ − K x̃
+
+    with ẋ̃ = Aζ − ẋ^d, ṽ = T ẋ̃, ζ^d = A⁻¹ẋ^d and v̇^d − J̄̇ζ = T(ẍ^d − Ȧζ^d) + J̄̇(ζ^d − ζ) (from
+    v^d = Tẋ^d, v̇^d = Tẍ^d + Ṫẋ^d, Ṫ = (J̄̇ − TȦ)A⁻¹, §4a). The diagonal blocks are
+    μ_ii + δ_ii = Z_iᵀ(C + D)Z_i − Λ_i(J̄̇ Z)_ii with Z = J̄⁻¹ (since J̄_i M⁻¹ = Λ_i⁻¹ Z_iᵀ).
+
+    Returns (τ, F, ẋ̃, ṽ).
+    """
+    n = zeta.shape[0]
+    r = offsets.shape[0] - 1
+    xd_err = A @ zeta - xd_des
+    v_err = T @ xd_err
+    zeta_des = A_inv @ xd_des
+    acc = T @ (xdd_des - A_dot @ zeta_des) + Jbar_dot @ (zeta_des - zeta)
+    Y = Jbar_dot @ Jbar_inv
+    F = Lam @ acc - D @ xd_err - K @ x_err
+    for lvl in range(r):
+        a, b = offsets[lvl], offsets[lvl + 1]
+        Zi = Jbar_inv[:, a:b].copy()
+        Bi = Zi.T @ (CD @ Zi) - Lam[a:b, a:b].copy() @ Y[a:b, a:b].copy()
+        F[a:b] -= Bi @ v_err[a:b].copy()
+    tau = g + CD @ zeta + Jbar.T @ F
+    return tau, F, xd_err, v_err
+
+
+def extended_jacobian(M: np.ndarray, jacobians) -> tuple[np.ndarray, list[np.ndarray]]:
+    """J̄ = [J̄_1; …; J̄_r] (J̄_i = J_i N_iᵀ) and the level inertias Λ_i, by Cholesky + QR (CONTROLLER.md §5).
+
+    ``jacobians`` is the list of task Jacobians in priority order; their stacked dimension must be nv.
+    """
+    dec = decompose(M, jacobians)
+    return dec.Jbar, dec.Lambdas
+
+
+@dataclass(frozen=True)
+class Decomposition:
+    """The quantities §5 gives for one configuration."""
+
+    offsets: np.ndarray  # level start indices (r + 1)
+    A: np.ndarray  # stacked task Jacobian J^aug_r
+    Jbar: np.ndarray  # extended Jacobian
+    Lam: np.ndarray  # blkdiag(Λ_i) = M̄
+    Jbar_inv: np.ndarray  # J̄⁻¹ = [J̄_1^{M+} … J̄_r^{M+}]
+    T: np.ndarray  # J̄ A⁻¹, unit lower block-triangular
+    A_inv: np.ndarray
+    sigma_min: np.ndarray  # σ_min(L_ii) per level
+
+    @property
+    def Lambdas(self) -> list[np.ndarray]:
+        o = self.offsets
+        return [self.Lam[o[i]:o[i + 1], o[i]:o[i + 1]].copy() for i in range(len(o) - 1)]
+
+
+def _stack(M: np.ndarray, jacobians) -> tuple[np.ndarray, np.ndarray]:
+    jacobians = [np.atleast_2d(np.asarray(J, dtype=float)) for J in jacobians]
+    A = np.ascontiguousarray(np.vstack(jacobians))
+    n = M.shape[0]
+    if A.shape != (n, n):
+        raise ValueError(
+            f"the stacked task dimension {A.shape[0]} must equal the number of DOF {n} (the paper's Assumption 1); "
+            f"level dimensions {[J.shape[0] for J in jacobians]}"
+        )
+    return A, level_offsets([J.shape[0] for J in jacobians])
+
+
+def decompose(M: np.ndarray, jacobians) -> Decomposition:
+    """All of §5 for the hierarchy ``jacobians`` (priority order) at mass matrix ``M``."""
+    M = np.ascontiguousarray(M, dtype=float)
+    A, offsets = _stack(M, jacobians)
+    Jbar, Lam, Jbar_inv, T, A_inv, sigma = decompose_kernel(M, A, offsets)
+    return Decomposition(offsets, A, Jbar, Lam, Jbar_inv, T, A_inv, sigma)
+
+
+def compact_torque(dec: Decomposition, C, D, g, zeta, A_dot, Jbar_dot, xd_des, xdd_des, x_err, K, D_K):
+    """τ of the compact law for a decomposition; ``K`` and ``D_K`` are block-diagonal n × n matrices.
+    Returns (τ, F, ẋ̃, ṽ)."""
+    f = lambda x: np.ascontiguousarray(x, dtype=float)  # noqa: E731
+    return compact_torque_kernel(
+        f(np.asarray(C) + np.asarray(D)), f(g), f(zeta), dec.A, f(A_dot), dec.Jbar, f(Jbar_dot), dec.Jbar_inv,
+        dec.Lam, dec.T, dec.A_inv, dec.offsets, f(xd_des), f(xdd_des), f(x_err), f(K), f(D_K),
+    )
+
+
+# ----------------------------------------------------------------------------------------------------------------
+# textbook reference (explicit inverses and projectors): tests and benchmark baseline only
+# ----------------------------------------------------------------------------------------------------------------
+def textbook_extended_jacobian(M, jacobians):
+    """J̄_i = J_i N_iᵀ with N_i = I − J^augᵀ_{i−1}(J^{aug,M+}_{i−1})ᵀ (eq. 10), Λ_i = (J̄_i M⁻¹ J̄_iᵀ)⁻¹ and
+    Γ_i = J_i J^{aug,M+}_{i−1} (CONTROLLER.md §2), all with explicit inverses."""
+    n = M.shape[0]
+    Minv = np.linalg.inv(M)
+    rows, lambdas, gammas = [], [], []
+    for i, Ji in enumerate(jacobians):
+        Ji = np.atleast_2d(Ji)
+        if i == 0:
+            N = np.eye(n)
+            gammas.append(np.zeros((Ji.shape[0], 0)))
+        else:
+            Aug = np.vstack(jacobians[:i])
+            Aug_pinv = Minv @ Aug.T @ np.linalg.inv(Aug @ Minv @ Aug.T)
+            N = np.eye(n) - Aug.T @ Aug_pinv.T
+            gammas.append(Ji @ Aug_pinv)
+        Jb = Ji @ N.T
+        rows.append(Jb)
+        lambdas.append(np.linalg.inv(Jb @ Minv @ Jb.T))
+    return np.vstack(rows), lambdas, gammas
+
+
+def textbook_torque(M, C, D, g, zeta, jacobians, Jbar_dot, Gamma_dots, xd_des, xdd_des, x_err, K_blocks, D_blocks):
+    """τ = g + τ_μ + τ_δ + Σ_i N_i J_iᵀ F_i (eq. 14 corrected: J̄_iᵀF_i = N_iJ_iᵀF_i), with
+    F_i = Λ_iẍ_i^d + (μ_ii+δ_ii)ẋ_i^d − D_iẋ̃_i − K_ix̃_i + γ_i[ẍ^{aug,d}_{i−1}; ẋ^{aug,d}_{i−1}] (eq. 16 corrected),
+    γ_i = −[Λ_iΓ_i, Λ_iΓ̇_i + (μ_ii+δ_ii)Γ_i], μ = J̄⁻ᵀ(C − MJ̄⁻¹J̄̇)J̄⁻¹, δ = J̄⁻ᵀDJ̄⁻¹ (eq. 13),
+    τ_μ = J̄ᵀ off(μ) v, τ_δ = J̄ᵀ off(δ) v. Explicit inverses throughout."""
+    Jbar, lambdas, gammas = textbook_extended_jacobian(M, jacobians)
+    dims = [np.atleast_2d(J).shape[0] for J in jacobians]
+    o = level_offsets(dims)
+    Jbar_inv = np.linalg.inv(Jbar)
+    mu = Jbar_inv.T @ (C - M @ Jbar_inv @ Jbar_dot) @ Jbar_inv
+    delta = Jbar_inv.T @ D @ Jbar_inv
+    v = Jbar @ zeta
+    A = np.vstack(jacobians)
+    xd = A @ zeta
+    md = mu + delta
+    off = md.copy()
+    for i in range(len(dims)):
+        off[o[i]:o[i + 1], o[i]:o[i + 1]] = 0.0
+    tau = g + Jbar.T @ (off @ v)
+    for i in range(len(dims)):
+        s = slice(o[i], o[i + 1])
+        Lam_i, md_i = lambdas[i], md[s, s]
+        F = Lam_i @ xdd_des[s] + md_i @ xd_des[s] - D_blocks[i] @ (xd[s] - xd_des[s]) - K_blocks[i] @ x_err[s]
+        if i > 0:
+            higher = slice(0, o[i])
+            F -= Lam_i @ gammas[i] @ xdd_des[higher] + (Lam_i @ Gamma_dots[i] + md_i @ gammas[i]) @ xd_des[higher]
+        tau = tau + Jbar[s].T @ F
+    return tau

@@ -1,0 +1,57 @@
+"""The task interface: a name, a dimension, a value, an error, a Jacobian and J̇ζ.
+
+A task maps the configuration to x = f(ξ) ∈ R^m with ẋ = J(ξ)ζ and ẍ = Jζ̇ + J̇ζ (the paper's eqs. 5-7,
+with J built directly in ζ, CONTROLLER.md §1). Task names key the log channels.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from uvms.model.vehicle import VehicleModel
+
+
+@dataclass(frozen=True)
+class TaskReference:
+    """Desired task trajectory at one instant: x^d (None: no position error, K must be 0), ẋ^d, ẍ^d."""
+
+    position: np.ndarray | None = None
+    velocity: np.ndarray | None = None
+    acceleration: np.ndarray | None = None
+
+
+@dataclass(eq=False)
+class Task(ABC):
+    """Base class of every task. Subclasses set ``name`` and ``dim`` and implement the kinematics."""
+
+    name: str = field(default="task")
+
+    @property
+    @abstractmethod
+    def dim(self) -> int:
+        """Task dimension m."""
+
+    @abstractmethod
+    def value(self, model: VehicleModel, q: np.ndarray) -> np.ndarray:
+        """x = f(ξ) (for tasks whose value lives on a manifold: a local coordinate, see the subclass)."""
+
+    @abstractmethod
+    def jacobian(self, model: VehicleModel, q: np.ndarray) -> np.ndarray:
+        """J (m × nv) with ẋ = J ζ."""
+
+    @abstractmethod
+    def jdot_zeta(self, model: VehicleModel, q: np.ndarray, zeta: np.ndarray) -> np.ndarray:
+        """J̇ζ (m): the task acceleration at ζ̇ = 0."""
+
+    def error(self, model: VehicleModel, q: np.ndarray, reference: TaskReference | None) -> np.ndarray:
+        """x̃ = x − x^d (CONTROLLER.md §3: this sign, or −K x̃ destabilizes); zero without a position reference."""
+        if reference is None or reference.position is None:
+            return np.zeros(self.dim)
+        return self.value(model, q) - np.asarray(reference.position, dtype=float)
+
+    def __repr__(self) -> str:
+        params = ", ".join(f"{k}={v!r}" for k, v in vars(self).items() if not k.startswith("_"))
+        return f"{type(self).__name__}({params})"
