@@ -208,3 +208,16 @@ def _pack(model: VehicleModel) -> tuple[np.ndarray, np.ndarray]:
     fm.setflags(write=False)
     im.setflags(write=False)
     return fm, im
+
+
+def with_parameter_errors(model: VehicleModel, *, added_mass: float = 0.0, damping: float = 0.0,
+                          mass: float = 0.0) -> VehicleModel:
+    """The same vehicle with relative errors on its parameters, e.g. for a controller model that is not exact:
+    added mass × (1 + added_mass), linear damping × (1 + damping), mass and rigid-body inertia × (1 + mass)."""
+    links = tuple(
+        replace(link, added_mass=link.added_mass * (1.0 + added_mass),
+                linear_damping=link.linear_damping * (1.0 + damping), mass_kg=link.mass_kg * (1.0 + mass),
+                rigid_inertia=link.rigid_inertia * (1.0 + mass), inertia_cog_kg_m2=link.inertia_cog_kg_m2 * (1.0 + mass))
+        for link in model.description.links
+    )
+    return replace(model, description=replace(model.description, links=links))

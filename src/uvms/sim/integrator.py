@@ -115,3 +115,23 @@ def simulate_free(model: VehicleModel, q, zeta, tau, dt: float, n_steps: int) ->
     fm, im = model.arrays
     return rk4_rollout_kernel(fm, im, np.asarray(q, float), np.asarray(zeta, float), np.asarray(tau, float),
                               float(dt), int(n_steps))
+
+
+@jit
+def rk4_rollout_path_kernel(fm, im, q, zeta, tau, dt, n_steps):
+    """Like :func:`rk4_rollout_kernel`, and also returns the base position after every step (n_steps, 3)."""
+    mdl = unpack(fm, im)
+    vc = current(fm)
+    ws = rk4_workspace(im[0], zeta.shape[0])
+    path = np.empty((n_steps, 3))
+    for k in range(n_steps):
+        q, zeta = rk4_into(mdl, im[2], vc, ws, q, zeta, tau, dt)
+        path[k] = q[0:3]
+    return q, zeta, path
+
+
+def simulate_path(model: VehicleModel, q, zeta, tau, dt: float, n_steps: int):
+    """(q, ζ, base positions after each step) of an ``n_steps`` RK4 rollout under a constant generalized force."""
+    fm, im = model.arrays
+    return rk4_rollout_path_kernel(fm, im, np.asarray(q, float), np.asarray(zeta, float), np.asarray(tau, float),
+                                   float(dt), int(n_steps))

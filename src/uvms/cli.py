@@ -1,0 +1,133 @@
+"""The ``uvms`` command: ``dock``, ``describe``, ``dmin``, ``sweep``.
+
+Errors in the input (a bad config value, an unknown key, a missing file) print one clear line naming the field
+and exit with status 2; a run that fails still writes its complete folder and exits with status 1.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from datetime import datetime
+from pathlib import Path
+
+from uvms.errors import ConfigError
+
+
+def _describe(args) -> int:
+    from uvms.model.describe import describe_vehicle
+
+    print(describe_vehicle(args.vehicle))
+    return 0
+
+
+def _scenario(args):
+    from uvms.scenarios.config import load_scenario
+
+    overrides = list(args.set or [])
+    if getattr(args, "seed", None) is not None:
+        overrides.append(f"simulation.seed={args.seed}")
+    return load_scenario(args.config, overrides)
+
+
+def _dock(args) -> int:
+    from uvms.scenarios.run import run_docking
+
+    config = _scenario(args)
+    out = Path(args.out) if args.out else Path("runs") / f"dock-{datetime.now():%Y%m%d-%H%M%S}"
+    if not args.quiet:
+        print(f"uvms dock: {config.name}, {config.simulation.duration_s:g} s simulated, "
+              f"activation {config.controller.activation!r}, writing {out}", flush=True)
+    result = run_docking(config, out, progress=not args.quiet, animation=not args.no_animation)
+    s = result.summary
+    if not args.quiet:
+        print(_summary_table(s))
+        print(f"run folder: {out}")
+    if s["status"] != "ok":
+        print(f"uvms dock: run failed: {s['reason']}", file=sys.stderr)
+        return 1
+    return 0
+
+
+def _summary_table(s: dict) -> str:
+    keys = ["status", "reason", "docked", "docking_time_s", "final_feature_error", "final_position_error_m",
+            "final_attitude_error_deg", "min_obstacle_distance_m", "obstacle_radius_m", "d_min_m",
+            "obstacle_activations", "excluded_joint_switches", "max_thrust_N", "max_joint_torque_Nm",
+            "saturated_fraction", "sim_time_s", "wall_time_s", "real_time_factor"]
+    rows = []
+    for k in keys:
+        v = s.get(k)
+        if isinstance(v, float):
+            v = f"{v:.4g}"
+        rows.append(f"  {k:<26} {v}")
+    return "\n".join(rows)
+
+
+def _dmin(args) -> int:
+    from uvms.analysis.safezone import estimate_d_min
+
+    config = _scenario(args)
+    estimate = estimate_d_min(config, n_samples=args.samples)
+    print(estimate.report())
+    if config.obstacle.d_min_m is not None:
+        print(f"  (the scenario sets obstacle.d_min_m = {config.obstacle.d_min_m:.3f} m explicitly)")
+    return 0
+
+
+def _sweep(args) -> int:
+    from uvms.batch.cli import run_sweep_command
+
+    return run_sweep_command(args)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="uvms", description="Underwater vehicle-manipulator systems: "
+                                     "dynamics, hierarchical compliance control, visual-servo docking.")
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    p = sub.add_parser("describe", help="print a vehicle: links, masses, volumes, added masses, thrusters, limits")
+    p.add_argument("vehicle", nargs="?", default="aiauv", help="built-in vehicle name or vehicle TOML (default aiauv)")
+    p.set_defaults(func=_describe)
+
+    def scenario_args(p):
+        p.add_argument("--config", help="scenario TOML (default: the packaged docking scenario)")
+        p.add_argument("--set", action="append", metavar="KEY=VALUE",
+                       help="override a scenario key, VALUE in TOML syntax (repeatable)")
+        p.add_argument("--seed", type=int, help="simulation.seed")
+
+    p = sub.add_parser("dock", help="run the docking scenario and write a run folder")
+    scenario_args(p)
+    p.add_argument("--out", help="run folder (default runs/dock-<timestamp>)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar, no summary")
+    p.add_argument("--no-animation", action="store_true", help="skip the animation (faster)")
+    p.set_defaults(func=_dock)
+
+    p = sub.add_parser("dmin", help="estimate the obstacle safe-zone bound d_min (eq. 25)")
+    scenario_args(p)
+    p.add_argument("--samples", type=int, default=256, help="sampled configurations of the envelope")
+    p.set_defaults(func=_dmin)
+
+    p = sub.add_parser("sweep", help="Monte Carlo sweep of the docking scenario")
+    scenario_args(p)
+    p.add_argument("--runs", type=int, required=True, help="number of runs")
+    p.add_argument("--out", required=True, help="sweep folder")
+    p.add_argument("--vary", action="append", metavar="KEY=DIST",
+                   help="uniform(a,b), normal(m,s) or a list [a, b, ...] for a scenario key (repeatable)")
+    p.add_argument("--workers", type=int, help="local Dask workers (default: the number of cores)")
+    p.add_argument("--scheduler", help="address of an existing Dask scheduler, e.g. tcp://host:8786")
+    p.set_defaults(func=_sweep)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return args.func(args)
+    except ConfigError as exc:
+        print(f"uvms {args.command}: configuration error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,281 @@
+"""Set-based tasks in the hierarchical compliance controller (the paper's Section IV and V-C/V-D).
+
+Set-based tasks are "emulated" by activating regular tasks: a scalar task σ with safe set [σ_min, σ_max] enters
+the **top** of the hierarchy when its absence would take σ out of the extended tangent cone (eq. 18), decided
+from the acceleration prior (Algorithm 1, :mod:`uvms.control.activation`). Several set tasks coexist: the
+modes (combinations of active set tasks) are tried in priority order and the first one in which every inactive
+set task may stay inactive is applied (Moe et al. 2016).
+
+Assumption 1 (Σm_i = nv) is kept by the joint task giving up one joint per active set task:
+k = argmin_i |θ_i − θ_C,i| (eq. 26) with the hysteresis θ_δ of eq. 28, chosen only among joints that keep the
+hierarchy non-singular (the s_k test of CONTROLLER.md §7: the higher levels restricted to the base and the
+dropped joints must be invertible).
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from uvms import dynamics
+from uvms.control.activation import PaperPolicy, SetTaskState, smoothstep
+from uvms.control.controller import ControlOutput, HierarchicalComplianceController, Level
+from uvms.control.tasks.base import Task, TaskReference
+from uvms.control.tasks.joints import JointTask
+from uvms.errors import ConfigError, SingularityError
+from uvms.model.vehicle import VehicleModel
+
+
+@dataclass(eq=False)
+class SetBasedTask:
+    """A scalar task with a safe set [lower, upper] and the impedance it gets while active."""
+
+    task: Task
+    lower: float = -math.inf
+    upper: float = math.inf
+    stiffness: float = 100.0  # K while active [N/m]
+    damping: float = 200.0  # D while active [N s/m]
+
+    def __post_init__(self):
+        if self.task.dim != 1:
+            raise ConfigError("set_tasks", f"task {self.task.name!r} has dimension {self.task.dim}", "scalar tasks")
+        if not self.lower < self.upper:
+            raise ConfigError(f"set_tasks.{self.task.name}", f"empty safe set [{self.lower}, {self.upper}]",
+                              "lower < upper")
+
+    @property
+    def name(self) -> str:
+        return self.task.name
+
+
+@dataclass(frozen=True)
+class SetBasedOutput:
+    """τ applied and what the set-based layer decided."""
+
+    tau: np.ndarray  # applied generalized force (blended while a smooth switch is in progress)
+    control: ControlOutput  # output of the applied mode's hierarchy
+    active: tuple[str, ...]  # active set tasks (top of the hierarchy, in this order)
+    excluded_joints: tuple[int, ...]  # joints the joint task gave up (0-based)
+    sigma: dict  # σ per set task
+    sigma_dot: dict  # σ̇ per set task
+    sigma_ddot_prior: dict  # σ̈ under the torque of the mode without the task
+    blend: float = 1.0  # α of the torque blend (1: no blend in progress)
+    switched: bool = False  # the mode changed at this step
+
+
+@dataclass(eq=False)
+class SetBasedController:
+    """Hierarchical compliance controller with set-based tasks and joint swapping.
+
+    ``levels`` are the regular levels in priority order; one of them, named ``joint_task``, is a
+    :class:`JointTask` that gives up one joint per active set task. ``set_tasks`` are in priority order.
+    The joint task's reference (``references[joint_task].position``, θ_C of its joints) drives eq. 26.
+    """
+
+    model: VehicleModel
+    levels: Sequence[Level]
+    set_tasks: Sequence[SetBasedTask]
+    policy: object = field(default_factory=PaperPolicy)
+    joint_task: str = "joints"
+    theta_delta_rad: float = 0.05  # θ_δ of eq. 28
+    swap_tolerance: float = 1e-3  # |s_k| (normalized) below which joint k may not be dropped
+    singular_value_bound: float = 1e-6
+    on_singularity: str = "raise"
+    fd_step: float = 1e-6
+
+    def __post_init__(self):
+        self.levels = tuple(self.levels)
+        self.set_tasks = tuple(self.set_tasks)
+        names = [lv.name for lv in self.levels]
+        if self.joint_task not in names:
+            raise ConfigError("joint_task", f"no level named {self.joint_task!r}", f"one of {names}")
+        self._joint_level = names.index(self.joint_task)
+        joints = self.levels[self._joint_level].task
+        if not isinstance(joints, JointTask):
+            raise ConfigError("joint_task", f"level {self.joint_task!r} is not a JointTask", "a JointTask level")
+        if len(self.set_tasks) > joints.dim:
+            raise ConfigError("set_tasks", "more set tasks than joints to give up", f"at most {joints.dim}")
+        self._controllers: dict = {}
+        self.reset()
+
+    # --- state ------------------------------------------------------------------------------------------------
+    def reset(self):
+        """Forget the mode, the excluded joints, switch times and any blend in progress."""
+        self._active: tuple[int, ...] = ()
+        self._excluded: tuple[int, ...] = ()
+        self._switch_time = {i: -math.inf for i in range(len(self.set_tasks))}
+        self._blend_from: tuple | None = None  # (mode key, start time)
+
+    # --- hierarchies per mode -----------------------------------------------------------------------------------
+    def controller_for(self, active: tuple[int, ...], excluded: tuple[int, ...]) -> HierarchicalComplianceController:
+        """The hierarchy of one mode: active set tasks on top, the joint task without the excluded joints."""
+        key = (active, excluded)
+        ctl = self._controllers.get(key)
+        if ctl is None:
+            top = [Level(self.set_tasks[i].task, self.set_tasks[i].stiffness, self.set_tasks[i].damping)
+                   for i in active]
+            regular = list(self.levels)
+            jl = regular[self._joint_level]
+            reduced = jl.task
+            for k in excluded:
+                reduced = reduced.without(k)
+            dims = reduced.dim
+            select = [jl.task.joints.index(j) for j in reduced.joints]
+            stiffness, damping = (_sub_gain(g, select, jl.task.dim) for g in (jl.stiffness, jl.damping))
+            regular[self._joint_level] = Level(reduced, stiffness, damping)
+            assert dims == jl.task.dim - len(excluded)
+            ctl = HierarchicalComplianceController(
+                self.model, top + regular, singular_value_bound=self.singular_value_bound,
+                on_singularity=self.on_singularity, fd_step=self.fd_step)
+            self._controllers[key] = ctl
+        return ctl
+
+    def _references(self, active, excluded, sigma, references):
+        refs = dict(references or {})
+        for i in active:
+            st = self.set_tasks[i]
+            refs[st.name] = TaskReference(position=np.array([self.policy.setpoint(st.lower, st.upper, sigma[i])]),
+                                          velocity=np.zeros(1), acceleration=np.zeros(1))
+        jt = self.levels[self._joint_level].task
+        ref = refs.get(self.joint_task)
+        if ref is not None and excluded:
+            keep = [jt.joints.index(j) for j in jt.joints if j not in excluded]
+            sub = lambda x: None if x is None else np.asarray(x)[keep]  # noqa: E731
+            refs[self.joint_task] = TaskReference(sub(ref.position), sub(ref.velocity), sub(ref.acceleration))
+        return refs
+
+    # --- joint swap (eqs. 26-28) ------------------------------------------------------------------------------
+    def _swap_valid(self, q, active, excluded) -> bool:
+        """The s_k test: the levels above the joint task, restricted to the base and the dropped joints, must
+        be invertible (otherwise the active hierarchy is algorithmically singular, CONTROLLER.md §7)."""
+        rows = [self.set_tasks[i].task.jacobian(self.model, q) for i in active]
+        rows += [lv.task.jacobian(self.model, q) for lv in self.levels[:self._joint_level]]
+        rows += [lv.task.jacobian(self.model, q) for lv in self.levels[self._joint_level + 1:]]
+        top = np.vstack(rows)
+        cols = list(range(6)) + [6 + k for k in excluded]
+        if top.shape[0] != len(cols):
+            return True  # the partition is not the paper's; leave the check to σ_min of the hierarchy
+        S = top[:, cols] / np.linalg.norm(top[:, cols], axis=0, keepdims=True).clip(1e-300)
+        return abs(np.linalg.det(S)) > self.swap_tolerance
+
+    def _choose_excluded(self, q, active, theta_C) -> tuple[int, ...]:
+        jt = self.levels[self._joint_level].task
+        theta = np.asarray(q)[7 + np.array(jt.joints)]
+        distance = dict(zip(jt.joints, np.abs(theta - theta_C)))
+        chosen: list[int] = []
+        previous = list(self._excluded)
+        for slot in range(len(active)):
+            candidates = [j for j in sorted(distance, key=distance.get) if j not in chosen]
+            valid = [j for j in candidates if self._swap_valid(q, active[:slot + 1], tuple(chosen + [j]))]
+            if not valid:
+                valid = candidates
+            pick = valid[0]
+            if slot < len(previous) and previous[slot] in valid:
+                kp = previous[slot]
+                others = [distance[j] for j in valid if j != kp]
+                # eq. 28: leave k_p only if it is farther than θ_δ beyond the best other joint
+                if not others or distance[kp] <= self.theta_delta_rad + min(others):
+                    pick = kp
+            chosen.append(pick)
+        return tuple(chosen)
+
+    # --- one step ----------------------------------------------------------------------------------------------
+    def _set_kinematics(self, q, zeta):
+        sig, sd, jd = [], [], []
+        for st in self.set_tasks:
+            J = st.task.jacobian(self.model, q)
+            sig.append(float(st.task.value(self.model, q)[0]))
+            sd.append(float(J[0] @ zeta))
+            jd.append((J[0], float(st.task.jdot_zeta(self.model, q, zeta)[0])))
+        return sig, sd, jd
+
+    def _mode(self, t, q, zeta, active, references, sigma, theta_C):
+        excluded = self._choose_excluded(q, active, theta_C) if active else ()
+        ctl = self.controller_for(active, excluded)
+        out = ctl.compute(t, q, zeta, self._references(active, excluded, sigma, references))
+        return excluded, out
+
+    def compute(self, t: float, q, zeta, references: Mapping[str, TaskReference] | None = None) -> SetBasedOutput:
+        q = np.ascontiguousarray(q, dtype=float)
+        zeta = np.ascontiguousarray(zeta, dtype=float)
+        sigma, sigma_dot, jac = self._set_kinematics(q, zeta)
+        jt = self.levels[self._joint_level].task
+        ref = (references or {}).get(self.joint_task)
+        theta_C = (np.asarray(ref.position, dtype=float) if ref is not None and ref.position is not None
+                   else np.asarray(q)[7 + np.array(jt.joints)])
+        n = len(self.set_tasks)
+        modes = [m for size in range(n + 1) for m in itertools.combinations(range(n), size)]
+        prior = {}
+        chosen = None
+        cache = {}
+        for mode in modes:
+            try:
+                excluded, out = self._mode(t, q, zeta, mode, references, sigma, theta_C)
+            except SingularityError:
+                if mode == modes[-1]:
+                    raise
+                continue
+            cache[mode] = (excluded, out)
+            zeta_dot = dynamics.forward_dynamics(self.model, q, zeta, out.tau)
+            ok = True
+            for i in range(n):
+                if i in mode:
+                    continue
+                J, jdz = jac[i]
+                sdd = float(J @ zeta_dot + jdz)
+                if mode == ():
+                    prior[self.set_tasks[i].name] = sdd
+                state = SetTaskState(sigma[i], sigma_dot[i], sdd, i in self._active,
+                                     t - self._switch_time[i])
+                if not self.policy.may_be_inactive(state, self.set_tasks[i].lower, self.set_tasks[i].upper):
+                    ok = False
+                    break
+            if ok:
+                chosen = mode
+                break
+        if chosen is None:
+            chosen = modes[-1]
+        excluded, out = cache[chosen]
+        switched = chosen != self._active
+        if switched:
+            for i in set(chosen) ^ set(self._active):
+                self._switch_time[i] = t
+            if self.policy.blend_time_s > 0.0:
+                self._blend_from = ((self._active, self._excluded), t)
+        tau = out.tau
+        alpha = 1.0
+        if self._blend_from is not None:
+            (old_active, old_excluded), t0 = self._blend_from
+            alpha = smoothstep((t - t0) / self.policy.blend_time_s)
+            if alpha >= 1.0:
+                self._blend_from = None
+            else:
+                old = cache.get(old_active)
+                if old is None or old[0] != old_excluded:
+                    old_ctl = self.controller_for(old_active, old_excluded)
+                    old_out = old_ctl.compute(t, q, zeta, self._references(old_active, old_excluded, sigma, references))
+                else:
+                    old_out = old[1]
+                tau = (1.0 - alpha) * old_out.tau + alpha * out.tau
+        self._active = chosen
+        self._excluded = excluded
+        names = [st.name for st in self.set_tasks]
+        return SetBasedOutput(
+            tau=tau, control=out, active=tuple(names[i] for i in chosen), excluded_joints=excluded,
+            sigma=dict(zip(names, sigma)), sigma_dot=dict(zip(names, sigma_dot)), sigma_ddot_prior=prior,
+            blend=alpha, switched=switched,
+        )
+
+
+def _sub_gain(gain, select: list[int], dim: int):
+    """The gain of a joint level restricted to the joints it keeps."""
+    g = np.asarray(gain, dtype=float)
+    if g.ndim == 0:
+        return float(g)
+    if g.shape == (dim,):
+        return g[select]
+    return g[np.ix_(select, select)]

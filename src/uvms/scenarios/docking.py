@@ -1,0 +1,280 @@
+"""The docking case study (the paper's Sections V-VI): build the scenario and run it.
+
+The AIAUV starts a few metres from a docking station, holds a C-shape (joint task), and is guided by IBVS of four
+markers seen by its end-effector camera (camera task, velocity reference, K_c = 0). A spherical obstacle near
+the base's path is avoided by the set-based obstacle task, which enters the top of the hierarchy through the
+acceleration-prior activation; the joint task then gives up one joint (eqs. 26-28).
+
+One control period (ZOH, ARCHITECTURE.md "data flow"): camera projects the markers → IBVS velocity ν_c and its
+filtered derivative → task references → set-based hierarchy → τ → allocation to 7 thrusters + 8 servos →
+saturation → RK4 substeps of the plant (quadratic drag, current, parameter errors by option).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from uvms import dynamics
+from uvms.actuators import FirstOrderLag, ThrusterAllocator, actuator_matrix
+from uvms.control import CameraTask, JointTask, Level, SphereDistanceTask, TaskReference
+from uvms.control.activation import make_policy
+from uvms.control.setbased import SetBasedController, SetBasedOutput, SetBasedTask
+from uvms.errors import ConfigError, DivergenceError
+from uvms.model.vehicle import VehicleModel, load_vehicle, with_parameter_errors
+from uvms.scenarios.config import ScenarioConfig
+from uvms.sim.integrator import simulate_path
+from uvms.sim.trajectory import Trajectory
+from uvms.spatial import rotation_log, rotation_to_rpy, rpy_to_quat
+from uvms.vision import IBVS, DockingStation, FilteredDerivative, PinholeCamera
+
+
+def trajectory_columns(n_joints: int, n_thrusters: int, n_markers: int) -> list[str]:
+    """The columns of ``trajectory.csv`` (units in the names)."""
+    E = Trajectory.expand
+    cols = ["t_s", "base_x_m", "base_y_m", "base_z_m", "base_roll_rad", "base_pitch_rad", "base_yaw_rad",
+            "base_qw", "base_qx", "base_qy", "base_qz"]
+    cols += E("theta", n_joints, "rad")
+    cols += ["base_u_m_s", "base_v_m_s", "base_w_m_s", "base_p_rad_s", "base_q_rad_s", "base_r_rad_s"]
+    cols += E("theta_dot", n_joints, "rad_s")
+    cols += ["camera_x_m", "camera_y_m", "camera_z_m", "camera_position_error_m", "camera_attitude_error_deg"]
+    cols += ["feature_error_norm"]
+    for i in range(n_markers):
+        cols += [f"feature_u_{i + 1}", f"feature_v_{i + 1}"]
+    cols += ["ibvs_vx_m_s", "ibvs_vy_m_s", "ibvs_vz_m_s", "ibvs_wx_rad_s", "ibvs_wy_rad_s", "ibvs_wz_rad_s"]
+    cols += ["obstacle_distance_m", "obstacle_distance_rate_m_s", "obstacle_prior_acceleration_m_s2",
+             "obstacle_task_active", "excluded_joint", "blend_alpha"]
+    cols += E("thrust", n_thrusters, "N") + E("joint_torque", n_joints, "Nm")
+    cols += ["saturated", "sigma_min_camera", "sigma_min_joints"]
+    return cols
+
+
+@dataclass(eq=False)
+class DockingSetup:
+    """Everything one docking run needs, built from a validated :class:`ScenarioConfig`."""
+
+    config: ScenarioConfig
+    plant: VehicleModel
+    control_model: VehicleModel
+    camera: PinholeCamera
+    station: DockingStation
+    controller: SetBasedController
+    allocator: ThrusterAllocator
+    ibvs: IBVS
+    obstacle: SphereDistanceTask | None
+    d_min_m: float | None
+    p_star: np.ndarray
+    Z_star: np.ndarray
+    theta_C: np.ndarray
+    q0: np.ndarray
+    zeta0: np.ndarray
+    T_world_camera_docked: np.ndarray
+    d_min_report: object = None
+    lag: FirstOrderLag | None = None
+    rng: np.random.Generator = field(default_factory=np.random.default_rng)
+
+
+def build_docking(config: ScenarioConfig) -> DockingSetup:
+    """Build the plant, the controller model, camera, station, obstacle and controller of a scenario."""
+    vc = config.vehicle
+    plant = load_vehicle(vc.name, quadratic_drag=vc.quadratic_drag, current_m_s=vc.current_m_s)
+    control_model = with_parameter_errors(
+        load_vehicle(vc.name), added_mass=vc.added_mass_error, damping=vc.damping_error, mass=vc.mass_error)
+    n = plant.n_joints
+    _check_length("initial.joint_angles_deg", config.initial.joint_angles_deg, n)
+    _check_length("controller.joint_reference_deg", config.controller.joint_reference_deg, n)
+    _check_length("controller.camera_damping", config.controller.camera_damping, 6)
+    mount = plant.description.camera
+    if mount is None:
+        raise ConfigError("vehicle.name", f"vehicle {vc.name!r} has no camera", "a vehicle with a [camera] section")
+    camera = PinholeCamera(mount.width_px, mount.height_px, mount.fx_px, mount.fy_px, mount.cx_px, mount.cy_px)
+    station = DockingStation.facing(np.array(config.dock.position_m), math.radians(config.dock.yaw_deg),
+                                    config.dock.marker_side_m)
+    standoff = config.dock.standoff_m
+    p_star = station.desired_features(camera, standoff)
+    Z_star = station.desired_depths_m(standoff)
+
+    q0 = plant.neutral_configuration()
+    q0[0:3] = config.initial.position_m
+    q0[3:7] = rpy_to_quat(*np.radians(config.initial.rpy_deg))
+    q0[7:] = np.radians(config.initial.joint_angles_deg)
+    zeta0 = np.zeros(plant.nv)
+    if config.initial.velocity is not None:
+        _check_length("initial.velocity", config.initial.velocity, plant.nv)
+        zeta0[:] = config.initial.velocity
+
+    cc = config.controller
+    theta_C = np.radians(cc.joint_reference_deg)
+    levels = [Level(CameraTask(), 0.0, np.array(cc.camera_damping)),
+              Level(JointTask(n_joints=n), cc.joint_stiffness, cc.joint_damping)]
+    obstacle, d_min, report, set_tasks = None, None, None, []
+    if config.obstacle.enabled:
+        obstacle = SphereDistanceTask(center_m=tuple(config.obstacle.center_m), radius_m=config.obstacle.radius_m)
+        d_min = config.obstacle.d_min_m
+        if d_min is None:
+            from uvms.analysis.safezone import estimate_d_min
+
+            report = estimate_d_min(config, control_model=control_model)
+            d_min = report.d_min_m
+        set_tasks = [SetBasedTask(obstacle, lower=d_min, stiffness=cc.obstacle_stiffness, damping=cc.obstacle_damping)]
+    policy_params = {}
+    if cc.activation != "paper":
+        policy_params = dict(look_ahead_s=cc.look_ahead_s, hysteresis=cc.hysteresis_m, min_dwell_s=cc.min_dwell_s)
+        if cc.activation == "smooth":
+            policy_params["blend_time_s"] = cc.blend_time_s
+    controller = SetBasedController(
+        control_model, levels, set_tasks, policy=make_policy(cc.activation, **policy_params),
+        theta_delta_rad=math.radians(cc.theta_delta_deg), singular_value_bound=cc.singular_value_bound)
+    ib = config.ibvs
+    ibvs = IBVS(gain=ib.gain, max_linear_m_s=ib.max_linear_m_s, max_angular_rad_s=ib.max_angular_rad_s, depth=ib.depth)
+    lag = None
+    if config.actuators.thruster_time_constant_s > 0.0:
+        T = np.zeros(plant.n_thrusters + n)
+        T[: plant.n_thrusters] = config.actuators.thruster_time_constant_s
+        lag = FirstOrderLag(T)
+    return DockingSetup(
+        config=config, plant=plant, control_model=control_model, camera=camera, station=station,
+        controller=controller, allocator=ThrusterAllocator(plant, config.actuators.saturation), ibvs=ibvs,
+        obstacle=obstacle, d_min_m=d_min, p_star=p_star, Z_star=Z_star, theta_C=theta_C, q0=q0, zeta0=zeta0,
+        T_world_camera_docked=station.docked_camera_pose(standoff), d_min_report=report, lag=lag,
+        rng=np.random.default_rng(config.simulation.seed),
+    )
+
+
+def _check_length(field_name: str, values, n: int) -> None:
+    if len(values) != n:
+        raise ConfigError(field_name, f"has {len(values)} entries", f"exactly {n}")
+
+
+@dataclass
+class DockingRun:
+    """The outcome of a run: the log, the final state, why it ended."""
+
+    setup: DockingSetup
+    trajectory: Trajectory
+    status: str = "ok"
+    reason: str = ""
+    t_end_s: float = 0.0
+    q: np.ndarray | None = None
+    zeta: np.ndarray | None = None
+    min_obstacle_distance_m: float = math.inf
+    obstacle_activations: int = 0
+    excluded_joint_switches: int = 0
+    saturated_steps: int = 0
+    control_steps: int = 0
+    wall_time_s: float = 0.0
+
+
+class DockingSimulation:
+    """Steps the docking scenario one control period at a time (usable from code, the CLI and sweeps)."""
+
+    def __init__(self, setup: DockingSetup):
+        self.setup = setup
+        plant = setup.plant
+        n_markers = setup.station.n_markers
+        self.trajectory = Trajectory(trajectory_columns(plant.n_joints, plant.n_thrusters, n_markers))
+        self.derivative = FilteredDerivative(setup.config.ibvs.derivative_tau_s)
+        self.markers_world = setup.station.markers_world()
+        self.run = DockingRun(setup, self.trajectory, q=setup.q0.copy(), zeta=setup.zeta0.copy())
+        self._previous_active = False
+        self._previous_excluded = 0
+        self.setup.controller.reset()
+        if setup.lag is not None:
+            setup.lag.reset()
+
+    def step(self, t: float) -> None:
+        """One control period starting at time t: sense, control, allocate, integrate, log."""
+        s, run = self.setup, self.run
+        cfg = s.config
+        q, zeta = run.q, run.zeta
+        T_wc = dynamics.frame_pose(s.plant, q, "camera")
+        obs = s.camera.observe(T_wc, self.markers_world, t=t, margin_px=cfg.camera.margin_px)
+        p = obs.features
+        if cfg.camera.pixel_noise_px > 0.0:
+            p = s.camera.add_pixel_noise(obs.normalized, cfg.camera.pixel_noise_px, s.rng).reshape(-1)
+        nu_c = s.ibvs.velocity(p, s.p_star, obs.depth_m, s.Z_star)
+        nu_c_dot = self.derivative.update(t, nu_c)
+        refs = {"camera": TaskReference(velocity=nu_c, acceleration=nu_c_dot),
+                "joints": TaskReference(position=s.theta_C, velocity=np.zeros(len(s.theta_C)),
+                                        acceleration=np.zeros(len(s.theta_C)))}
+        out: SetBasedOutput = s.controller.compute(t, q, zeta, refs)
+        if out.switched:
+            self.derivative.reset()
+        alloc = s.allocator.allocate(q, out.tau)
+        u = alloc.u if s.lag is None else s.lag.step(alloc.u, cfg.control_period_s)
+        tau_applied = alloc.tau_applied if s.lag is None else actuator_matrix(s.plant, q) @ u
+        active = bool(out.active)
+        excluded = out.excluded_joints[0] + 1 if out.excluded_joints else 0
+        run.obstacle_activations += int(active and not self._previous_active)
+        run.excluded_joint_switches += int(excluded != self._previous_excluded and excluded != 0
+                                           and self._previous_excluded != 0)
+        self._previous_active, self._previous_excluded = active, excluded
+        run.saturated_steps += int(alloc.any_saturated)
+        run.control_steps += 1
+        self._log(t, q, zeta, T_wc, p, nu_c, out, u, alloc.any_saturated, active, excluded)
+        q_next, zeta_next, path = simulate_path(s.plant, q, zeta, tau_applied, cfg.simulation.dt_s, cfg.substeps)
+        if s.obstacle is not None:
+            d = np.linalg.norm(path - np.asarray(s.obstacle.center_m), axis=1).min()
+            run.min_obstacle_distance_m = min(run.min_obstacle_distance_m, float(d),
+                                              float(np.linalg.norm(q[0:3] - np.asarray(s.obstacle.center_m))))
+        self._check_divergence(t + cfg.control_period_s, q_next, zeta_next)
+        run.q, run.zeta = q_next, zeta_next
+        run.t_end_s = t + cfg.control_period_s
+
+    def _check_divergence(self, t, q, zeta):
+        sim = self.setup.config.simulation
+        if not (np.all(np.isfinite(q)) and np.all(np.isfinite(zeta))):
+            raise DivergenceError(f"t = {t:.3f} s: the state is not finite; lower simulation.dt_s")
+        speed = float(np.linalg.norm(zeta[0:3]))
+        rate = float(np.abs(zeta[3:]).max())
+        if speed > sim.max_speed_m_s or rate > sim.max_rate_rad_s:
+            raise DivergenceError(
+                f"t = {t:.3f} s: the simulation diverged (base speed {speed:.3g} m/s, largest rate {rate:.3g} rad/s; "
+                f"limits simulation.max_speed_m_s = {sim.max_speed_m_s}, max_rate_rad_s = {sim.max_rate_rad_s})")
+
+    def camera_errors(self, T_wc) -> tuple[float, float]:
+        T_d = self.setup.T_world_camera_docked
+        pos = float(np.linalg.norm(T_wc[:3, 3] - T_d[:3, 3]))
+        att = float(np.degrees(np.linalg.norm(rotation_log(T_d[:3, :3].T @ T_wc[:3, :3]))))
+        return pos, att
+
+    def _log(self, t, q, zeta, T_wc, p, nu_c, out: SetBasedOutput, u, saturated, active, excluded):
+        s = self.setup
+        n, nt = s.plant.n_joints, s.plant.n_thrusters
+        R = dynamics.frame_pose(s.plant, q, "base")[:3, :3]
+        rpy = rotation_to_rpy(R)
+        pos_err, att_err = self.camera_errors(T_wc)
+        row = {"t_s": t, "base_x_m": q[0], "base_y_m": q[1], "base_z_m": q[2], "base_roll_rad": rpy[0],
+               "base_pitch_rad": rpy[1], "base_yaw_rad": rpy[2], "base_qw": q[3], "base_qx": q[4], "base_qy": q[5],
+               "base_qz": q[6], "camera_x_m": T_wc[0, 3], "camera_y_m": T_wc[1, 3], "camera_z_m": T_wc[2, 3],
+               "camera_position_error_m": pos_err, "camera_attitude_error_deg": att_err,
+               "feature_error_norm": float(np.linalg.norm(p - s.p_star))}
+        for k, name in enumerate(("base_u_m_s", "base_v_m_s", "base_w_m_s", "base_p_rad_s", "base_q_rad_s",
+                                  "base_r_rad_s")):
+            row[name] = zeta[k]
+        for j in range(n):
+            row[f"theta_{j + 1}_rad"] = q[7 + j]
+            row[f"theta_dot_{j + 1}_rad_s"] = zeta[6 + j]
+            row[f"joint_torque_{j + 1}_Nm"] = u[nt + j]
+        for k in range(nt):
+            row[f"thrust_{k + 1}_N"] = u[k]
+        for i in range(len(p) // 2):
+            row[f"feature_u_{i + 1}"] = p[2 * i]
+            row[f"feature_v_{i + 1}"] = p[2 * i + 1]
+        for k, name in enumerate(("ibvs_vx_m_s", "ibvs_vy_m_s", "ibvs_vz_m_s", "ibvs_wx_rad_s", "ibvs_wy_rad_s",
+                                  "ibvs_wz_rad_s")):
+            row[name] = nu_c[k]
+        name = s.obstacle.name if s.obstacle is not None else None
+        row["obstacle_distance_m"] = out.sigma.get(name, math.nan) if name else math.nan
+        row["obstacle_distance_rate_m_s"] = out.sigma_dot.get(name, math.nan) if name else math.nan
+        row["obstacle_prior_acceleration_m_s2"] = out.sigma_ddot_prior.get(name, math.nan) if name else math.nan
+        row["obstacle_task_active"] = float(active)
+        row["excluded_joint"] = float(excluded)
+        row["blend_alpha"] = out.blend
+        row["saturated"] = float(saturated)
+        sig = dict(zip(out.control.level_names, out.control.sigma_min))
+        row["sigma_min_camera"] = sig.get("camera", math.nan)
+        row["sigma_min_joints"] = sig.get("joints", math.nan)
+        self.trajectory.append(row)

@@ -1,0 +1,72 @@
+"""The run log: named channels sampled at the control rate, written as a CSV with units in the header."""
+
+from __future__ import annotations
+
+import csv
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+
+
+class Trajectory:
+    """Named scalar columns (``base_x_m``, ``thrust_3_N`` …), appended one sample at a time.
+
+    Columns are declared once, in order; :meth:`append` takes a mapping with every column. Vectors are split
+    into numbered columns by :meth:`expand`. Column names carry their units (``_m``, ``_rad``, ``_N``, ``_s``).
+    """
+
+    def __init__(self, columns: Sequence[str]):
+        if len(set(columns)) != len(columns):
+            raise ValueError("duplicate column names")
+        self.columns = tuple(columns)
+        self._index = {c: i for i, c in enumerate(self.columns)}
+        self._rows: list[np.ndarray] = []
+
+    @staticmethod
+    def expand(prefix: str, n: int, unit: str = "") -> list[str]:
+        """[prefix_1_unit, …, prefix_n_unit]."""
+        suffix = f"_{unit}" if unit else ""
+        return [f"{prefix}_{i + 1}{suffix}" for i in range(n)]
+
+    def append(self, row: dict[str, float]) -> None:
+        missing = set(self.columns) - row.keys()
+        if missing:
+            raise KeyError(f"missing log channels: {sorted(missing)}")
+        self._rows.append(np.array([row[c] for c in self.columns], dtype=float))
+
+    def __len__(self) -> int:
+        return len(self._rows)
+
+    def array(self) -> np.ndarray:
+        """(n_samples, n_columns)."""
+        if not self._rows:
+            return np.zeros((0, len(self.columns)))
+        return np.vstack(self._rows)
+
+    def __getitem__(self, column: str) -> np.ndarray:
+        data = self.array()
+        return data[:, self._index[column]] if len(data) else np.zeros(0)
+
+    def group(self, prefix: str) -> np.ndarray:
+        """All numbered columns of a prefix (``thrust`` → thrust_1_N … thrust_7_N) as (n_samples, k)."""
+        cols = [c for c in self.columns if c.startswith(prefix + "_") and c[len(prefix) + 1:].split("_")[0].isdigit()]
+        data = self.array()
+        return data[:, [self._index[c] for c in cols]] if len(data) else np.zeros((0, len(cols)))
+
+    def to_csv(self, path: str | Path) -> None:
+        """Write the log; floats with 17 significant digits so a rerun can be compared byte for byte."""
+        with open(path, "w", newline="") as f:
+            writer = csv.writer(f)
+            writer.writerow(self.columns)
+            for row in self._rows:
+                writer.writerow([repr(float(x)) for x in row])
+
+    @classmethod
+    def from_csv(cls, path: str | Path) -> Trajectory:
+        with open(path, newline="") as f:
+            reader = csv.reader(f)
+            columns = next(reader)
+            traj = cls(columns)
+            traj._rows = [np.array([float(x) for x in row]) for row in reader]
+        return traj
