@@ -1,0 +1,103 @@
+"""Helpers shared by several test modules: random states, SE(3) log, finite differences, tolerances."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from uvms.sim.integrator import integrate_configuration
+from uvms.spatial import rotation_log, skew
+
+
+def random_quaternion(rng: np.random.Generator) -> np.ndarray:
+    """A uniformly distributed unit quaternion [w, x, y, z]."""
+    quat = rng.normal(size=4)
+    return quat / np.linalg.norm(quat)
+
+
+def random_configuration(model, rng: np.random.Generator, joint_range_rad: float = 1.0) -> np.ndarray:
+    """q = [p, quaternion, θ] with p uniform in ±5 m, a random unit quaternion and θ uniform in ±1 rad."""
+    q = np.empty(model.nq)
+    q[0:3] = rng.uniform(-5.0, 5.0, 3)
+    q[3:7] = random_quaternion(rng)
+    q[7:] = rng.uniform(-joint_range_rad, joint_range_rad, model.n_joints)
+    return q
+
+
+def random_state(model, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    """(q, ζ): random base position and attitude, θ uniform in ±1 rad, ζ ~ N(0, 0.5²) componentwise."""
+    q = random_configuration(model, rng)
+    zeta = rng.normal(0.0, 0.5, model.nv)
+    return q, zeta
+
+
+def assert_close(actual, expected, rtol: float, atol: float = 1e-12, what: str = "") -> None:
+    """‖actual − expected‖ ≤ rtol ‖expected‖ + atol (Frobenius / Euclidean norms)."""
+    actual = np.asarray(actual, dtype=float)
+    expected = np.asarray(expected, dtype=float)
+    assert actual.shape == expected.shape, f"{what}: shape {actual.shape} != {expected.shape}"
+    err = float(np.linalg.norm(actual - expected))
+    bound = rtol * float(np.linalg.norm(expected)) + atol
+    assert err <= bound, f"{what}: ‖a − b‖ = {err:.3e} > {bound:.3e} (‖b‖ = {np.linalg.norm(expected):.3e})"
+
+
+def se3_log(T: np.ndarray) -> np.ndarray:
+    """Twist ξ = (ρ, φ) (linear first) with exp(ξ^) = T, for a 4×4 homogeneous transform."""
+    phi = np.asarray(rotation_log(np.ascontiguousarray(T[:3, :3])))
+    angle = float(np.linalg.norm(phi))
+    S = skew(phi)
+    # (1 − (θ/2) cot(θ/2)) / θ²; written with tan(θ/2), since 1 − cos θ loses digits at small angles
+    if angle < 1e-3:
+        coef = 1.0 / 12.0 + angle**2 / 720.0
+    else:
+        half = 0.5 * angle
+        coef = (1.0 - half / math.tan(half)) / angle**2
+    V_inv = np.eye(3) - 0.5 * S + coef * S @ S
+    return np.concatenate([V_inv @ T[:3, 3], phi])
+
+
+def fd_body_twist(pose_of_q, q: np.ndarray, zeta: np.ndarray, h: float = 1e-5) -> np.ndarray:
+    """Body twist of a frame from central differences of its pose along q ⊕ tζ:
+    log(T(−h)⁻¹ T(h)) / (2h). ``pose_of_q(q)`` returns the 4×4 world pose of the frame."""
+    T_minus = pose_of_q(integrate_configuration(q, -h * zeta))
+    T_plus = pose_of_q(integrate_configuration(q, h * zeta))
+    return se3_log(np.linalg.solve(T_minus, T_plus)) / (2.0 * h)
+
+
+def fd_along(fun, q: np.ndarray, zeta: np.ndarray, h: float = 1e-5) -> np.ndarray:
+    """Central difference of ``fun(q)`` along the curve q ⊕ tζ at t = 0: (f(q ⊕ hζ) − f(q ⊕ −hζ)) / 2h."""
+    return (fun(integrate_configuration(q, h * zeta)) - fun(integrate_configuration(q, -h * zeta))) / (
+        2.0 * h
+    )
+
+
+def base_rotation(q: np.ndarray) -> np.ndarray:
+    """R_world_base of q's quaternion [w, x, y, z] (written out here, independent of uvms.spatial)."""
+    w, x, y, z = np.asarray(q[3:7]) / np.linalg.norm(q[3:7])
+    return np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+        ]
+    )
+
+
+def nonsingular_dropped_joint(model, q, tasks_above, joint_task, bound: float = 1e-3) -> int:
+    """The joint k whose removal from ``joint_task`` makes the hierarchy [*tasks_above; joint_task − k] the best
+    conditioned at q (largest min_i σ_min(L_ii), CONTROLLER.md §7 "dropped joint"); asserts that it beats ``bound``."""
+    from uvms import dynamics
+    from uvms.control.hierarchy import decompose
+
+    M = dynamics.mass_matrix(model, q)
+    above = [t.jacobian(model, q) for t in tasks_above]
+    sigma = [
+        decompose(M, above + [joint_task.without(k).jacobian(model, q)]).sigma_min.min()
+        for k in joint_task.joints
+    ]
+    best = int(np.argmax(sigma))
+    assert sigma[best] > bound, (
+        f"every dropped joint leaves a singular hierarchy: σ_min = {np.round(sigma, 5)}"
+    )
+    return joint_task.joints[best]
