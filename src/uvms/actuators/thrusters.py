@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from uvms.dynamics.kernels import body_jacobians, forward_kinematics, unpack
+from uvms.dynamics.kernels import body_jacobians, relative_rotations_into
 from uvms.model.vehicle import VehicleModel
 from uvms.spatial import jit
 
@@ -23,20 +23,20 @@ def thruster_wrenches(model: VehicleModel) -> tuple[np.ndarray, np.ndarray]:
 
 
 @jit
-def actuator_matrix_kernel(fm, im, q, thruster_body, thruster_wrench):
-    mdl = unpack(fm, im)
+def actuator_matrix_kernel(body, ints, q, thruster_body, thruster_wrench):
     nv = q.shape[0] - 1
     n_thr = thruster_body.shape[0]
     n_joints = nv - 6
-    _, _, X = forward_kinematics(mdl, q)
-    J, _ = body_jacobians(mdl, X, np.zeros(nv), False)
+    R_rel = np.empty((ints[0], 3, 3))
+    relative_rotations_into(body, ints, q, R_rel)
+    J, _ = body_jacobians(body, ints, R_rel, np.zeros(nv), False)
     B = np.zeros((nv, n_thr + n_joints))
     for k in range(n_thr):
         b = thruster_body[k]
         for c in range(nv):
             s = 0.0
             for r in range(6):
-                s += J[b, r, c] * thruster_wrench[k, r]
+                s += J[b, c, r] * thruster_wrench[k, r]
             B[c, k] = s
     for j in range(n_joints):
         B[6 + j, n_thr + j] = 1.0
@@ -45,9 +45,9 @@ def actuator_matrix_kernel(fm, im, q, thruster_body, thruster_wrench):
 
 def actuator_matrix(model: VehicleModel, q) -> np.ndarray:
     """B(q) (nv × (n_thrusters + n_joints)) with τ = B(q) u."""
-    fm, im = model.arrays
+    body, _, ints, _ = model.arrays
     bodies, wrenches = thruster_wrenches(model)
-    return actuator_matrix_kernel(fm, im, np.ascontiguousarray(q, dtype=float), bodies, wrenches)
+    return actuator_matrix_kernel(body, ints, np.ascontiguousarray(q, dtype=float), bodies, wrenches)
 
 
 def actuator_limits(model: VehicleModel) -> np.ndarray:

@@ -9,24 +9,28 @@ from uvms.model.vehicle import VehicleModel
 from uvms.spatial import transform
 
 
+_F64 = np.dtype(np.float64)
+
+
 def _vec(x, n: int, name: str) -> np.ndarray:
-    a = np.ascontiguousarray(x, dtype=np.float64)
-    if a.shape != (n,):
-        raise ValueError(f"{name} must have shape ({n},), got {a.shape}")
-    return a
+    """x as a float64 vector of length n (no copy when it already is one: this runs on every call)."""
+    if type(x) is not np.ndarray or x.dtype is not _F64 or x.ndim != 1:
+        x = np.ascontiguousarray(x, dtype=np.float64)
+    if x.shape[0] != n or x.ndim != 1:
+        raise ValueError(f"{name} must have shape ({n},), got {x.shape}")
+    return x
 
 
 def mass_matrix(model: VehicleModel, q) -> np.ndarray:
     """M(θ) (nv × nv), added mass included (CRBA with general body inertias)."""
-    fm, im = model.arrays
-    return K.crba(fm, im, _vec(q, model.nq, "q"))
+    body, _, ints, _ = model.arrays
+    return K.crba(body, ints, _vec(q, model.nq, "q"))
 
 
 def dynamics_terms(model: VehicleModel, q, zeta) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """(M, C, D, g) at once, C and D at the fluid-relative velocity."""
-    fm, im = model.arrays
-    q = _vec(q, model.nq, "q")
-    return K.dynamics_terms(fm, im, q, K.relative_velocity(fm, q, _vec(zeta, model.nv, "zeta")))
+    body, _, ints, vc = model.arrays
+    return K.dynamics_terms_kernel(body, ints, vc, _vec(q, model.nq, "q"), _vec(zeta, model.nv, "zeta"))
 
 
 def coriolis_matrix(model: VehicleModel, q, zeta) -> np.ndarray:
@@ -51,36 +55,32 @@ def nonlinear_effects(model: VehicleModel, q, zeta) -> np.ndarray:
 
 def inverse_dynamics(model: VehicleModel, q, zeta, zeta_dot) -> np.ndarray:
     """τ = M ζ̇ + C ζ + D ζ + g for absolute ζ (RNEA; with a current, on ζ_r and ζ̇_r)."""
-    fm, im = model.arrays
-    q = _vec(q, model.nq, "q")
-    zeta = _vec(zeta, model.nv, "zeta")
-    zr = K.relative_velocity(fm, q, zeta)
-    zdr = _vec(zeta_dot, model.nv, "zeta_dot").copy()
-    zdr[0:3] += np.cross(zeta[3:6], zeta[0:3] - zr[0:3])
-    return K.rnea(fm, im, q, zr, zdr)
+    body, _, ints, vc = model.arrays
+    return K.inverse_dynamics_kernel(body, ints, vc, _vec(q, model.nq, "q"), _vec(zeta, model.nv, "zeta"),
+                                     _vec(zeta_dot, model.nv, "zeta_dot"))
 
 
 def forward_dynamics(model: VehicleModel, q, zeta, tau, tau_ext=None) -> np.ndarray:
     """ζ̇ = M⁻¹(τ + τ_ext − Cζ − Dζ − g) by the articulated-body algorithm (added mass inside, O(n))."""
-    fm, im = model.arrays
+    body, _, ints, vc = model.arrays
     tau = _vec(tau, model.nv, "tau")
     if tau_ext is not None:
         tau = tau + _vec(tau_ext, model.nv, "tau_ext")
-    return K.forward_dynamics_kernel(fm, im, _vec(q, model.nq, "q"), _vec(zeta, model.nv, "zeta"), tau)
+    return K.forward_dynamics_kernel(body, ints, vc, _vec(q, model.nq, "q"), _vec(zeta, model.nv, "zeta"), tau)
 
 
 def kinetic_energy(model: VehicleModel, q, zeta) -> float:
     """½ ζ_rᵀ M ζ_r (added mass included; relative to the fluid)."""
-    fm, _ = model.arrays
+    _, _, _, vc = model.arrays
     q = _vec(q, model.nq, "q")
-    zr = K.relative_velocity(fm, q, _vec(zeta, model.nv, "zeta"))
+    zr = K.relative_velocity(vc, q, _vec(zeta, model.nv, "zeta"))
     return 0.5 * float(zr @ mass_matrix(model, q) @ zr)
 
 
 def link_poses(model: VehicleModel, q) -> np.ndarray:
     """(n_bodies, 4, 4) world poses T_world_link of every body."""
-    fm, im = model.arrays
-    R_w, p_w = K.link_poses_kernel(fm, im, _vec(q, model.nq, "q"))
+    body, _, ints, _ = model.arrays
+    R_w, p_w = K.link_poses_kernel(body, ints, _vec(q, model.nq, "q"))
     T = np.zeros((model.n_bodies, 4, 4))
     T[:, :3, :3] = R_w
     T[:, :3, 3] = p_w
@@ -90,25 +90,26 @@ def link_poses(model: VehicleModel, q) -> np.ndarray:
 
 def frame_pose(model: VehicleModel, q, frame: str) -> np.ndarray:
     """4×4 T_world_frame of ``"base"``, ``"camera"`` or a link name."""
-    fm, im = model.arrays
-    R, p = K.frame_pose_kernel(fm, im, _vec(q, model.nq, "q"), model.frame_index(frame))
+    body, frames, ints, _ = model.arrays
+    R, p = K.frame_pose_kernel(body, frames, ints, _vec(q, model.nq, "q"), model.frame_index(frame))
     return transform(R, p)
 
 
 def frame_jacobian(model: VehicleModel, q, frame: str) -> np.ndarray:
     """6 × nv body Jacobian of a frame: its twist in its own coordinates (linear first), ν_frame = J ζ."""
-    fm, im = model.arrays
-    return K.frame_jacobian_kernel(fm, im, _vec(q, model.nq, "q"), model.frame_index(frame))
-
-
-def body_velocities(model: VehicleModel, q, zeta) -> np.ndarray:
-    """(n_bodies, 6) body twists of every link in its own frame."""
-    fm, im = model.arrays
-    return K.body_velocities_kernel(fm, im, _vec(q, model.nq, "q"), _vec(zeta, model.nv, "zeta"))
+    body, frames, ints, _ = model.arrays
+    return K.frame_jacobian_and_derivative_kernel(body, frames, ints, _vec(q, model.nq, "q"), np.zeros(model.nv),
+                                                  model.frame_index(frame), False)[0]
 
 
 def frame_jacobian_derivative(model: VehicleModel, q, zeta, frame: str) -> tuple[np.ndarray, np.ndarray]:
     """(J, J̇ζ) of a frame's body Jacobian: the frame acceleration is ν̇_frame = J ζ̇ + J̇ζ (analytic)."""
-    fm, im = model.arrays
-    return K.frame_jacobian_and_derivative_kernel(
-        fm, im, _vec(q, model.nq, "q"), _vec(zeta, model.nv, "zeta"), model.frame_index(frame))
+    body, frames, ints, _ = model.arrays
+    return K.frame_jacobian_and_derivative_kernel(body, frames, ints, _vec(q, model.nq, "q"),
+                                                  _vec(zeta, model.nv, "zeta"), model.frame_index(frame), True)
+
+
+def body_velocities(model: VehicleModel, q, zeta) -> np.ndarray:
+    """(n_bodies, 6) body twists of every link in its own frame."""
+    body, _, ints, _ = model.arrays
+    return K.body_velocities_kernel(body, ints, _vec(q, model.nq, "q"), _vec(zeta, model.nv, "zeta"))

@@ -1,13 +1,24 @@
 """Numba kernels of the multibody dynamics with general 6×6 body inertias (rigid body + added mass).
 
-All kernels take the packed model ``(fm, im)`` of :mod:`uvms.model.vehicle` and work in body frames
-(VEHICLE.md §2). Velocities passed here are **fluid-relative** (the public functions subtract the current).
-Body ``i ≥ 1`` is moved by joint ``i − 1``: configuration index ``6 + i``, velocity index ``5 + i``; every
-ancestor of body ``i`` has a smaller index, so body ``i``'s Jacobian has non-zero columns only below ``6 + i``.
+The model arrives packed as :attr:`uvms.model.vehicle.VehicleModel.arrays` = ``(body, frames, ints, current)``:
 
-Notation: ``X[i] = Ad_{g_i⁻¹}`` maps a twist of the parent's frame into body ``i``'s frame, ``X[i]ᵀ`` maps a
-wrench back. ``Φ_i = [0; axis_i]`` is the joint screw. Small products are written as loops: numba would call
-BLAS for ``@`` on 3×3 and 6×6 matrices, which costs more than the arithmetic.
+* ``body`` (n_bodies, BODY_WIDTH): one row per body with its fixed parent-to-joint rotation and offset, joint
+  axis, 6×6 generalized inertia (M_RB + M_A about the body origin), 6×6 linear damping, quadratic-drag gains and
+  restoring terms, at the column offsets below;
+* ``frames`` (n_frames, 12): rotation and position of each named frame in its body;
+* ``ints``: [n_bodies, n_strips, parent of each body, body of each frame];
+* ``current`` (3,): uniform current in the inertial frame.
+
+Few, flat arrays keep the call cheap (numba unboxes each array argument, and each reshape costs as much as the
+arithmetic of a small transform). Velocities passed to the dynamics kernels are **fluid-relative**; only
+:func:`forward_dynamics_into` handles the current. Body ``i ≥ 1`` is moved by joint ``i − 1``: configuration
+index ``6 + i``, velocity index ``5 + i``; every ancestor of body ``i`` has a smaller index, so body ``i``'s
+Jacobian has non-zero columns only below ``6 + i``.
+
+Transforms: g_i = (R_i, p_i) takes body i's coordinates to its parent's, with R_i = R_tree,i · Rot(axis_i, θ_i).
+A parent twist maps to the child by Ad_{g_i⁻¹} (ν_i = R_iᵀ(v_λ + ω_λ × p_i), R_iᵀω_λ), a child wrench to the
+parent by its transpose, and an inertia by Ad_{g_i⁻¹}ᵀ I Ad_{g_i⁻¹}; all three are written out in their
+structured form. Jacobians are stored column by column, J[i, c] being the body-i twist of unit velocity c.
 """
 
 from __future__ import annotations
@@ -18,91 +29,97 @@ import numpy as np
 
 from uvms.spatial import jit, quat_to_rotation
 
-
-@jit
-def unpack(fm, im):
-    nb, nf = im[0], im[1]
-    o = im[3:12]
-    R_tree = fm[o[0]:o[0] + 9 * nb].reshape((nb, 3, 3))
-    p_tree = fm[o[1]:o[1] + 3 * nb].reshape((nb, 3))
-    axis = fm[o[2]:o[2] + 3 * nb].reshape((nb, 3))
-    inertia = fm[o[3]:o[3] + 36 * nb].reshape((nb, 6, 6))
-    damping = fm[o[4]:o[4] + 36 * nb].reshape((nb, 6, 6))
-    drag = fm[o[5]:o[5] + 4 * nb].reshape((nb, 4))
-    restoring = fm[o[6]:o[6] + 4 * nb].reshape((nb, 4))
-    frame_R = fm[o[7]:o[7] + 9 * nf].reshape((nf, 3, 3))
-    frame_p = fm[o[8]:o[8] + 3 * nf].reshape((nf, 3))
-    parent = im[im[12]:im[12] + nb]
-    frame_body = im[im[13]:im[13] + nf]
-    return R_tree, p_tree, axis, inertia, damping, drag, restoring, frame_R, frame_p, parent, frame_body
-
-
-@jit
-def current(fm):
-    return fm[fm.shape[0] - 3:]
+# column offsets of a body row
+R_TREE, P_TREE, AXIS, INERTIA, DAMPING, DRAG, RESTORING = 0, 9, 12, 15, 51, 87, 91
+BODY_WIDTH = 95
+FRAME_WIDTH = 12
 
 
 # --------------------------------------------------------------------------------------------------------------
-# small dense helpers (loops, no allocation unless they return)
+# structured spatial transforms
 # --------------------------------------------------------------------------------------------------------------
 @jit
-def _mat3_mul(A, B, out):
+def _twist_to_child(R, p, nu, out):
+    """out = Ad_{g⁻¹} ν for g = (R, p): [Rᵀ(v + ω × p); Rᵀω]."""
+    w0, w1, w2 = nu[3], nu[4], nu[5]
+    a0 = nu[0] + w1 * p[2] - w2 * p[1]
+    a1 = nu[1] + w2 * p[0] - w0 * p[2]
+    a2 = nu[2] + w0 * p[1] - w1 * p[0]
     for r in range(3):
-        for c in range(3):
-            out[r, c] = A[r, 0] * B[0, c] + A[r, 1] * B[1, c] + A[r, 2] * B[2, c]
+        out[r] = R[0, r] * a0 + R[1, r] * a1 + R[2, r] * a2
+        out[3 + r] = R[0, r] * w0 + R[1, r] * w1 + R[2, r] * w2
 
 
 @jit
-def _ad_inv(R, p, X):
-    """X = Ad_{T⁻¹} = [[Rᵀ, −Rᵀ S(p)], [0, Rᵀ]] for T = (R, p)."""
-    for r in range(6):
-        for c in range(6):
-            X[r, c] = 0.0
-    for r in range(3):
-        for c in range(3):
-            X[r, c] = R[c, r]
-            X[3 + r, 3 + c] = R[c, r]
-    # −Rᵀ S(p): column c of S(p) is p × e_c
-    for r in range(3):
-        X[r, 3] = -(R[1, r] * p[2] - R[2, r] * p[1])
-        X[r, 4] = -(R[2, r] * p[0] - R[0, r] * p[2])
-        X[r, 5] = -(R[0, r] * p[1] - R[1, r] * p[0])
+def _wrench_to_parent_add(R, p, f, out):
+    """out += Ad_{g⁻¹}ᵀ f = [R f_lin; R f_ang + p × R f_lin]."""
+    l0 = R[0, 0] * f[0] + R[0, 1] * f[1] + R[0, 2] * f[2]
+    l1 = R[1, 0] * f[0] + R[1, 1] * f[1] + R[1, 2] * f[2]
+    l2 = R[2, 0] * f[0] + R[2, 1] * f[1] + R[2, 2] * f[2]
+    out[0] += l0
+    out[1] += l1
+    out[2] += l2
+    out[3] += R[0, 0] * f[3] + R[0, 1] * f[4] + R[0, 2] * f[5] + p[1] * l2 - p[2] * l1
+    out[4] += R[1, 0] * f[3] + R[1, 1] * f[4] + R[1, 2] * f[5] + p[2] * l0 - p[0] * l2
+    out[5] += R[2, 0] * f[3] + R[2, 1] * f[4] + R[2, 2] * f[5] + p[0] * l1 - p[1] * l0
 
 
 @jit
-def _mv6(A, x, out):
+def _inertia_to_parent_add(R, p, I, out, tmp):
+    """out += Ad_{g⁻¹}ᵀ I Ad_{g⁻¹} for a symmetric 6×6 I (tmp: 6×6 scratch).
+
+    Ad_{g⁻¹} = blkdiag(Rᵀ, Rᵀ) T with T = [[1, −S], [0, 1]], S = S(p). First I' = blkdiag(R, R) I blkdiag(R, R)ᵀ
+    (blocks A', B', C'), then Tᵀ I' T = [[A', W], [Wᵀ, C' + S B' − Wᵀ S]] with W = B' − A' S.
+    """
+    # tmp = blkdiag(R, R) I blkdiag(R, R)ᵀ, block by block: R X Rᵀ
+    for br in range(2):
+        for bc in range(2):
+            o_r, o_c = 3 * br, 3 * bc
+            for r in range(3):
+                y0 = R[r, 0] * I[o_r, o_c] + R[r, 1] * I[o_r + 1, o_c] + R[r, 2] * I[o_r + 2, o_c]
+                y1 = R[r, 0] * I[o_r, o_c + 1] + R[r, 1] * I[o_r + 1, o_c + 1] + R[r, 2] * I[o_r + 2, o_c + 1]
+                y2 = R[r, 0] * I[o_r, o_c + 2] + R[r, 1] * I[o_r + 1, o_c + 2] + R[r, 2] * I[o_r + 2, o_c + 2]
+                for c in range(3):
+                    tmp[o_r + r, o_c + c] = y0 * R[c, 0] + y1 * R[c, 1] + y2 * R[c, 2]
+    p0, p1, p2 = p[0], p[1], p[2]
+    # W = B' − A' S (column c of A' S is A'(p × e_c)), kept in tmp's upper-right block
+    for r in range(3):
+        a0, a1, a2 = tmp[r, 0], tmp[r, 1], tmp[r, 2]
+        tmp[r, 3] -= a1 * p2 - a2 * p1
+        tmp[r, 4] -= a2 * p0 - a0 * p2
+        tmp[r, 5] -= a0 * p1 - a1 * p0
+    W = tmp[0:3, 3:6]
+    for r in range(3):
+        for c in range(3):
+            out[r, c] += tmp[r, c]
+            out[r, 3 + c] += W[r, c]
+            out[3 + c, r] += W[r, c]
+    # bottom right: C' + S B' − Wᵀ S, with B' from the untouched lower-left block B'ᵀ of tmp
+    for c in range(3):
+        b0, b1, b2 = tmp[3 + c, 0], tmp[3 + c, 1], tmp[3 + c, 2]
+        sb0 = p1 * b2 - p2 * b1
+        sb1 = p2 * b0 - p0 * b2
+        sb2 = p0 * b1 - p1 * b0
+        # (Wᵀ S)[r, c] = Σ_k W[k, r] S[k, c];  S[:, c] = p × e_c
+        if c == 0:
+            s0, s1, s2 = 0.0, p2, -p1
+        elif c == 1:
+            s0, s1, s2 = -p2, 0.0, p0
+        else:
+            s0, s1, s2 = p1, -p0, 0.0
+        out[3, 3 + c] += tmp[3, 3 + c] + sb0 - (W[0, 0] * s0 + W[1, 0] * s1 + W[2, 0] * s2)
+        out[4, 3 + c] += tmp[4, 3 + c] + sb1 - (W[0, 1] * s0 + W[1, 1] * s1 + W[2, 1] * s2)
+        out[5, 3 + c] += tmp[5, 3 + c] + sb2 - (W[0, 2] * s0 + W[1, 2] * s1 + W[2, 2] * s2)
+
+
+@jit
+def _inertia_times(body, i, x, out):
+    """out = M_i x (body i's 6×6 inertia)."""
     for r in range(6):
         s = 0.0
         for c in range(6):
-            s += A[r, c] * x[c]
+            s += body[i, INERTIA + 6 * r + c] * x[c]
         out[r] = s
-
-
-@jit
-def _mtv6_add(A, x, out):
-    """out += Aᵀ x."""
-    for c in range(6):
-        s = 0.0
-        for r in range(6):
-            s += A[r, c] * x[r]
-        out[c] += s
-
-
-@jit
-def _congruence_add(X, A, out, tmp):
-    """out += Xᵀ A X (6×6)."""
-    for r in range(6):
-        for c in range(6):
-            s = 0.0
-            for k in range(6):
-                s += A[r, k] * X[k, c]
-            tmp[r, c] = s
-    for r in range(6):
-        for c in range(6):
-            s = 0.0
-            for k in range(6):
-                s += X[k, r] * tmp[k, c]
-            out[r, c] += s
 
 
 @jit
@@ -119,21 +136,28 @@ def _cross_bias(nu, Mnu, out):
 
 
 @jit
-def _twist_cross_screw(nu, axis, qd, out):
+def _twist_cross_screw(nu, body, i, qd, out):
     """out = ad_ν Φ θ̇ with Φ = [0; axis]: [v × a; ω × a] θ̇."""
-    out[0] = (nu[1] * axis[2] - nu[2] * axis[1]) * qd
-    out[1] = (nu[2] * axis[0] - nu[0] * axis[2]) * qd
-    out[2] = (nu[0] * axis[1] - nu[1] * axis[0]) * qd
-    out[3] = (nu[4] * axis[2] - nu[5] * axis[1]) * qd
-    out[4] = (nu[5] * axis[0] - nu[3] * axis[2]) * qd
-    out[5] = (nu[3] * axis[1] - nu[4] * axis[0]) * qd
+    a0, a1, a2 = body[i, AXIS], body[i, AXIS + 1], body[i, AXIS + 2]
+    out[0] = (nu[1] * a2 - nu[2] * a1) * qd
+    out[1] = (nu[2] * a0 - nu[0] * a2) * qd
+    out[2] = (nu[0] * a1 - nu[1] * a0) * qd
+    out[3] = (nu[4] * a2 - nu[5] * a1) * qd
+    out[4] = (nu[5] * a0 - nu[3] * a2) * qd
+    out[5] = (nu[3] * a1 - nu[4] * a0) * qd
+
+
+@jit
+def _axis_dot_ang(body, i, f):
+    """Φ_iᵀ f = axis · f_ang."""
+    return body[i, AXIS] * f[3] + body[i, AXIS + 1] * f[4] + body[i, AXIS + 2] * f[5]
 
 
 # --------------------------------------------------------------------------------------------------------------
 # per-link hydrodynamic and hydrostatic wrenches
 # --------------------------------------------------------------------------------------------------------------
 @jit
-def link_damping_matrix(damping, drag, n_strips, nu, out):
+def link_damping_matrix(body, i, n_strips, nu, out):
     """D_i(ν) of one link (body frame, about its origin): linear damping plus quadratic drag written as a
     symmetric positive semi-definite matrix, D_i(ν) ν = damping force.
 
@@ -142,8 +166,8 @@ def link_damping_matrix(damping, drag, n_strips, nu, out):
     """
     for r in range(6):
         for c in range(6):
-            out[r, c] = damping[r, c]
-    L, k_cross, k_surge, k_roll = drag[0], drag[1], drag[2], drag[3]
+            out[r, c] = body[i, DAMPING + 6 * r + c]
+    L, k_cross = body[i, DRAG], body[i, DRAG + 1]
     if k_cross != 0.0:
         h = L / (n_strips - 1)
         for s in range(n_strips):
@@ -161,261 +185,293 @@ def link_damping_matrix(damping, drag, n_strips, nu, out):
             out[2, 4] -= k * x
             out[4, 2] -= k * x
             out[4, 4] += k * x * x
-    out[0, 0] += k_surge * abs(nu[0])
-    out[3, 3] += k_roll * abs(nu[3])
+    out[0, 0] += body[i, DRAG + 2] * abs(nu[0])
+    out[3, 3] += body[i, DRAG + 3] * abs(nu[3])
 
 
 @jit
-def restoring_wrench(restoring, R_world_body, out):
+def restoring_wrench(body, i, R_world_body, out):
     """Gravity plus buoyancy on one link, in its frame (VEHICLE.md §2.3):
-    w = [(m − ρ∇) g_b; (m r_g − ρ∇ r_b) × g_b] with g_b = R_world_bodyᵀ e_z (unit); ``restoring`` stores the
-    products with g."""
+    w = [(m − ρ∇) g_b; (m r_g − ρ∇ r_b) × g_b] with g_b = R_world_bodyᵀ e_z (unit); the row stores the products
+    with g."""
     gx, gy, gz = R_world_body[2, 0], R_world_body[2, 1], R_world_body[2, 2]
-    out[0] = restoring[0] * gx
-    out[1] = restoring[0] * gy
-    out[2] = restoring[0] * gz
-    rx, ry, rz = restoring[1], restoring[2], restoring[3]
+    net = body[i, RESTORING]
+    out[0] = net * gx
+    out[1] = net * gy
+    out[2] = net * gz
+    rx, ry, rz = body[i, RESTORING + 1], body[i, RESTORING + 2], body[i, RESTORING + 3]
     out[3] = ry * gz - rz * gy
     out[4] = rz * gx - rx * gz
     out[5] = rx * gy - ry * gx
+
+
+@jit
+def _external_bias(body, i, n_strips, R_world_body, nu, D_tmp, w_tmp, out):
+    """out = D_i(ν_i) ν_i − w_restoring,i: the damping and hydrostatic part of body i's bias."""
+    link_damping_matrix(body, i, n_strips, nu, D_tmp)
+    for r in range(6):
+        s = 0.0
+        for c in range(6):
+            s += D_tmp[r, c] * nu[c]
+        out[r] = s
+    restoring_wrench(body, i, R_world_body, w_tmp)
+    for r in range(6):
+        out[r] -= w_tmp[r]
 
 
 # --------------------------------------------------------------------------------------------------------------
 # kinematics
 # --------------------------------------------------------------------------------------------------------------
 @jit
-def _rotation_about_axis_into(axis, angle, R):
-    """Rodrigues, written into R."""
-    c = math.cos(angle)
-    s = math.sin(angle)
-    x, y, z = axis[0], axis[1], axis[2]
-    C = 1.0 - c
-    R[0, 0] = c + x * x * C
-    R[0, 1] = x * y * C - z * s
-    R[0, 2] = x * z * C + y * s
-    R[1, 0] = y * x * C + z * s
-    R[1, 1] = c + y * y * C
-    R[1, 2] = y * z * C - x * s
-    R[2, 0] = z * x * C - y * s
-    R[2, 1] = z * y * C + x * s
-    R[2, 2] = c + z * z * C
-
-
-@jit
-def forward_kinematics_into(mdl, q, R_w, p_w, X, R_rel, R_joint):
-    """World poses (R_w, p_w) of every body and the parent-to-child twist transforms X, written in place."""
-    R_tree, p_tree, axis, _, _, _, _, _, _, parent, _ = mdl
-    nb = parent.shape[0]
-    R_w[0] = quat_to_rotation(q[3:7])
-    p_w[0] = q[0:3]
-    for r in range(6):
-        for c in range(6):
-            X[0, r, c] = 1.0 if r == c else 0.0
+def kinematics_into(body, ints, q, R_w, p_w, R_rel):
+    """World poses (R_w, p_w) of every body and the parent-to-child rotations R_rel, in place."""
+    nb = ints[0]
+    Q = quat_to_rotation(q[3:7])
+    for r in range(3):
+        p_w[0, r] = q[r]
+        for c in range(3):
+            R_w[0, r, c] = Q[r, c]
+            R_rel[0, r, c] = 1.0 if r == c else 0.0
     for i in range(1, nb):
-        lam = parent[i]
-        _rotation_about_axis_into(axis[i], q[6 + i], R_joint)
-        _mat3_mul(R_tree[i], R_joint, R_rel)
-        _mat3_mul(R_w[lam], R_rel, R_w[i])
+        lam = ints[2 + i]
+        # R_rel = R_tree · Rot(axis, θ) (Rodrigues)
+        angle = q[6 + i]
+        c_, s_ = math.cos(angle), math.sin(angle)
+        x, y, z = body[i, AXIS], body[i, AXIS + 1], body[i, AXIS + 2]
+        C = 1.0 - c_
+        J00, J01, J02 = c_ + x * x * C, x * y * C - z * s_, x * z * C + y * s_
+        J10, J11, J12 = y * x * C + z * s_, c_ + y * y * C, y * z * C - x * s_
+        J20, J21, J22 = z * x * C - y * s_, z * y * C + x * s_, c_ + z * z * C
         for r in range(3):
-            p_w[i, r] = p_w[lam, r] + R_w[lam, r, 0] * p_tree[i, 0] + R_w[lam, r, 1] * p_tree[i, 1] \
-                + R_w[lam, r, 2] * p_tree[i, 2]
-        _ad_inv(R_rel, p_tree[i], X[i])
+            t0, t1, t2 = body[i, R_TREE + 3 * r], body[i, R_TREE + 3 * r + 1], body[i, R_TREE + 3 * r + 2]
+            R_rel[i, r, 0] = t0 * J00 + t1 * J10 + t2 * J20
+            R_rel[i, r, 1] = t0 * J01 + t1 * J11 + t2 * J21
+            R_rel[i, r, 2] = t0 * J02 + t1 * J12 + t2 * J22
+        px, py, pz = body[i, P_TREE], body[i, P_TREE + 1], body[i, P_TREE + 2]
+        for r in range(3):
+            a0, a1, a2 = R_w[lam, r, 0], R_w[lam, r, 1], R_w[lam, r, 2]
+            p_w[i, r] = p_w[lam, r] + a0 * px + a1 * py + a2 * pz
+            for c in range(3):
+                R_w[i, r, c] = a0 * R_rel[i, 0, c] + a1 * R_rel[i, 1, c] + a2 * R_rel[i, 2, c]
 
 
 @jit
-def forward_kinematics(mdl, q):
-    """Poses of every body in the world (R, p) and the parent-to-child twist transforms X."""
-    nb = mdl[9].shape[0]
+def relative_rotations_into(body, ints, q, R_rel):
+    """Only the parent-to-child rotations (what the mass matrix needs)."""
+    nb = ints[0]
+    for r in range(3):
+        for c in range(3):
+            R_rel[0, r, c] = 1.0 if r == c else 0.0
+    for i in range(1, nb):
+        angle = q[6 + i]
+        c_, s_ = math.cos(angle), math.sin(angle)
+        x, y, z = body[i, AXIS], body[i, AXIS + 1], body[i, AXIS + 2]
+        C = 1.0 - c_
+        J00, J01, J02 = c_ + x * x * C, x * y * C - z * s_, x * z * C + y * s_
+        J10, J11, J12 = y * x * C + z * s_, c_ + y * y * C, y * z * C - x * s_
+        J20, J21, J22 = z * x * C - y * s_, z * y * C + x * s_, c_ + z * z * C
+        for r in range(3):
+            t0, t1, t2 = body[i, R_TREE + 3 * r], body[i, R_TREE + 3 * r + 1], body[i, R_TREE + 3 * r + 2]
+            R_rel[i, r, 0] = t0 * J00 + t1 * J10 + t2 * J20
+            R_rel[i, r, 1] = t0 * J01 + t1 * J11 + t2 * J21
+            R_rel[i, r, 2] = t0 * J02 + t1 * J12 + t2 * J22
+
+
+@jit
+def forward_kinematics(body, ints, q):
+    """(R_w, p_w, R_rel) of every body."""
+    nb = ints[0]
     R_w = np.empty((nb, 3, 3))
     p_w = np.empty((nb, 3))
-    X = np.empty((nb, 6, 6))
-    forward_kinematics_into(mdl, q, R_w, p_w, X, np.empty((3, 3)), np.empty((3, 3)))
-    return R_w, p_w, X
+    R_rel = np.empty((nb, 3, 3))
+    kinematics_into(body, ints, q, R_w, p_w, R_rel)
+    return R_w, p_w, R_rel
 
 
 @jit
-def body_velocities(mdl, X, zeta):
-    """ν_i = X_i ν_λ + Φ_i θ̇_i (body twists in body frames)."""
-    _, _, axis, _, _, _, _, _, _, parent, _ = mdl
-    nb = parent.shape[0]
-    nu = np.empty((nb, 6))
-    nu[0] = zeta[0:6]
-    for i in range(1, nb):
-        _mv6(X[i], nu[parent[i]], nu[i])
+def body_velocities_into(body, ints, R_rel, zeta, nu):
+    """ν_i = Ad_{g_i⁻¹} ν_λ + Φ_i θ̇_i (body twists in body frames)."""
+    for r in range(6):
+        nu[0, r] = zeta[r]
+    for i in range(1, ints[0]):
+        _twist_to_child(R_rel[i], body[i, P_TREE:P_TREE + 3], nu[ints[2 + i]], nu[i])
         for r in range(3):
-            nu[i, 3 + r] += axis[i, r] * zeta[5 + i]
-    return nu
+            nu[i, 3 + r] += body[i, AXIS + r] * zeta[5 + i]
 
 
 @jit
-def body_jacobians(mdl, X, zeta, with_derivative):
-    """Body Jacobians J_i (ν_i = J_i ζ) and, if asked, their time derivatives along ζ:
-    J_i = X_i J_λ + Φ_i e_i and J̇_i = X_i J̇_λ − ad_{Φ_i θ̇_i} X_i J_λ (Ẋ_i = −ad_{Φ_i θ̇_i} X_i)."""
-    _, _, axis, _, _, _, _, _, _, parent, _ = mdl
-    nb = parent.shape[0]
+def body_jacobians(body, ints, R_rel, zeta, with_derivative):
+    """Body Jacobians J[i, c] (ν_i = Σ_c J[i, c] ζ_c) and, if asked, their time derivatives along ζ:
+    J_i = Ad_{g_i⁻¹} J_λ + Φ_i e_i and J̇_i = Ad_{g_i⁻¹} J̇_λ − ad_{Φ_i θ̇_i} Ad_{g_i⁻¹} J_λ."""
+    nb = ints[0]
     nv = zeta.shape[0]
-    J = np.zeros((nb, 6, nv))
-    Jd = np.zeros((nb, 6, nv))
+    J = np.zeros((nb, nv, 6))
+    Jd = np.zeros((nb, nv, 6))
     for r in range(6):
         J[0, r, r] = 1.0
-    XJ = np.empty((6, nv))
     for i in range(1, nb):
-        lam = parent[i]
+        lam = ints[2 + i]
         ncol = 5 + i
-        for r in range(6):
-            for c in range(ncol):
-                s = 0.0
-                for k in range(6):
-                    s += X[i, r, k] * J[lam, k, c]
-                XJ[r, c] = s
-                J[i, r, c] = s
-                if with_derivative:
-                    sd = 0.0
-                    for k in range(6):
-                        sd += X[i, r, k] * Jd[lam, k, c]
-                    Jd[i, r, c] = sd
+        p = body[i, P_TREE:P_TREE + 3]
+        for c in range(ncol):
+            _twist_to_child(R_rel[i], p, J[lam, c], J[i, c])
         for r in range(3):
-            J[i, 3 + r, ncol] = axis[i, r]
+            J[i, ncol, 3 + r] = body[i, AXIS + r]
         if with_derivative:
             qd = zeta[5 + i]
-            a0, a1, a2 = axis[i, 0] * qd, axis[i, 1] * qd, axis[i, 2] * qd
-            # −ad_{[0; a]} Y = −[S(a) Y_lin; S(a) Y_ang]
+            a0, a1, a2 = body[i, AXIS] * qd, body[i, AXIS + 1] * qd, body[i, AXIS + 2] * qd
             for c in range(ncol):
+                _twist_to_child(R_rel[i], p, Jd[lam, c], Jd[i, c])
+                # −ad_{[0; a]} y = −[a × y_lin; a × y_ang]
                 for b in range(2):
-                    y0, y1, y2 = XJ[3 * b, c], XJ[3 * b + 1, c], XJ[3 * b + 2, c]
-                    Jd[i, 3 * b, c] -= a1 * y2 - a2 * y1
-                    Jd[i, 3 * b + 1, c] -= a2 * y0 - a0 * y2
-                    Jd[i, 3 * b + 2, c] -= a0 * y1 - a1 * y0
+                    y0, y1, y2 = J[i, c, 3 * b], J[i, c, 3 * b + 1], J[i, c, 3 * b + 2]
+                    Jd[i, c, 3 * b] -= a1 * y2 - a2 * y1
+                    Jd[i, c, 3 * b + 1] -= a2 * y0 - a0 * y2
+                    Jd[i, c, 3 * b + 2] -= a0 * y1 - a1 * y0
     return J, Jd
 
 
 @jit
-def frame_transform(mdl, R_w, p_w, frame):
-    """World pose (R, p) of a frame: body pose composed with the frame's mount."""
-    _, _, _, _, _, _, _, frame_R, frame_p, _, frame_body = mdl
-    b = frame_body[frame]
-    R = np.empty((3, 3))
-    _mat3_mul(R_w[b], frame_R[frame], R)
-    p = np.empty(3)
-    for r in range(3):
-        p[r] = p_w[b, r] + R_w[b, r, 0] * frame_p[frame, 0] + R_w[b, r, 1] * frame_p[frame, 1] \
-            + R_w[b, r, 2] * frame_p[frame, 2]
+def _frame_offset(frames, f):
+    return frames[f, 0:9].reshape((3, 3)), frames[f, 9:12]
+
+
+@jit
+def frame_pose_kernel(body, frames, ints, q, f):
+    """World pose (R, p) of frame f: its body's pose composed with the frame's mount."""
+    R_w, p_w, _ = forward_kinematics(body, ints, q)
+    b = ints[2 + ints[0] + f]
+    Rf, pf = _frame_offset(frames, f)
+    R = R_w[b] @ Rf
+    p = p_w[b] + R_w[b] @ pf
     return R, p
 
 
 @jit
-def frame_jacobian_kernel(fm, im, q, frame):
-    """Body Jacobian (6 × nv) of a frame: its twist in its own coordinates, ν_f = Ad_{T_bf⁻¹} J_b ζ."""
-    mdl = unpack(fm, im)
-    _, _, _, _, _, _, _, frame_R, frame_p, _, frame_body = mdl
-    nv = q.shape[0] - 1
-    R_w, p_w, X = forward_kinematics(mdl, q)
-    J, _ = body_jacobians(mdl, X, np.zeros(nv), False)
-    Xf = np.empty((6, 6))
-    _ad_inv(frame_R[frame], frame_p[frame], Xf)
-    b = frame_body[frame]
-    out = np.zeros((6, nv))
-    for r in range(6):
-        for c in range(nv):
-            s = 0.0
-            for k in range(6):
-                s += Xf[r, k] * J[b, k, c]
-            out[r, c] = s
-    return out
+def link_poses_kernel(body, ints, q):
+    R_w, p_w, _ = forward_kinematics(body, ints, q)
+    return R_w, p_w
+
+
+@jit
+def body_velocities_kernel(body, ints, q, zeta):
+    nb = ints[0]
+    R_rel = np.empty((nb, 3, 3))
+    relative_rotations_into(body, ints, q, R_rel)
+    nu = np.empty((nb, 6))
+    body_velocities_into(body, ints, R_rel, zeta, nu)
+    return nu
+
+
+@jit
+def frame_jacobian_and_derivative_kernel(body, frames, ints, q, zeta, f, with_derivative):
+    """(J_f, J̇_f ζ) of frame f: J_f = Ad_{T_bf⁻¹} J_b and J̇_f = Ad_{T_bf⁻¹} J̇_b (the mount is fixed on body b)."""
+    nb = ints[0]
+    nv = zeta.shape[0]
+    R_rel = np.empty((nb, 3, 3))
+    relative_rotations_into(body, ints, q, R_rel)
+    J, Jd = body_jacobians(body, ints, R_rel, zeta, with_derivative)
+    b = ints[2 + nb + f]
+    Rf, pf = _frame_offset(frames, f)
+    Jf = np.zeros((6, nv))
+    Jdz = np.zeros(6)
+    col = np.empty(6)
+    for c in range(6 + b):
+        _twist_to_child(Rf, pf, J[b, c], col)
+        for r in range(6):
+            Jf[r, c] = col[r]
+        if with_derivative:
+            _twist_to_child(Rf, pf, Jd[b, c], col)
+            for r in range(6):
+                Jdz[r] += col[r] * zeta[c]
+    return Jf, Jdz
 
 
 # --------------------------------------------------------------------------------------------------------------
 # dynamics
 # --------------------------------------------------------------------------------------------------------------
 @jit
-def _external_bias(damping, drag, restoring, n_strips, R_w, nu, D_tmp, w_tmp, out):
-    """out = D_i(ν_i) ν_i − w_restoring,i: the hydrodynamic-damping and hydrostatic part of body i's bias
-    (arguments are body i's rows)."""
-    link_damping_matrix(damping, drag, n_strips, nu, D_tmp)
-    _mv6(D_tmp, nu, out)
-    restoring_wrench(restoring, R_w, w_tmp)
+def crba(body, ints, q):
+    """Mass matrix M(θ) by the composite-rigid-body algorithm with general 6×6 inertias (added mass inside)."""
+    nb = ints[0]
+    nv = 5 + nb
+    R_rel = np.empty((nb, 3, 3))
+    relative_rotations_into(body, ints, q, R_rel)
+    Ic = np.empty((nb, 6, 6))
+    for i in range(nb):
+        for r in range(6):
+            for c in range(6):
+                Ic[i, r, c] = body[i, INERTIA + 6 * r + c]
+    tmp = np.empty((6, 6))
+    for i in range(nb - 1, 0, -1):
+        _inertia_to_parent_add(R_rel[i], body[i, P_TREE:P_TREE + 3], Ic[i], Ic[ints[2 + i]], tmp)
+    M = np.zeros((nv, nv))
+    F = np.empty(6)
+    G = np.empty(6)
+    for i in range(nb - 1, 0, -1):
+        di = 5 + i
+        a0, a1, a2 = body[i, AXIS], body[i, AXIS + 1], body[i, AXIS + 2]
+        for r in range(6):  # F = Ic_i Φ_i
+            F[r] = Ic[i, r, 3] * a0 + Ic[i, r, 4] * a1 + Ic[i, r, 5] * a2
+        M[di, di] = a0 * F[3] + a1 * F[4] + a2 * F[5]
+        j = i
+        while True:
+            for r in range(6):
+                G[r] = 0.0
+            _wrench_to_parent_add(R_rel[j], body[j, P_TREE:P_TREE + 3], F, G)
+            j = ints[2 + j]
+            for r in range(6):
+                F[r] = G[r]
+            if j == 0:
+                break
+            dj = 5 + j
+            M[di, dj] = _axis_dot_ang(body, j, F)
+            M[dj, di] = M[di, dj]
+        for r in range(6):
+            M[r, di] = F[r]
+            M[di, r] = F[r]
     for r in range(6):
-        out[r] -= w_tmp[r]
+        for c in range(6):
+            M[r, c] = Ic[0, r, c]
+    return M
 
 
 @jit
-def rnea(fm, im, q, zeta, zeta_dot):
+def rnea(body, ints, q, zeta, zeta_dot):
     """Inverse dynamics τ = M ζ̇ + C ζ + D ζ + g (recursive Newton-Euler with general body inertias)."""
-    mdl = unpack(fm, im)
-    _, _, axis, inertia, damping, drag, restoring, _, _, parent, _ = mdl
-    nb = im[0]
+    nb = ints[0]
     nv = zeta.shape[0]
-    R_w, p_w, X = forward_kinematics(mdl, q)
-    nu = body_velocities(mdl, X, zeta)
+    R_w, p_w, R_rel = forward_kinematics(body, ints, q)
+    nu = np.empty((nb, 6))
+    body_velocities_into(body, ints, R_rel, zeta, nu)
     a = np.empty((nb, 6))
     f = np.empty((nb, 6))
     tmp6 = np.empty(6)
     Mnu = np.empty(6)
     ext = np.empty(6)
     D_tmp = np.empty((6, 6))
-    a[0] = zeta_dot[0:6]
+    for r in range(6):
+        a[0, r] = zeta_dot[r]
     for i in range(nb):
         if i > 0:
-            _mv6(X[i], a[parent[i]], a[i])
-            _twist_cross_screw(nu[i], axis[i], zeta[5 + i], tmp6)
+            _twist_to_child(R_rel[i], body[i, P_TREE:P_TREE + 3], a[ints[2 + i]], a[i])
+            _twist_cross_screw(nu[i], body, i, zeta[5 + i], tmp6)
             for r in range(3):
                 a[i, r] += tmp6[r]
-                a[i, 3 + r] += tmp6[3 + r] + axis[i, r] * zeta_dot[5 + i]
-        _mv6(inertia[i], a[i], f[i])
-        _mv6(inertia[i], nu[i], Mnu)
+                a[i, 3 + r] += tmp6[3 + r] + body[i, AXIS + r] * zeta_dot[5 + i]
+        _inertia_times(body, i, a[i], f[i])
+        _inertia_times(body, i, nu[i], Mnu)
         _cross_bias(nu[i], Mnu, tmp6)
-        _external_bias(damping[i], drag[i], restoring[i], im[2], R_w[i], nu[i], D_tmp, Mnu, ext)
+        _external_bias(body, i, ints[1], R_w[i], nu[i], D_tmp, Mnu, ext)
         for r in range(6):
             f[i, r] += tmp6[r] + ext[r]
     tau = np.zeros(nv)
     for i in range(nb - 1, 0, -1):
-        tau[5 + i] = axis[i, 0] * f[i, 3] + axis[i, 1] * f[i, 4] + axis[i, 2] * f[i, 5]
-        _mtv6_add(X[i], f[i], f[parent[i]])
-    tau[0:6] = f[0]
-    return tau
-
-
-@jit
-def crba(fm, im, q):
-    """Mass matrix M(θ) by the composite-rigid-body algorithm with general 6×6 inertias (added mass inside)."""
-    mdl = unpack(fm, im)
-    _, _, axis, inertia, damping, drag, restoring, _, _, parent, _ = mdl
-    nb = im[0]
-    nv = 5 + nb
-    _, _, X = forward_kinematics(mdl, q)
-    Ic = inertia.copy()
-    tmp = np.empty((6, 6))
-    for i in range(nb - 1, 0, -1):
-        _congruence_add(X[i], Ic[i], Ic[parent[i]], tmp)
-    M = np.zeros((nv, nv))
-    F = np.empty(6)
-    G = np.empty(6)
-    for i in range(nb - 1, 0, -1):
-        di = 5 + i
-        # F = Ic_i Φ_i
-        for r in range(6):
-            F[r] = Ic[i, r, 3] * axis[i, 0] + Ic[i, r, 4] * axis[i, 1] + Ic[i, r, 5] * axis[i, 2]
-        M[di, di] = axis[i, 0] * F[3] + axis[i, 1] * F[4] + axis[i, 2] * F[5]
-        j = i
-        while parent[j] > 0:
-            for r in range(6):
-                G[r] = 0.0
-            _mtv6_add(X[j], F, G)
-            F[:] = G
-            j = parent[j]
-            dj = 5 + j
-            M[di, dj] = axis[j, 0] * F[3] + axis[j, 1] * F[4] + axis[j, 2] * F[5]
-            M[dj, di] = M[di, dj]
-        for r in range(6):
-            G[r] = 0.0
-        _mtv6_add(X[j], F, G)
-        for r in range(6):
-            M[r, di] = G[r]
-            M[di, r] = G[r]
+        tau[5 + i] = _axis_dot_ang(body, i, f[i])
+        _wrench_to_parent_add(R_rel[i], body[i, P_TREE:P_TREE + 3], f[i], f[ints[2 + i]])
     for r in range(6):
-        for c in range(6):
-            M[r, c] = Ic[0, r, c]
-    return M
+        tau[r] = f[0, r]
+    return tau
 
 
 @jit
@@ -445,59 +501,72 @@ def _solve_spd6(A, b, out, L, y):
 
 @jit
 def aba_workspace(nb):
-    """Scratch arrays of the articulated-body algorithm, allocated once per rollout."""
-    return (np.empty((nb, 3, 3)), np.empty((nb, 3)), np.empty((nb, 6, 6)), np.empty((nb, 6)),
-            np.empty((nb, 6, 6)), np.empty((nb, 6)), np.empty((nb, 6)), np.empty((nb, 6)), np.empty(nb),
-            np.empty(nb), np.empty((nb, 6)), np.empty((6, 6)), np.empty((6, 6)), np.empty((6, 6)),
-            np.empty(6), np.empty(6), np.empty(6), np.empty((3, 3)), np.empty((3, 3)))
+    """Scratch arrays of the articulated-body algorithm, carved from one allocation (reused by rollouts):
+    rotations (2, nb, 3, 3), positions (nb, 3), body 6-vectors (5, nb, 6), articulated inertias (nb, 6, 6),
+    joint scalars (2, nb), 6×6 scratch (3, 6, 6), 6-vector scratch (3, 6)."""
+    n_rot, n_pos, n_vec, n_ia, n_s = 18 * nb, 3 * nb, 30 * nb, 36 * nb, 2 * nb
+    buf = np.empty(n_rot + n_pos + n_vec + n_ia + n_s + 108 + 18)
+    o1 = n_rot
+    o2 = o1 + n_pos
+    o3 = o2 + n_vec
+    o4 = o3 + n_ia
+    o5 = o4 + n_s
+    o6 = o5 + 108
+    return (buf[0:o1].reshape((2, nb, 3, 3)), buf[o1:o2].reshape((nb, 3)), buf[o2:o3].reshape((5, nb, 6)),
+            buf[o3:o4].reshape((nb, 6, 6)), buf[o4:o5].reshape((2, nb)), buf[o5:o6].reshape((3, 6, 6)),
+            buf[o6:o6 + 18].reshape((3, 6)))
 
 
 @jit
-def aba_into(mdl, n_strips, q, zeta, tau, ws, zeta_dot):
+def aba_into(body, ints, q, zeta, tau, ws, zeta_dot):
     """Forward dynamics ζ̇ = M⁻¹(τ − C ζ − D ζ − g) by the articulated-body algorithm (Featherstone, RBDA
     Table 7.1) with general body inertias: O(n), no mass matrix. Fluid-relative ζ; result in ``zeta_dot``."""
-    _, _, axis, inertia, damping, drag, restoring, _, _, parent, _ = mdl
-    R_w, p_w, X, nu, IA, pA, c, U, d, u, a, Ia, tmp, D_tmp, pa, v6, w6, R_rel, R_joint = ws
-    nb = parent.shape[0]
-    forward_kinematics_into(mdl, q, R_w, p_w, X, R_rel, R_joint)
-    for r in range(6):
-        nu[0, r] = zeta[r]
-    for i in range(1, nb):
-        _mv6(X[i], nu[parent[i]], nu[i])
-        for r in range(3):
-            nu[i, 3 + r] += axis[i, r] * zeta[5 + i]
+    rotations, p_w, vectors, IA, scalars, mats, vecs = ws
+    R_w, R_rel = rotations[0], rotations[1]
+    nu, pA, c, U, a = vectors[0], vectors[1], vectors[2], vectors[3], vectors[4]
+    d, u = scalars[0], scalars[1]
+    Ia, tmp, D_tmp = mats[0], mats[1], mats[2]
+    pa, v6, w6 = vecs[0], vecs[1], vecs[2]
+    nb = ints[0]
+    n_strips = ints[1]
+    kinematics_into(body, ints, q, R_w, p_w, R_rel)
+    body_velocities_into(body, ints, R_rel, zeta, nu)
     for i in range(nb):
         for r in range(6):
             for k in range(6):
-                IA[i, r, k] = inertia[i, r, k]
-        _mv6(inertia[i], nu[i], v6)
+                IA[i, r, k] = body[i, INERTIA + 6 * r + k]
+        _inertia_times(body, i, nu[i], v6)
         _cross_bias(nu[i], v6, pA[i])
-        _external_bias(damping[i], drag[i], restoring[i], n_strips, R_w[i], nu[i], D_tmp, v6, w6)
+        _external_bias(body, i, n_strips, R_w[i], nu[i], D_tmp, v6, w6)
         for r in range(6):
             pA[i, r] += w6[r]
         if i > 0:
-            _twist_cross_screw(nu[i], axis[i], zeta[5 + i], c[i])
+            _twist_cross_screw(nu[i], body, i, zeta[5 + i], c[i])
     for i in range(nb - 1, 0, -1):
+        a0, a1, a2 = body[i, AXIS], body[i, AXIS + 1], body[i, AXIS + 2]
         for r in range(6):
-            U[i, r] = IA[i, r, 3] * axis[i, 0] + IA[i, r, 4] * axis[i, 1] + IA[i, r, 5] * axis[i, 2]
-        d[i] = axis[i, 0] * U[i, 3] + axis[i, 1] * U[i, 4] + axis[i, 2] * U[i, 5]
-        u[i] = tau[5 + i] - (axis[i, 0] * pA[i, 3] + axis[i, 1] * pA[i, 4] + axis[i, 2] * pA[i, 5])
+            U[i, r] = IA[i, r, 3] * a0 + IA[i, r, 4] * a1 + IA[i, r, 5] * a2
+        d[i] = a0 * U[i, 3] + a1 * U[i, 4] + a2 * U[i, 5]
+        u[i] = tau[5 + i] - _axis_dot_ang(body, i, pA[i])
         for r in range(6):
             for k in range(6):
                 Ia[r, k] = IA[i, r, k] - U[i, r] * U[i, k] / d[i]
-        _mv6(Ia, c[i], pa)
         for r in range(6):
-            pa[r] += pA[i, r] + U[i, r] * u[i] / d[i]
-        lam = parent[i]
-        _congruence_add(X[i], Ia, IA[lam], tmp)
-        _mtv6_add(X[i], pa, pA[lam])
+            s = pA[i, r] + U[i, r] * u[i] / d[i]
+            for k in range(6):
+                s += Ia[r, k] * c[i, k]
+            pa[r] = s
+        lam = ints[2 + i]
+        p = body[i, P_TREE:P_TREE + 3]
+        _inertia_to_parent_add(R_rel[i], p, Ia, IA[lam], tmp)
+        _wrench_to_parent_add(R_rel[i], p, pa, pA[lam])
     for r in range(6):
         v6[r] = tau[r] - pA[0, r]
     _solve_spd6(IA[0], v6, a[0], tmp, w6)
     for r in range(6):
         zeta_dot[r] = a[0, r]
     for i in range(1, nb):
-        _mv6(X[i], a[parent[i]], v6)
+        _twist_to_child(R_rel[i], body[i, P_TREE:P_TREE + 3], a[ints[2 + i]], v6)
         s = u[i]
         for r in range(6):
             v6[r] += c[i, r]
@@ -506,85 +575,86 @@ def aba_into(mdl, n_strips, q, zeta, tau, ws, zeta_dot):
         zeta_dot[5 + i] = qdd
         for r in range(3):
             a[i, r] = v6[r]
-            a[i, 3 + r] = v6[3 + r] + axis[i, r] * qdd
+            a[i, 3 + r] = v6[3 + r] + body[i, AXIS + r] * qdd
 
 
 @jit
-def aba(fm, im, q, zeta, tau):
+def aba(body, ints, q, zeta, tau):
     """Forward dynamics for fluid-relative ζ (see :func:`aba_into`)."""
-    mdl = unpack(fm, im)
     zeta_dot = np.empty(zeta.shape[0])
-    aba_into(mdl, im[2], q, zeta, tau, aba_workspace(im[0]), zeta_dot)
+    aba_into(body, ints, q, zeta, tau, aba_workspace(ints[0]), zeta_dot)
     return zeta_dot
 
 
 @jit
-def dynamics_terms(fm, im, q, zeta):
+def dynamics_terms(body, ints, q, zeta):
     """M, C, D and g at once, assembled from the body Jacobians (the controller needs all four as matrices).
 
     M = Σ J_iᵀ M_i J_i;  C = Σ J_iᵀ (M_i J̇_i + C_i(ν_i) J_i) with C_i(ν) = [[0, −S(p)], [−S(p), −S(h)]]
     (Fossen's m2c, (p; h) = M_i ν), which is skew-symmetric, so Ṁ − 2C is skew;  D = Σ J_iᵀ D_i(ν_i) J_i;
     g = −Σ J_iᵀ w_restoring,i.
     """
-    mdl = unpack(fm, im)
-    _, _, _, inertia, damping, drag, restoring, _, _, _, _ = mdl
-    nb = im[0]
+    nb = ints[0]
     nv = zeta.shape[0]
-    R_w, p_w, X = forward_kinematics(mdl, q)
-    nu = body_velocities(mdl, X, zeta)
-    J, Jd = body_jacobians(mdl, X, zeta, True)
+    R_w, p_w, R_rel = forward_kinematics(body, ints, q)
+    nu = np.empty((nb, 6))
+    body_velocities_into(body, ints, R_rel, zeta, nu)
+    J, Jd = body_jacobians(body, ints, R_rel, zeta, True)
     M = np.zeros((nv, nv))
     C = np.zeros((nv, nv))
     D = np.zeros((nv, nv))
     g = np.zeros(nv)
-    P = np.empty((6, nv))
-    Q = np.empty((6, nv))
-    R = np.empty((6, nv))
+    P = np.empty((nv, 6))
+    Q = np.empty((nv, 6))
+    R = np.empty((nv, 6))
     Ci = np.zeros((6, 6))
     Di = np.empty((6, 6))
+    Mi = np.empty((6, 6))
     Mnu = np.empty(6)
     w = np.empty(6)
     for i in range(nb):
         ncol = 6 + i
-        Mi = inertia[i]
-        _mv6(Mi, nu[i], Mnu)
+        for r in range(6):
+            for k in range(6):
+                Mi[r, k] = body[i, INERTIA + 6 * r + k]
+        _inertia_times(body, i, nu[i], Mnu)
         p0, p1, p2, h0, h1, h2 = Mnu[0], Mnu[1], Mnu[2], Mnu[3], Mnu[4], Mnu[5]
         # C_i = [[0, −S(p)], [−S(p), −S(h)]]
         Ci[0, 4], Ci[0, 5], Ci[1, 3], Ci[1, 5], Ci[2, 3], Ci[2, 4] = p2, -p1, -p2, p0, p1, -p0
         Ci[3, 1], Ci[3, 2], Ci[4, 0], Ci[4, 2], Ci[5, 0], Ci[5, 1] = p2, -p1, -p2, p0, p1, -p0
         Ci[3, 4], Ci[3, 5], Ci[4, 3], Ci[4, 5], Ci[5, 3], Ci[5, 4] = h2, -h1, -h2, h0, h1, -h0
-        link_damping_matrix(damping[i], drag[i], im[2], nu[i], Di)
-        for r in range(6):
-            for c in range(ncol):
+        link_damping_matrix(body, i, ints[1], nu[i], Di)
+        for c in range(ncol):
+            for r in range(6):
                 sp = 0.0
                 sq = 0.0
                 sr = 0.0
                 for k in range(6):
-                    jkc = J[i, k, c]
-                    sp += Mi[r, k] * jkc
-                    sq += Mi[r, k] * Jd[i, k, c] + Ci[r, k] * jkc
-                    sr += Di[r, k] * jkc
-                P[r, c] = sp
-                Q[r, c] = sq
-                R[r, c] = sr
+                    jk = J[i, c, k]
+                    sp += Mi[r, k] * jk
+                    sq += Mi[r, k] * Jd[i, c, k] + Ci[r, k] * jk
+                    sr += Di[r, k] * jk
+                P[c, r] = sp
+                Q[c, r] = sq
+                R[c, r] = sr
         for a in range(ncol):
             for c in range(ncol):
                 sm = 0.0
                 sc = 0.0
                 sd = 0.0
                 for k in range(6):
-                    jka = J[i, k, a]
-                    sm += jka * P[k, c]
-                    sc += jka * Q[k, c]
-                    sd += jka * R[k, c]
+                    ja = J[i, a, k]
+                    sm += ja * P[c, k]
+                    sc += ja * Q[c, k]
+                    sd += ja * R[c, k]
                 M[a, c] += sm
                 C[a, c] += sc
                 D[a, c] += sd
-        restoring_wrench(restoring[i], R_w[i], w)
+        restoring_wrench(body, i, R_w[i], w)
         for a in range(ncol):
             s = 0.0
             for k in range(6):
-                s += J[i, k, a] * w[k]
+                s += J[i, a, k] * w[k]
             g[a] -= s
     return M, C, D, g
 
@@ -593,9 +663,8 @@ def dynamics_terms(fm, im, q, zeta):
 # ocean current: every hydrodynamic term works on the fluid-relative velocity
 # --------------------------------------------------------------------------------------------------------------
 @jit
-def relative_velocity(fm, q, zeta):
+def relative_velocity(vc, q, zeta):
     """ζ_r = ζ − [R_bᵀ v_c; 0]: the base velocity relative to a uniform, constant current v_c (inertial)."""
-    vc = current(fm)
     zr = zeta.copy()
     if vc[0] != 0.0 or vc[1] != 0.0 or vc[2] != 0.0:
         R = quat_to_rotation(q[3:7])
@@ -605,7 +674,7 @@ def relative_velocity(fm, q, zeta):
 
 
 @jit
-def forward_dynamics_into(mdl, n_strips, vc, q, zeta, tau, ws, zr, zeta_dot):
+def forward_dynamics_into(body, ints, vc, q, zeta, tau, ws, zr, zeta_dot):
     """ζ̇ for absolute ζ. A constant uniform current leaves the fluid frame inertial, so the equations hold in
     ζ_r (Fossen 2021 §10.3 for an irrotational current): ζ̇ = ζ̇_r + d/dt[R_bᵀ v_c; 0] = ζ̇_r − [ω × R_bᵀ v_c; 0]."""
     for r in range(zeta.shape[0]):
@@ -619,7 +688,7 @@ def forward_dynamics_into(mdl, n_strips, vc, q, zeta, tau, ws, zr, zeta_dot):
         zr[0] -= c0
         zr[1] -= c1
         zr[2] -= c2
-    aba_into(mdl, n_strips, q, zr, tau, ws, zeta_dot)
+    aba_into(body, ints, q, zr, tau, ws, zeta_dot)
     w0, w1, w2 = zeta[3], zeta[4], zeta[5]
     zeta_dot[0] -= w1 * c2 - w2 * c1
     zeta_dot[1] -= w2 * c0 - w0 * c2
@@ -627,55 +696,27 @@ def forward_dynamics_into(mdl, n_strips, vc, q, zeta, tau, ws, zr, zeta_dot):
 
 
 @jit
-def forward_dynamics_kernel(fm, im, q, zeta, tau):
+def forward_dynamics_kernel(body, ints, vc, q, zeta, tau):
     """ζ̇ for absolute ζ (with the model's current, see :func:`forward_dynamics_into`)."""
     nv = zeta.shape[0]
     zeta_dot = np.empty(nv)
-    forward_dynamics_into(unpack(fm, im), im[2], current(fm), q, zeta, tau, aba_workspace(im[0]), np.empty(nv),
-                          zeta_dot)
+    forward_dynamics_into(body, ints, vc, q, zeta, tau, aba_workspace(ints[0]), np.empty(nv), zeta_dot)
     return zeta_dot
 
 
 @jit
-def link_poses_kernel(fm, im, q):
-    R_w, p_w, _ = forward_kinematics(unpack(fm, im), q)
-    return R_w, p_w
+def inverse_dynamics_kernel(body, ints, vc, q, zeta, zeta_dot):
+    """τ for absolute ζ, ζ̇: RNEA on ζ_r and ζ̇_r = ζ̇ + [ω × R_bᵀv_c; 0]."""
+    zr = relative_velocity(vc, q, zeta)
+    zdr = zeta_dot.copy()
+    c0, c1, c2 = zeta[0] - zr[0], zeta[1] - zr[1], zeta[2] - zr[2]
+    zdr[0] += zeta[4] * c2 - zeta[5] * c1
+    zdr[1] += zeta[5] * c0 - zeta[3] * c2
+    zdr[2] += zeta[3] * c1 - zeta[4] * c0
+    return rnea(body, ints, q, zr, zdr)
 
 
 @jit
-def frame_pose_kernel(fm, im, q, frame):
-    mdl = unpack(fm, im)
-    R_w, p_w, _ = forward_kinematics(mdl, q)
-    return frame_transform(mdl, R_w, p_w, frame)
-
-
-@jit
-def body_velocities_kernel(fm, im, q, zeta):
-    mdl = unpack(fm, im)
-    _, _, X = forward_kinematics(mdl, q)
-    return body_velocities(mdl, X, zeta)
-
-
-@jit
-def frame_jacobian_and_derivative_kernel(fm, im, q, zeta, frame):
-    """(J_f, J̇_f ζ) of a frame: J_f = X_f J_b and J̇_f = X_f J̇_b (the mount is fixed on body b)."""
-    mdl = unpack(fm, im)
-    _, _, _, _, _, _, _, frame_R, frame_p, _, frame_body = mdl
-    nv = zeta.shape[0]
-    _, _, X = forward_kinematics(mdl, q)
-    J, Jd = body_jacobians(mdl, X, zeta, True)
-    Xf = np.empty((6, 6))
-    _ad_inv(frame_R[frame], frame_p[frame], Xf)
-    b = frame_body[frame]
-    Jf = np.zeros((6, nv))
-    Jdz = np.zeros(6)
-    for r in range(6):
-        for c in range(nv):
-            s = 0.0
-            sd = 0.0
-            for k in range(6):
-                s += Xf[r, k] * J[b, k, c]
-                sd += Xf[r, k] * Jd[b, k, c]
-            Jf[r, c] = s
-            Jdz[r] += sd * zeta[c]
-    return Jf, Jdz
+def dynamics_terms_kernel(body, ints, vc, q, zeta):
+    """(M, C, D, g) at the fluid-relative velocity."""
+    return dynamics_terms(body, ints, q, relative_velocity(vc, q, zeta))

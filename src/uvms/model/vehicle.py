@@ -4,8 +4,8 @@ The model is built once and never changes (Pinocchio's model/data split): the dy
 ``(model, q, zeta)``. Switching an effect off (added mass, damping, restoring) or on (quadratic drag, a uniform
 current) gives a new model of the same vehicle, so the plant and the controller can each hold their own.
 
-For the numba kernels the model is packed into one float array and one int array (:attr:`VehicleModel.arrays`);
-the layout is private to :mod:`uvms.dynamics.kernels` and this module.
+For the numba kernels the model is packed into a few flat arrays (:attr:`VehicleModel.arrays`); the layout is
+defined in :mod:`uvms.dynamics.kernels`.
 """
 
 from __future__ import annotations
@@ -18,13 +18,6 @@ import numpy as np
 from uvms.errors import ConfigError
 from uvms.model.description import VehicleDescription
 from uvms.model.loader import load_description
-
-# Header of the int array: n_bodies, n_frames, n_strips, then the offsets of the float segments, then the
-# offsets of the int segments. Must match uvms.dynamics.kernels.unpack.
-FLOAT_SEGMENTS = ("R_tree", "p_tree", "axis", "inertia", "damping", "drag", "restoring", "frame_R", "frame_p")
-INT_SEGMENTS = ("parent", "frame_body")
-HEADER = 3 + len(FLOAT_SEGMENTS) + len(INT_SEGMENTS)
-
 
 @dataclass(frozen=True, eq=False)
 class VehicleModel:
@@ -40,11 +33,16 @@ class VehicleModel:
     quadratic_drag: bool = False
     restoring: bool = True
     current_m_s: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    arrays: tuple[np.ndarray, np.ndarray] = field(init=False, repr=False)
+    arrays: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] = field(init=False, repr=False)
+    nq: int = field(init=False)  # 7 + n
+    nv: int = field(init=False)  # 6 + n
 
     def __post_init__(self):
         object.__setattr__(self, "current_m_s", tuple(float(c) for c in self.current_m_s))
         object.__setattr__(self, "arrays", _pack(self))
+        n = len(self.description.joints)
+        object.__setattr__(self, "nq", 7 + n)  # plain attributes: read on every dynamics call
+        object.__setattr__(self, "nv", 6 + n)
 
     # --- sizes and names -------------------------------------------------------------------------------------
     @property
@@ -58,14 +56,6 @@ class VehicleModel:
     @property
     def n_joints(self) -> int:
         return len(self.description.joints)
-
-    @property
-    def nq(self) -> int:
-        return 7 + self.n_joints
-
-    @property
-    def nv(self) -> int:
-        return 6 + self.n_joints
 
     @property
     def n_thrusters(self) -> int:
@@ -151,63 +141,42 @@ def load_vehicle(
     )
 
 
-def _pack(model: VehicleModel) -> tuple[np.ndarray, np.ndarray]:
+def _pack(model: VehicleModel) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """(body, frames, ints, current) in the layout of :mod:`uvms.dynamics.kernels`."""
+    from uvms.dynamics import kernels as K
+
     d = model.description
     nb = len(d.links)
     rho, g = d.fluid_density_kg_m3, d.gravity_m_s2
-    R_tree = np.tile(np.eye(3), (nb, 1, 1))
-    p_tree = np.zeros((nb, 3))
-    axis = np.zeros((nb, 3))
+    body = np.zeros((nb, K.BODY_WIDTH))
     parent = np.full(nb, -1, dtype=np.int64)
+    body[:, K.R_TREE:K.R_TREE + 9] = np.eye(3).ravel()
     for joint in d.joints:
         i = joint.child
-        p_tree[i] = joint.offset_m
-        axis[i] = joint.axis
+        body[i, K.P_TREE:K.P_TREE + 3] = joint.offset_m
+        body[i, K.AXIS:K.AXIS + 3] = joint.axis
         parent[i] = joint.parent
-    inertia = np.empty((nb, 6, 6))
-    damping = np.zeros((nb, 6, 6))
-    drag = np.zeros((nb, 4))
-    restoring = np.zeros((nb, 4))
     for i, link in enumerate(d.links):
-        inertia[i] = link.rigid_inertia + (link.added_mass if model.added_mass else 0.0)
+        body[i, K.INERTIA:K.INERTIA + 36] = (link.rigid_inertia + (link.added_mass if model.added_mass else 0.0)).ravel()
         if model.damping:
-            damping[i] = link.linear_damping
-        drag[i, 0] = link.length_m
+            body[i, K.DAMPING:K.DAMPING + 36] = link.linear_damping.ravel()
+        body[i, K.DRAG] = link.length_m
         if model.quadratic_drag:
-            drag[i, 1:] = (link.cross_flow_drag_gain, link.surge_drag_gain, link.roll_drag_gain)
+            body[i, K.DRAG + 1:K.DRAG + 4] = (link.cross_flow_drag_gain, link.surge_drag_gain, link.roll_drag_gain)
         if model.restoring:
             buoyancy_mass = rho * link.displaced_volume_m3
-            restoring[i, 0] = (link.mass_kg - buoyancy_mass) * g
-            restoring[i, 1:] = g * (link.mass_kg * link.cog_m - buoyancy_mass * link.cob_m)
-    frame_R = [np.eye(3)] * nb
-    frame_p = [np.zeros(3)] * nb
+            body[i, K.RESTORING] = (link.mass_kg - buoyancy_mass) * g
+            body[i, K.RESTORING + 1:K.RESTORING + 4] = g * (link.mass_kg * link.cog_m - buoyancy_mass * link.cob_m)
+    frames = [np.concatenate([np.eye(3).ravel(), np.zeros(3)])] * nb
     frame_body = list(range(nb))
     if d.camera is not None:
-        frame_R.append(d.camera.rotation)
-        frame_p.append(d.camera.position_m)
+        frames.append(np.concatenate([d.camera.rotation.ravel(), d.camera.position_m]))
         frame_body.append(d.camera.link)
-    floats = {
-        "R_tree": R_tree, "p_tree": p_tree, "axis": axis, "inertia": inertia, "damping": damping, "drag": drag,
-        "restoring": restoring, "frame_R": np.array(frame_R), "frame_p": np.array(frame_p),
-    }
-    ints = {"parent": parent, "frame_body": np.array(frame_body, dtype=np.int64)}
-    header = np.zeros(HEADER, dtype=np.int64)
-    header[0], header[1], header[2] = nb, len(frame_body), d.drag_strips
-    chunks, offset = [], 0
-    for k, name in enumerate(FLOAT_SEGMENTS):
-        header[3 + k] = offset
-        chunks.append(np.ascontiguousarray(floats[name], dtype=float).ravel())
-        offset += chunks[-1].size
-    int_chunks, ioffset = [], HEADER
-    for k, name in enumerate(INT_SEGMENTS):
-        header[3 + len(FLOAT_SEGMENTS) + k] = ioffset
-        int_chunks.append(ints[name])
-        ioffset += ints[name].size
-    fm = np.concatenate(chunks + [np.asarray(model.current_m_s, dtype=float)])
-    im = np.concatenate([header] + int_chunks)
-    fm.setflags(write=False)
-    im.setflags(write=False)
-    return fm, im
+    ints = np.concatenate([[nb, d.drag_strips], parent, frame_body]).astype(np.int64)
+    arrays = (body, np.array(frames).reshape(-1, K.FRAME_WIDTH), ints, np.asarray(model.current_m_s, dtype=float))
+    for a in arrays:
+        a.setflags(write=False)
+    return arrays
 
 
 def with_parameter_errors(model: VehicleModel, *, added_mass: float = 0.0, damping: float = 0.0,

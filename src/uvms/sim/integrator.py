@@ -12,7 +12,7 @@ import math
 
 import numpy as np
 
-from uvms.dynamics.kernels import aba_workspace, current, forward_dynamics_into, unpack
+from uvms.dynamics.kernels import aba_workspace, forward_dynamics_into
 from uvms.model.vehicle import VehicleModel
 from uvms.spatial import jit, quat_exp, quat_multiply, quat_to_rotation, rotation_about_axis
 
@@ -62,7 +62,7 @@ def rk4_workspace(nb, nv):
 
 
 @jit
-def rk4_into(mdl, n_strips, vc, ws, q, zeta, tau, dt):
+def rk4_into(body, ints, vc, ws, q, zeta, tau, dt):
     """One RK4 step of (q, ζ) under a constant generalized force τ; returns (q_next, ζ_next)."""
     aba_ws, acc, vel, delta, z_stage, zr = ws
     nv = zeta.shape[0]
@@ -72,7 +72,7 @@ def rk4_into(mdl, n_strips, vc, ws, q, zeta, tau, dt):
         z_stage[r] = zeta[r]
     q_stage = q
     for k in range(4):
-        forward_dynamics_into(mdl, n_strips, vc, q_stage, z_stage, tau, aba_ws, zr, acc[k])
+        forward_dynamics_into(body, ints, vc, q_stage, z_stage, tau, aba_ws, zr, acc[k])
         vel[k] = _delta_dot(delta, z_stage)
         if k < 3:
             h = weights[k] * dt
@@ -88,20 +88,18 @@ def rk4_into(mdl, n_strips, vc, ws, q, zeta, tau, dt):
 
 
 @jit
-def rk4_rollout_kernel(fm, im, q, zeta, tau, dt, n_steps):
+def rk4_rollout_kernel(body, ints, vc, q, zeta, tau, dt, n_steps):
     """``n_steps`` RK4 steps under a constant τ, without leaving compiled code."""
-    mdl = unpack(fm, im)
-    vc = current(fm)
-    ws = rk4_workspace(im[0], zeta.shape[0])
+    ws = rk4_workspace(ints[0], zeta.shape[0])
     for _ in range(n_steps):
-        q, zeta = rk4_into(mdl, im[2], vc, ws, q, zeta, tau, dt)
+        q, zeta = rk4_into(body, ints, vc, ws, q, zeta, tau, dt)
     return q, zeta
 
 
 def rk4_step(model: VehicleModel, q, zeta, tau, dt: float) -> tuple[np.ndarray, np.ndarray]:
     """One RK4 step of the plant: returns (q_next, ζ_next)."""
-    fm, im = model.arrays
-    return rk4_rollout_kernel(fm, im, np.asarray(q, float), np.asarray(zeta, float), np.asarray(tau, float),
+    body, _, ints, vc = model.arrays
+    return rk4_rollout_kernel(body, ints, vc, np.asarray(q, float), np.asarray(zeta, float), np.asarray(tau, float),
                               float(dt), 1)
 
 
@@ -112,26 +110,24 @@ def integrate_configuration(q, delta) -> np.ndarray:
 
 def simulate_free(model: VehicleModel, q, zeta, tau, dt: float, n_steps: int) -> tuple[np.ndarray, np.ndarray]:
     """Roll the plant out for ``n_steps`` RK4 steps under a constant generalized force."""
-    fm, im = model.arrays
-    return rk4_rollout_kernel(fm, im, np.asarray(q, float), np.asarray(zeta, float), np.asarray(tau, float),
+    body, _, ints, vc = model.arrays
+    return rk4_rollout_kernel(body, ints, vc, np.asarray(q, float), np.asarray(zeta, float), np.asarray(tau, float),
                               float(dt), int(n_steps))
 
 
 @jit
-def rk4_rollout_path_kernel(fm, im, q, zeta, tau, dt, n_steps):
+def rk4_rollout_path_kernel(body, ints, vc, q, zeta, tau, dt, n_steps):
     """Like :func:`rk4_rollout_kernel`, and also returns the base position after every step (n_steps, 3)."""
-    mdl = unpack(fm, im)
-    vc = current(fm)
-    ws = rk4_workspace(im[0], zeta.shape[0])
+    ws = rk4_workspace(ints[0], zeta.shape[0])
     path = np.empty((n_steps, 3))
     for k in range(n_steps):
-        q, zeta = rk4_into(mdl, im[2], vc, ws, q, zeta, tau, dt)
+        q, zeta = rk4_into(body, ints, vc, ws, q, zeta, tau, dt)
         path[k] = q[0:3]
     return q, zeta, path
 
 
 def simulate_path(model: VehicleModel, q, zeta, tau, dt: float, n_steps: int):
     """(q, ζ, base positions after each step) of an ``n_steps`` RK4 rollout under a constant generalized force."""
-    fm, im = model.arrays
-    return rk4_rollout_path_kernel(fm, im, np.asarray(q, float), np.asarray(zeta, float), np.asarray(tau, float),
+    body, _, ints, vc = model.arrays
+    return rk4_rollout_path_kernel(body, ints, vc, np.asarray(q, float), np.asarray(zeta, float), np.asarray(tau, float),
                                    float(dt), int(n_steps))

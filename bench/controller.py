@@ -1,0 +1,231 @@
+"""Benchmark of one hierarchical-compliance controller step on the AIAUV (not a test; always exits 0).
+
+The hierarchy is the paper's active mode: [SphereDistanceTask (1); CameraTask (6); JointTask minus one
+joint (7)]. "uvms" is ``HierarchicalComplianceController.compute``: the Cholesky + QR numerics of
+CONTROLLER.md §5, J̄̇ and Ȧ by the directional central difference of §4a, the compact torque law of §3.
+The baseline is a straightforward numpy implementation of the textbook projector formulas with explicit
+inverses for the same step: M, C, D, g from ``uvms.dynamics``; J̄ and Γ at q and at q ⊕ ±hζ by
+``textbook_extended_jacobian``; J̄̇ and Γ̇ by the same central difference; then ``textbook_torque``.
+Both must give the same τ (checked to 1e-6 relative before timing). Figures are medians of single-call
+times (µs), cycling through several random states.
+
+    /work/venv/bin/python bench/controller.py [--quick]
+"""
+
+from __future__ import annotations
+
+import argparse
+import platform
+import statistics
+import sys
+import time
+
+import numpy as np
+
+TARGET_STEP_US = 50.0
+TARGET_SPEEDUP = 10.0
+N_STATES = 8
+
+
+def median_call_us(fn, args_list, calls: int) -> float:
+    """Median over ``calls`` single calls (µs) of ``fn(*args)``, cycling through ``args_list``."""
+    n_args = len(args_list)
+    samples = []
+    clock = time.perf_counter_ns
+    for k in range(calls):
+        args = args_list[k % n_args]
+        start = clock()
+        fn(*args)
+        samples.append((clock() - start) * 1e-3)
+    return statistics.median(samples)
+
+
+def block_diag(blocks) -> np.ndarray:
+    n = sum(b.shape[0] for b in blocks)
+    out = np.zeros((n, n))
+    k = 0
+    for b in blocks:
+        out[k:k + b.shape[0], k:k + b.shape[0]] = b
+        k += b.shape[0]
+    return out
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="fewer repetitions (a rough figure in seconds)")
+    args = parser.parse_args(argv)
+    calls, baseline_calls = (400, 60) if args.quick else (5000, 600)
+
+    t0 = time.perf_counter()
+    from uvms import dynamics as dyn
+    from uvms import load_vehicle
+    from uvms.control import (
+        CameraTask,
+        HierarchicalComplianceController,
+        JointTask,
+        Level,
+        SphereDistanceTask,
+        TaskReference,
+    )
+    from uvms.control.hierarchy import (
+        compact_torque_kernel,
+        decompose,
+        decompose_kernel,
+        extended_jacobian_kernel,
+        textbook_extended_jacobian,
+        textbook_torque,
+    )
+    from uvms.sim.integrator import integrate_configuration
+    from uvms.spatial import rotation_about_axis, transform
+    t_import = time.perf_counter() - t0
+
+    model = load_vehicle("aiauv")  # controller model: added mass, linear damping, restoring
+    rng = np.random.default_rng(0)
+
+    def make_case():
+        """A random state with its 3-level hierarchy (best-conditioned dropped joint) and references."""
+        q = np.empty(model.nq)
+        q[0:3] = rng.uniform(-5, 5, 3)
+        quat = rng.normal(size=4)
+        q[3:7] = quat / np.linalg.norm(quat)
+        q[7:] = rng.uniform(-1, 1, model.n_joints)
+        zeta = rng.normal(0, 0.5, model.nv)
+        direction = rng.normal(size=3)
+        obstacle = SphereDistanceTask(center_m=tuple(q[0:3] + 1.5 * direction / np.linalg.norm(direction)),
+                                      radius_m=0.3)
+        camera, joints = CameraTask(), JointTask()
+        M = dyn.mass_matrix(model, q)
+        above = [obstacle.jacobian(model, q), camera.jacobian(model, q)]
+        sigma = [decompose(M, above + [joints.without(k).jacobian(model, q)]).sigma_min.min()
+                 for k in range(model.n_joints)]
+        tasks = [obstacle, camera, joints.without(int(np.argmax(sigma)))]
+        K_blocks = [np.array([[100.0]]), np.diag([200.0] * 3 + [20.0] * 3), 10.0 * np.eye(7)]
+        D_blocks = [np.array([[150.0]]), np.diag([200.0] * 3 + [8.0] * 3), 20.0 * np.eye(7)]
+        levels = [Level(t, K, D) for t, K, D in zip(tasks, K_blocks, D_blocks)]
+        ctl = HierarchicalComplianceController(model, levels)
+        T_cam = dyn.frame_pose(model, q, "camera")
+        refs = {
+            "obstacle": TaskReference(position=obstacle.value(model, q) + 0.05, velocity=np.zeros(1),
+                                      acceleration=np.zeros(1)),
+            "camera": TaskReference(position=T_cam @ transform(rotation_about_axis(np.array([0.0, 0.0, 1.0]),
+                                                                                   0.05), [0.03, 0.0, 0.04]),
+                                    velocity=rng.normal(0, 0.1, 6), acceleration=rng.normal(0, 0.1, 6)),
+            "joints": TaskReference(position=tasks[2].value(model, q), velocity=np.zeros(7),
+                                    acceleration=np.zeros(7)),
+        }
+        return dict(q=q, zeta=zeta, tasks=tasks, ctl=ctl, refs=refs, K_blocks=K_blocks, D_blocks=D_blocks,
+                    min_sigma=max(sigma))
+
+    cases = [make_case() for _ in range(N_STATES)]
+
+    def textbook_step(case):
+        """The same controller step from the textbook formulas with explicit inverses (numpy)."""
+        q, zeta, tasks, refs = case["q"], case["zeta"], case["tasks"], case["refs"]
+        M, C, D, g = dyn.dynamics_terms(model, q, zeta)
+        jacobians = [t.jacobian(model, q) for t in tasks]
+        h = case["ctl"].fd_step / np.linalg.norm(zeta)
+        shifted = []
+        for sign in (1.0, -1.0):
+            qs = integrate_configuration(q, sign * h * zeta)
+            Jbar_s, _, gammas_s = textbook_extended_jacobian(dyn.mass_matrix(model, qs),
+                                                             [t.jacobian(model, qs) for t in tasks])
+            shifted.append((Jbar_s, gammas_s))
+        (Jp, Gp), (Jm, Gm) = shifted
+        Jbar_dot = (Jp - Jm) / (2 * h)
+        Gamma_dots = [(a - b) / (2 * h) for a, b in zip(Gp, Gm)]
+        xd = np.concatenate([refs[t.name].velocity for t in tasks])
+        xdd = np.concatenate([refs[t.name].acceleration for t in tasks])
+        x_err = np.concatenate([t.error(model, q, refs[t.name]) for t in tasks])
+        return textbook_torque(M, C, D, g, zeta, jacobians, Jbar_dot, Gamma_dots, xd, xdd, x_err,
+                               case["K_blocks"], case["D_blocks"])
+
+    def uvms_step(case):
+        return case["ctl"].compute(0.0, case["q"], case["zeta"], case["refs"]).tau
+
+    # JIT warm-up (compile, or load numba's cache) and the agreement check
+    t = time.perf_counter()
+    uvms_step(cases[0])
+    t_warm = time.perf_counter() - t
+    worst = 0.0
+    for case in cases:
+        tau, tau_ref = uvms_step(case), textbook_step(case)
+        worst = max(worst, float(np.linalg.norm(tau - tau_ref) / np.linalg.norm(tau_ref)))
+    assert worst <= 1e-6, f"compact and textbook τ disagree: relative difference {worst:.2e}"
+
+    # pieces of ctl.compute, each on its own precomputed inputs
+    pieces_args = []
+    for case in cases:
+        ctl, q, zeta = case["ctl"], case["q"], case["zeta"]
+        M, C, D, g = dyn.dynamics_terms(model, q, zeta)
+        A = ctl.stacked_jacobian(q)
+        Jbar, Lam, Jbar_inv, T, A_inv, _ = decompose_kernel(M, A, ctl.offsets)
+        Jbar_dot, A_dot = ctl.derivatives(q, zeta)
+        xd = np.concatenate([case["refs"][t.name].velocity for t in case["tasks"]])
+        xdd = np.concatenate([case["refs"][t.name].acceleration for t in case["tasks"]])
+        x_err = np.concatenate([t.error(model, q, case["refs"][t.name]) for t in case["tasks"]])
+        kernel_args = (C + D, g, zeta, A, A_dot, Jbar, Jbar_dot, Jbar_inv, Lam, T, A_inv, ctl.offsets, xd,
+                       xdd, x_err, block_diag(case["K_blocks"]), block_diag(case["D_blocks"]))
+        pieces_args.append(dict(ctl=ctl, q=q, zeta=zeta, M=M, A=A, tasks=case["tasks"], refs=case["refs"],
+                                kernel=kernel_args))
+    pieces = [
+        ("dynamics_terms (M, C, D, g)", lambda p: dyn.dynamics_terms(model, p["q"], p["zeta"])),
+        ("stacked_jacobian (A)", lambda p: p["ctl"].stacked_jacobian(p["q"])),
+        ("mass_matrix", lambda p: dyn.mass_matrix(model, p["q"])),
+        ("decompose_kernel (§5)", lambda p: decompose_kernel(p["M"], p["A"], p["ctl"].offsets)),
+        ("extended_jacobian_kernel", lambda p: extended_jacobian_kernel(p["M"], p["A"], p["ctl"].offsets)),
+        ("compact_torque_kernel (§3)", lambda p: compact_torque_kernel(*p["kernel"])),
+        ("ctl.derivatives (J̄̇, Ȧ; §4a)", lambda p: p["ctl"].derivatives(p["q"], p["zeta"])),
+        ("task errors (x̃ of the 3 levels)",
+         lambda p: [t.error(model, p["q"], p["refs"][t.name]) for t in p["tasks"]]),
+    ]
+    piece_times = [(name, median_call_us(fn, [(p,) for p in pieces_args], calls)) for name, fn in pieces]
+
+    t_uvms = median_call_us(uvms_step, [(c,) for c in cases], calls)
+    t_numpy = median_call_us(textbook_step, [(c,) for c in cases], baseline_calls)
+    speedup = t_numpy / t_uvms
+
+    def verdict(ok):
+        return "met" if ok else "MISSED"
+
+    mode = "quick" if args.quick else "full"
+    print(f"# uvms controller step benchmark ({mode}: medians of {calls} single calls, baseline "
+          f"{baseline_calls}; {N_STATES} random states)")
+    print()
+    print(f"Python {platform.python_version()}, numpy {np.__version__}, {platform.machine()} "
+          f"({platform.processor() or 'cpu'}). Model: {model!r}.")
+    print("Hierarchy: [obstacle distance (1); camera (6); joints minus one (7)], best-conditioned dropped "
+          f"joint (min σ_min over the states {min(c['min_sigma'] for c in cases):.3f}).")
+    print(f"Agreement of the two τ before timing: max relative difference {worst:.1e} (required ≤ 1e-6).")
+    print()
+    print("| step | median [µs] | target |")
+    print("|---|---:|---|")
+    step_ok, speedup_ok = verdict(t_uvms <= TARGET_STEP_US), verdict(speedup >= TARGET_SPEEDUP)
+    print(f"| uvms `ctl.compute` (incl. J̄̇) | {t_uvms:.1f} | ≤ {TARGET_STEP_US:g} µs ({step_ok}) |")
+    print(f"| numpy textbook projectors, explicit inverses | {t_numpy:.1f} | |")
+    print(f"| ratio numpy / uvms | {speedup:.1f}× | ≥ {TARGET_SPEEDUP:g}× ({speedup_ok}) |")
+    print()
+    print("Where the time of `ctl.compute` goes (each piece timed alone on precomputed inputs):")
+    print()
+    print("| piece | median [µs] | share of the step |")
+    print("|---|---:|---:|")
+    for name, t_piece in piece_times:
+        print(f"| {name} | {t_piece:.1f} | {100 * t_piece / t_uvms:.0f} % |")
+    in_compute = {"dynamics_terms (M, C, D, g)", "stacked_jacobian (A)", "decompose_kernel (§5)",
+                  "compact_torque_kernel (§3)", "ctl.derivatives (J̄̇, Ȧ; §4a)",
+                  "task errors (x̃ of the 3 levels)"}
+    accounted = sum(t_piece for name, t_piece in piece_times if name in in_compute)
+    print(f"| rest (Python glue, references, output) | {t_uvms - accounted:.1f} | "
+          f"{100 * (t_uvms - accounted) / t_uvms:.0f} % |")
+    print()
+    print("ctl.derivatives contains 2 × (mass_matrix + stacked_jacobian + extended_jacobian_kernel + "
+          "integrate_configuration).")
+    print(f"Import: {t_import:.2f} s; first ctl.compute (JIT compile or cache load): {t_warm:.2f} s.")
+    return 0
+
+
+if __name__ == "__main__":
+    try:
+        main()
+    except Exception as exc:  # a benchmark never fails the caller
+        print(f"benchmark failed: {exc!r}", file=sys.stderr)
+    sys.exit(0)

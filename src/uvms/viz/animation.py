@@ -1,0 +1,111 @@
+"""An animated GIF replay of a run from its log: the 3-D scene (left) and the image plane (right).
+
+Frames are subsampled to at most ``max_frames``; the static scene is drawn once and only the vehicle, the trails
+and the markers move. The layout is fixed (no layout engine per frame), which keeps a 150-frame GIF at a few
+seconds to write.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+from matplotlib.animation import FuncAnimation, PillowWriter
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+from matplotlib.patches import Rectangle
+from mpl_toolkits.mplot3d.art3d import Line3DCollection
+
+from uvms.viz import style as S
+from uvms.viz.context import FigureContext, resolve
+from uvms.viz.scene import (draw_static, label_ned_axes, segment_colors, segment_widths, set_ned_limits,
+                            vehicle_segments)
+from uvms.viz.style import style
+
+
+def frame_rows(n_samples: int, max_frames: int) -> np.ndarray:
+    """Sample indices of the frames: evenly spaced, first and last included, at most ``max_frames``."""
+    if n_samples <= 0:
+        return np.zeros(0, dtype=int)
+    count = max(1, min(int(max_frames), n_samples))
+    return np.unique(np.linspace(0, n_samples - 1, count).round().astype(int))
+
+
+def write_animation(data, path: str | Path, ctx: FigureContext | None = None, *, fps: float = 12.0,
+                    max_frames: int = 150, dpi: float = 80.0, elev_deg: float = 28.0,
+                    azim_deg: float = -125.0) -> Path:
+    """Write an animated GIF of the run (3-D scene left, image plane with p and p* right); return its path.
+
+    ``data``: a DockingRun, or a Trajectory with ``ctx``. At most ``max_frames`` frames, evenly subsampled, played
+    at ``fps`` frames per second. Uses FuncAnimation and PillowWriter on a figure detached from pyplot.
+    """
+    log, ctx = resolve(data, ctx)
+    if len(log) == 0:
+        raise ValueError("cannot animate an empty trajectory")
+    path = Path(path)
+    rows = frame_rows(len(log), max_frames)
+    t = log.t
+    base = np.column_stack([log.get("base_x_m"), log.get("base_y_m"), log.get("base_z_m")])
+    cam = np.column_stack([log.get("camera_x_m"), log.get("camera_y_m"), log.get("camera_z_m")])
+    px = log.features_px(ctx)
+    err = log.get("feature_error_norm")
+    active = np.nan_to_num(log.get("obstacle_task_active")) > 0.5
+    segs = vehicle_segments(log, ctx, rows)
+
+    with style():
+        fig = Figure(figsize=(10.0, 4.4), dpi=dpi)
+        FigureCanvasAgg(fig)
+        ax3 = fig.add_axes((0.0, 0.02, 0.56, 0.90), projection="3d")
+        ax3.view_init(elev=elev_deg, azim=azim_deg, vertical_axis="z")
+        axi = fig.add_axes((0.62, 0.13, 0.36, 0.72))
+
+        points = draw_static(ax3, ctx, wire_stride=2)
+        ax3.plot(base[:, 0], base[:, 1], base[:, 2], color="0.6", linewidth=0.8, linestyle=":")
+        trail_base, = ax3.plot([], [], [], color=S.BASE_PATH, linewidth=1.3)
+        trail_cam, = ax3.plot([], [], [], color=S.CAMERA_PATH, linewidth=1.1, linestyle="--")
+        body = None
+        if segs is not None:
+            body = Line3DCollection(segs[0], colors=segment_colors(ctx), linewidths=segment_widths(ctx, 0.8),
+                                    capstyle="round")
+            ax3.add_collection3d(body)
+            points.append(segs.reshape(-1, 3))
+        points += [base, cam]
+        set_ned_limits(ax3, points)
+        label_ned_axes(ax3)
+
+        S.style_axes(axi)
+        axi.add_patch(Rectangle((0, 0), ctx.width_px, ctx.height_px, fill=False, edgecolor="black", linewidth=1.2))
+        star = ctx.p_star_px
+        axi.plot(star[:, 0], star[:, 1], "x", color=S.DESIRED, markersize=9, markeredgewidth=2.0,
+                 label=r"$\mathbf{p}^*$")
+        trails = [axi.plot([], [], color=S.FEATURE, linewidth=1.0, alpha=0.6)[0] for _ in range(px.shape[1])]
+        now, = axi.plot([], [], "o", color=S.FEATURE, markersize=6, label=r"$\mathbf{p}$")
+        axi.set_xlim(0, ctx.width_px)
+        axi.set_ylim(ctx.height_px, 0)
+        axi.set_aspect("equal")
+        axi.set_xlabel("image $u$ [px]")
+        axi.set_ylabel("image $v$ [px]")
+        axi.legend(loc="lower right")
+        axi.set_title("camera image", fontsize=9)
+        clock = fig.text(0.5, 0.955, "", ha="center", va="center", fontsize=10)
+        status = fig.text(0.80, 0.03, "", ha="center", va="center", fontsize=9, color=S.ACTIVE,
+                          fontweight="bold")
+
+        def update(frame: int):
+            k = int(rows[frame])
+            sl = slice(0, k + 1)
+            trail_base.set_data_3d(base[sl, 0], base[sl, 1], base[sl, 2])
+            trail_cam.set_data_3d(cam[sl, 0], cam[sl, 1], cam[sl, 2])
+            if body is not None:
+                body.set_segments(segs[frame])
+            for i, line in enumerate(trails):
+                line.set_data(px[sl, i, 0], px[sl, i, 1])
+            now.set_data(px[k, :, 0], px[k, :, 1])
+            clock.set_text(f"{ctx.name}: t = {t[k]:5.1f} s    ‖p − p*‖ = {err[k]:.2e}")
+            status.set_text("obstacle task active" if active[k] else "")
+            return []
+
+        anim = FuncAnimation(fig, update, frames=len(rows), interval=1000.0 / fps, blit=False, repeat=False)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        anim.save(str(path), writer=PillowWriter(fps=fps), dpi=dpi)
+    return path

@@ -1,0 +1,260 @@
+"""The paper's Figures 3-7 (Section VI) from a run's log.
+
+Each function takes a :class:`~uvms.scenarios.docking.DockingRun`, or a :class:`~uvms.sim.trajectory.Trajectory`
+with its :class:`~uvms.viz.context.FigureContext`, and returns a :class:`matplotlib.figure.Figure` (never shown,
+never registered with pyplot). Columns are those of ``trajectory.csv``
+(:func:`uvms.scenarios.docking.trajectory_columns`).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from matplotlib.figure import Figure
+from matplotlib.patches import Rectangle
+
+from uvms.viz import style as S
+from uvms.viz.context import FigureContext, resolve
+from uvms.viz.style import new_figure, no_data, status_note, style, style_axes
+
+TIME_LABEL = "time $t$ [s]"
+
+
+def _title(fig: Figure, text: str, show: bool) -> None:
+    if show:
+        fig.suptitle(text, fontsize=10.0)
+
+
+def _finish(fig: Figure, ctx: FigureContext) -> Figure:
+    if ctx.status != "ok":
+        fig.get_layout_engine().set(rect=(0.0, 0.03, 1.0, 0.97))
+        status_note(fig, ctx)
+    return fig
+
+
+def _time_limits(ax, t: np.ndarray) -> None:
+    if len(t) > 1 and np.isfinite(t).all() and t[-1] > t[0]:
+        ax.set_xlim(t[0], t[-1])
+
+
+def _shade(ax, t: np.ndarray, on: np.ndarray, *, label: str | None, color: str = S.ACTIVE,
+           alpha: float = 0.18) -> None:
+    """Shade the time intervals where ``on`` holds (sample-and-hold: sample k holds until t[k+1])."""
+    on = np.nan_to_num(on) > 0.5
+    if len(t) < 2 or not on.any():
+        return
+    edges = np.diff(np.concatenate([[0], on.astype(int), [0]]))
+    starts, stops = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)
+    t_end = np.append(t[1:], t[-1] + (t[-1] - t[-2]))
+    for k, (a, b) in enumerate(zip(starts, stops)):
+        ax.axvspan(t[a], t_end[b - 1], color=color, alpha=alpha, linewidth=0, label=label if k == 0 else None)
+
+
+def fig3_feature_error(data, ctx: FigureContext | None = None, *, log_scale: bool = True, title: bool = True,
+                       shade_activation: bool = True) -> Figure:
+    """Paper Fig. 3: the Euclidean norm of the feature-point errors ‖p − p*‖ over time.
+
+    ``feature_error_norm`` (normalized image coordinates, dimensionless) with the docking criterion dashed; on a
+    log scale by default. With ``shade_activation`` the intervals where the obstacle task is active are shaded, so
+    the ripples that the paper compares with Fig. 5 can be read off. One axes.
+    """
+    log, ctx = resolve(data, ctx)
+    with style():
+        fig = new_figure(6.4, 3.3)
+        ax = fig.add_subplot()
+        style_axes(ax)
+        t, err = log.t, log.get("feature_error_norm")
+        if shade_activation and ctx.obstacle_enabled:
+            _shade(ax, t, log.get("obstacle_task_active"), label="obstacle task active")
+        ax.plot(t, err, color=S.FEATURE, label=r"$\|\mathbf{p}-\mathbf{p}^*\|$", zorder=3)
+        if ctx.docking_feature_error is not None:
+            ax.axhline(ctx.docking_feature_error, color="black", linestyle="--", linewidth=1.0,
+                       label=f"docking criterion ({ctx.docking_feature_error:g})")
+        if log_scale and np.any(err[np.isfinite(err)] > 0):
+            ax.set_yscale("log")
+        if len(log) == 0:
+            no_data(ax)
+        _time_limits(ax, t)
+        ax.set_xlabel(TIME_LABEL)
+        ax.set_ylabel(r"$\|\mathbf{p}-\mathbf{p}^*\|$ [normalized]")
+        ax.legend(loc="upper right")
+        _title(fig, "Fig. 3: norm of the feature-point errors", title)
+        return _finish(fig, ctx)
+
+
+def fig4_image_features(data, ctx: FigureContext | None = None, *, title: bool = True) -> Figure:
+    """Paper Fig. 4: the feature points in the image frame over time.
+
+    The marker trajectories p (blue, start marked by an open circle, end by a dot) converge to the desired p*
+    (red crosses). Plotted in pixels with the camera intrinsics; the axes are the image frame (width × height),
+    v pointing down as in an image. One axes.
+    """
+    log, ctx = resolve(data, ctx)
+    with style():
+        aspect = ctx.height_px / ctx.width_px
+        fig = new_figure(5.6, 5.6 * aspect + 0.75)
+        ax = fig.add_subplot()
+        style_axes(ax)
+        px = log.features_px(ctx)  # (n, N, 2)
+        for i in range(px.shape[1]):
+            ax.plot(px[:, i, 0], px[:, i, 1], color=S.FEATURE, linewidth=1.3,
+                    label=r"$\mathbf{p}$ (features)" if i == 0 else None)
+        if len(log):
+            ax.plot(px[0, :, 0], px[0, :, 1], "o", markersize=6, markerfacecolor="white",
+                    markeredgecolor=S.FEATURE, markeredgewidth=1.4, label="start", zorder=4)
+            ax.plot(px[-1, :, 0], px[-1, :, 1], "o", markersize=3.5, color=S.FEATURE, label="end", zorder=4)
+        else:
+            no_data(ax)
+        star = ctx.p_star_px
+        ax.plot(star[:, 0], star[:, 1], "x", color=S.DESIRED, markersize=9, markeredgewidth=2.0,
+                label=r"$\mathbf{p}^*$ (desired)", zorder=5)
+        for i, (u, v) in enumerate(star):
+            ax.annotate(str(i + 1), (u, v), xytext=(6, 6), textcoords="offset points", color=S.DESIRED,
+                        fontsize=8)
+        ax.add_patch(Rectangle((0, 0), ctx.width_px, ctx.height_px, fill=False, edgecolor="black",
+                               linewidth=1.2, zorder=6))
+        ax.set_xlim(0, ctx.width_px)
+        ax.set_ylim(ctx.height_px, 0)  # image v axis points down
+        ax.set_aspect("equal")
+        ax.set_xticks(np.linspace(0, ctx.width_px, 5))
+        ax.set_yticks(np.linspace(0, ctx.height_px, 5))
+        ax.set_xlabel("image $u$ [px]")
+        ax.set_ylabel("image $v$ [px]")
+        ax.legend(loc="lower right", ncol=2)
+        _title(fig, f"Fig. 4: feature points in the image frame ({ctx.width_px}×{ctx.height_px} px) over time",
+               title)
+        return _finish(fig, ctx)
+
+
+def fig5_obstacle(data, ctx: FigureContext | None = None, *, title: bool = True) -> Figure:
+    """Paper Fig. 5: the obstacle-avoidance task, three stacked axes sharing time.
+
+    Top: σ_obs, the distance between the base and the obstacle centre, with d_r (green, the actual safety limit)
+    and d_min (red, the set-based constraint). Middle: the index k of the excluded (inactive) joint task
+    (eq. 26-28, 0 = none). Bottom: the obstacle-avoidance task activation. With the obstacle disabled the top
+    axes says so.
+    """
+    log, ctx = resolve(data, ctx)
+    with style():
+        fig = new_figure(6.4, 5.6)
+        axes = fig.subplots(3, 1, sharex=True, gridspec_kw={"height_ratios": [2.0, 1.2, 0.8]})
+        for ax in axes:
+            style_axes(ax)
+        t = log.t
+        ax = axes[0]
+        sigma = log.get("obstacle_distance_m")
+        if ctx.obstacle_enabled and np.isfinite(sigma).any():
+            ax.plot(t, sigma, color=S.DISTANCE, label=r"$\sigma_\mathrm{obs}$")
+        if ctx.obstacle_enabled:
+            ax.axhline(ctx.obstacle_radius_m, color=S.SAFETY_LIMIT, linewidth=1.4,
+                       label=f"$d_r$ = {ctx.obstacle_radius_m:.2f} m (actual safety limit)")
+            if ctx.d_min_m is not None:
+                ax.axhline(ctx.d_min_m, color=S.SET_BOUND, linewidth=1.4,
+                           label=f"$d_\\min$ = {ctx.d_min_m:.2f} m (set-based constraint)")
+            ax.set_ylim(bottom=0.0)
+            ax.legend(loc="upper right")
+            if not np.isfinite(sigma).any():
+                no_data(ax)
+        else:
+            no_data(ax, "obstacle disabled")
+            ax.set_yticks([])
+        ax.set_ylabel(r"$\sigma_\mathrm{obs}$ [m]")
+
+        ax = axes[1]
+        k = log.get("excluded_joint")
+        ax.step(t, k, where="post", color="tab:blue", linewidth=1.0)
+        n_joints = len(ctx.theta_C_rad) if ctx.theta_C_rad is not None else max(int(np.nanmax(k, initial=0)), 1)
+        ax.set_ylim(-0.5, n_joints + 0.5)
+        ax.set_yticks(range(0, n_joints + 1, 2 if n_joints > 4 else 1))
+        ax.set_ylabel("excluded\njoint $k$ (0: none)")
+
+        ax = axes[2]
+        active = log.get("obstacle_task_active")
+        ax.step(t, active, where="post", color=S.ACTIVE, linewidth=1.0)
+        ax.set_ylim(-0.15, 1.15)
+        ax.set_yticks([0, 1], ["off", "on"])
+        ax.set_ylabel("obstacle\ntask")
+        ax.set_xlabel(TIME_LABEL)
+        _time_limits(ax, t)
+        if len(log) == 0:
+            for a in axes[1:]:
+                no_data(a)
+        fig.align_ylabels(axes)
+        _title(fig, "Fig. 5: base-obstacle distance, excluded joint task and obstacle-task activation", title)
+        return _finish(fig, ctx)
+
+
+def _limit_lines(ax, limits: np.ndarray, unit: str) -> None:
+    limits = np.asarray(limits, dtype=float)
+    if len(limits) and np.allclose(limits, limits[0]):
+        lim = float(limits[0])
+        ax.axhline(lim, color="black", linestyle="--", linewidth=1.0, label=f"±{lim:g} {unit} limit")
+        ax.axhline(-lim, color="black", linestyle="--", linewidth=1.0)
+    else:
+        for i, lim in enumerate(limits):
+            for sign in (1.0, -1.0):
+                ax.axhline(sign * lim, color=S.indexed_color(i), linestyle="--", linewidth=0.8)
+    if len(limits):
+        m = float(np.max(limits))
+        ax.set_ylim(-1.15 * m, 1.15 * m)
+
+
+def fig6_actuators(data, ctx: FigureContext | None = None, *, title: bool = True) -> Figure:
+    """Paper Fig. 6: the forces and torques produced by the AIAUV.
+
+    Top: thruster forces T1…T7 [N]; bottom: joint torques τ1…τ8 [N m]; the actuator limits (±60 N, ±20 N m by
+    default) dashed. The applied (saturated, lagged) commands are plotted, so saturation shows as flat tops.
+    Two axes.
+    """
+    log, ctx = resolve(data, ctx)
+    with style():
+        fig = new_figure(6.8, 5.4)
+        axes = fig.subplots(2, 1, sharex=True)
+        t = log.t
+        for ax, prefix, limits, sym, unit, ylabel in (
+                (axes[0], "thrust", ctx.thrust_limits_N, "T", "N", "thruster force [N]"),
+                (axes[1], "joint_torque", ctx.joint_torque_limits_Nm, r"\tau", "N m", "joint torque [N m]")):
+            style_axes(ax)
+            values = log.group(prefix)
+            for i in range(values.shape[1]):
+                ax.plot(t, values[:, i], color=S.indexed_color(i), linewidth=0.9, label=f"${sym}_{{{i + 1}}}$")
+            _limit_lines(ax, limits, unit)
+            ax.set_ylabel(ylabel)
+            ax.legend(loc="center left", bbox_to_anchor=(1.01, 0.5), borderaxespad=0.0, handlelength=1.5)
+            if len(log) == 0:
+                no_data(ax)
+        axes[1].set_xlabel(TIME_LABEL)
+        _time_limits(axes[1], t)
+        fig.align_ylabels(axes)
+        _title(fig, "Fig. 6: forces and torques produced by the AIAUV", title)
+        return _finish(fig, ctx)
+
+
+def fig7_joint_angles(data, ctx: FigureContext | None = None, *, title: bool = True) -> Figure:
+    """Paper Fig. 7: the joint angles θ1…θ8 [deg], with the C-shape reference θ_C dashed in the same colours.
+
+    One axes.
+    """
+    log, ctx = resolve(data, ctx)
+    with style():
+        fig = new_figure(6.8, 3.6)
+        ax = fig.add_subplot()
+        style_axes(ax)
+        t = log.t
+        theta_deg = np.degrees(log.group("theta"))
+        for i in range(theta_deg.shape[1]):
+            ax.plot(t, theta_deg[:, i], color=S.indexed_color(i), linewidth=1.2, label=f"$\\theta_{{{i + 1}}}$")
+        if ctx.theta_C_rad is not None:
+            for i, ref in enumerate(np.degrees(ctx.theta_C_rad)):
+                ax.axhline(ref, color=S.indexed_color(i), linestyle="--", linewidth=0.9, alpha=0.9,
+                           label=r"$\theta_C$ (dashed)" if i == 0 else None)
+        if len(log) == 0:
+            no_data(ax)
+        _time_limits(ax, t)
+        ax.set_xlabel(TIME_LABEL)
+        ax.set_ylabel(r"joint angle $\theta_i$ [deg]")
+        ax.legend(loc="center left", bbox_to_anchor=(1.01, 0.5), borderaxespad=0.0, handlelength=1.5)
+        _title(fig, "Fig. 7: joint angles and the C-shape reference", title)
+        return _finish(fig, ctx)
+
+
+__all__ = ["fig3_feature_error", "fig4_image_features", "fig5_obstacle", "fig6_actuators", "fig7_joint_angles"]

@@ -1,0 +1,204 @@
+"""The 3-D scene of a docking run (inertial NED frame): vehicle links, paths, docking station, obstacle.
+
+Drawn with ``mpl_toolkits.mplot3d``. NED has z down, so the z axis is inverted ("down" is down in the plot);
+the y axis is inverted as well, which makes the displayed frame (x, −y, −z) a proper rotation of NED instead of
+a mirror image. The box aspect follows the data ranges, so lengths are true in every direction.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
+from matplotlib.patches import Patch
+from mpl_toolkits.mplot3d import Axes3D  # noqa: F401  (registers the "3d" projection)
+from mpl_toolkits.mplot3d.art3d import Line3DCollection, Poly3DCollection
+
+from uvms.viz import style as S
+from uvms.viz.context import FigureContext, Log, resolve
+from uvms.viz.style import new_figure, no_data, status_note, style
+
+MODULE_LENGTH_M = 0.2
+"""Links shorter than this are drawn as joint modules (darker, thinner)."""
+
+
+# --- geometry ---------------------------------------------------------------------------------------------
+def link_segments(ctx: FigureContext, q: np.ndarray) -> np.ndarray:
+    """(n_bodies, 2, 3): each body from its frame origin along its x axis for its length, world NED [m]."""
+    from uvms.dynamics import link_poses
+
+    T = link_poses(ctx.plant, q)
+    start = T[:, :3, 3]
+    end = start + T[:, :3, 0] * ctx.link_lengths_m[:, None]
+    return np.stack([start, end], axis=1)
+
+
+def vehicle_segments(log: Log, ctx: FigureContext, rows) -> np.ndarray | None:
+    """Link segments (len(rows), n_bodies, 2, 3) at the given samples; None without a plant model."""
+    if ctx.plant is None or ctx.link_lengths_m is None or len(log) == 0:
+        return None
+    q = log.configurations()
+    if q.shape[1] != ctx.plant.nq:
+        return None
+    out = []
+    for k in rows:
+        qk = q[k].copy()
+        norm = np.linalg.norm(qk[3:7])
+        if not np.all(np.isfinite(qk)) or norm == 0.0:
+            out.append(np.full((ctx.plant.n_bodies, 2, 3), np.nan))
+            continue
+        qk[3:7] /= norm
+        out.append(link_segments(ctx, qk))
+    return np.array(out)
+
+
+def sphere_mesh(center: np.ndarray, radius: float, n_u: int = 24, n_v: int = 12):
+    """(X, Y, Z) grids of a sphere, for plot_wireframe / plot_surface."""
+    u = np.linspace(0.0, 2.0 * np.pi, n_u + 1)
+    v = np.linspace(0.0, np.pi, n_v + 1)
+    X = center[0] + radius * np.outer(np.cos(u), np.sin(v))
+    Y = center[1] + radius * np.outer(np.sin(u), np.sin(v))
+    Z = center[2] + radius * np.outer(np.ones_like(u), np.cos(v))
+    return X, Y, Z
+
+
+def station_face(ctx: FigureContext, scale: float = 2.0) -> np.ndarray | None:
+    """(4, 3) corners of the station face plate: a square of ``scale`` × the marker side, in the face plane."""
+    if ctx.station_position_m is None or ctx.station_rotation is None:
+        return None
+    side = ctx.marker_side_m if ctx.marker_side_m is not None else 0.3
+    h = 0.5 * scale * side
+    y, z = ctx.station_rotation[:, 1], ctx.station_rotation[:, 2]
+    c = ctx.station_position_m
+    return np.array([c + h * y - h * z, c - h * y - h * z, c - h * y + h * z, c + h * y + h * z])
+
+
+def segment_colors(ctx: FigureContext) -> list[str]:
+    lengths = ctx.link_lengths_m if ctx.link_lengths_m is not None else []
+    return [S.JOINT_DOT if length < MODULE_LENGTH_M else S.VEHICLE for length in lengths]
+
+
+def segment_widths(ctx: FigureContext, scale: float = 1.0) -> list[float]:
+    lengths = ctx.link_lengths_m if ctx.link_lengths_m is not None else []
+    return [scale * (4.5 if length < MODULE_LENGTH_M else 5.0) for length in lengths]
+
+
+# --- drawing ----------------------------------------------------------------------------------------------
+def draw_static(ax, ctx: FigureContext, *, wire_stride: int = 1) -> list[np.ndarray]:
+    """Station face with markers, obstacle sphere (d_r, wireframe) and the translucent d_min sphere.
+
+    Returns the points drawn (for the axis limits).
+    """
+    points: list[np.ndarray] = []
+    face = station_face(ctx)
+    if face is not None:
+        ax.add_collection3d(Poly3DCollection([face], facecolor=S.STATION, edgecolor="0.25", alpha=0.35,
+                                             linewidth=0.8))
+        points.append(face)
+    if ctx.markers_world_m is not None:
+        m = ctx.markers_world_m
+        loop = np.vstack([m, m[:1]])
+        ax.plot(loop[:, 0], loop[:, 1], loop[:, 2], color="0.2", linewidth=0.8)
+        ax.plot(m[:, 0], m[:, 1], m[:, 2], "o", color="gold", markeredgecolor="black", markersize=4)
+        points.append(m)
+    if ctx.docked_camera_position_m is not None:
+        d = ctx.docked_camera_position_m
+        ax.plot([d[0]], [d[1]], [d[2]], "*", color=S.CAMERA_PATH, markersize=9, markeredgecolor="black",
+                markeredgewidth=0.5)
+        points.append(d[None, :])
+    if ctx.obstacle_enabled:
+        c = ctx.obstacle_center_m
+        X, Y, Z = sphere_mesh(c, ctx.obstacle_radius_m)
+        ax.plot_wireframe(X, Y, Z, color=S.OBSTACLE, linewidth=0.5, alpha=0.75, rstride=wire_stride,
+                          cstride=wire_stride)
+        r = ctx.obstacle_radius_m
+        if ctx.d_min_m is not None:
+            X, Y, Z = sphere_mesh(c, ctx.d_min_m, 32, 16)
+            ax.plot_surface(X, Y, Z, color=S.OBSTACLE, alpha=0.08, linewidth=0, shade=False)
+            r = ctx.d_min_m
+        points.append(np.array([c - r, c + r]))
+    return points
+
+
+def set_ned_limits(ax, points: list[np.ndarray], *, min_range_m: float = 0.8, pad_m: float = 0.15) -> None:
+    """Limits around the points, equal scale on every axis (box aspect = data ranges), y and z inverted."""
+    pts = np.vstack([p.reshape(-1, 3) for p in points if p is not None and p.size]) if points else np.zeros((1, 3))
+    pts = pts[np.all(np.isfinite(pts), axis=1)]
+    if len(pts) == 0:
+        pts = np.zeros((1, 3))
+    lo, hi = pts.min(axis=0) - pad_m, pts.max(axis=0) + pad_m
+    mid, half = 0.5 * (lo + hi), 0.5 * np.maximum(hi - lo, min_range_m)
+    lo, hi = mid - half, mid + half
+    ax.set_xlim(lo[0], hi[0])
+    ax.set_ylim(hi[1], lo[1])  # inverted: with z inverted too, the view is a rotation of NED, not a mirror
+    ax.set_zlim(hi[2], lo[2])  # NED z down: down is down
+    ax.set_box_aspect(tuple(hi - lo), zoom=0.95)
+
+
+def label_ned_axes(ax) -> None:
+    ax.set_xlabel("$x$ north [m]", labelpad=2)
+    ax.set_ylabel("$y$ east [m]", labelpad=2)
+    ax.set_zlabel("$z$ down [m]", labelpad=2)
+    ax.tick_params(labelsize=7.0, pad=0)
+
+
+def trajectory_3d(data, ctx: FigureContext | None = None, *, n_snapshots: int = 6, title: bool = True,
+                  elev_deg: float = 28.0, azim_deg: float = -125.0) -> Figure:
+    """3-D view of the docking manoeuvre (the scene behind the paper's Figs. 3-7; the paper has no such figure).
+
+    The vehicle's links at ``n_snapshots`` instants with increasing opacity (the last one opaque), the base and
+    camera paths, the docking station face with its markers and the docked camera position (star), the obstacle
+    sphere of radius d_r (wireframe) and the translucent d_min sphere. Inertial NED, z down. One 3-D axes.
+    """
+    log, ctx = resolve(data, ctx)
+    with style():
+        fig = new_figure(7.0, 5.6)
+        ax = fig.add_subplot(projection="3d")
+        ax.view_init(elev=elev_deg, azim=azim_deg, vertical_axis="z")
+        points = draw_static(ax, ctx)
+        handles = []
+        n = len(log)
+        if n:
+            base = np.column_stack([log.get("base_x_m"), log.get("base_y_m"), log.get("base_z_m")])
+            cam = np.column_stack([log.get("camera_x_m"), log.get("camera_y_m"), log.get("camera_z_m")])
+            ax.plot(base[:, 0], base[:, 1], base[:, 2], color=S.BASE_PATH, linewidth=1.3)
+            ax.plot(cam[:, 0], cam[:, 1], cam[:, 2], color=S.CAMERA_PATH, linewidth=1.3, linestyle="--")
+            ax.plot(*base[0], "o", color=S.BASE_PATH, markersize=4)
+            ax.plot(*cam[0], "o", color=S.CAMERA_PATH, markersize=4)
+            handles += [Line2D([], [], color=S.BASE_PATH, label="base path"),
+                        Line2D([], [], color=S.CAMERA_PATH, linestyle="--", label="camera path")]
+            points += [base, cam]
+            rows = np.unique(np.linspace(0, n - 1, max(1, min(n_snapshots, n))).round().astype(int))
+            segs = vehicle_segments(log, ctx, rows)
+            if segs is not None:
+                alphas = np.linspace(0.25, 1.0, len(rows)) if len(rows) > 1 else np.ones(1)
+                colors, widths = segment_colors(ctx), segment_widths(ctx)
+                t = log.t
+                for k, (row, seg, alpha) in enumerate(zip(rows, segs, alphas)):
+                    ax.add_collection3d(Line3DCollection(seg, colors=colors, linewidths=widths, alpha=alpha,
+                                                         capstyle="round", zorder=5))
+                    tip = seg[-1, 1]
+                    if np.all(np.isfinite(tip)):
+                        ax.text(tip[0], tip[1], tip[2] - 0.08, f"{t[row]:.0f} s", fontsize=7, color="0.15",
+                                alpha=min(1.0, alpha + 0.2), ha="center")
+                    points.append(seg.reshape(-1, 3))
+                handles.append(Line2D([], [], color=S.VEHICLE, linewidth=4.0,
+                                      label=f"vehicle at {len(rows)} instants"))
+        else:
+            no_data(ax)
+        handles.append(Line2D([], [], marker="*", color=S.CAMERA_PATH, linestyle="none", markeredgecolor="black",
+                              markersize=9, label="docked camera"))
+        handles.append(Patch(facecolor=S.STATION, edgecolor="0.25", alpha=0.5, label="station face, markers"))
+        if ctx.obstacle_enabled:
+            handles.append(Line2D([], [], color=S.OBSTACLE, linewidth=0.8, label=f"obstacle $d_r$ = "
+                                  f"{ctx.obstacle_radius_m:.2f} m"))
+            if ctx.d_min_m is not None:
+                handles.append(Patch(facecolor=S.OBSTACLE, alpha=0.2, label=f"$d_\\min$ = {ctx.d_min_m:.2f} m"))
+        set_ned_limits(ax, points)
+        label_ned_axes(ax)
+        ax.legend(handles=handles, loc="upper left", fontsize=7.5, framealpha=0.9)
+        if title:
+            fig.suptitle("Docking manoeuvre in 3-D (inertial NED frame, z down)", fontsize=10.0)
+        if ctx.status != "ok":
+            status_note(fig, ctx)
+        return fig

@@ -1,0 +1,85 @@
+"""One look for every figure: colours, fonts, the figure factory (no pyplot, so no backend is ever chosen here)."""
+
+from __future__ import annotations
+
+from contextlib import contextmanager
+
+import matplotlib as mpl
+from matplotlib.figure import Figure
+
+# Colours (the paper: feature points p blue, desired p* red; Fig. 5: d_r green, d_min red).
+FEATURE = "tab:blue"
+DESIRED = "tab:red"
+SAFETY_LIMIT = "tab:green"  # d_r, the actual safety limit
+SET_BOUND = "tab:red"  # d_min, the set-based constraint
+DISTANCE = "black"  # σ_obs
+ACTIVE = "tab:orange"  # obstacle task active (shading)
+BASE_PATH = "tab:blue"
+CAMERA_PATH = "tab:purple"
+VEHICLE = "#d98c00"  # Eelume-like yellow-orange
+JOINT_DOT = "#5a3d00"
+STATION = "0.45"
+OBSTACLE = "tab:red"
+
+# One colour per index, shared by thrusters, joint torques and joint angles (θ_i and τ_i get the same colour).
+INDEXED = ("#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b", "#e377c2", "#17becf", "#bcbd22",
+           "#7f7f7f")
+
+
+def indexed_color(i: int) -> str:
+    """Colour of channel i (0-based)."""
+    return INDEXED[i % len(INDEXED)]
+
+
+RC = {
+    "font.size": 9.0,
+    "axes.titlesize": 10.0,
+    "axes.labelsize": 9.0,
+    "legend.fontsize": 8.0,
+    "legend.framealpha": 0.9,
+    "xtick.labelsize": 8.0,
+    "ytick.labelsize": 8.0,
+    "lines.linewidth": 1.2,
+    "axes.linewidth": 0.8,
+    "grid.linewidth": 0.5,
+    "grid.alpha": 0.5,
+    "mathtext.fontset": "dejavusans",
+    "pdf.fonttype": 42,  # TrueType in PDFs (editable text, accepted by IEEE)
+    "svg.fonttype": "none",
+}
+
+TICK_LABEL_SIZE = 8.0
+
+
+@contextmanager
+def style():
+    """Apply the uvms figure style while figures are built."""
+    with mpl.rc_context(RC):
+        yield
+
+
+def new_figure(width_in: float, height_in: float) -> Figure:
+    """A figure detached from pyplot (the caller's backend and figure manager are untouched).
+
+    Show it in Jupyter by returning it from a cell, save it with ``fig.savefig(...)``.
+    """
+    return Figure(figsize=(width_in, height_in), layout="constrained")
+
+
+def style_axes(ax, *, grid: bool = True) -> None:
+    """Grid and tick sizes (ticks are created lazily at draw time, so set them explicitly)."""
+    if grid:
+        ax.grid(True, which="major", linewidth=0.5, alpha=0.5)
+    ax.tick_params(labelsize=TICK_LABEL_SIZE, direction="in", top=False, right=False)
+
+
+def status_note(fig: Figure, ctx) -> None:
+    """A red note on the figure of a failed run (why it ended)."""
+    if ctx.status != "ok":
+        reason = ctx.reason if len(ctx.reason) <= 110 else ctx.reason[:107] + "..."
+        fig.text(0.995, 0.003, f"run {ctx.status}: {reason}", ha="right", va="bottom", fontsize=7.0,
+                 color="tab:red")
+
+
+def no_data(ax, message: str = "no data") -> None:
+    ax.text(0.5, 0.5, message, transform=ax.transAxes, ha="center", va="center", fontsize=10.0, color="0.4")
