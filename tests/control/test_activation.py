@@ -225,7 +225,7 @@ def test_robust_two_sided_release_needs_both_conditions():
 
 def test_robust_minimum_dwell_time():
     p = RobustPolicy(hysteresis=0.05, min_dwell_s=0.5)
-    releasable = dict(sigma=LOWER + 1.0, sigma_dot=0.1, sigma_ddot_prior=0.0, active=True)
+    releasable = {"sigma": LOWER + 1.0, "sigma_dot": 0.1, "sigma_ddot_prior": 0.0, "active": True}
     for since in (0.0, 0.25, 0.5 - 1e-9):
         assert p.may_be_inactive(SetTaskState(time_since_switch_s=since, **releasable), LOWER, INF) is False, since
     for since in (0.5, 0.75, 100.0):

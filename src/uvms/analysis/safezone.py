@@ -60,8 +60,10 @@ def penetration_depth(lam: float, damping: float, stiffness: float, speed: float
     """Deepest excursion below the set-point of Λ ẍ + c ẋ + K x = 0, x(0) = 0, ẋ(0) = −speed (closed form)."""
     if speed <= 0.0:
         return 0.0
-    if damping <= 0.0:
-        return math.inf if stiffness <= 0.0 else speed * math.sqrt(lam / stiffness)
+    if damping < 0.0 or stiffness <= 0.0:
+        return math.inf  # the oscillation grows (or never turns back): no finite bound
+    if damping == 0.0:
+        return speed * math.sqrt(lam / stiffness)
     wn = math.sqrt(stiffness / lam)
     zeta = damping / (2.0 * math.sqrt(stiffness * lam))
     if zeta < 1.0:

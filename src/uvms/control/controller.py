@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from uvms import dynamics
+from uvms.control.compiled import controller_step_kernel
 from uvms.control.hierarchy import compact_torque_kernel, decompose_kernel, extended_jacobian_kernel, level_offsets
 from uvms.control.tasks.base import Task, TaskReference
 from uvms.errors import ConfigError, SingularityError
@@ -85,6 +86,7 @@ class HierarchicalComplianceController:
     singular_value_bound: float = 1e-6
     on_singularity: str = "raise"
     fd_step: float = 1e-6
+    use_compiled: bool = True  # run the whole step in one kernel when every task has a compiled form
     _offsets: np.ndarray = field(init=False, repr=False)
     _K: np.ndarray = field(init=False, repr=False)
     _D: np.ndarray = field(init=False, repr=False)
@@ -110,10 +112,40 @@ class HierarchicalComplianceController:
             s = slice(self._offsets[i], self._offsets[i + 1])
             self._K[s, s] = gain_matrix(lv.stiffness, lv.task.dim, f"levels[{i}].stiffness")
             self._D[s, s] = gain_matrix(lv.damping, lv.task.dim, f"levels[{i}].damping")
+        self._program = self._compile() if self.use_compiled else None
+        self._slots = [(lv.name, slice(self._offsets[i], self._offsets[i + 1]), lv.task)
+                       for i, lv in enumerate(self.levels)]
+        self._has_position = np.zeros(len(self.levels), dtype=np.int64)
+        self._level_names = tuple(lv.name for lv in self.levels)
+
+    def _compile(self):
+        """The task encoding of :mod:`uvms.control.compiled`, or None if some task has no compiled form."""
+        kinds, args, joint_list, floats = [], [], [], []
+        for lv in self.levels:
+            spec = lv.task.compiled(self.model)
+            if spec is None:
+                return None
+            kind, ints, fl = spec
+            kinds.append(kind)
+            if kind == 1:  # JOINTS: offset into the joint list
+                args.append(len(joint_list))
+                joint_list.extend(ints)
+            elif kind == 2:  # SPHERE: offset into the floats
+                args.append(len(floats))
+                floats.extend(fl)
+            else:
+                args.append(ints[0])
+        as_int = lambda x: np.asarray(x, dtype=np.int64)  # noqa: E731
+        return (as_int(kinds), as_int(args), as_int(joint_list + [0]), np.asarray(floats + [0.0], dtype=float))
+
+    @property
+    def compiled(self) -> bool:
+        """Whether :meth:`compute` runs the single-kernel path."""
+        return self._program is not None
 
     @property
     def level_names(self) -> tuple[str, ...]:
-        return tuple(lv.name for lv in self.levels)
+        return self._level_names
 
     @property
     def offsets(self) -> np.ndarray:
@@ -160,6 +192,8 @@ class HierarchicalComplianceController:
         """τ for the state (q, ζ) and the per-level references (keyed by task name) at time ``t``."""
         q = np.ascontiguousarray(q, dtype=float)
         zeta = np.ascontiguousarray(zeta, dtype=float)
+        if self._program is not None:
+            return self._compute_compiled(t, q, zeta, references)
         M, C, D, g = dynamics.dynamics_terms(self.model, q, zeta)
         A = self.stacked_jacobian(q)
         Jbar, Lam, Jbar_inv, T, A_inv, sigma = decompose_kernel(M, A, self._offsets)
@@ -173,4 +207,37 @@ class HierarchicalComplianceController:
             C + D, g, zeta, A, A_dot, Jbar, Jbar_dot, Jbar_inv, Lam, T, A_inv, self._offsets, xd, xdd, x_err,
             self._K, self._D,
         )
+        return ControlOutput(tau, self.level_names, self._offsets, x_err, xd_err, v_err, F, sigma, singular)
+
+    def _compute_compiled(self, t, q, zeta, references):
+        n = self.model.nv
+        xd, xdd, x_des, x_err = np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(n)
+        has_position = self._has_position
+        has_position[:] = 0
+        if references:
+            for i, (name, s, task) in enumerate(self._slots):
+                ref = references.get(name)
+                if ref is None:
+                    continue
+                if ref.velocity is not None:
+                    xd[s] = ref.velocity
+                if ref.acceleration is not None:
+                    xdd[s] = ref.acceleration
+                if ref.position is not None:
+                    has_position[i] = 1
+                    if self._program[0][i] == 0:  # FRAME: pose error computed here
+                        x_err[s] = task.error(self.model, q, ref)
+                    else:
+                        x_des[s] = ref.position
+        body, frames, ints, vc = self.model.arrays
+        kinds, args, joint_list, floats = self._program
+        tau, F, x_err, xd_err, v_err, sigma = controller_step_kernel(
+            body, frames, ints, vc, q, zeta, kinds, args, joint_list, floats, self._offsets, x_des, has_position,
+            xd, xdd, x_err, self._K, self._D, self.fd_step)
+        singular = ()
+        if sigma.min() < self.singular_value_bound:
+            singular = tuple(int(i) for i in np.flatnonzero(sigma < self.singular_value_bound))
+            if self.on_singularity == "raise":
+                i = singular[0]
+                raise SingularityError(i + 1, self.levels[i].name, float(sigma[i]), self.singular_value_bound, t)
         return ControlOutput(tau, self.level_names, self._offsets, x_err, xd_err, v_err, F, sigma, singular)

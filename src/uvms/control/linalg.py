@@ -36,29 +36,37 @@ def cholesky_lower(A):
 
 @jit
 def solve_lower(L, B):
-    """X = L⁻¹ B for lower-triangular L (B: n × m)."""
+    """X = L⁻¹ B for lower-triangular L (B: n × m); row-oriented so the inner loop runs along contiguous rows."""
     n, m = B.shape
     X = np.empty((n, m))
-    for c in range(m):
-        for i in range(n):
-            s = B[i, c]
-            for k in range(i):
-                s -= L[i, k] * X[k, c]
-            X[i, c] = s / L[i, i]
+    for i in range(n):
+        for c in range(m):
+            X[i, c] = B[i, c]
+        for k in range(i):
+            lik = L[i, k]
+            for c in range(m):
+                X[i, c] -= lik * X[k, c]
+        inv = 1.0 / L[i, i]
+        for c in range(m):
+            X[i, c] *= inv
     return X
 
 
 @jit
 def solve_upper(U, B):
-    """X = U⁻¹ B for upper-triangular U (B: n × m)."""
+    """X = U⁻¹ B for upper-triangular U (B: n × m); row-oriented."""
     n, m = B.shape
     X = np.empty((n, m))
-    for c in range(m):
-        for i in range(n - 1, -1, -1):
-            s = B[i, c]
-            for k in range(i + 1, n):
-                s -= U[i, k] * X[k, c]
-            X[i, c] = s / U[i, i]
+    for i in range(n - 1, -1, -1):
+        for c in range(m):
+            X[i, c] = B[i, c]
+        for k in range(i + 1, n):
+            uik = U[i, k]
+            for c in range(m):
+                X[i, c] -= uik * X[k, c]
+        inv = 1.0 / U[i, i]
+        for c in range(m):
+            X[i, c] *= inv
     return X
 
 

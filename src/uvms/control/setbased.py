@@ -82,7 +82,7 @@ class SetBasedController:
     policy: object = field(default_factory=PaperPolicy)
     joint_task: str = "joints"
     theta_delta_rad: float = 0.05  # θ_δ of eq. 28
-    swap_tolerance: float = 1e-3  # |s_k| (normalized) below which joint k may not be dropped
+    swap_tolerance: float = 0.02  # |s_k| [m/rad] below which joint k may not be dropped (§7)
     singular_value_bound: float = 1e-6
     on_singularity: str = "raise"
     fd_step: float = 1e-6
@@ -150,17 +150,17 @@ class SetBasedController:
 
     # --- joint swap (eqs. 26-28) ------------------------------------------------------------------------------
     def _swap_valid(self, q, active, excluded) -> bool:
-        """The s_k test: the levels above the joint task, restricted to the base and the dropped joints, must
-        be invertible (otherwise the active hierarchy is algorithmically singular, CONTROLLER.md §7)."""
+        """The s_k test of CONTROLLER.md §7: the levels above the joint task, restricted to the base and the
+        dropped joints, must be invertible, or the active hierarchy is algorithmically singular. For one set task
+        on [camera; joints] this determinant is ±s_k (the camera block restricted to the base is an adjoint, of
+        determinant 1): the speed of σ per unit rate of joint k with the camera held still [m/rad]."""
         rows = [self.set_tasks[i].task.jacobian(self.model, q) for i in active]
-        rows += [lv.task.jacobian(self.model, q) for lv in self.levels[:self._joint_level]]
-        rows += [lv.task.jacobian(self.model, q) for lv in self.levels[self._joint_level + 1:]]
+        rows += [lv.task.jacobian(self.model, q) for j, lv in enumerate(self.levels) if j != self._joint_level]
         top = np.vstack(rows)
         cols = list(range(6)) + [6 + k for k in excluded]
         if top.shape[0] != len(cols):
-            return True  # the partition is not the paper's; leave the check to σ_min of the hierarchy
-        S = top[:, cols] / np.linalg.norm(top[:, cols], axis=0, keepdims=True).clip(1e-300)
-        return abs(np.linalg.det(S)) > self.swap_tolerance
+            return True  # the partition is not the paper's; σ_min of the hierarchy still guards it
+        return abs(np.linalg.det(top[:, cols])) > self.swap_tolerance
 
     def _choose_excluded(self, q, active, theta_C) -> tuple[int, ...]:
         jt = self.levels[self._joint_level].task

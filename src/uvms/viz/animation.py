@@ -1,8 +1,10 @@
 """An animated GIF replay of a run from its log: the 3-D scene (left) and the image plane (right).
 
-Frames are subsampled to at most ``max_frames``; the static scene is drawn once and only the vehicle, the trails
-and the markers move. The layout is fixed (no layout engine per frame), which keeps a 150-frame GIF at a few
-seconds to write.
+Frames are subsampled to at most ``max_frames``. Speed: the static scene (axes, ticks, station, obstacle) is
+rendered once into a cached background; each frame restores it and draws only the moving artists (vehicle,
+trails, markers, clock) — a full 3-D redraw costs about 40 ms a frame, the blitted one a few ms. The writer
+is a :class:`~matplotlib.animation.PillowWriter` that takes the canvas buffer as drawn instead of rendering
+the figure a second time.
 """
 
 from __future__ import annotations
@@ -14,6 +16,7 @@ from matplotlib.animation import FuncAnimation, PillowWriter
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.patches import Rectangle
+from PIL import Image
 from mpl_toolkits.mplot3d.art3d import Line3DCollection
 
 from uvms.viz import style as S
@@ -31,13 +34,50 @@ def frame_rows(n_samples: int, max_frames: int) -> np.ndarray:
     return np.unique(np.linspace(0, n_samples - 1, count).round().astype(int))
 
 
+class _BlitCanvas(FigureCanvasAgg):
+    """An Agg canvas whose ``draw_idle`` redraws only the moving artists over a cached background."""
+
+    def __init__(self, figure):
+        super().__init__(figure)
+        self._background = None
+        self._moving: list = []
+
+    def cache_background(self, moving: list) -> None:
+        """Render everything but ``moving`` once and keep it; :meth:`draw_idle` draws ``moving`` on top."""
+        for artist in moving:
+            artist.set_animated(True)
+        self.draw()
+        self._background = self.copy_from_bbox(self.figure.bbox)
+        self._moving = list(moving)
+
+    def draw_idle(self, *args, **kwargs):
+        if self._background is None:
+            return super().draw_idle(*args, **kwargs)
+        self.restore_region(self._background)
+        renderer = self.get_renderer()
+        for artist in self._moving:
+            if hasattr(artist, "do_3d_projection"):  # 3-D collections project their segments before drawing
+                artist.do_3d_projection()
+            artist.draw(renderer)
+
+
+class _CanvasPillowWriter(PillowWriter):
+    """PillowWriter that grabs the canvas as drawn by the animation (no second render per frame)."""
+
+    def grab_frame(self, **savefig_kwargs):
+        canvas = self.fig.canvas
+        w, h = canvas.get_width_height(physical=True)
+        self._frames.append(Image.frombuffer("RGBA", (w, h), canvas.buffer_rgba(), "raw", "RGBA", 0, 1)
+                            .convert("RGB"))
+
+
 def write_animation(data, path: str | Path, ctx: FigureContext | None = None, *, fps: float = 12.0,
                     max_frames: int = 150, dpi: float = 80.0, elev_deg: float = 28.0,
                     azim_deg: float = -125.0) -> Path:
     """Write an animated GIF of the run (3-D scene left, image plane with p and p* right); return its path.
 
-    ``data``: a DockingRun, or a Trajectory with ``ctx``. At most ``max_frames`` frames, evenly subsampled, played
-    at ``fps`` frames per second. Uses FuncAnimation and PillowWriter on a figure detached from pyplot.
+    ``data``: a DockingRun, or a Trajectory with ``ctx``. At most ``max_frames`` frames, evenly subsampled,
+    played at ``fps`` frames per second. Uses FuncAnimation and PillowWriter on a figure detached from pyplot.
     """
     log, ctx = resolve(data, ctx)
     if len(log) == 0:
@@ -54,8 +94,8 @@ def write_animation(data, path: str | Path, ctx: FigureContext | None = None, *,
 
     with style():
         fig = Figure(figsize=(10.0, 4.4), dpi=dpi)
-        FigureCanvasAgg(fig)
-        ax3 = fig.add_axes((0.0, 0.02, 0.56, 0.90), projection="3d")
+        canvas = _BlitCanvas(fig)
+        ax3 = fig.add_axes((0.02, 0.0, 0.57, 0.93), projection="3d")
         ax3.view_init(elev=elev_deg, azim=azim_deg, vertical_axis="z")
         axi = fig.add_axes((0.62, 0.13, 0.36, 0.72))
 
@@ -70,11 +110,12 @@ def write_animation(data, path: str | Path, ctx: FigureContext | None = None, *,
             ax3.add_collection3d(body)
             points.append(segs.reshape(-1, 3))
         points += [base, cam]
-        set_ned_limits(ax3, points)
+        set_ned_limits(ax3, points, zoom=1.2)
         label_ned_axes(ax3)
 
         S.style_axes(axi)
-        axi.add_patch(Rectangle((0, 0), ctx.width_px, ctx.height_px, fill=False, edgecolor="black", linewidth=1.2))
+        axi.add_patch(Rectangle((0, 0), ctx.width_px, ctx.height_px, fill=False, edgecolor="black",
+                                linewidth=1.2))
         star = ctx.p_star_px
         axi.plot(star[:, 0], star[:, 1], "x", color=S.DESIRED, markersize=9, markeredgewidth=2.0,
                  label=r"$\mathbf{p}^*$")
@@ -88,8 +129,10 @@ def write_animation(data, path: str | Path, ctx: FigureContext | None = None, *,
         axi.legend(loc="lower right")
         axi.set_title("camera image", fontsize=9)
         clock = fig.text(0.5, 0.955, "", ha="center", va="center", fontsize=10)
-        status = fig.text(0.80, 0.03, "", ha="center", va="center", fontsize=9, color=S.ACTIVE,
-                          fontweight="bold")
+        status = axi.text(0.02, 0.97, "", transform=axi.transAxes, ha="left", va="top", fontsize=8.5,
+                          color=S.ACTIVE, fontweight="bold")
+        moving = [trail_base, trail_cam, *trails, now, clock, status] + ([body] if body is not None else [])
+        canvas.cache_background(moving)
 
         def update(frame: int):
             k = int(rows[frame])
@@ -107,5 +150,5 @@ def write_animation(data, path: str | Path, ctx: FigureContext | None = None, *,
 
         anim = FuncAnimation(fig, update, frames=len(rows), interval=1000.0 / fps, blit=False, repeat=False)
         path.parent.mkdir(parents=True, exist_ok=True)
-        anim.save(str(path), writer=PillowWriter(fps=fps), dpi=dpi)
+        anim.save(str(path), writer=_CanvasPillowWriter(fps=fps), dpi=dpi)
     return path

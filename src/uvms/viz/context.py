@@ -1,9 +1,9 @@
 """What the figures need besides the log: a small, plain :class:`FigureContext`, and one-pass column access.
 
-Every figure function takes plain data, a :class:`~uvms.sim.trajectory.Trajectory` and a :class:`FigureContext`,
-so figures can be redrawn from a run folder without rerunning the simulation (:func:`load_run_folder`). A
-:class:`~uvms.scenarios.docking.DockingRun` is accepted as well; its context is built by
-:meth:`FigureContext.from_run`.
+Every figure function takes plain data, a :class:`~uvms.sim.trajectory.Trajectory` and a
+:class:`FigureContext`, so figures can be redrawn from a run folder without rerunning the simulation
+(:func:`load_run_folder`). A :class:`~uvms.scenarios.docking.DockingRun` is accepted as well; its context is
+built by :meth:`FigureContext.from_run`.
 """
 
 from __future__ import annotations
@@ -36,11 +36,13 @@ class FigureContext:
     """The constants of a docking run that its figures draw (everything in SI units, inertial NED frame).
 
     ``p_star`` (2N,) desired normalized features [x1, y1, ...]; camera intrinsics in pixels;
-    ``obstacle_radius_m`` (d_r), ``d_min_m`` and ``obstacle_center_m`` are ``None`` when the obstacle is disabled;
-    ``thrust_limits_N`` (7,), ``joint_torque_limits_Nm`` (8,), ``theta_C_rad`` (8,) the joint reference;
-    ``plant`` the vehicle model for link poses (``None``: the 3-D view draws paths only); ``link_lengths_m``
-    (n_bodies,); ``markers_world_m`` (N, 3) and ``station_position_m`` (3,), ``station_rotation`` (3, 3)
-    R_world_station; ``docking_feature_error`` the docking criterion on ‖p − p*‖; ``status``/``reason`` of the run.
+    ``obstacle_radius_m`` (d_r), ``d_min_m`` and ``obstacle_center_m`` are ``None`` when the obstacle is
+    disabled; ``thrust_limits_N`` (7,), ``joint_torque_limits_Nm`` (8,), ``theta_C_rad`` (8,) the joint
+    reference; ``plant`` the vehicle model for link poses (``None``: the 3-D view draws paths only);
+    ``link_lengths_m`` (n_bodies,); ``markers_world_m`` (N, 3), ``station_position_m`` (3,) and
+    ``station_rotation`` (3, 3) R_world_station; ``marker_side_m``; ``docked_camera_position_m`` (3,);
+    ``docking_feature_error`` the docking criterion on ‖p − p*‖; ``status`` and ``reason`` of the run;
+    ``name`` of the scenario.
     """
 
     p_star: np.ndarray
@@ -135,9 +137,10 @@ class FigureContext:
 
 
 def load_run_folder(path: str | Path) -> tuple[Trajectory, FigureContext]:
-    """The log and figure context of a run folder (``trajectory.csv``, ``config.resolved.toml``, ``summary.json``).
+    """The log and figure context of a run folder (``trajectory.csv``, ``config.resolved.toml``,
+    ``summary.json``).
 
-    The scenario is rebuilt from the resolved config with the logged ``d_min_m`` (so d_min is not re-estimated).
+    The scenario is rebuilt from the resolved config with the logged ``d_min_m`` (d_min is not re-estimated).
     """
     from uvms.scenarios import build_docking, load_scenario
 
@@ -180,7 +183,7 @@ class Log:
         return self[column] if column in self._index else np.full(self.n, np.nan)
 
     def group_names(self, prefix: str) -> list[str]:
-        """Numbered columns ``prefix_1...``, in their numeric order (``theta`` does not match ``theta_dot_1``)."""
+        """Numbered columns ``prefix_1...`` in numeric order (``theta`` does not match ``theta_dot_1``)."""
         found = []
         for c in self.columns:
             rest = c[len(prefix) + 1:] if c.startswith(prefix + "_") else ""

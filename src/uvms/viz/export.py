@@ -6,8 +6,10 @@ from pathlib import Path
 
 from uvms.viz.animation import write_animation
 from uvms.viz.context import FigureContext, resolve
-from uvms.viz.figures import fig3_feature_error, fig4_image_features, fig5_obstacle, fig6_actuators, fig7_joint_angles
+from uvms.viz.figures import (fig3_feature_error, fig4_image_features, fig5_obstacle, fig6_actuators,
+                              fig7_joint_angles)
 from uvms.viz.scene import trajectory_3d
+from uvms.viz.style import style
 
 FIGURES = {
     "fig3_feature_error": fig3_feature_error,
@@ -27,9 +29,11 @@ def write_figures(run, out_dir: str | Path, *, animation: bool = True, ctx: Figu
                   max_frames: int = 150) -> dict[str, list[str]]:
     """Write the paper's figures (and ``animation.gif``) into ``out_dir``; return {name: [paths]}.
 
-    ``run``: a DockingRun, or a Trajectory with ``ctx`` (e.g. from :func:`uvms.viz.load_run_folder`). Each figure
-    goes out in every format of ``formats`` (``fig3_feature_error.png``, ``.pdf``, ...). Works for a run without an
-    obstacle and for a failed, short run. Figures are detached from pyplot and dropped once written.
+    ``run``: a DockingRun, or a Trajectory with ``ctx`` (e.g. from :func:`uvms.viz.load_run_folder`). Each
+    figure goes out in every format of ``formats`` (``fig3_feature_error.png``, ``.pdf``, ...). Works for a
+    run without an obstacle and for a failed, short run. Figures are detached from pyplot and dropped once
+    written.
+    Paths are strings (JSON-ready for ``summary.json``): ``out_dir`` joined with the file name.
     """
     log, ctx = resolve(run, ctx)
     out = Path(out_dir)
@@ -38,10 +42,11 @@ def write_figures(run, out_dir: str | Path, *, animation: bool = True, ctx: Figu
     for name, make in FIGURES.items():
         fig = make(log, ctx)
         paths = []
-        for fmt in formats:
-            p = out / f"{name}.{fmt}"
-            fig.savefig(p, dpi=dpi, format=fmt, metadata=_metadata(fmt, name))
-            paths.append(str(p))
+        with style():  # savefig-time settings (TrueType fonts in PDFs)
+            for fmt in formats:
+                p = out / f"{name}.{fmt}"
+                fig.savefig(p, dpi=dpi, format=fmt, metadata=_metadata(fmt, name))
+                paths.append(str(p))
         fig.clear()
         written[name] = paths
     if animation and len(log) > 0:

@@ -1,9 +1,9 @@
 """The paper's Figures 3-7 (Section VI) from a run's log.
 
-Each function takes a :class:`~uvms.scenarios.docking.DockingRun`, or a :class:`~uvms.sim.trajectory.Trajectory`
-with its :class:`~uvms.viz.context.FigureContext`, and returns a :class:`matplotlib.figure.Figure` (never shown,
-never registered with pyplot). Columns are those of ``trajectory.csv``
-(:func:`uvms.scenarios.docking.trajectory_columns`).
+Each function takes a :class:`~uvms.scenarios.docking.DockingRun`, or a
+:class:`~uvms.sim.trajectory.Trajectory` with its :class:`~uvms.viz.context.FigureContext`, and returns a
+:class:`matplotlib.figure.Figure` (never shown, never registered with pyplot). Columns are those of
+``trajectory.csv`` (:func:`uvms.scenarios.docking.trajectory_columns`).
 """
 
 from __future__ import annotations
@@ -38,24 +38,26 @@ def _time_limits(ax, t: np.ndarray) -> None:
 
 def _shade(ax, t: np.ndarray, on: np.ndarray, *, label: str | None, color: str = S.ACTIVE,
            alpha: float = 0.18) -> None:
-    """Shade the time intervals where ``on`` holds (sample-and-hold: sample k holds until t[k+1])."""
+    """Shade the time intervals where ``on`` holds (sample and hold: sample k holds until t[k+1]), as one
+    artist however often the flag toggles."""
     on = np.nan_to_num(on) > 0.5
     if len(t) < 2 or not on.any():
         return
     edges = np.diff(np.concatenate([[0], on.astype(int), [0]]))
     starts, stops = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)
-    t_end = np.append(t[1:], t[-1] + (t[-1] - t[-2]))
-    for k, (a, b) in enumerate(zip(starts, stops)):
-        ax.axvspan(t[a], t_end[b - 1], color=color, alpha=alpha, linewidth=0, label=label if k == 0 else None)
+    t_next = np.append(t[1:], t[-1] + (t[-1] - t[-2]))  # end of each sample's hold
+    spans = [(t[a], t_next[b - 1] - t[a]) for a, b in zip(starts, stops)]
+    ax.broken_barh(spans, (0.0, 1.0), transform=ax.get_xaxis_transform(), facecolor=color, alpha=alpha,
+                   linewidth=0.0, label=label)
 
 
 def fig3_feature_error(data, ctx: FigureContext | None = None, *, log_scale: bool = True, title: bool = True,
                        shade_activation: bool = True) -> Figure:
     """Paper Fig. 3: the Euclidean norm of the feature-point errors ‖p − p*‖ over time.
 
-    ``feature_error_norm`` (normalized image coordinates, dimensionless) with the docking criterion dashed; on a
-    log scale by default. With ``shade_activation`` the intervals where the obstacle task is active are shaded, so
-    the ripples that the paper compares with Fig. 5 can be read off. One axes.
+    ``feature_error_norm`` (normalized image coordinates, dimensionless) with the docking criterion dashed; on
+    a log scale by default. With ``shade_activation`` the intervals where the obstacle task is active are
+    shaded, so the ripples that the paper compares with Fig. 5 can be read off. One axes.
     """
     log, ctx = resolve(data, ctx)
     with style():
@@ -85,13 +87,13 @@ def fig4_image_features(data, ctx: FigureContext | None = None, *, title: bool =
     """Paper Fig. 4: the feature points in the image frame over time.
 
     The marker trajectories p (blue, start marked by an open circle, end by a dot) converge to the desired p*
-    (red crosses). Plotted in pixels with the camera intrinsics; the axes are the image frame (width × height),
-    v pointing down as in an image. One axes.
+    (red crosses). Plotted in pixels with the camera intrinsics; the axes are the image frame
+    (width × height), v pointing down as in an image. One axes.
     """
     log, ctx = resolve(data, ctx)
     with style():
         aspect = ctx.height_px / ctx.width_px
-        fig = new_figure(5.6, 5.6 * aspect + 0.75)
+        fig = new_figure(5.6, 5.6 * aspect + 0.35)
         ax = fig.add_subplot()
         style_axes(ax)
         px = log.features_px(ctx)  # (n, N, 2)
@@ -120,18 +122,18 @@ def fig4_image_features(data, ctx: FigureContext | None = None, *, title: bool =
         ax.set_xlabel("image $u$ [px]")
         ax.set_ylabel("image $v$ [px]")
         ax.legend(loc="lower right", ncol=2)
-        _title(fig, f"Fig. 4: feature points in the image frame ({ctx.width_px}×{ctx.height_px} px) over time",
-               title)
+        size = f"{ctx.width_px}×{ctx.height_px} px"
+        _title(fig, f"Fig. 4: feature points in the image frame ({size}) over time", title)
         return _finish(fig, ctx)
 
 
 def fig5_obstacle(data, ctx: FigureContext | None = None, *, title: bool = True) -> Figure:
     """Paper Fig. 5: the obstacle-avoidance task, three stacked axes sharing time.
 
-    Top: σ_obs, the distance between the base and the obstacle centre, with d_r (green, the actual safety limit)
-    and d_min (red, the set-based constraint). Middle: the index k of the excluded (inactive) joint task
-    (eq. 26-28, 0 = none). Bottom: the obstacle-avoidance task activation. With the obstacle disabled the top
-    axes says so.
+    Top: σ_obs, the distance between the base and the obstacle centre, with d_r (green, the actual safety
+    limit) and d_min (red, the set-based constraint). Middle: the index k of the excluded (inactive) joint
+    task (eqs. 26-28, 0 = none). Bottom: the obstacle-avoidance task activation. With the obstacle disabled
+    the top axes says so.
     """
     log, ctx = resolve(data, ctx)
     with style():
@@ -151,7 +153,8 @@ def fig5_obstacle(data, ctx: FigureContext | None = None, *, title: bool = True)
                 ax.axhline(ctx.d_min_m, color=S.SET_BOUND, linewidth=1.4,
                            label=f"$d_\\min$ = {ctx.d_min_m:.2f} m (set-based constraint)")
             ax.set_ylim(bottom=0.0)
-            ax.legend(loc="upper right")
+            ax.legend(loc="lower center", bbox_to_anchor=(0.5, 1.0), ncol=3, frameon=False, borderaxespad=0.2,
+                      handlelength=1.5, columnspacing=1.2)
             if not np.isfinite(sigma).any():
                 no_data(ax)
         else:
@@ -162,7 +165,8 @@ def fig5_obstacle(data, ctx: FigureContext | None = None, *, title: bool = True)
         ax = axes[1]
         k = log.get("excluded_joint")
         ax.step(t, k, where="post", color="tab:blue", linewidth=1.0)
-        n_joints = len(ctx.theta_C_rad) if ctx.theta_C_rad is not None else max(int(np.nanmax(k, initial=0)), 1)
+        n_joints = len(ctx.theta_C_rad) if ctx.theta_C_rad is not None else max(int(np.nanmax(k, initial=0)),
+                                                                                 1)
         ax.set_ylim(-0.5, n_joints + 0.5)
         ax.set_yticks(range(0, n_joints + 1, 2 if n_joints > 4 else 1))
         ax.set_ylabel("excluded\njoint $k$ (0: none)")
@@ -201,9 +205,9 @@ def _limit_lines(ax, limits: np.ndarray, unit: str) -> None:
 def fig6_actuators(data, ctx: FigureContext | None = None, *, title: bool = True) -> Figure:
     """Paper Fig. 6: the forces and torques produced by the AIAUV.
 
-    Top: thruster forces T1…T7 [N]; bottom: joint torques τ1…τ8 [N m]; the actuator limits (±60 N, ±20 N m by
-    default) dashed. The applied (saturated, lagged) commands are plotted, so saturation shows as flat tops.
-    Two axes.
+    Top: thruster forces T1…T7 [N]; bottom: joint torques τ1…τ8 [N m]; the actuator limits (±60 N, ±20 N m
+    by default) dashed. The applied (saturated, lagged) commands are plotted, so saturation shows as flat
+    tops. Two axes.
     """
     log, ctx = resolve(data, ctx)
     with style():
@@ -216,7 +220,8 @@ def fig6_actuators(data, ctx: FigureContext | None = None, *, title: bool = True
             style_axes(ax)
             values = log.group(prefix)
             for i in range(values.shape[1]):
-                ax.plot(t, values[:, i], color=S.indexed_color(i), linewidth=0.9, label=f"${sym}_{{{i + 1}}}$")
+                ax.plot(t, values[:, i], color=S.indexed_color(i), linewidth=0.9,
+                        label=f"${sym}_{{{i + 1}}}$")
             _limit_lines(ax, limits, unit)
             ax.set_ylabel(ylabel)
             ax.legend(loc="center left", bbox_to_anchor=(1.01, 0.5), borderaxespad=0.0, handlelength=1.5)
@@ -230,7 +235,7 @@ def fig6_actuators(data, ctx: FigureContext | None = None, *, title: bool = True
 
 
 def fig7_joint_angles(data, ctx: FigureContext | None = None, *, title: bool = True) -> Figure:
-    """Paper Fig. 7: the joint angles θ1…θ8 [deg], with the C-shape reference θ_C dashed in the same colours.
+    """Paper Fig. 7: the joint angles θ1…θ8 [deg], with the C-shape reference θ_C dashed in their colours.
 
     One axes.
     """
@@ -242,11 +247,12 @@ def fig7_joint_angles(data, ctx: FigureContext | None = None, *, title: bool = T
         t = log.t
         theta_deg = np.degrees(log.group("theta"))
         for i in range(theta_deg.shape[1]):
-            ax.plot(t, theta_deg[:, i], color=S.indexed_color(i), linewidth=1.2, label=f"$\\theta_{{{i + 1}}}$")
+            ax.plot(t, theta_deg[:, i], color=S.indexed_color(i), linewidth=1.2,
+                    label=f"$\\theta_{{{i + 1}}}$")
         if ctx.theta_C_rad is not None:
             for i, ref in enumerate(np.degrees(ctx.theta_C_rad)):
-                ax.axhline(ref, color=S.indexed_color(i), linestyle="--", linewidth=0.9, alpha=0.9,
-                           label=r"$\theta_C$ (dashed)" if i == 0 else None)
+                ax.axhline(ref, color=S.indexed_color(i), linestyle="--", linewidth=0.9, alpha=0.9)
+            ax.plot([], [], color="0.3", linestyle="--", linewidth=0.9, label=r"$\theta_C$ (dashed)")
         if len(log) == 0:
             no_data(ax)
         _time_limits(ax, t)
@@ -257,4 +263,5 @@ def fig7_joint_angles(data, ctx: FigureContext | None = None, *, title: bool = T
         return _finish(fig, ctx)
 
 
-__all__ = ["fig3_feature_error", "fig4_image_features", "fig5_obstacle", "fig6_actuators", "fig7_joint_angles"]
+__all__ = ["fig3_feature_error", "fig4_image_features", "fig5_obstacle", "fig6_actuators",
+           "fig7_joint_angles"]

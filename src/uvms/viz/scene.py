@@ -1,8 +1,8 @@
 """The 3-D scene of a docking run (inertial NED frame): vehicle links, paths, docking station, obstacle.
 
 Drawn with ``mpl_toolkits.mplot3d``. NED has z down, so the z axis is inverted ("down" is down in the plot);
-the y axis is inverted as well, which makes the displayed frame (x, −y, −z) a proper rotation of NED instead of
-a mirror image. The box aspect follows the data ranges, so lengths are true in every direction.
+the y axis is inverted as well, which makes the displayed frame (x, −y, −z) a proper rotation of NED
+instead of a mirror image. The box aspect follows the data ranges, so lengths are true in every direction.
 """
 
 from __future__ import annotations
@@ -52,6 +52,27 @@ def vehicle_segments(log: Log, ctx: FigureContext, rows) -> np.ndarray | None:
     return np.array(out)
 
 
+def snapshot_rows(log: Log, n_snapshots: int) -> np.ndarray:
+    """Sample indices of ``n_snapshots`` instants evenly spaced along the travelled path (base + camera arc
+    length), first and last included, so a vehicle that waits (docked, or stopped) is not drawn on top of
+    itself; evenly spaced in time when nothing moves."""
+    n = len(log)
+    if n == 0:
+        return np.zeros(0, dtype=int)
+    count = max(1, min(int(n_snapshots), n))
+    travel = np.zeros(n)
+    for prefix in ("base", "camera"):
+        xyz = np.column_stack([log.get(f"{prefix}_{a}_m") for a in "xyz"])
+        step = np.linalg.norm(np.diff(xyz, axis=0), axis=1)
+        travel[1:] += np.cumsum(np.nan_to_num(step))
+    if travel[-1] <= 1e-9:
+        return np.unique(np.linspace(0, n - 1, count).round().astype(int))
+    levels = np.linspace(0.0, travel[-1], count)
+    rows = np.searchsorted(travel, levels, side="left").clip(0, n - 1)
+    rows[-1] = n - 1
+    return np.unique(rows)
+
+
 def sphere_mesh(center: np.ndarray, radius: float, n_u: int = 24, n_v: int = 12):
     """(X, Y, Z) grids of a sphere, for plot_wireframe / plot_surface."""
     u = np.linspace(0.0, 2.0 * np.pi, n_u + 1)
@@ -63,7 +84,7 @@ def sphere_mesh(center: np.ndarray, radius: float, n_u: int = 24, n_v: int = 12)
 
 
 def station_face(ctx: FigureContext, scale: float = 2.0) -> np.ndarray | None:
-    """(4, 3) corners of the station face plate: a square of ``scale`` × the marker side, in the face plane."""
+    """(4, 3) corners of the station face plate: a square of ``scale`` × the marker side in the face plane."""
     if ctx.station_position_m is None or ctx.station_rotation is None:
         return None
     side = ctx.marker_side_m if ctx.marker_side_m is not None else 0.3
@@ -120,9 +141,11 @@ def draw_static(ax, ctx: FigureContext, *, wire_stride: int = 1) -> list[np.ndar
     return points
 
 
-def set_ned_limits(ax, points: list[np.ndarray], *, min_range_m: float = 0.8, pad_m: float = 0.15) -> None:
+def set_ned_limits(ax, points: list[np.ndarray], *, min_range_m: float = 0.8, pad_m: float = 0.15,
+                   zoom: float = 0.95) -> None:
     """Limits around the points, equal scale on every axis (box aspect = data ranges), y and z inverted."""
-    pts = np.vstack([p.reshape(-1, 3) for p in points if p is not None and p.size]) if points else np.zeros((1, 3))
+    chunks = [p.reshape(-1, 3) for p in points if p is not None and p.size]
+    pts = np.vstack(chunks) if chunks else np.zeros((1, 3))
     pts = pts[np.all(np.isfinite(pts), axis=1)]
     if len(pts) == 0:
         pts = np.zeros((1, 3))
@@ -132,7 +155,7 @@ def set_ned_limits(ax, points: list[np.ndarray], *, min_range_m: float = 0.8, pa
     ax.set_xlim(lo[0], hi[0])
     ax.set_ylim(hi[1], lo[1])  # inverted: with z inverted too, the view is a rotation of NED, not a mirror
     ax.set_zlim(hi[2], lo[2])  # NED z down: down is down
-    ax.set_box_aspect(tuple(hi - lo), zoom=0.95)
+    ax.set_box_aspect(tuple(hi - lo), zoom=zoom)
 
 
 def label_ned_axes(ax) -> None:
@@ -144,15 +167,16 @@ def label_ned_axes(ax) -> None:
 
 def trajectory_3d(data, ctx: FigureContext | None = None, *, n_snapshots: int = 6, title: bool = True,
                   elev_deg: float = 28.0, azim_deg: float = -125.0) -> Figure:
-    """3-D view of the docking manoeuvre (the scene behind the paper's Figs. 3-7; the paper has no such figure).
+    """3-D view of the docking manoeuvre (the scene behind the paper's Figs. 3-7; the paper has none).
 
-    The vehicle's links at ``n_snapshots`` instants with increasing opacity (the last one opaque), the base and
-    camera paths, the docking station face with its markers and the docked camera position (star), the obstacle
-    sphere of radius d_r (wireframe) and the translucent d_min sphere. Inertial NED, z down. One 3-D axes.
+    The vehicle's links at ``n_snapshots`` instants (evenly spaced along the travelled path, labelled with
+    their times) with increasing opacity (the last one opaque), the base and camera paths, the docking station
+    face with its markers and the docked camera position (star), the obstacle sphere of radius d_r (wireframe)
+    and the translucent d_min sphere. Inertial NED, z down. One 3-D axes.
     """
     log, ctx = resolve(data, ctx)
     with style():
-        fig = new_figure(7.0, 5.6)
+        fig = new_figure(7.0, 5.0)
         ax = fig.add_subplot(projection="3d")
         ax.view_init(elev=elev_deg, azim=azim_deg, vertical_axis="z")
         points = draw_static(ax, ctx)
@@ -168,7 +192,7 @@ def trajectory_3d(data, ctx: FigureContext | None = None, *, n_snapshots: int = 
             handles += [Line2D([], [], color=S.BASE_PATH, label="base path"),
                         Line2D([], [], color=S.CAMERA_PATH, linestyle="--", label="camera path")]
             points += [base, cam]
-            rows = np.unique(np.linspace(0, n - 1, max(1, min(n_snapshots, n))).round().astype(int))
+            rows = snapshot_rows(log, n_snapshots)
             segs = vehicle_segments(log, ctx, rows)
             if segs is not None:
                 alphas = np.linspace(0.25, 1.0, len(rows)) if len(rows) > 1 else np.ones(1)
@@ -176,25 +200,26 @@ def trajectory_3d(data, ctx: FigureContext | None = None, *, n_snapshots: int = 
                 t = log.t
                 for k, (row, seg, alpha) in enumerate(zip(rows, segs, alphas)):
                     ax.add_collection3d(Line3DCollection(seg, colors=colors, linewidths=widths, alpha=alpha,
-                                                         capstyle="round", zorder=5))
-                    tip = seg[-1, 1]
-                    if np.all(np.isfinite(tip)):
-                        ax.text(tip[0], tip[1], tip[2] - 0.08, f"{t[row]:.0f} s", fontsize=7, color="0.15",
-                                alpha=min(1.0, alpha + 0.2), ha="center")
+                                                         capstyle="round", zorder=5, gid=f"vehicle_{row}"))
+                    tail = seg[0, 0]  # label at the base's aft end
+                    if np.all(np.isfinite(tail)):
+                        ax.text(tail[0], tail[1], tail[2] - 0.1, f"{t[row]:.0f} s", fontsize=7, color="0.15",
+                                alpha=min(1.0, alpha + 0.2), ha="center", va="bottom")
                     points.append(seg.reshape(-1, 3))
                 handles.append(Line2D([], [], color=S.VEHICLE, linewidth=4.0,
                                       label=f"vehicle at {len(rows)} instants"))
         else:
             no_data(ax)
-        handles.append(Line2D([], [], marker="*", color=S.CAMERA_PATH, linestyle="none", markeredgecolor="black",
-                              markersize=9, label="docked camera"))
+        handles.append(Line2D([], [], marker="*", color=S.CAMERA_PATH, linestyle="none",
+                              markeredgecolor="black", markersize=9, label="docked camera"))
         handles.append(Patch(facecolor=S.STATION, edgecolor="0.25", alpha=0.5, label="station face, markers"))
         if ctx.obstacle_enabled:
             handles.append(Line2D([], [], color=S.OBSTACLE, linewidth=0.8, label=f"obstacle $d_r$ = "
                                   f"{ctx.obstacle_radius_m:.2f} m"))
             if ctx.d_min_m is not None:
-                handles.append(Patch(facecolor=S.OBSTACLE, alpha=0.2, label=f"$d_\\min$ = {ctx.d_min_m:.2f} m"))
-        set_ned_limits(ax, points)
+                handles.append(Patch(facecolor=S.OBSTACLE, alpha=0.2,
+                                     label=f"$d_\\min$ = {ctx.d_min_m:.2f} m"))
+        set_ned_limits(ax, points, zoom=1.15)
         label_ned_axes(ax)
         ax.legend(handles=handles, loc="upper left", fontsize=7.5, framealpha=0.9)
         if title:

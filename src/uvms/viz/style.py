@@ -1,4 +1,4 @@
-"""One look for every figure: colours, fonts, the figure factory (no pyplot, so no backend is ever chosen here)."""
+"""One look for every figure: colours, fonts, the figure factory (no pyplot, so no backend is chosen here)."""
 
 from __future__ import annotations
 
@@ -21,7 +21,7 @@ JOINT_DOT = "#5a3d00"
 STATION = "0.45"
 OBSTACLE = "tab:red"
 
-# One colour per index, shared by thrusters, joint torques and joint angles (θ_i and τ_i get the same colour).
+# One colour per index, shared by thrusters, joint torques and joint angles (θ_i and τ_i share a colour).
 INDEXED = ("#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b", "#e377c2", "#17becf", "#bcbd22",
            "#7f7f7f")
 
@@ -82,4 +82,5 @@ def status_note(fig: Figure, ctx) -> None:
 
 
 def no_data(ax, message: str = "no data") -> None:
-    ax.text(0.5, 0.5, message, transform=ax.transAxes, ha="center", va="center", fontsize=10.0, color="0.4")
+    text = ax.text2D if hasattr(ax, "text2D") else ax.text  # 3-D axes place 2-D text with text2D
+    text(0.5, 0.5, message, transform=ax.transAxes, ha="center", va="center", fontsize=10.0, color="0.4")

@@ -46,6 +46,11 @@ class Task(ABC):
     def jdot_zeta(self, model: VehicleModel, q: np.ndarray, zeta: np.ndarray) -> np.ndarray:
         """J̇ζ (m): the task acceleration at ζ̇ = 0."""
 
+    def compiled(self, model: VehicleModel):
+        """(kind, ints, floats) of this task for :mod:`uvms.control.compiled`, or None (the default) when the task
+        has no compiled form; a hierarchy with such a task runs the (slower) Python path."""
+        return None
+
     def error(self, model: VehicleModel, q: np.ndarray, reference: TaskReference | None) -> np.ndarray:
         """x̃ = x − x^d (CONTROLLER.md §3: this sign, or −K x̃ destabilizes); zero without a position reference."""
         if reference is None or reference.position is None:

@@ -38,6 +38,11 @@ class CameraTask(Task):
     def jacobian(self, model, q):
         return dynamics.frame_jacobian(model, q, self.frame)
 
+    def compiled(self, model):
+        from uvms.control.compiled import FRAME
+
+        return FRAME, [model.frame_index(self.frame)], []
+
     def jdot_zeta(self, model, q, zeta):
         return dynamics.frame_jacobian_derivative(model, q, zeta, self.frame)[1]
 

@@ -43,6 +43,11 @@ class SphereDistanceTask(Task):
         J[0, 0:3] = -n @ R
         return J
 
+    def compiled(self, model):
+        from uvms.control.compiled import SPHERE
+
+        return SPHERE, [], list(self._center)
+
     def jdot_zeta(self, model, q, zeta):
         sigma, n, R = self._geometry(q)
         v, w = np.asarray(zeta[0:3]), np.asarray(zeta[3:6])
@@ -52,4 +57,4 @@ class SphereDistanceTask(Task):
 
     def rate(self, model, q, zeta) -> float:
         """σ̇ = J ζ."""
-        return float(self.jacobian(model, q) @ zeta)
+        return float((self.jacobian(model, q) @ zeta)[0])

@@ -46,6 +46,11 @@ class JointTask(Task):
     def jacobian(self, model, q):
         return self._J
 
+    def compiled(self, model):
+        from uvms.control.compiled import JOINTS
+
+        return JOINTS, list(self.joints), []
+
     def jdot_zeta(self, model, q, zeta):
         return np.zeros(self.dim)
 

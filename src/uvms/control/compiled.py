@@ -1,0 +1,359 @@
+"""One whole controller step in compiled code, for hierarchies of the built-in tasks.
+
+The Python path of :class:`~uvms.control.controller.HierarchicalComplianceController` calls the model and every
+task separately; this kernel does the same §6 algorithm in one call: the body Jacobians of one kinematic pass
+give M, C + D, g and every task Jacobian at q; the directional difference of §4a needs only M and the task
+Jacobians at q ⊕ ±hζ. Tasks are encoded per level as (kind, argument):
+
+* ``FRAME`` — 6-D body Jacobian of frame ``argument`` (the camera task);
+* ``JOINTS`` — the joints ``joint_list[argument : argument + m]`` (the joint task);
+* ``SPHERE`` — distance from the base origin to the point ``task_floats[argument : argument + 3]``.
+
+Everything here is the same mathematics as :mod:`uvms.control.hierarchy` (tests compare the two paths).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from uvms.control.linalg import cholesky_lower, solve_lower, solve_upper
+from uvms.dynamics.kernels import (
+    _twist_to_child,
+    body_jacobians,
+    crba,
+    kinematics_into,
+    mass_and_bias_matrices,
+    relative_velocity,
+)
+from uvms.sim.integrator import retract
+from uvms.spatial import jit
+
+FRAME, JOINTS, SPHERE = 0, 1, 2
+
+
+@jit
+def stack_task_jacobians(body, frames, ints, J, R_base, p_base, kinds, args, joint_list, task_floats, offsets):
+    """A = [J_1; …; J_r] from the body Jacobians J (n_bodies, nv, 6) of one configuration."""
+    nv = J.shape[1]
+    nb = ints[0]
+    A = np.zeros((nv, nv))
+    col = np.empty(6)
+    for lvl in range(kinds.shape[0]):
+        row0 = offsets[lvl]
+        kind = kinds[lvl]
+        if kind == FRAME:
+            f = args[lvl]
+            b = ints[2 + nb + f]
+            Rf = frames[f, 0:9].reshape((3, 3))
+            pf = frames[f, 9:12]
+            for c in range(6 + b):
+                _twist_to_child(Rf, pf, J[b, c], col)
+                for r in range(6):
+                    A[row0 + r, c] = col[r]
+        elif kind == JOINTS:
+            for r in range(offsets[lvl + 1] - row0):
+                A[row0 + r, 6 + joint_list[args[lvl] + r]] = 1.0
+        else:  # SPHERE: J = [−n̂ᵀR_b, 0, 0]
+            o = args[lvl]
+            d0 = task_floats[o] - p_base[0]
+            d1 = task_floats[o + 1] - p_base[1]
+            d2 = task_floats[o + 2] - p_base[2]
+            s = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+            for c in range(3):
+                A[row0, c] = -(d0 * R_base[0, c] + d1 * R_base[1, c] + d2 * R_base[2, c]) / s
+    return A
+
+
+@jit
+def _task_jacobians_at(body, frames, ints, q, kinds, args, joint_list, task_floats, offsets, R_w, p_w, R_rel):
+    kinematics_into(body, ints, q, R_w, p_w, R_rel)
+    J, _ = body_jacobians(body, ints, R_rel, np.zeros(q.shape[0] - 1), False)
+    return stack_task_jacobians(body, frames, ints, J, R_w[0], p_w[0], kinds, args, joint_list, task_floats, offsets)
+
+
+@jit
+def lq_lower(B):
+    """The lower-triangular L_b of the LQ decomposition B = L_b Q (Householder reflections applied to B's rows
+    from the right; Q is not formed)."""
+    n = B.shape[0]
+    R = B.copy()
+    v = np.empty(n)
+    for k in range(n - 1):
+        norm = 0.0
+        for j in range(k, n):
+            norm += R[k, j] * R[k, j]
+        norm = math.sqrt(norm)
+        if norm == 0.0:
+            continue
+        alpha = -norm if R[k, k] >= 0.0 else norm
+        vv = 0.0
+        for j in range(k, n):
+            v[j] = R[k, j]
+        v[k] -= alpha
+        for j in range(k, n):
+            vv += v[j] * v[j]
+        if vv == 0.0:
+            continue
+        scale = 2.0 / vv
+        for r in range(k, n):
+            s = 0.0
+            for j in range(k, n):
+                s += R[r, j] * v[j]
+            s *= scale
+            for j in range(k, n):
+                R[r, j] -= s * v[j]
+        for j in range(k + 1, n):
+            R[k, j] = 0.0
+    return R
+
+
+@jit
+def _whiten(M, A):
+    """L (M = LLᵀ), Bᵀ = L⁻¹Aᵀ (B = A L⁻ᵀ) and L_b (B = L_b Q)."""
+    L = cholesky_lower(M)
+    Bt = solve_lower(L, A.T.copy())
+    return L, Bt, lq_lower(Bt.T.copy())
+
+
+@jit
+def _block_rows_times(Lb, X, offsets):
+    """blkdiag(L_ii) X for the lower-triangular diagonal blocks of L_b."""
+    n, m = X.shape
+    out = np.zeros((n, m))
+    for lvl in range(offsets.shape[0] - 1):
+        a, b = offsets[lvl], offsets[lvl + 1]
+        for r in range(a, b):
+            for k in range(a, r + 1):
+                lrk = Lb[r, k]
+                for c in range(m):
+                    out[r, c] += lrk * X[k, c]
+    return out
+
+
+@jit
+def _solve_lower_vec(L, b):
+    n = b.shape[0]
+    x = np.empty(n)
+    for i in range(n):
+        s = b[i]
+        for k in range(i):
+            s -= L[i, k] * x[k]
+        x[i] = s / L[i, i]
+    return x
+
+
+@jit
+def _solve_upper_vec(U, b):
+    n = b.shape[0]
+    x = np.empty(n)
+    for i in range(n - 1, -1, -1):
+        s = b[i]
+        for k in range(i + 1, n):
+            s -= U[i, k] * x[k]
+        x[i] = s / U[i, i]
+    return x
+
+
+@jit
+def _apply_T(Lb, x, offsets):
+    """T x = blkdiag(L_ii) L_b⁻¹ x (T = J̄A⁻¹, unit lower block-triangular)."""
+    y = _solve_lower_vec(Lb, x)
+    out = np.zeros(x.shape[0])
+    for lvl in range(offsets.shape[0] - 1):
+        a, b = offsets[lvl], offsets[lvl + 1]
+        for r in range(a, b):
+            s = 0.0
+            for k in range(a, r + 1):
+                s += Lb[r, k] * y[k]
+            out[r] = s
+    return out
+
+
+@jit
+def extended_jacobian_lq(M, A, offsets):
+    """J̄ = blkdiag(L_ii) L_b⁻¹ A (§5; equal to blkdiag(L_ii) Q Lᵀ since B Lᵀ = A)."""
+    _, _, Lb = _whiten(M, A)
+    return _block_rows_times(Lb, solve_lower(Lb, A), offsets)
+
+
+@jit
+def smallest_singular_value_lower(Lii):
+    """σ_min of a small lower-triangular block by inverse iteration on (L Lᵀ)⁻¹: two in-place triangular solves
+    per iteration, Rayleigh quotient to 1e-12 relative. Converges fastest near a singularity, where it matters."""
+    m = Lii.shape[0]
+    if m == 1:
+        return abs(Lii[0, 0])
+    x = np.full(m, 1.0 / math.sqrt(m))
+    y = np.empty(m)
+    lam = 0.0
+    for _ in range(500):
+        for i in range(m):  # y = L⁻¹ x
+            s = x[i]
+            for k in range(i):
+                s -= Lii[i, k] * y[k]
+            y[i] = s / Lii[i, i]
+        for i in range(m - 1, -1, -1):  # y ← L⁻ᵀ y
+            s = y[i]
+            for k in range(i + 1, m):
+                s -= Lii[k, i] * y[k]
+            y[i] = s / Lii[i, i]
+        new = 0.0
+        nrm = 0.0
+        for i in range(m):
+            new += x[i] * y[i]
+            nrm += y[i] * y[i]
+        nrm = math.sqrt(nrm)
+        for i in range(m):
+            x[i] = y[i] / nrm
+        if abs(new - lam) <= 1e-12 * abs(new):
+            lam = new
+            break
+        lam = new
+    return 1.0 / math.sqrt(lam)
+
+
+@jit
+def _mv(A, x):
+    """A x by loops (numba's @ calls BLAS, whose overhead exceeds a 14×14 product)."""
+    n, m = A.shape
+    out = np.empty(n)
+    for i in range(n):
+        s = 0.0
+        for k in range(m):
+            s += A[i, k] * x[k]
+        out[i] = s
+    return out
+
+
+@jit
+def _mtv(A, x):
+    """Aᵀ x by loops."""
+    n, m = A.shape
+    out = np.zeros(m)
+    for k in range(n):
+        xk = x[k]
+        for i in range(m):
+            out[i] += A[k, i] * xk
+    return out
+
+
+@jit
+def _lower_block_inverses(Lb, offsets):
+    """blkdiag(L_ii)⁻¹ and blkdiag(Λ_i) = blkdiag(L_ii⁻ᵀ L_ii⁻¹) of the lower-triangular L_b (blocks only)."""
+    n = Lb.shape[0]
+    Ld_inv = np.zeros((n, n))
+    Lam = np.zeros((n, n))
+    for lvl in range(offsets.shape[0] - 1):
+        a, b = offsets[lvl], offsets[lvl + 1]
+        for c in range(a, b):  # column c of L_ii⁻¹ by forward substitution on e_c
+            Ld_inv[c, c] = 1.0 / Lb[c, c]
+            for i in range(c + 1, b):
+                s = 0.0
+                for k in range(c, i):
+                    s -= Lb[i, k] * Ld_inv[k, c]
+                Ld_inv[i, c] = s / Lb[i, i]
+        for i in range(a, b):
+            for j in range(a, b):
+                s = 0.0
+                for k in range(max(i, j), b):
+                    s += Ld_inv[k, i] * Ld_inv[k, j]
+                Lam[i, j] = s
+    return Ld_inv, Lam
+
+
+@jit
+def controller_step_kernel(body, frames, ints, vc, q, zeta, kinds, args, joint_list, task_floats, offsets,
+                           x_des, has_position, xd_des, xdd_des, x_err, K, D_K, fd_step):
+    """τ of the compact law (CONTROLLER.md §3) with §5 numerics and J̄̇, Ȧ by §4a, in one call.
+
+    ``x_err`` arrives with the errors the caller computed (pose errors of FRAME levels); for JOINTS and SPHERE
+    levels with ``has_position`` the kernel adds x − x^d itself. Returns (τ, F, x̃, ẋ̃, ṽ, σ_min per level).
+    """
+    nb = ints[0]
+    nv = zeta.shape[0]
+    r = offsets.shape[0] - 1
+    x_err = x_err.copy()
+    for lvl in range(r):
+        if has_position[lvl] == 0:
+            continue
+        o = offsets[lvl]
+        if kinds[lvl] == JOINTS:
+            for k in range(offsets[lvl + 1] - o):
+                x_err[o + k] = q[7 + joint_list[args[lvl] + k]] - x_des[o + k]
+        elif kinds[lvl] == SPHERE:
+            t = args[lvl]
+            d0, d1, d2 = task_floats[t] - q[0], task_floats[t + 1] - q[1], task_floats[t + 2] - q[2]
+            x_err[o] = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2) - x_des[o]
+    # model terms and task Jacobians at q (one kinematic pass)
+    M, CD, g = mass_and_bias_matrices(body, ints, q, relative_velocity(vc, q, zeta))
+    R_w = np.empty((nb, 3, 3))
+    p_w = np.empty((nb, 3))
+    R_rel = np.empty((nb, 3, 3))
+    A = _task_jacobians_at(body, frames, ints, q, kinds, args, joint_list, task_floats, offsets, R_w, p_w, R_rel)
+    # §5 at q, without forming Q, T or A⁻¹ (they are only applied to vectors)
+    L, Bt, Lb = _whiten(M, A)
+    Ld_inv, Lam = _lower_block_inverses(Lb, offsets)
+    Jbar = _block_rows_times(Lb, solve_lower(Lb, A), offsets)  # J̄ = blkdiag(L_ii) L_b⁻¹ A
+    Lt = L.T.copy()
+    Lbt = Lb.T.copy()
+    Jbar_inv = solve_upper(Lt, Bt @ solve_upper(Lbt, Ld_inv))  # J̄⁻¹ = L⁻ᵀ Qᵀ blkdiag(L_ii)⁻¹, Qᵀ = Bᵀ L_b⁻ᵀ
+    sigma = np.empty(r)
+    for lvl in range(r):
+        a, b = offsets[lvl], offsets[lvl + 1]
+        sigma[lvl] = smallest_singular_value_lower(Lb[a:b, a:b].copy())
+    # §4a: J̄̇ and Ȧ along q ⊕ ±hζ
+    speed = 0.0
+    for k in range(nv):
+        speed += zeta[k] * zeta[k]
+    speed = math.sqrt(speed)
+    Jbar_dot = np.zeros((nv, nv))
+    A_dot = np.zeros((nv, nv))
+    if speed > 0.0:
+        h = fd_step / speed
+        for sign in (1.0, -1.0):
+            qs = retract(q, sign * h * zeta)
+            As = _task_jacobians_at(body, frames, ints, qs, kinds, args, joint_list, task_floats, offsets,
+                                    R_w, p_w, R_rel)
+            Js = extended_jacobian_lq(crba(body, ints, qs), As, offsets)
+            w = sign / (2.0 * h)
+            for i in range(nv):
+                for j in range(nv):
+                    Jbar_dot[i, j] += w * Js[i, j]
+                    A_dot[i, j] += w * As[i, j]
+    # compact torque law: τ = g + (C + D)ζ + J̄ᵀF
+    xd_err = _mv(A, zeta) - xd_des
+    v_err = _apply_T(Lb, xd_err, offsets)  # ṽ = T ẋ̃
+    # ζ^d = A⁻¹ẋ^d = L⁻ᵀ Bᵀ L_b⁻ᵀ L_b⁻¹ ẋ^d
+    zeta_des = _solve_upper_vec(Lt, _mv(Bt, _solve_upper_vec(Lbt, _solve_lower_vec(Lb, xd_des))))
+    acc = _apply_T(Lb, xdd_des - _mv(A_dot, zeta_des), offsets) + _mv(Jbar_dot, zeta_des - zeta)
+    F = _mv(Lam, acc) - _mv(D_K, xd_err) - _mv(K, x_err)
+    CDZ = CD @ Jbar_inv
+    for lvl in range(r):
+        a, b = offsets[lvl], offsets[lvl + 1]
+        # (μ_ii + δ_ii) ṽ_i = Z_iᵀ(C + D)Z_i ṽ_i − Λ_i (J̄̇ Z)_ii ṽ_i
+        for i in range(a, b):
+            s = 0.0
+            for j in range(a, b):
+                zcz = 0.0
+                for k in range(nv):
+                    zcz += Jbar_inv[k, i] * CDZ[k, j]
+                s += zcz * v_err[j]
+            F[i] -= s
+        w = np.zeros(b - a)  # w = (J̄̇ Z)_ii ṽ_i, then F_i += Λ_i w
+        for i in range(a, b):
+            s = 0.0
+            for j in range(a, b):
+                jz = 0.0
+                for k in range(nv):
+                    jz += Jbar_dot[i, k] * Jbar_inv[k, j]
+                s += jz * v_err[j]
+            w[i - a] = s
+        for i in range(a, b):
+            s = 0.0
+            for j in range(a, b):
+                s += Lam[i, j] * w[j - a]
+            F[i] += s
+    tau = g + _mv(CD, zeta) + _mtv(Jbar, F)
+    return tau, F, x_err, xd_err, v_err, sigma
