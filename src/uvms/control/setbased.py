@@ -107,6 +107,7 @@ class SetBasedController:
         """Forget the mode, the excluded joints, switch times and any blend in progress."""
         self._active: tuple[int, ...] = ()
         self._excluded: tuple[int, ...] = ()
+        self._last_excluded: tuple[int, ...] = ()  # k_p of eq. 28, kept across deactivations
         self._switch_time = {i: -math.inf for i in range(len(self.set_tasks))}
         self._blend_from: tuple | None = None  # (mode key, start time)
 
@@ -167,7 +168,7 @@ class SetBasedController:
         theta = np.asarray(q)[7 + np.array(jt.joints)]
         distance = dict(zip(jt.joints, np.abs(theta - theta_C)))
         chosen: list[int] = []
-        previous = list(self._excluded)
+        previous = list(self._excluded or self._last_excluded)
         for slot in range(len(active)):
             candidates = [j for j in sorted(distance, key=distance.get) if j not in chosen]
             valid = [j for j in candidates if self._swap_valid(q, active[:slot + 1], tuple(chosen + [j]))]
@@ -263,6 +264,8 @@ class SetBasedController:
                 tau = (1.0 - alpha) * old_out.tau + alpha * out.tau
         self._active = chosen
         self._excluded = excluded
+        if excluded:
+            self._last_excluded = excluded
         names = [st.name for st in self.set_tasks]
         return SetBasedOutput(
             tau=tau, control=out, active=tuple(names[i] for i in chosen), excluded_joints=excluded,

@@ -208,9 +208,11 @@ class DockingSimulation:
         active = bool(out.active)
         excluded = out.excluded_joints[0] + 1 if out.excluded_joints else 0
         run.obstacle_activations += int(active and not self._previous_active)
-        run.excluded_joint_switches += int(excluded != self._previous_excluded and excluded != 0
-                                           and self._previous_excluded != 0)
-        self._previous_active, self._previous_excluded = active, excluded
+        # a switch: the excluded joint differs from the last one excluded (also across deactivations)
+        if excluded:
+            run.excluded_joint_switches += int(self._previous_excluded != 0 and excluded != self._previous_excluded)
+            self._previous_excluded = excluded
+        self._previous_active = active
         run.saturated_steps += int(alloc.any_saturated)
         run.control_steps += 1
         self._log(t, q, zeta, T_wc, p, nu_c, out, u, alloc.any_saturated, active, excluded)
