@@ -418,9 +418,10 @@ def test_no_valid_joint_raises_a_singularity_error(aiauv):
         set_based(aiauv, [obstacle_at(center)]).compute(0.0, q, zeta, references())
 
 
-# A configuration found by a random scan (seed 1, 400 states) where the normalized-determinant swap test disagrees
-# with both |s_k| and σ_min(L_ii): joint 2 (index 1) has |s_k| = 0.036 and σ_min = 2.1e-2 but is rejected, while
-# joints 6 and 7 (|s_k| = 0.036, 0.030; σ_min = 4.6e-3, 2.3e-3) are accepted.
+# A configuration found by a random scan (seed 1, 400 states) where a column-normalized determinant test (the
+# swap test before it became |s_k| > ε) disagreed with |s_k|: joint 2 (index 1, |s_k| = 0.036, σ_min = 2.1e-2) was
+# rejected while joints 6 and 7 (|s_k| = 0.036, 0.030; σ_min = 4.6e-3, 2.3e-3) were accepted. The accepted joints
+# must be exactly those above one |s_k| threshold.
 SCAN_Q = np.array([-0.49437565, -0.17443167, 1.56674162, 0.12430811, -0.12139449, 0.02450999, -0.9844847,
                    0.5319033, 0.33686902, 0.20960329, -0.40200729, 0.55856027, 0.03841329, 0.62105015, 0.45916763])
 SCAN_N = np.array([0.61737854, 0.78231614, -0.08261469])

@@ -15,8 +15,10 @@ from uvms.scenarios.run import run_docking
 
 DURATION_S = 45.0
 POLICIES = ("paper", "robust", "smooth")
-# observed on the default scenario (45 s, d_min from estimate_d_min = 0.481 m)
-EXPECTED_ACTIVATIONS = {"paper": 362, "robust": 2, "smooth": 1}
+# observed on the default scenario (45 s, d_min from estimate_d_min = 0.481 m) at commit 6fff8a1; a change of the
+# controller numerics or of the joint swap can move them (they were 362/2/1 before the |s_k| swap test and the
+# excluded-joint memory): re-pin after checking that "paper" still chatters and the others still do not.
+EXPECTED_ACTIVATIONS = {"paper": 312, "robust": 1, "smooth": 1}
 
 
 @pytest.fixture(scope="module")

@@ -82,7 +82,7 @@ def _line(ax, label: str):
 def test_write_figures_writes_valid_files(run, tmp_path):
     backend = matplotlib.rcParams["backend"]
     pyplot_before = "matplotlib.pyplot" in sys.modules
-    out = write_figures(run, tmp_path)
+    out = write_figures(run, tmp_path, max_frames=60)  # 300 samples → 60 frames (frame_rows tests the default)
     assert list(out) == FIGURE_NAMES + ["animation"]
     for name in FIGURE_NAMES:
         assert out[name] == [str(tmp_path / f"{name}.png"), str(tmp_path / f"{name}.pdf")]
@@ -92,7 +92,7 @@ def test_write_figures_writes_valid_files(run, tmp_path):
             assert im.width > 400 and im.height > 300
     _check_file(out["animation"][0], "gif")
     with Image.open(out["animation"][0]) as gif:
-        assert 100 <= gif.n_frames <= 150  # 300 samples subsampled to at most 150 frames
+        assert gif.n_frames == 60
         assert abs(gif.info["duration"] - 1000 / 12) <= 10  # GIF delays are whole centiseconds
     assert matplotlib.rcParams["backend"] == backend  # the caller's backend is untouched
     assert ("matplotlib.pyplot" in sys.modules) == pyplot_before  # uvms.viz never imports pyplot
@@ -115,10 +115,9 @@ def test_write_figures_without_obstacle(run_no_obstacle, tmp_path):
 
 
 def test_write_figures_for_a_failed_two_row_run(failed_run, tmp_path):
-    out = write_figures(failed_run, tmp_path)
+    out = write_figures(failed_run, tmp_path, formats=("png",))
     for name in FIGURE_NAMES:
         _check_file(out[name][0], "png")
-        _check_file(out[name][1], "pdf")
     _check_file(out["animation"][0], "gif")
     with Image.open(out["animation"][0]) as gif:
         assert gif.n_frames == 2

@@ -6,7 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from uvms.actuators.thrusters import actuator_limits, actuator_matrix
+from uvms.actuators.thrusters import actuator_limits, actuator_matrix_kernel, thruster_wrenches
 from uvms.errors import ConfigError
 from uvms.model.vehicle import VehicleModel
 
@@ -43,9 +43,11 @@ class ThrusterAllocator:
             raise ConfigError("actuators.saturation", f"got {self.saturation!r}", "'clip' or 'scale'")
         self.limits = actuator_limits(self.model)
         self._w_inv = self.limits**2
+        self._thrusters = thruster_wrenches(self.model)
 
     def allocate(self, q, tau) -> Allocation:
-        B = actuator_matrix(self.model, q)
+        body, _, ints, _ = self.model.arrays
+        B = actuator_matrix_kernel(body, ints, np.ascontiguousarray(q, dtype=float), *self._thrusters)
         tau = np.asarray(tau, dtype=float)
         BW = B * self._w_inv  # B W⁻¹
         u_req = BW.T @ np.linalg.solve(BW @ B.T, tau)

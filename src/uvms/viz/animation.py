@@ -14,10 +14,11 @@ from pathlib import Path
 import numpy as np
 from matplotlib.animation import FuncAnimation, PillowWriter
 from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.colors import to_rgb
 from matplotlib.figure import Figure
 from matplotlib.patches import Rectangle
-from PIL import Image
 from mpl_toolkits.mplot3d.art3d import Line3DCollection
+from PIL import Image
 
 from uvms.viz import style as S
 from uvms.viz.context import FigureContext, resolve
@@ -61,14 +62,43 @@ class _BlitCanvas(FigureCanvasAgg):
             artist.draw(renderer)
 
 
+PALETTE_COLORS = (S.FEATURE, S.DESIRED, S.ACTIVE, S.BASE_PATH, S.CAMERA_PATH, S.VEHICLE, S.JOINT_DOT,
+                  S.OBSTACLE, S.STATION, "gold", "black", "white")
+"""Colours kept exact in the GIF palette (the rest of the palette is fitted to sample frames)."""
+
+
+def shared_palette(frames: list[Image.Image], fixed=PALETTE_COLORS, n_samples: int = 4) -> Image.Image:
+    """One 256-colour palette for every frame: the style colours exactly, the rest by median cut of a few
+    frames. Mapping a frame onto a given palette costs under a millisecond; an adaptive palette per frame
+    (Pillow's default for RGB frames) costs about 20 ms."""
+    rgb = [tuple(int(round(255 * c)) for c in to_rgb(color)) for color in fixed]
+    picks = [frames[int(i)] for i in np.unique(np.linspace(0, len(frames) - 1, min(n_samples, len(frames))))]
+    w, h = picks[0].size
+    mosaic = Image.new("RGB", (w, h * len(picks)))
+    for i, frame in enumerate(picks):
+        mosaic.paste(frame, (0, h * i))
+    fitted = mosaic.quantize(256 - len(rgb), method=Image.Quantize.MEDIANCUT).getpalette()
+    fitted = fitted[: 3 * (256 - len(rgb))]
+    palette = Image.new("P", (1, 1))
+    palette.putpalette(fitted + [v for color in rgb for v in color])
+    return palette
+
+
 class _CanvasPillowWriter(PillowWriter):
-    """PillowWriter that grabs the canvas as drawn by the animation (no second render per frame)."""
+    """PillowWriter that grabs the canvas as drawn by the animation (no second render per frame) and writes
+    every frame on one shared palette."""
 
     def grab_frame(self, **savefig_kwargs):
         canvas = self.fig.canvas
         w, h = canvas.get_width_height(physical=True)
         self._frames.append(Image.frombuffer("RGBA", (w, h), canvas.buffer_rgba(), "raw", "RGBA", 0, 1)
                             .convert("RGB"))
+
+    def finish(self):
+        palette = shared_palette(self._frames)
+        frames = [f.quantize(palette=palette, dither=Image.Dither.NONE) for f in self._frames]
+        frames[0].save(self.outfile, save_all=True, append_images=frames[1:], duration=int(1000 / self.fps),
+                       loop=0)
 
 
 def write_animation(data, path: str | Path, ctx: FigureContext | None = None, *, fps: float = 12.0,

@@ -210,9 +210,12 @@ def trajectory_3d(data, ctx: FigureContext | None = None, *, n_snapshots: int = 
                                       label=f"vehicle at {len(rows)} instants"))
         else:
             no_data(ax)
-        handles.append(Line2D([], [], marker="*", color=S.CAMERA_PATH, linestyle="none",
-                              markeredgecolor="black", markersize=9, label="docked camera"))
-        handles.append(Patch(facecolor=S.STATION, edgecolor="0.25", alpha=0.5, label="station face, markers"))
+        if ctx.docked_camera_position_m is not None:
+            handles.append(Line2D([], [], marker="*", color=S.CAMERA_PATH, linestyle="none",
+                                  markeredgecolor="black", markersize=9, label="docked camera"))
+        if ctx.station_position_m is not None or ctx.markers_world_m is not None:
+            handles.append(Patch(facecolor=S.STATION, edgecolor="0.25", alpha=0.5,
+                                 label="station face, markers"))
         if ctx.obstacle_enabled:
             handles.append(Line2D([], [], color=S.OBSTACLE, linewidth=0.8, label=f"obstacle $d_r$ = "
                                   f"{ctx.obstacle_radius_m:.2f} m"))

@@ -61,7 +61,7 @@ def style():
 def new_figure(width_in: float, height_in: float) -> Figure:
     """A figure detached from pyplot (the caller's backend and figure manager are untouched).
 
-    Show it in Jupyter by returning it from a cell, save it with ``fig.savefig(...)``.
+    Save it with ``fig.savefig(...)``; in a notebook with the inline backend ``display(fig)`` shows it.
     """
     return Figure(figsize=(width_in, height_in), layout="constrained")
 
