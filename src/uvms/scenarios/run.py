@@ -128,7 +128,7 @@ def write_run_folder(run: DockingRun, out_dir: str | Path, *, figures: bool = Tr
     (out / "config.resolved.toml").write_text(to_toml(run.setup.config))
     run.trajectory.to_csv(out / "trajectory.csv")
     summary = summarize(run)
-    if figures and len(run.trajectory) > 1:
+    if figures:
         try:
             from uvms.viz import write_figures
 

@@ -22,6 +22,7 @@ class Trajectory:
         self.columns = tuple(columns)
         self._index = {c: i for i, c in enumerate(self.columns)}
         self._rows: list[np.ndarray] = []
+        self._array: np.ndarray | None = None  # cache of array(), dropped on append
 
     @staticmethod
     def expand(prefix: str, n: int, unit: str = "") -> list[str]:
@@ -34,15 +35,17 @@ class Trajectory:
         if missing:
             raise KeyError(f"missing log channels: {sorted(missing)}")
         self._rows.append(np.array([row[c] for c in self.columns], dtype=float))
+        self._array = None
 
     def __len__(self) -> int:
         return len(self._rows)
 
     def array(self) -> np.ndarray:
         """(n_samples, n_columns)."""
-        if not self._rows:
-            return np.zeros((0, len(self.columns)))
-        return np.vstack(self._rows)
+        if self._array is None:
+            self._array = np.vstack(self._rows) if self._rows else np.zeros((0, len(self.columns)))
+            self._array.setflags(write=False)
+        return self._array
 
     def __getitem__(self, column: str) -> np.ndarray:
         data = self.array()
@@ -69,4 +72,5 @@ class Trajectory:
             columns = next(reader)
             traj = cls(columns)
             traj._rows = [np.array([float(x) for x in row]) for row in reader]
+            traj._array = None
         return traj
