@@ -206,14 +206,35 @@ def restoring_wrench(body, i, R_world_body, out):
 
 
 @jit
-def _external_bias(body, i, n_strips, R_world_body, nu, D_tmp, w_tmp, out):
-    """out = D_i(ν_i) ν_i − w_restoring,i: the damping and hydrostatic part of body i's bias."""
-    link_damping_matrix(body, i, n_strips, nu, D_tmp)
+def damping_force(body, i, n_strips, nu, out):
+    """out = D_i(ν) ν, the damping force of one link, without forming D_i (same terms as
+    :func:`link_damping_matrix`)."""
     for r in range(6):
         s = 0.0
         for c in range(6):
-            s += D_tmp[r, c] * nu[c]
+            s += body[i, DAMPING + 6 * r + c] * nu[c]
         out[r] = s
+    L, k_cross = body[i, DRAG], body[i, DRAG + 1]
+    if k_cross != 0.0:
+        h = L / (n_strips - 1)
+        for s in range(n_strips):
+            x = s * h
+            w = h * (0.5 if (s == 0 or s == n_strips - 1) else 1.0)
+            vy = nu[1] + x * nu[5]
+            vz = nu[2] - x * nu[4]
+            k = w * k_cross * math.sqrt(vy * vy + vz * vz)
+            out[1] += k * vy
+            out[5] += k * x * vy
+            out[2] += k * vz
+            out[4] -= k * x * vz
+    out[0] += body[i, DRAG + 2] * abs(nu[0]) * nu[0]
+    out[3] += body[i, DRAG + 3] * abs(nu[3]) * nu[3]
+
+
+@jit
+def _external_bias(body, i, n_strips, R_world_body, nu, w_tmp, out):
+    """out = D_i(ν_i) ν_i − w_restoring,i: the damping and hydrostatic part of body i's bias."""
+    damping_force(body, i, n_strips, nu, out)
     restoring_wrench(body, i, R_world_body, w_tmp)
     for r in range(6):
         out[r] -= w_tmp[r]
@@ -395,19 +416,20 @@ def crba(body, ints, q):
     """Mass matrix M(θ) by the composite-rigid-body algorithm with general 6×6 inertias (added mass inside)."""
     nb = ints[0]
     nv = 5 + nb
-    R_rel = np.empty((nb, 3, 3))
+    buf = np.empty(9 * nb + 36 * nb + 48)  # scratch: R_rel, Ic, tmp, F, G
+    R_rel = buf[0:9 * nb].reshape((nb, 3, 3))
+    Ic = buf[9 * nb:45 * nb].reshape((nb, 6, 6))
+    tmp = buf[45 * nb:45 * nb + 36].reshape((6, 6))
+    F = buf[45 * nb + 36:45 * nb + 42]
+    G = buf[45 * nb + 42:45 * nb + 48]
     relative_rotations_into(body, ints, q, R_rel)
-    Ic = np.empty((nb, 6, 6))
     for i in range(nb):
         for r in range(6):
             for c in range(6):
                 Ic[i, r, c] = body[i, INERTIA + 6 * r + c]
-    tmp = np.empty((6, 6))
     for i in range(nb - 1, 0, -1):
         _inertia_to_parent_add(R_rel[i], body[i, P_TREE:P_TREE + 3], Ic[i], Ic[ints[2 + i]], tmp)
     M = np.zeros((nv, nv))
-    F = np.empty(6)
-    G = np.empty(6)
     for i in range(nb - 1, 0, -1):
         di = 5 + i
         a0, a1, a2 = body[i, AXIS], body[i, AXIS + 1], body[i, AXIS + 2]
@@ -449,7 +471,6 @@ def rnea(body, ints, q, zeta, zeta_dot):
     tmp6 = np.empty(6)
     Mnu = np.empty(6)
     ext = np.empty(6)
-    D_tmp = np.empty((6, 6))
     for r in range(6):
         a[0, r] = zeta_dot[r]
     for i in range(nb):
@@ -462,7 +483,7 @@ def rnea(body, ints, q, zeta, zeta_dot):
         _inertia_times(body, i, a[i], f[i])
         _inertia_times(body, i, nu[i], Mnu)
         _cross_bias(nu[i], Mnu, tmp6)
-        _external_bias(body, i, ints[1], R_w[i], nu[i], D_tmp, Mnu, ext)
+        _external_bias(body, i, ints[1], R_w[i], nu[i], Mnu, ext)
         for r in range(6):
             f[i, r] += tmp6[r] + ext[r]
     tau = np.zeros(nv)
@@ -525,7 +546,7 @@ def aba_into(body, ints, q, zeta, tau, ws, zeta_dot):
     R_w, R_rel = rotations[0], rotations[1]
     nu, pA, c, U, a = vectors[0], vectors[1], vectors[2], vectors[3], vectors[4]
     d, u = scalars[0], scalars[1]
-    Ia, tmp, D_tmp = mats[0], mats[1], mats[2]
+    Ia, tmp = mats[0], mats[1]
     pa, v6, w6 = vecs[0], vecs[1], vecs[2]
     nb = ints[0]
     n_strips = ints[1]
@@ -537,7 +558,7 @@ def aba_into(body, ints, q, zeta, tau, ws, zeta_dot):
                 IA[i, r, k] = body[i, INERTIA + 6 * r + k]
         _inertia_times(body, i, nu[i], v6)
         _cross_bias(nu[i], v6, pA[i])
-        _external_bias(body, i, n_strips, R_w[i], nu[i], D_tmp, v6, w6)
+        _external_bias(body, i, n_strips, R_w[i], nu[i], v6, w6)
         for r in range(6):
             pA[i, r] += w6[r]
         if i > 0:
@@ -779,8 +800,9 @@ def forward_dynamics_into(body, ints, vc, q, zeta, tau, ws, zr, zeta_dot):
 def forward_dynamics_kernel(body, ints, vc, q, zeta, tau):
     """ζ̇ for absolute ζ (with the model's current, see :func:`forward_dynamics_into`)."""
     nv = zeta.shape[0]
-    zeta_dot = np.empty(nv)
-    forward_dynamics_into(body, ints, vc, q, zeta, tau, aba_workspace(ints[0]), np.empty(nv), zeta_dot)
+    buf = np.empty(2 * nv)
+    zeta_dot = buf[:nv]
+    forward_dynamics_into(body, ints, vc, q, zeta, tau, aba_workspace(ints[0]), buf[nv:], zeta_dot)
     return zeta_dot
 
 
