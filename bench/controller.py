@@ -113,8 +113,9 @@ def main(argv=None) -> int:
             "joints": TaskReference(position=tasks[2].value(model, q), velocity=np.zeros(7),
                                     acceleration=np.zeros(7)),
         }
-        return dict(q=q, zeta=zeta, tasks=tasks, ctl=ctl, refs=refs, K_blocks=K_blocks, D_blocks=D_blocks,
-                    min_sigma=max(sigma))
+        ctl_reference = HierarchicalComplianceController(model, levels, use_compiled=False)
+        return dict(q=q, zeta=zeta, tasks=tasks, ctl=ctl, ctl_reference=ctl_reference, refs=refs,
+                    K_blocks=K_blocks, D_blocks=D_blocks, min_sigma=max(sigma))
 
     cases = [make_case() for _ in range(N_STATES)]
 
@@ -141,6 +142,9 @@ def main(argv=None) -> int:
 
     def uvms_step(case):
         return case["ctl"].compute(0.0, case["q"], case["zeta"], case["refs"]).tau
+
+    def reference_step(case):
+        return case["ctl_reference"].compute(0.0, case["q"], case["zeta"], case["refs"]).tau
 
     # JIT warm-up (compile, or load numba's cache) and the agreement check
     t = time.perf_counter()
@@ -181,6 +185,7 @@ def main(argv=None) -> int:
     piece_times = [(name, median_call_us(fn, [(p,) for p in pieces_args], calls)) for name, fn in pieces]
 
     t_uvms = median_call_us(uvms_step, [(c,) for c in cases], calls)
+    t_reference = median_call_us(reference_step, [(c,) for c in cases], calls)
     t_numpy = median_call_us(textbook_step, [(c,) for c in cases], baseline_calls)
     speedup = t_numpy / t_uvms
 
@@ -201,21 +206,17 @@ def main(argv=None) -> int:
     print("|---|---:|---|")
     step_ok, speedup_ok = verdict(t_uvms <= TARGET_STEP_US), verdict(speedup >= TARGET_SPEEDUP)
     print(f"| uvms `ctl.compute` (incl. J̄̇) | {t_uvms:.1f} | ≤ {TARGET_STEP_US:g} µs ({step_ok}) |")
+    print(f"| uvms reference path (`use_compiled=False`: one kernel per piece) | {t_reference:.1f} | |")
     print(f"| numpy textbook projectors, explicit inverses | {t_numpy:.1f} | |")
     print(f"| ratio numpy / uvms | {speedup:.1f}× | ≥ {TARGET_SPEEDUP:g}× ({speedup_ok}) |")
     print()
-    print("Where the time of `ctl.compute` goes (each piece timed alone on precomputed inputs):")
+    print("Pieces of the reference path, each timed alone on precomputed inputs (the compiled path runs the same")
+    print("algorithm in one kernel, sharing one kinematic pass between the model terms and the task Jacobians):")
     print()
-    print("| piece | median [µs] | share of the step |")
-    print("|---|---:|---:|")
+    print("| piece | median [µs] |")
+    print("|---|---:|")
     for name, t_piece in piece_times:
-        print(f"| {name} | {t_piece:.1f} | {100 * t_piece / t_uvms:.0f} % |")
-    in_compute = {"dynamics_terms (M, C, D, g)", "stacked_jacobian (A)", "decompose_kernel (§5)",
-                  "compact_torque_kernel (§3)", "ctl.derivatives (J̄̇, Ȧ; §4a)",
-                  "task errors (x̃ of the 3 levels)"}
-    accounted = sum(t_piece for name, t_piece in piece_times if name in in_compute)
-    print(f"| rest (Python glue, references, output) | {t_uvms - accounted:.1f} | "
-          f"{100 * (t_uvms - accounted) / t_uvms:.0f} % |")
+        print(f"| {name} | {t_piece:.1f} |")
     print()
     print("ctl.derivatives contains 2 × (mass_matrix + stacked_jacobian + extended_jacobian_kernel + "
           "integrate_configuration).")
