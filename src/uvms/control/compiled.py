@@ -22,13 +22,13 @@ from uvms.control.linalg import cholesky_lower, solve_lower, solve_upper
 from uvms.dynamics.kernels import (
     _twist_to_child,
     body_jacobians,
-    crba,
+    crba_from_rotations,
     kinematics_into,
     mass_and_bias_matrices,
     relative_velocity,
 )
 from uvms.sim.integrator import retract
-from uvms.spatial import jit
+from uvms.spatial import jit, rotation_log
 
 FRAME, JOINTS, SPHERE = 0, 1, 2
 
@@ -68,9 +68,27 @@ def stack_task_jacobians(body, frames, ints, J, R_base, p_base, kinds, args, joi
 
 @jit
 def _task_jacobians_at(body, frames, ints, q, kinds, args, joint_list, task_floats, offsets, R_w, p_w, R_rel):
+    """A at q; R_w, p_w, R_rel are filled with the kinematics of q (callers reuse them)."""
     kinematics_into(body, ints, q, R_w, p_w, R_rel)
     J, _ = body_jacobians(body, ints, R_rel, np.zeros(q.shape[0] - 1), False)
     return stack_task_jacobians(body, frames, ints, J, R_w[0], p_w[0], kinds, args, joint_list, task_floats, offsets)
+
+
+@jit
+def _frame_pose_error(frames, ints, R_w, p_w, f, pose_des, out, o):
+    """out[o:o+6] = [R_cᵀ(p_c − p_d); log(R_dᵀ R_c)]: the body-frame pose error of frame f (CameraTask.error)."""
+    b = ints[2 + ints[0] + f]
+    Rf = frames[f, 0:9].reshape((3, 3))
+    pf = frames[f, 9:12]
+    Rc = R_w[b] @ Rf
+    pc = p_w[b] + R_w[b] @ pf
+    Rd = pose_des[0:9].reshape((3, 3))
+    d = pc - pose_des[9:12]
+    for r in range(3):
+        out[o + r] = Rc[0, r] * d[0] + Rc[1, r] * d[1] + Rc[2, r] * d[2]
+    phi = rotation_log(Rd.T @ Rc)
+    for r in range(3):
+        out[o + 3 + r] = phi[r]
 
 
 @jit
@@ -265,16 +283,17 @@ def _lower_block_inverses(Lb, offsets):
 
 @jit
 def controller_step_kernel(body, frames, ints, vc, q, zeta, kinds, args, joint_list, task_floats, offsets,
-                           x_des, has_position, xd_des, xdd_des, x_err, K, D_K, fd_step):
+                           x_des, pose_des, has_position, xd_des, xdd_des, K, D_K, fd_step):
     """τ of the compact law (CONTROLLER.md §3) with §5 numerics and J̄̇, Ȧ by §4a, in one call.
 
-    ``x_err`` arrives with the errors the caller computed (pose errors of FRAME levels); for JOINTS and SPHERE
-    levels with ``has_position`` the kernel adds x − x^d itself. Returns (τ, F, x̃, ẋ̃, ṽ, σ_min per level).
+    Position references: for levels with ``has_position``, x^d in ``x_des`` (JOINTS, SPHERE) or, for FRAME levels,
+    the desired pose in row ``lvl`` of ``pose_des`` ([R (9), p (3)]); x̃ = x − x^d as the tasks' ``error``.
+    Returns (τ, F, x̃, ẋ̃, ṽ, σ_min per level).
     """
     nb = ints[0]
     nv = zeta.shape[0]
     r = offsets.shape[0] - 1
-    x_err = x_err.copy()
+    x_err = np.zeros(nv)
     for lvl in range(r):
         if has_position[lvl] == 0:
             continue
@@ -292,6 +311,9 @@ def controller_step_kernel(body, frames, ints, vc, q, zeta, kinds, args, joint_l
     p_w = np.empty((nb, 3))
     R_rel = np.empty((nb, 3, 3))
     A = _task_jacobians_at(body, frames, ints, q, kinds, args, joint_list, task_floats, offsets, R_w, p_w, R_rel)
+    for lvl in range(r):
+        if has_position[lvl] != 0 and kinds[lvl] == FRAME:
+            _frame_pose_error(frames, ints, R_w, p_w, args[lvl], pose_des[lvl], x_err, offsets[lvl])
     # §5 at q, without forming Q, T or A⁻¹ (they are only applied to vectors)
     L, Bt, Lb = _whiten(M, A)
     Ld_inv, Lam = _lower_block_inverses(Lb, offsets)
@@ -316,7 +338,7 @@ def controller_step_kernel(body, frames, ints, vc, q, zeta, kinds, args, joint_l
             qs = retract(q, sign * h * zeta)
             As = _task_jacobians_at(body, frames, ints, qs, kinds, args, joint_list, task_floats, offsets,
                                     R_w, p_w, R_rel)
-            Js = extended_jacobian_lq(crba(body, ints, qs), As, offsets)
+            Js = extended_jacobian_lq(crba_from_rotations(body, ints, R_rel), As, offsets)
             w = sign / (2.0 * h)
             for i in range(nv):
                 for j in range(nv):

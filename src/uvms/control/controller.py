@@ -116,6 +116,7 @@ class HierarchicalComplianceController:
         self._slots = [(lv.name, slice(self._offsets[i], self._offsets[i + 1]), lv.task)
                        for i, lv in enumerate(self.levels)]
         self._has_position = np.zeros(len(self.levels), dtype=np.int64)
+        self._pose_des = np.zeros((len(self.levels), 12))
         self._level_names = tuple(lv.name for lv in self.levels)
 
     def _compile(self):
@@ -211,11 +212,12 @@ class HierarchicalComplianceController:
 
     def _compute_compiled(self, t, q, zeta, references):
         n = self.model.nv
-        xd, xdd, x_des, x_err = np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(n)
+        xd, xdd, x_des = np.zeros(n), np.zeros(n), np.zeros(n)
+        pose_des = self._pose_des
         has_position = self._has_position
         has_position[:] = 0
         if references:
-            for i, (name, s, task) in enumerate(self._slots):
+            for i, (name, s, _) in enumerate(self._slots):
                 ref = references.get(name)
                 if ref is None:
                     continue
@@ -225,15 +227,17 @@ class HierarchicalComplianceController:
                     xdd[s] = ref.acceleration
                 if ref.position is not None:
                     has_position[i] = 1
-                    if self._program[0][i] == 0:  # FRAME: pose error computed here
-                        x_err[s] = task.error(self.model, q, ref)
+                    if self._program[0][i] == 0:  # FRAME: a 4×4 desired pose
+                        T = np.asarray(ref.position, dtype=float)
+                        pose_des[i, 0:9] = T[:3, :3].ravel()
+                        pose_des[i, 9:12] = T[:3, 3]
                     else:
                         x_des[s] = ref.position
         body, frames, ints, vc = self.model.arrays
         kinds, args, joint_list, floats = self._program
         tau, F, x_err, xd_err, v_err, sigma = controller_step_kernel(
-            body, frames, ints, vc, q, zeta, kinds, args, joint_list, floats, self._offsets, x_des, has_position,
-            xd, xdd, x_err, self._K, self._D, self.fd_step)
+            body, frames, ints, vc, q, zeta, kinds, args, joint_list, floats, self._offsets, x_des, pose_des,
+            has_position, xd, xdd, self._K, self._D, self.fd_step)
         singular = ()
         if sigma.min() < self.singular_value_bound:
             singular = tuple(int(i) for i in np.flatnonzero(sigma < self.singular_value_bound))

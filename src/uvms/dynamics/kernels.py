@@ -415,14 +415,21 @@ def frame_jacobian_and_derivative_kernel(body, frames, ints, q, zeta, f, with_de
 def crba(body, ints, q):
     """Mass matrix M(θ) by the composite-rigid-body algorithm with general 6×6 inertias (added mass inside)."""
     nb = ints[0]
-    nv = 5 + nb
-    buf = np.empty(9 * nb + 36 * nb + 48)  # scratch: R_rel, Ic, tmp, F, G
-    R_rel = buf[0:9 * nb].reshape((nb, 3, 3))
-    Ic = buf[9 * nb:45 * nb].reshape((nb, 6, 6))
-    tmp = buf[45 * nb:45 * nb + 36].reshape((6, 6))
-    F = buf[45 * nb + 36:45 * nb + 42]
-    G = buf[45 * nb + 42:45 * nb + 48]
+    R_rel = np.empty((nb, 3, 3))
     relative_rotations_into(body, ints, q, R_rel)
+    return crba_from_rotations(body, ints, R_rel)
+
+
+@jit
+def crba_from_rotations(body, ints, R_rel):
+    """CRBA given the parent-to-child rotations (so a caller that has them need not redo the kinematics)."""
+    nb = ints[0]
+    nv = 5 + nb
+    buf = np.empty(36 * nb + 48)  # scratch: Ic, tmp, F, G
+    Ic = buf[0:36 * nb].reshape((nb, 6, 6))
+    tmp = buf[36 * nb:36 * nb + 36].reshape((6, 6))
+    F = buf[36 * nb + 36:36 * nb + 42]
+    G = buf[36 * nb + 42:36 * nb + 48]
     for i in range(nb):
         for r in range(6):
             for c in range(6):
