@@ -118,6 +118,12 @@ def build_docking(config: ScenarioConfig) -> DockingSetup:
 
             report = estimate_d_min(config, control_model=control_model)
             d_min = report.d_min_m
+            if not math.isfinite(d_min):
+                raise ConfigError(
+                    "obstacle.d_min_m", "the worst-case estimate of eq. 25 is unbounded (the obstacle task's total "
+                    f"damping can be negative at the approach speed {report.approach_speed_m_s:.2f} m/s)",
+                    "a finite d_min: set obstacle.d_min_m, raise controller.obstacle_damping, or lower "
+                    "ibvs.max_linear_m_s / ibvs.max_angular_rad_s")
         set_tasks = [SetBasedTask(obstacle, lower=d_min, stiffness=cc.obstacle_stiffness, damping=cc.obstacle_damping)]
     policy_params = {}
     if cc.activation != "paper":
@@ -234,7 +240,7 @@ class DockingSimulation:
         if speed > sim.max_speed_m_s or rate > sim.max_rate_rad_s:
             raise DivergenceError(
                 f"t = {t:.3f} s: the simulation diverged (base speed {speed:.3g} m/s, largest rate {rate:.3g} rad/s; "
-                f"limits simulation.max_speed_m_s = {sim.max_speed_m_s}, max_rate_rad_s = {sim.max_rate_rad_s})")
+                f"limits simulation.max_speed_m_s = {sim.max_speed_m_s}, simulation.max_rate_rad_s = {sim.max_rate_rad_s})")
 
     def camera_errors(self, T_wc) -> tuple[float, float]:
         T_d = self.setup.T_world_camera_docked
