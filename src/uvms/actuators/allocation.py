@@ -9,6 +9,33 @@ import numpy as np
 from uvms.actuators.thrusters import actuator_limits, actuator_matrix_kernel, thruster_wrenches
 from uvms.errors import ConfigError
 from uvms.model.vehicle import VehicleModel
+from uvms.spatial import jit
+
+
+@jit
+def allocate_kernel(B, tau, w_inv, limits, scale):
+    """u_req = W⁻¹Bᵀ(BW⁻¹Bᵀ)⁻¹τ, then the limits (clip, or one common scale when ``scale``).
+    Returns (u_req, u, B u, saturated, residual)."""
+    BW = B * w_inv
+    u_req = BW.T @ np.linalg.solve(BW @ B.T, tau)
+    n = u_req.shape[0]
+    saturated = np.zeros(n, dtype=np.bool_)
+    worst = 0.0
+    for k in range(n):
+        ratio = abs(u_req[k]) / limits[k]
+        saturated[k] = ratio > 1.0
+        worst = max(worst, ratio)
+    u = u_req.copy()
+    if worst > 1.0:
+        for k in range(n):
+            if scale:
+                u[k] = u_req[k] / worst
+            else:
+                u[k] = min(limits[k], max(-limits[k], u_req[k]))
+    applied = B @ u
+    res = B @ u_req - tau
+    residual = np.sqrt(np.sum(res * res)) / max(np.sqrt(np.sum(tau * tau)), 1.0)
+    return u_req, u, applied, saturated, residual
 
 
 @dataclass(frozen=True)
@@ -48,17 +75,9 @@ class ThrusterAllocator:
     def allocate(self, q, tau) -> Allocation:
         body, _, ints, _ = self.model.arrays
         B = actuator_matrix_kernel(body, ints, np.ascontiguousarray(q, dtype=float), *self._thrusters)
-        tau = np.asarray(tau, dtype=float)
-        BW = B * self._w_inv  # B W⁻¹
-        u_req = BW.T @ np.linalg.solve(BW @ B.T, tau)
-        residual = float(np.linalg.norm(B @ u_req - tau) / max(np.linalg.norm(tau), 1.0))
-        ratio = np.abs(u_req) / self.limits
-        saturated = ratio > 1.0
-        if self.saturation == "scale" and saturated.any():
-            u = u_req / ratio.max()
-        else:
-            u = np.clip(u_req, -self.limits, self.limits)
-        return Allocation(u_req, u, B @ u, saturated, residual)
+        u_req, u, applied, saturated, residual = allocate_kernel(
+            B, np.ascontiguousarray(tau, dtype=float), self._w_inv, self.limits, self.saturation == "scale")
+        return Allocation(u_req, u, applied, saturated, float(residual))
 
 
 @dataclass(eq=False)

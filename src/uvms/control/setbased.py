@@ -150,14 +150,17 @@ class SetBasedController:
         return refs
 
     # --- joint swap (eqs. 26-28) ------------------------------------------------------------------------------
-    def _swap_valid(self, q, active, excluded) -> bool:
-        """The s_k test of CONTROLLER.md §7: the levels above the joint task, restricted to the base and the
-        dropped joints, must be invertible, or the active hierarchy is algorithmically singular. For one set task
-        on [camera; joints] this determinant is ±s_k (the camera block restricted to the base is an adjoint, of
-        determinant 1): the speed of σ per unit rate of joint k with the camera held still [m/rad]."""
+    def _top_rows(self, q, active) -> np.ndarray:
+        """The Jacobians of every level above the joint task in the mode ``active``."""
         rows = [self.set_tasks[i].task.jacobian(self.model, q) for i in active]
         rows += [lv.task.jacobian(self.model, q) for j, lv in enumerate(self.levels) if j != self._joint_level]
-        top = np.vstack(rows)
+        return np.vstack(rows)
+
+    def _swap_valid(self, top, excluded) -> bool:
+        """The s_k test of CONTROLLER.md §7: the levels above the joint task (``top``), restricted to the base and
+        the dropped joints, must be invertible, or the active hierarchy is algorithmically singular. For one set
+        task on [camera; joints] this determinant is ±s_k (the camera block restricted to the base is an adjoint,
+        of determinant 1): the speed of σ per unit rate of joint k with the camera held still [m/rad]."""
         cols = list(range(6)) + [6 + k for k in excluded]
         if top.shape[0] != len(cols):
             return True  # the partition is not the paper's; σ_min of the hierarchy still guards it
@@ -170,8 +173,9 @@ class SetBasedController:
         chosen: list[int] = []
         previous = list(self._excluded or self._last_excluded)
         for slot in range(len(active)):
+            top = self._top_rows(q, active[:slot + 1])
             candidates = [j for j in sorted(distance, key=distance.get) if j not in chosen]
-            valid = [j for j in candidates if self._swap_valid(q, active[:slot + 1], tuple(chosen + [j]))]
+            valid = [j for j in candidates if self._swap_valid(top, tuple(chosen + [j]))]
             if not valid:
                 valid = candidates
             pick = valid[0]
@@ -188,10 +192,10 @@ class SetBasedController:
     def _set_kinematics(self, q, zeta):
         sig, sd, jd = [], [], []
         for st in self.set_tasks:
-            J = st.task.jacobian(self.model, q)
-            sig.append(float(st.task.value(self.model, q)[0]))
+            x, J, jdz = st.task.kinematics(self.model, q, zeta)
+            sig.append(float(x[0]))
             sd.append(float(J[0] @ zeta))
-            jd.append((J[0], float(st.task.jdot_zeta(self.model, q, zeta)[0])))
+            jd.append((J[0], float(jdz[0])))
         return sig, sd, jd
 
     def _mode(self, t, q, zeta, active, references, sigma, theta_C):

@@ -27,7 +27,7 @@ from uvms.model.vehicle import VehicleModel, load_vehicle, with_parameter_errors
 from uvms.scenarios.config import ScenarioConfig
 from uvms.sim.integrator import simulate_path
 from uvms.sim.trajectory import Trajectory
-from uvms.spatial import rotation_log, rotation_to_rpy, rpy_to_quat
+from uvms.spatial import quat_to_rotation, rotation_log, rotation_to_rpy, rpy_to_quat
 from uvms.vision import IBVS, DockingStation, FilteredDerivative, PinholeCamera
 
 
@@ -249,40 +249,19 @@ class DockingSimulation:
         return pos, att
 
     def _log(self, t, q, zeta, T_wc, p, nu_c, out: SetBasedOutput, u, saturated, active, excluded):
+        """One row of trajectory.csv, in the column order of :func:`trajectory_columns`."""
         s = self.setup
-        n, nt = s.plant.n_joints, s.plant.n_thrusters
-        R = dynamics.frame_pose(s.plant, q, "base")[:3, :3]
-        rpy = rotation_to_rpy(R)
+        nt = s.plant.n_thrusters
+        rpy = rotation_to_rpy(quat_to_rotation(q[3:7]))
         pos_err, att_err = self.camera_errors(T_wc)
-        row = {"t_s": t, "base_x_m": q[0], "base_y_m": q[1], "base_z_m": q[2], "base_roll_rad": rpy[0],
-               "base_pitch_rad": rpy[1], "base_yaw_rad": rpy[2], "base_qw": q[3], "base_qx": q[4], "base_qy": q[5],
-               "base_qz": q[6], "camera_x_m": T_wc[0, 3], "camera_y_m": T_wc[1, 3], "camera_z_m": T_wc[2, 3],
-               "camera_position_error_m": pos_err, "camera_attitude_error_deg": att_err,
-               "feature_error_norm": float(np.linalg.norm(p - s.p_star))}
-        for k, name in enumerate(("base_u_m_s", "base_v_m_s", "base_w_m_s", "base_p_rad_s", "base_q_rad_s",
-                                  "base_r_rad_s")):
-            row[name] = zeta[k]
-        for j in range(n):
-            row[f"theta_{j + 1}_rad"] = q[7 + j]
-            row[f"theta_dot_{j + 1}_rad_s"] = zeta[6 + j]
-            row[f"joint_torque_{j + 1}_Nm"] = u[nt + j]
-        for k in range(nt):
-            row[f"thrust_{k + 1}_N"] = u[k]
-        for i in range(len(p) // 2):
-            row[f"feature_u_{i + 1}"] = p[2 * i]
-            row[f"feature_v_{i + 1}"] = p[2 * i + 1]
-        for k, name in enumerate(("ibvs_vx_m_s", "ibvs_vy_m_s", "ibvs_vz_m_s", "ibvs_wx_rad_s", "ibvs_wy_rad_s",
-                                  "ibvs_wz_rad_s")):
-            row[name] = nu_c[k]
         name = s.obstacle.name if s.obstacle is not None else None
-        row["obstacle_distance_m"] = out.sigma.get(name, math.nan) if name else math.nan
-        row["obstacle_distance_rate_m_s"] = out.sigma_dot.get(name, math.nan) if name else math.nan
-        row["obstacle_prior_acceleration_m_s2"] = out.sigma_ddot_prior.get(name, math.nan) if name else math.nan
-        row["obstacle_task_active"] = float(active)
-        row["excluded_joint"] = float(excluded)
-        row["blend_alpha"] = out.blend
-        row["saturated"] = float(saturated)
+        obstacle = ((out.sigma[name], out.sigma_dot[name], out.sigma_ddot_prior.get(name, math.nan)) if name
+                    else (math.nan, math.nan, math.nan))
         sig = dict(zip(out.control.level_names, out.control.sigma_min))
-        row["sigma_min_camera"] = sig.get("camera", math.nan)
-        row["sigma_min_joints"] = sig.get("joints", math.nan)
-        self.trajectory.append(row)
+        row = np.concatenate((
+            (t,), q[0:3], rpy, q[3:7], q[7:], zeta, T_wc[:3, 3],
+            (pos_err, att_err, float(np.linalg.norm(p - s.p_star))), p, nu_c, obstacle,
+            (float(active), float(excluded), out.blend), u[:nt], u[nt:],
+            (float(saturated), sig.get("camera", math.nan), sig.get("joints", math.nan)),
+        ))
+        self.trajectory.append_array(row)

@@ -37,6 +37,14 @@ class Trajectory:
         self._rows.append(np.array([row[c] for c in self.columns], dtype=float))
         self._array = None
 
+    def append_array(self, row: np.ndarray) -> None:
+        """Append one sample given as values in column order (the fast path of a simulation loop)."""
+        row = np.asarray(row, dtype=float)
+        if row.shape != (len(self.columns),):
+            raise ValueError(f"a row has {len(self.columns)} values, got {row.shape}")
+        self._rows.append(row)
+        self._array = None
+
     def __len__(self) -> int:
         return len(self._rows)
 

@@ -46,6 +46,10 @@ class Task(ABC):
     def jdot_zeta(self, model: VehicleModel, q: np.ndarray, zeta: np.ndarray) -> np.ndarray:
         """J̇ζ (m): the task acceleration at ζ̇ = 0."""
 
+    def kinematics(self, model: VehicleModel, q: np.ndarray, zeta: np.ndarray):
+        """(x, J, J̇ζ) at once; subclasses override it when one pass is cheaper than three."""
+        return self.value(model, q), self.jacobian(model, q), self.jdot_zeta(model, q, zeta)
+
     def compiled(self, model: VehicleModel):
         """(kind, ints, floats) of this task for :mod:`uvms.control.compiled`, or None (the default) when the task
         has no compiled form; a hierarchy with such a task runs the (slower) Python path."""

@@ -7,7 +7,27 @@ from dataclasses import dataclass
 import numpy as np
 
 from uvms.control.tasks.base import Task
-from uvms.spatial import quat_to_rotation
+from uvms.spatial import jit, quat_to_rotation
+
+
+@jit
+def sphere_distance_kinematics(center, q, zeta):
+    """(σ, J (nv,), J̇ζ) of the distance from the base origin to ``center`` (CONTROLLER.md §7)."""
+    d0, d1, d2 = center[0] - q[0], center[1] - q[1], center[2] - q[2]
+    sigma = (d0 * d0 + d1 * d1 + d2 * d2) ** 0.5
+    n0, n1, n2 = d0 / sigma, d1 / sigma, d2 / sigma
+    R = quat_to_rotation(q[3:7])
+    J = np.zeros(zeta.shape[0])
+    for c in range(3):
+        J[c] = -(n0 * R[0, c] + n1 * R[1, c] + n2 * R[2, c])
+    v0, v1, v2, w0, w1, w2 = zeta[0], zeta[1], zeta[2], zeta[3], zeta[4], zeta[5]
+    pd = R @ zeta[0:3]  # ṗ_b = R_b v
+    along = n0 * pd[0] + n1 * pd[1] + n2 * pd[2]
+    t0, t1, t2 = pd[0] - n0 * along, pd[1] - n1 * along, pd[2] - n2 * along
+    wxv = np.array([w1 * v2 - w2 * v1, w2 * v0 - w0 * v2, w0 * v1 - w1 * v0])
+    a = R @ wxv
+    jdz = (t0 * t0 + t1 * t1 + t2 * t2) / sigma - (n0 * a[0] + n1 * a[1] + n2 * a[2])
+    return sigma, J, jdz
 
 
 @dataclass(eq=False)
@@ -28,32 +48,24 @@ class SphereDistanceTask(Task):
     def dim(self) -> int:
         return 1
 
-    def _geometry(self, q):
-        q = np.asarray(q)
-        d = self._center - q[0:3]
-        sigma = float(np.sqrt(d @ d))
-        return sigma, d / sigma, quat_to_rotation(q[3:7])
+    def kinematics(self, model, q, zeta):
+        sigma, J, jdz = sphere_distance_kinematics(self._center, np.asarray(q, dtype=float),
+                                                   np.asarray(zeta, dtype=float))
+        return np.array([sigma]), J.reshape(1, -1), np.array([jdz])
 
     def value(self, model, q):
-        return np.array([self._geometry(q)[0]])
+        return self.kinematics(model, q, np.zeros(model.nv))[0]
 
     def jacobian(self, model, q):
-        _, n, R = self._geometry(q)
-        J = np.zeros((1, model.nv))
-        J[0, 0:3] = -n @ R
-        return J
+        return self.kinematics(model, q, np.zeros(model.nv))[1]
+
+    def jdot_zeta(self, model, q, zeta):
+        return self.kinematics(model, q, zeta)[2]
 
     def compiled(self, model):
         from uvms.control.compiled import SPHERE
 
         return SPHERE, [], list(self._center)
-
-    def jdot_zeta(self, model, q, zeta):
-        sigma, n, R = self._geometry(q)
-        v, w = np.asarray(zeta[0:3]), np.asarray(zeta[3:6])
-        p_dot = R @ v
-        tangential = p_dot - n * (n @ p_dot)
-        return np.array([tangential @ tangential / sigma - n @ (R @ np.cross(w, v))])
 
     def rate(self, model, q, zeta) -> float:
         """σ̇ = J ζ."""
