@@ -18,7 +18,16 @@ import math
 
 import numpy as np
 
-from uvms.control.linalg import cholesky_lower, solve_lower, solve_upper
+from uvms.control.hierarchy import (
+    apply_T,
+    block_rows_times,
+    extended_jacobian_kernel,
+    lower_block_inverses,
+    solve_lower_vec,
+    solve_upper_vec,
+    whiten,
+)
+from uvms.control.linalg import smallest_singular_value_lower, solve_lower, solve_upper
 from uvms.dynamics.kernels import (
     _twist_to_child,
     body_jacobians,
@@ -92,147 +101,6 @@ def _frame_pose_error(frames, ints, R_w, p_w, f, pose_des, out, o):
 
 
 @jit
-def lq_lower(B):
-    """The lower-triangular L_b of the LQ decomposition B = L_b Q (Householder reflections applied to B's rows
-    from the right; Q is not formed)."""
-    n = B.shape[0]
-    R = B.copy()
-    v = np.empty(n)
-    for k in range(n - 1):
-        norm = 0.0
-        for j in range(k, n):
-            norm += R[k, j] * R[k, j]
-        norm = math.sqrt(norm)
-        if norm == 0.0:
-            continue
-        alpha = -norm if R[k, k] >= 0.0 else norm
-        vv = 0.0
-        for j in range(k, n):
-            v[j] = R[k, j]
-        v[k] -= alpha
-        for j in range(k, n):
-            vv += v[j] * v[j]
-        if vv == 0.0:
-            continue
-        scale = 2.0 / vv
-        for r in range(k, n):
-            s = 0.0
-            for j in range(k, n):
-                s += R[r, j] * v[j]
-            s *= scale
-            for j in range(k, n):
-                R[r, j] -= s * v[j]
-        for j in range(k + 1, n):
-            R[k, j] = 0.0
-    return R
-
-
-@jit
-def _whiten(M, A):
-    """L (M = LLᵀ), Bᵀ = L⁻¹Aᵀ (B = A L⁻ᵀ) and L_b (B = L_b Q)."""
-    L = cholesky_lower(M)
-    Bt = solve_lower(L, A.T.copy())
-    return L, Bt, lq_lower(Bt.T.copy())
-
-
-@jit
-def _block_rows_times(Lb, X, offsets):
-    """blkdiag(L_ii) X for the lower-triangular diagonal blocks of L_b."""
-    n, m = X.shape
-    out = np.zeros((n, m))
-    for lvl in range(offsets.shape[0] - 1):
-        a, b = offsets[lvl], offsets[lvl + 1]
-        for r in range(a, b):
-            for k in range(a, r + 1):
-                lrk = Lb[r, k]
-                for c in range(m):
-                    out[r, c] += lrk * X[k, c]
-    return out
-
-
-@jit
-def _solve_lower_vec(L, b):
-    n = b.shape[0]
-    x = np.empty(n)
-    for i in range(n):
-        s = b[i]
-        for k in range(i):
-            s -= L[i, k] * x[k]
-        x[i] = s / L[i, i]
-    return x
-
-
-@jit
-def _solve_upper_vec(U, b):
-    n = b.shape[0]
-    x = np.empty(n)
-    for i in range(n - 1, -1, -1):
-        s = b[i]
-        for k in range(i + 1, n):
-            s -= U[i, k] * x[k]
-        x[i] = s / U[i, i]
-    return x
-
-
-@jit
-def _apply_T(Lb, x, offsets):
-    """T x = blkdiag(L_ii) L_b⁻¹ x (T = J̄A⁻¹, unit lower block-triangular)."""
-    y = _solve_lower_vec(Lb, x)
-    out = np.zeros(x.shape[0])
-    for lvl in range(offsets.shape[0] - 1):
-        a, b = offsets[lvl], offsets[lvl + 1]
-        for r in range(a, b):
-            s = 0.0
-            for k in range(a, r + 1):
-                s += Lb[r, k] * y[k]
-            out[r] = s
-    return out
-
-
-@jit
-def extended_jacobian_lq(M, A, offsets):
-    """J̄ = blkdiag(L_ii) L_b⁻¹ A (§5; equal to blkdiag(L_ii) Q Lᵀ since B Lᵀ = A)."""
-    _, _, Lb = _whiten(M, A)
-    return _block_rows_times(Lb, solve_lower(Lb, A), offsets)
-
-
-@jit
-def smallest_singular_value_lower(Lii):
-    """σ_min of a small lower-triangular block by inverse iteration on (L Lᵀ)⁻¹: two in-place triangular solves
-    per iteration, Rayleigh quotient to 1e-12 relative. Converges fastest near a singularity, where it matters."""
-    m = Lii.shape[0]
-    if m == 1:
-        return abs(Lii[0, 0])
-    x = np.full(m, 1.0 / math.sqrt(m))
-    y = np.empty(m)
-    lam = 0.0
-    for _ in range(500):
-        for i in range(m):  # y = L⁻¹ x
-            s = x[i]
-            for k in range(i):
-                s -= Lii[i, k] * y[k]
-            y[i] = s / Lii[i, i]
-        for i in range(m - 1, -1, -1):  # y ← L⁻ᵀ y
-            s = y[i]
-            for k in range(i + 1, m):
-                s -= Lii[k, i] * y[k]
-            y[i] = s / Lii[i, i]
-        new = 0.0
-        nrm = 0.0
-        for i in range(m):
-            new += x[i] * y[i]
-            nrm += y[i] * y[i]
-        nrm = math.sqrt(nrm)
-        for i in range(m):
-            x[i] = y[i] / nrm
-        if abs(new - lam) <= 1e-12 * abs(new):
-            lam = new
-            break
-        lam = new
-    return 1.0 / math.sqrt(lam)
-
-
-@jit
 def _mv(A, x):
     """A x by loops (numba's @ calls BLAS, whose overhead exceeds a 14×14 product)."""
     n, m = A.shape
@@ -255,30 +123,6 @@ def _mtv(A, x):
         for i in range(m):
             out[i] += A[k, i] * xk
     return out
-
-
-@jit
-def _lower_block_inverses(Lb, offsets):
-    """blkdiag(L_ii)⁻¹ and blkdiag(Λ_i) = blkdiag(L_ii⁻ᵀ L_ii⁻¹) of the lower-triangular L_b (blocks only)."""
-    n = Lb.shape[0]
-    Ld_inv = np.zeros((n, n))
-    Lam = np.zeros((n, n))
-    for lvl in range(offsets.shape[0] - 1):
-        a, b = offsets[lvl], offsets[lvl + 1]
-        for c in range(a, b):  # column c of L_ii⁻¹ by forward substitution on e_c
-            Ld_inv[c, c] = 1.0 / Lb[c, c]
-            for i in range(c + 1, b):
-                s = 0.0
-                for k in range(c, i):
-                    s -= Lb[i, k] * Ld_inv[k, c]
-                Ld_inv[i, c] = s / Lb[i, i]
-        for i in range(a, b):
-            for j in range(a, b):
-                s = 0.0
-                for k in range(max(i, j), b):
-                    s += Ld_inv[k, i] * Ld_inv[k, j]
-                Lam[i, j] = s
-    return Ld_inv, Lam
 
 
 @jit
@@ -315,9 +159,9 @@ def controller_step_kernel(body, frames, ints, vc, q, zeta, kinds, args, joint_l
         if has_position[lvl] != 0 and kinds[lvl] == FRAME:
             _frame_pose_error(frames, ints, R_w, p_w, args[lvl], pose_des[lvl], x_err, offsets[lvl])
     # §5 at q, without forming Q, T or A⁻¹ (they are only applied to vectors)
-    L, Bt, Lb = _whiten(M, A)
-    Ld_inv, Lam = _lower_block_inverses(Lb, offsets)
-    Jbar = _block_rows_times(Lb, solve_lower(Lb, A), offsets)  # J̄ = blkdiag(L_ii) L_b⁻¹ A
+    L, Bt, Lb = whiten(M, A)
+    Ld_inv, Lam = lower_block_inverses(Lb, offsets)
+    Jbar = block_rows_times(Lb, solve_lower(Lb, A), offsets)  # J̄ = blkdiag(L_ii) L_b⁻¹ A
     Lt = L.T.copy()
     Lbt = Lb.T.copy()
     Jbar_inv = solve_upper(Lt, Bt @ solve_upper(Lbt, Ld_inv))  # J̄⁻¹ = L⁻ᵀ Qᵀ blkdiag(L_ii)⁻¹, Qᵀ = Bᵀ L_b⁻ᵀ
@@ -338,7 +182,7 @@ def controller_step_kernel(body, frames, ints, vc, q, zeta, kinds, args, joint_l
             qs = retract(q, sign * h * zeta)
             As = _task_jacobians_at(body, frames, ints, qs, kinds, args, joint_list, task_floats, offsets,
                                     R_w, p_w, R_rel)
-            Js = extended_jacobian_lq(crba_from_rotations(body, ints, R_rel), As, offsets)
+            Js = extended_jacobian_kernel(crba_from_rotations(body, ints, R_rel), As, offsets)
             w = sign / (2.0 * h)
             for i in range(nv):
                 for j in range(nv):
@@ -346,10 +190,10 @@ def controller_step_kernel(body, frames, ints, vc, q, zeta, kinds, args, joint_l
                     A_dot[i, j] += w * As[i, j]
     # compact torque law: τ = g + (C + D)ζ + J̄ᵀF
     xd_err = _mv(A, zeta) - xd_des
-    v_err = _apply_T(Lb, xd_err, offsets)  # ṽ = T ẋ̃
+    v_err = apply_T(Lb, xd_err, offsets)  # ṽ = T ẋ̃
     # ζ^d = A⁻¹ẋ^d = L⁻ᵀ Bᵀ L_b⁻ᵀ L_b⁻¹ ẋ^d
-    zeta_des = _solve_upper_vec(Lt, _mv(Bt, _solve_upper_vec(Lbt, _solve_lower_vec(Lb, xd_des))))
-    acc = _apply_T(Lb, xdd_des - _mv(A_dot, zeta_des), offsets) + _mv(Jbar_dot, zeta_des - zeta)
+    zeta_des = solve_upper_vec(Lt, _mv(Bt, solve_upper_vec(Lbt, solve_lower_vec(Lb, xd_des))))
+    acc = apply_T(Lb, xdd_des - _mv(A_dot, zeta_des), offsets) + _mv(Jbar_dot, zeta_des - zeta)
     F = _mv(Lam, acc) - _mv(D_K, xd_err) - _mv(K, x_err)
     CDZ = CD @ Jbar_inv
     for lvl in range(r):

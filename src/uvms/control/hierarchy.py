@@ -17,7 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from uvms.control.linalg import cholesky_lower, householder_qr, smallest_singular_value, solve_lower, solve_upper
+from uvms.control.linalg import cholesky_lower, lq_lower, smallest_singular_value_lower, solve_lower, solve_upper
 from uvms.spatial import jit
 
 
@@ -27,54 +27,122 @@ def level_offsets(dims) -> np.ndarray:
 
 
 @jit
-def _whitened_lq(M, A):
-    """L (M = LLᵀ), L_b and Q with B = A L⁻ᵀ = L_b Q (Householder QR of Bᵀ)."""
+def whiten(M, A):
+    """L (M = LLᵀ), Bᵀ = L⁻¹Aᵀ (B = A L⁻ᵀ) and L_b (B = L_b Q)."""
     L = cholesky_lower(M)
-    Bt = solve_lower(L, A.T.copy())  # Bᵀ = L⁻¹ Aᵀ
-    Qt, Rt = householder_qr(Bt)  # Bᵀ = Qt Rt  ⇒  B = Rtᵀ Qtᵀ = L_b Q
-    return L, Rt.T.copy(), Qt
+    Bt = solve_lower(L, A.T.copy())
+    return L, Bt, lq_lower(Bt.T.copy())
+
+
+@jit
+def block_rows_times(Lb, X, offsets):
+    """blkdiag(L_ii) X for the lower-triangular diagonal blocks of L_b."""
+    n, m = X.shape
+    out = np.zeros((n, m))
+    for lvl in range(offsets.shape[0] - 1):
+        a, b = offsets[lvl], offsets[lvl + 1]
+        for r in range(a, b):
+            for k in range(a, r + 1):
+                lrk = Lb[r, k]
+                for c in range(m):
+                    out[r, c] += lrk * X[k, c]
+    return out
+
+
+@jit
+def solve_lower_vec(L, b):
+    n = b.shape[0]
+    x = np.empty(n)
+    for i in range(n):
+        s = b[i]
+        for k in range(i):
+            s -= L[i, k] * x[k]
+        x[i] = s / L[i, i]
+    return x
+
+
+@jit
+def solve_upper_vec(U, b):
+    n = b.shape[0]
+    x = np.empty(n)
+    for i in range(n - 1, -1, -1):
+        s = b[i]
+        for k in range(i + 1, n):
+            s -= U[i, k] * x[k]
+        x[i] = s / U[i, i]
+    return x
+
+
+@jit
+def apply_T(Lb, x, offsets):
+    """T x = blkdiag(L_ii) L_b⁻¹ x (T = J̄A⁻¹, unit lower block-triangular)."""
+    y = solve_lower_vec(Lb, x)
+    out = np.zeros(x.shape[0])
+    for lvl in range(offsets.shape[0] - 1):
+        a, b = offsets[lvl], offsets[lvl + 1]
+        for r in range(a, b):
+            s = 0.0
+            for k in range(a, r + 1):
+                s += Lb[r, k] * y[k]
+            out[r] = s
+    return out
 
 
 @jit
 def extended_jacobian_kernel(M, A, offsets):
-    """J̄ alone (§5): J̄_i = L_ii Q_i Lᵀ; what the directional difference of §4a needs."""
-    n = M.shape[0]
-    L, Lb, Qt = _whitened_lq(M, A)
-    Ld = np.zeros((n, n))
+    """J̄ = blkdiag(L_ii) L_b⁻¹ A (§5; equal to blkdiag(L_ii) Q Lᵀ since B Lᵀ = A)."""
+    _, _, Lb = whiten(M, A)
+    return block_rows_times(Lb, solve_lower(Lb, A), offsets)
+
+
+@jit
+def lower_block_inverses(Lb, offsets):
+    """blkdiag(L_ii)⁻¹ and blkdiag(Λ_i) = blkdiag(L_ii⁻ᵀ L_ii⁻¹) of the lower-triangular L_b (blocks only)."""
+    n = Lb.shape[0]
+    Ld_inv = np.zeros((n, n))
+    Lam = np.zeros((n, n))
     for lvl in range(offsets.shape[0] - 1):
         a, b = offsets[lvl], offsets[lvl + 1]
-        Ld[a:b, a:b] = Lb[a:b, a:b]
-    return Ld @ (Qt.T @ L.T)
+        for c in range(a, b):  # column c of L_ii⁻¹ by forward substitution on e_c
+            Ld_inv[c, c] = 1.0 / Lb[c, c]
+            for i in range(c + 1, b):
+                s = 0.0
+                for k in range(c, i):
+                    s -= Lb[i, k] * Ld_inv[k, c]
+                Ld_inv[i, c] = s / Lb[i, i]
+        for i in range(a, b):
+            for j in range(a, b):
+                s = 0.0
+                for k in range(max(i, j), b):
+                    s += Ld_inv[k, i] * Ld_inv[k, j]
+                Lam[i, j] = s
+    return Ld_inv, Lam
 
 
 @jit
 def decompose_kernel(M, A, offsets):
-    """§5: M = L Lᵀ, B = A L⁻ᵀ = L_b Q (LQ by Householder QR of Bᵀ), then
-    J̄_i = L_ii Q_i Lᵀ, Λ_i = L_ii⁻ᵀ L_ii⁻¹, J̄⁻¹ = L⁻ᵀ Qᵀ blkdiag(L_ii)⁻¹, T = blkdiag(L_ii) L_b⁻¹,
-    A⁻¹ = L⁻ᵀ Qᵀ L_b⁻¹, and σ_min(L_ii) per level.
+    """§5: M = L Lᵀ, B = A L⁻ᵀ = L_b Q (LQ by Householder reflections), then
+    J̄_i = L_ii Q_i Lᵀ = blkdiag(L_ii) L_b⁻¹ A (since B Lᵀ = A), Λ_i = L_ii⁻ᵀ L_ii⁻¹,
+    J̄⁻¹ = L⁻ᵀ Qᵀ blkdiag(L_ii)⁻¹ with Qᵀ = Bᵀ L_b⁻ᵀ, T = blkdiag(L_ii) L_b⁻¹, A⁻¹ = L⁻ᵀ Qᵀ L_b⁻¹,
+    and σ_min(L_ii) per level. Q itself is never formed.
 
     Returns (Jbar, Lam, Jbar_inv, T, A_inv, sigma_min) with Lam = blkdiag(Λ_i) as an n × n matrix.
     """
     n = M.shape[0]
     r = offsets.shape[0] - 1
-    L, Lb, Qt = _whitened_lq(M, A)
-    Ld = np.zeros((n, n))
-    Ld_inv = np.zeros((n, n))
+    L, Bt, Lb = whiten(M, A)
+    Ld_inv, Lam = lower_block_inverses(Lb, offsets)
+    Lb_inv = solve_lower(Lb, np.eye(n))
+    T = block_rows_times(Lb, Lb_inv, offsets)
+    Jbar = T @ A
+    Lt = L.T.copy()
+    Qt = Bt @ Lb_inv.T
+    Jbar_inv = solve_upper(Lt, Qt @ Ld_inv)
+    A_inv = solve_upper(Lt, Qt @ Lb_inv)
     sigma = np.empty(r)
     for lvl in range(r):
         a, b = offsets[lvl], offsets[lvl + 1]
-        block = Lb[a:b, a:b].copy()
-        Ld[a:b, a:b] = block
-        Ld_inv[a:b, a:b] = solve_lower(block, np.eye(b - a))
-        sigma[lvl] = smallest_singular_value(block)
-    Jbar = Ld @ (Qt.T @ L.T)
-    Lam = Ld_inv.T @ Ld_inv
-    Lt = L.T.copy()
-    Qt_Ldinv = Qt @ Ld_inv
-    Jbar_inv = solve_upper(Lt, Qt_Ldinv)
-    Lb_inv = solve_lower(Lb, np.eye(n))
-    T = Ld @ Lb_inv
-    A_inv = solve_upper(Lt, Qt @ Lb_inv)
+        sigma[lvl] = smallest_singular_value_lower(Lb[a:b, a:b].copy())
     return Jbar, Lam, Jbar_inv, T, A_inv, sigma
 
 

@@ -71,90 +71,72 @@ def solve_upper(U, B):
 
 
 @jit
-def householder_qr(A):
-    """Q (n × n orthogonal) and R (n × n upper triangular) with A = Q R, for a square A."""
-    n = A.shape[0]
-    R = A.copy()
-    Q = np.eye(n)
+def lq_lower(B):
+    """The lower-triangular L_b of the LQ decomposition B = L_b Q (Householder reflections applied to B's rows
+    from the right; Q is not formed)."""
+    n = B.shape[0]
+    R = B.copy()
     v = np.empty(n)
     for k in range(n - 1):
         norm = 0.0
-        for i in range(k, n):
-            norm += R[i, k] * R[i, k]
+        for j in range(k, n):
+            norm += R[k, j] * R[k, j]
         norm = math.sqrt(norm)
         if norm == 0.0:
             continue
         alpha = -norm if R[k, k] >= 0.0 else norm
-        vnorm2 = 0.0
-        for i in range(k, n):
-            v[i] = R[i, k]
+        vv = 0.0
+        for j in range(k, n):
+            v[j] = R[k, j]
         v[k] -= alpha
-        for i in range(k, n):
-            vnorm2 += v[i] * v[i]
-        if vnorm2 == 0.0:
+        for j in range(k, n):
+            vv += v[j] * v[j]
+        if vv == 0.0:
             continue
-        # R ← (I − 2 v vᵀ / vᵀv) R ; Q ← Q (I − 2 v vᵀ / vᵀv)
-        for c in range(k, n):
+        scale = 2.0 / vv
+        for r in range(k, n):
             s = 0.0
-            for i in range(k, n):
-                s += v[i] * R[i, c]
-            s *= 2.0 / vnorm2
-            for i in range(k, n):
-                R[i, c] -= s * v[i]
-        for r in range(n):
-            s = 0.0
-            for i in range(k, n):
-                s += Q[r, i] * v[i]
-            s *= 2.0 / vnorm2
-            for i in range(k, n):
-                Q[r, i] -= s * v[i]
-        for i in range(k + 1, n):
-            R[i, k] = 0.0
-    return Q, R
+            for j in range(k, n):
+                s += R[r, j] * v[j]
+            s *= scale
+            for j in range(k, n):
+                R[r, j] -= s * v[j]
+        for j in range(k + 1, n):
+            R[k, j] = 0.0
+    return R
 
 
 @jit
-def symmetric_eigenvalues(S):
-    """Eigenvalues (ascending) of a small symmetric matrix by cyclic Jacobi rotations."""
-    n = S.shape[0]
-    A = S.copy()
-    for _sweep in range(50):
-        off = 0.0
-        for i in range(n):
-            for j in range(i + 1, n):
-                off += A[i, j] * A[i, j]
-        if off <= 1e-30 * (1.0 + np.sum(A * A)):
+def smallest_singular_value_lower(Lii):
+    """σ_min of a small lower-triangular block by inverse iteration on (L Lᵀ)⁻¹: two in-place triangular solves
+    per iteration, Rayleigh quotient to 1e-12 relative. Converges fastest near a singularity, where it matters."""
+    m = Lii.shape[0]
+    if m == 1:
+        return abs(Lii[0, 0])
+    x = np.full(m, 1.0 / math.sqrt(m))
+    y = np.empty(m)
+    lam = 0.0
+    for _ in range(500):
+        for i in range(m):  # y = L⁻¹ x
+            s = x[i]
+            for k in range(i):
+                s -= Lii[i, k] * y[k]
+            y[i] = s / Lii[i, i]
+        for i in range(m - 1, -1, -1):  # y ← L⁻ᵀ y
+            s = y[i]
+            for k in range(i + 1, m):
+                s -= Lii[k, i] * y[k]
+            y[i] = s / Lii[i, i]
+        new = 0.0
+        nrm = 0.0
+        for i in range(m):
+            new += x[i] * y[i]
+            nrm += y[i] * y[i]
+        nrm = math.sqrt(nrm)
+        for i in range(m):
+            x[i] = y[i] / nrm
+        if abs(new - lam) <= 1e-12 * abs(new):
+            lam = new
             break
-        for p in range(n):
-            for q in range(p + 1, n):
-                if A[p, q] == 0.0:
-                    continue
-                theta = (A[q, q] - A[p, p]) / (2.0 * A[p, q])
-                t = (1.0 if theta >= 0.0 else -1.0) / (abs(theta) + math.sqrt(theta * theta + 1.0))
-                c = 1.0 / math.sqrt(t * t + 1.0)
-                s = t * c
-                for k in range(n):
-                    akp, akq = A[k, p], A[k, q]
-                    A[k, p] = c * akp - s * akq
-                    A[k, q] = s * akp + c * akq
-                for k in range(n):
-                    apk, aqk = A[p, k], A[q, k]
-                    A[p, k] = c * apk - s * aqk
-                    A[q, k] = s * apk + c * aqk
-    return np.sort(np.diag(A).copy())
-
-
-@jit
-def smallest_singular_value(L):
-    """σ_min of a small square matrix: the square root of the smallest eigenvalue of Lᵀ L."""
-    n = L.shape[0]
-    if n == 1:
-        return abs(L[0, 0])
-    G = np.zeros((n, n))
-    for i in range(n):
-        for j in range(n):
-            s = 0.0
-            for k in range(n):
-                s += L[k, i] * L[k, j]
-            G[i, j] = s
-    return math.sqrt(max(symmetric_eigenvalues(G)[0], 0.0))
+        lam = new
+    return 1.0 / math.sqrt(lam)
