@@ -20,40 +20,6 @@ import numpy as np
 TARGETS = {"forward dynamics": 2.0, "mass matrix": 2.0}
 
 
-def pinocchio_twin(pin, description):
-    """Rigid Pinocchio model of the same chain (free flyer, unaligned revolute joints), gravity +z (NED)."""
-    model = pin.Model()
-    joint_ids = []
-    for b, link in enumerate(description.links):
-        if b == 0:
-            jid = model.addJoint(0, pin.JointModelFreeFlyer(), pin.SE3.Identity(), "base")
-        else:
-            joint = next(j for j in description.joints if j.child == b)
-            jid = model.addJoint(
-                joint_ids[joint.parent],
-                pin.JointModelRevoluteUnaligned(np.asarray(joint.axis, float)),
-                pin.SE3(np.eye(3), np.asarray(joint.offset_m, float)),
-                joint.name,
-            )
-        model.appendBodyToJoint(
-            jid,
-            pin.Inertia(
-                link.mass_kg, np.asarray(link.cog_m, float), np.asarray(link.inertia_cog_kg_m2, float)
-            ),
-            pin.SE3.Identity(),
-        )
-        joint_ids.append(jid)
-    model.gravity = pin.Motion(np.array([0.0, 0.0, description.gravity_m_s2]), np.zeros(3))
-    return model
-
-
-def to_pinocchio(q):
-    q_pin = np.array(q, dtype=float)
-    q_pin[3:6] = q[4:7]
-    q_pin[6] = q[3]
-    return q_pin
-
-
 def time_per_call_us(fn, args_list, repetitions: int, rounds: int) -> float:
     """Median over ``rounds`` of the mean per-call time (µs) of ``fn(*args)`` over ``args_list``."""
     n_args = len(args_list)
@@ -116,9 +82,11 @@ def main(argv=None) -> int:
     try:
         import pinocchio as pin
 
-        pm = pinocchio_twin(pin, model.description)
+        from uvms.model.pinocchio import pinocchio_model, to_pinocchio_configuration
+
+        pm = pinocchio_model(model.description, (0.0, 0.0, model.description.gravity_m_s2))[0]
         pd = pm.createData()
-        pin_states = [(to_pinocchio(q), z, tau) for q, z, tau in states]
+        pin_states = [(to_pinocchio_configuration(q), z, tau) for q, z, tau in states]
         zero = np.zeros(model.nv)
 
         def pin_terms(q, v, tau):

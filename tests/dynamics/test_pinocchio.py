@@ -2,7 +2,8 @@
 
 With added mass, damping and restoring switched off, the AIAUV is an ordinary rigid floating-base chain, so
 M, C ζ, forward dynamics, link poses and body Jacobians must match Pinocchio's CRBA, RNEA, ABA and
-kinematics to round-off. The Pinocchio twin is built here from the uvms description, not from uvms code.
+kinematics to round-off. The Pinocchio twin is built from the uvms description by ``uvms.model.pinocchio``
+(a plain conversion: any error there shows up as a disagreement, it cannot hide one in the dynamics).
 """
 
 from __future__ import annotations
@@ -15,6 +16,8 @@ pin = pytest.importorskip("pinocchio")
 from helpers import assert_close, random_state  # noqa: E402
 
 from uvms import dynamics as dyn  # noqa: E402
+from uvms.model.pinocchio import pinocchio_model  # noqa: E402
+from uvms.model.pinocchio import to_pinocchio_configuration as to_pinocchio  # noqa: E402
 
 N_STATES = 100
 RTOL = 1e-9
@@ -22,41 +25,7 @@ NED_GRAVITY = np.array([0.0, 0.0, 9.81])
 
 
 def pinocchio_twin(description, gravity=(0.0, 0.0, 0.0)):
-    """A Pinocchio model of the same chain: free-flyer base, one unaligned revolute joint per uvms joint.
-
-    Returns (model, joint_ids) with joint_ids[b] the Pinocchio joint that moves uvms body b.
-    """
-    model = pin.Model()
-    joint_ids = []
-    for b, link in enumerate(description.links):
-        if b == 0:
-            jid = model.addJoint(0, pin.JointModelFreeFlyer(), pin.SE3.Identity(), "base")
-        else:
-            joint = next(j for j in description.joints if j.child == b)
-            jid = model.addJoint(
-                joint_ids[joint.parent],
-                pin.JointModelRevoluteUnaligned(np.asarray(joint.axis, dtype=float)),
-                pin.SE3(np.eye(3), np.asarray(joint.offset_m, dtype=float)),
-                joint.name,
-            )
-        model.appendBodyToJoint(
-            jid,
-            pin.Inertia(
-                link.mass_kg, np.asarray(link.cog_m, float), np.asarray(link.inertia_cog_kg_m2, float)
-            ),
-            pin.SE3.Identity(),
-        )
-        joint_ids.append(jid)
-    model.gravity = pin.Motion(np.asarray(gravity, dtype=float), np.zeros(3))
-    return model, joint_ids
-
-
-def to_pinocchio(q):
-    """uvms q = [p, (w, x, y, z), θ] → Pinocchio q = [p, (x, y, z, w), θ]."""
-    q_pin = np.array(q, dtype=float)
-    q_pin[3:6] = q[4:7]
-    q_pin[6] = q[3]
-    return q_pin
+    return pinocchio_model(description, gravity)
 
 
 @pytest.fixture(scope="module")

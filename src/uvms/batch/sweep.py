@@ -146,8 +146,8 @@ def run_sweep(spec: SweepSpec, out_dir: str | Path, *, workers: int | None = Non
     """Run (or resume) a sweep into ``out_dir``: rows/, runs.csv, summary.json, histograms."""
     out = Path(out_dir)
     rows_dir = out / "rows"
+    tasks = plan_sweep(spec)  # validates everything before anything is written
     rows_dir.mkdir(parents=True, exist_ok=True)
-    tasks = plan_sweep(spec)
     _check_plan(out, spec)
     done = {int(p.stem): json.loads(p.read_text()) for p in rows_dir.glob("*.json")}
     todo = [t for t in tasks if t.index not in done]

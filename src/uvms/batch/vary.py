@@ -64,6 +64,8 @@ def parse_variation(item: str) -> Variation:
             a, b = float(call.group(2)), float(call.group(3))
         except ValueError:
             raise ConfigError(f"--vary {key_text}", f"{dist!r}: the arguments must be numbers", allowed) from None
+        if not (math.isfinite(a) and math.isfinite(b)):
+            raise ConfigError(f"--vary {key_text}", f"{dist}: the arguments must be finite numbers", allowed)
         if kind in ("uniform", "loguniform") and not a < b:
             raise ConfigError(f"--vary {key_text}", f"{dist}: needs a < b", allowed)
         if kind == "loguniform" and a <= 0.0:

@@ -615,13 +615,9 @@ def aba(body, ints, q, zeta, tau):
 
 
 @jit
-def dynamics_terms(body, ints, q, zeta):
-    """M, C, D and g at once, assembled from the body Jacobians (the controller needs all four as matrices).
-
-    M = Σ J_iᵀ M_i J_i;  C = Σ J_iᵀ (M_i J̇_i + C_i(ν_i) J_i) with C_i(ν) = [[0, −S(p)], [−S(p), −S(h)]]
-    (Fossen's m2c, (p; h) = M_i ν), which is skew-symmetric, so Ṁ − 2C is skew;  D = Σ J_iᵀ D_i(ν_i) J_i;
-    g = −Σ J_iᵀ w_restoring,i.
-    """
+def _assemble_terms(body, ints, q, zeta, split_damping):
+    """M, C (+ D), D and g from the body Jacobians (see :func:`dynamics_terms`). With ``split_damping`` False the
+    second matrix is C + D and the third is empty: what the controller needs, a third cheaper."""
     nb = ints[0]
     nv = zeta.shape[0]
     R_w, p_w, R_rel = forward_kinematics(body, ints, q)
@@ -630,7 +626,7 @@ def dynamics_terms(body, ints, q, zeta):
     J, Jd = body_jacobians(body, ints, R_rel, zeta, True)
     M = np.zeros((nv, nv))
     C = np.zeros((nv, nv))
-    D = np.zeros((nv, nv))
+    D = np.zeros((nv, nv) if split_damping else (0, 0))
     g = np.zeros(nv)
     P = np.empty((nv, 6))
     Q = np.empty((nv, 6))
@@ -652,6 +648,10 @@ def dynamics_terms(body, ints, q, zeta):
         Ci[3, 1], Ci[3, 2], Ci[4, 0], Ci[4, 2], Ci[5, 0], Ci[5, 1] = p2, -p1, -p2, p0, p1, -p0
         Ci[3, 4], Ci[3, 5], Ci[4, 3], Ci[4, 5], Ci[5, 3], Ci[5, 4] = h2, -h1, -h2, h0, h1, -h0
         link_damping_matrix(body, i, ints[1], nu[i], Di)
+        if not split_damping:
+            for r in range(6):
+                for k in range(6):
+                    Ci[r, k] += Di[r, k]
         for c in range(ncol):
             for r in range(6):
                 sp = 0.0
@@ -667,94 +667,21 @@ def dynamics_terms(body, ints, q, zeta):
                 R[c, r] = sr
         for a in range(ncol):
             for c in range(ncol):
-                sm = 0.0
-                sc = 0.0
-                sd = 0.0
-                for k in range(6):
-                    ja = J[i, a, k]
-                    sm += ja * P[c, k]
-                    sc += ja * Q[c, k]
-                    sd += ja * R[c, k]
-                M[a, c] += sm
-                C[a, c] += sc
-                D[a, c] += sd
-        restoring_wrench(body, i, R_w[i], w)
-        for a in range(ncol):
-            s = 0.0
-            for k in range(6):
-                s += J[i, a, k] * w[k]
-            g[a] -= s
-    return M, C, D, g
-
-
-@jit
-def mass_and_bias_matrices(body, ints, q, zeta):
-    """(M, C + D, g): what the controller needs, in one pass like :func:`dynamics_terms` but with C and D
-    accumulated together and M from its upper triangle."""
-    nb = ints[0]
-    nv = zeta.shape[0]
-    R_w, p_w, R_rel = forward_kinematics(body, ints, q)
-    nu = np.empty((nb, 6))
-    body_velocities_into(body, ints, R_rel, zeta, nu)
-    J, Jd = body_jacobians(body, ints, R_rel, zeta, True)
-    M = np.zeros((nv, nv))
-    CD = np.zeros((nv, nv))
-    g = np.zeros(nv)
-    P = np.empty((nv, 6))
-    Q = np.empty((nv, 6))
-    Ci = np.zeros((6, 6))
-    Di = np.empty((6, 6))
-    Mi = np.empty((6, 6))
-    Mnu = np.empty(6)
-    w = np.empty(6)
-    for i in range(nb):
-        ncol = 6 + i
-        for r in range(6):
-            for k in range(6):
-                Mi[r, k] = body[i, INERTIA + 6 * r + k]
-        _inertia_times(body, i, nu[i], Mnu)
-        p0, p1, p2, h0, h1, h2 = Mnu[0], Mnu[1], Mnu[2], Mnu[3], Mnu[4], Mnu[5]
-        link_damping_matrix(body, i, ints[1], nu[i], Di)
-        # Di ← C_i + D_i with C_i = [[0, −S(p)], [−S(p), −S(h)]]
-        Di[0, 4] += p2
-        Di[0, 5] -= p1
-        Di[1, 3] -= p2
-        Di[1, 5] += p0
-        Di[2, 3] += p1
-        Di[2, 4] -= p0
-        Di[3, 1] += p2
-        Di[3, 2] -= p1
-        Di[4, 0] -= p2
-        Di[4, 2] += p0
-        Di[5, 0] += p1
-        Di[5, 1] -= p0
-        Di[3, 4] += h2
-        Di[3, 5] -= h1
-        Di[4, 3] -= h2
-        Di[4, 5] += h0
-        Di[5, 3] += h1
-        Di[5, 4] -= h0
-        for c in range(ncol):
-            for r in range(6):
-                sp = 0.0
-                sq = 0.0
-                for k in range(6):
-                    jk = J[i, c, k]
-                    sp += Mi[r, k] * jk
-                    sq += Mi[r, k] * Jd[i, c, k] + Di[r, k] * jk
-                P[c, r] = sp
-                Q[c, r] = sq
-        for a in range(ncol):
-            for c in range(ncol):
                 sc = 0.0
                 for k in range(6):
                     sc += J[i, a, k] * Q[c, k]
-                CD[a, c] += sc
+                C[a, c] += sc
             for c in range(a, ncol):
                 sm = 0.0
                 for k in range(6):
                     sm += J[i, a, k] * P[c, k]
                 M[a, c] += sm
+            if split_damping:
+                for c in range(a, ncol):
+                    sd = 0.0
+                    for k in range(6):
+                        sd += J[i, a, k] * R[c, k]
+                    D[a, c] += sd
         restoring_wrench(body, i, R_w[i], w)
         for a in range(ncol):
             s = 0.0
@@ -764,6 +691,26 @@ def mass_and_bias_matrices(body, ints, q, zeta):
     for a in range(nv):
         for c in range(a):
             M[a, c] = M[c, a]
+            if split_damping:
+                D[a, c] = D[c, a]
+    return M, C, D, g
+
+
+@jit
+def dynamics_terms(body, ints, q, zeta):
+    """M, C, D and g at once, assembled from the body Jacobians (the controller needs all four as matrices).
+
+    M = Σ J_iᵀ M_i J_i;  C = Σ J_iᵀ (M_i J̇_i + C_i(ν_i) J_i) with C_i(ν) = [[0, −S(p)], [−S(p), −S(h)]]
+    (Fossen's m2c, (p; h) = M_i ν), which is skew-symmetric, so Ṁ − 2C is skew;  D = Σ J_iᵀ D_i(ν_i) J_i
+    (symmetric); g = −Σ J_iᵀ w_restoring,i.
+    """
+    return _assemble_terms(body, ints, q, zeta, True)
+
+
+@jit
+def mass_and_bias_matrices(body, ints, q, zeta):
+    """(M, C + D, g): what the controller needs."""
+    M, CD, _, g = _assemble_terms(body, ints, q, zeta, False)
     return M, CD, g
 
 

@@ -18,8 +18,8 @@ from pydantic import BaseModel, ConfigDict, Field, model_validator
 from uvms.configfile import read_toml, validate
 from uvms.errors import ConfigError
 
-Positive = Annotated[float, Field(gt=0.0)]
-NonNegative = Annotated[float, Field(ge=0.0)]
+Positive = Annotated[float, Field(gt=0.0, allow_inf_nan=False)]
+NonNegative = Annotated[float, Field(ge=0.0, allow_inf_nan=False)]
 Vec3 = tuple[float, float, float]
 
 
@@ -104,8 +104,8 @@ class SimulationSection(_Section):
     seed: Annotated[int, Field(ge=0)] = 0
     stop_when_docked: bool = False  # end the run once the docking criteria have held for settle_time_s
     settle_time_s: NonNegative = 2.0
-    max_speed_m_s: Positive = 5.0  # divergence check on the base speed
-    max_rate_rad_s: Positive = 10.0  # divergence check on angular and joint rates
+    max_speed_m_s: Annotated[float, Field(gt=0.0)] = 5.0  # divergence check on the base speed (inf: off)
+    max_rate_rad_s: Annotated[float, Field(gt=0.0)] = 10.0  # divergence check on angular and joint rates (inf: off)
 
     @model_validator(mode="after")
     def _periods(self):
