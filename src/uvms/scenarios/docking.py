@@ -184,6 +184,10 @@ class DockingSimulation:
         self.derivative = FilteredDerivative(setup.config.ibvs.derivative_tau_s)
         self.markers_world = setup.station.markers_world()
         self.run = DockingRun(setup, self.trajectory, q=setup.q0.copy(), zeta=setup.zeta0.copy())
+        columns = self.trajectory.columns
+        self._feature_column = columns.index("feature_error_norm")
+        self._position_column = columns.index("camera_position_error_m")
+        self._attitude_column = columns.index("camera_attitude_error_deg")
         self._previous_active = False
         self._previous_excluded = 0
         self.setup.controller.reset()
@@ -230,6 +234,13 @@ class DockingSimulation:
         self._check_divergence(t + cfg.control_period_s, q_next, zeta_next)
         run.q, run.zeta = q_next, zeta_next
         run.t_end_s = t + cfg.control_period_s
+
+    def docked_now(self, criteria) -> bool:
+        """Whether the last logged sample meets the docking criteria."""
+        row = self.trajectory.last()
+        return bool(row is not None and row[self._feature_column] < criteria.feature_error
+                    and row[self._position_column] < criteria.position_error_m
+                    and row[self._attitude_column] < criteria.attitude_error_deg)
 
     def _check_divergence(self, t, q, zeta):
         sim = self.setup.config.simulation

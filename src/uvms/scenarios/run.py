@@ -103,8 +103,7 @@ def simulate(config: ScenarioConfig, *, progress: bool = False) -> DockingRun:
             if bar is not None:
                 bar.update(1)
             if config.simulation.stop_when_docked:
-                row_mask = _docked_mask(sim.trajectory, config.docking)
-                docked_for = docked_for + 1 if row_mask[-1] else 0
+                docked_for = docked_for + 1 if sim.docked_now(config.docking) else 0
                 if docked_for > settle:
                     run.reason = f"docked; stopped after {config.simulation.settle_time_s} s of settling"
                     break

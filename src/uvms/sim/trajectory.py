@@ -45,6 +45,10 @@ class Trajectory:
         self._rows.append(row)
         self._array = None
 
+    def last(self) -> np.ndarray | None:
+        """The most recent sample (None before the first)."""
+        return self._rows[-1] if self._rows else None
+
     def __len__(self) -> int:
         return len(self._rows)
 
