@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from uvms import dynamics
-from uvms.control.compiled import controller_step_kernel
+from uvms.control.compiled import FRAME, JOINTS, SPHERE, controller_step_kernel
 from uvms.control.hierarchy import compact_torque_kernel, decompose_kernel, extended_jacobian_kernel, level_offsets
 from uvms.control.tasks.base import Task, TaskReference
 from uvms.errors import ConfigError, SingularityError
@@ -64,7 +64,7 @@ class ControlOutput:
     nullspace_velocity_error: np.ndarray  # ṽ = T ẋ̃
     forces: np.ndarray  # F stacked: τ = g + (C + D)ζ + J̄ᵀF
     sigma_min: np.ndarray  # σ_min(L_ii) per level
-    singular_levels: tuple[int, ...] = ()  # levels below the bound (when reporting instead of raising)
+    singular_levels: tuple[int, ...] = ()  # indices (0-based) of the levels below the bound, when reporting
 
     def level(self, name: str, quantity: str = "task_velocity_error") -> np.ndarray:
         i = self.level_names.index(name)
@@ -128,10 +128,10 @@ class HierarchicalComplianceController:
                 return None
             kind, ints, fl = spec
             kinds.append(kind)
-            if kind == 1:  # JOINTS: offset into the joint list
+            if kind == JOINTS:  # offset into the joint list
                 args.append(len(joint_list))
                 joint_list.extend(ints)
-            elif kind == 2:  # SPHERE: offset into the floats
+            elif kind == SPHERE:  # offset into the floats
                 args.append(len(floats))
                 floats.extend(fl)
             else:
@@ -156,21 +156,28 @@ class HierarchicalComplianceController:
         """A = J^aug_r: the task Jacobians stacked in priority order."""
         return np.vstack([lv.task.jacobian(self.model, q) for lv in self.levels])
 
-    def _references(self, q, references: Mapping[str, TaskReference] | None):
+    def _reference_vectors(self, references: Mapping[str, TaskReference] | None):
+        """(ẋ^d, ẍ^d stacked, [(level, slice, reference) for the levels with a position reference])."""
         n = self.model.nv
-        xd, xdd, x_err = np.zeros(n), np.zeros(n), np.zeros(n)
-        references = references or {}
-        for i, lv in enumerate(self.levels):
-            s = slice(self._offsets[i], self._offsets[i + 1])
-            ref = references.get(lv.name)
-            if ref is None:
-                continue
-            if ref.velocity is not None:
-                xd[s] = ref.velocity
-            if ref.acceleration is not None:
-                xdd[s] = ref.acceleration
-            if ref.position is not None:
-                x_err[s] = lv.task.error(self.model, q, ref)
+        xd, xdd, positions = np.zeros(n), np.zeros(n), []
+        if references:
+            for i, (name, s, _) in enumerate(self._slots):
+                ref = references.get(name)
+                if ref is None:
+                    continue
+                if ref.velocity is not None:
+                    xd[s] = ref.velocity
+                if ref.acceleration is not None:
+                    xdd[s] = ref.acceleration
+                if ref.position is not None:
+                    positions.append((i, s, ref))
+        return xd, xdd, positions
+
+    def _references(self, q, references: Mapping[str, TaskReference] | None):
+        xd, xdd, positions = self._reference_vectors(references)
+        x_err = np.zeros(self.model.nv)
+        for i, s, ref in positions:
+            x_err[s] = self.levels[i].task.error(self.model, q, ref)
         return xd, xdd, x_err
 
     def derivatives(self, q, zeta):
@@ -198,10 +205,7 @@ class HierarchicalComplianceController:
         M, C, D, g = dynamics.dynamics_terms(self.model, q, zeta)
         A = self.stacked_jacobian(q)
         Jbar, Lam, Jbar_inv, T, A_inv, sigma = decompose_kernel(M, A, self._offsets)
-        singular = tuple(int(i) for i in np.flatnonzero(sigma < self.singular_value_bound))
-        if singular and self.on_singularity == "raise":
-            i = singular[0]
-            raise SingularityError(i + 1, self.levels[i].name, float(sigma[i]), self.singular_value_bound, t)
+        singular = self._singular_levels(sigma, t)
         Jbar_dot, A_dot = self.derivatives(q, zeta)
         xd, xdd, x_err = self._references(q, references)
         tau, F, xd_err, v_err = compact_torque_kernel(
@@ -211,37 +215,33 @@ class HierarchicalComplianceController:
         return ControlOutput(tau, self.level_names, self._offsets, x_err, xd_err, v_err, F, sigma, singular)
 
     def _compute_compiled(self, t, q, zeta, references):
-        n = self.model.nv
-        xd, xdd, x_des = np.zeros(n), np.zeros(n), np.zeros(n)
-        pose_des = self._pose_des
-        has_position = self._has_position
+        xd, xdd, positions = self._reference_vectors(references)
+        x_des = np.zeros(self.model.nv)
+        pose_des, has_position = self._pose_des, self._has_position
         has_position[:] = 0
-        if references:
-            for i, (name, s, _) in enumerate(self._slots):
-                ref = references.get(name)
-                if ref is None:
-                    continue
-                if ref.velocity is not None:
-                    xd[s] = ref.velocity
-                if ref.acceleration is not None:
-                    xdd[s] = ref.acceleration
-                if ref.position is not None:
-                    has_position[i] = 1
-                    if self._program[0][i] == 0:  # FRAME: a 4×4 desired pose
-                        T = np.asarray(ref.position, dtype=float)
-                        pose_des[i, 0:9] = T[:3, :3].ravel()
-                        pose_des[i, 9:12] = T[:3, 3]
-                    else:
-                        x_des[s] = ref.position
+        for i, s, ref in positions:
+            has_position[i] = 1
+            if self._program[0][i] == FRAME:  # a 4×4 desired pose
+                T = np.asarray(ref.position, dtype=float)
+                pose_des[i, 0:9] = T[:3, :3].ravel()
+                pose_des[i, 9:12] = T[:3, 3]
+            else:
+                x_des[s] = ref.position
         body, frames, ints, vc = self.model.arrays
         kinds, args, joint_list, floats = self._program
         tau, F, x_err, xd_err, v_err, sigma = controller_step_kernel(
             body, frames, ints, vc, q, zeta, kinds, args, joint_list, floats, self._offsets, x_des, pose_des,
             has_position, xd, xdd, self._K, self._D, self.fd_step)
-        singular = ()
-        if sigma.min() < self.singular_value_bound:
-            singular = tuple(int(i) for i in np.flatnonzero(sigma < self.singular_value_bound))
-            if self.on_singularity == "raise":
-                i = singular[0]
-                raise SingularityError(i + 1, self.levels[i].name, float(sigma[i]), self.singular_value_bound, t)
-        return ControlOutput(tau, self.level_names, self._offsets, x_err, xd_err, v_err, F, sigma, singular)
+        return ControlOutput(tau, self.level_names, self._offsets, x_err, xd_err, v_err, F, sigma,
+                             self._singular_levels(sigma, t))
+
+    def _singular_levels(self, sigma, t) -> tuple[int, ...]:
+        """Indices of the levels with σ_min below the bound; raises SingularityError (1-based level) in "raise"
+        mode. In "report" mode τ may be non-finite when a level is exactly singular: check the output."""
+        if sigma.min() >= self.singular_value_bound:
+            return ()
+        singular = tuple(int(i) for i in np.flatnonzero(sigma < self.singular_value_bound))
+        if self.on_singularity == "raise":
+            i = singular[0]
+            raise SingularityError(i + 1, self.levels[i].name, float(sigma[i]), self.singular_value_bound, t)
+        return singular
