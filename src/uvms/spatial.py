@@ -12,6 +12,10 @@ import math
 import numba as nb
 import numpy as np
 
+from uvms._numba_cache import configure_cache
+
+configure_cache()  # before the first kernel is defined: every module's kernels share this cache
+
 jit = nb.njit(cache=True, fastmath={"reassoc", "contract", "nsz", "arcp"}, error_model="numpy")
 
 

@@ -159,12 +159,13 @@ def controller_step_kernel(body, frames, ints, vc, q, zeta, kinds, args, joint_l
         if has_position[lvl] != 0 and kinds[lvl] == FRAME:
             _frame_pose_error(frames, ints, R_w, p_w, args[lvl], pose_des[lvl], x_err, offsets[lvl])
     # §5 at q, without forming Q, T or A⁻¹ (they are only applied to vectors)
-    L, Bt, Lb = whiten(M, A)
+    L, B, Lb = whiten(M, A)
     Ld_inv, Lam = lower_block_inverses(Lb, offsets)
     Jbar = block_rows_times(Lb, solve_lower(Lb, A), offsets)  # J̄ = blkdiag(L_ii) L_b⁻¹ A
     Lt = L.T.copy()
     Lbt = Lb.T.copy()
-    Jbar_inv = solve_upper(Lt, Bt @ solve_upper(Lbt, Ld_inv))  # J̄⁻¹ = L⁻ᵀ Qᵀ blkdiag(L_ii)⁻¹, Qᵀ = Bᵀ L_b⁻ᵀ
+    Qt = solve_lower(Lb, B).T.copy()  # Q = L_b⁻¹ B
+    Jbar_inv = solve_upper(Lt, Qt @ Ld_inv)  # J̄⁻¹ = L⁻ᵀ Qᵀ blkdiag(L_ii)⁻¹
     sigma = np.empty(r)
     for lvl in range(r):
         a, b = offsets[lvl], offsets[lvl + 1]
@@ -192,7 +193,7 @@ def controller_step_kernel(body, frames, ints, vc, q, zeta, kinds, args, joint_l
     xd_err = _mv(A, zeta) - xd_des
     v_err = apply_T(Lb, xd_err, offsets)  # ṽ = T ẋ̃
     # ζ^d = A⁻¹ẋ^d = L⁻ᵀ Bᵀ L_b⁻ᵀ L_b⁻¹ ẋ^d
-    zeta_des = solve_upper_vec(Lt, _mv(Bt, solve_upper_vec(Lbt, solve_lower_vec(Lb, xd_des))))
+    zeta_des = solve_upper_vec(Lt, _mtv(B, solve_upper_vec(Lbt, solve_lower_vec(Lb, xd_des))))
     acc = apply_T(Lb, xdd_des - _mv(A_dot, zeta_des), offsets) + _mv(Jbar_dot, zeta_des - zeta)
     F = _mv(Lam, acc) - _mv(D_K, xd_err) - _mv(K, x_err)
     CDZ = CD @ Jbar_inv

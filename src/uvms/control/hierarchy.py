@@ -17,7 +17,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from uvms.control.linalg import cholesky_lower, lq_lower, smallest_singular_value_lower, solve_lower, solve_upper
+from uvms.control.linalg import (
+    cholesky_lower,
+    lq_lower,
+    lq_lower_inplace,
+    smallest_singular_value_lower,
+    solve_lower,
+    solve_right_lower_transposed,
+    solve_upper,
+)
 from uvms.spatial import jit
 
 
@@ -28,10 +36,10 @@ def level_offsets(dims) -> np.ndarray:
 
 @jit
 def whiten(M, A):
-    """L (M = LLᵀ), Bᵀ = L⁻¹Aᵀ (B = A L⁻ᵀ) and L_b (B = L_b Q)."""
+    """L (M = LLᵀ), B = A L⁻ᵀ and L_b (B = L_b Q)."""
     L = cholesky_lower(M)
-    Bt = solve_lower(L, A.T.copy())
-    return L, Bt, lq_lower(Bt.T.copy())
+    B = solve_right_lower_transposed(A, L)
+    return L, B, lq_lower(B)
 
 
 @jit
@@ -91,7 +99,7 @@ def apply_T(Lb, x, offsets):
 @jit
 def extended_jacobian_kernel(M, A, offsets):
     """J̄ = blkdiag(L_ii) L_b⁻¹ A (§5; equal to blkdiag(L_ii) Q Lᵀ since B Lᵀ = A)."""
-    _, _, Lb = whiten(M, A)
+    Lb = lq_lower_inplace(solve_right_lower_transposed(A, cholesky_lower(M)))
     return block_rows_times(Lb, solve_lower(Lb, A), offsets)
 
 
@@ -130,13 +138,13 @@ def decompose_kernel(M, A, offsets):
     """
     n = M.shape[0]
     r = offsets.shape[0] - 1
-    L, Bt, Lb = whiten(M, A)
+    L, B, Lb = whiten(M, A)
     Ld_inv, Lam = lower_block_inverses(Lb, offsets)
     Lb_inv = solve_lower(Lb, np.eye(n))
     T = block_rows_times(Lb, Lb_inv, offsets)
     Jbar = T @ A
     Lt = L.T.copy()
-    Qt = Bt @ Lb_inv.T
+    Qt = (Lb_inv @ B).T.copy()  # Q = L_b⁻¹ B
     Jbar_inv = solve_upper(Lt, Qt @ Ld_inv)
     A_inv = solve_upper(Lt, Qt @ Lb_inv)
     sigma = np.empty(r)

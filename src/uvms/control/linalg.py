@@ -71,11 +71,30 @@ def solve_upper(U, B):
 
 
 @jit
+def solve_right_lower_transposed(A, L):
+    """B = A L⁻ᵀ (B Lᵀ = A) for lower-triangular L, row by row (the inner loops run along contiguous rows)."""
+    n, m = A.shape
+    B = np.empty((n, m))
+    for r in range(n):
+        for i in range(m):
+            s = A[r, i]
+            for k in range(i):
+                s -= B[r, k] * L[i, k]
+            B[r, i] = s / L[i, i]
+    return B
+
+
+@jit
 def lq_lower(B):
     """The lower-triangular L_b of the LQ decomposition B = L_b Q (Householder reflections applied to B's rows
     from the right; Q is not formed)."""
-    n = B.shape[0]
-    R = B.copy()
+    return lq_lower_inplace(B.copy())
+
+
+@jit
+def lq_lower_inplace(R):
+    """:func:`lq_lower`, overwriting R (n × n) with L_b."""
+    n = R.shape[0]
     v = np.empty(n)
     for k in range(n - 1):
         norm = 0.0

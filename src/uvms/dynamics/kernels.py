@@ -632,6 +632,7 @@ def _assemble_terms(body, ints, q, zeta, split_damping):
     Q = np.empty((nv, 6))
     R = np.empty((nv, 6))
     Ci = np.zeros((6, 6))
+    CDi = np.empty((6, 6))
     Di = np.empty((6, 6))
     Mi = np.empty((6, 6))
     Mnu = np.empty(6)
@@ -643,15 +644,14 @@ def _assemble_terms(body, ints, q, zeta, split_damping):
                 Mi[r, k] = body[i, INERTIA + 6 * r + k]
         _inertia_times(body, i, nu[i], Mnu)
         p0, p1, p2, h0, h1, h2 = Mnu[0], Mnu[1], Mnu[2], Mnu[3], Mnu[4], Mnu[5]
-        # C_i = [[0, −S(p)], [−S(p), −S(h)]]
+        # C_i = [[0, −S(p)], [−S(p), −S(h)]] (its other entries stay zero)
         Ci[0, 4], Ci[0, 5], Ci[1, 3], Ci[1, 5], Ci[2, 3], Ci[2, 4] = p2, -p1, -p2, p0, p1, -p0
         Ci[3, 1], Ci[3, 2], Ci[4, 0], Ci[4, 2], Ci[5, 0], Ci[5, 1] = p2, -p1, -p2, p0, p1, -p0
         Ci[3, 4], Ci[3, 5], Ci[4, 3], Ci[4, 5], Ci[5, 3], Ci[5, 4] = h2, -h1, -h2, h0, h1, -h0
         link_damping_matrix(body, i, ints[1], nu[i], Di)
-        if not split_damping:
-            for r in range(6):
-                for k in range(6):
-                    Ci[r, k] += Di[r, k]
+        for r in range(6):  # the matrix multiplying J in the second product: C_i, or C_i + D_i
+            for k in range(6):
+                CDi[r, k] = Ci[r, k] if split_damping else Ci[r, k] + Di[r, k]
         for c in range(ncol):
             for r in range(6):
                 sp = 0.0
@@ -660,7 +660,7 @@ def _assemble_terms(body, ints, q, zeta, split_damping):
                 for k in range(6):
                     jk = J[i, c, k]
                     sp += Mi[r, k] * jk
-                    sq += Mi[r, k] * Jd[i, c, k] + Ci[r, k] * jk
+                    sq += Mi[r, k] * Jd[i, c, k] + CDi[r, k] * jk
                     sr += Di[r, k] * jk
                 P[c, r] = sp
                 Q[c, r] = sq

@@ -1,0 +1,34 @@
+"""Where numba caches the compiled kernels: one directory per version of the uvms sources.
+
+numba invalidates a cached function only when its own source file changes, not when a function it calls (and
+inlines) in another module does, so a cache can silently run old code after an edit. Keying the cache directory
+by a hash of every uvms source file makes any edit start a fresh cache. The root is ``$NUMBA_CACHE_DIR`` if set,
+else the user's cache directory (``$XDG_CACHE_HOME`` or ``~/.cache``).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+from pathlib import Path
+
+import numba
+
+
+def source_hash() -> str:
+    """SHA-1 of the uvms source files (their relative paths and contents)."""
+    root = Path(__file__).resolve().parent
+    digest = hashlib.sha1()
+    for path in sorted(root.rglob("*.py")):
+        digest.update(str(path.relative_to(root)).encode())
+        digest.update(path.read_bytes())
+    return digest.hexdigest()[:16]
+
+
+def configure_cache() -> Path:
+    """Point numba's cache at the directory of this version of the sources (before any kernel is defined)."""
+    base = os.environ.get("NUMBA_CACHE_DIR") or os.path.join(
+        os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache"), "uvms", "numba")
+    path = Path(base) / f"uvms-{source_hash()}"
+    numba.config.CACHE_DIR = str(path)
+    return path
