@@ -447,3 +447,16 @@ def test_unbounded_d_min_names_the_fields_to_change():
     with pytest.raises(ConfigError) as info:
         build_docking(load_scenario(overrides=["ibvs.max_angular_rad_s=5"]))
     assert info.value.field == "obstacle.d_min_m" and "controller.obstacle_damping" in str(info.value)
+
+
+def test_thruster_lag_filters_the_commands():
+    import math as _math
+
+    from uvms.scenarios import load_scenario, simulate
+
+    base = ["simulation.duration_s=0.5", "obstacle.enabled=false"]
+    ideal = simulate(load_scenario(overrides=base)).trajectory.group("thrust")
+    lagged = simulate(load_scenario(overrides=base + ["actuators.thruster_time_constant_s=0.15"])).trajectory.group("thrust")
+    alpha = 1.0 - _math.exp(-0.01 / 0.15)  # one control period through the first-order lag, from rest
+    np.testing.assert_allclose(lagged[0], alpha * ideal[0], rtol=1e-9, atol=1e-12)
+    assert np.abs(lagged).max() < np.abs(ideal).max()

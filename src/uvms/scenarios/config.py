@@ -94,7 +94,7 @@ class ControllerSection(_Section):
 
 class ActuatorSection(_Section):
     saturation: Literal["clip", "scale"] = "clip"
-    thruster_time_constant_s: NonNegative = 0.0  # first-order thruster lag; 0 = ideal
+    thruster_time_constant_s: NonNegative = 0.0  # first-order thruster lag [s]; 0: the vehicle file's (aiauv: none)
 
 
 class SimulationSection(_Section):

@@ -135,11 +135,11 @@ def build_docking(config: ScenarioConfig) -> DockingSetup:
         theta_delta_rad=math.radians(cc.theta_delta_deg), singular_value_bound=cc.singular_value_bound)
     ib = config.ibvs
     ibvs = IBVS(gain=ib.gain, max_linear_m_s=ib.max_linear_m_s, max_angular_rad_s=ib.max_angular_rad_s, depth=ib.depth)
-    lag = None
-    if config.actuators.thruster_time_constant_s > 0.0:
-        T = np.zeros(plant.n_thrusters + n)
-        T[: plant.n_thrusters] = config.actuators.thruster_time_constant_s
-        lag = FirstOrderLag(T)
+    # thruster lag: the scenario's time constant if set, else each thruster's own from the vehicle file
+    T = np.zeros(plant.n_thrusters + n)
+    T[: plant.n_thrusters] = (config.actuators.thruster_time_constant_s or
+                              [t.time_constant_s for t in plant.description.thrusters])
+    lag = FirstOrderLag(T) if T.any() else None
     return DockingSetup(
         config=config, plant=plant, control_model=control_model, camera=camera, station=station,
         controller=controller, allocator=ThrusterAllocator(plant, config.actuators.saturation), ibvs=ibvs,
