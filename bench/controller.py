@@ -16,28 +16,18 @@ from __future__ import annotations
 
 import argparse
 import platform
-import statistics
-import sys
 import time
 
 import numpy as np
 
+try:
+    from _common import median_call_us, run_main
+except ImportError:  # imported as bench.controller
+    from bench._common import median_call_us, run_main
+
 TARGET_STEP_US = 50.0
 TARGET_SPEEDUP = 10.0
 N_STATES = 8
-
-
-def median_call_us(fn, args_list, calls: int) -> float:
-    """Median over ``calls`` single calls (µs) of ``fn(*args)``, cycling through ``args_list``."""
-    n_args = len(args_list)
-    samples = []
-    clock = time.perf_counter_ns
-    for k in range(calls):
-        args = args_list[k % n_args]
-        start = clock()
-        fn(*args)
-        samples.append((clock() - start) * 1e-3)
-    return statistics.median(samples)
 
 
 def block_diag(blocks) -> np.ndarray:
@@ -225,8 +215,4 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    try:
-        main()
-    except Exception as exc:  # a benchmark never fails the caller
-        print(f"benchmark failed: {exc!r}", file=sys.stderr)
-    sys.exit(0)
+    run_main(main)

@@ -11,25 +11,16 @@ from __future__ import annotations
 
 import argparse
 import platform
-import statistics
-import sys
 import time
 
 import numpy as np
 
+try:
+    from _common import mean_per_call_us, run_main
+except ImportError:  # imported as bench.dynamics
+    from bench._common import mean_per_call_us, run_main
+
 TARGETS = {"forward dynamics": 2.0, "mass matrix": 2.0}
-
-
-def time_per_call_us(fn, args_list, repetitions: int, rounds: int) -> float:
-    """Median over ``rounds`` of the mean per-call time (µs) of ``fn(*args)`` over ``args_list``."""
-    n_args = len(args_list)
-    per_round = []
-    for _ in range(rounds):
-        start = time.perf_counter()
-        for k in range(repetitions):
-            fn(*args_list[k % n_args])
-        per_round.append((time.perf_counter() - start) / repetitions * 1e6)
-    return statistics.median(per_round)
 
 
 def main(argv=None) -> int:
@@ -105,12 +96,12 @@ def main(argv=None) -> int:
         pin_version = None
 
     for what, (fn, args_list) in uv.items():
-        t_uvms = time_per_call_us(fn, args_list, repetitions, rounds)
+        t_uvms = mean_per_call_us(fn, args_list, repetitions, rounds)
         t_pin, pin_name = None, ""
         if what in pinocchio_calls:
             pfn, pin_name = pinocchio_calls[what]
             pfn(*pin_states[0])
-            t_pin = time_per_call_us(pfn, pin_states, repetitions, rounds)
+            t_pin = mean_per_call_us(pfn, pin_states, repetitions, rounds)
         rows.append((what, t_uvms, t_pin, pin_name))
 
     n_roll = 2000 if args.quick else 20000
@@ -152,8 +143,4 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    try:
-        main()
-    except Exception as exc:  # a benchmark never fails the caller
-        print(f"benchmark failed: {exc!r}", file=sys.stderr)
-    sys.exit(0)
+    run_main(main)

@@ -7,7 +7,6 @@ and exit with status 2; a run that fails still writes its complete folder and ex
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from datetime import datetime
 from pathlib import Path

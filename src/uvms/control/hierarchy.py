@@ -167,7 +167,6 @@ def compact_torque_kernel(CD, g, zeta, A, A_dot, Jbar, Jbar_dot, Jbar_inv, Lam, 
 
     Returns (τ, F, ẋ̃, ṽ).
     """
-    n = zeta.shape[0]
     r = offsets.shape[0] - 1
     xd_err = A @ zeta - xd_des
     v_err = T @ xd_err

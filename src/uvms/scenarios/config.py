@@ -193,7 +193,7 @@ def scenario_from_dict(data: dict, overrides: list[str] | None = None) -> Scenar
 
 def to_toml(config: ScenarioConfig) -> str:
     """Every value of a scenario as TOML (for ``config.resolved.toml``)."""
-    lines = [f"# resolved scenario: every value used by this run", f"name = {_toml_value(config.name)}",
+    lines = ["# resolved scenario: every value used by this run", f"name = {_toml_value(config.name)}",
              f"description = {_toml_value(config.description)}", ""]
     for section, model in config:
         if not isinstance(model, BaseModel):
