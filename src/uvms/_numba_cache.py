@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import hashlib
 import os
+import shutil
 from pathlib import Path
 
 import numba
@@ -31,4 +32,15 @@ def configure_cache() -> Path:
         os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache"), "uvms", "numba")
     path = Path(base) / f"uvms-{source_hash()}"
     numba.config.CACHE_DIR = str(path)
+    _prune(Path(base), keep=path)
     return path
+
+
+def _prune(base: Path, keep: Path, n_keep: int = 4) -> None:
+    """Remove the caches of older source versions, keeping the ``n_keep`` most recently used (never ``keep``)."""
+    try:
+        others = sorted((p for p in base.glob("uvms-*") if p != keep), key=lambda p: p.stat().st_mtime)
+    except OSError:
+        return
+    for old in others[:max(0, len(others) - (n_keep - 1))]:
+        shutil.rmtree(old, ignore_errors=True)

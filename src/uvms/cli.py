@@ -53,7 +53,7 @@ def _summary_table(s: dict) -> str:
     keys = ["status", "reason", "docked", "docking_time_s", "final_feature_error", "final_position_error_m",
             "final_attitude_error_deg", "min_obstacle_distance_m", "obstacle_radius_m", "d_min_m",
             "obstacle_activations", "excluded_joint_switches", "max_thrust_N", "max_joint_torque_Nm",
-            "saturated_fraction", "sim_time_s", "wall_time_s", "real_time_factor"]
+            "saturated_fraction", "sim_time_s", "wall_time_s", "setup_time_s", "real_time_factor"]
     rows = []
     for k in keys:
         v = s.get(k)

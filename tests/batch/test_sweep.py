@@ -23,7 +23,7 @@ from uvms.errors import ConfigError
 from uvms.scenarios.config import load_scenario, scenario_from_dict
 
 FAST = ("simulation.duration_s=2", "simulation.dt_s=0.01")
-TIMING = ("wall_time_s", "real_time_factor")  # differ from run to run
+TIMING = ("wall_time_s", "setup_time_s", "real_time_factor")  # differ from run to run
 
 REST = [0] * 14
 # a base surge/yaw velocity that takes the markers out of the image at t ≈ 0.34 s (VisibilityError)

@@ -27,7 +27,7 @@ SUMMARY_FIELDS = (
     "status", "reason", "docked", "docking_time_s", "final_feature_error", "final_position_error_m",
     "final_attitude_error_deg", "min_obstacle_distance_m", "obstacle_radius_m", "d_min_m", "collision",
     "obstacle_activations", "excluded_joint_switches", "max_thrust_N", "max_joint_torque_Nm", "saturated_fraction",
-    "sim_time_s", "wall_time_s", "real_time_factor",
+    "sim_time_s", "wall_time_s", "setup_time_s", "real_time_factor",
 )
 
 

@@ -170,7 +170,8 @@ class DockingRun:
     excluded_joint_switches: int = 0
     saturated_steps: int = 0
     control_steps: int = 0
-    wall_time_s: float = 0.0
+    wall_time_s: float = 0.0  # the whole simulate() call
+    setup_time_s: float = 0.0  # building the scenario and the first control step (JIT compile or cache load)
 
 
 class DockingSimulation:

@@ -68,7 +68,8 @@ def summarize(run: DockingRun) -> dict:
         "saturated_fraction": run.saturated_steps / run.control_steps if run.control_steps else 0.0,
         "sim_time_s": run.t_end_s,
         "wall_time_s": run.wall_time_s,
-        "real_time_factor": run.t_end_s / run.wall_time_s if run.wall_time_s > 0 else math.nan,
+        "setup_time_s": run.setup_time_s,
+        "real_time_factor": _real_time_factor(run, cfg.control_period_s),
         "activation_policy": cfg.controller.activation,
         "seed": cfg.simulation.seed,
         "control_rate_hz": cfg.simulation.control_rate_hz,
@@ -79,6 +80,14 @@ def summarize(run: DockingRun) -> dict:
         r = setup.d_min_report
         summary["d_min_estimate"] = {k: getattr(r, k) for k in r.__dataclass_fields__}
     return summary
+
+
+def _real_time_factor(run: DockingRun, period_s: float) -> float:
+    """Simulated time over wall time for the steps after the first (which carries setup and JIT work,
+    reported as ``setup_time_s``)."""
+    loop_s = run.wall_time_s - run.setup_time_s
+    steps_s = run.t_end_s - period_s
+    return steps_s / loop_s if loop_s > 0.0 and steps_s > 0.0 else math.nan
 
 
 def simulate(config: ScenarioConfig, *, progress: bool = False) -> DockingRun:
@@ -100,6 +109,8 @@ def simulate(config: ScenarioConfig, *, progress: bool = False) -> DockingRun:
         for k in range(n_steps):
             t = k * period
             sim.step(t)
+            if k == 0:  # building, the d_min estimate and the first step carry any JIT compile or cache load
+                run.setup_time_s = time.perf_counter() - start
             if bar is not None:
                 bar.update(1)
             if config.simulation.stop_when_docked:
