@@ -1,5 +1,6 @@
 """The hierarchical compliance controller, its tasks and its core numerics (CONTROLLER.md §2-7)."""
 
+from uvms.control.activation import PaperPolicy, RobustPolicy, SmoothPolicy, make_policy
 from uvms.control.controller import ControlOutput, HierarchicalComplianceController, Level
 from uvms.control.hierarchy import (
     Decomposition,
@@ -9,9 +10,17 @@ from uvms.control.hierarchy import (
     textbook_extended_jacobian,
     textbook_torque,
 )
+from uvms.control.setbased import SetBasedController, SetBasedOutput, SetBasedTask
 from uvms.control.tasks import CameraTask, JointTask, SphereDistanceTask, Task, TaskReference
 
 __all__ = [
+    "PaperPolicy",
+    "RobustPolicy",
+    "SetBasedController",
+    "SetBasedOutput",
+    "SetBasedTask",
+    "SmoothPolicy",
+    "make_policy",
     "CameraTask",
     "ControlOutput",
     "Decomposition",
