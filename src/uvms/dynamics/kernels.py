@@ -244,18 +244,13 @@ def _external_bias(body, i, n_strips, R_world_body, nu, w_tmp, out):
 # kinematics
 # --------------------------------------------------------------------------------------------------------------
 @jit
-def kinematics_into(body, ints, q, R_w, p_w, R_rel):
-    """World poses (R_w, p_w) of every body and the parent-to-child rotations R_rel, in place."""
+def relative_rotations_into(body, ints, q, R_rel):
+    """The parent-to-child rotations R_rel = R_tree · Rot(axis, θ) (Rodrigues), in place."""
     nb = ints[0]
-    Q = quat_to_rotation(q[3:7])
     for r in range(3):
-        p_w[0, r] = q[r]
         for c in range(3):
-            R_w[0, r, c] = Q[r, c]
             R_rel[0, r, c] = 1.0 if r == c else 0.0
     for i in range(1, nb):
-        lam = ints[2 + i]
-        # R_rel = R_tree · Rot(axis, θ) (Rodrigues)
         angle = q[6 + i]
         c_, s_ = math.cos(angle), math.sin(angle)
         x, y, z = body[i, AXIS], body[i, AXIS + 1], body[i, AXIS + 2]
@@ -268,34 +263,25 @@ def kinematics_into(body, ints, q, R_w, p_w, R_rel):
             R_rel[i, r, 0] = t0 * J00 + t1 * J10 + t2 * J20
             R_rel[i, r, 1] = t0 * J01 + t1 * J11 + t2 * J21
             R_rel[i, r, 2] = t0 * J02 + t1 * J12 + t2 * J22
+
+
+@jit
+def kinematics_into(body, ints, q, R_w, p_w, R_rel):
+    """World poses (R_w, p_w) of every body and the parent-to-child rotations R_rel, in place."""
+    relative_rotations_into(body, ints, q, R_rel)
+    Q = quat_to_rotation(q[3:7])
+    for r in range(3):
+        p_w[0, r] = q[r]
+        for c in range(3):
+            R_w[0, r, c] = Q[r, c]
+    for i in range(1, ints[0]):
+        lam = ints[2 + i]
         px, py, pz = body[i, P_TREE], body[i, P_TREE + 1], body[i, P_TREE + 2]
         for r in range(3):
             a0, a1, a2 = R_w[lam, r, 0], R_w[lam, r, 1], R_w[lam, r, 2]
             p_w[i, r] = p_w[lam, r] + a0 * px + a1 * py + a2 * pz
             for c in range(3):
                 R_w[i, r, c] = a0 * R_rel[i, 0, c] + a1 * R_rel[i, 1, c] + a2 * R_rel[i, 2, c]
-
-
-@jit
-def relative_rotations_into(body, ints, q, R_rel):
-    """Only the parent-to-child rotations (what the mass matrix needs)."""
-    nb = ints[0]
-    for r in range(3):
-        for c in range(3):
-            R_rel[0, r, c] = 1.0 if r == c else 0.0
-    for i in range(1, nb):
-        angle = q[6 + i]
-        c_, s_ = math.cos(angle), math.sin(angle)
-        x, y, z = body[i, AXIS], body[i, AXIS + 1], body[i, AXIS + 2]
-        C = 1.0 - c_
-        J00, J01, J02 = c_ + x * x * C, x * y * C - z * s_, x * z * C + y * s_
-        J10, J11, J12 = y * x * C + z * s_, c_ + y * y * C, y * z * C - x * s_
-        J20, J21, J22 = z * x * C - y * s_, z * y * C + x * s_, c_ + z * z * C
-        for r in range(3):
-            t0, t1, t2 = body[i, R_TREE + 3 * r], body[i, R_TREE + 3 * r + 1], body[i, R_TREE + 3 * r + 2]
-            R_rel[i, r, 0] = t0 * J00 + t1 * J10 + t2 * J20
-            R_rel[i, r, 1] = t0 * J01 + t1 * J11 + t2 * J21
-            R_rel[i, r, 2] = t0 * J02 + t1 * J12 + t2 * J22
 
 
 @jit
