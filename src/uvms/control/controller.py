@@ -52,7 +52,7 @@ class Level:
         return self.task.name
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, slots=True)
 class ControlOutput:
     """τ and the per-level diagnostics of one controller step."""
 
@@ -238,7 +238,8 @@ class HierarchicalComplianceController:
     def _singular_levels(self, sigma, t) -> tuple[int, ...]:
         """Indices of the levels with σ_min below the bound; raises SingularityError (1-based level) in "raise"
         mode. In "report" mode τ may be non-finite when a level is exactly singular: check the output."""
-        if sigma.min() >= self.singular_value_bound:
+        bound = self.singular_value_bound
+        if all(s >= bound for s in sigma.tolist()):
             return ()
         singular = tuple(int(i) for i in np.flatnonzero(sigma < self.singular_value_bound))
         if self.on_singularity == "raise":
