@@ -114,6 +114,21 @@ def _mv(A, x):
 
 
 @jit
+def _diagonal_block_times(P, Q, v, a, b):
+    """(P Q)[a:b, a:b] v[a:b] without forming P Q."""
+    out = np.zeros(b - a)
+    for i in range(a, b):
+        s = 0.0
+        for j in range(a, b):
+            pq = 0.0
+            for k in range(P.shape[1]):
+                pq += P[i, k] * Q[k, j]
+            s += pq * v[j]
+        out[i - a] = s
+    return out
+
+
+@jit
 def _mtv(A, x):
     """Aᵀ x by loops."""
     n, m = A.shape
@@ -196,31 +211,12 @@ def controller_step_kernel(body, frames, ints, vc, q, zeta, kinds, args, joint_l
     zeta_des = solve_upper_vec(Lt, _mtv(B, solve_upper_vec(Lbt, solve_lower_vec(Lb, xd_des))))
     acc = apply_T(Lb, xdd_des - _mv(A_dot, zeta_des), offsets) + _mv(Jbar_dot, zeta_des - zeta)
     F = _mv(Lam, acc) - _mv(D_K, xd_err) - _mv(K, x_err)
+    Zt = Jbar_inv.T.copy()
     CDZ = CD @ Jbar_inv
     for lvl in range(r):
         a, b = offsets[lvl], offsets[lvl + 1]
         # (μ_ii + δ_ii) ṽ_i = Z_iᵀ(C + D)Z_i ṽ_i − Λ_i (J̄̇ Z)_ii ṽ_i
-        for i in range(a, b):
-            s = 0.0
-            for j in range(a, b):
-                zcz = 0.0
-                for k in range(nv):
-                    zcz += Jbar_inv[k, i] * CDZ[k, j]
-                s += zcz * v_err[j]
-            F[i] -= s
-        w = np.zeros(b - a)  # w = (J̄̇ Z)_ii ṽ_i, then F_i += Λ_i w
-        for i in range(a, b):
-            s = 0.0
-            for j in range(a, b):
-                jz = 0.0
-                for k in range(nv):
-                    jz += Jbar_dot[i, k] * Jbar_inv[k, j]
-                s += jz * v_err[j]
-            w[i - a] = s
-        for i in range(a, b):
-            s = 0.0
-            for j in range(a, b):
-                s += Lam[i, j] * w[j - a]
-            F[i] += s
+        F[a:b] -= _diagonal_block_times(Zt, CDZ, v_err, a, b)
+        F[a:b] += _mv(Lam[a:b, a:b], _diagonal_block_times(Jbar_dot, Jbar_inv, v_err, a, b))
     tau = g + _mv(CD, zeta) + _mtv(Jbar, F)
     return tau, F, x_err, xd_err, v_err, sigma
