@@ -2,7 +2,8 @@
 
 The hierarchy is the paper's active mode: [SphereDistanceTask (1); CameraTask (6); JointTask minus one
 joint (7)]. "uvms" is ``HierarchicalComplianceController.compute``: the Cholesky + QR numerics of
-CONTROLLER.md §5, J̄̇ and Ȧ by the directional central difference of §4a, the compact torque law of §3.
+CONTROLLER.md §5, J̄̇ and Ȧ (by default exactly, differentiated through the factorizations; the directional
+central difference of §4a is timed too), the compact torque law of §3.
 The baseline is a straightforward numpy implementation of the textbook projector formulas with explicit
 inverses for the same step: M, C, D, g from ``uvms.dynamics``; J̄ and Γ at q and at q ⊕ ±hζ by
 ``textbook_extended_jacobian``; J̄̇ and Γ̇ by the same central difference; then ``textbook_torque``.
@@ -104,7 +105,9 @@ def main(argv=None) -> int:
                                     acceleration=np.zeros(7)),
         }
         ctl_reference = HierarchicalComplianceController(model, levels, use_compiled=False)
-        return dict(q=q, zeta=zeta, tasks=tasks, ctl=ctl, ctl_reference=ctl_reference, refs=refs,
+        ctl_difference = HierarchicalComplianceController(model, levels, jbar_dot="difference")
+        return dict(q=q, zeta=zeta, tasks=tasks, ctl=ctl, ctl_reference=ctl_reference, ctl_difference=ctl_difference,
+                    refs=refs,
                     K_blocks=K_blocks, D_blocks=D_blocks, min_sigma=max(sigma))
 
     cases = [make_case() for _ in range(N_STATES)]
@@ -132,6 +135,9 @@ def main(argv=None) -> int:
 
     def uvms_step(case):
         return case["ctl"].compute(0.0, case["q"], case["zeta"], case["refs"]).tau
+
+    def difference_step(case):
+        return case["ctl_difference"].compute(0.0, case["q"], case["zeta"], case["refs"]).tau
 
     def reference_step(case):
         return case["ctl_reference"].compute(0.0, case["q"], case["zeta"], case["refs"]).tau
@@ -168,13 +174,15 @@ def main(argv=None) -> int:
         ("decompose_kernel (§5)", lambda p: decompose_kernel(p["M"], p["A"], p["ctl"].offsets)),
         ("extended_jacobian_kernel", lambda p: extended_jacobian_kernel(p["M"], p["A"], p["ctl"].offsets)),
         ("compact_torque_kernel (§3)", lambda p: compact_torque_kernel(*p["kernel"])),
-        ("ctl.derivatives (J̄̇, Ȧ; §4a)", lambda p: p["ctl"].derivatives(p["q"], p["zeta"])),
+        ("ctl.derivatives (J̄̇, Ȧ; exact)", lambda p: p["ctl"].derivatives(p["q"], p["zeta"])),
+        ("ctl.derivatives (J̄̇, Ȧ; §4a difference)", lambda p: p["ctl"].derivatives(p["q"], p["zeta"], "difference")),
         ("task errors (x̃ of the 3 levels)",
          lambda p: [t.error(model, p["q"], p["refs"][t.name]) for t in p["tasks"]]),
     ]
     piece_times = [(name, median_call_us(fn, [(p,) for p in pieces_args], calls)) for name, fn in pieces]
 
     t_uvms = median_call_us(uvms_step, [(c,) for c in cases], calls)
+    t_difference = median_call_us(difference_step, [(c,) for c in cases], calls)
     t_reference = median_call_us(reference_step, [(c,) for c in cases], calls)
     t_numpy = median_call_us(textbook_step, [(c,) for c in cases], baseline_calls)
     speedup = t_numpy / t_uvms
@@ -196,6 +204,7 @@ def main(argv=None) -> int:
     print("|---|---:|---|")
     step_ok, speedup_ok = verdict(t_uvms <= TARGET_STEP_US), verdict(speedup >= TARGET_SPEEDUP)
     print(f"| uvms `ctl.compute` (incl. J̄̇) | {t_uvms:.1f} | ≤ {TARGET_STEP_US:g} µs ({step_ok}) |")
+    print(f"| uvms `ctl.compute` with `jbar_dot=\"difference\"` (§4a) | {t_difference:.1f} | |")
     print(f"| uvms reference path (`use_compiled=False`: one kernel per piece) | {t_reference:.1f} | |")
     print(f"| numpy textbook projectors, explicit inverses | {t_numpy:.1f} | |")
     print(f"| ratio numpy / uvms | {speedup:.1f}× | ≥ {TARGET_SPEEDUP:g}× ({speedup_ok}) |")
@@ -208,8 +217,9 @@ def main(argv=None) -> int:
     for name, t_piece in piece_times:
         print(f"| {name} | {t_piece:.1f} |")
     print()
-    print("ctl.derivatives contains 2 × (mass_matrix + stacked_jacobian + extended_jacobian_kernel + "
-          "integrate_configuration).")
+    print("The §4a difference contains 2 × (mass_matrix + stacked_jacobian + extended_jacobian_kernel + "
+          "integrate_configuration);")
+    print("the exact derivative one kinematic pass (M, C, D, A, Ȧ) and the factor derivatives.")
     print(f"Import: {t_import:.2f} s; first ctl.compute (JIT compile or cache load): {t_warm:.2f} s.")
     return 0
 

@@ -20,20 +20,23 @@ import numpy as np
 
 from uvms.control.hierarchy import (
     apply_T,
-    block_rows_times,
+    extended_jacobian_derivative_kernel,
     extended_jacobian_kernel,
+    jbar_dot_from_factors,
+    level_sigma_min,
     lower_block_inverses,
     solve_lower_vec,
     solve_upper_vec,
     whiten,
 )
-from uvms.control.linalg import smallest_singular_value_lower, solve_lower, solve_upper
+from uvms.control.linalg import matmul, solve_lower
 from uvms.dynamics.kernels import (
     _twist_to_child,
+    assemble_from_jacobians,
     body_jacobians,
+    body_velocities_into,
     crba_from_rotations,
     kinematics_into,
-    mass_and_bias_matrices,
     relative_velocity,
 )
 from uvms.sim.integrator import retract
@@ -43,16 +46,19 @@ FRAME, JOINTS, SPHERE = 0, 1, 2
 
 
 @jit
-def stack_task_jacobians(body, frames, ints, J, R_base, p_base, kinds, args, joint_list, task_floats, offsets):
-    """A = [J_1; …; J_r] from the body Jacobians J (n_bodies, nv, 6) of one configuration."""
+def stack_task_jacobians(frames, ints, J, Jd, R_base, p_base, zeta, kinds, args, joint_list, task_floats, offsets,
+                         with_derivative):
+    """A = [J_1; …; J_r] and, if asked, Ȧ along ζ, from the body Jacobians J and J̇ (n_bodies, nv, 6) of one
+    configuration (J̇ along the same ζ). Without the derivative, Ȧ is empty."""
     nv = J.shape[1]
     nb = ints[0]
     A = np.zeros((nv, nv))
+    A_dot = np.zeros((nv, nv) if with_derivative else (0, 0))
     col = np.empty(6)
     for lvl in range(kinds.shape[0]):
         row0 = offsets[lvl]
         kind = kinds[lvl]
-        if kind == FRAME:
+        if kind == FRAME:  # a frame fixed on body b: the same adjoint maps J_b and J̇_b
             f = args[lvl]
             b = ints[2 + nb + f]
             Rf = frames[f, 0:9].reshape((3, 3))
@@ -61,26 +67,80 @@ def stack_task_jacobians(body, frames, ints, J, R_base, p_base, kinds, args, joi
                 _twist_to_child(Rf, pf, J[b, c], col)
                 for r in range(6):
                     A[row0 + r, c] = col[r]
-        elif kind == JOINTS:
+                if with_derivative:
+                    _twist_to_child(Rf, pf, Jd[b, c], col)
+                    for r in range(6):
+                        A_dot[row0 + r, c] = col[r]
+        elif kind == JOINTS:  # constant rows: J̇ = 0
             for r in range(offsets[lvl + 1] - row0):
                 A[row0 + r, 6 + joint_list[args[lvl] + r]] = 1.0
-        else:  # SPHERE: J = [−n̂ᵀR_b, 0, 0]
+        else:  # SPHERE (CONTROLLER.md §7): J = [−uᵀ, 0, 0] with u = R_bᵀn̂; J̇ = [((I − n̂n̂ᵀ)ṗ_b/σ)ᵀR_b + (ω × u)ᵀ, 0, 0]
             o = args[lvl]
-            d0 = task_floats[o] - p_base[0]
-            d1 = task_floats[o + 1] - p_base[1]
-            d2 = task_floats[o + 2] - p_base[2]
-            s = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+            d = np.empty(3)
+            for k in range(3):
+                d[k] = task_floats[o + k] - p_base[k]
+            sigma = math.sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2])
+            u = np.empty(3)
             for c in range(3):
-                A[row0, c] = -(d0 * R_base[0, c] + d1 * R_base[1, c] + d2 * R_base[2, c]) / s
-    return A
+                u[c] = (d[0] * R_base[0, c] + d[1] * R_base[1, c] + d[2] * R_base[2, c]) / sigma
+                A[row0, c] = -u[c]
+            if with_derivative:
+                pd = np.empty(3)  # ṗ_b = R_b v
+                for k in range(3):
+                    pd[k] = R_base[k, 0] * zeta[0] + R_base[k, 1] * zeta[1] + R_base[k, 2] * zeta[2]
+                npd = (d[0] * pd[0] + d[1] * pd[1] + d[2] * pd[2]) / sigma
+                w0, w1, w2 = zeta[3], zeta[4], zeta[5]
+                cross = (w1 * u[2] - w2 * u[1], w2 * u[0] - w0 * u[2], w0 * u[1] - w1 * u[0])
+                for c in range(3):
+                    s = 0.0
+                    for k in range(3):
+                        s += (pd[k] - d[k] / sigma * npd) * R_base[k, c]
+                    A_dot[row0, c] = s / sigma + cross[c]
+    return A, A_dot
 
 
 @jit
 def _task_jacobians_at(body, frames, ints, q, kinds, args, joint_list, task_floats, offsets, R_w, p_w, R_rel):
     """A at q; R_w, p_w, R_rel are filled with the kinematics of q (callers reuse them)."""
     kinematics_into(body, ints, q, R_w, p_w, R_rel)
-    J, _ = body_jacobians(body, ints, R_rel, np.zeros(q.shape[0] - 1), False)
-    return stack_task_jacobians(body, frames, ints, J, R_w[0], p_w[0], kinds, args, joint_list, task_floats, offsets)
+    zeta = np.zeros(q.shape[0] - 1)
+    J, Jd = body_jacobians(body, ints, R_rel, zeta, False)
+    return stack_task_jacobians(frames, ints, J, Jd, R_w[0], p_w[0], zeta, kinds, args, joint_list, task_floats,
+                                offsets, False)[0]
+
+
+@jit
+def model_and_tasks(body, frames, ints, vc, q, zeta, kinds, args, joint_list, task_floats, offsets, exact):
+    """One kinematic pass at (q, ζ): M, C(+D), D, g (§6.2), A and, with ``exact``, Ȧ (§6.1), plus the world
+    poses. With ``exact`` the second matrix is C and the third D (Ṁ = C + Cᵀ); otherwise C + D and an empty D.
+    ``exact`` needs J̇ along ζ itself, so it is only for a controller model without current (callers check)."""
+    nb = ints[0]
+    R_w = np.empty((nb, 3, 3))
+    p_w = np.empty((nb, 3))
+    R_rel = np.empty((nb, 3, 3))
+    kinematics_into(body, ints, q, R_w, p_w, R_rel)
+    zr = relative_velocity(vc, q, zeta)
+    nu = np.empty((nb, 6))
+    body_velocities_into(body, ints, R_rel, zr, nu)
+    J, Jd = body_jacobians(body, ints, R_rel, zr, True)
+    M, C, D, g = assemble_from_jacobians(body, ints, R_w, nu, J, Jd, exact)
+    A, A_dot = stack_task_jacobians(frames, ints, J, Jd, R_w[0], p_w[0], zeta, kinds, args, joint_list,
+                                    task_floats, offsets, exact)
+    return M, C, D, g, A, A_dot, R_w, p_w
+
+
+@jit
+def no_current(vc):
+    return vc[0] == 0.0 and vc[1] == 0.0 and vc[2] == 0.0
+
+
+@jit
+def exact_derivatives_kernel(body, frames, ints, q, zeta, kinds, args, joint_list, task_floats, offsets):
+    """(J̄̇, Ȧ) exactly (:func:`~uvms.control.hierarchy.jbar_dot_from_factors`) for the controller model
+    without current."""
+    M, C, _, _, A, A_dot, _, _ = model_and_tasks(body, frames, ints, np.zeros(3), q, zeta, kinds, args,
+                                                 joint_list, task_floats, offsets, True)
+    return extended_jacobian_derivative_kernel(M, A, C + C.T, A_dot, offsets), A_dot
 
 
 @jit
@@ -89,13 +149,13 @@ def _frame_pose_error(frames, ints, R_w, p_w, f, pose_des, out, o):
     b = ints[2 + ints[0] + f]
     Rf = frames[f, 0:9].reshape((3, 3))
     pf = frames[f, 9:12]
-    Rc = R_w[b] @ Rf
-    pc = p_w[b] + R_w[b] @ pf
-    Rd = pose_des[0:9].reshape((3, 3))
-    d = pc - pose_des[9:12]
+    Rc = matmul(R_w[b], Rf)
+    pc = p_w[b] + _mv(R_w[b], pf)
+    Rd = pose_des[0:3, 0:3].copy()
+    d = pc - pose_des[0:3, 3]
     for r in range(3):
         out[o + r] = Rc[0, r] * d[0] + Rc[1, r] * d[1] + Rc[2, r] * d[2]
-    phi = rotation_log(Rd.T @ Rc)
+    phi = rotation_log(matmul(Rd.T.copy(), Rc))
     for r in range(3):
         out[o + 3 + r] = phi[r]
 
@@ -114,21 +174,6 @@ def _mv(A, x):
 
 
 @jit
-def _diagonal_block_times(P, Q, v, a, b):
-    """(P Q)[a:b, a:b] v[a:b] without forming P Q."""
-    out = np.zeros(b - a)
-    for i in range(a, b):
-        s = 0.0
-        for j in range(a, b):
-            pq = 0.0
-            for k in range(P.shape[1]):
-                pq += P[i, k] * Q[k, j]
-            s += pq * v[j]
-        out[i - a] = s
-    return out
-
-
-@jit
 def _mtv(A, x):
     """Aᵀ x by loops."""
     n, m = A.shape
@@ -142,17 +187,22 @@ def _mtv(A, x):
 
 @jit
 def controller_step_kernel(body, frames, ints, vc, q, zeta, kinds, args, joint_list, task_floats, offsets,
-                           x_des, pose_des, has_position, xd_des, xdd_des, K, D_K, fd_step):
-    """τ of the compact law (CONTROLLER.md §3) with §5 numerics and J̄̇, Ȧ by §4a, in one call.
+                           x_des, pose_des, has_position, xd_des, xdd_des, K, D_K, fd_step, exact, sigma_bound, out):
+    """τ of the compact law (CONTROLLER.md §3) with §5 numerics, in one call.
 
+    J̄̇ and Ȧ: with ``exact`` (and a model without current) exactly, from Ṁ = C + Cᵀ and the analytic Ȧ of the
+    same kinematic pass (:func:`~uvms.control.hierarchy.jbar_dot_from_factors`); otherwise by the directional
+    central difference of §4a along q ⊕ ±hζ, h‖ζ‖ = ``fd_step``.
     Position references: for levels with ``has_position``, x^d in ``x_des`` (JOINTS, SPHERE) or, for FRAME levels,
-    the desired pose in row ``lvl`` of ``pose_des`` ([R (9), p (3)]); x̃ = x − x^d as the tasks' ``error``.
-    Returns (τ, F, x̃, ẋ̃, ṽ, σ_min per level).
+    the desired 4 × 4 pose ``pose_des[lvl]``; x̃ = x − x^d as the tasks' ``error``.
+    Writes [τ, F, x̃, ẋ̃, ṽ (nv each), σ_min per level (r), the first level with σ_min < ``sigma_bound`` or −1]
+    into ``out``.
     """
-    nb = ints[0]
     nv = zeta.shape[0]
     r = offsets.shape[0] - 1
-    x_err = np.zeros(nv)
+    exact = exact and no_current(vc)
+    x_err = out[2 * nv:3 * nv]
+    x_err[:] = 0.0
     for lvl in range(r):
         if has_position[lvl] == 0:
             continue
@@ -165,58 +215,79 @@ def controller_step_kernel(body, frames, ints, vc, q, zeta, kinds, args, joint_l
             d0, d1, d2 = task_floats[t] - q[0], task_floats[t + 1] - q[1], task_floats[t + 2] - q[2]
             x_err[o] = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2) - x_des[o]
     # model terms and task Jacobians at q (one kinematic pass)
-    M, CD, g = mass_and_bias_matrices(body, ints, q, relative_velocity(vc, q, zeta))
-    R_w = np.empty((nb, 3, 3))
-    p_w = np.empty((nb, 3))
-    R_rel = np.empty((nb, 3, 3))
-    A = _task_jacobians_at(body, frames, ints, q, kinds, args, joint_list, task_floats, offsets, R_w, p_w, R_rel)
+    M, C, D, g, A, A_dot, R_w, p_w = model_and_tasks(body, frames, ints, vc, q, zeta, kinds, args, joint_list,
+                                                     task_floats, offsets, exact)
+    CD = C + D if exact else C
     for lvl in range(r):
         if has_position[lvl] != 0 and kinds[lvl] == FRAME:
             _frame_pose_error(frames, ints, R_w, p_w, args[lvl], pose_des[lvl], x_err, offsets[lvl])
-    # §5 at q, without forming Q, T or A⁻¹ (they are only applied to vectors)
+    # §5 at q, without forming Q, T, J̄, J̄⁻¹ or A⁻¹ (they are only applied to vectors)
     L, B, Lb = whiten(M, A)
     Ld_inv, Lam = lower_block_inverses(Lb, offsets)
-    Jbar = block_rows_times(Lb, solve_lower(Lb, A), offsets)  # J̄ = blkdiag(L_ii) L_b⁻¹ A
+    Y = solve_lower(Lb, A)  # L_b⁻¹A = blkdiag(L_ii)⁻¹ J̄
     Lt = L.T.copy()
     Lbt = Lb.T.copy()
     Qt = solve_lower(Lb, B).T.copy()  # Q = L_b⁻¹ B
-    Jbar_inv = solve_upper(Lt, Qt @ Ld_inv)  # J̄⁻¹ = L⁻ᵀ Qᵀ blkdiag(L_ii)⁻¹
-    sigma = np.empty(r)
-    for lvl in range(r):
-        a, b = offsets[lvl], offsets[lvl + 1]
-        sigma[lvl] = smallest_singular_value_lower(Lb[a:b, a:b].copy())
-    # §4a: J̄̇ and Ȧ along q ⊕ ±hζ
+    level_sigma_min(Lb, offsets, out[5 * nv:5 * nv + r])
+    out[5 * nv + r] = -1.0
+    for lvl in range(r - 1, -1, -1):
+        if not out[5 * nv + lvl] >= sigma_bound:
+            out[5 * nv + r] = lvl
+    # J̄̇ and Ȧ: exact, or §4a along q ⊕ ±hζ
     speed = 0.0
     for k in range(nv):
         speed += zeta[k] * zeta[k]
     speed = math.sqrt(speed)
-    Jbar_dot = np.zeros((nv, nv))
-    A_dot = np.zeros((nv, nv))
-    if speed > 0.0:
-        h = fd_step / speed
-        for sign in (1.0, -1.0):
-            qs = retract(q, sign * h * zeta)
-            As = _task_jacobians_at(body, frames, ints, qs, kinds, args, joint_list, task_floats, offsets,
-                                    R_w, p_w, R_rel)
-            Js = extended_jacobian_kernel(crba_from_rotations(body, ints, R_rel), As, offsets)
-            w = sign / (2.0 * h)
-            for i in range(nv):
-                for j in range(nv):
-                    Jbar_dot[i, j] += w * Js[i, j]
-                    A_dot[i, j] += w * As[i, j]
+    if exact:
+        Jbar_dot = jbar_dot_from_factors(L, B, Lb, Qt, Y, C + C.T, A_dot, offsets)
+    else:
+        Jbar_dot = np.zeros((nv, nv))
+        A_dot = np.zeros((nv, nv))
+        if speed > 0.0:
+            nb = ints[0]
+            R_ws = np.empty((nb, 3, 3))
+            p_ws = np.empty((nb, 3))
+            R_rel = np.empty((nb, 3, 3))
+            h = fd_step / speed
+            for sign in (1.0, -1.0):
+                qs = retract(q, sign * h * zeta)
+                As = _task_jacobians_at(body, frames, ints, qs, kinds, args, joint_list, task_floats, offsets,
+                                        R_ws, p_ws, R_rel)
+                Js = extended_jacobian_kernel(crba_from_rotations(body, ints, R_rel), As, offsets)
+                w = sign / (2.0 * h)
+                for i in range(nv):
+                    for j in range(nv):
+                        Jbar_dot[i, j] += w * Js[i, j]
+                        A_dot[i, j] += w * As[i, j]
     # compact torque law: τ = g + (C + D)ζ + J̄ᵀF
-    xd_err = _mv(A, zeta) - xd_des
-    v_err = apply_T(Lb, xd_err, offsets)  # ṽ = T ẋ̃
+    xd_err = out[3 * nv:4 * nv]
+    xd_err[:] = _mv(A, zeta) - xd_des
+    v_err = out[4 * nv:5 * nv]
+    v_err[:] = apply_T(Lb, xd_err, offsets)  # ṽ = T ẋ̃
     # ζ^d = A⁻¹ẋ^d = L⁻ᵀ Bᵀ L_b⁻ᵀ L_b⁻¹ ẋ^d
     zeta_des = solve_upper_vec(Lt, _mtv(B, solve_upper_vec(Lbt, solve_lower_vec(Lb, xd_des))))
     acc = apply_T(Lb, xdd_des - _mv(A_dot, zeta_des), offsets) + _mv(Jbar_dot, zeta_des - zeta)
-    F = _mv(Lam, acc) - _mv(D_K, xd_err) - _mv(K, x_err)
-    Zt = Jbar_inv.T.copy()
-    CDZ = CD @ Jbar_inv
+    F = out[nv:2 * nv]
+    F[:] = _mv(Lam, acc) - _mv(D_K, xd_err) - _mv(K, x_err)
+    # (μ_ii + δ_ii) ṽ_i = Z_iᵀ(C + D)z_i − Λ_i (J̄̇ z_i)_i with Z = J̄⁻¹ = L⁻ᵀQᵀ blkdiag(L_ii)⁻¹ and z_i = Z_i ṽ_i
+    u = _mv(Ld_inv, v_err)
     for lvl in range(r):
         a, b = offsets[lvl], offsets[lvl + 1]
-        # (μ_ii + δ_ii) ṽ_i = Z_iᵀ(C + D)Z_i ṽ_i − Λ_i (J̄̇ Z)_ii ṽ_i
-        F[a:b] -= _diagonal_block_times(Zt, CDZ, v_err, a, b)
-        F[a:b] += _mv(Lam[a:b, a:b], _diagonal_block_times(Jbar_dot, Jbar_inv, v_err, a, b))
-    tau = g + _mv(CD, zeta) + _mtv(Jbar, F)
-    return tau, F, x_err, xd_err, v_err, sigma
+        z = solve_upper_vec(Lt, _mv(Qt[:, a:b], u[a:b]))
+        y = _mtv(Qt[:, a:b], solve_lower_vec(L, _mv(CD, z)))  # Q_i L⁻¹ (C + D) z_i, then Z_iᵀ = L_ii⁻ᵀ Q_i L⁻¹
+        F[a:b] -= _mtv(Ld_inv[a:b, a:b], y)
+        F[a:b] += _mv(Lam[a:b, a:b], _mv(Jbar_dot[a:b], z))
+    # τ = g + (C + D)ζ + J̄ᵀF with J̄ᵀ = Aᵀ L_b⁻ᵀ blkdiag(L_ii)ᵀ
+    out[0:nv] = g + _mv(CD, zeta) + _mtv(A, solve_upper_vec(Lbt, _block_rows_transposed_times(Lb, F, offsets)))
+
+
+@jit
+def _block_rows_transposed_times(Lb, x, offsets):
+    """blkdiag(L_ii)ᵀ x for the lower-triangular diagonal blocks of L_b."""
+    out = np.zeros(x.shape[0])
+    for lvl in range(offsets.shape[0] - 1):
+        a, b = offsets[lvl], offsets[lvl + 1]
+        for k in range(a, b):
+            for i in range(k, b):
+                out[k] += Lb[i, k] * x[i]
+    return out

@@ -2,8 +2,8 @@
 
 Strict, dynamically consistent task priority at torque level: every level i is inertially decoupled with its
 natural inertia Λ_i and shaped damping D_i and stiffness K_i, and no level's force changes the acceleration of a
-higher level. One step is §6: kinematics, model terms, §5 decomposition, J̄̇ and Ȧ by a directional central
-difference along ξ̇ = T_θζ (§4a), then the compact torque law (§3).
+higher level. One step is §6: kinematics, model terms, §5 decomposition, J̄̇ and Ȧ (exactly, through the
+factorizations, or by the directional central difference of §4a), then the compact torque law (§3).
 """
 
 from __future__ import annotations
@@ -14,8 +14,13 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from uvms import dynamics
-from uvms.control.compiled import FRAME, JOINTS, SPHERE, controller_step_kernel
-from uvms.control.hierarchy import compact_torque_kernel, decompose_kernel, extended_jacobian_kernel, level_offsets
+from uvms.control.compiled import FRAME, JOINTS, SPHERE, controller_step_kernel, exact_derivatives_kernel
+from uvms.control.hierarchy import (
+    compact_torque_kernel,
+    decompose_kernel,
+    extended_jacobian_kernel,
+    level_offsets,
+)
 from uvms.control.tasks.base import Task, TaskReference
 from uvms.errors import ConfigError, SingularityError
 from uvms.model.vehicle import VehicleModel
@@ -52,7 +57,7 @@ class Level:
         return self.task.name
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(slots=True)
 class ControlOutput:
     """τ and the per-level diagnostics of one controller step."""
 
@@ -78,7 +83,11 @@ class HierarchicalComplianceController:
     ``levels`` is the ordered hierarchy (highest priority first); their dimensions must add up to nv
     (the paper's Assumption 1). ``singular_value_bound`` is the smallest acceptable σ_min(L_ii) (§5.4):
     below it ``on_singularity="raise"`` raises :class:`SingularityError`, ``"report"`` flags the level in the output.
-    ``fd_step`` is h‖ξ̇‖ of the directional central difference for J̄̇ (§4a).
+    ``jbar_dot`` chooses how J̄̇ and Ȧ are obtained: ``"exact"`` differentiates J̄ = blkdiag(L_ii)L_b⁻¹A through
+    the Cholesky and LQ factors with Ṁ = C + Cᵀ and the tasks' analytic J̇ (:func:`~uvms.control.hierarchy.
+    jbar_dot_from_factors`); ``"difference"`` is the directional central difference of §4a with h‖ξ̇‖ =
+    ``fd_step``. ``"exact"`` needs the compiled path and a model without current; elsewhere the difference is
+    used (:attr:`jbar_dot_method` says which one runs).
     """
 
     model: VehicleModel
@@ -86,6 +95,7 @@ class HierarchicalComplianceController:
     singular_value_bound: float = 1e-6
     on_singularity: str = "raise"
     fd_step: float = 1e-6
+    jbar_dot: str = "exact"
     use_compiled: bool = True  # run the whole step in one kernel when every task has a compiled form
     _offsets: np.ndarray = field(init=False, repr=False)
     _K: np.ndarray = field(init=False, repr=False)
@@ -95,6 +105,8 @@ class HierarchicalComplianceController:
         self.levels = tuple(self.levels)
         if self.on_singularity not in ("raise", "report"):
             raise ConfigError("on_singularity", f"got {self.on_singularity!r}", "'raise' or 'report'")
+        if self.jbar_dot not in ("exact", "difference"):
+            raise ConfigError("jbar_dot", f"got {self.jbar_dot!r}", "'exact' or 'difference'")
         dims = [lv.task.dim for lv in self.levels]
         if sum(dims) != self.model.nv:
             raise ConfigError(
@@ -116,8 +128,14 @@ class HierarchicalComplianceController:
         self._slots = [(lv.name, slice(self._offsets[i], self._offsets[i + 1]), lv.task)
                        for i, lv in enumerate(self.levels)]
         self._has_position = np.zeros(len(self.levels), dtype=np.int64)
-        self._pose_des = np.zeros((len(self.levels), 12))
+        self._pose_des = np.zeros((len(self.levels), 4, 4))
         self._level_names = tuple(lv.name for lv in self.levels)
+        self._ref_buffer = np.zeros((3, self.model.nv))
+        self._ref_layout = [(lv.name, int(self._offsets[i]), int(self._offsets[i + 1]),
+                             self._program is not None and self._program[0][i] == FRAME)
+                            for i, lv in enumerate(self.levels)]
+        vc = self.model.arrays[3]
+        self._exact = self.jbar_dot == "exact" and self._program is not None and not np.any(vc)
 
     def _compile(self):
         """The task encoding of :mod:`uvms.control.compiled`, or None if some task has no compiled form."""
@@ -143,6 +161,11 @@ class HierarchicalComplianceController:
     def compiled(self) -> bool:
         """Whether :meth:`compute` runs the single-kernel path."""
         return self._program is not None
+
+    @property
+    def jbar_dot_method(self) -> str:
+        """``"exact"`` or ``"difference"``: how this controller obtains J̄̇ and Ȧ."""
+        return "exact" if self._exact else "difference"
 
     @property
     def level_names(self) -> tuple[str, ...]:
@@ -180,8 +203,19 @@ class HierarchicalComplianceController:
             x_err[s] = self.levels[i].task.error(self.model, q, ref)
         return xd, xdd, x_err
 
-    def derivatives(self, q, zeta):
-        """(J̄̇, Ȧ) by the directional central difference of §4a along q ⊕ ±hζ (zero at rest)."""
+    def derivatives(self, q, zeta, method: str | None = None):
+        """(J̄̇, Ȧ) along ζ by ``method`` (default :attr:`jbar_dot_method`): ``"exact"``, or the directional
+        central difference of §4a along q ⊕ ±hζ (zero at rest)."""
+        q = np.ascontiguousarray(q, dtype=float)
+        zeta = np.ascontiguousarray(zeta, dtype=float)
+        if (method or self.jbar_dot_method) == "exact":
+            if self._program is None or np.any(self.model.arrays[3]):
+                raise ConfigError("jbar_dot", "the exact J̄̇ needs compiled tasks and a model without current",
+                                  "'difference'")
+            body, frames, ints, _ = self.model.arrays
+            kinds, args, joint_list, floats = self._program
+            return exact_derivatives_kernel(body, frames, ints, q, zeta, kinds, args, joint_list, floats,
+                                            self._offsets)
         n = self.model.nv
         speed = float(np.linalg.norm(zeta))
         if speed == 0.0:
@@ -215,31 +249,43 @@ class HierarchicalComplianceController:
         return ControlOutput(tau, self.level_names, self._offsets, x_err, xd_err, v_err, F, sigma, singular)
 
     def _compute_compiled(self, t, q, zeta, references):
-        xd, xdd, positions = self._reference_vectors(references)
-        x_des = np.zeros(self.model.nv)
+        n = self.model.nv
+        refs = self._ref_buffer  # rows: x^d, ẋ^d, ẍ^d (stacked)
+        refs.fill(0.0)
         pose_des, has_position = self._pose_des, self._has_position
-        has_position[:] = 0
-        for i, s, ref in positions:
-            has_position[i] = 1
-            if self._program[0][i] == FRAME:  # a 4×4 desired pose
-                T = np.asarray(ref.position, dtype=float)
-                pose_des[i, 0:9] = T[:3, :3].ravel()
-                pose_des[i, 9:12] = T[:3, 3]
-            else:
-                x_des[s] = ref.position
+        has_position.fill(0)
+        if references:
+            for i, (name, a, b, is_frame) in enumerate(self._ref_layout):
+                ref = references.get(name)
+                if ref is None:
+                    continue
+                if ref.velocity is not None:
+                    refs[1, a:b] = ref.velocity
+                if ref.acceleration is not None:
+                    refs[2, a:b] = ref.acceleration
+                if ref.position is not None:
+                    has_position[i] = 1
+                    if is_frame:  # a 4×4 desired pose
+                        pose_des[i] = ref.position
+                    else:
+                        refs[0, a:b] = ref.position
         body, frames, ints, vc = self.model.arrays
         kinds, args, joint_list, floats = self._program
-        tau, F, x_err, xd_err, v_err, sigma = controller_step_kernel(
-            body, frames, ints, vc, q, zeta, kinds, args, joint_list, floats, self._offsets, x_des, pose_des,
-            has_position, xd, xdd, self._K, self._D, self.fd_step)
-        return ControlOutput(tau, self.level_names, self._offsets, x_err, xd_err, v_err, F, sigma,
-                             self._singular_levels(sigma, t))
+        r = len(self.levels)
+        out = np.empty(5 * n + r + 1)
+        controller_step_kernel(body, frames, ints, vc, q, zeta, kinds, args, joint_list, floats, self._offsets,
+                               refs[0], pose_des, has_position, refs[1], refs[2], self._K, self._D, self.fd_step,
+                               self._exact, self.singular_value_bound, out)
+        sigma = out[5 * n:5 * n + r]
+        singular = () if out[5 * n + r] < 0.0 else self._singular_levels(sigma, t)
+        return ControlOutput(out[0:n], self._level_names, self._offsets, out[2 * n:3 * n], out[3 * n:4 * n],
+                             out[4 * n:5 * n], out[n:2 * n], sigma, singular)
 
     def _singular_levels(self, sigma, t) -> tuple[int, ...]:
         """Indices of the levels with σ_min below the bound; raises SingularityError (1-based level) in "raise"
         mode. In "report" mode τ may be non-finite when a level is exactly singular: check the output."""
         bound = self.singular_value_bound
-        if all(s >= bound for s in sigma.tolist()):
+        if all(s >= bound for s in sigma.tolist()):  # (a numpy reduction costs more for r ≈ 3)
             return ()
         singular = tuple(int(i) for i in np.flatnonzero(sigma < self.singular_value_bound))
         if self.on_singularity == "raise":

@@ -6,6 +6,8 @@ its typos corrected, §9).
 
 * :func:`extended_jacobian` — J̄ and Λ_i by Cholesky + QR (§5), never by explicit inverses.
 * :func:`decompose` — everything else §5 gives: J̄⁻¹ = [J̄_1^{M+} … J̄_r^{M+}], T = J̄A⁻¹, A⁻¹, σ_min(L_ii).
+* :func:`extended_jacobian_derivative_kernel` — J̄̇ exactly from Ṁ and Ȧ, through both factorizations (an
+  exact alternative to the directional difference of §4a).
 * :func:`compact_torque` — the torque law in its compact form (§3), with J̄̇ and Ȧ given.
 * :func:`textbook_torque` — the same law from the textbook projector formulas with explicit inverses (eqs. 10-16
   corrected); the reference for tests and the benchmark baseline. Not for the control loop.
@@ -21,6 +23,7 @@ from uvms.control.linalg import (
     cholesky_lower,
     lq_lower,
     lq_lower_inplace,
+    matmul,
     smallest_singular_value_lower,
     solve_lower,
     solve_right_lower_transposed,
@@ -104,6 +107,48 @@ def extended_jacobian_kernel(M, A, offsets):
 
 
 @jit
+def jbar_dot_from_factors(L, B, Lb, Qt, Y, M_dot, A_dot, offsets):
+    """J̄̇ = d/dt[blkdiag(L_ii) L_b⁻¹ A] from the factors of §5 (M = LLᵀ, B = AL⁻ᵀ = L_bQ, Qt = Qᵀ, Y = L_b⁻¹A) and
+    the derivatives Ṁ, Ȧ along the motion, exactly (no difference step):
+
+    * Cholesky: L⁻¹ṀL⁻ᵀ = Φ + Φᵀ with Φ = L⁻¹L̇ lower triangular, so Φ = lower(L⁻¹ṀL⁻ᵀ) with half its diagonal;
+    * whitening: Ḃ = ȦL⁻ᵀ − BΦᵀ;
+    * LQ: L_bL_bᵀ = BBᵀ, so with X = L_b⁻¹ḂQᵀ, G = L_b⁻¹L̇_b = lower(X + Xᵀ) with diagonal X_ii (whatever the
+      signs the Householder reflections gave L_b's diagonal);
+    * J̄: the diagonal blocks change as L̇_ii = L_ii G_ii, so J̄̇ = blkdiag(L_ii)[L_b⁻¹Ȧ − G_off Y], where G_off is
+      G without its diagonal blocks (rows of a level, columns of the levels above it).
+    """
+    n = L.shape[0]
+    S = solve_lower(L, solve_lower(L, M_dot).T.copy())  # L⁻¹ṀL⁻ᵀ (Ṁ symmetric)
+    Bd = solve_right_lower_transposed(A_dot, L)
+    for r in range(n):
+        for c in range(n):
+            s = 0.5 * B[r, c] * S[c, c]
+            for k in range(c):
+                s += B[r, k] * S[c, k]
+            Bd[r, c] -= s
+    X = solve_lower(Lb, matmul(Bd, Qt))
+    W = solve_lower(Lb, A_dot)
+    for lvl in range(1, offsets.shape[0] - 1):
+        a, b = offsets[lvl], offsets[lvl + 1]
+        for r in range(a, b):
+            for k in range(a):
+                gk = X[r, k] + X[k, r]
+                for c in range(n):
+                    W[r, c] -= gk * Y[k, c]
+    return block_rows_times(Lb, W, offsets)
+
+
+@jit
+def extended_jacobian_derivative_kernel(M, A, M_dot, A_dot, offsets):
+    """J̄̇ of J̄ = blkdiag(L_ii) L_b⁻¹ A (§5) for given Ṁ (symmetric) and Ȧ: see :func:`jbar_dot_from_factors`."""
+    L, B, Lb = whiten(M, A)
+    Y = solve_lower(Lb, A)
+    Qt = solve_lower(Lb, B).T.copy()
+    return jbar_dot_from_factors(L, B, Lb, Qt, Y, M_dot, A_dot, offsets)
+
+
+@jit
 def lower_block_inverses(Lb, offsets):
     """blkdiag(L_ii)⁻¹ and blkdiag(Λ_i) = blkdiag(L_ii⁻ᵀ L_ii⁻¹) of the lower-triangular L_b (blocks only)."""
     n = Lb.shape[0]
@@ -128,6 +173,14 @@ def lower_block_inverses(Lb, offsets):
 
 
 @jit
+def level_sigma_min(Lb, offsets, sigma):
+    """σ_min(L_ii) of every level into ``sigma`` (§5.4)."""
+    for lvl in range(offsets.shape[0] - 1):
+        a, b = offsets[lvl], offsets[lvl + 1]
+        sigma[lvl] = smallest_singular_value_lower(Lb[a:b, a:b].copy())
+
+
+@jit
 def decompose_kernel(M, A, offsets):
     """§5: M = L Lᵀ, B = A L⁻ᵀ = L_b Q (LQ by Householder reflections), then
     J̄_i = L_ii Q_i Lᵀ = blkdiag(L_ii) L_b⁻¹ A (since B Lᵀ = A), Λ_i = L_ii⁻ᵀ L_ii⁻¹,
@@ -148,9 +201,7 @@ def decompose_kernel(M, A, offsets):
     Jbar_inv = solve_upper(Lt, Qt @ Ld_inv)
     A_inv = solve_upper(Lt, Qt @ Lb_inv)
     sigma = np.empty(r)
-    for lvl in range(r):
-        a, b = offsets[lvl], offsets[lvl + 1]
-        sigma[lvl] = smallest_singular_value_lower(Lb[a:b, a:b].copy())
+    level_sigma_min(Lb, offsets, sigma)
     return Jbar, Lam, Jbar_inv, T, A_inv, sigma
 
 

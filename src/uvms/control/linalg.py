@@ -35,6 +35,20 @@ def cholesky_lower(A):
 
 
 @jit
+def matmul(A, B):
+    """A B by loops (numba's @ calls BLAS, whose call overhead exceeds a 14 × 14 product, and compiles slowly)."""
+    n, m = A.shape
+    p = B.shape[1]
+    out = np.zeros((n, p))
+    for i in range(n):
+        for k in range(m):
+            aik = A[i, k]
+            for j in range(p):
+                out[i, j] += aik * B[k, j]
+    return out
+
+
+@jit
 def solve_lower(L, B):
     """X = L⁻¹ B for lower-triangular L (B: n × m); row-oriented so the inner loop runs along contiguous rows."""
     n, m = B.shape
@@ -72,15 +86,24 @@ def solve_upper(U, B):
 
 @jit
 def solve_right_lower_transposed(A, L):
-    """B = A L⁻ᵀ (B Lᵀ = A) for lower-triangular L, row by row (the inner loops run along contiguous rows)."""
+    """B = A L⁻ᵀ (B Lᵀ = A) for lower-triangular L, as Bᵀ = L⁻¹Aᵀ built row by row so that the inner loops run
+    along contiguous rows (twice as fast as solving each row of B)."""
     n, m = A.shape
+    Bt = np.empty((m, n))
+    for i in range(m):
+        for r in range(n):
+            Bt[i, r] = A[r, i]
+        for k in range(i):
+            lik = L[i, k]
+            for r in range(n):
+                Bt[i, r] -= lik * Bt[k, r]
+        inv = 1.0 / L[i, i]
+        for r in range(n):
+            Bt[i, r] *= inv
     B = np.empty((n, m))
     for r in range(n):
         for i in range(m):
-            s = A[r, i]
-            for k in range(i):
-                s -= B[r, k] * L[i, k]
-            B[r, i] = s / L[i, i]
+            B[r, i] = Bt[i, r]
     return B
 
 
@@ -126,36 +149,112 @@ def lq_lower_inplace(R):
 
 
 @jit
+def _apply_gram_inverse(L, inv_diag, x, y):
+    """y = (L Lᵀ)⁻¹ x for lower-triangular L (``inv_diag`` = 1/diag(L)): two triangular solves."""
+    m = x.shape[0]
+    for i in range(m):
+        s = x[i]
+        for k in range(i):
+            s -= L[i, k] * y[k]
+        y[i] = s * inv_diag[i]
+    for i in range(m - 1, -1, -1):
+        s = y[i]
+        for k in range(i + 1, m):
+            s -= L[k, i] * y[k]
+        y[i] = s * inv_diag[i]
+
+
+@jit
+def _tridiagonal_lambda_max(a, b):
+    """λ_max of the symmetric tridiagonal matrix (diagonal a, off-diagonal b): Laguerre's iteration on its
+    characteristic polynomial (three-term recurrences for p, p', p'') from the Gershgorin bound above. Every root
+    is real, so it converges monotonically to the largest one, cubically."""
+    m = a.shape[0]
+    x = 0.0
+    for i in range(m):
+        x = max(x, a[i] + (abs(b[i - 1]) if i > 0 else 0.0) + (abs(b[i]) if i < m - 1 else 0.0))
+    for _ in range(100):
+        p0, p1 = 1.0, a[0] - x  # p_i(x) = det(T_i − x I), with its first and second derivatives
+        d0, d1 = 0.0, -1.0
+        e0, e1 = 0.0, 0.0
+        for i in range(1, m):
+            bb = b[i - 1] * b[i - 1]
+            c = a[i] - x
+            e0, e1 = e1, c * e1 - 2.0 * d1 - bb * e0
+            d0, d1 = d1, c * d1 - p1 - bb * d0
+            p0, p1 = p1, c * p1 - bb * p0
+        if p1 == 0.0:
+            break
+        h = (m - 1) * ((m - 1) * d1 * d1 - m * p1 * e1)
+        den = d1 + math.copysign(math.sqrt(max(h, 0.0)), d1)
+        if den == 0.0:
+            break
+        step = m * p1 / den
+        if not step > 4e-16 * abs(x):  # at the root (or rounding turned the step around)
+            break
+        x -= step
+    return x
+
+
+@jit
 def smallest_singular_value_lower(Lii):
-    """σ_min of a small lower-triangular block by inverse iteration on (L Lᵀ)⁻¹: two in-place triangular solves
-    per iteration, Rayleigh quotient to 1e-12 relative. Converges fastest near a singularity, where it matters."""
+    """σ_min of a small lower-triangular block: λ_max of (L Lᵀ)⁻¹ by m steps of Lanczos with full
+    reorthogonalization (exact in m steps: the Krylov space is the whole space), then Laguerre's iteration on the
+    tridiagonal matrix's characteristic polynomial. Accurate to full relative precision in λ_max, also near a singularity, at O(m³) cost."""
     m = Lii.shape[0]
     if m == 1:
         return abs(Lii[0, 0])
-    x = np.full(m, 1.0 / math.sqrt(m))
-    y = np.empty(m)
-    lam = 0.0
-    for _ in range(500):
-        for i in range(m):  # y = L⁻¹ x
-            s = x[i]
-            for k in range(i):
-                s -= Lii[i, k] * y[k]
-            y[i] = s / Lii[i, i]
-        for i in range(m - 1, -1, -1):  # y ← L⁻ᵀ y
-            s = y[i]
-            for k in range(i + 1, m):
-                s -= Lii[k, i] * y[k]
-            y[i] = s / Lii[i, i]
-        new = 0.0
-        nrm = 0.0
+    inv_diag = np.empty(m)
+    for i in range(m):
+        inv_diag[i] = 1.0 / Lii[i, i]
+    V = np.zeros((m, m))
+    a = np.zeros(m)
+    b = np.zeros(m)
+    w = np.empty(m)
+    for i in range(m):
+        V[0, i] = 1.0 / math.sqrt(m)
+    norm_T = 0.0
+    for k in range(m):
+        _apply_gram_inverse(Lii, inv_diag, V[k], w)
         for i in range(m):
-            new += x[i] * y[i]
-            nrm += y[i] * y[i]
-        nrm = math.sqrt(nrm)
-        for i in range(m):
-            x[i] = y[i] / nrm
-        if abs(new - lam) <= 1e-12 * abs(new):
-            lam = new
+            a[k] += w[i] * V[k, i]
+        norm_T = max(norm_T, abs(a[k]))
+        if k == m - 1:
             break
-        lam = new
-    return 1.0 / math.sqrt(lam)
+        for _ in range(2):  # w ⟂ V[0..k], twice for orthogonality to working precision
+            for j in range(k + 1):
+                c = 0.0
+                for i in range(m):
+                    c += w[i] * V[j, i]
+                for i in range(m):
+                    w[i] -= c * V[j, i]
+        beta = 0.0
+        for i in range(m):
+            beta += w[i] * w[i]
+        beta = math.sqrt(beta)
+        if beta > 1e-14 * norm_T:
+            b[k] = beta
+            for i in range(m):
+                V[k + 1, i] = w[i] / beta
+        else:  # an invariant subspace: go on with the unit vector least represented in V[0..k] (T decouples)
+            best = -1.0
+            for e in range(m):
+                for i in range(m):
+                    w[i] = 1.0 if i == e else 0.0
+                for _ in range(2):
+                    for j in range(k + 1):
+                        c = 0.0
+                        for i in range(m):
+                            c += w[i] * V[j, i]
+                        for i in range(m):
+                            w[i] -= c * V[j, i]
+                nrm = 0.0
+                for i in range(m):
+                    nrm += w[i] * w[i]
+                nrm = math.sqrt(nrm)
+                if nrm > best:
+                    best = nrm
+                    for i in range(m):
+                        V[k + 1, i] = w[i] / nrm
+            b[k] = 0.0
+    return 1.0 / math.sqrt(_tridiagonal_lambda_max(a, b))

@@ -8,7 +8,6 @@ from uvms.dynamics import kernels as K
 from uvms.model.vehicle import VehicleModel
 from uvms.spatial import transform
 
-
 _F64 = np.dtype(np.float64)
 
 

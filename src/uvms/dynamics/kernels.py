@@ -604,12 +604,19 @@ def aba(body, ints, q, zeta, tau):
 def _assemble_terms(body, ints, q, zeta, split_damping):
     """M, C (+ D), D and g from the body Jacobians (see :func:`dynamics_terms`). With ``split_damping`` False the
     second matrix is C + D and the third is empty: what the controller needs, a third cheaper."""
-    nb = ints[0]
-    nv = zeta.shape[0]
     R_w, p_w, R_rel = forward_kinematics(body, ints, q)
-    nu = np.empty((nb, 6))
+    nu = np.empty((ints[0], 6))
     body_velocities_into(body, ints, R_rel, zeta, nu)
     J, Jd = body_jacobians(body, ints, R_rel, zeta, True)
+    return assemble_from_jacobians(body, ints, R_w, nu, J, Jd, split_damping)
+
+
+@jit
+def assemble_from_jacobians(body, ints, R_w, nu, J, Jd, split_damping):
+    """:func:`_assemble_terms` from one kinematic pass already done: world rotations R_w, body twists ν and the
+    body Jacobians J, J̇ (along the same ζ), so callers that need them too compute them once."""
+    nb = ints[0]
+    nv = J.shape[1]
     M = np.zeros((nv, nv))
     C = np.zeros((nv, nv))
     D = np.zeros((nv, nv) if split_damping else (0, 0))
