@@ -37,6 +37,58 @@ def test_compiled_step_equals_reference_path(aiauv, seed):
     assert np.linalg.norm(a.tau - b.tau) <= 1e-7 * np.linalg.norm(b.tau)
 
 
+def _three_level_controller(model, q, rng, **options):
+    obstacle = SphereDistanceTask(center_m=tuple(q[0:3] + rng.normal(size=3)))
+    tasks = [obstacle, CameraTask(), JointTask(n_joints=8).without(int(rng.integers(2, 8)))]
+    levels = [Level(t, 10.0, 20.0) for t in tasks]
+    return HierarchicalComplianceController(model, levels, on_singularity="report", **options)
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_exact_derivatives_equal_the_directional_difference(aiauv, seed):
+    """J̄̇ and Ȧ through the factors (Ṁ = C + Cᵀ, analytic Ȧ of the camera, joint and sphere tasks) equal the
+    §4a central difference, at rest too."""
+    rng = np.random.default_rng(seed)
+    q, zeta = random_state(aiauv, rng)
+    ctl = _three_level_controller(aiauv, q, rng)
+    assert ctl.jbar_dot_method == "exact"
+    Jbar_dot, A_dot = ctl.derivatives(q, zeta)
+    Jbar_dot_fd, A_dot_fd = ctl.derivatives(q, zeta, "difference")
+    assert np.abs(A_dot - A_dot_fd).max() <= 1e-7 * max(1.0, np.abs(A_dot).max())
+    assert np.abs(Jbar_dot - Jbar_dot_fd).max() <= 1e-7 * max(1.0, np.abs(Jbar_dot).max())
+    at_rest = ctl.derivatives(q, np.zeros(aiauv.nv))
+    assert not np.any(at_rest[0]) and not np.any(at_rest[1])
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_exact_and_difference_steps_agree(aiauv, seed):
+    rng = np.random.default_rng(seed)
+    q, zeta = random_state(aiauv, rng)
+    exact = _three_level_controller(aiauv, q, np.random.default_rng(seed))
+    difference = _three_level_controller(aiauv, q, np.random.default_rng(seed), jbar_dot="difference")
+    assert difference.jbar_dot_method == "difference"
+    refs = {"camera": TaskReference(velocity=rng.normal(scale=0.1, size=6), acceleration=rng.normal(size=6))}
+    a, b = exact.compute(0.0, q, zeta, refs), difference.compute(0.0, q, zeta, refs)
+    assert np.linalg.norm(a.tau - b.tau) <= 1e-7 * np.linalg.norm(b.tau)
+    np.testing.assert_allclose(a.sigma_min, b.sigma_min, rtol=1e-12)
+
+
+def test_exact_derivative_falls_back_where_it_does_not_apply(aiauv):
+    """A model with current (J̄̇ would need J̇ along ζ, not ζ_r) and the reference path use the difference."""
+    from uvms.errors import ConfigError
+    from uvms.model.vehicle import load_vehicle
+
+    q, _ = random_state(aiauv, np.random.default_rng(0))
+    drifting = load_vehicle("aiauv", current_m_s=(0.2, 0.0, 0.0))
+    assert _three_level_controller(drifting, q, np.random.default_rng(0)).jbar_dot_method == "difference"
+    reference = _three_level_controller(aiauv, q, np.random.default_rng(0), use_compiled=False)
+    assert reference.jbar_dot_method == "difference"
+    with pytest.raises(ConfigError, match="jbar_dot"):
+        reference.derivatives(q, np.ones(aiauv.nv), "exact")
+    with pytest.raises(ConfigError, match="jbar_dot"):
+        _three_level_controller(aiauv, q, np.random.default_rng(0), jbar_dot="analytic")
+
+
 def test_a_python_task_falls_back_to_the_reference_path(aiauv):
     class Wrapped(JointTask):
         def compiled(self, model):

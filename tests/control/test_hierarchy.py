@@ -24,10 +24,13 @@ from uvms.control import (
 from uvms.control.hierarchy import (
     compact_torque,
     decompose,
+    extended_jacobian_derivative_kernel,
+    extended_jacobian_kernel,
     level_offsets,
     textbook_extended_jacobian,
     textbook_torque,
 )
+from uvms.control.linalg import smallest_singular_value_lower
 from uvms.errors import ConfigError, SingularityError
 from uvms.sim.integrator import integrate_configuration
 
@@ -157,6 +160,44 @@ def test_sigma_min_is_the_smallest_singular_value_of_each_diagonal_block(synthet
         assert dec.sigma_min[i] == pytest.approx(sigma_svd, rel=1e-9)
         lam_max = np.linalg.eigvalsh(lambdas_ref[i]).max()
         assert dec.sigma_min[i] ** 2 == pytest.approx(1.0 / lam_max, rel=1e-9)
+
+
+@pytest.mark.parametrize("kind", ["random", "near-singular", "diagonal", "identity", "repeated"])
+def test_smallest_singular_value_of_triangular_blocks(kind):
+    """The Lanczos σ_min equals numpy's SVD to 1e-9 relative, also for the start vector's invariant subspaces
+    (diagonal, identity, repeated singular values) and within 1e-7 of singular."""
+    rng = np.random.default_rng(7)
+    for m in range(1, 9):
+        for _ in range(20):
+            if kind == "random":
+                L = np.tril(rng.normal(size=(m, m))) + np.diag(rng.uniform(0.5, 2.0, m))
+            elif kind == "near-singular":
+                L = np.tril(rng.normal(size=(m, m)))
+                L[np.diag_indices(m)] = np.abs(np.diag(L)) + 10.0 ** rng.uniform(-7, 0, m)
+            elif kind == "diagonal":
+                L = np.diag(rng.uniform(0.1, 3.0, m))
+            elif kind == "identity":
+                L = np.eye(m)
+            else:
+                Q, _ = np.linalg.qr(rng.normal(size=(m, m)))
+                _, R = np.linalg.qr(np.diag(np.repeat([0.3, 2.0], m)[:m]) @ Q)
+                L = R.T
+            sigma = np.linalg.svd(L, compute_uv=False).min()
+            assert smallest_singular_value_lower(np.ascontiguousarray(L)) == pytest.approx(sigma, rel=1e-9)
+
+
+def test_exact_extended_jacobian_derivative_equals_the_difference(synthetic):
+    """J̄̇ through the Cholesky and LQ factors (jbar_dot_from_factors) equals the fourth-order difference of J̄
+    along M + sṀ, A + sȦ, for any partition."""
+    dims, M, jacobians, rng = synthetic
+    n = sum(dims)
+    offsets = level_offsets(dims)
+    A = np.vstack(jacobians)
+    W = rng.normal(size=(n, n))
+    M_dot, A_dot = W + W.T, rng.normal(size=(n, n))
+    exact = extended_jacobian_derivative_kernel(M, A, M_dot, A_dot, offsets)
+    fd = five_point(lambda s: extended_jacobian_kernel(M + s * M_dot, A + s * A_dot, offsets), 1e-4)
+    assert_close(exact, fd, 1e-8, what="J̄̇")
 
 
 def _synthetic_control_inputs(rng, n, offsets):
