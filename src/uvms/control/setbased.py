@@ -100,6 +100,9 @@ class SetBasedController:
         if len(self.set_tasks) > joints.dim:
             raise ConfigError("set_tasks", "more set tasks than joints to give up", f"at most {joints.dim}")
         self._controllers: dict = {}
+        n = len(self.set_tasks)
+        self._modes = [m for size in range(n + 1) for m in itertools.combinations(range(n), size)]
+        self._names = tuple(st.name for st in self.set_tasks)
         self.reset()
 
     # --- state ------------------------------------------------------------------------------------------------
@@ -213,7 +216,7 @@ class SetBasedController:
         theta_C = (np.asarray(ref.position, dtype=float) if ref is not None and ref.position is not None
                    else np.asarray(q)[7 + np.array(jt.joints)])
         n = len(self.set_tasks)
-        modes = [m for size in range(n + 1) for m in itertools.combinations(range(n), size)]
+        modes = self._modes
         prior = {}
         chosen = None
         cache = {}
@@ -270,7 +273,7 @@ class SetBasedController:
         self._excluded = excluded
         if excluded:
             self._last_excluded = excluded
-        names = [st.name for st in self.set_tasks]
+        names = self._names
         return SetBasedOutput(
             tau=tau, control=out, active=tuple(names[i] for i in chosen), excluded_joints=excluded,
             sigma=dict(zip(names, sigma)), sigma_dot=dict(zip(names, sigma_dot)), sigma_ddot_prior=prior,

@@ -149,6 +149,10 @@ def build_docking(config: ScenarioConfig) -> DockingSetup:
     )
 
 
+def _norm(x: np.ndarray) -> float:
+    return math.sqrt(float(x @ x))
+
+
 def _check_length(field_name: str, values, n: int) -> None:
     if len(values) != n:
         raise ConfigError(field_name, f"has {len(values)} entries", f"exactly {n}")
@@ -191,6 +195,12 @@ class DockingSimulation:
         self._attitude_column = columns.index("camera_attitude_error_deg")
         self._previous_active = False
         self._previous_excluded = 0
+        n_joints = len(setup.theta_C)
+        self._joint_reference = TaskReference(position=setup.theta_C, velocity=np.zeros(n_joints),
+                                              acceleration=np.zeros(n_joints))
+        self._obstacle_center = (tuple(float(c) for c in setup.obstacle.center_m) if setup.obstacle is not None
+                                 else None)
+        self._docked_position = setup.T_world_camera_docked[:3, 3].tolist()
         self.setup.controller.reset()
         if setup.lag is not None:
             setup.lag.reset()
@@ -207,9 +217,7 @@ class DockingSimulation:
             p = s.camera.add_pixel_noise(obs.normalized, cfg.camera.pixel_noise_px, s.rng).reshape(-1)
         nu_c = s.ibvs.velocity(p, s.p_star, obs.depth_m, s.Z_star)
         nu_c_dot = self.derivative.update(t, nu_c)
-        refs = {"camera": TaskReference(velocity=nu_c, acceleration=nu_c_dot),
-                "joints": TaskReference(position=s.theta_C, velocity=np.zeros(len(s.theta_C)),
-                                        acceleration=np.zeros(len(s.theta_C)))}
+        refs = {"camera": TaskReference(velocity=nu_c, acceleration=nu_c_dot), "joints": self._joint_reference}
         out: SetBasedOutput = s.controller.compute(t, q, zeta, refs)
         if out.switched:
             self.derivative.reset()
@@ -228,10 +236,10 @@ class DockingSimulation:
         run.control_steps += 1
         self._log(t, q, zeta, T_wc, p, nu_c, out, u, alloc.any_saturated, active, excluded)
         q_next, zeta_next, path = simulate_path(s.plant, q, zeta, tau_applied, cfg.simulation.dt_s, cfg.substeps)
-        if s.obstacle is not None:
-            d = np.linalg.norm(path - np.asarray(s.obstacle.center_m), axis=1).min()
-            run.min_obstacle_distance_m = min(run.min_obstacle_distance_m, float(d),
-                                              float(np.linalg.norm(q[0:3] - np.asarray(s.obstacle.center_m))))
+        if self._obstacle_center is not None:
+            c = self._obstacle_center
+            run.min_obstacle_distance_m = min(run.min_obstacle_distance_m, math.dist(c, q[0:3].tolist()),
+                                              *(math.dist(c, p_base) for p_base in path.tolist()))
         self._check_divergence(t + cfg.control_period_s, q_next, zeta_next)
         run.q, run.zeta = q_next, zeta_next
         run.t_end_s = t + cfg.control_period_s
@@ -245,10 +253,11 @@ class DockingSimulation:
 
     def _check_divergence(self, t, q, zeta):
         sim = self.setup.config.simulation
-        if not (np.all(np.isfinite(q)) and np.all(np.isfinite(zeta))):
+        z = zeta.tolist()
+        if not math.isfinite(sum(q.tolist()) + sum(z)):  # NaN or ±inf anywhere (a sum propagates both)
             raise DivergenceError(f"t = {t:.3f} s: the state is not finite; lower simulation.dt_s")
-        speed = float(np.linalg.norm(zeta[0:3]))
-        rate = float(np.abs(zeta[3:]).max())
+        speed = math.sqrt(z[0] * z[0] + z[1] * z[1] + z[2] * z[2])
+        rate = max(abs(x) for x in z[3:])
         if speed > sim.max_speed_m_s or rate > sim.max_rate_rad_s:
             raise DivergenceError(
                 f"t = {t:.3f} s: the simulation diverged (base speed {speed:.3g} m/s, largest rate {rate:.3g} rad/s; "
@@ -256,9 +265,9 @@ class DockingSimulation:
 
     def camera_errors(self, T_wc) -> tuple[float, float]:
         T_d = self.setup.T_world_camera_docked
-        pos = float(np.linalg.norm(T_wc[:3, 3] - T_d[:3, 3]))
-        att = float(np.degrees(np.linalg.norm(rotation_log(T_d[:3, :3].T @ T_wc[:3, :3]))))
-        return pos, att
+        pos = math.dist(T_wc[:3, 3].tolist(), self._docked_position)
+        phi = rotation_log(T_d[:3, :3].T @ T_wc[:3, :3])
+        return pos, math.degrees(math.sqrt(float(phi @ phi)))
 
     def _log(self, t, q, zeta, T_wc, p, nu_c, out: SetBasedOutput, u, saturated, active, excluded):
         """One row of trajectory.csv, in the column order of :func:`trajectory_columns`."""
@@ -272,7 +281,7 @@ class DockingSimulation:
         sig = dict(zip(out.control.level_names, out.control.sigma_min))
         row = np.concatenate((
             (t,), q[0:3], rpy, q[3:7], q[7:], zeta, T_wc[:3, 3],
-            (pos_err, att_err, float(np.linalg.norm(p - s.p_star))), p, nu_c, obstacle,
+            (pos_err, att_err, _norm(p - s.p_star)), p, nu_c, obstacle,
             (float(active), float(excluded), out.blend), u[:nt], u[nt:],
             (float(saturated), sig.get("camera", math.nan), sig.get("joints", math.nan)),
         ))
