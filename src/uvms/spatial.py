@@ -163,6 +163,7 @@ def rpy_to_quat(roll: float, pitch: float, yaw: float) -> np.ndarray:
     )
 
 
+@jit
 def rotation_to_rpy(R: np.ndarray) -> np.ndarray:
     """ZYX Euler angles (roll, pitch, yaw) in rad of a rotation matrix (for reporting only)."""
     pitch = -math.asin(max(-1.0, min(1.0, R[2, 0])))

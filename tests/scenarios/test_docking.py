@@ -350,6 +350,7 @@ def test_ctrl_c_ends_the_run_with_a_complete_folder(tmp_path, monkeypatch):
         return original(self, t)
 
     monkeypatch.setattr("uvms.scenarios.docking.DockingSimulation.step", interrupted_step)
+    monkeypatch.setattr("uvms.scenarios.docking.DockingSimulation.fast_path_ready", lambda self: False)
     config = load_scenario()
     result = run_docking(config, tmp_path, figures=False)
     assert len(calls) == 10
@@ -357,6 +358,27 @@ def test_ctrl_c_ends_the_run_with_a_complete_folder(tmp_path, monkeypatch):
     assert s["status"] == "failed"
     assert "interrupted" in s["reason"] and "t = 0.090 s" in s["reason"]
     assert assert_complete_folder(tmp_path, config, "failed", 9)["sim_time_s"] == pytest.approx(0.09)
+
+
+def test_ctrl_c_between_compiled_chunks_ends_the_run_with_a_complete_folder(tmp_path, monkeypatch):
+    original = DockingSimulation.advance
+    calls = []
+
+    def interrupted_advance(self, k0, n_max):
+        if n_max > 0:
+            calls.append(k0)
+            if len(calls) == 3:
+                raise KeyboardInterrupt
+        return original(self, k0, n_max)
+
+    monkeypatch.setattr("uvms.scenarios.docking.DockingSimulation.advance", interrupted_advance)
+    config = load_scenario()
+    result = run_docking(config, tmp_path, figures=False)
+    assert len(calls) == 3
+    s = result.summary
+    k = calls[-1]  # periods 0 … k − 1 were committed
+    assert s["status"] == "failed" and "interrupted" in s["reason"] and f"t = {k * 0.01:.3f} s" in s["reason"]
+    assert assert_complete_folder(tmp_path, config, "failed", k)["sim_time_s"] == pytest.approx(k * 0.01)
 
 
 # --- config.resolved.toml -------------------------------------------------------------------------------------

@@ -20,6 +20,43 @@ import math
 from dataclasses import dataclass
 
 from uvms.errors import ConfigError
+from uvms.spatial import jit
+
+PAPER, ROBUST = 0, 1  # policy families of :func:`may_be_inactive`
+
+
+@jit
+def may_be_inactive(family, look_ahead_s, velocity_tolerance_m_s, hysteresis, min_dwell_s,
+                    sigma, sd, sdd, active, time_since_switch_s, lower, upper):
+    """The activation test of a set task (True: it may stay, or become, inactive), for the policy ``family``:
+
+    * PAPER — Algorithm 1 as printed: inside the set; or on/over a boundary moving inward; or on/over it at rest
+      (σ̇ = 0 exactly) with the acceleration prior σ̈_pri pointing inward;
+    * ROBUST — look-ahead σ̇ + t_h σ̈_pri instead of the σ̇ = 0 test, release only after ``min_dwell_s`` and beyond
+      half the hysteresis band with an inward prediction (CONTROLLER.md §7).
+    """
+    if family == PAPER:
+        if lower < sigma < upper:
+            return True
+        if sigma <= lower and (sd > 0.0 or (sd == 0.0 and sdd >= 0.0)):
+            return True
+        return sigma >= upper and (sd < 0.0 or (sd == 0.0 and sdd <= 0.0))
+    predicted = sd + look_ahead_s * sdd
+    if active:
+        if time_since_switch_s < min_dwell_s:
+            return False
+        released_low = sigma >= lower + 0.5 * hysteresis and predicted >= 0.0
+        released_high = sigma <= upper - 0.5 * hysteresis and predicted <= 0.0
+        if math.isinf(upper):
+            return released_low
+        if math.isinf(lower):
+            return released_high
+        return released_low and released_high
+    if sigma <= lower:
+        return predicted > velocity_tolerance_m_s
+    if sigma >= upper:
+        return predicted < -velocity_tolerance_m_s
+    return True
 
 
 @dataclass(frozen=True)
@@ -44,19 +81,14 @@ class PaperPolicy:
         """x^d of the active task: the violated boundary (CONTROLLER.md §7)."""
         return lower if sigma <= 0.5 * (lower + upper) or math.isinf(upper) else upper
 
+    @property
+    def parameters(self) -> tuple:
+        """(family, look-ahead, velocity tolerance, hysteresis, dwell) for :func:`may_be_inactive`."""
+        return (PAPER, 0.0, 0.0, 0.0, 0.0)
+
     def may_be_inactive(self, s: SetTaskState, lower: float, upper: float) -> bool:
-        sigma, sd, sdd = s.sigma, s.sigma_dot, s.sigma_ddot_prior
-        if lower < sigma < upper:
-            return True
-        if sigma <= lower and sd > 0.0:
-            return True
-        if sigma >= upper and sd < 0.0:
-            return True
-        if sigma <= lower and sd == 0.0 and sdd >= 0.0:
-            return True
-        if sigma >= upper and sd == 0.0 and sdd <= 0.0:
-            return True
-        return False
+        return bool(may_be_inactive(*self.parameters, s.sigma, s.sigma_dot, s.sigma_ddot_prior, s.active,
+                                    s.time_since_switch_s, lower, upper))
 
 
 @dataclass(frozen=True)
@@ -87,23 +119,13 @@ class RobustPolicy:
             return lower + self.hysteresis
         return upper - self.hysteresis
 
+    @property
+    def parameters(self) -> tuple:
+        return (ROBUST, self.look_ahead_s, self.velocity_tolerance_m_s, self.hysteresis, self.min_dwell_s)
+
     def may_be_inactive(self, s: SetTaskState, lower: float, upper: float) -> bool:
-        predicted = s.sigma_dot + self.look_ahead_s * s.sigma_ddot_prior
-        if s.active:
-            if s.time_since_switch_s < self.min_dwell_s:
-                return False
-            released_low = s.sigma >= lower + 0.5 * self.hysteresis and predicted >= 0.0
-            released_high = s.sigma <= upper - 0.5 * self.hysteresis and predicted <= 0.0
-            if math.isinf(upper):
-                return released_low
-            if math.isinf(lower):
-                return released_high
-            return released_low and released_high
-        if s.sigma <= lower:
-            return predicted > self.velocity_tolerance_m_s
-        if s.sigma >= upper:
-            return predicted < -self.velocity_tolerance_m_s
-        return True
+        return bool(may_be_inactive(*self.parameters, s.sigma, s.sigma_dot, s.sigma_ddot_prior, s.active,
+                                    s.time_since_switch_s, lower, upper))
 
 
 @dataclass(frozen=True)

@@ -1,9 +1,10 @@
 """One whole controller step in compiled code, for hierarchies of the built-in tasks.
 
 The Python path of :class:`~uvms.control.controller.HierarchicalComplianceController` calls the model and every
-task separately; this kernel does the same §6 algorithm in one call: the body Jacobians of one kinematic pass
-give M, C + D, g and every task Jacobian at q; the directional difference of §4a needs only M and the task
-Jacobians at q ⊕ ±hζ. Tasks are encoded per level as (kind, argument):
+task separately; this kernel does the same §6 algorithm in one call: the body Jacobians and their derivatives of
+one kinematic pass give M, C, D, g, every task Jacobian and Ȧ at q, hence the exact J̄̇; the directional
+difference of §4a, when asked for, needs only M and the task Jacobians at q ⊕ ±hζ. Tasks are encoded per level as
+(kind, argument):
 
 * ``FRAME`` — 6-D body Jacobian of frame ``argument`` (the camera task);
 * ``JOINTS`` — the joints ``joint_list[argument : argument + m]`` (the joint task);
@@ -131,6 +132,7 @@ def model_and_tasks(body, frames, ints, vc, q, zeta, kinds, args, joint_list, ta
 
 @jit
 def no_current(vc):
+    """Whether the uniform current v_c is zero (then ζ_r = ζ)."""
     return vc[0] == 0.0 and vc[1] == 0.0 and vc[2] == 0.0
 
 
@@ -234,15 +236,15 @@ def controller_step_kernel(body, frames, ints, vc, q, zeta, kinds, args, joint_l
         if not out[5 * nv + lvl] >= sigma_bound:
             out[5 * nv + r] = lvl
     # J̄̇ and Ȧ: exact, or §4a along q ⊕ ±hζ
-    speed = 0.0
-    for k in range(nv):
-        speed += zeta[k] * zeta[k]
-    speed = math.sqrt(speed)
     if exact:
         Jbar_dot = jbar_dot_from_factors(L, B, Lb, Qt, Y, C + C.T, A_dot, offsets)
     else:
         Jbar_dot = np.zeros((nv, nv))
         A_dot = np.zeros((nv, nv))
+        speed = 0.0
+        for k in range(nv):
+            speed += zeta[k] * zeta[k]
+        speed = math.sqrt(speed)
         if speed > 0.0:
             nb = ints[0]
             R_ws = np.empty((nb, 3, 3))

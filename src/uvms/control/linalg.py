@@ -35,6 +35,15 @@ def cholesky_lower(A):
 
 
 @jit
+def dot(a, b):
+    """aᵀb by a loop (one summation order for every caller)."""
+    s = 0.0
+    for i in range(a.shape[0]):
+        s += a[i] * b[i]
+    return s
+
+
+@jit
 def matmul(A, B):
     """A B by loops (numba's @ calls BLAS, whose call overhead exceeds a 14 × 14 product, and compiles slowly)."""
     n, m = A.shape

@@ -24,6 +24,7 @@ import numpy as np
 from uvms import dynamics
 from uvms.control.activation import PaperPolicy, SetTaskState, smoothstep
 from uvms.control.controller import ControlOutput, HierarchicalComplianceController, Level
+from uvms.control.linalg import dot
 from uvms.control.tasks.base import Task, TaskReference
 from uvms.control.tasks.joints import JointTask
 from uvms.errors import ConfigError, SingularityError
@@ -86,6 +87,7 @@ class SetBasedController:
     singular_value_bound: float = 1e-6
     on_singularity: str = "raise"
     fd_step: float = 1e-6
+    jbar_dot: str = "exact"  # how each mode's controller obtains J̄̇ (HierarchicalComplianceController)
 
     def __post_init__(self):
         self.levels = tuple(self.levels)
@@ -134,7 +136,7 @@ class SetBasedController:
             assert dims == jl.task.dim - len(excluded)
             ctl = HierarchicalComplianceController(
                 self.model, top + regular, singular_value_bound=self.singular_value_bound,
-                on_singularity=self.on_singularity, fd_step=self.fd_step)
+                on_singularity=self.on_singularity, fd_step=self.fd_step, jbar_dot=self.jbar_dot)
             self._controllers[key] = ctl
         return ctl
 
@@ -178,16 +180,22 @@ class SetBasedController:
         for slot in range(len(active)):
             top = self._top_rows(q, active[:slot + 1])
             candidates = [j for j in sorted(distance, key=distance.get) if j not in chosen]
-            valid = [j for j in candidates if self._swap_valid(top, tuple(chosen + [j]))]
-            if not valid:
-                valid = candidates
-            pick = valid[0]
-            if slot < len(previous) and previous[slot] in valid:
-                kp = previous[slot]
-                others = [distance[j] for j in valid if j != kp]
-                # eq. 28: leave k_p only if it is farther than θ_δ beyond the best other joint
-                if not others or distance[kp] <= self.theta_delta_rad + min(others):
-                    pick = kp
+            kp = previous[slot] if slot < len(previous) and previous[slot] in candidates else None
+            # nearest first: the nearest valid joint other than k_p, and whether k_p passes the s_k test
+            other, kp_valid, kp_tested = None, False, kp is None
+            for j in candidates:
+                if j == kp:
+                    kp_valid, kp_tested = self._swap_valid(top, tuple(chosen + [j])), True
+                elif other is None and self._swap_valid(top, tuple(chosen + [j])):
+                    other = j
+                if other is not None and kp_tested:
+                    break
+            if other is None and not kp_valid:  # no valid joint: choose among all (σ_min guards the hierarchy)
+                other = next((j for j in candidates if j != kp), None)
+                kp_valid = kp is not None
+            # eq. 28: keep k_p unless it is farther than θ_δ beyond the best other joint
+            keep = kp_valid and (other is None or distance[kp] <= self.theta_delta_rad + distance[other])
+            pick = kp if keep else other
             chosen.append(pick)
         return tuple(chosen)
 
@@ -197,7 +205,7 @@ class SetBasedController:
         for st in self.set_tasks:
             x, J, jdz = st.task.kinematics(self.model, q, zeta)
             sig.append(float(x[0]))
-            sd.append(float(J[0] @ zeta))
+            sd.append(float(dot(J[0], zeta)))
             jd.append((J[0], float(jdz[0])))
         return sig, sd, jd
 
@@ -234,7 +242,7 @@ class SetBasedController:
                 if i in mode:
                     continue
                 J, jdz = jac[i]
-                sdd = float(J @ zeta_dot + jdz)
+                sdd = float(dot(J, zeta_dot) + jdz)
                 if mode == ():
                     prior[self.set_tasks[i].name] = sdd
                 state = SetTaskState(sigma[i], sigma_dot[i], sdd, i in self._active,

@@ -99,7 +99,7 @@ class ActuatorSection(_Section):
 
 class SimulationSection(_Section):
     duration_s: Positive = 60.0
-    dt_s: Positive = 0.002  # plant integration step (RK4)
+    dt_s: Positive = 0.01  # plant integration step (RK4; one step per control period by default)
     control_rate_hz: Positive = 100.0
     seed: Annotated[int, Field(ge=0)] = 0
     stop_when_docked: bool = False  # end the run once the docking criteria have held for settle_time_s

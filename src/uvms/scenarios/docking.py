@@ -24,10 +24,11 @@ from uvms.control.activation import make_policy
 from uvms.control.setbased import SetBasedController, SetBasedOutput, SetBasedTask
 from uvms.errors import ConfigError, DivergenceError
 from uvms.model.vehicle import VehicleModel, load_vehicle, with_parameter_errors
+from uvms.scenarios import fastpath
 from uvms.scenarios.config import ScenarioConfig
 from uvms.sim.integrator import simulate_path
 from uvms.sim.trajectory import Trajectory
-from uvms.spatial import quat_to_rotation, rotation_log, rotation_to_rpy, rpy_to_quat
+from uvms.spatial import rpy_to_quat
 from uvms.vision import IBVS, DockingStation, FilteredDerivative, PinholeCamera
 
 
@@ -149,10 +150,6 @@ def build_docking(config: ScenarioConfig) -> DockingSetup:
     )
 
 
-def _norm(x: np.ndarray) -> float:
-    return math.sqrt(float(x @ x))
-
-
 def _check_length(field_name: str, values, n: int) -> None:
     if len(values) != n:
         raise ConfigError(field_name, f"has {len(values)} entries", f"exactly {n}")
@@ -178,8 +175,16 @@ class DockingRun:
     setup_time_s: float = 0.0  # building the scenario and the first control step (JIT compile or cache load)
 
 
+NOISE_BLOCK = 256  # control periods of pixel noise drawn at a time (the stream does not depend on it)
+
+
 class DockingSimulation:
-    """Steps the docking scenario one control period at a time (usable from code, the CLI and sweeps)."""
+    """Steps the docking scenario one control period at a time (usable from code, the CLI and sweeps).
+
+    :meth:`step` is the reference loop body in Python. :meth:`advance` runs chunks of periods in compiled code
+    (:mod:`uvms.scenarios.fastpath`) while the set-based layer has nothing to decide, and falls back to
+    :meth:`step` for every other period; both take the same decisions with the same kernels.
+    """
 
     def __init__(self, setup: DockingSetup):
         self.setup = setup
@@ -200,7 +205,12 @@ class DockingSimulation:
                                               acceleration=np.zeros(n_joints))
         self._obstacle_center = (tuple(float(c) for c in setup.obstacle.center_m) if setup.obstacle is not None
                                  else None)
-        self._docked_position = setup.T_world_camera_docked[:3, 3].tolist()
+        self._noise_scale = np.array([setup.config.camera.pixel_noise_px / setup.camera.fx_px,
+                                      setup.config.camera.pixel_noise_px / setup.camera.fy_px])
+        self._noise = np.zeros((0, n_markers, 2))
+        self._noise_start = 0
+        self.docked_for = 0  # consecutive logged periods that met the docking criteria
+        self._fast = self._fast_arguments()
         self.setup.controller.reset()
         if setup.lag is not None:
             setup.lag.reset()
@@ -213,8 +223,12 @@ class DockingSimulation:
         T_wc = dynamics.frame_pose(s.plant, q, "camera")
         obs = s.camera.observe(T_wc, self.markers_world, t=t, margin_px=cfg.camera.margin_px)
         p = obs.features
-        if cfg.camera.pixel_noise_px > 0.0:
-            p = s.camera.add_pixel_noise(obs.normalized, cfg.camera.pixel_noise_px, s.rng).reshape(-1)
+        if cfg.camera.pixel_noise_px > 0.0:  # as PinholeCamera.add_pixel_noise, from the run's noise stream
+            xy = np.array(obs.normalized)
+            noise = self._noise_rows(int(round(t / cfg.control_period_s)), 1)[0]
+            xy[:, 0] += self._noise_scale[0] * noise[:, 0]
+            xy[:, 1] += self._noise_scale[1] * noise[:, 1]
+            p = xy.reshape(-1)
         nu_c = s.ibvs.velocity(p, s.p_star, obs.depth_m, s.Z_star)
         nu_c_dot = self.derivative.update(t, nu_c)
         refs = {"camera": TaskReference(velocity=nu_c, acceleration=nu_c_dot), "joints": self._joint_reference}
@@ -242,7 +256,102 @@ class DockingSimulation:
                                               *(math.dist(c, p_base) for p_base in path.tolist()))
         self._check_divergence(t + cfg.control_period_s, q_next, zeta_next)
         run.q, run.zeta = q_next, zeta_next
-        run.t_end_s = t + cfg.control_period_s
+        run.t_end_s = (round(t / cfg.control_period_s) + 1) * cfg.control_period_s  # as the compiled chunks
+
+    def _noise_rows(self, k: int, n: int) -> np.ndarray:
+        """Standard-normal pixel noise (n, markers, 2) of periods k … k + n − 1, drawn from the run's generator in
+        period order whichever loop asks (periods are asked for in order)."""
+        if not self.setup.config.camera.pixel_noise_px > 0.0:
+            return np.zeros((n,) + self._noise.shape[1:])
+        while k + n > self._noise_start + len(self._noise):
+            keep = self._noise[k - self._noise_start:]
+            self._noise_start = k
+            self._noise = np.concatenate([keep, self.setup.rng.standard_normal((NOISE_BLOCK,) + keep.shape[1:])])
+        return self._noise[k - self._noise_start:k - self._noise_start + n]
+
+    def _fast_arguments(self) -> dict | None:
+        """The static arguments of the compiled chunk, or None where it does not apply (a thruster lag, a
+        Python task, more than one set task)."""
+        s = self.setup
+        cfg = s.config
+        sb = s.controller
+        ctl = sb.controller_for((), ())
+        if s.lag is not None or not ctl.compiled or len(sb.set_tasks) > 1:
+            return None
+        if any(not isinstance(st.task, SphereDistanceTask) for st in sb.set_tasks):
+            return None
+        n = s.plant.nv
+        x_des = np.zeros(n)
+        has_position = np.zeros(len(ctl.levels), dtype=np.int64)
+        camera_rows = np.zeros(1, dtype=np.int64)
+        for i, (name, a, b, _) in enumerate(ctl._ref_layout):
+            if name == sb.joint_task:
+                x_des[a:b] = s.theta_C
+                has_position[i] = 1
+            elif name == "camera":
+                camera_rows[0] = a
+        names = ctl.level_names
+        set_task = np.zeros(6)
+        if sb.set_tasks:
+            st = sb.set_tasks[0]
+            set_task[:] = [1.0, *st.task.center_m, st.lower, st.upper]
+        cam = s.camera
+        ib = s.ibvs
+        sim = cfg.simulation
+        kinds, args, joint_list, floats = ctl._program
+        return dict(
+            plant=(*s.plant.arrays, s.plant.frame_index("camera")),
+            control=s.control_model.arrays,
+            vision=(np.array([cam.fx_px, cam.fy_px, cam.cx_px, cam.cy_px, float(cam.width_px), float(cam.height_px),
+                              cfg.camera.margin_px, PinholeCamera.observe.__kwdefaults__["min_depth_m"]]),
+                    np.ascontiguousarray(self.markers_world, dtype=float)),
+            ibvs=(ib._code, np.array([ib.gain, float(ib.adaptive is not None), *ib._adaptive_args, ib._v_max,
+                                      ib._w_max], dtype=float), np.ascontiguousarray(s.p_star, dtype=float),
+                  np.ascontiguousarray(s.Z_star, dtype=float)),
+            controller=(kinds, args, joint_list, floats, ctl.offsets, x_des, np.zeros((len(names), 4, 4)),
+                        has_position, ctl._K, ctl._D, ctl.fd_step, ctl._exact, ctl.singular_value_bound, camera_rows,
+                        np.array([names.index(x) if x in names else -1 for x in ("camera", "joints")])),
+            set_task=(set_task, np.array(sb.policy.parameters, dtype=float)),
+            allocation=(*s.allocator._thrusters, s.allocator._w_inv, s.allocator.limits,
+                        s.allocator.saturation == "scale"),
+            checks=(np.array([sim.max_speed_m_s, sim.max_rate_rad_s]), bool(sim.stop_when_docked),
+                    np.array([cfg.docking.feature_error, cfg.docking.position_error_m,
+                              cfg.docking.attitude_error_deg]),
+                    float(round(sim.settle_time_s / cfg.control_period_s)), self._feature_column),
+        )
+
+    def fast_path_ready(self) -> bool:
+        """Whether the next periods may run compiled: nothing for the set-based layer to decide right now."""
+        sb = self.setup.controller
+        return (self._fast is not None and sb._active == () and sb._blend_from is None
+                and self.derivative._t_s is not None)
+
+    def advance(self, k0: int, n_max: int) -> tuple[int, int]:
+        """Run up to ``n_max`` periods from period ``k0`` compiled; returns (periods done, why it stopped:
+        ``fastpath.COMPLETED``, ``NEEDS_PYTHON`` (call :meth:`step` next) or ``DOCKED``)."""
+        s, run, f = self.setup, self.run, self._fast
+        cfg = s.config
+        period = cfg.control_period_s
+        q, zeta = run.q.copy(), run.zeta.copy()
+        rows = np.empty((n_max, len(self.trajectory.columns)))
+        d = self.derivative
+        filter_state = np.array([d.tau_s, d._t_s])
+        counters = np.array([float(run.saturated_steps), float(run.control_steps), float(self.docked_for),
+                             run.min_obstacle_distance_m])
+        done, status = fastpath.inactive_chunk_kernel(
+            k0, n_max, period, cfg.simulation.dt_s, cfg.substeps, *f["plant"], *f["control"], *f["vision"],
+            self._noise_rows(k0, n_max), self._noise_scale, *f["ibvs"], filter_state, d._last, d._y,
+            *f["controller"], *f["set_task"], s.controller._switch_time.get(0, -math.inf), *f["allocation"],
+            *f["checks"], counters, s.T_world_camera_docked, q, zeta, rows)
+        if done:
+            d._t_s = float(filter_state[1])
+            run.saturated_steps, run.control_steps = int(counters[0]), int(counters[1])
+            self.docked_for = int(counters[2])
+            run.min_obstacle_distance_m = float(counters[3])
+            run.q, run.zeta = q, zeta
+            run.t_end_s = (k0 + done) * period
+            self.trajectory.extend(rows[:done])
+        return done, status
 
     def docked_now(self, criteria) -> bool:
         """Whether the last logged sample meets the docking criteria."""
@@ -263,26 +372,17 @@ class DockingSimulation:
                 f"t = {t:.3f} s: the simulation diverged (base speed {speed:.3g} m/s, largest rate {rate:.3g} rad/s; "
                 f"limits simulation.max_speed_m_s = {sim.max_speed_m_s}, simulation.max_rate_rad_s = {sim.max_rate_rad_s})")
 
-    def camera_errors(self, T_wc) -> tuple[float, float]:
-        T_d = self.setup.T_world_camera_docked
-        pos = math.dist(T_wc[:3, 3].tolist(), self._docked_position)
-        phi = rotation_log(T_d[:3, :3].T @ T_wc[:3, :3])
-        return pos, math.degrees(math.sqrt(float(phi @ phi)))
-
     def _log(self, t, q, zeta, T_wc, p, nu_c, out: SetBasedOutput, u, saturated, active, excluded):
         """One row of trajectory.csv, in the column order of :func:`trajectory_columns`."""
         s = self.setup
-        nt = s.plant.n_thrusters
-        rpy = rotation_to_rpy(quat_to_rotation(q[3:7]))
-        pos_err, att_err = self.camera_errors(T_wc)
         name = s.obstacle.name if s.obstacle is not None else None
-        obstacle = ((out.sigma[name], out.sigma_dot[name], out.sigma_ddot_prior.get(name, math.nan)) if name
-                    else (math.nan, math.nan, math.nan))
+        obstacle = (np.array([out.sigma[name], out.sigma_dot[name], out.sigma_ddot_prior.get(name, math.nan)])
+                    if name else np.full(3, math.nan))
         sig = dict(zip(out.control.level_names, out.control.sigma_min))
-        row = np.concatenate((
-            (t,), q[0:3], rpy, q[3:7], q[7:], zeta, T_wc[:3, 3],
-            (pos_err, att_err, _norm(p - s.p_star)), p, nu_c, obstacle,
-            (float(active), float(excluded), out.blend), u[:nt], u[nt:],
-            (float(saturated), sig.get("camera", math.nan), sig.get("joints", math.nan)),
-        ))
+        row = np.empty(len(self.trajectory.columns))
+        fastpath.fill_log_row(row, t, q, zeta, np.ascontiguousarray(T_wc[:3, :3]), T_wc[:3, 3].copy(),
+                              s.T_world_camera_docked, np.ascontiguousarray(p, dtype=float), s.p_star,
+                              np.ascontiguousarray(nu_c, dtype=float), obstacle, float(active), float(excluded),
+                              float(out.blend), np.ascontiguousarray(u, dtype=float), float(saturated),
+                              float(sig.get("camera", math.nan)), float(sig.get("joints", math.nan)))
         self.trajectory.append_array(row)

@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from uvms.errors import UVMSError
+from uvms.scenarios import fastpath
 from uvms.scenarios.config import ScenarioConfig, to_toml
 from uvms.scenarios.docking import DockingRun, DockingSimulation, build_docking
 
@@ -90,8 +91,14 @@ def _real_time_factor(run: DockingRun, period_s: float) -> float:
     return steps_s / loop_s if loop_s > 0.0 and steps_s > 0.0 else math.nan
 
 
-def simulate(config: ScenarioConfig, *, progress: bool = False) -> DockingRun:
-    """Simulate a scenario; failures end the run with ``status = "failed"`` and the reason (never raise)."""
+CHUNK = 100  # control periods per compiled call (Ctrl-C and the progress bar act between calls)
+
+
+def simulate(config: ScenarioConfig, *, progress: bool = False, fast: bool = True) -> DockingRun:
+    """Simulate a scenario; failures end the run with ``status = "failed"`` and the reason (never raise).
+
+    ``fast`` runs the periods without a set-based decision in compiled chunks (:mod:`uvms.scenarios.fastpath`);
+    ``fast=False`` steps every period in Python (the reference loop; both give the same run)."""
     start = time.perf_counter()
     setup = build_docking(config)
     sim = DockingSimulation(setup)
@@ -104,20 +111,35 @@ def simulate(config: ScenarioConfig, *, progress: bool = False) -> DockingRun:
 
         bar = tqdm(total=n_steps, unit="step", desc="docking", leave=False, dynamic_ncols=True)
     settle = int(round(config.simulation.settle_time_s / period))
-    docked_for = 0
+    stop = config.simulation.stop_when_docked
+    k = 0
     try:
-        for k in range(n_steps):
-            t = k * period
-            sim.step(t)
+        while k < n_steps:
+            if k > 0 and fast and sim.fast_path_ready():
+                done, why = sim.advance(k, min(CHUNK, n_steps - k))
+                k += done
+                if bar is not None:
+                    bar.update(done)
+                if why == fastpath.DOCKED:
+                    break
+                if why == fastpath.COMPLETED:
+                    continue
+            if k == n_steps:
+                break
+            sim.step(k * period)  # the Python loop body: the first period, and every one with a decision
             if k == 0:  # building, the d_min estimate and the first step carry any JIT compile or cache load
+                if fast and sim.fast_path_ready():
+                    sim.advance(1, 0)  # and so does the compiled chunk: load it now, outside the timed loop
                 run.setup_time_s = time.perf_counter() - start
+            k += 1
             if bar is not None:
                 bar.update(1)
-            if config.simulation.stop_when_docked:
-                docked_for = docked_for + 1 if sim.docked_now(config.docking) else 0
-                if docked_for > settle:
-                    run.reason = f"docked; stopped after {config.simulation.settle_time_s} s of settling"
+            if stop:
+                sim.docked_for = sim.docked_for + 1 if sim.docked_now(config.docking) else 0
+                if sim.docked_for > settle:
                     break
+        if stop and sim.docked_for > settle:
+            run.reason = f"docked; stopped after {config.simulation.settle_time_s} s of settling"
         else:
             run.reason = "completed the configured duration"
     except UVMSError as exc:

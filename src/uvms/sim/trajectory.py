@@ -45,6 +45,14 @@ class Trajectory:
         self._rows.append(row)
         self._array = None
 
+    def extend(self, rows: np.ndarray) -> None:
+        """Append the rows of an (n, n_columns) array (kept as views of it: pass an array nobody reuses)."""
+        rows = np.asarray(rows, dtype=float)
+        if rows.ndim != 2 or rows.shape[1] != len(self.columns):
+            raise ValueError(f"rows must have shape (n, {len(self.columns)}), got {rows.shape}")
+        self._rows.extend(rows)
+        self._array = None
+
     def last(self) -> np.ndarray | None:
         """The most recent sample (None before the first)."""
         return self._rows[-1] if self._rows else None

@@ -213,6 +213,17 @@ class IBVS:
         return nu
 
 
+@_jit
+def filtered_derivative_step(y, last, h, tau_s, x):
+    """One update of :class:`FilteredDerivative` in place, for h > 0: y ← a y + (1 − a)(x − x_prev)/h with
+    a = exp(−h/τ) (0 for τ = 0), then x_prev ← x."""
+    a = math.exp(-h / tau_s) if tau_s > 0.0 else 0.0
+    c = (1.0 - a) / h
+    for k in range(y.shape[0]):
+        y[k] = y[k] * a + c * (x[k] - last[k])
+        last[k] = x[k]
+
+
 class FilteredDerivative:
     """First-order low-pass filtered numerical derivative of a vector signal (for ẍ_c^des, CONTROLLER.md §8).
 
@@ -266,10 +277,6 @@ class FilteredDerivative:
             raise ValueError(f"time went backwards: t = {t} s after t = {self._t_s} s; call reset() first")
         if h == 0.0:
             return self._y.copy()
-        a = math.exp(-h / self.tau_s) if self.tau_s > 0.0 else 0.0
-        # y ← a y + (1 − a)(x − x_prev)/h, in place
-        self._y *= a
-        self._y += ((1.0 - a) / h) * (x - self._last)
-        self._last[...] = x
+        filtered_derivative_step(self._y, self._last, h, self.tau_s, np.ascontiguousarray(x))
         self._t_s = float(t)
         return self._y.copy()
