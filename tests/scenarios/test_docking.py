@@ -29,6 +29,7 @@ from uvms.errors import ConfigError, VisibilityError
 from uvms.scenarios import DockingSimulation, load_scenario, run_docking
 from uvms.scenarios.config import ScenarioConfig, to_toml
 from uvms.scenarios.docking import trajectory_columns
+from uvms.scenarios.run import simulate
 from uvms.sim.trajectory import Trajectory
 
 RUN_FILES = ("config.resolved.toml", "summary.json", "trajectory.csv")
@@ -482,3 +483,12 @@ def test_thruster_lag_filters_the_commands():
     alpha = 1.0 - _math.exp(-0.01 / 0.15)  # one control period through the first-order lag, from rest
     np.testing.assert_allclose(lagged[0], alpha * ideal[0], rtol=1e-9, atol=1e-12)
     assert np.abs(lagged).max() < np.abs(ideal).max()
+
+
+def test_the_default_plant_step_is_converged():
+    """The default RK4 step (10 ms, one per control period) against 2 ms: the base path agrees to 1e-6 m."""
+    runs = [simulate(load_scenario(overrides=["simulation.duration_s=15", f"simulation.dt_s={dt}"]))
+            for dt in (0.01, 0.002)]
+    a, b = (np.c_[r.trajectory["base_x_m"], r.trajectory["base_y_m"], r.trajectory["base_z_m"]] for r in runs)
+    assert a.shape == b.shape == (1500, 3)
+    assert np.abs(a - b).max() < 1e-6

@@ -134,6 +134,10 @@ class HierarchicalComplianceController:
         self._ref_layout = [(lv.name, int(self._offsets[i]), int(self._offsets[i + 1]),
                              self._program is not None and self._program[0][i] == FRAME)
                             for i, lv in enumerate(self.levels)]
+        # per level: views of x^d (or of the 4×4 pose), ẋ^d, ẍ^d in the kernel's reference arrays
+        self._ref_views = [(name, self._pose_des[i] if is_frame else self._ref_buffer[0, a:b],
+                            self._ref_buffer[1, a:b], self._ref_buffer[2, a:b])
+                           for i, (name, a, b, is_frame) in enumerate(self._ref_layout)]
         vc = self.model.arrays[3]
         self._exact = self.jbar_dot == "exact" and self._program is not None and not np.any(vc)
 
@@ -255,20 +259,17 @@ class HierarchicalComplianceController:
         pose_des, has_position = self._pose_des, self._has_position
         has_position.fill(0)
         if references:
-            for i, (name, a, b, is_frame) in enumerate(self._ref_layout):
+            for i, (name, position, velocity, acceleration) in enumerate(self._ref_views):
                 ref = references.get(name)
                 if ref is None:
                     continue
                 if ref.velocity is not None:
-                    refs[1, a:b] = ref.velocity
+                    velocity[...] = ref.velocity
                 if ref.acceleration is not None:
-                    refs[2, a:b] = ref.acceleration
+                    acceleration[...] = ref.acceleration
                 if ref.position is not None:
                     has_position[i] = 1
-                    if is_frame:  # a 4×4 desired pose
-                        pose_des[i] = ref.position
-                    else:
-                        refs[0, a:b] = ref.position
+                    position[...] = ref.position  # a 4×4 desired pose for FRAME tasks
         body, frames, ints, vc = self.model.arrays
         kinds, args, joint_list, floats = self._program
         r = len(self.levels)

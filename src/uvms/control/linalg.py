@@ -230,7 +230,7 @@ def smallest_singular_value_lower(Lii):
         norm_T = max(norm_T, abs(a[k]))
         if k == m - 1:
             break
-        for _ in range(2):  # w ⟂ V[0..k], twice for orthogonality to working precision
+        for _ in range(1):  # w ⟂ V[0..k] (full reorthogonalization)
             for j in range(k + 1):
                 c = 0.0
                 for i in range(m):
