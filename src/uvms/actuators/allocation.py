@@ -72,6 +72,11 @@ class ThrusterAllocator:
         self._w_inv = self.limits**2
         self._thrusters = thruster_wrenches(self.model)
 
+    @property
+    def kernel_parameters(self) -> tuple:
+        """(thruster bodies, thruster wrenches, W⁻¹, limits, scale) as the allocation kernels take them."""
+        return (*self._thrusters, self._w_inv, self.limits, self.saturation == "scale")
+
     def allocate(self, q, tau) -> Allocation:
         body, _, ints, _ = self.model.arrays
         B = actuator_matrix_kernel(body, ints, np.ascontiguousarray(q, dtype=float), *self._thrusters)

@@ -167,6 +167,19 @@ class HierarchicalComplianceController:
         return self._program is not None
 
     @property
+    def kernel_program(self) -> tuple:
+        """(kinds, args, joint list, task floats, offsets, K, D, fd_step, exact) of the compiled step, for callers
+        that run :func:`~uvms.control.compiled.controller_step_kernel` inside their own kernels."""
+        if self._program is None:
+            raise ConfigError("levels", "a task has no compiled form", "the built-in tasks")
+        return (*self._program, self._offsets, self._K, self._D, self.fd_step, self._exact)
+
+    def reference_rows(self, name: str) -> tuple[int, int]:
+        """(first, end) rows of the level ``name`` in the stacked task vectors."""
+        i = self._level_names.index(name)
+        return int(self._offsets[i]), int(self._offsets[i + 1])
+
+    @property
     def jbar_dot_method(self) -> str:
         """``"exact"`` or ``"difference"``: how this controller obtains J̄̇ and Ȧ."""
         return "exact" if self._exact else "difference"

@@ -116,6 +116,15 @@ class SetBasedController:
         self._switch_time = {i: -math.inf for i in range(len(self.set_tasks))}
         self._blend_from: tuple | None = None  # (mode key, start time)
 
+    @property
+    def idle(self) -> bool:
+        """No set task is active and no blend is in progress: the next step starts from the inactive mode."""
+        return self._active == () and self._blend_from is None
+
+    def switch_time(self, i: int) -> float:
+        """When set task ``i`` last changed state (−inf if never)."""
+        return self._switch_time[i]
+
     # --- hierarchies per mode -----------------------------------------------------------------------------------
     def controller_for(self, active: tuple[int, ...], excluded: tuple[int, ...]) -> HierarchicalComplianceController:
         """The hierarchy of one mode: active set tasks on top, the joint task without the excluded joints."""

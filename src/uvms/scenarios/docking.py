@@ -283,37 +283,31 @@ class DockingSimulation:
         n = s.plant.nv
         x_des = np.zeros(n)
         has_position = np.zeros(len(ctl.levels), dtype=np.int64)
-        camera_rows = np.zeros(1, dtype=np.int64)
-        for i, (name, a, b, _) in enumerate(ctl._ref_layout):
-            if name == sb.joint_task:
-                x_des[a:b] = s.theta_C
-                has_position[i] = 1
-            elif name == "camera":
-                camera_rows[0] = a
+        a, b = ctl.reference_rows(sb.joint_task)
+        x_des[a:b] = s.theta_C
+        has_position[ctl.level_names.index(sb.joint_task)] = 1
+        camera_rows = np.array([ctl.reference_rows("camera")[0]])
         names = ctl.level_names
         set_task = np.zeros(6)
         if sb.set_tasks:
             st = sb.set_tasks[0]
             set_task[:] = [1.0, *st.task.center_m, st.lower, st.upper]
         cam = s.camera
-        ib = s.ibvs
         sim = cfg.simulation
-        kinds, args, joint_list, floats = ctl._program
+        kinds, args, joint_list, floats, offsets, K, D, fd_step, exact = ctl.kernel_program
         return dict(
             plant=(*s.plant.arrays, s.plant.frame_index("camera")),
             control=s.control_model.arrays,
             vision=(np.array([cam.fx_px, cam.fy_px, cam.cx_px, cam.cy_px, float(cam.width_px), float(cam.height_px),
                               cfg.camera.margin_px, PinholeCamera.observe.__kwdefaults__["min_depth_m"]]),
                     np.ascontiguousarray(self.markers_world, dtype=float)),
-            ibvs=(ib._code, np.array([ib.gain, float(ib.adaptive is not None), *ib._adaptive_args, ib._v_max,
-                                      ib._w_max], dtype=float), np.ascontiguousarray(s.p_star, dtype=float),
+            ibvs=(*s.ibvs.kernel_parameters, np.ascontiguousarray(s.p_star, dtype=float),
                   np.ascontiguousarray(s.Z_star, dtype=float)),
-            controller=(kinds, args, joint_list, floats, ctl.offsets, x_des, np.zeros((len(names), 4, 4)),
-                        has_position, ctl._K, ctl._D, ctl.fd_step, ctl._exact, ctl.singular_value_bound, camera_rows,
+            controller=(kinds, args, joint_list, floats, offsets, x_des, np.zeros((len(names), 4, 4)), has_position,
+                        K, D, fd_step, exact, ctl.singular_value_bound, camera_rows,
                         np.array([names.index(x) if x in names else -1 for x in ("camera", "joints")])),
             set_task=(set_task, np.array(sb.policy.parameters, dtype=float)),
-            allocation=(*s.allocator._thrusters, s.allocator._w_inv, s.allocator.limits,
-                        s.allocator.saturation == "scale"),
+            allocation=s.allocator.kernel_parameters,
             checks=(np.array([sim.max_speed_m_s, sim.max_rate_rad_s]), bool(sim.stop_when_docked),
                     np.array([cfg.docking.feature_error, cfg.docking.position_error_m,
                               cfg.docking.attitude_error_deg]),
@@ -322,9 +316,7 @@ class DockingSimulation:
 
     def fast_path_ready(self) -> bool:
         """Whether the next periods may run compiled: nothing for the set-based layer to decide right now."""
-        sb = self.setup.controller
-        return (self._fast is not None and sb._active == () and sb._blend_from is None
-                and self.derivative._t_s is not None)
+        return self._fast is not None and self.setup.controller.idle and self.derivative.state is not None
 
     def advance(self, k0: int, n_max: int) -> tuple[int, int]:
         """Run up to ``n_max`` periods from period ``k0`` compiled; returns (periods done, why it stopped:
@@ -335,16 +327,18 @@ class DockingSimulation:
         q, zeta = run.q.copy(), run.zeta.copy()
         rows = np.empty((n_max, len(self.trajectory.columns)))
         d = self.derivative
-        filter_state = np.array([d.tau_s, d._t_s])
+        t_last, last, estimate = d.state
+        filter_state = np.array([d.tau_s, t_last])
         counters = np.array([float(run.saturated_steps), float(run.control_steps), float(self.docked_for),
                              run.min_obstacle_distance_m])
         done, status = fastpath.inactive_chunk_kernel(
             k0, n_max, period, cfg.simulation.dt_s, cfg.substeps, *f["plant"], *f["control"], *f["vision"],
-            self._noise_rows(k0, n_max), self._noise_scale, *f["ibvs"], filter_state, d._last, d._y,
-            *f["controller"], *f["set_task"], s.controller._switch_time.get(0, -math.inf), *f["allocation"],
+            self._noise_rows(k0, n_max), self._noise_scale, *f["ibvs"], filter_state, last, estimate,
+            *f["controller"], *f["set_task"], s.controller.switch_time(0) if s.controller.set_tasks else -math.inf,
+            *f["allocation"],
             *f["checks"], counters, s.T_world_camera_docked, q, zeta, rows)
         if done:
-            d._t_s = float(filter_state[1])
+            d.time_s = filter_state[1]
             run.saturated_steps, run.control_steps = int(counters[0]), int(counters[1])
             self.docked_for = int(counters[2])
             run.min_obstacle_distance_m = float(counters[3])

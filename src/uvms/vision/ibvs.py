@@ -179,6 +179,12 @@ class IBVS:
         object.__setattr__(self, "_w_max", w_max)
         object.__setattr__(self, "_adaptive_args", adaptive)
 
+    @property
+    def kernel_parameters(self) -> tuple[int, np.ndarray]:
+        """(depth-mode code, [gain, adaptive, λ_0, λ_∞, slope, v_max, ω_max]) as ``_ibvs_twist`` takes them."""
+        return self._code, np.array([self.gain, float(self.adaptive is not None), *self._adaptive_args,
+                                     self._v_max, self._w_max], dtype=float)
+
     def gain_at(self, error_inf: float) -> float:
         """λ (1/s) used for a feature error of infinity norm ``error_inf`` (constant unless ``adaptive``)."""
         if self.adaptive is None:
@@ -256,6 +262,20 @@ class FilteredDerivative:
         self._t_s = None
         self._last = None
         self._y = None
+
+    @property
+    def state(self) -> tuple[float, np.ndarray, np.ndarray] | None:
+        """(time of the last sample, the last sample, the estimate), the arrays live (a compiled loop updates
+        them in place and then sets :attr:`time_s`); None before the first update."""
+        return None if self._t_s is None else (self._t_s, self._last, self._y)
+
+    @property
+    def time_s(self) -> float | None:
+        return self._t_s
+
+    @time_s.setter
+    def time_s(self, t: float) -> None:
+        self._t_s = float(t)
 
     @property
     def value(self) -> np.ndarray | None:
