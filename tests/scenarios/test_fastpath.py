@@ -3,7 +3,7 @@
 The compiled chunks take over the periods in which the set-based layer has nothing to decide and hand every
 other period back to the Python step, so both loops must log the same trajectory and reach the same summary:
 with the obstacle task switching (paper and smooth policies, with its blend), with pixel noise from the run's
-seeded stream, with and without the obstacle, and when the run stops once docked.
+seeded stream, with a thruster lag, with and without the obstacle, and when the run stops once docked.
 """
 
 from __future__ import annotations
@@ -21,6 +21,7 @@ CASES = {
     "smooth, 2 ms plant step": ["simulation.duration_s=25", 'controller.activation="smooth"', "simulation.dt_s=0.002"],
     "pixel noise": ["simulation.duration_s=15", "camera.pixel_noise_px=0.5", "simulation.seed=3"],
     "no obstacle": ["simulation.duration_s=10", "obstacle.enabled=false"],
+    "thruster lag": ["simulation.duration_s=15", "actuators.thruster_time_constant_s=0.1"],
     "stop when docked": ["simulation.duration_s=45", "simulation.stop_when_docked=true", "simulation.settle_time_s=0.5"],
 }
 SUMMARY_FIELDS = ("status", "docked", "docking_time_s", "obstacle_activations", "excluded_joint_switches",
@@ -61,10 +62,3 @@ def test_compiled_loop_runs_most_periods():
             k, python = k + 1, python + 1
     assert compiled + python == 6000 == len(sim.trajectory)
     assert compiled > 0.8 * 6000
-
-
-def test_a_thruster_lag_keeps_the_python_loop():
-    config = load_scenario(overrides=["simulation.duration_s=1", "actuators.thruster_time_constant_s=0.1"])
-    sim = DockingSimulation(build_docking(config))
-    sim.step(0.0)
-    assert not sim.fast_path_ready()

@@ -98,11 +98,21 @@ class FirstOrderLag:
     def reset(self, u0=None):
         self.state = None if u0 is None else np.asarray(u0, dtype=float).copy()
 
+    def alpha(self, dt: float) -> np.ndarray:
+        """The exact ZOH weights 1 − exp(−dt/T_k) (1 where T_k = 0: no lag)."""
+        T = self.time_constants_s
+        return np.where(T > 0.0, 1.0 - np.exp(-dt / np.where(T > 0.0, T, 1.0)), 1.0)
+
     def step(self, u_cmd, dt: float) -> np.ndarray:
-        u_cmd = np.asarray(u_cmd, dtype=float)
+        u_cmd = np.ascontiguousarray(u_cmd, dtype=float)
         if self.state is None:
             self.state = np.zeros_like(u_cmd)
-        T = self.time_constants_s
-        alpha = np.where(T > 0.0, 1.0 - np.exp(-dt / np.where(T > 0.0, T, 1.0)), 1.0)
-        self.state = self.state + alpha * (u_cmd - self.state)
+        lag_step(self.state, u_cmd, self.alpha(dt))
         return self.state.copy()
+
+
+@jit
+def lag_step(state, u_cmd, alpha):
+    """u ← u + α(u_cmd − u) in place: one period of :class:`FirstOrderLag`."""
+    for k in range(state.shape[0]):
+        state[k] += alpha[k] * (u_cmd[k] - state[k])

@@ -270,13 +270,13 @@ class DockingSimulation:
         return self._noise[k - self._noise_start:k - self._noise_start + n]
 
     def _fast_arguments(self) -> dict | None:
-        """The static arguments of the compiled chunk, or None where it does not apply (a thruster lag, a
-        Python task, more than one set task)."""
+        """The static arguments of the compiled chunk, or None where it does not apply (a Python task, more than
+        one set task)."""
         s = self.setup
         cfg = s.config
         sb = s.controller
         ctl = sb.controller_for((), ())
-        if s.lag is not None or not ctl.compiled or len(sb.set_tasks) > 1:
+        if not ctl.compiled or len(sb.set_tasks) > 1:
             return None
         if any(not isinstance(st.task, SphereDistanceTask) for st in sb.set_tasks):
             return None
@@ -308,6 +308,7 @@ class DockingSimulation:
                         np.array([names.index(x) if x in names else -1 for x in ("camera", "joints")])),
             set_task=(set_task, np.array(sb.policy.parameters, dtype=float)),
             allocation=s.allocator.kernel_parameters,
+            lag_alpha=np.zeros(0) if s.lag is None else s.lag.alpha(cfg.control_period_s),
             checks=(np.array([sim.max_speed_m_s, sim.max_rate_rad_s]), bool(sim.stop_when_docked),
                     np.array([cfg.docking.feature_error, cfg.docking.position_error_m,
                               cfg.docking.attitude_error_deg]),
@@ -316,7 +317,9 @@ class DockingSimulation:
 
     def fast_path_ready(self) -> bool:
         """Whether the next periods may run compiled: nothing for the set-based layer to decide right now."""
-        return self._fast is not None and self.setup.controller.idle and self.derivative.state is not None
+        lag = self.setup.lag
+        return (self._fast is not None and self.setup.controller.idle and self.derivative.state is not None
+                and (lag is None or lag.state is not None))
 
     def advance(self, k0: int, n_max: int) -> tuple[int, int]:
         """Run up to ``n_max`` periods from period ``k0`` compiled; returns (periods done, why it stopped:
@@ -335,7 +338,7 @@ class DockingSimulation:
             k0, n_max, period, cfg.simulation.dt_s, cfg.substeps, *f["plant"], *f["control"], *f["vision"],
             self._noise_rows(k0, n_max), self._noise_scale, *f["ibvs"], filter_state, last, estimate,
             *f["controller"], *f["set_task"], s.controller.switch_time(0) if s.controller.set_tasks else -math.inf,
-            *f["allocation"],
+            *f["allocation"], f["lag_alpha"], np.zeros(0) if s.lag is None else s.lag.state,
             *f["checks"], counters, s.T_world_camera_docked, q, zeta, rows)
         if done:
             d.time_s = filter_state[1]

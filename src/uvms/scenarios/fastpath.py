@@ -20,7 +20,7 @@ import math
 
 import numpy as np
 
-from uvms.actuators.allocation import allocate_kernel
+from uvms.actuators.allocation import allocate_kernel, lag_step
 from uvms.actuators.thrusters import actuator_matrix_kernel
 from uvms.control.activation import may_be_inactive
 from uvms.control.compiled import controller_step_kernel
@@ -97,13 +97,14 @@ def inactive_chunk_kernel(k0, n_max, period, dt, substeps,
                           kinds, args, joint_list, task_floats, offsets, x_des, pose_des, has_position,
                           K, D_K, fd_step, exact, sigma_bound, camera_rows, sigma_columns,
                           set_task, policy, switch_time,
-                          thruster_body, thruster_wrench, w_inv, limits, scale,
+                          thruster_body, thruster_wrench, w_inv, limits, scale, lag_alpha, lag_state,
                           limits_divergence, stop_when_docked, criteria, settle, feature_column, counters,
                           T_docked, q, zeta, rows):
     """Up to ``n_max`` control periods from step ``k0`` with the set task inactive; see the module docstring.
 
     ``set_task`` = [has task, centre (3), lower, upper]; ``policy`` = the activation parameters;
-    ``filter_state`` = [τ, t of the last sample]; ``counters`` = [saturated steps, control steps, docked-for
+    ``filter_state`` = [τ, t of the last sample]; ``lag_state`` the actuator outputs of a thruster lag (an empty
+    ``lag_alpha``: no lag); ``counters`` = [saturated steps, control steps, docked-for
     count, closest base-obstacle distance]. q, ζ, the filter and the counters are updated in place for every
     committed period; the rows go to ``rows``. Returns (committed periods, COMPLETED | NEEDS_PYTHON | DOCKED).
     """
@@ -170,6 +171,11 @@ def inactive_chunk_kernel(k0, n_max, period, dt, substeps,
         # actuate and integrate
         B = actuator_matrix_kernel(plant_body, plant_ints, q, thruster_body, thruster_wrench)
         _, u, applied, saturated, _ = allocate_kernel(B, tau, w_inv, limits, scale)
+        if lag_alpha.shape[0] > 0:  # the actuators follow the command through the lag: B(q) u_lagged
+            u_cmd = u
+            u = lag_state.copy()
+            lag_step(u, u_cmd, lag_alpha)
+            applied = B @ u
         q_next, zeta_next, path = rk4_rollout_path_kernel(plant_body, plant_ints, plant_vc, q, zeta, applied, dt,
                                                           substeps)
         finite = True
@@ -201,6 +207,8 @@ def inactive_chunk_kernel(k0, n_max, period, dt, substeps,
         for j in range(6):
             filter_y[j] = y_new[j]
             filter_last[j] = last_new[j]
+        if lag_alpha.shape[0] > 0:
+            lag_state[:] = u
         filter_state[1] = t
         counters[0] += 1.0 if any_saturated else 0.0
         counters[1] += 1.0
