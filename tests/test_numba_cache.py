@@ -1,0 +1,39 @@
+"""numba's cache: a second process loads the compiled kernels instead of compiling them again, from a directory
+keyed by the hash of the uvms sources (so an edit anywhere starts a fresh cache)."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+
+PROBE = """
+import json
+import numpy as np
+from uvms import _numba_cache
+from uvms.dynamics import kernels
+from uvms.model.vehicle import load_vehicle
+model = load_vehicle("aiauv")
+body, _, ints, _ = model.arrays
+kernels.crba(body, ints, model.neutral_configuration())
+stats = kernels.crba.stats
+print(json.dumps({"hits": sum(stats.cache_hits.values()), "misses": sum(stats.cache_misses.values()),
+                  "dir": str(_numba_cache.configure_cache())}))
+"""
+
+
+def _probe(cache_root) -> dict:
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(cache_root))
+    out = subprocess.run([sys.executable, "-c", PROBE], env=env, capture_output=True, text=True, check=True)
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def test_a_second_process_loads_the_kernels_from_the_cache(tmp_path):
+    first, second = _probe(tmp_path), _probe(tmp_path)
+    assert first["misses"] == 1 and first["hits"] == 0  # compiled, and written to the cache
+    assert second["hits"] == 1 and second["misses"] == 0  # loaded, not compiled again
+    from uvms._numba_cache import source_hash
+
+    assert first["dir"] == second["dir"] == str(tmp_path / f"uvms-{source_hash()}")
+    assert any((tmp_path / f"uvms-{source_hash()}").rglob("*.nbi"))
