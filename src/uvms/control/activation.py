@@ -70,8 +70,16 @@ class SetTaskState:
     time_since_switch_s: float  # time since the task last changed state
 
 
+class _Policy:
+    """What every policy shares: the activation test of :func:`may_be_inactive` with the policy's ``parameters``."""
+
+    def may_be_inactive(self, s: SetTaskState, lower: float, upper: float) -> bool:
+        return bool(may_be_inactive(*self.parameters, s.sigma, s.sigma_dot, s.sigma_ddot_prior, s.active,
+                                    s.time_since_switch_s, lower, upper))
+
+
 @dataclass(frozen=True)
-class PaperPolicy:
+class PaperPolicy(_Policy):
     """Algorithm 1 of the paper; returns True when the task may stay inactive (the paper's inverted name)."""
 
     name: str = "paper"
@@ -86,13 +94,9 @@ class PaperPolicy:
         """(family, look-ahead, velocity tolerance, hysteresis, dwell) for :func:`may_be_inactive`."""
         return (PAPER, 0.0, 0.0, 0.0, 0.0)
 
-    def may_be_inactive(self, s: SetTaskState, lower: float, upper: float) -> bool:
-        return bool(may_be_inactive(*self.parameters, s.sigma, s.sigma_dot, s.sigma_ddot_prior, s.active,
-                                    s.time_since_switch_s, lower, upper))
-
 
 @dataclass(frozen=True)
-class RobustPolicy:
+class RobustPolicy(_Policy):
     """Algorithm 1 with the fixes of CONTROLLER.md §7 (i)-(ii).
 
     * Activation (inactive task): outside or on the lower boundary and the look-ahead velocity
@@ -122,10 +126,6 @@ class RobustPolicy:
     @property
     def parameters(self) -> tuple:
         return (ROBUST, self.look_ahead_s, self.velocity_tolerance_m_s, self.hysteresis, self.min_dwell_s)
-
-    def may_be_inactive(self, s: SetTaskState, lower: float, upper: float) -> bool:
-        return bool(may_be_inactive(*self.parameters, s.sigma, s.sigma_dot, s.sigma_ddot_prior, s.active,
-                                    s.time_since_switch_s, lower, upper))
 
 
 @dataclass(frozen=True)

@@ -95,25 +95,9 @@ def solve_upper(U, B):
 
 @jit
 def solve_right_lower_transposed(A, L):
-    """B = A L⁻ᵀ (B Lᵀ = A) for lower-triangular L, as Bᵀ = L⁻¹Aᵀ built row by row so that the inner loops run
-    along contiguous rows (twice as fast as solving each row of B)."""
-    n, m = A.shape
-    Bt = np.empty((m, n))
-    for i in range(m):
-        for r in range(n):
-            Bt[i, r] = A[r, i]
-        for k in range(i):
-            lik = L[i, k]
-            for r in range(n):
-                Bt[i, r] -= lik * Bt[k, r]
-        inv = 1.0 / L[i, i]
-        for r in range(n):
-            Bt[i, r] *= inv
-    B = np.empty((n, m))
-    for r in range(n):
-        for i in range(m):
-            B[r, i] = Bt[i, r]
-    return B
+    """B = A L⁻ᵀ (B Lᵀ = A) for lower-triangular L, as Bᵀ = L⁻¹Aᵀ: the row-oriented :func:`solve_lower` on Aᵀ
+    (twice as fast as solving each row of B, whose inner loops would be short dot products)."""
+    return solve_lower(L, A.T.copy()).T.copy()
 
 
 @jit

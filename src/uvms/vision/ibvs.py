@@ -175,15 +175,14 @@ class IBVS:
             adaptive = (lambda0, lambda_inf, slope0)
             object.__setattr__(self, "adaptive", adaptive)
         object.__setattr__(self, "_code", code)
-        object.__setattr__(self, "_v_max", v_max)
-        object.__setattr__(self, "_w_max", w_max)
         object.__setattr__(self, "_adaptive_args", adaptive)
+        # the arguments of _ibvs_twist / _scale_twist after the features: gain, adaptive, λ_0, λ_∞, slope, caps
+        object.__setattr__(self, "_twist_args", (float(self.gain), self.adaptive is not None, *adaptive, v_max, w_max))
 
     @property
     def kernel_parameters(self) -> tuple[int, np.ndarray]:
         """(depth-mode code, [gain, adaptive, λ_0, λ_∞, slope, v_max, ω_max]) as ``_ibvs_twist`` takes them."""
-        return self._code, np.array([self.gain, float(self.adaptive is not None), *self._adaptive_args,
-                                     self._v_max, self._w_max], dtype=float)
+        return self._code, np.array(self._twist_args, dtype=float)
 
     def gain_at(self, error_inf: float) -> float:
         """λ (1/s) used for a feature error of infinity norm ``error_inf`` (constant unless ``adaptive``)."""
@@ -207,7 +206,7 @@ class IBVS:
             raise ValueError(f"p and p_star differ in size: {2 * n} and {p_goal.shape[0]}")
         Z_now = _as_depths(Z, n)
         Z_goal = _as_depths(Z_star, n)
-        args = (float(self.gain), self.adaptive is not None, *self._adaptive_args, self._v_max, self._w_max)
+        args = self._twist_args
         nu = np.empty(6)
         solved, error_inf = _ibvs_twist(self._code, p_now, Z_now, p_goal, Z_goal, *args, nu)
         if not solved:
