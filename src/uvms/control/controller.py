@@ -125,19 +125,20 @@ class HierarchicalComplianceController:
             self._K[s, s] = gain_matrix(lv.stiffness, lv.task.dim, f"levels[{i}].stiffness")
             self._D[s, s] = gain_matrix(lv.damping, lv.task.dim, f"levels[{i}].damping")
         self._program = self._compile() if self.use_compiled else None
-        self._slots = [(lv.name, slice(self._offsets[i], self._offsets[i + 1]), lv.task)
-                       for i, lv in enumerate(self.levels)]
-        self._has_position = np.zeros(len(self.levels), dtype=np.int64)
-        self._pose_des = np.zeros((len(self.levels), 4, 4))
         self._level_names = tuple(lv.name for lv in self.levels)
-        self._ref_buffer = np.zeros((3, self.model.nv))
-        self._ref_layout = [(lv.name, int(self._offsets[i]), int(self._offsets[i + 1]),
-                             self._program is not None and self._program[0][i] == FRAME)
-                            for i, lv in enumerate(self.levels)]
-        # per level: views of x^d (or of the 4×4 pose), ẋ^d, ẍ^d in the kernel's reference arrays
-        self._ref_views = [(name, self._pose_des[i] if is_frame else self._ref_buffer[0, a:b],
-                            self._ref_buffer[1, a:b], self._ref_buffer[2, a:b])
-                           for i, (name, a, b, is_frame) in enumerate(self._ref_layout)]
+        # the kernel's reference arrays: rows x^d, ẋ^d, ẍ^d (stacked), the 4×4 poses of FRAME levels, the flags;
+        # per level, views of its x^d (its pose for FRAME levels; None on the reference path, which takes x̃ from
+        # the task's error), ẋ^d and ẍ^d
+        self._ref_buffer = np.zeros((3, n))
+        self._pose_des = np.zeros((len(self.levels), 4, 4))
+        self._has_position = np.zeros(len(self.levels), dtype=np.int64)
+        self._ref_views = []
+        for i, lv in enumerate(self.levels):
+            a, b = int(self._offsets[i]), int(self._offsets[i + 1])
+            position = None
+            if self._program is not None:
+                position = self._pose_des[i] if self._program[0][i] == FRAME else self._ref_buffer[0, a:b]
+            self._ref_views.append((lv.name, position, self._ref_buffer[1, a:b], self._ref_buffer[2, a:b]))
         vc = self.model.arrays[3]
         self._exact = self.jbar_dot == "exact" and self._program is not None and not np.any(vc)
 
@@ -196,29 +197,44 @@ class HierarchicalComplianceController:
         """A = J^aug_r: the task Jacobians stacked in priority order."""
         return np.vstack([lv.task.jacobian(self.model, q) for lv in self.levels])
 
-    def _reference_vectors(self, references: Mapping[str, TaskReference] | None):
-        """(ẋ^d, ẍ^d stacked, [(level, slice, reference) for the levels with a position reference])."""
-        n = self.model.nv
-        xd, xdd, positions = np.zeros(n), np.zeros(n), []
+    def _fill_references(self, references: Mapping[str, TaskReference] | None) -> list[tuple[int, TaskReference]]:
+        """Write every level's ẋ^d, ẍ^d (and, on the compiled path, x^d) into the reference arrays; returns the
+        (level, reference) pairs that have a position reference."""
+        self._ref_buffer.fill(0.0)
+        self._has_position.fill(0)
+        positions = []
         if references:
-            for i, (name, s, _) in enumerate(self._slots):
+            for i, (name, position, velocity, acceleration) in enumerate(self._ref_views):
                 ref = references.get(name)
                 if ref is None:
                     continue
                 if ref.velocity is not None:
-                    xd[s] = ref.velocity
+                    velocity[...] = ref.velocity
                 if ref.acceleration is not None:
-                    xdd[s] = ref.acceleration
+                    acceleration[...] = ref.acceleration
                 if ref.position is not None:
-                    positions.append((i, s, ref))
-        return xd, xdd, positions
+                    self._has_position[i] = 1
+                    positions.append((i, ref))
+                    if position is not None:
+                        position[...] = ref.position  # a 4×4 desired pose for FRAME tasks
+        return positions
+
+    def reference_arrays(self, references: Mapping[str, TaskReference] | None) -> tuple:
+        """(x^d, the 4×4 poses, has-position flags, ẋ^d, ẍ^d) as :func:`~uvms.control.compiled.
+        controller_step_kernel` takes them (copies), for callers that run it inside their own kernels."""
+        if self._program is None:
+            raise ConfigError("levels", "a task has no compiled form", "the built-in tasks")
+        self._fill_references(references)
+        refs = self._ref_buffer
+        return refs[0].copy(), self._pose_des.copy(), self._has_position.copy(), refs[1].copy(), refs[2].copy()
 
     def _references(self, q, references: Mapping[str, TaskReference] | None):
-        xd, xdd, positions = self._reference_vectors(references)
+        """(ẋ^d, ẍ^d, x̃) of the reference path, x̃ from each task's ``error``."""
+        positions = self._fill_references(references)
         x_err = np.zeros(self.model.nv)
-        for i, s, ref in positions:
-            x_err[s] = self.levels[i].task.error(self.model, q, ref)
-        return xd, xdd, x_err
+        for i, ref in positions:
+            x_err[self._offsets[i]:self._offsets[i + 1]] = self.levels[i].task.error(self.model, q, ref)
+        return self._ref_buffer[1].copy(), self._ref_buffer[2].copy(), x_err
 
     def derivatives(self, q, zeta, method: str | None = None):
         """(J̄̇, Ȧ) along ζ by ``method`` (default :attr:`jbar_dot_method`): ``"exact"``, or the directional
@@ -267,29 +283,15 @@ class HierarchicalComplianceController:
 
     def _compute_compiled(self, t, q, zeta, references):
         n = self.model.nv
-        refs = self._ref_buffer  # rows: x^d, ẋ^d, ẍ^d (stacked)
-        refs.fill(0.0)
-        pose_des, has_position = self._pose_des, self._has_position
-        has_position.fill(0)
-        if references:
-            for i, (name, position, velocity, acceleration) in enumerate(self._ref_views):
-                ref = references.get(name)
-                if ref is None:
-                    continue
-                if ref.velocity is not None:
-                    velocity[...] = ref.velocity
-                if ref.acceleration is not None:
-                    acceleration[...] = ref.acceleration
-                if ref.position is not None:
-                    has_position[i] = 1
-                    position[...] = ref.position  # a 4×4 desired pose for FRAME tasks
+        self._fill_references(references)
+        refs = self._ref_buffer
         body, frames, ints, vc = self.model.arrays
         kinds, args, joint_list, floats = self._program
         r = len(self.levels)
         out = np.empty(5 * n + r + 1)
         controller_step_kernel(body, frames, ints, vc, q, zeta, kinds, args, joint_list, floats, self._offsets,
-                               refs[0], pose_des, has_position, refs[1], refs[2], self._K, self._D, self.fd_step,
-                               self._exact, self.singular_value_bound, out)
+                               refs[0], self._pose_des, self._has_position, refs[1], refs[2], self._K, self._D,
+                               self.fd_step, self._exact, self.singular_value_bound, out)
         sigma = out[5 * n:5 * n + r]
         singular = () if out[5 * n + r] < 0.0 else self._singular_levels(sigma, t)
         return ControlOutput(out[0:n], self._level_names, self._offsets, out[2 * n:3 * n], out[3 * n:4 * n],

@@ -30,6 +30,7 @@ from uvms.sim.integrator import simulate_path
 from uvms.sim.trajectory import Trajectory
 from uvms.spatial import rpy_to_quat
 from uvms.vision import IBVS, DockingStation, FilteredDerivative, PinholeCamera
+from uvms.vision.camera import MIN_DEPTH_M
 
 
 def trajectory_columns(n_joints: int, n_thrusters: int, n_markers: int) -> list[str]:
@@ -150,6 +151,11 @@ def build_docking(config: ScenarioConfig) -> DockingSetup:
     )
 
 
+def _criteria(docking) -> np.ndarray:
+    """The docking criteria in the order of ``DockingSimulation._criteria_columns``."""
+    return np.array([docking.feature_error, docking.position_error_m, docking.attitude_error_deg])
+
+
 def _check_length(field_name: str, values, n: int) -> None:
     if len(values) != n:
         raise ConfigError(field_name, f"has {len(values)} entries", f"exactly {n}")
@@ -195,18 +201,16 @@ class DockingSimulation:
         self.markers_world = setup.station.markers_world()
         self.run = DockingRun(setup, self.trajectory, q=setup.q0.copy(), zeta=setup.zeta0.copy())
         columns = self.trajectory.columns
-        self._feature_column = columns.index("feature_error_norm")
-        self._position_column = columns.index("camera_position_error_m")
-        self._attitude_column = columns.index("camera_attitude_error_deg")
+        self._criteria_columns = np.array([columns.index("feature_error_norm"), columns.index("camera_position_error_m"),
+                                           columns.index("camera_attitude_error_deg")])
         self._previous_active = False
         self._previous_excluded = 0
         n_joints = len(setup.theta_C)
         self._joint_reference = TaskReference(position=setup.theta_C, velocity=np.zeros(n_joints),
                                               acceleration=np.zeros(n_joints))
-        self._obstacle_center = (tuple(float(c) for c in setup.obstacle.center_m) if setup.obstacle is not None
+        self._obstacle_center = (np.array(setup.obstacle.center_m, dtype=float) if setup.obstacle is not None
                                  else None)
-        self._noise_scale = np.array([setup.config.camera.pixel_noise_px / setup.camera.fx_px,
-                                      setup.config.camera.pixel_noise_px / setup.camera.fy_px])
+        self._noise_scale = setup.camera.noise_scale(setup.config.camera.pixel_noise_px)
         self._noise = np.zeros((0, n_markers, 2))
         self._noise_start = 0
         self.docked_for = 0  # consecutive logged periods that met the docking criteria
@@ -223,12 +227,9 @@ class DockingSimulation:
         T_wc = dynamics.frame_pose(s.plant, q, "camera")
         obs = s.camera.observe(T_wc, self.markers_world, t=t, margin_px=cfg.camera.margin_px)
         p = obs.features
-        if cfg.camera.pixel_noise_px > 0.0:  # as PinholeCamera.add_pixel_noise, from the run's noise stream
-            xy = np.array(obs.normalized)
+        if cfg.camera.pixel_noise_px > 0.0:  # from the run's noise stream, period by period
             noise = self._noise_rows(int(round(t / cfg.control_period_s)), 1)[0]
-            xy[:, 0] += self._noise_scale[0] * noise[:, 0]
-            xy[:, 1] += self._noise_scale[1] * noise[:, 1]
-            p = xy.reshape(-1)
+            p = s.camera.apply_pixel_noise(np.array(obs.normalized), self._noise_scale, noise).reshape(-1)
         nu_c = s.ibvs.velocity(p, s.p_star, obs.depth_m, s.Z_star)
         nu_c_dot = self.derivative.update(t, nu_c)
         refs = {"camera": TaskReference(velocity=nu_c, acceleration=nu_c_dot), "joints": self._joint_reference}
@@ -251,9 +252,8 @@ class DockingSimulation:
         self._log(t, q, zeta, T_wc, p, nu_c, out, u, alloc.any_saturated, active, excluded)
         q_next, zeta_next, path = simulate_path(s.plant, q, zeta, tau_applied, cfg.simulation.dt_s, cfg.substeps)
         if self._obstacle_center is not None:
-            c = self._obstacle_center
-            run.min_obstacle_distance_m = min(run.min_obstacle_distance_m, math.dist(c, q[0:3].tolist()),
-                                              *(math.dist(c, p_base) for p_base in path.tolist()))
+            run.min_obstacle_distance_m = min(run.min_obstacle_distance_m,
+                                              fastpath.closest_distance(self._obstacle_center, q, path))
         self._check_divergence(t + cfg.control_period_s, q_next, zeta_next)
         run.q, run.zeta = q_next, zeta_next
         run.t_end_s = (round(t / cfg.control_period_s) + 1) * cfg.control_period_s  # as the compiled chunks
@@ -280,39 +280,32 @@ class DockingSimulation:
             return None
         if any(not isinstance(st.task, SphereDistanceTask) for st in sb.set_tasks):
             return None
-        n = s.plant.nv
-        x_des = np.zeros(n)
-        has_position = np.zeros(len(ctl.levels), dtype=np.int64)
-        a, b = ctl.reference_rows(sb.joint_task)
-        x_des[a:b] = s.theta_C
-        has_position[ctl.level_names.index(sb.joint_task)] = 1
+        # the references the chunk does not write itself: θ_C of the joint task (its ẋ^d = ẍ^d = 0)
+        x_des, pose_des, has_position, _, _ = ctl.reference_arrays({sb.joint_task: self._joint_reference})
         camera_rows = np.array([ctl.reference_rows("camera")[0]])
         names = ctl.level_names
         set_task = np.zeros(6)
         if sb.set_tasks:
             st = sb.set_tasks[0]
             set_task[:] = [1.0, *st.task.center_m, st.lower, st.upper]
-        cam = s.camera
         sim = cfg.simulation
         kinds, args, joint_list, floats, offsets, K, D, fd_step, exact = ctl.kernel_program
         return dict(
             plant=(*s.plant.arrays, s.plant.frame_index("camera")),
             control=s.control_model.arrays,
-            vision=(np.array([cam.fx_px, cam.fy_px, cam.cx_px, cam.cy_px, float(cam.width_px), float(cam.height_px),
-                              cfg.camera.margin_px, PinholeCamera.observe.__kwdefaults__["min_depth_m"]]),
+            vision=(np.array(s.camera.projection_parameters(cfg.camera.margin_px, MIN_DEPTH_M)),
                     np.ascontiguousarray(self.markers_world, dtype=float)),
             ibvs=(*s.ibvs.kernel_parameters, np.ascontiguousarray(s.p_star, dtype=float),
                   np.ascontiguousarray(s.Z_star, dtype=float)),
-            controller=(kinds, args, joint_list, floats, offsets, x_des, np.zeros((len(names), 4, 4)), has_position,
+            controller=(kinds, args, joint_list, floats, offsets, x_des, pose_des, has_position,
                         K, D, fd_step, exact, ctl.singular_value_bound, camera_rows,
                         np.array([names.index(x) if x in names else -1 for x in ("camera", "joints")])),
             set_task=(set_task, np.array(sb.policy.parameters, dtype=float)),
             allocation=s.allocator.kernel_parameters,
             lag_alpha=np.zeros(0) if s.lag is None else s.lag.alpha(cfg.control_period_s),
             checks=(np.array([sim.max_speed_m_s, sim.max_rate_rad_s]), bool(sim.stop_when_docked),
-                    np.array([cfg.docking.feature_error, cfg.docking.position_error_m,
-                              cfg.docking.attitude_error_deg]),
-                    float(round(sim.settle_time_s / cfg.control_period_s)), self._feature_column),
+                    _criteria(cfg.docking), float(round(sim.settle_time_s / cfg.control_period_s)),
+                    self._criteria_columns),
         )
 
     def fast_path_ready(self) -> bool:
@@ -353,17 +346,13 @@ class DockingSimulation:
     def docked_now(self, criteria) -> bool:
         """Whether the last logged sample meets the docking criteria."""
         row = self.trajectory.last()
-        return bool(row is not None and row[self._feature_column] < criteria.feature_error
-                    and row[self._position_column] < criteria.position_error_m
-                    and row[self._attitude_column] < criteria.attitude_error_deg)
+        return row is not None and bool(fastpath.docking_criteria_met(row, self._criteria_columns, _criteria(criteria)))
 
     def _check_divergence(self, t, q, zeta):
         sim = self.setup.config.simulation
-        z = zeta.tolist()
-        if not math.isfinite(sum(q.tolist()) + sum(z)):  # NaN or ±inf anywhere (a sum propagates both)
+        finite, speed, rate = fastpath.state_speeds(q, zeta)
+        if not finite:
             raise DivergenceError(f"t = {t:.3f} s: the state is not finite; lower simulation.dt_s")
-        speed = math.sqrt(z[0] * z[0] + z[1] * z[1] + z[2] * z[2])
-        rate = max(abs(x) for x in z[3:])
         if speed > sim.max_speed_m_s or rate > sim.max_rate_rad_s:
             raise DivergenceError(
                 f"t = {t:.3f} s: the simulation diverged (base speed {speed:.3g} m/s, largest rate {rate:.3g} rad/s; "

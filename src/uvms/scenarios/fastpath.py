@@ -40,51 +40,70 @@ def fill_log_row(row, t, q, zeta, R_wc, p_wc, T_docked, p, p_star, nu_c, obstacl
                  saturated, sigma_camera, sigma_joints):
     """One row of ``trajectory.csv`` in the order of :func:`~uvms.scenarios.docking.trajectory_columns` (both
     loops log through it)."""
-    values = [t]
-    for i in range(3):
-        values.append(q[i])
-    rpy = rotation_to_rpy(quat_to_rotation(q[3:7]))
-    for i in range(3):
-        values.append(rpy[i])
-    for i in range(3, q.shape[0]):
-        values.append(q[i])
-    for i in range(zeta.shape[0]):
-        values.append(zeta[i])
-    for i in range(3):
-        values.append(p_wc[i])
+    nq, nv, m = q.shape[0], zeta.shape[0], p.shape[0]
+    row[0] = t
+    row[1:4] = q[0:3]
+    row[4:7] = rotation_to_rpy(quat_to_rotation(q[3:7]))
+    row[7:4 + nq] = q[3:]  # quaternion, then the joint angles
+    k = 4 + nq
+    row[k:k + nv] = zeta
+    k += nv
+    row[k:k + 3] = p_wc
     d = 0.0
     for i in range(3):
         d += (p_wc[i] - T_docked[i, 3]) ** 2
-    values.append(math.sqrt(d))  # camera position error [m]
+    row[k + 3] = math.sqrt(d)  # camera position error [m]
     phi = rotation_log(matmul(T_docked[:3, :3].T.copy(), R_wc))
-    values.append(math.degrees(math.sqrt(phi[0] ** 2 + phi[1] ** 2 + phi[2] ** 2)))  # attitude error [deg]
+    row[k + 4] = math.degrees(math.sqrt(phi[0] ** 2 + phi[1] ** 2 + phi[2] ** 2))  # attitude error [deg]
     e = 0.0
-    for i in range(p.shape[0]):
+    for i in range(m):
         e += (p[i] - p_star[i]) ** 2
-    values.append(math.sqrt(e))  # feature error norm
-    for i in range(p.shape[0]):
-        values.append(p[i])
-    for i in range(6):
-        values.append(nu_c[i])
-    for i in range(3):
-        values.append(obstacle[i])
-    values.append(active)
-    values.append(excluded)
-    values.append(blend)
-    for i in range(u.shape[0]):
-        values.append(u[i])
-    values.append(saturated)
-    values.append(sigma_camera)
-    values.append(sigma_joints)
-    for i in range(len(values)):
-        row[i] = values[i]
+    row[k + 5] = math.sqrt(e)  # feature error norm
+    k += 6
+    row[k:k + m] = p
+    k += m
+    row[k:k + 6] = nu_c
+    row[k + 6:k + 9] = obstacle
+    row[k + 9] = active
+    row[k + 10] = excluded
+    row[k + 11] = blend
+    k += 12
+    row[k:k + u.shape[0]] = u
+    k += u.shape[0]
+    row[k] = saturated
+    row[k + 1] = sigma_camera
+    row[k + 2] = sigma_joints
 
 
 @jit
-def _criteria_met(row, feature_column, criteria):
-    """The docking criteria (feature error, camera position and attitude errors) on a logged row."""
-    return (row[feature_column] < criteria[0] and row[feature_column - 2] < criteria[1]
-            and row[feature_column - 1] < criteria[2])
+def docking_criteria_met(row, columns, criteria):
+    """Whether a logged row meets the docking criteria: the values in ``columns`` (feature error, camera position
+    error, camera attitude error) below ``criteria`` (both loops check through it)."""
+    return row[columns[0]] < criteria[0] and row[columns[1]] < criteria[1] and row[columns[2]] < criteria[2]
+
+
+@jit
+def state_speeds(q, zeta):
+    """(finite, base speed ‖v‖ [m/s], largest rate max|ζ_{3:}|): what the divergence check compares."""
+    finite = True
+    for j in range(q.shape[0]):
+        finite = finite and math.isfinite(q[j])
+    rate = 0.0
+    for j in range(zeta.shape[0]):
+        finite = finite and math.isfinite(zeta[j])
+        if j >= 3:
+            rate = max(rate, abs(zeta[j]))
+    return finite, math.sqrt(zeta[0] ** 2 + zeta[1] ** 2 + zeta[2] ** 2), rate
+
+
+@jit
+def closest_distance(center, q, path):
+    """The smallest distance from ``center`` to the base position of q and to the positions of ``path``."""
+    closest = math.sqrt((q[0] - center[0]) ** 2 + (q[1] - center[1]) ** 2 + (q[2] - center[2]) ** 2)
+    for s in range(path.shape[0]):
+        closest = min(closest, math.sqrt((path[s, 0] - center[0]) ** 2 + (path[s, 1] - center[1]) ** 2
+                                         + (path[s, 2] - center[2]) ** 2))
+    return closest
 
 
 @jit
@@ -98,7 +117,7 @@ def inactive_chunk_kernel(k0, n_max, period, dt, substeps,
                           K, D_K, fd_step, exact, sigma_bound, camera_rows, sigma_columns,
                           set_task, policy, switch_time,
                           thruster_body, thruster_wrench, w_inv, limits, scale, lag_alpha, lag_state,
-                          limits_divergence, stop_when_docked, criteria, settle, feature_column, counters,
+                          limits_divergence, stop_when_docked, criteria, settle, criteria_columns, counters,
                           T_docked, q, zeta, rows):
     """Up to ``n_max`` control periods from step ``k0`` with the set task inactive; see the module docstring.
 
@@ -178,15 +197,7 @@ def inactive_chunk_kernel(k0, n_max, period, dt, substeps,
             applied = B @ u
         q_next, zeta_next, path = rk4_rollout_path_kernel(plant_body, plant_ints, plant_vc, q, zeta, applied, dt,
                                                           substeps)
-        finite = True
-        for j in range(q_next.shape[0]):
-            finite = finite and math.isfinite(q_next[j])
-        rate = 0.0
-        for j in range(nv):
-            finite = finite and math.isfinite(zeta_next[j])
-            if j >= 3:
-                rate = max(rate, abs(zeta_next[j]))
-        speed = math.sqrt(zeta_next[0] ** 2 + zeta_next[1] ** 2 + zeta_next[2] ** 2)
+        finite, speed, rate = state_speeds(q_next, zeta_next)
         if not finite or speed > limits_divergence[0] or rate > limits_divergence[1]:
             return i, NEEDS_PYTHON
         # commit the period
@@ -199,11 +210,7 @@ def inactive_chunk_kernel(k0, n_max, period, dt, substeps,
                      out[5 * nv + sigma_columns[0]] if sigma_columns[0] >= 0 else np.nan,
                      out[5 * nv + sigma_columns[1]] if sigma_columns[1] >= 0 else np.nan)
         if set_task[0] != 0.0:
-            closest = math.sqrt((q[0] - center[0]) ** 2 + (q[1] - center[1]) ** 2 + (q[2] - center[2]) ** 2)
-            for s in range(path.shape[0]):
-                closest = min(closest, math.sqrt((path[s, 0] - center[0]) ** 2 + (path[s, 1] - center[1]) ** 2
-                                                 + (path[s, 2] - center[2]) ** 2))
-            counters[3] = min(counters[3], closest)
+            counters[3] = min(counters[3], closest_distance(center, q, path))
         for j in range(6):
             filter_y[j] = y_new[j]
             filter_last[j] = last_new[j]
@@ -215,7 +222,7 @@ def inactive_chunk_kernel(k0, n_max, period, dt, substeps,
         q[:] = q_next
         zeta[:] = zeta_next
         if stop_when_docked:
-            counters[2] = counters[2] + 1.0 if _criteria_met(row, feature_column, criteria) else 0.0
+            counters[2] = counters[2] + 1.0 if docking_criteria_met(row, criteria_columns, criteria) else 0.0
             if counters[2] > settle:
                 return i + 1, DOCKED
     return n_max, COMPLETED

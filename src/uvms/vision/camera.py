@@ -22,6 +22,8 @@ _VISIBLE = 0
 _BEHIND = 1
 _OUTSIDE = 2
 
+MIN_DEPTH_M = 0.05  # default nearest visible depth [m]
+
 _jit = nb.njit(cache=True, fastmath=False, error_model="numpy")
 
 
@@ -145,7 +147,7 @@ class PinholeCamera:
         *,
         t: float | None = None,
         margin_px: float = 0.0,
-        min_depth_m: float = 0.05,
+        min_depth_m: float = MIN_DEPTH_M,
     ) -> Observation:
         """Project world points (N, 3, inertial NED frame) seen from the camera pose ``T_world_camera`` (4×4).
 
@@ -168,7 +170,7 @@ class PinholeCamera:
         points_world: np.ndarray,
         *,
         margin_px: float = 0.0,
-        min_depth_m: float = 0.05,
+        min_depth_m: float = MIN_DEPTH_M,
     ) -> bool:
         """Whether :meth:`observe` would succeed with the same arguments (never raises VisibilityError)."""
         return self._measure(T_world_camera, points_world, margin_px, min_depth_m)[4] == _VISIBLE
@@ -181,17 +183,31 @@ class PinholeCamera:
         The noise is drawn in pixels and converted with f_x, f_y (σ_x = σ/f_x, σ_y = σ/f_y); the input is not
         modified.
         """
+        scale = self.noise_scale(sigma_px)
+        xy = np.array(normalized, dtype=float)
+        if sigma_px == 0.0:
+            return xy
+        return self.apply_pixel_noise(xy, scale, rng.standard_normal(xy.shape))
+
+    def noise_scale(self, sigma_px: float) -> np.ndarray:
+        """(σ/f_x, σ/f_y): pixel noise of standard deviation ``sigma_px`` in normalized coordinates."""
         if not (np.isfinite(sigma_px) and sigma_px >= 0.0):
             raise ConfigError(
                 "camera.noise_sigma_px", f"must be a non-negative number, got {sigma_px!r}", ">= 0"
             )
-        xy = np.array(normalized, dtype=float)
-        if sigma_px == 0.0:
-            return xy
-        noise = rng.standard_normal(xy.shape)
-        xy[..., 0] += (sigma_px / self.fx_px) * noise[..., 0]
-        xy[..., 1] += (sigma_px / self.fy_px) * noise[..., 1]
+        return np.array([sigma_px / self.fx_px, sigma_px / self.fy_px])
+
+    @staticmethod
+    def apply_pixel_noise(xy: np.ndarray, scale: np.ndarray, standard_normal: np.ndarray) -> np.ndarray:
+        """``xy`` (..., 2, modified) plus ``scale`` (from :meth:`noise_scale`) times given standard normals."""
+        xy[..., 0] += scale[0] * standard_normal[..., 0]
+        xy[..., 1] += scale[1] * standard_normal[..., 1]
         return xy
+
+    def projection_parameters(self, margin_px: float, min_depth_m: float) -> tuple:
+        """(f_x, f_y, c_x, c_y, width, height, margin, min depth) as the projection kernel takes them."""
+        return (self.fx_px, self.fy_px, self.cx_px, self.cy_px, float(self.width_px), float(self.height_px),
+                float(margin_px), float(min_depth_m))
 
     # -- internals -----------------------------------------------------------------------------------------
 
@@ -205,18 +221,7 @@ class PinholeCamera:
             raise ValueError(f"T_world_camera must be 4×4, got shape {T.shape}")
         if P_world.ndim != 2 or P_world.shape[1] != 3:
             raise ValueError(f"points_world must have shape (N, 3), got {P_world.shape}")
-        return _project_and_check(
-            T,
-            P_world,
-            self.fx_px,
-            self.fy_px,
-            self.cx_px,
-            self.cy_px,
-            float(self.width_px),
-            float(self.height_px),
-            float(margin_px),
-            float(min_depth_m),
-        )
+        return _project_and_check(T, P_world, *self.projection_parameters(margin_px, min_depth_m))
 
     def _visibility_error(
         self,
