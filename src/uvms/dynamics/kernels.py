@@ -157,6 +157,19 @@ def _axis_dot_ang(body, i, f):
 # per-link hydrodynamic and hydrostatic wrenches
 # --------------------------------------------------------------------------------------------------------------
 @jit
+def _strip_flow(body, i, n_strips, nu, s):
+    """Strip s of link i's cross-flow drag (trapezoid rule over x ∈ [0, L]): its position x_s, its coefficient
+    k_s = w_s k_cross |v⊥(x_s)| and v⊥ = B_s ν = (v + x r, w − x q)."""
+    L, k_cross = body[i, DRAG], body[i, DRAG + 1]
+    h = L / (n_strips - 1)
+    x = s * h
+    w = h * (0.5 if (s == 0 or s == n_strips - 1) else 1.0)
+    vy = nu[1] + x * nu[5]
+    vz = nu[2] - x * nu[4]
+    return x, w * k_cross * math.sqrt(vy * vy + vz * vz), vy, vz
+
+
+@jit
 def link_damping_matrix(body, i, n_strips, nu, out):
     """D_i(ν) of one link (body frame, about its origin): linear damping plus quadratic drag written as a
     symmetric positive semi-definite matrix, D_i(ν) ν = damping force.
@@ -167,15 +180,9 @@ def link_damping_matrix(body, i, n_strips, nu, out):
     for r in range(6):
         for c in range(6):
             out[r, c] = body[i, DAMPING + 6 * r + c]
-    L, k_cross = body[i, DRAG], body[i, DRAG + 1]
-    if k_cross != 0.0:
-        h = L / (n_strips - 1)
+    if body[i, DRAG + 1] != 0.0:
         for s in range(n_strips):
-            x = s * h
-            w = h * (0.5 if (s == 0 or s == n_strips - 1) else 1.0)
-            vy = nu[1] + x * nu[5]
-            vz = nu[2] - x * nu[4]
-            k = w * k_cross * math.sqrt(vy * vy + vz * vz)
+            x, k, vy, vz = _strip_flow(body, i, n_strips, nu, s)
             # B_y = e1 + x e5, B_z = e2 − x e4
             out[1, 1] += k
             out[1, 5] += k * x
@@ -214,15 +221,9 @@ def damping_force(body, i, n_strips, nu, out):
         for c in range(6):
             s += body[i, DAMPING + 6 * r + c] * nu[c]
         out[r] = s
-    L, k_cross = body[i, DRAG], body[i, DRAG + 1]
-    if k_cross != 0.0:
-        h = L / (n_strips - 1)
+    if body[i, DRAG + 1] != 0.0:
         for s in range(n_strips):
-            x = s * h
-            w = h * (0.5 if (s == 0 or s == n_strips - 1) else 1.0)
-            vy = nu[1] + x * nu[5]
-            vz = nu[2] - x * nu[4]
-            k = w * k_cross * math.sqrt(vy * vy + vz * vz)
+            x, k, vy, vz = _strip_flow(body, i, n_strips, nu, s)
             out[1] += k * vy
             out[5] += k * x * vy
             out[2] += k * vz
