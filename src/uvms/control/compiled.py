@@ -26,11 +26,16 @@ from uvms.control.hierarchy import (
     jbar_dot_from_factors,
     level_sigma_min,
     lower_block_inverses,
-    solve_lower_vec,
-    solve_upper_vec,
     whiten,
 )
-from uvms.control.linalg import matmul, solve_lower
+from uvms.control.linalg import (
+    matmul,
+    matvec,
+    matvec_transposed,
+    solve_lower,
+    solve_lower_vec,
+    solve_upper_vec,
+)
 from uvms.dynamics.kernels import (
     _twist_to_child,
     assemble_from_jacobians,
@@ -152,7 +157,7 @@ def _frame_pose_error(frames, ints, R_w, p_w, f, pose_des, out, o):
     Rf = frames[f, 0:9].reshape((3, 3))
     pf = frames[f, 9:12]
     Rc = matmul(R_w[b], Rf)
-    pc = p_w[b] + _mv(R_w[b], pf)
+    pc = p_w[b] + matvec(R_w[b], pf)
     Rd = pose_des[0:3, 0:3].copy()
     d = pc - pose_des[0:3, 3]
     for r in range(3):
@@ -160,31 +165,6 @@ def _frame_pose_error(frames, ints, R_w, p_w, f, pose_des, out, o):
     phi = rotation_log(matmul(Rd.T.copy(), Rc))
     for r in range(3):
         out[o + 3 + r] = phi[r]
-
-
-@jit
-def _mv(A, x):
-    """A x by loops (numba's @ calls BLAS, whose overhead exceeds a 14×14 product)."""
-    n, m = A.shape
-    out = np.empty(n)
-    for i in range(n):
-        s = 0.0
-        for k in range(m):
-            s += A[i, k] * x[k]
-        out[i] = s
-    return out
-
-
-@jit
-def _mtv(A, x):
-    """Aᵀ x by loops."""
-    n, m = A.shape
-    out = np.zeros(m)
-    for k in range(n):
-        xk = x[k]
-        for i in range(m):
-            out[i] += A[k, i] * xk
-    return out
 
 
 @jit
@@ -263,24 +243,24 @@ def controller_step_kernel(body, frames, ints, vc, q, zeta, kinds, args, joint_l
                         A_dot[i, j] += w * As[i, j]
     # compact torque law: τ = g + (C + D)ζ + J̄ᵀF
     xd_err = out[3 * nv:4 * nv]
-    xd_err[:] = _mv(A, zeta) - xd_des
+    xd_err[:] = matvec(A, zeta) - xd_des
     v_err = out[4 * nv:5 * nv]
     v_err[:] = apply_T(Lb, xd_err, offsets)  # ṽ = T ẋ̃
     # ζ^d = A⁻¹ẋ^d = L⁻ᵀ Bᵀ L_b⁻ᵀ L_b⁻¹ ẋ^d
-    zeta_des = solve_upper_vec(Lt, _mtv(B, solve_upper_vec(Lbt, solve_lower_vec(Lb, xd_des))))
-    acc = apply_T(Lb, xdd_des - _mv(A_dot, zeta_des), offsets) + _mv(Jbar_dot, zeta_des - zeta)
+    zeta_des = solve_upper_vec(Lt, matvec_transposed(B, solve_upper_vec(Lbt, solve_lower_vec(Lb, xd_des))))
+    acc = apply_T(Lb, xdd_des - matvec(A_dot, zeta_des), offsets) + matvec(Jbar_dot, zeta_des - zeta)
     F = out[nv:2 * nv]
-    F[:] = _mv(Lam, acc) - _mv(D_K, xd_err) - _mv(K, x_err)
+    F[:] = matvec(Lam, acc) - matvec(D_K, xd_err) - matvec(K, x_err)
     # (μ_ii + δ_ii) ṽ_i = Z_iᵀ(C + D)z_i − Λ_i (J̄̇ z_i)_i with Z = J̄⁻¹ = L⁻ᵀQᵀ blkdiag(L_ii)⁻¹ and z_i = Z_i ṽ_i
-    u = _mv(Ld_inv, v_err)
+    u = matvec(Ld_inv, v_err)
     for lvl in range(r):
         a, b = offsets[lvl], offsets[lvl + 1]
-        z = solve_upper_vec(Lt, _mv(Qt[:, a:b], u[a:b]))
-        y = _mtv(Qt[:, a:b], solve_lower_vec(L, _mv(CD, z)))  # Q_i L⁻¹ (C + D) z_i, then Z_iᵀ = L_ii⁻ᵀ Q_i L⁻¹
-        F[a:b] -= _mtv(Ld_inv[a:b, a:b], y)
-        F[a:b] += _mv(Lam[a:b, a:b], _mv(Jbar_dot[a:b], z))
+        z = solve_upper_vec(Lt, matvec(Qt[:, a:b], u[a:b]))
+        y = matvec_transposed(Qt[:, a:b], solve_lower_vec(L, matvec(CD, z)))  # Q_i L⁻¹ (C + D) z_i, then Z_iᵀ = L_ii⁻ᵀ Q_i L⁻¹
+        F[a:b] -= matvec_transposed(Ld_inv[a:b, a:b], y)
+        F[a:b] += matvec(Lam[a:b, a:b], matvec(Jbar_dot[a:b], z))
     # τ = g + (C + D)ζ + J̄ᵀF with J̄ᵀ = Aᵀ L_b⁻ᵀ blkdiag(L_ii)ᵀ
-    out[0:nv] = g + _mv(CD, zeta) + _mtv(A, solve_upper_vec(Lbt, _block_rows_transposed_times(Lb, F, offsets)))
+    out[0:nv] = g + matvec(CD, zeta) + matvec_transposed(A, solve_upper_vec(Lbt, _block_rows_transposed_times(Lb, F, offsets)))
 
 
 @jit

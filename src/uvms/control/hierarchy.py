@@ -26,6 +26,7 @@ from uvms.control.linalg import (
     matmul,
     smallest_singular_value_lower,
     solve_lower,
+    solve_lower_vec,
     solve_right_lower_transposed,
     solve_upper,
 )
@@ -58,30 +59,6 @@ def block_rows_times(Lb, X, offsets):
                 for c in range(m):
                     out[r, c] += lrk * X[k, c]
     return out
-
-
-@jit
-def solve_lower_vec(L, b):
-    n = b.shape[0]
-    x = np.empty(n)
-    for i in range(n):
-        s = b[i]
-        for k in range(i):
-            s -= L[i, k] * x[k]
-        x[i] = s / L[i, i]
-    return x
-
-
-@jit
-def solve_upper_vec(U, b):
-    n = b.shape[0]
-    x = np.empty(n)
-    for i in range(n - 1, -1, -1):
-        s = b[i]
-        for k in range(i + 1, n):
-            s -= U[i, k] * x[k]
-        x[i] = s / U[i, i]
-    return x
 
 
 @jit

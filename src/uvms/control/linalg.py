@@ -58,6 +58,57 @@ def matmul(A, B):
 
 
 @jit
+def matvec(A, x):
+    """A x by loops (numba's @ calls BLAS, whose overhead exceeds a 14 × 14 product)."""
+    n, m = A.shape
+    out = np.empty(n)
+    for i in range(n):
+        s = 0.0
+        for k in range(m):
+            s += A[i, k] * x[k]
+        out[i] = s
+    return out
+
+
+@jit
+def matvec_transposed(A, x):
+    """Aᵀ x by loops."""
+    n, m = A.shape
+    out = np.zeros(m)
+    for k in range(n):
+        xk = x[k]
+        for i in range(m):
+            out[i] += A[k, i] * xk
+    return out
+
+
+@jit
+def solve_lower_vec(L, b):
+    """x = L⁻¹ b for lower-triangular L."""
+    n = b.shape[0]
+    x = np.empty(n)
+    for i in range(n):
+        s = b[i]
+        for k in range(i):
+            s -= L[i, k] * x[k]
+        x[i] = s / L[i, i]
+    return x
+
+
+@jit
+def solve_upper_vec(U, b):
+    """x = U⁻¹ b for upper-triangular U."""
+    n = b.shape[0]
+    x = np.empty(n)
+    for i in range(n - 1, -1, -1):
+        s = b[i]
+        for k in range(i + 1, n):
+            s -= U[i, k] * x[k]
+        x[i] = s / U[i, i]
+    return x
+
+
+@jit
 def solve_lower(L, B):
     """X = L⁻¹ B for lower-triangular L (B: n × m); row-oriented so the inner loop runs along contiguous rows."""
     n, m = B.shape
