@@ -139,8 +139,9 @@ class HierarchicalComplianceController:
             if self._program is not None:
                 position = self._pose_des[i] if self._program[0][i] == FRAME else self._ref_buffer[0, a:b]
             self._ref_views.append((lv.name, position, self._ref_buffer[1, a:b], self._ref_buffer[2, a:b]))
-        vc = self.model.arrays[3]
-        self._exact = self.jbar_dot == "exact" and self._program is not None and not np.any(vc)
+        # the exact J̄̇ needs every task's J̇ as a matrix (the compiled forms) and J̇ along ζ itself (no current)
+        self._exact_possible = self._program is not None and not np.any(self.model.arrays[3])
+        self._exact = self.jbar_dot == "exact" and self._exact_possible
 
     def _compile(self):
         """The task encoding of :mod:`uvms.control.compiled`, or None if some task has no compiled form."""
@@ -242,7 +243,7 @@ class HierarchicalComplianceController:
         q = np.ascontiguousarray(q, dtype=float)
         zeta = np.ascontiguousarray(zeta, dtype=float)
         if (method or self.jbar_dot_method) == "exact":
-            if self._program is None or np.any(self.model.arrays[3]):
+            if not self._exact_possible:
                 raise ConfigError("jbar_dot", "the exact J̄̇ needs compiled tasks and a model without current",
                                   "'difference'")
             body, frames, ints, _ = self.model.arrays
