@@ -134,18 +134,28 @@ def rotation_log(R):
     """Rotation vector φ (rad) with exp(S(φ)) = R."""
     cos_angle = min(1.0, max(-1.0, 0.5 * (R[0, 0] + R[1, 1] + R[2, 2] - 1.0)))
     angle = math.acos(cos_angle)
-    w = np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])
-    if angle < 1e-8:
-        return 0.5 * w
+    w0, w1, w2 = R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]
+    phi = np.empty(3)
     if math.pi - angle < 1e-6:
-        # near π: axis from the symmetric part
-        B = 0.5 * (R + np.eye(3))
-        i = np.argmax(np.array([B[0, 0], B[1, 1], B[2, 2]]))
-        axis = B[:, i] / math.sqrt(max(B[i, i], 1e-300))
-        if axis @ w < 0.0:
-            axis = -axis
-        return angle * axis / np.linalg.norm(axis)
-    return angle / (2.0 * math.sin(angle)) * w
+        # near π: the axis from the column i of B = (R + I)/2 with the largest diagonal entry
+        i = 0
+        for j in range(1, 3):
+            if R[j, j] > R[i, i]:
+                i = j
+        scale = 1.0 / math.sqrt(max(0.5 * (R[i, i] + 1.0), 1e-300))
+        for r in range(3):
+            phi[r] = 0.5 * (R[r, i] + (1.0 if r == i else 0.0)) * scale
+        if phi[0] * w0 + phi[1] * w1 + phi[2] * w2 < 0.0:
+            scale = -1.0
+        else:
+            scale = 1.0
+        scale *= angle / math.sqrt(phi[0] * phi[0] + phi[1] * phi[1] + phi[2] * phi[2])
+    else:
+        scale = 0.5 if angle < 1e-8 else angle / (2.0 * math.sin(angle))
+        phi[0], phi[1], phi[2] = w0, w1, w2
+    for r in range(3):
+        phi[r] *= scale
+    return phi
 
 
 def rpy_to_quat(roll: float, pitch: float, yaw: float) -> np.ndarray:

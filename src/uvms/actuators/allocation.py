@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from uvms.actuators.thrusters import actuator_limits, actuator_matrix_kernel, thruster_wrenches
+from uvms.control.linalg import cholesky_lower, cholesky_solve, matvec, matvec_transposed
 from uvms.errors import ConfigError
 from uvms.model.vehicle import VehicleModel
 from uvms.spatial import jit
@@ -14,14 +16,22 @@ from uvms.spatial import jit
 
 @jit
 def allocate_kernel(B, tau, w_inv, limits, scale):
-    """u_req = W⁻¹Bᵀ(BW⁻¹Bᵀ)⁻¹τ, then the limits (clip, or one common scale when ``scale``).
-    Returns (u_req, u, B u, saturated, residual)."""
-    BW = B * w_inv
-    u_req = BW.T @ np.linalg.solve(BW @ B.T, tau)
-    n = u_req.shape[0]
+    """u_req = W⁻¹Bᵀ(BW⁻¹Bᵀ)⁻¹τ (by the Cholesky factor of BW⁻¹Bᵀ), then the limits (clip, or one common scale
+    when ``scale``). Returns (u_req, u, B u, saturated, residual)."""
+    nv, n = B.shape
+    G = np.empty((nv, nv))  # B W⁻¹ Bᵀ
+    for i in range(nv):
+        for j in range(i + 1):
+            s = 0.0
+            for k in range(n):
+                s += B[i, k] * w_inv[k] * B[j, k]
+            G[i, j] = s
+            G[j, i] = s
+    u_req = matvec_transposed(B, cholesky_solve(cholesky_lower(G), tau))
     saturated = np.zeros(n, dtype=np.bool_)
     worst = 0.0
     for k in range(n):
+        u_req[k] *= w_inv[k]
         ratio = abs(u_req[k]) / limits[k]
         saturated[k] = ratio > 1.0
         worst = max(worst, ratio)
@@ -32,10 +42,14 @@ def allocate_kernel(B, tau, w_inv, limits, scale):
                 u[k] = u_req[k] / worst
             else:
                 u[k] = min(limits[k], max(-limits[k], u_req[k]))
-    applied = B @ u
-    res = B @ u_req - tau
-    residual = np.sqrt(np.sum(res * res)) / max(np.sqrt(np.sum(tau * tau)), 1.0)
-    return u_req, u, applied, saturated, residual
+    applied = matvec(B, u)
+    achieved = matvec(B, u_req)
+    res2 = 0.0
+    tau2 = 0.0
+    for i in range(nv):
+        res2 += (achieved[i] - tau[i]) ** 2
+        tau2 += tau[i] * tau[i]
+    return u_req, u, applied, saturated, math.sqrt(res2) / max(math.sqrt(tau2), 1.0)
 
 
 @dataclass(frozen=True)

@@ -29,7 +29,6 @@ from uvms.control.hierarchy import (
     whiten,
 )
 from uvms.control.linalg import (
-    matmul,
     matvec,
     matvec_transposed,
     solve_lower,
@@ -37,6 +36,7 @@ from uvms.control.linalg import (
     solve_upper_vec,
 )
 from uvms.dynamics.kernels import (
+    _frame_offset,
     _twist_to_child,
     assemble_from_jacobians,
     body_jacobians,
@@ -52,14 +52,13 @@ FRAME, JOINTS, SPHERE = 0, 1, 2
 
 
 @jit
-def stack_task_jacobians(frames, ints, J, Jd, R_base, p_base, zeta, kinds, args, joint_list, task_floats, offsets,
-                         with_derivative):
-    """A = [J_1; …; J_r] and, if asked, Ȧ along ζ, from the body Jacobians J and J̇ (n_bodies, nv, 6) of one
-    configuration (J̇ along the same ζ). Without the derivative, Ȧ is empty."""
+def stack_task_jacobians(frames, ints, J, Jd, R_base, p_base, zeta, kinds, args, joint_list, task_floats, offsets):
+    """A = [J_1; …; J_r] and Ȧ along ζ, from the body Jacobians J and J̇ (n_bodies, nv, 6) of one configuration
+    (J̇ along the same ζ)."""
     nv = J.shape[1]
     nb = ints[0]
     A = np.zeros((nv, nv))
-    A_dot = np.zeros((nv, nv) if with_derivative else (0, 0))
+    A_dot = np.zeros((nv, nv))
     col = np.empty(6)
     for lvl in range(kinds.shape[0]):
         row0 = offsets[lvl]
@@ -67,16 +66,14 @@ def stack_task_jacobians(frames, ints, J, Jd, R_base, p_base, zeta, kinds, args,
         if kind == FRAME:  # a frame fixed on body b: the same adjoint maps J_b and J̇_b
             f = args[lvl]
             b = ints[2 + nb + f]
-            Rf = frames[f, 0:9].reshape((3, 3))
-            pf = frames[f, 9:12]
+            Rf, pf = _frame_offset(frames, f)
             for c in range(6 + b):
                 _twist_to_child(Rf, pf, J[b, c], col)
                 for r in range(6):
                     A[row0 + r, c] = col[r]
-                if with_derivative:
-                    _twist_to_child(Rf, pf, Jd[b, c], col)
-                    for r in range(6):
-                        A_dot[row0 + r, c] = col[r]
+                _twist_to_child(Rf, pf, Jd[b, c], col)
+                for r in range(6):
+                    A_dot[row0 + r, c] = col[r]
         elif kind == JOINTS:  # constant rows: J̇ = 0
             for r in range(offsets[lvl + 1] - row0):
                 A[row0 + r, 6 + joint_list[args[lvl] + r]] = 1.0
@@ -90,18 +87,17 @@ def stack_task_jacobians(frames, ints, J, Jd, R_base, p_base, zeta, kinds, args,
             for c in range(3):
                 u[c] = (d[0] * R_base[0, c] + d[1] * R_base[1, c] + d[2] * R_base[2, c]) / sigma
                 A[row0, c] = -u[c]
-            if with_derivative:
-                pd = np.empty(3)  # ṗ_b = R_b v
+            pd = np.empty(3)  # ṗ_b = R_b v
+            for k in range(3):
+                pd[k] = R_base[k, 0] * zeta[0] + R_base[k, 1] * zeta[1] + R_base[k, 2] * zeta[2]
+            npd = (d[0] * pd[0] + d[1] * pd[1] + d[2] * pd[2]) / sigma
+            w0, w1, w2 = zeta[3], zeta[4], zeta[5]
+            cross = (w1 * u[2] - w2 * u[1], w2 * u[0] - w0 * u[2], w0 * u[1] - w1 * u[0])
+            for c in range(3):
+                s = 0.0
                 for k in range(3):
-                    pd[k] = R_base[k, 0] * zeta[0] + R_base[k, 1] * zeta[1] + R_base[k, 2] * zeta[2]
-                npd = (d[0] * pd[0] + d[1] * pd[1] + d[2] * pd[2]) / sigma
-                w0, w1, w2 = zeta[3], zeta[4], zeta[5]
-                cross = (w1 * u[2] - w2 * u[1], w2 * u[0] - w0 * u[2], w0 * u[1] - w1 * u[0])
-                for c in range(3):
-                    s = 0.0
-                    for k in range(3):
-                        s += (pd[k] - d[k] / sigma * npd) * R_base[k, c]
-                    A_dot[row0, c] = s / sigma + cross[c]
+                    s += (pd[k] - d[k] / sigma * npd) * R_base[k, c]
+                A_dot[row0, c] = s / sigma + cross[c]
     return A, A_dot
 
 
@@ -112,14 +108,14 @@ def _task_jacobians_at(body, frames, ints, q, kinds, args, joint_list, task_floa
     zeta = np.zeros(q.shape[0] - 1)
     J, Jd = body_jacobians(body, ints, R_rel, zeta, False)
     return stack_task_jacobians(frames, ints, J, Jd, R_w[0], p_w[0], zeta, kinds, args, joint_list, task_floats,
-                                offsets, False)[0]
+                                offsets)[0]
 
 
 @jit
-def model_and_tasks(body, frames, ints, vc, q, zeta, kinds, args, joint_list, task_floats, offsets, exact):
-    """One kinematic pass at (q, ζ): M, C(+D), D, g (§6.2), A and, with ``exact``, Ȧ (§6.1), plus the world
-    poses. With ``exact`` the second matrix is C and the third D (Ṁ = C + Cᵀ); otherwise C + D and an empty D.
-    ``exact`` needs J̇ along ζ itself, so it is only for a controller model without current (callers check)."""
+def model_and_tasks(body, frames, ints, vc, q, zeta, kinds, args, joint_list, task_floats, offsets):
+    """One kinematic pass at (q, ζ): M, C, D, g (§6.2; the hydrodynamic terms at the fluid-relative ζ_r), A and
+    Ȧ (§6.1), plus the world poses. Ȧ is along ζ_r: it is the exact derivative only for a model without current
+    (callers check)."""
     nb = ints[0]
     R_w = np.empty((nb, 3, 3))
     p_w = np.empty((nb, 3))
@@ -129,9 +125,9 @@ def model_and_tasks(body, frames, ints, vc, q, zeta, kinds, args, joint_list, ta
     nu = np.empty((nb, 6))
     body_velocities_into(body, ints, R_rel, zr, nu)
     J, Jd = body_jacobians(body, ints, R_rel, zr, True)
-    M, C, D, g = assemble_from_jacobians(body, ints, R_w, nu, J, Jd, exact)
+    M, C, D, g = assemble_from_jacobians(body, ints, R_w, nu, J, Jd)
     A, A_dot = stack_task_jacobians(frames, ints, J, Jd, R_w[0], p_w[0], zeta, kinds, args, joint_list,
-                                    task_floats, offsets, exact)
+                                    task_floats, offsets)
     return M, C, D, g, A, A_dot, R_w, p_w
 
 
@@ -146,7 +142,7 @@ def exact_derivatives_kernel(body, frames, ints, q, zeta, kinds, args, joint_lis
     """(J̄̇, Ȧ) exactly (:func:`~uvms.control.hierarchy.jbar_dot_from_factors`) for the controller model
     without current."""
     M, C, _, _, A, A_dot, _, _ = model_and_tasks(body, frames, ints, np.zeros(3), q, zeta, kinds, args,
-                                                 joint_list, task_floats, offsets, True)
+                                                 joint_list, task_floats, offsets)
     return extended_jacobian_derivative_kernel(M, A, C + C.T, A_dot, offsets), A_dot
 
 
@@ -154,15 +150,19 @@ def exact_derivatives_kernel(body, frames, ints, q, zeta, kinds, args, joint_lis
 def _frame_pose_error(frames, ints, R_w, p_w, f, pose_des, out, o):
     """out[o:o+6] = [R_cᵀ(p_c − p_d); log(R_dᵀ R_c)]: the body-frame pose error of frame f (CameraTask.error)."""
     b = ints[2 + ints[0] + f]
-    Rf = frames[f, 0:9].reshape((3, 3))
-    pf = frames[f, 9:12]
-    Rc = matmul(R_w[b], Rf)
-    pc = p_w[b] + matvec(R_w[b], pf)
-    Rd = pose_des[0:3, 0:3].copy()
-    d = pc - pose_des[0:3, 3]
+    Rb, pb = R_w[b], p_w[b]
+    Rc = np.empty((3, 3))  # R_c = R_b R_f, p_c = p_b + R_b p_f
+    d = np.empty(3)  # p_c − p_d
+    for r in range(3):
+        for c in range(3):
+            Rc[r, c] = Rb[r, 0] * frames[f, c] + Rb[r, 1] * frames[f, 3 + c] + Rb[r, 2] * frames[f, 6 + c]
+        d[r] = pb[r] + Rb[r, 0] * frames[f, 9] + Rb[r, 1] * frames[f, 10] + Rb[r, 2] * frames[f, 11] - pose_des[r, 3]
+    E = np.empty((3, 3))  # R_dᵀ R_c
     for r in range(3):
         out[o + r] = Rc[0, r] * d[0] + Rc[1, r] * d[1] + Rc[2, r] * d[2]
-    phi = rotation_log(matmul(Rd.T.copy(), Rc))
+        for c in range(3):
+            E[r, c] = pose_des[0, r] * Rc[0, c] + pose_des[1, r] * Rc[1, c] + pose_des[2, r] * Rc[2, c]
+    phi = rotation_log(E)
     for r in range(3):
         out[o + 3 + r] = phi[r]
 
@@ -198,8 +198,8 @@ def controller_step_kernel(body, frames, ints, vc, q, zeta, kinds, args, joint_l
             x_err[o] = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2) - x_des[o]
     # model terms and task Jacobians at q (one kinematic pass)
     M, C, D, g, A, A_dot, R_w, p_w = model_and_tasks(body, frames, ints, vc, q, zeta, kinds, args, joint_list,
-                                                     task_floats, offsets, exact)
-    CD = C + D if exact else C
+                                                     task_floats, offsets)
+    CD = C + D
     for lvl in range(r):
         if has_position[lvl] != 0 and kinds[lvl] == FRAME:
             _frame_pose_error(frames, ints, R_w, p_w, args[lvl], pose_des[lvl], x_err, offsets[lvl])
@@ -255,10 +255,11 @@ def controller_step_kernel(body, frames, ints, vc, q, zeta, kinds, args, joint_l
     u = matvec(Ld_inv, v_err)
     for lvl in range(r):
         a, b = offsets[lvl], offsets[lvl + 1]
-        z = solve_upper_vec(Lt, matvec(Qt[:, a:b], u[a:b]))
-        y = matvec_transposed(Qt[:, a:b], solve_lower_vec(L, matvec(CD, z)))  # Q_i L⁻¹ (C + D) z_i, then Z_iᵀ = L_ii⁻ᵀ Q_i L⁻¹
-        F[a:b] -= matvec_transposed(Ld_inv[a:b, a:b], y)
-        F[a:b] += matvec(Lam[a:b, a:b], matvec(Jbar_dot[a:b], z))
+        Qt_i = Qt[:, a:b].copy()  # contiguous blocks: one compiled layout for the small products
+        z = solve_upper_vec(Lt, matvec(Qt_i, u[a:b]))
+        y = matvec_transposed(Qt_i, solve_lower_vec(L, matvec(CD, z)))  # Q_i L⁻¹ (C + D) z_i, then Z_iᵀ = L_ii⁻ᵀ Q_i L⁻¹
+        F[a:b] -= matvec_transposed(Ld_inv[a:b, a:b].copy(), y)
+        F[a:b] += matvec(Lam[a:b, a:b].copy(), matvec(Jbar_dot[a:b], z))
     # τ = g + (C + D)ζ + J̄ᵀF with J̄ᵀ = Aᵀ L_b⁻ᵀ blkdiag(L_ii)ᵀ
     out[0:nv] = g + matvec(CD, zeta) + matvec_transposed(A, solve_upper_vec(Lbt, _block_rows_transposed_times(Lb, F, offsets)))
 

@@ -193,6 +193,18 @@ def lq_lower_inplace(R):
 
 
 @jit
+def cholesky_solve(L, b):
+    """x = (L Lᵀ)⁻¹ b for the Cholesky factor L of a symmetric positive-definite matrix."""
+    n = b.shape[0]
+    inv_diag = np.empty(n)
+    for i in range(n):
+        inv_diag[i] = 1.0 / L[i, i]
+    x = np.empty(n)
+    _apply_gram_inverse(L, inv_diag, b, x)
+    return x
+
+
+@jit
 def _apply_gram_inverse(L, inv_diag, x, y):
     """y = (L Lᵀ)⁻¹ x for lower-triangular L (``inv_diag`` = 1/diag(L)): two triangular solves."""
     m = x.shape[0]

@@ -98,14 +98,14 @@ def frame_jacobian(model: VehicleModel, q, frame: str) -> np.ndarray:
     """6 × nv body Jacobian of a frame: its twist in its own coordinates (linear first), ν_frame = J ζ."""
     body, frames, ints, _ = model.arrays
     return K.frame_jacobian_and_derivative_kernel(body, frames, ints, _vec(q, model.nq, "q"), np.zeros(model.nv),
-                                                  model.frame_index(frame), False)[0]
+                                                  model.frame_index(frame))[0]
 
 
 def frame_jacobian_derivative(model: VehicleModel, q, zeta, frame: str) -> tuple[np.ndarray, np.ndarray]:
     """(J, J̇ζ) of a frame's body Jacobian: the frame acceleration is ν̇_frame = J ζ̇ + J̇ζ (analytic)."""
     body, frames, ints, _ = model.arrays
     return K.frame_jacobian_and_derivative_kernel(body, frames, ints, _vec(q, model.nq, "q"),
-                                                  _vec(zeta, model.nv, "zeta"), model.frame_index(frame), True)
+                                                  _vec(zeta, model.nv, "zeta"), model.frame_index(frame))
 
 
 def body_velocities(model: VehicleModel, q, zeta) -> np.ndarray:

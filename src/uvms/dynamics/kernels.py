@@ -341,7 +341,8 @@ def body_jacobians(body, ints, R_rel, zeta, with_derivative):
 
 @jit
 def _frame_offset(frames, f):
-    return frames[f, 0:9].reshape((3, 3)), frames[f, 9:12]
+    """(R, p) of frame f's mount on its body (R a writable copy: one compiled signature for every caller)."""
+    return frames[f, 0:9].reshape((3, 3)).copy(), frames[f, 9:12]
 
 
 @jit
@@ -372,13 +373,13 @@ def body_velocities_kernel(body, ints, q, zeta):
 
 
 @jit
-def frame_jacobian_and_derivative_kernel(body, frames, ints, q, zeta, f, with_derivative):
+def frame_jacobian_and_derivative_kernel(body, frames, ints, q, zeta, f):
     """(J_f, J̇_f ζ) of frame f: J_f = Ad_{T_bf⁻¹} J_b and J̇_f = Ad_{T_bf⁻¹} J̇_b (the mount is fixed on body b)."""
     nb = ints[0]
     nv = zeta.shape[0]
     R_rel = np.empty((nb, 3, 3))
     relative_rotations_into(body, ints, q, R_rel)
-    J, Jd = body_jacobians(body, ints, R_rel, zeta, with_derivative)
+    J, Jd = body_jacobians(body, ints, R_rel, zeta, True)
     b = ints[2 + nb + f]
     Rf, pf = _frame_offset(frames, f)
     Jf = np.zeros((6, nv))
@@ -388,10 +389,9 @@ def frame_jacobian_and_derivative_kernel(body, frames, ints, q, zeta, f, with_de
         _twist_to_child(Rf, pf, J[b, c], col)
         for r in range(6):
             Jf[r, c] = col[r]
-        if with_derivative:
-            _twist_to_child(Rf, pf, Jd[b, c], col)
-            for r in range(6):
-                Jdz[r] += col[r] * zeta[c]
+        _twist_to_child(Rf, pf, Jd[b, c], col)
+        for r in range(6):
+            Jdz[r] += col[r] * zeta[c]
     return Jf, Jdz
 
 
@@ -602,31 +602,19 @@ def aba(body, ints, q, zeta, tau):
 
 
 @jit
-def _assemble_terms(body, ints, q, zeta, split_damping):
-    """M, C (+ D), D and g from the body Jacobians (see :func:`dynamics_terms`). With ``split_damping`` False the
-    second matrix is C + D and the third is empty: what the controller needs, a third cheaper."""
-    R_w, p_w, R_rel = forward_kinematics(body, ints, q)
-    nu = np.empty((ints[0], 6))
-    body_velocities_into(body, ints, R_rel, zeta, nu)
-    J, Jd = body_jacobians(body, ints, R_rel, zeta, True)
-    return assemble_from_jacobians(body, ints, R_w, nu, J, Jd, split_damping)
-
-
-@jit
-def assemble_from_jacobians(body, ints, R_w, nu, J, Jd, split_damping):
-    """:func:`_assemble_terms` from one kinematic pass already done: world rotations R_w, body twists ν and the
+def assemble_from_jacobians(body, ints, R_w, nu, J, Jd):
+    """:func:`dynamics_terms` from one kinematic pass already done: world rotations R_w, body twists ν and the
     body Jacobians J, J̇ (along the same ζ), so callers that need them too compute them once."""
     nb = ints[0]
     nv = J.shape[1]
     M = np.zeros((nv, nv))
     C = np.zeros((nv, nv))
-    D = np.zeros((nv, nv) if split_damping else (0, 0))
+    D = np.zeros((nv, nv))
     g = np.zeros(nv)
     P = np.empty((nv, 6))
     Q = np.empty((nv, 6))
     R = np.empty((nv, 6))
     Ci = np.zeros((6, 6))
-    CDi = np.empty((6, 6))
     Di = np.empty((6, 6))
     Mi = np.empty((6, 6))
     Mnu = np.empty(6)
@@ -643,9 +631,6 @@ def assemble_from_jacobians(body, ints, R_w, nu, J, Jd, split_damping):
         Ci[3, 1], Ci[3, 2], Ci[4, 0], Ci[4, 2], Ci[5, 0], Ci[5, 1] = p2, -p1, -p2, p0, p1, -p0
         Ci[3, 4], Ci[3, 5], Ci[4, 3], Ci[4, 5], Ci[5, 3], Ci[5, 4] = h2, -h1, -h2, h0, h1, -h0
         link_damping_matrix(body, i, ints[1], nu[i], Di)
-        for r in range(6):  # the matrix multiplying J in the second product: C_i, or C_i + D_i
-            for k in range(6):
-                CDi[r, k] = Ci[r, k] if split_damping else Ci[r, k] + Di[r, k]
         for c in range(ncol):
             for r in range(6):
                 sp = 0.0
@@ -654,7 +639,7 @@ def assemble_from_jacobians(body, ints, R_w, nu, J, Jd, split_damping):
                 for k in range(6):
                     jk = J[i, c, k]
                     sp += Mi[r, k] * jk
-                    sq += Mi[r, k] * Jd[i, c, k] + CDi[r, k] * jk
+                    sq += Mi[r, k] * Jd[i, c, k] + Ci[r, k] * jk
                     sr += Di[r, k] * jk
                 P[c, r] = sp
                 Q[c, r] = sq
@@ -670,12 +655,11 @@ def assemble_from_jacobians(body, ints, R_w, nu, J, Jd, split_damping):
                 for k in range(6):
                     sm += J[i, a, k] * P[c, k]
                 M[a, c] += sm
-            if split_damping:
-                for c in range(a, ncol):
-                    sd = 0.0
-                    for k in range(6):
-                        sd += J[i, a, k] * R[c, k]
-                    D[a, c] += sd
+            for c in range(a, ncol):
+                sd = 0.0
+                for k in range(6):
+                    sd += J[i, a, k] * R[c, k]
+                D[a, c] += sd
         restoring_wrench(body, i, R_w[i], w)
         for a in range(ncol):
             s = 0.0
@@ -685,8 +669,7 @@ def assemble_from_jacobians(body, ints, R_w, nu, J, Jd, split_damping):
     for a in range(nv):
         for c in range(a):
             M[a, c] = M[c, a]
-            if split_damping:
-                D[a, c] = D[c, a]
+            D[a, c] = D[c, a]
     return M, C, D, g
 
 
@@ -698,14 +681,11 @@ def dynamics_terms(body, ints, q, zeta):
     (Fossen's m2c, (p; h) = M_i ν), which is skew-symmetric, so Ṁ − 2C is skew;  D = Σ J_iᵀ D_i(ν_i) J_i
     (symmetric); g = −Σ J_iᵀ w_restoring,i.
     """
-    return _assemble_terms(body, ints, q, zeta, True)
-
-
-@jit
-def mass_and_bias_matrices(body, ints, q, zeta):
-    """(M, C + D, g): what the controller needs."""
-    M, CD, _, g = _assemble_terms(body, ints, q, zeta, False)
-    return M, CD, g
+    R_w, p_w, R_rel = forward_kinematics(body, ints, q)
+    nu = np.empty((ints[0], 6))
+    body_velocities_into(body, ints, R_rel, zeta, nu)
+    J, Jd = body_jacobians(body, ints, R_rel, zeta, True)
+    return assemble_from_jacobians(body, ints, R_w, nu, J, Jd)
 
 
 # --------------------------------------------------------------------------------------------------------------

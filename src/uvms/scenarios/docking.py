@@ -367,7 +367,7 @@ class DockingSimulation:
         sig = dict(zip(out.control.level_names, out.control.sigma_min))
         row = np.empty(len(self.trajectory.columns))
         fastpath.fill_log_row(row, t, q, zeta, np.ascontiguousarray(T_wc[:3, :3]), T_wc[:3, 3].copy(),
-                              s.T_world_camera_docked, np.ascontiguousarray(p, dtype=float), s.p_star,
+                              s.T_world_camera_docked, np.array(p, dtype=float), s.p_star,
                               np.ascontiguousarray(nu_c, dtype=float), obstacle, float(active), float(excluded),
                               float(out.blend), np.ascontiguousarray(u, dtype=float), float(saturated),
                               float(sig.get("camera", math.nan)), float(sig.get("joints", math.nan)))

@@ -84,14 +84,16 @@ def _fill_interaction_for_mode(code, p, Z, p_star, Z_star, out):
 
 
 def _as_features(features: np.ndarray) -> np.ndarray:
-    p = np.ascontiguousarray(features, dtype=float).reshape(-1)
+    """A writable contiguous copy (2N,): read-only arrays would compile the kernels a second time."""
+    p = np.array(features, dtype=float).reshape(-1)
     if p.shape[0] % 2:
         raise ValueError(f"features must have shape (2N,) or (N, 2), got {np.shape(features)}")
     return p
 
 
 def _as_depths(depths_m: np.ndarray, n: int) -> np.ndarray:
-    Z = np.ascontiguousarray(depths_m, dtype=float).reshape(-1)
+    """A writable contiguous copy (n,), as :func:`_as_features`."""
+    Z = np.array(depths_m, dtype=float).reshape(-1)
     if Z.shape[0] != n:
         raise ValueError(f"expected {n} depths (one per point), got {Z.shape[0]}")
     return Z
