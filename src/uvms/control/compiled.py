@@ -199,7 +199,12 @@ def controller_step_kernel(body, frames, ints, vc, q, zeta, kinds, args, joint_l
     # model terms and task Jacobians at q (one kinematic pass)
     M, C, D, g, A, A_dot, R_w, p_w = model_and_tasks(body, frames, ints, vc, q, zeta, kinds, args, joint_list,
                                                      task_floats, offsets)
-    CD = C + D
+    CD = np.empty((nv, nv))  # C + D, and Ṁ = C + Cᵀ
+    M_dot = np.empty((nv, nv))
+    for i in range(nv):
+        for j in range(nv):
+            CD[i, j] = C[i, j] + D[i, j]
+            M_dot[i, j] = C[i, j] + C[j, i]
     for lvl in range(r):
         if has_position[lvl] != 0 and kinds[lvl] == FRAME:
             _frame_pose_error(frames, ints, R_w, p_w, args[lvl], pose_des[lvl], x_err, offsets[lvl])
@@ -217,7 +222,7 @@ def controller_step_kernel(body, frames, ints, vc, q, zeta, kinds, args, joint_l
             out[5 * nv + r] = lvl
     # J̄̇ and Ȧ: exact, or §4a along q ⊕ ±hζ
     if exact:
-        Jbar_dot = jbar_dot_from_factors(L, B, Lb, Qt, Y, C + C.T, A_dot, offsets)
+        Jbar_dot = jbar_dot_from_factors(L, B, Lb, Qt, Y, M_dot, A_dot, offsets)
     else:
         Jbar_dot = np.zeros((nv, nv))
         A_dot = np.zeros((nv, nv))
@@ -241,16 +246,30 @@ def controller_step_kernel(body, frames, ints, vc, q, zeta, kinds, args, joint_l
                     for j in range(nv):
                         Jbar_dot[i, j] += w * Js[i, j]
                         A_dot[i, j] += w * As[i, j]
-    # compact torque law: τ = g + (C + D)ζ + J̄ᵀF
+    # compact torque law: τ = g + (C + D)ζ + J̄ᵀF (loops, no array expressions: they compile slowly)
     xd_err = out[3 * nv:4 * nv]
-    xd_err[:] = matvec(A, zeta) - xd_des
+    Az = matvec(A, zeta)
+    for i in range(nv):
+        xd_err[i] = Az[i] - xd_des[i]
     v_err = out[4 * nv:5 * nv]
-    v_err[:] = apply_T(Lb, xd_err, offsets)  # ṽ = T ẋ̃
+    T_xd = apply_T(Lb, xd_err, offsets)  # ṽ = T ẋ̃
     # ζ^d = A⁻¹ẋ^d = L⁻ᵀ Bᵀ L_b⁻ᵀ L_b⁻¹ ẋ^d
     zeta_des = solve_upper_vec(Lt, matvec_transposed(B, solve_upper_vec(Lbt, solve_lower_vec(Lb, xd_des))))
-    acc = apply_T(Lb, xdd_des - matvec(A_dot, zeta_des), offsets) + matvec(Jbar_dot, zeta_des - zeta)
+    Ad_zd = matvec(A_dot, zeta_des)
+    rhs = np.empty(nv)  # ẍ^d − Ȧζ^d, then ζ^d − ζ
+    for i in range(nv):
+        v_err[i] = T_xd[i]
+        rhs[i] = xdd_des[i] - Ad_zd[i]
+    acc = apply_T(Lb, rhs, offsets)
+    for i in range(nv):
+        rhs[i] = zeta_des[i] - zeta[i]
+    Jd_dz = matvec(Jbar_dot, rhs)
+    for i in range(nv):
+        acc[i] += Jd_dz[i]
     F = out[nv:2 * nv]
-    F[:] = matvec(Lam, acc) - matvec(D_K, xd_err) - matvec(K, x_err)
+    Lam_acc, DK_xd, K_x = matvec(Lam, acc), matvec(D_K, xd_err), matvec(K, x_err)
+    for i in range(nv):
+        F[i] = Lam_acc[i] - DK_xd[i] - K_x[i]
     # (μ_ii + δ_ii) ṽ_i = Z_iᵀ(C + D)z_i − Λ_i (J̄̇ z_i)_i with Z = J̄⁻¹ = L⁻ᵀQᵀ blkdiag(L_ii)⁻¹ and z_i = Z_i ṽ_i
     u = matvec(Ld_inv, v_err)
     for lvl in range(r):
@@ -258,10 +277,15 @@ def controller_step_kernel(body, frames, ints, vc, q, zeta, kinds, args, joint_l
         Qt_i = Qt[:, a:b].copy()  # contiguous blocks: one compiled layout for the small products
         z = solve_upper_vec(Lt, matvec(Qt_i, u[a:b]))
         y = matvec_transposed(Qt_i, solve_lower_vec(L, matvec(CD, z)))  # Q_i L⁻¹ (C + D) z_i, then Z_iᵀ = L_ii⁻ᵀ Q_i L⁻¹
-        F[a:b] -= matvec_transposed(Ld_inv[a:b, a:b].copy(), y)
-        F[a:b] += matvec(Lam[a:b, a:b].copy(), matvec(Jbar_dot[a:b], z))
+        damping = matvec_transposed(Ld_inv[a:b, a:b].copy(), y)
+        inertial = matvec(Lam[a:b, a:b].copy(), matvec(Jbar_dot[a:b], z))
+        for i in range(b - a):
+            F[a + i] = F[a + i] - damping[i] + inertial[i]
     # τ = g + (C + D)ζ + J̄ᵀF with J̄ᵀ = Aᵀ L_b⁻ᵀ blkdiag(L_ii)ᵀ
-    out[0:nv] = g + matvec(CD, zeta) + matvec_transposed(A, solve_upper_vec(Lbt, _block_rows_transposed_times(Lb, F, offsets)))
+    CD_z = matvec(CD, zeta)
+    Jt_F = matvec_transposed(A, solve_upper_vec(Lbt, _block_rows_transposed_times(Lb, F, offsets)))
+    for i in range(nv):
+        out[i] = g[i] + CD_z[i] + Jt_F[i]
 
 
 @jit

@@ -351,8 +351,13 @@ def frame_pose_kernel(body, frames, ints, q, f):
     R_w, p_w, _ = forward_kinematics(body, ints, q)
     b = ints[2 + ints[0] + f]
     Rf, pf = _frame_offset(frames, f)
-    R = R_w[b] @ Rf
-    p = p_w[b] + R_w[b] @ pf
+    Rb = R_w[b]
+    R = np.empty((3, 3))
+    p = np.empty(3)
+    for r in range(3):
+        for c in range(3):
+            R[r, c] = Rb[r, 0] * Rf[0, c] + Rb[r, 1] * Rf[1, c] + Rb[r, 2] * Rf[2, c]
+        p[r] = p_w[b, r] + Rb[r, 0] * pf[0] + Rb[r, 1] * pf[1] + Rb[r, 2] * pf[2]
     return R, p
 
 

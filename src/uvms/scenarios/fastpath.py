@@ -24,7 +24,7 @@ from uvms.actuators.allocation import allocate_kernel, lag_step
 from uvms.actuators.thrusters import actuator_matrix_kernel
 from uvms.control.activation import may_be_inactive
 from uvms.control.compiled import controller_step_kernel
-from uvms.control.linalg import dot, matmul
+from uvms.control.linalg import dot, matvec
 from uvms.control.tasks.distance import sphere_distance_kinematics
 from uvms.dynamics.kernels import forward_dynamics_kernel, frame_pose_kernel
 from uvms.sim.integrator import rk4_rollout_path_kernel
@@ -40,36 +40,46 @@ def fill_log_row(row, t, q, zeta, R_wc, p_wc, T_docked, p, p_star, nu_c, obstacl
                  saturated, sigma_camera, sigma_joints):
     """One row of ``trajectory.csv`` in the order of :func:`~uvms.scenarios.docking.trajectory_columns` (both
     loops log through it)."""
-    nq, nv, m = q.shape[0], zeta.shape[0], p.shape[0]
+    nq, nv, m, nu = q.shape[0], zeta.shape[0], p.shape[0], u.shape[0]
     row[0] = t
-    row[1:4] = q[0:3]
-    row[4:7] = rotation_to_rpy(quat_to_rotation(q[3:7]))
-    row[7:4 + nq] = q[3:]  # quaternion, then the joint angles
+    rpy = rotation_to_rpy(quat_to_rotation(q[3:7]))
+    for j in range(3):
+        row[1 + j] = q[j]
+        row[4 + j] = rpy[j]
+    for j in range(3, nq):  # quaternion, then the joint angles
+        row[4 + j] = q[j]
     k = 4 + nq
-    row[k:k + nv] = zeta
+    for j in range(nv):
+        row[k + j] = zeta[j]
     k += nv
-    row[k:k + 3] = p_wc
     d = 0.0
-    for i in range(3):
-        d += (p_wc[i] - T_docked[i, 3]) ** 2
+    for j in range(3):
+        row[k + j] = p_wc[j]
+        d += (p_wc[j] - T_docked[j, 3]) ** 2
     row[k + 3] = math.sqrt(d)  # camera position error [m]
-    phi = rotation_log(matmul(T_docked[:3, :3].T.copy(), R_wc))
+    E = np.empty((3, 3))  # R_dockedᵀ R_wc
+    for r in range(3):
+        for c in range(3):
+            E[r, c] = T_docked[0, r] * R_wc[0, c] + T_docked[1, r] * R_wc[1, c] + T_docked[2, r] * R_wc[2, c]
+    phi = rotation_log(E)
     row[k + 4] = math.degrees(math.sqrt(phi[0] ** 2 + phi[1] ** 2 + phi[2] ** 2))  # attitude error [deg]
     e = 0.0
-    for i in range(m):
-        e += (p[i] - p_star[i]) ** 2
+    for j in range(m):
+        e += (p[j] - p_star[j]) ** 2
+        row[k + 6 + j] = p[j]
     row[k + 5] = math.sqrt(e)  # feature error norm
-    k += 6
-    row[k:k + m] = p
-    k += m
-    row[k:k + 6] = nu_c
-    row[k + 6:k + 9] = obstacle
+    k += 6 + m
+    for j in range(6):
+        row[k + j] = nu_c[j]
+    for j in range(3):
+        row[k + 6 + j] = obstacle[j]
     row[k + 9] = active
     row[k + 10] = excluded
     row[k + 11] = blend
     k += 12
-    row[k:k + u.shape[0]] = u
-    k += u.shape[0]
+    for j in range(nu):
+        row[k + j] = u[j]
+    k += nu
     row[k] = saturated
     row[k + 1] = sigma_camera
     row[k + 2] = sigma_joints
@@ -146,8 +156,10 @@ def inactive_chunk_kernel(k0, n_max, period, dt, substeps,
         t = (k0 + i) * period
         # sense: camera pose, markers, IBVS and its filtered derivative
         R_wc, p_wc = frame_pose_kernel(plant_body, plant_frames, plant_ints, q, camera_frame)
-        T_wc[:3, :3] = R_wc
-        T_wc[:3, 3] = p_wc
+        for r in range(3):
+            for c in range(3):
+                T_wc[r, c] = R_wc[r, c]
+            T_wc[r, 3] = p_wc[r]
         _, xy, _, depth, kind, _ = _project_and_check(T_wc, markers_world, fx, fy, cx, cy, width, height, margin,
                                                       min_depth)
         if kind != 0:
@@ -194,7 +206,7 @@ def inactive_chunk_kernel(k0, n_max, period, dt, substeps,
             u_cmd = u
             u = lag_state.copy()
             lag_step(u, u_cmd, lag_alpha)
-            applied = B @ u
+            applied = matvec(B, u)
         q_next, zeta_next, path = rk4_rollout_path_kernel(plant_body, plant_ints, plant_vc, q, zeta, applied, dt,
                                                           substeps)
         finite, speed, rate = state_speeds(q_next, zeta_next)
@@ -215,12 +227,15 @@ def inactive_chunk_kernel(k0, n_max, period, dt, substeps,
             filter_y[j] = y_new[j]
             filter_last[j] = last_new[j]
         if lag_alpha.shape[0] > 0:
-            lag_state[:] = u
+            for j in range(u.shape[0]):
+                lag_state[j] = u[j]
         filter_state[1] = t
         counters[0] += 1.0 if any_saturated else 0.0
         counters[1] += 1.0
-        q[:] = q_next
-        zeta[:] = zeta_next
+        for j in range(q.shape[0]):
+            q[j] = q_next[j]
+        for j in range(nv):
+            zeta[j] = zeta_next[j]
         if stop_when_docked:
             counters[2] = counters[2] + 1.0 if docking_criteria_met(row, criteria_columns, criteria) else 0.0
             if counters[2] > settle:

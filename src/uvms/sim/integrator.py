@@ -26,33 +26,36 @@ def retract(q0, delta):
         q[r] = q0[r] + R0[r, 0] * delta[0] + R0[r, 1] * delta[1] + R0[r, 2] * delta[2]
     quat = quat_multiply(q0[3:7], quat_exp(delta[3:6]))
     n = math.sqrt(quat[0] ** 2 + quat[1] ** 2 + quat[2] ** 2 + quat[3] ** 2)
-    q[3:7] = quat / n
+    for k in range(4):
+        q[3 + k] = quat[k] / n
     for k in range(6, delta.shape[0]):
         q[k + 1] = q0[k + 1] + delta[k]
     return q
 
 
 @jit
-def _delta_dot(delta, zeta):
-    """δ̇ of the exponential coordinates for the velocity ζ (body twist of the base + joint rates)."""
-    out = zeta.copy()
-    phi = delta[3:6]
-    angle = math.sqrt(phi[0] ** 2 + phi[1] ** 2 + phi[2] ** 2)
+def _delta_dot(delta, zeta, out):
+    """out = δ̇ of the exponential coordinates for the velocity ζ (body twist of the base + joint rates)."""
+    for r in range(zeta.shape[0]):
+        out[r] = zeta[r]
+    f0, f1, f2 = delta[3], delta[4], delta[5]
+    angle = math.sqrt(f0 * f0 + f1 * f1 + f2 * f2)
     if angle > 0.0:
-        R = rotation_about_axis(phi / angle, angle)
+        axis = np.empty(3)
+        axis[0], axis[1], axis[2] = f0 / angle, f1 / angle, f2 / angle
+        R = rotation_about_axis(axis, angle)
         for r in range(3):
             out[r] = R[r, 0] * zeta[0] + R[r, 1] * zeta[1] + R[r, 2] * zeta[2]
     # J_r⁻¹(φ) ω = ω + ½ φ × ω + c φ × (φ × ω), c = 1/θ² − (1 + cos θ)/(2 θ sin θ)
-    w = zeta[3:6]
+    w0, w1, w2 = zeta[3], zeta[4], zeta[5]
     if angle < 1e-4:
         c = 1.0 / 12.0 + angle * angle / 720.0
     else:
         c = 1.0 / angle**2 - (1.0 + math.cos(angle)) / (2.0 * angle * math.sin(angle))
-    pw = np.array([phi[1] * w[2] - phi[2] * w[1], phi[2] * w[0] - phi[0] * w[2], phi[0] * w[1] - phi[1] * w[0]])
-    ppw = np.array([phi[1] * pw[2] - phi[2] * pw[1], phi[2] * pw[0] - phi[0] * pw[2], phi[0] * pw[1] - phi[1] * pw[0]])
-    for r in range(3):
-        out[3 + r] = w[r] + 0.5 * pw[r] + c * ppw[r]
-    return out
+    p0, p1, p2 = f1 * w2 - f2 * w1, f2 * w0 - f0 * w2, f0 * w1 - f1 * w0  # φ × ω
+    out[3] = w0 + 0.5 * p0 + c * (f1 * p2 - f2 * p1)
+    out[4] = w1 + 0.5 * p1 + c * (f2 * p0 - f0 * p2)
+    out[5] = w2 + 0.5 * p2 + c * (f0 * p1 - f1 * p0)
 
 
 @jit
@@ -73,7 +76,7 @@ def rk4_into(body, ints, vc, ws, q, zeta, tau, dt):
     q_stage = q
     for k in range(4):
         forward_dynamics_into(body, ints, vc, q_stage, z_stage, tau, aba_ws, zr, acc[k])
-        vel[k] = _delta_dot(delta, z_stage)
+        _delta_dot(delta, z_stage, vel[k])
         if k < 3:
             h = weights[k] * dt
             for r in range(nv):
@@ -122,7 +125,8 @@ def rk4_rollout_path_kernel(body, ints, vc, q, zeta, tau, dt, n_steps):
     path = np.empty((n_steps, 3))
     for k in range(n_steps):
         q, zeta = rk4_into(body, ints, vc, ws, q, zeta, tau, dt)
-        path[k] = q[0:3]
+        for r in range(3):
+            path[k, r] = q[r]
     return q, zeta, path
 
 

@@ -15,18 +15,23 @@ def sphere_distance_kinematics(center, q, zeta):
     """(σ, J (nv,), J̇ζ) of the distance from the base origin to ``center`` (CONTROLLER.md §7)."""
     d0, d1, d2 = center[0] - q[0], center[1] - q[1], center[2] - q[2]
     sigma = (d0 * d0 + d1 * d1 + d2 * d2) ** 0.5
-    n0, n1, n2 = d0 / sigma, d1 / sigma, d2 / sigma
+    n = np.empty(3)
+    n[0], n[1], n[2] = d0 / sigma, d1 / sigma, d2 / sigma
     R = quat_to_rotation(q[3:7])
     J = np.zeros(zeta.shape[0])
     for c in range(3):
-        J[c] = -(n0 * R[0, c] + n1 * R[1, c] + n2 * R[2, c])
+        J[c] = -(n[0] * R[0, c] + n[1] * R[1, c] + n[2] * R[2, c])
     v0, v1, v2, w0, w1, w2 = zeta[0], zeta[1], zeta[2], zeta[3], zeta[4], zeta[5]
-    pd = R @ zeta[0:3]  # ṗ_b = R_b v
-    along = n0 * pd[0] + n1 * pd[1] + n2 * pd[2]
-    t0, t1, t2 = pd[0] - n0 * along, pd[1] - n1 * along, pd[2] - n2 * along
-    wxv = np.array([w1 * v2 - w2 * v1, w2 * v0 - w0 * v2, w0 * v1 - w1 * v0])
-    a = R @ wxv
-    jdz = (t0 * t0 + t1 * t1 + t2 * t2) / sigma - (n0 * a[0] + n1 * a[1] + n2 * a[2])
+    x0, x1, x2 = w1 * v2 - w2 * v1, w2 * v0 - w0 * v2, w0 * v1 - w1 * v0  # ω × v
+    pd = np.empty(3)  # ṗ_b = R_b v
+    along = 0.0  # n̂ᵀṗ_b
+    rotated = 0.0  # n̂ᵀR_b(ω × v)
+    for r in range(3):
+        pd[r] = R[r, 0] * v0 + R[r, 1] * v1 + R[r, 2] * v2
+        along += n[r] * pd[r]
+        rotated += n[r] * (R[r, 0] * x0 + R[r, 1] * x1 + R[r, 2] * x2)
+    t0, t1, t2 = pd[0] - n[0] * along, pd[1] - n[1] * along, pd[2] - n[2] * along
+    jdz = (t0 * t0 + t1 * t1 + t2 * t2) / sigma - rotated
     return sigma, J, jdz
 
 
