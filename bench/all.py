@@ -3,7 +3,8 @@
     /work/venv/bin/python bench/all.py [--quick]
 
 Each prints its own tables: dynamics vs Pinocchio, the controller step vs the numpy textbook implementation, one
-plant step vs MuJoCo, the whole default docking run vs its Python loop, and the cost growth with vehicle size.
+plant step vs MuJoCo, the whole default docking run vs its Python loop, the cost growth with vehicle size, and
+a cold start (empty numba cache) vs a warm one.
 """
 
 from __future__ import annotations
@@ -16,7 +17,7 @@ try:
 except ImportError:  # imported as bench.all
     from bench._common import run_main
 
-BENCHMARKS = ("dynamics", "controller", "integration", "docking", "scaling")
+BENCHMARKS = ("dynamics", "controller", "integration", "docking", "scaling", "coldstart")
 
 
 def main(argv=None) -> int:

@@ -1,0 +1,132 @@
+"""Benchmark of a cold start: the default docking run in a fresh process with an empty numba cache (not a test;
+always exits 0).
+
+Each probe is a new Python process that imports uvms and simulates the default scenario (60 s, figures
+excluded). The cold probes start with an empty ``NUMBA_CACHE_DIR``, so every kernel is compiled (and cached);
+the baseline, in the same run, is a warm probe on the cache the first cold probe left, which only loads it.
+numba's compile events give the number of compiled signatures, the time spent in LLVM (optimization and
+machine code) and the functions with the largest exclusive compile times.
+
+    /work/venv/bin/python bench/coldstart.py [--quick]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+try:
+    from _common import environment, fmt, print_table, run_main
+except ImportError:  # imported as bench.coldstart
+    from bench._common import environment, fmt, print_table, run_main
+
+TARGET_S = 15.0
+TOP = 8
+
+
+def probe() -> dict:
+    """In this process: import uvms, run the default scenario, and account numba's compile events."""
+    t0 = time.perf_counter()
+    from numba.core import event
+
+    events: list[tuple[str, str | None, float]] = []
+
+    class Recorder(event.Listener):
+        def on_start(self, ev):
+            name = None
+            if ev.kind == "numba:compile":
+                fn = ev.data["dispatcher"].py_func
+                name = f"{fn.__module__}.{fn.__qualname__}"
+            events.append((ev.kind, name, time.perf_counter()))
+
+        def on_end(self, ev):
+            events.append((ev.kind + ":end", None, time.perf_counter()))
+
+    for kind in ("numba:compile", "numba:llvm_lock"):
+        event.register(kind, Recorder())
+    from uvms.scenarios.config import load_scenario
+    from uvms.scenarios.run import simulate
+
+    t1 = time.perf_counter()
+    run = simulate(load_scenario())
+    t2 = time.perf_counter()
+    exclusive: dict[str, float] = {}
+    stack: list[str] = []
+    llvm_s, llvm_depth, llvm_start, last, compiles = 0.0, 0, 0.0, 0.0, 0
+    for kind, name, t in events:
+        if kind == "numba:llvm_lock":
+            llvm_depth += 1
+            llvm_start = t if llvm_depth == 1 else llvm_start
+        elif kind == "numba:llvm_lock:end":
+            llvm_depth -= 1
+            llvm_s += (t - llvm_start) if llvm_depth == 0 else 0.0
+        elif kind == "numba:compile":
+            if stack:
+                exclusive[stack[-1]] = exclusive.get(stack[-1], 0.0) + t - last
+            stack.append(name)
+            compiles += 1
+            last = t
+        else:
+            done = stack.pop()
+            exclusive[done] = exclusive.get(done, 0.0) + t - last
+            last = t
+    top = sorted(exclusive.items(), key=lambda kv: -kv[1])[:TOP]
+    return {"import_s": t1 - t0, "simulate_s": t2 - t1, "total_s": t2 - t0, "compiles": compiles, "llvm_s": llvm_s,
+            "compile_s": sum(exclusive.values()), "top": top, "status": run.status, "simulated_s": run.t_end_s}
+
+
+def run_probe(cache_dir: str) -> dict:
+    """One probe in a new process on ``cache_dir``; its wall time includes the interpreter start."""
+    env = dict(os.environ, NUMBA_CACHE_DIR=cache_dir)
+    start = time.perf_counter()
+    out = subprocess.run([sys.executable, str(Path(__file__).resolve()), "--probe"], env=env, check=True,
+                         capture_output=True, text=True).stdout
+    result = json.loads(out.strip().splitlines()[-1])
+    result["process_s"] = time.perf_counter() - start
+    return result
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="one cold probe instead of two")
+    parser.add_argument("--probe", action="store_true", help=argparse.SUPPRESS)
+    args = parser.parse_args(argv)
+    if args.probe:
+        print(json.dumps(probe()))
+        return 0
+    import numba
+
+    print("# uvms cold-start benchmark: the default docking run in a new process, empty numba cache vs its cache\n")
+    print(environment(numba=numba.__version__))
+    cold = []
+    with tempfile.TemporaryDirectory(prefix="uvms-coldstart-") as root:
+        for k in range(1 if args.quick else 2):
+            cold.append(run_probe(os.path.join(root, f"cold{k}")))
+        warm = run_probe(os.path.join(root, "cold0"))  # the baseline: the first cold probe's cache, loaded
+    first = cold[0]
+    rows = [(f"cold (empty cache), probe {k + 1}", fmt(c["process_s"], 1), fmt(c["simulate_s"], 1), c["compiles"],
+             fmt(c["compile_s"], 1), fmt(c["llvm_s"], 1)) for k, c in enumerate(cold)]
+    rows.append(("baseline: warm (the cache loaded)", fmt(warm["process_s"], 1), fmt(warm["simulate_s"], 1),
+                 warm["compiles"], fmt(warm["compile_s"], 1), fmt(warm["llvm_s"], 1)))
+    print()
+    print_table(["process", "wall [s]", "simulate() [s]", "compiled signatures", "compiling [s]", "of it LLVM [s]"],
+                rows)
+    print("\nLargest exclusive compile times (cold probe 1; LLVM work of a kernel includes the callees it links):\n")
+    print_table(["function", "[s]"], [(name.removeprefix("uvms."), fmt(t, 2)) for name, t in first["top"]])
+    median_cold = statistics.median(c["process_s"] for c in cold)
+    ok = "met" if median_cold < TARGET_S else "MISSED"
+    print(f"\nCold start (process wall time, median): {median_cold:.1f} s (target < {TARGET_S:g} s, {ok}); "
+          f"{median_cold / warm['process_s']:.0f}× the warm start ({warm['process_s']:.1f} s). Each run: "
+          f"{first['status']}, {first['simulated_s']:.0f} s simulated.")
+    return 0
+
+
+if __name__ == "__main__":
+    run_main(main)
