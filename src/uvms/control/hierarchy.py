@@ -21,7 +21,6 @@ import numpy as np
 
 from uvms.control.linalg import (
     cholesky_lower,
-    lq_lower,
     lq_lower_inplace,
     matmul,
     smallest_singular_value_lower,
@@ -43,7 +42,7 @@ def whiten(M, A):
     """L (M = LLᵀ), B = A L⁻ᵀ and L_b (B = L_b Q)."""
     L = cholesky_lower(M)
     B = solve_right_lower_transposed(A, L)
-    return L, B, lq_lower(B)
+    return L, B, lq_lower_inplace(B.copy())
 
 
 @jit

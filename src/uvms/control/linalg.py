@@ -152,15 +152,9 @@ def solve_right_lower_transposed(A, L):
 
 
 @jit
-def lq_lower(B):
-    """The lower-triangular L_b of the LQ decomposition B = L_b Q (Householder reflections applied to B's rows
-    from the right; Q is not formed)."""
-    return lq_lower_inplace(B.copy())
-
-
-@jit
 def lq_lower_inplace(R):
-    """:func:`lq_lower`, overwriting R (n × n) with L_b."""
+    """The lower-triangular L_b of the LQ decomposition R = L_b Q (Householder reflections applied to R's rows
+    from the right; Q is not formed), overwriting R (n × n) with L_b."""
     n = R.shape[0]
     v = np.empty(n)
     for k in range(n - 1):

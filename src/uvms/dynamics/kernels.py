@@ -608,7 +608,7 @@ def aba(body, ints, q, zeta, tau):
 
 @jit
 def assemble_from_jacobians(body, ints, R_w, nu, J, Jd):
-    """:func:`dynamics_terms` from one kinematic pass already done: world rotations R_w, body twists ν and the
+    """:func:`dynamics_terms_kernel` from one kinematic pass already done: world rotations R_w, body twists ν and the
     body Jacobians J, J̇ (along the same ζ), so callers that need them too compute them once."""
     nb = ints[0]
     nv = J.shape[1]
@@ -678,21 +678,6 @@ def assemble_from_jacobians(body, ints, R_w, nu, J, Jd):
     return M, C, D, g
 
 
-@jit
-def dynamics_terms(body, ints, q, zeta):
-    """M, C, D and g at once, assembled from the body Jacobians (the controller needs all four as matrices).
-
-    M = Σ J_iᵀ M_i J_i;  C = Σ J_iᵀ (M_i J̇_i + C_i(ν_i) J_i) with C_i(ν) = [[0, −S(p)], [−S(p), −S(h)]]
-    (Fossen's m2c, (p; h) = M_i ν), which is skew-symmetric, so Ṁ − 2C is skew;  D = Σ J_iᵀ D_i(ν_i) J_i
-    (symmetric); g = −Σ J_iᵀ w_restoring,i.
-    """
-    R_w, p_w, R_rel = forward_kinematics(body, ints, q)
-    nu = np.empty((ints[0], 6))
-    body_velocities_into(body, ints, R_rel, zeta, nu)
-    J, Jd = body_jacobians(body, ints, R_rel, zeta, True)
-    return assemble_from_jacobians(body, ints, R_w, nu, J, Jd)
-
-
 # --------------------------------------------------------------------------------------------------------------
 # ocean current: every hydrodynamic term works on the fluid-relative velocity
 # --------------------------------------------------------------------------------------------------------------
@@ -753,5 +738,16 @@ def inverse_dynamics_kernel(body, ints, vc, q, zeta, zeta_dot):
 
 @jit
 def dynamics_terms_kernel(body, ints, vc, q, zeta):
-    """(M, C, D, g) at the fluid-relative velocity."""
-    return dynamics_terms(body, ints, q, relative_velocity(vc, q, zeta))
+    """(M, C, D, g) at once at the fluid-relative velocity ζ_r, assembled from the body Jacobians (the controller
+    needs all four as matrices).
+
+    M = Σ J_iᵀ M_i J_i;  C = Σ J_iᵀ (M_i J̇_i + C_i(ν_i) J_i) with C_i(ν) = [[0, −S(p)], [−S(p), −S(h)]]
+    (Fossen's m2c, (p; h) = M_i ν), which is skew-symmetric, so Ṁ − 2C is skew;  D = Σ J_iᵀ D_i(ν_i) J_i
+    (symmetric); g = −Σ J_iᵀ w_restoring,i.
+    """
+    zr = relative_velocity(vc, q, zeta)
+    R_w, p_w, R_rel = forward_kinematics(body, ints, q)
+    nu = np.empty((ints[0], 6))
+    body_velocities_into(body, ints, R_rel, zr, nu)
+    J, Jd = body_jacobians(body, ints, R_rel, zr, True)
+    return assemble_from_jacobians(body, ints, R_w, nu, J, Jd)
