@@ -12,6 +12,7 @@ PROBE = """
 import json
 import numpy as np
 from uvms import _numba_cache
+empty = _numba_cache.cache_is_empty()
 from uvms.dynamics import kernels
 from uvms.model.vehicle import load_vehicle
 model = load_vehicle("aiauv")
@@ -19,7 +20,8 @@ body, _, ints, _ = model.arrays
 kernels.crba(body, ints, model.neutral_configuration())
 stats = kernels.crba.stats
 print(json.dumps({"hits": sum(stats.cache_hits.values()), "misses": sum(stats.cache_misses.values()),
-                  "dir": str(_numba_cache.configure_cache())}))
+                  "dir": str(_numba_cache.configure_cache()), "empty_before": empty,
+                  "empty_after": _numba_cache.cache_is_empty()}))
 """
 
 
@@ -33,6 +35,7 @@ def test_a_second_process_loads_the_kernels_from_the_cache(tmp_path):
     first, second = _probe(tmp_path), _probe(tmp_path)
     assert first["misses"] == 1 and first["hits"] == 0  # compiled, and written to the cache
     assert second["hits"] == 1 and second["misses"] == 0  # loaded, not compiled again
+    assert first["empty_before"] and not first["empty_after"] and not second["empty_before"]
     from uvms._numba_cache import source_hash
 
     assert first["dir"] == second["dir"] == str(tmp_path / f"uvms-{source_hash()}")

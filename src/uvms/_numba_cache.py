@@ -36,6 +36,17 @@ def configure_cache() -> Path:
     return path
 
 
+def cache_dir() -> Path:
+    """The cache directory in use (set by :func:`configure_cache` when uvms is imported)."""
+    return Path(numba.config.CACHE_DIR)
+
+
+def cache_is_empty() -> bool:
+    """Whether no kernel of this version of the sources is cached yet: the next run compiles them all (a cold
+    start, about 40 s on a 2-core machine; ``bench/coldstart.py``)."""
+    return not any(cache_dir().rglob("*.nbi"))
+
+
 def _prune(base: Path, keep: Path, n_keep: int = 4) -> None:
     """Remove the caches of older source versions, keeping the ``n_keep`` most recently used (never ``keep``)."""
     try:

@@ -38,6 +38,7 @@ def _dock(args) -> int:
     if not args.quiet:
         print(f"uvms dock: {config.name}, {config.simulation.duration_s:g} s simulated, "
               f"activation {config.controller.activation!r}, writing {out}", flush=True)
+        _cold_start_notice("uvms dock")
     result = run_docking(config, out, progress=not args.quiet, animation=not args.no_animation)
     s = result.summary
     if not args.quiet:
@@ -47,6 +48,15 @@ def _dock(args) -> int:
         print(f"uvms dock: run failed: {s['reason']}", file=sys.stderr)
         return 1
     return 0
+
+
+def _cold_start_notice(command: str) -> None:
+    """Say so when the kernels of this version are not cached yet (the run starts by compiling them)."""
+    from uvms import _numba_cache
+
+    if _numba_cache.cache_is_empty():
+        print(f"{command}: first run of this version: compiling the numba kernels into {_numba_cache.cache_dir()} "
+              "(about 40 s on a 2-core machine; later runs load them in about a second)", flush=True)
 
 
 def _summary_table(s: dict) -> str:
@@ -77,6 +87,8 @@ def _dmin(args) -> int:
 def _sweep(args) -> int:
     from uvms.batch.cli import run_sweep_command
 
+    if args.scheduler is None:  # (the workers of a remote cluster have caches of their own)
+        _cold_start_notice("uvms sweep")
     return run_sweep_command(args)
 
 

@@ -430,6 +430,18 @@ def test_cli_dock_writes_the_run_folder(tmp_path, capsys):
     assert not (out / "animation.gif").exists() and not (out / "animation.mp4").exists()
 
 
+@pytest.mark.parametrize("empty", [True, False])
+def test_cli_dock_says_when_it_starts_by_compiling(empty, tmp_path, capsys, monkeypatch):
+    from uvms import _numba_cache
+
+    monkeypatch.setattr(_numba_cache, "cache_is_empty", lambda: empty)
+    code = main(["dock", "--out", str(tmp_path / "run"), "--no-animation", "--set", "simulation.duration_s=1"])
+    out = capsys.readouterr().out
+    assert code == 0
+    assert ("first run of this version: compiling the numba kernels into" in out) == empty
+    assert str(_numba_cache.cache_dir()) in out or not empty
+
+
 def test_cli_describe_lists_links_and_thrusters(capsys):
     assert main(["describe"]) == 0
     text = capsys.readouterr().out

@@ -105,11 +105,7 @@ def simulate(config: ScenarioConfig, *, progress: bool = False, fast: bool = Tru
     run = sim.run
     period = config.control_period_s
     n_steps = int(round(config.simulation.duration_s / period))
-    bar = None
-    if progress and config.simulation.duration_s > 5.0:
-        from tqdm import tqdm
-
-        bar = tqdm(total=n_steps, unit="step", desc="docking", leave=False, dynamic_ncols=True)
+    bar = None  # shown from the second period on: the first one carries any JIT compile
     settle = int(round(config.simulation.settle_time_s / period))
     stop = config.simulation.stop_when_docked
     k = 0
@@ -131,6 +127,10 @@ def simulate(config: ScenarioConfig, *, progress: bool = False, fast: bool = Tru
                 if fast and sim.fast_path_ready():
                     sim.advance(1, 0)  # and so does the compiled chunk: load it now, outside the timed loop
                 run.setup_time_s = time.perf_counter() - start
+                if progress and config.simulation.duration_s > 5.0:
+                    from tqdm import tqdm
+
+                    bar = tqdm(total=n_steps, unit="step", desc="docking", leave=False, dynamic_ncols=True)
             k += 1
             if bar is not None:
                 bar.update(1)
