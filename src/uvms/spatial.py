@@ -142,14 +142,11 @@ def rotation_log(R):
         for j in range(1, 3):
             if R[j, j] > R[i, i]:
                 i = j
-        scale = 1.0 / math.sqrt(max(0.5 * (R[i, i] + 1.0), 1e-300))
+        column_scale = 1.0 / math.sqrt(max(0.5 * (R[i, i] + 1.0), 1e-300))
         for r in range(3):
-            phi[r] = 0.5 * (R[r, i] + (1.0 if r == i else 0.0)) * scale
-        if phi[0] * w0 + phi[1] * w1 + phi[2] * w2 < 0.0:
-            scale = -1.0
-        else:
-            scale = 1.0
-        scale *= angle / math.sqrt(phi[0] * phi[0] + phi[1] * phi[1] + phi[2] * phi[2])
+            phi[r] = 0.5 * (R[r, i] + (1.0 if r == i else 0.0)) * column_scale
+        sign = -1.0 if phi[0] * w0 + phi[1] * w1 + phi[2] * w2 < 0.0 else 1.0  # the axis along w
+        scale = sign * angle / math.sqrt(phi[0] * phi[0] + phi[1] * phi[1] + phi[2] * phi[2])
     else:
         scale = 0.5 if angle < 1e-8 else angle / (2.0 * math.sin(angle))
         phi[0], phi[1], phi[2] = w0, w1, w2

@@ -114,8 +114,8 @@ def _task_jacobians_at(body, frames, ints, q, kinds, args, joint_list, task_floa
 @jit
 def model_and_tasks(body, frames, ints, vc, q, zeta, kinds, args, joint_list, task_floats, offsets):
     """One kinematic pass at (q, ζ): M, C, D, g (§6.2; the hydrodynamic terms at the fluid-relative ζ_r), A and
-    Ȧ (§6.1), plus the world poses. Ȧ is along ζ_r: it is the exact derivative only for a model without current
-    (callers check)."""
+    Ȧ (§6.1), plus the world poses. Ȧ takes the body J̇ along ζ_r, so it is the exact derivative only for a model
+    without current (callers check)."""
     nb = ints[0]
     R_w = np.empty((nb, 3, 3))
     p_w = np.empty((nb, 3))
