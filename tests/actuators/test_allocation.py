@@ -150,3 +150,20 @@ def test_first_order_lag_is_exact_for_a_held_command():
         b = fine.step(command, 0.001)
     assert_close(a, b, 1e-13)
     assert_close(a, command + (np.array([1.0, -2.0]) - command) * np.exp(-0.01 / T), 1e-13)
+
+
+def test_a_vehicle_whose_thrusters_do_not_span_the_base_is_rejected(tmp_path):
+    """Two thrusters cannot produce all 6 base wrenches: the allocation is undefined, and says why."""
+    from uvms.model.loader import resolve_vehicle_path
+    from uvms.model.vehicle import load_vehicle
+
+    text = resolve_vehicle_path("aiauv").read_text()
+    head, *blocks = text.split("[[thrusters]]")
+    tail = blocks[-1][blocks[-1].find("\n["):] if "\n[" in blocks[-1] else ""
+    path = tmp_path / "two_thrusters.toml"
+    path.write_text("[[thrusters]]".join([head, *blocks[:2]]) + tail)
+    model = load_vehicle(str(path))
+    assert len(model.description.thrusters) == 2
+    with pytest.raises(ConfigError) as info:
+        ThrusterAllocator(model)
+    assert info.value.field == "thrusters" and "span 2 of the 6 base directions" in str(info.value)

@@ -382,6 +382,30 @@ def test_ctrl_c_between_compiled_chunks_ends_the_run_with_a_complete_folder(tmp_
     assert assert_complete_folder(tmp_path, config, "failed", k)["sim_time_s"] == pytest.approx(k * 0.01)
 
 
+def test_a_failed_factorization_ends_the_run_with_a_complete_folder(tmp_path, monkeypatch):
+    """A numerical failure mid-run (here the allocation's Cholesky, as when the actuators lose rank) is a failed
+    run with its reason, not a lost one."""
+    from uvms.actuators import ThrusterAllocator
+
+    original = ThrusterAllocator.allocate
+    calls = []
+
+    def failing_allocate(self, q, tau):
+        calls.append(1)
+        if len(calls) == 5:
+            raise np.linalg.LinAlgError("matrix is not positive definite")
+        return original(self, q, tau)
+
+    monkeypatch.setattr(ThrusterAllocator, "allocate", failing_allocate)
+    monkeypatch.setattr("uvms.scenarios.docking.DockingSimulation.fast_path_ready", lambda self: False)
+    config = load_scenario()
+    result = run_docking(config, tmp_path, figures=False)
+    s = result.summary
+    assert s["status"] == "failed"
+    assert "a factorization failed at t = 0.040 s: matrix is not positive definite" in s["reason"]
+    assert_complete_folder(tmp_path, config, "failed", 4)
+
+
 # --- config.resolved.toml -------------------------------------------------------------------------------------
 def _without_none(value):
     if isinstance(value, dict):

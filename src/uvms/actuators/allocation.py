@@ -7,7 +7,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from uvms.actuators.thrusters import actuator_limits, actuator_matrix_kernel, thruster_wrenches
+from uvms.actuators.thrusters import actuator_limits, actuator_matrix, actuator_matrix_kernel, thruster_wrenches
 from uvms.control.linalg import cholesky_lower, cholesky_solve, matvec, matvec_transposed
 from uvms.errors import ConfigError
 from uvms.model.vehicle import VehicleModel
@@ -85,6 +85,18 @@ class ThrusterAllocator:
         self.limits = actuator_limits(self.model)
         self._w_inv = self.limits**2
         self._thrusters = thruster_wrenches(self.model)
+        self._check_full_actuation()
+
+    def _check_full_actuation(self) -> None:
+        """The weighted pseudo-inverse needs B of full row rank: the thrusters must span all 6 base directions
+        (the joint servos act on the joints). Checked at the neutral configuration."""
+        B = actuator_matrix(self.model, self.model.neutral_configuration())
+        n = len(self.model.description.thrusters)
+        rank = int(np.linalg.matrix_rank(B[:6, :n])) if n else 0
+        if rank < 6:
+            raise ConfigError("thrusters", f"the {n} thrusters of vehicle {self.model.description.name!r} span "
+                              f"{rank} of the 6 base directions, so the allocation u = W⁻¹Bᵀ(BW⁻¹Bᵀ)⁻¹τ is undefined",
+                              "thrusters whose wrenches [d; r × d] span all 6 base directions")
 
     @property
     def kernel_parameters(self) -> tuple:

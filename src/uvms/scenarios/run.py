@@ -144,6 +144,8 @@ def simulate(config: ScenarioConfig, *, progress: bool = False, fast: bool = Tru
             run.reason = "completed the configured duration"
     except UVMSError as exc:
         run.status, run.reason = "failed", f"{type(exc).__name__}: {exc}"
+    except np.linalg.LinAlgError as exc:  # e.g. the actuators lose rank in some configuration
+        run.status, run.reason = "failed", f"a factorization failed at t = {run.t_end_s:.3f} s: {exc}"
     except KeyboardInterrupt:
         run.status, run.reason = "failed", f"interrupted by the user (Ctrl-C) at t = {run.t_end_s:.3f} s"
     finally:
