@@ -7,7 +7,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from uvms.actuators.thrusters import actuator_limits, actuator_matrix, actuator_matrix_kernel, thruster_wrenches
+from uvms.actuators.thrusters import (
+    actuator_limits,
+    actuator_matrix,
+    actuator_matrix_kernel,
+    thruster_wrenches,
+)
 from uvms.control.linalg import cholesky_lower, cholesky_solve, matvec, matvec_transposed
 from uvms.errors import ConfigError
 from uvms.model.vehicle import VehicleModel
