@@ -8,6 +8,8 @@ import os
 import subprocess
 import sys
 
+import numpy as np
+
 PROBE = """
 import json
 import numpy as np
@@ -40,3 +42,27 @@ def test_a_second_process_loads_the_kernels_from_the_cache(tmp_path):
 
     assert first["dir"] == second["dir"] == str(tmp_path / f"uvms-{source_hash()}")
     assert any((tmp_path / f"uvms-{source_hash()}").rglob("*.nbi"))
+
+
+RUN = """
+import sys
+import numpy as np
+from uvms.scenarios.config import load_scenario
+from uvms.scenarios.run import simulate
+run = simulate(load_scenario(overrides=["simulation.duration_s=2"]))
+np.save(sys.argv[1], run.trajectory.array())
+"""
+
+
+def test_a_run_gives_the_same_bits_whether_its_kernels_were_compiled_or_loaded(tmp_path):
+    """Determinism across processes: the first run on an empty cache (compiling every kernel) and the next one
+    (loading them) give bit-identical trajectories. With fastmath, the compiled chunk computed τ to different
+    last bits than its cached copy."""
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "cache"))
+    runs = []
+    for name in ("compiled", "loaded"):
+        out = tmp_path / f"{name}.npy"
+        subprocess.run([sys.executable, "-c", RUN, str(out)], env=env, check=True, capture_output=True)
+        runs.append(np.load(out))
+    assert runs[0].shape == runs[1].shape and runs[0].shape[0] == 200
+    assert np.array_equal(runs[0], runs[1], equal_nan=True)

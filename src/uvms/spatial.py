@@ -16,7 +16,10 @@ from uvms._numba_cache import configure_cache
 
 configure_cache()  # before the first kernel is defined: every module's kernels share this cache
 
-jit = nb.njit(cache=True, fastmath={"reassoc", "contract", "nsz", "arcp"}, error_model="numpy")
+# IEEE arithmetic, no fastmath: a kernel then gives the same bits whether it was just compiled, loaded from the
+# cache or inlined into another kernel, and on any x86-64 CPU (reassociation and FMA contraction would depend on
+# the module a function is optimized in, and on the CPU). It costs the controller step about 5 %.
+jit = nb.njit(cache=True, fastmath=False, error_model="numpy")
 
 
 @jit

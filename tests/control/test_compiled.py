@@ -47,15 +47,17 @@ def _three_level_controller(model, q, rng, **options):
 @pytest.mark.parametrize("seed", range(6))
 def test_exact_derivatives_equal_the_directional_difference(aiauv, seed):
     """J̄̇ and Ȧ through the factors (Ṁ = C + Cᵀ, analytic Ȧ of the camera, joint and sphere tasks) equal the
-    §4a central difference, at rest too."""
+    §4a central difference, at rest too. The difference is taken at the step where its truncation and rounding
+    errors balance (h‖ζ‖ = 1.6e-5; at the controller's 1e-6 rounding alone reaches 1e-7 relative)."""
     rng = np.random.default_rng(seed)
     q, zeta = random_state(aiauv, rng)
     ctl = _three_level_controller(aiauv, q, rng)
     assert ctl.jbar_dot_method == "exact"
     Jbar_dot, A_dot = ctl.derivatives(q, zeta)
+    ctl.fd_step = 1.6e-5
     Jbar_dot_fd, A_dot_fd = ctl.derivatives(q, zeta, "difference")
-    assert np.abs(A_dot - A_dot_fd).max() <= 1e-7 * max(1.0, np.abs(A_dot).max())
-    assert np.abs(Jbar_dot - Jbar_dot_fd).max() <= 1e-7 * max(1.0, np.abs(Jbar_dot).max())
+    assert np.abs(A_dot - A_dot_fd).max() <= 1e-8 * max(1.0, np.abs(A_dot).max())
+    assert np.abs(Jbar_dot - Jbar_dot_fd).max() <= 1e-8 * max(1.0, np.abs(Jbar_dot).max())
     at_rest = ctl.derivatives(q, np.zeros(aiauv.nv))
     assert not np.any(at_rest[0]) and not np.any(at_rest[1])
 

@@ -186,6 +186,18 @@ def test_smallest_singular_value_of_triangular_blocks(kind):
             assert smallest_singular_value_lower(np.ascontiguousarray(L)) == pytest.approx(sigma, rel=1e-9)
 
 
+def test_smallest_singular_value_of_singular_blocks_is_zero():
+    """An exactly singular block (a zero pivot, as when a level repeats a higher one) and one whose inverse
+    overflows give σ_min = 0, never a large value that would pass the singularity bound."""
+    rng = np.random.default_rng(11)
+    for m in range(2, 9):
+        L = np.tril(rng.normal(size=(m, m)))
+        L[m // 2, m // 2] = 0.0
+        assert smallest_singular_value_lower(np.ascontiguousarray(L)) == 0.0
+        L[m // 2, m // 2] = 1e-200  # (L Lᵀ)⁻¹ overflows
+        assert smallest_singular_value_lower(np.ascontiguousarray(L)) == pytest.approx(0.0, abs=1e-150)
+
+
 def test_exact_extended_jacobian_derivative_equals_the_difference(synthetic):
     """J̄̇ through the Cholesky and LQ factors (jbar_dot_from_factors) equals the fourth-order difference of J̄
     along M + sṀ, A + sȦ, for any partition."""

@@ -256,6 +256,8 @@ def smallest_singular_value_lower(Lii):
         return abs(Lii[0, 0])
     inv_diag = np.empty(m)
     for i in range(m):
+        if Lii[i, i] == 0.0:  # a zero pivot: exactly singular
+            return 0.0
         inv_diag[i] = 1.0 / Lii[i, i]
     V = np.zeros((m, m))
     a = np.zeros(m)
@@ -307,4 +309,7 @@ def smallest_singular_value_lower(Lii):
                     for i in range(m):
                         V[k + 1, i] = w[i] / nrm
             b[k] = 0.0
-    return 1.0 / math.sqrt(_tridiagonal_lambda_max(a, b))
+    lam = _tridiagonal_lambda_max(a, b)
+    if not (lam > 0.0 and norm_T < math.inf):  # (L Lᵀ)⁻¹ overflowed: numerically singular
+        return 0.0
+    return 1.0 / math.sqrt(lam)

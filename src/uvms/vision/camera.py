@@ -13,10 +13,10 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import numba as nb
 import numpy as np
 
 from uvms.errors import ConfigError, VisibilityError
+from uvms.spatial import jit
 
 _VISIBLE = 0
 _BEHIND = 1
@@ -24,10 +24,8 @@ _OUTSIDE = 2
 
 MIN_DEPTH_M = 0.05  # default nearest visible depth [m]
 
-_jit = nb.njit(cache=True, fastmath=False, error_model="numpy")
 
-
-@_jit
+@jit
 def _project_and_check(T, P_world, fx, fy, cx, cy, width, height, margin, min_depth):
     """Camera-frame points, normalized and pixel coordinates, depths, and (kind, row) of the first point that
     is not visible (kind 0: all visible; the depth test comes first). NaN counts as not visible."""

@@ -11,16 +11,14 @@ import math
 import numbers
 from dataclasses import dataclass
 
-import numba as nb
 import numpy as np
 
 from uvms.errors import ConfigError
+from uvms.spatial import jit
 from uvms.vision.interaction import _as_depths, _as_features, _fill_interaction_for_mode, depth_mode_code
 
-_jit = nb.njit(cache=True, fastmath=False, error_model="numpy")
 
-
-@_jit
+@jit
 def _adaptive_gain(error_inf, lambda0, lambda_inf, slope0):
     a = lambda0 - lambda_inf
     if a <= 0.0:
@@ -32,7 +30,7 @@ _RANK_TOLERANCE = 1e-10
 """E counts as rank deficient when min |R_kk| < _RANK_TOLERANCE · max |R_kk| in its QR factorisation."""
 
 
-@_jit
+@jit
 def _least_squares_qr(A, b, x):
     """Least-squares solution x of A x ≈ b (A m×n, m ≥ n) by Householder QR; A and b are overwritten.
 
@@ -83,7 +81,7 @@ def _least_squares_qr(A, b, x):
     return True
 
 
-@_jit
+@jit
 def _scale_twist(nu, error_inf, gain, adaptive, lambda0, lambda_inf, slope0, v_max, w_max):
     """In place: ν ← s λ ν with λ the (adaptive) gain and one common s ≤ 1 for the caps."""
     lam = _adaptive_gain(error_inf, lambda0, lambda_inf, slope0) if adaptive else gain
@@ -99,7 +97,7 @@ def _scale_twist(nu, error_inf, gain, adaptive, lambda0, lambda_inf, slope0, v_m
     return nu
 
 
-@_jit
+@jit
 def _ibvs_twist(code, p, Z, p_star, Z_star, gain, adaptive, lambda0, lambda_inf, slope0, v_max, w_max, nu):
     """ν_c = s λ E⁺ (p* − p) into ``nu`` (see IBVS.velocity). Returns (solved, ‖e‖_∞); solved is False when
     E is rank deficient, and the caller then solves with the SVD."""
@@ -218,7 +216,7 @@ class IBVS:
         return nu
 
 
-@_jit
+@jit
 def filtered_derivative_step(y, last, h, tau_s, x):
     """One update of :class:`FilteredDerivative` in place, for h > 0: y ← a y + (1 − a)(x − x_prev)/h with
     a = exp(−h/τ) (0 for τ = 0), then x_prev ← x."""

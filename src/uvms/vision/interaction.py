@@ -17,17 +17,15 @@ Depth modes (the Z_i used in E; CONTROLLER.md §8, VEHICLE.md §4):
 
 from __future__ import annotations
 
-import numba as nb
 import numpy as np
 
 from uvms.errors import ConfigError
+from uvms.spatial import jit
 
 DEPTH_MODES: tuple[str, ...] = ("true", "desired", "mean")
 """Allowed values of the depth mode (``vision.depth``)."""
 
 _MODE_CODES = {name: code for code, name in enumerate(DEPTH_MODES)}
-
-_jit = nb.njit(cache=True, fastmath=False, error_model="numpy")
 
 
 def depth_mode_code(mode: str) -> int:
@@ -40,7 +38,7 @@ def depth_mode_code(mode: str) -> int:
         ) from None
 
 
-@_jit
+@jit
 def _fill_interaction(p, Z, out):
     """Write E(p, Z) (2N×6) into ``out``; ``p`` is the stacked (2N,) feature vector, ``Z`` (N,) depths."""
     n = Z.shape[0]
@@ -66,7 +64,7 @@ def _fill_interaction(p, Z, out):
     return out
 
 
-@_jit
+@jit
 def _fill_interaction_for_mode(code, p, Z, p_star, Z_star, out):
     """E for the depth mode ``code`` (0 true, 1 desired, 2 mean) into ``out`` (2N×6)."""
     if code == 0:
