@@ -56,8 +56,8 @@ np.save(sys.argv[1], run.trajectory.array())
 
 def test_a_run_gives_the_same_bits_whether_its_kernels_were_compiled_or_loaded(tmp_path):
     """Determinism across processes: the first run on an empty cache (compiling every kernel) and the next one
-    (loading them) give bit-identical trajectories. With fastmath, the compiled chunk computed τ to different
-    last bits than its cached copy."""
+    (loading them) give bit-identical trajectories. With numba's fastmath reassociation on, the compiled chunk
+    computed τ to different last bits than its cached copy."""
     env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "cache"))
     runs = []
     for name in ("compiled", "loaded"):

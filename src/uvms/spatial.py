@@ -16,10 +16,11 @@ from uvms._numba_cache import configure_cache
 
 configure_cache()  # before the first kernel is defined: every module's kernels share this cache
 
-# IEEE arithmetic, no fastmath: a kernel then gives the same bits whether it was just compiled, loaded from the
-# cache or inlined into another kernel, and on any x86-64 CPU (reassociation and FMA contraction would depend on
-# the module a function is optimized in, and on the CPU). It costs the controller step about 5 %.
-jit = nb.njit(cache=True, fastmath=False, error_model="numpy")
+# fastmath: FMA contraction only. A fused multiply-add rounds once, inside one expression, so it does not depend
+# on where a kernel is inlined. Reassociation (reordering sums to vectorize them), reciprocals and signed zeros stay
+# strict: they made a kernel round differently in each module it was optimized in, so a first run (compiling) and
+# a later one (loading the cache) differed in the last bits (tests/test_numba_cache.py checks a run bit for bit).
+jit = nb.njit(cache=True, fastmath={"contract"}, error_model="numpy")
 
 
 @jit
