@@ -215,6 +215,17 @@ def _apply_gram_inverse(L, inv_diag, x, y):
 
 
 @jit
+def _orthogonalize(w, V, rows):
+    """w ← w − Σ_j (wᵀv_j) v_j over the orthonormal rows v_0 … v_{rows−1} of V (one Gram-Schmidt pass)."""
+    for j in range(rows):
+        c = 0.0
+        for i in range(w.shape[0]):
+            c += w[i] * V[j, i]
+        for i in range(w.shape[0]):
+            w[i] -= c * V[j, i]
+
+
+@jit
 def _tridiagonal_lambda_max(a, b):
     """λ_max of the symmetric tridiagonal matrix (diagonal a, off-diagonal b): Laguerre's iteration on its
     characteristic polynomial (three-term recurrences for p, p', p'') from the Gershgorin bound above. Every root
@@ -273,13 +284,7 @@ def smallest_singular_value_lower(Lii):
         norm_T = max(norm_T, abs(a[k]))
         if k == m - 1:
             break
-        for _ in range(1):  # w ⟂ V[0..k] (full reorthogonalization)
-            for j in range(k + 1):
-                c = 0.0
-                for i in range(m):
-                    c += w[i] * V[j, i]
-                for i in range(m):
-                    w[i] -= c * V[j, i]
+        _orthogonalize(w, V, k + 1)  # w ⟂ V[0..k] (full reorthogonalization)
         beta = 0.0
         for i in range(m):
             beta += w[i] * w[i]
@@ -293,13 +298,8 @@ def smallest_singular_value_lower(Lii):
             for e in range(m):
                 for i in range(m):
                     w[i] = 1.0 if i == e else 0.0
-                for _ in range(2):
-                    for j in range(k + 1):
-                        c = 0.0
-                        for i in range(m):
-                            c += w[i] * V[j, i]
-                        for i in range(m):
-                            w[i] -= c * V[j, i]
+                _orthogonalize(w, V, k + 1)
+                _orthogonalize(w, V, k + 1)  # twice: e's component along V is large
                 nrm = 0.0
                 for i in range(m):
                     nrm += w[i] * w[i]
