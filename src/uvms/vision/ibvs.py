@@ -13,6 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from uvms.control.linalg import solve_upper_vec
 from uvms.errors import ConfigError
 from uvms.spatial import jit
 from uvms.vision.interaction import _as_depths, _as_features, _fill_interaction_for_mode, depth_mode_code
@@ -73,11 +74,9 @@ def _least_squares_qr(A, b, x):
         r_min = min(r_min, abs(A[k, k]))
     if r_min < _RANK_TOLERANCE * r_max:
         return False
-    for k in range(n - 1, -1, -1):
-        acc = b[k]
-        for j in range(k + 1, n):
-            acc -= A[k, j] * x[j]
-        x[k] = acc / A[k, k]
+    solution = solve_upper_vec(A, b[:n])  # R x = (Qᵀb)[:n], R in A's upper triangle
+    for k in range(n):
+        x[k] = solution[k]
     return True
 
 
