@@ -304,7 +304,7 @@ class HierarchicalComplianceController:
         bound = self.singular_value_bound
         if all(s >= bound for s in sigma.tolist()):  # (a numpy reduction costs more for r ≈ 3)
             return ()
-        singular = tuple(int(i) for i in np.flatnonzero(sigma < self.singular_value_bound))
+        singular = tuple(int(i) for i in np.flatnonzero(sigma < bound))
         if self.on_singularity == "raise":
             i = singular[0]
             raise SingularityError(i + 1, self.levels[i].name, float(sigma[i]), self.singular_value_bound, t)
