@@ -186,6 +186,18 @@ def test_smallest_singular_value_of_triangular_blocks(kind):
             assert smallest_singular_value_lower(np.ascontiguousarray(L)) == pytest.approx(sigma, rel=1e-9)
 
 
+@pytest.mark.parametrize("m", [16, 24, 36, 44])
+def test_smallest_singular_value_of_large_blocks(m):
+    """Blocks of the size of a long snake's joint level (nv up to 44): the characteristic polynomial of the
+    Lanczos matrix grows like λ^m, which overflowed before the iteration was scaled (σ_min came out as 0 or inf)."""
+    rng = np.random.default_rng(m)
+    for _ in range(5):
+        L = np.tril(rng.normal(size=(m, m))) + np.diag(rng.uniform(0.5, 2.0, m))
+        L[m // 2, m // 2] = 1e-3  # σ_min ≲ 1e-3, so λ_max((L Lᵀ)⁻¹) ≳ 1e6, and λ^(2m) overflows unscaled
+        sigma = np.linalg.svd(L, compute_uv=False).min()
+        assert smallest_singular_value_lower(np.ascontiguousarray(L)) == pytest.approx(sigma, rel=1e-9)
+
+
 def test_smallest_singular_value_of_singular_blocks_is_zero():
     """An exactly singular block (a zero pivot, as when a level repeats a higher one) and one whose inverse
     overflows give σ_min = 0, never a large value that would pass the singularity bound."""

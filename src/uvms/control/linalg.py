@@ -229,18 +229,30 @@ def _orthogonalize(w, V, rows):
 def _tridiagonal_lambda_max(a, b):
     """λ_max of the symmetric tridiagonal matrix (diagonal a, off-diagonal b): Laguerre's iteration on its
     characteristic polynomial (three-term recurrences for p, p', p'') from the Gershgorin bound above. Every root
-    is real, so it converges monotonically to the largest one, cubically."""
+    is real, so it converges monotonically to the largest one, cubically. The iteration runs on T / 2^k with
+    2^k ≥ ‖T‖_∞ (exact: a power of two), so p ~ x^m stays finite for any size m."""
     m = a.shape[0]
     x = 0.0
+    norm = 0.0
     for i in range(m):
-        x = max(x, a[i] + (abs(b[i - 1]) if i > 0 else 0.0) + (abs(b[i]) if i < m - 1 else 0.0))
+        off = (abs(b[i - 1]) if i > 0 else 0.0) + (abs(b[i]) if i < m - 1 else 0.0)
+        x = max(x, a[i] + off)
+        norm = max(norm, abs(a[i]) + off)
+    if norm == 0.0:
+        return 0.0
+    if not norm < math.inf:  # an overflowed (or NaN) T
+        return math.inf
+    scale = 2.0 ** math.ceil(math.log2(norm))
+    inv = 1.0 / scale
+    x *= inv
     for _ in range(100):
-        p0, p1 = 1.0, a[0] - x  # p_i(x) = det(T_i − x I), with its first and second derivatives
+        p0, p1 = 1.0, a[0] * inv - x  # p_i(x) = det(T_i − x I) of T / 2^k, with its first and second derivatives
         d0, d1 = 0.0, -1.0
         e0, e1 = 0.0, 0.0
         for i in range(1, m):
-            bb = b[i - 1] * b[i - 1]
-            c = a[i] - x
+            bi = b[i - 1] * inv
+            bb = bi * bi
+            c = a[i] * inv - x
             e0, e1 = e1, c * e1 - 2.0 * d1 - bb * e0
             d0, d1 = d1, c * d1 - p1 - bb * d0
             p0, p1 = p1, c * p1 - bb * p0
@@ -254,7 +266,7 @@ def _tridiagonal_lambda_max(a, b):
         if not step > 4e-16 * abs(x):  # at the root (or rounding turned the step around)
             break
         x -= step
-    return x
+    return x * scale
 
 
 @jit
