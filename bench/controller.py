@@ -66,7 +66,7 @@ def main(argv=None) -> int:
         textbook_extended_jacobian,
         textbook_torque,
     )
-    from uvms.sim.integrator import integrate_configuration
+    from uvms.dynamics.integrator import integrate_configuration
     from uvms.spatial import rotation_about_axis, transform
     t_import = time.perf_counter() - t0
 

@@ -32,7 +32,7 @@ def main(argv=None) -> int:
     t0 = time.perf_counter()
     from uvms import dynamics as dyn
     from uvms import load_vehicle
-    from uvms.sim.integrator import rk4_step, simulate_free
+    from uvms.dynamics.integrator import rk4_step, simulate_free
 
     t_import = time.perf_counter() - t0
 

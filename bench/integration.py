@@ -1,7 +1,7 @@
 """Benchmark of one plant integration step: uvms RK4 vs MuJoCo's RK4 ``mj_step`` (not a test; always exits 0).
 
 uvms integrates the full AIAUV (added mass inside the mass matrix, linear damping, restoring) with RK4 on the
-configuration manifold (``uvms.sim.integrator``). MuJoCo integrates a comparable chain built here as MJCF from
+configuration manifold (``uvms.dynamics.integrator``). MuJoCo integrates a comparable chain built here as MJCF from
 the same vehicle description: a free-joint base, the 8 hinges with the same axes and offsets, one cylinder per
 link with the same radius and length, the masses, centres of gravity and inertias of the description, and the
 ellipsoid fluid model (``fluidshape="ellipsoid"``, sea-water density and viscosity), RK4 at dt = 1 ms.
@@ -126,7 +126,7 @@ def main(argv=None) -> int:
 
     t0 = time.perf_counter()
     from uvms import load_vehicle
-    from uvms.sim.integrator import rk4_step, simulate_free
+    from uvms.dynamics.integrator import rk4_step, simulate_free
 
     t_import = time.perf_counter() - t0
 

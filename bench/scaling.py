@@ -85,7 +85,7 @@ def main(argv=None) -> int:
     from uvms import dynamics as dyn
     from uvms import load_vehicle
     from uvms.control import CameraTask, HierarchicalComplianceController, JointTask, Level, TaskReference
-    from uvms.sim.integrator import rk4_step
+    from uvms.dynamics.integrator import rk4_step
 
     t_import = time.perf_counter() - t0
 

@@ -14,7 +14,7 @@ import numpy as np
 
 from uvms import dynamics, load_vehicle
 from uvms.model.vehicle import with_parameter_errors
-from uvms.sim.integrator import simulate_free
+from uvms.dynamics.integrator import simulate_free
 
 
 def main() -> None:

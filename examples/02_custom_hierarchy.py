@@ -29,7 +29,7 @@ from uvms.control import (
     TaskReference,
     decompose,
 )
-from uvms.sim.integrator import rk4_step
+from uvms.dynamics.integrator import rk4_step
 from uvms.spatial import rotation_about_axis
 
 DURATION_S = 12.0

@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 
-from uvms.sim.integrator import integrate_configuration
+from uvms.dynamics.integrator import integrate_configuration
 from uvms.spatial import rotation_log, skew
 
 

@@ -23,7 +23,7 @@ from uvms.control import (
     SphereDistanceTask,
     TaskReference,
 )
-from uvms.sim.integrator import rk4_step
+from uvms.dynamics.integrator import rk4_step
 from uvms.spatial import rotation_about_axis, transform
 
 DT_S = 0.002

@@ -30,9 +30,9 @@ from uvms.control.hierarchy import (
     textbook_extended_jacobian,
     textbook_torque,
 )
-from uvms.control.linalg import smallest_singular_value_lower
+from uvms.linalg import smallest_singular_value_lower
 from uvms.errors import ConfigError, SingularityError
-from uvms.sim.integrator import integrate_configuration
+from uvms.dynamics.integrator import integrate_configuration
 
 N_STATES = 10  # AIAUV states; each is used with both hierarchies
 PARTITIONS = [(1, 5), (3, 3), (1, 2, 3), (2, 5, 1), (1, 6, 3), (4, 1, 5, 2), (6, 8), (1, 6, 7), (2,) * 7]

@@ -11,7 +11,7 @@ import pytest
 from helpers import assert_close, fd_along, fd_body_twist, random_state
 from uvms import dynamics as dyn
 from uvms.control import CameraTask, JointTask, SphereDistanceTask, TaskReference
-from uvms.sim.integrator import integrate_configuration
+from uvms.dynamics.integrator import integrate_configuration
 from uvms.spatial import Ad_inv, rotation_about_axis, transform
 
 N_STATES = 10

@@ -15,7 +15,7 @@ from hypothesis import strategies as st
 
 from uvms import dynamics as dyn
 from uvms import load_vehicle
-from uvms.sim.integrator import integrate_configuration, rk4_step, simulate_free
+from uvms.dynamics.integrator import integrate_configuration, rk4_step, simulate_free
 from uvms.spatial import Ad_inv
 
 N_STATES = 25

@@ -10,7 +10,7 @@ import pytest
 from helpers import base_rotation, random_configuration, random_state
 
 from uvms import dynamics as dyn
-from uvms.sim.integrator import simulate_free
+from uvms.dynamics.integrator import simulate_free
 from uvms.spatial import rotation_to_rpy, rpy_to_quat
 
 

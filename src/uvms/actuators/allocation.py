@@ -13,7 +13,7 @@ from uvms.actuators.thrusters import (
     actuator_matrix_kernel,
     thruster_wrenches,
 )
-from uvms.control.linalg import cholesky_lower, cholesky_solve, matvec, matvec_transposed
+from uvms.linalg import cholesky_lower, cholesky_solve, matvec, matvec_transposed
 from uvms.errors import ConfigError
 from uvms.model.vehicle import VehicleModel
 from uvms.spatial import jit

@@ -19,8 +19,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from uvms import dynamics
-from uvms.model.vehicle import VehicleModel, load_vehicle
-from uvms.sim.integrator import integrate_configuration
+from uvms.dynamics.integrator import integrate_configuration
+from uvms.model.vehicle import VehicleModel
 from uvms.spatial import rpy_to_quat
 
 
@@ -105,26 +105,44 @@ def obstacle_task_dynamics(model: VehicleModel, q, zeta, direction_world, h: flo
     return lam, float(Z @ (C + D) @ Z - lam * (Jdot @ Z))
 
 
-def estimate_d_min(config=None, *, control_model: VehicleModel | None = None, n_samples: int = 256,
-                   envelope_deg: float = 20.0, attitude_deg: float = 10.0, margin_m: float = 0.05,
-                   seed: int = 0) -> DMinEstimate:
-    """d_min for the obstacle task of a docking scenario (default: the packaged one)."""
-    from uvms.scenarios.config import load_scenario
+@dataclass(frozen=True)
+class ApproachBounds:
+    """The operating envelope over which the terms of eq. 25 are bounded: joint angles within
+    ``joint_spread_deg`` of the reference ``theta_C_rad``, base roll and pitch within ``attitude_deg`` (any yaw),
+    and the largest camera twist the reference can ask for (``max_linear_m_s``, ``max_angular_rad_s``; the IBVS
+    bounds of the docking scenario). One control period (1 / ``control_rate_hz``) is the travel before an activation
+    acts."""
 
-    config = config if config is not None else load_scenario()
-    model = control_model if control_model is not None else load_vehicle(config.vehicle.name)
+    theta_C_rad: tuple[float, ...]
+    max_linear_m_s: float
+    max_angular_rad_s: float
+    control_rate_hz: float
+    joint_spread_deg: float = 20.0
+    attitude_deg: float = 10.0
+
+
+def estimate_d_min(model: VehicleModel, obstacle, stiffness: float, damping: float, bounds: ApproachBounds, *,
+                   n_samples: int = 256, margin_m: float = 0.05, seed: int = 0) -> DMinEstimate:
+    """d_min for a sphere obstacle task (``obstacle.radius_m`` is d_r) with the impedance K_obs = ``stiffness``,
+    D_obs = ``damping`` while active, on the controller model ``model``, over the envelope ``bounds``.
+
+    The base speed bound is the camera's, v_max = v_c,max + ω_c,max × (camera lever arm in the reference shape).
+    """
     rng = np.random.default_rng(seed)
-    theta_C = np.radians(config.controller.joint_reference_deg)
+    theta_C = np.asarray(bounds.theta_C_rad, dtype=float)
+    if theta_C.shape != (model.n_joints,):
+        raise ValueError(f"theta_C_rad has {theta_C.size} angles, the model {model.n_joints} joints")
     q_ref = model.neutral_configuration()
     q_ref[7:] = theta_C
     lever = float(np.linalg.norm(dynamics.frame_pose(model, q_ref, "camera")[:3, 3] - q_ref[0:3]))
-    v_max = config.ibvs.max_linear_m_s + config.ibvs.max_angular_rad_s * lever
-    w_max = config.ibvs.max_angular_rad_s
+    v_max = bounds.max_linear_m_s + bounds.max_angular_rad_s * lever
+    w_max = bounds.max_angular_rad_s
     lams, damps = [], []
     for _ in range(n_samples):
         q = model.neutral_configuration()
-        q[3:7] = rpy_to_quat(*np.radians(rng.uniform(-attitude_deg, attitude_deg, 2)), rng.uniform(-math.pi, math.pi))
-        q[7:] = theta_C + np.radians(rng.uniform(-envelope_deg, envelope_deg, model.n_joints))
+        q[3:7] = rpy_to_quat(*np.radians(rng.uniform(-bounds.attitude_deg, bounds.attitude_deg, 2)),
+                             rng.uniform(-math.pi, math.pi))
+        q[7:] = theta_C + np.radians(rng.uniform(-bounds.joint_spread_deg, bounds.joint_spread_deg, model.n_joints))
         zeta = np.zeros(model.nv)
         zeta[0:3] = _random_unit(rng) * v_max * rng.uniform(0.0, 1.0)
         zeta[3:6] = _random_unit(rng) * w_max * rng.uniform(0.0, 1.0)
@@ -132,12 +150,11 @@ def estimate_d_min(config=None, *, control_model: VehicleModel | None = None, n_
         lam, damp = obstacle_task_dynamics(model, q, zeta, _random_unit(rng))
         lams.append(lam)
         damps.append(damp)
-    K = config.controller.obstacle_stiffness
-    D_obs = config.controller.obstacle_damping
+    K, D_obs = float(stiffness), float(damping)
     lam_lo, lam_hi, c_lo, c_hi = min(lams), max(lams), min(damps), max(damps)
     penetration = max(penetration_depth(lam, c + D_obs, K, v_max) for lam in (lam_lo, lam_hi) for c in (c_lo, c_hi))
-    travel = v_max / config.simulation.control_rate_hz
-    radius = config.obstacle.radius_m
+    travel = v_max / bounds.control_rate_hz
+    radius = float(obstacle.radius_m)
     return DMinEstimate(
         d_min_m=radius + penetration + travel + margin_m, radius_m=radius, lambda_min=lam_lo, lambda_max=lam_hi,
         damping_min=c_lo, damping_max=c_hi, stiffness=K, task_damping=D_obs, approach_speed_m_s=v_max,

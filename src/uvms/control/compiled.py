@@ -28,7 +28,7 @@ from uvms.control.hierarchy import (
     lower_block_inverses,
     whiten,
 )
-from uvms.control.linalg import (
+from uvms.linalg import (
     matvec,
     matvec_transposed,
     solve_lower,
@@ -45,7 +45,7 @@ from uvms.dynamics.kernels import (
     kinematics_into,
     relative_velocity,
 )
-from uvms.sim.integrator import retract
+from uvms.dynamics.integrator import retract
 from uvms.spatial import jit, rotation_log
 
 FRAME, JOINTS, SPHERE = 0, 1, 2

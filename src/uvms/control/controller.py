@@ -24,7 +24,7 @@ from uvms.control.hierarchy import (
 from uvms.control.tasks.base import Task, TaskReference
 from uvms.errors import ConfigError, SingularityError
 from uvms.model.vehicle import VehicleModel
-from uvms.sim.integrator import integrate_configuration
+from uvms.dynamics.integrator import integrate_configuration
 
 
 def gain_matrix(value, dim: int, field_name: str) -> np.ndarray:

@@ -19,7 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from uvms.control.linalg import (
+from uvms.linalg import (
     cholesky_lower,
     lq_lower_inplace,
     matmul,

@@ -24,7 +24,7 @@ import numpy as np
 from uvms import dynamics
 from uvms.control.activation import PaperPolicy, SetTaskState, smoothstep
 from uvms.control.controller import ControlOutput, HierarchicalComplianceController, Level
-from uvms.control.linalg import dot
+from uvms.linalg import dot
 from uvms.control.tasks.base import Task, TaskReference
 from uvms.control.tasks.joints import JointTask
 from uvms.errors import ConfigError, SingularityError

@@ -27,12 +27,8 @@ import math
 
 import numpy as np
 
+from uvms.model.layout import AXIS, DAMPING, DRAG, INERTIA, P_TREE, R_TREE, RESTORING
 from uvms.spatial import jit, quat_to_rotation
-
-# column offsets of a body row
-R_TREE, P_TREE, AXIS, INERTIA, DAMPING, DRAG, RESTORING = 0, 9, 12, 15, 51, 87, 91
-BODY_WIDTH = 95
-FRAME_WIDTH = 12
 
 
 # --------------------------------------------------------------------------------------------------------------

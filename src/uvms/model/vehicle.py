@@ -16,8 +16,10 @@ from pathlib import Path
 import numpy as np
 
 from uvms.errors import ConfigError
+from uvms.model import layout as K
 from uvms.model.description import VehicleDescription
 from uvms.model.loader import load_description
+
 
 @dataclass(frozen=True, eq=False)
 class VehicleModel:
@@ -143,8 +145,6 @@ def load_vehicle(
 
 def _pack(model: VehicleModel) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """(body, frames, ints, current) in the layout of :mod:`uvms.dynamics.kernels`."""
-    from uvms.dynamics import kernels as K
-
     d = model.description
     nb = len(d.links)
     rho, g = d.fluid_density_kg_m3, d.gravity_m_s2

@@ -1,4 +1,5 @@
-"""The docking scenario's configuration: a TOML file validated by pydantic models.
+"""Scenario configuration: TOML files validated by pydantic models (the docking scenario's, and the sections
+that other scenario kinds share).
 
 Unknown keys are rejected and every bad value names its field (``obstacle.radius_m``) and what is allowed.
 Any key can be overridden with ``KEY=VALUE`` (VALUE in TOML syntax: ``obstacle.center_m=[-1.2, 0.1, 0.2]``).
@@ -15,7 +16,6 @@ from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
-from uvms.configfile import read_toml, validate
 from uvms.errors import ConfigError
 
 Positive = Annotated[float, Field(gt=0.0, allow_inf_nan=False)]
@@ -124,6 +124,9 @@ class DockingCriteria(_Section):
 
 
 class ScenarioConfig(_Section):
+    """The docking scenario (``kind = "docking"``, the default of a file without ``kind``)."""
+
+    kind: Literal["docking"] = "docking"
     name: str = "docking"
     description: str = ""
     vehicle: VehicleSection = VehicleSection()
@@ -181,20 +184,26 @@ def apply_overrides(data: dict, overrides: list[str] | None) -> dict:
     return data
 
 
-def load_scenario(path: str | Path | None = None, overrides: list[str] | None = None) -> ScenarioConfig:
-    """The scenario of a TOML file (default: the packaged docking scenario) with overrides applied."""
-    data = read_toml(path if path is not None else default_scenario_path())
-    return validate(ScenarioConfig, apply_overrides(data, overrides))
+def load_scenario(path: str | Path | None = None, overrides: list[str] | None = None):
+    """The scenario of a TOML file (default: the packaged docking scenario) with overrides applied, validated by
+    the config class of the ``kind`` it names (docking when it names none)."""
+    from uvms.scenarios.base import load_config
+
+    return load_config(path, overrides)
 
 
-def scenario_from_dict(data: dict, overrides: list[str] | None = None) -> ScenarioConfig:
-    return validate(ScenarioConfig, apply_overrides(data, overrides))
+def scenario_from_dict(data: dict, overrides: list[str] | None = None):
+    """The validated scenario config of a scenario file's data (of the ``kind`` it names), overrides applied."""
+    from uvms.scenarios.base import config_from_dict
+
+    return config_from_dict(data, overrides)
 
 
 def to_toml(config: ScenarioConfig) -> str:
     """Every value of a scenario as TOML (for ``config.resolved.toml``)."""
-    lines = ["# resolved scenario: every value used by this run", f"name = {_toml_value(config.name)}",
-             f"description = {_toml_value(config.description)}", ""]
+    lines = ["# resolved scenario: every value used by this run"]
+    lines += [f"{key} = {_toml_value(value)}" for key, value in config if not isinstance(value, BaseModel)]
+    lines.append("")
     for section, model in config:
         if not isinstance(model, BaseModel):
             continue

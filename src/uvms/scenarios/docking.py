@@ -1,374 +1,306 @@
-"""The docking case study (the paper's Sections V-VI): build the scenario and run it.
+"""The docking case study (the paper's Sections V-VI) as a scenario of the engine.
 
 The AIAUV starts a few metres from a docking station, holds a C-shape (joint task), and is guided by IBVS of four
 markers seen by its end-effector camera (camera task, velocity reference, K_c = 0). A spherical obstacle near
 the base's path is avoided by the set-based obstacle task, which enters the top of the hierarchy through the
 acceleration-prior activation; the joint task then gives up one joint (eqs. 26-28).
 
-One control period (ZOH, ARCHITECTURE.md "data flow"): camera projects the markers → IBVS velocity ν_c and its
-filtered derivative → task references → set-based hierarchy → τ → allocation to 7 thrusters + 8 servos →
-saturation → RK4 substeps of the plant (quadratic drag, current, parameter errors by option).
+The parts (:mod:`uvms.sim.parts`): the plant (quadratic drag, current, parameter errors of the controller model by
+option), the camera + IBVS sensor routed to the camera task, the set-based controller, allocation to 7 thrusters +
+8 servos with saturation and an optional thruster lag, and a mission of one phase whose event is "docked".
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
 
 import numpy as np
 
-from uvms import dynamics
-from uvms.actuators import FirstOrderLag, ThrusterAllocator, actuator_matrix
+from uvms.actuators import FirstOrderLag, ThrusterAllocator
+from uvms.analysis.safezone import ApproachBounds, DMinEstimate, estimate_d_min
 from uvms.control import CameraTask, JointTask, Level, SphereDistanceTask, TaskReference
 from uvms.control.activation import make_policy
-from uvms.control.setbased import SetBasedController, SetBasedOutput, SetBasedTask
-from uvms.errors import ConfigError, DivergenceError
+from uvms.control.setbased import SetBasedController, SetBasedTask
+from uvms.errors import ConfigError
 from uvms.model.vehicle import VehicleModel, load_vehicle, with_parameter_errors
-from uvms.scenarios import fastpath
+from uvms.scenarios.base import Scenario, register
 from uvms.scenarios.config import ScenarioConfig
-from uvms.sim.integrator import simulate_path
-from uvms.sim.trajectory import Trajectory
+from uvms.sim import channels as ch
+from uvms.sim.engine import DivergenceLimits, Run, Simulation
+from uvms.sim.parts import Actuation, CameraIBVS, Mission, Plant, SetBasedPart
 from uvms.spatial import rpy_to_quat
-from uvms.vision import IBVS, DockingStation, FilteredDerivative, PinholeCamera
-from uvms.vision.camera import MIN_DEPTH_M
+from uvms.vision import IBVS, DockingStation, PinholeCamera
 
 
-def trajectory_columns(n_joints: int, n_thrusters: int, n_markers: int) -> list[str]:
-    """The columns of ``trajectory.csv`` (units in the names)."""
-    E = Trajectory.expand
-    cols = ["t_s", "base_x_m", "base_y_m", "base_z_m", "base_roll_rad", "base_pitch_rad", "base_yaw_rad",
-            "base_qw", "base_qx", "base_qy", "base_qz"]
-    cols += E("theta", n_joints, "rad")
-    cols += ["base_u_m_s", "base_v_m_s", "base_w_m_s", "base_p_rad_s", "base_q_rad_s", "base_r_rad_s"]
-    cols += E("theta_dot", n_joints, "rad_s")
-    cols += ["camera_x_m", "camera_y_m", "camera_z_m", "camera_position_error_m", "camera_attitude_error_deg"]
-    cols += ["feature_error_norm"]
-    for i in range(n_markers):
-        cols += [f"feature_u_{i + 1}", f"feature_v_{i + 1}"]
-    cols += ["ibvs_vx_m_s", "ibvs_vy_m_s", "ibvs_vz_m_s", "ibvs_wx_rad_s", "ibvs_wy_rad_s", "ibvs_wz_rad_s"]
-    cols += ["obstacle_distance_m", "obstacle_distance_rate_m_s", "obstacle_prior_acceleration_m_s2",
-             "obstacle_task_active", "excluded_joint", "blend_alpha"]
-    cols += E("thrust", n_thrusters, "N") + E("joint_torque", n_joints, "Nm")
-    cols += ["saturated", "sigma_min_camera", "sigma_min_joints"]
-    return cols
-
-
-@dataclass(eq=False)
-class DockingSetup:
-    """Everything one docking run needs, built from a validated :class:`ScenarioConfig`."""
-
-    config: ScenarioConfig
-    plant: VehicleModel
-    control_model: VehicleModel
-    camera: PinholeCamera
-    station: DockingStation
-    controller: SetBasedController
-    allocator: ThrusterAllocator
-    ibvs: IBVS
-    obstacle: SphereDistanceTask | None
-    d_min_m: float | None
-    p_star: np.ndarray
-    Z_star: np.ndarray
-    theta_C: np.ndarray
-    q0: np.ndarray
-    zeta0: np.ndarray
-    T_world_camera_docked: np.ndarray
-    d_min_report: object = None
-    lag: FirstOrderLag | None = None
-    rng: np.random.Generator = field(default_factory=np.random.default_rng)
-
-
-def build_docking(config: ScenarioConfig) -> DockingSetup:
-    """Build the plant, the controller model, camera, station, obstacle and controller of a scenario."""
-    vc = config.vehicle
-    plant = load_vehicle(vc.name, quadratic_drag=vc.quadratic_drag, current_m_s=vc.current_m_s)
-    control_model = with_parameter_errors(
-        load_vehicle(vc.name), added_mass=vc.added_mass_error, damping=vc.damping_error, mass=vc.mass_error)
-    n = plant.n_joints
-    _check_length("initial.joint_angles_deg", config.initial.joint_angles_deg, n)
-    _check_length("controller.joint_reference_deg", config.controller.joint_reference_deg, n)
-    _check_length("controller.camera_damping", config.controller.camera_damping, 6)
-    mount = plant.description.camera
-    if mount is None:
-        raise ConfigError("vehicle.name", f"vehicle {vc.name!r} has no camera", "a vehicle with a [camera] section")
-    camera = PinholeCamera(mount.width_px, mount.height_px, mount.fx_px, mount.fy_px, mount.cx_px, mount.cy_px)
-    station = DockingStation.facing(np.array(config.dock.position_m), math.radians(config.dock.yaw_deg),
-                                    config.dock.marker_side_m)
-    standoff = config.dock.standoff_m
-    p_star = station.desired_features(camera, standoff)
-    Z_star = station.desired_depths_m(standoff)
-
-    q0 = plant.neutral_configuration()
-    q0[0:3] = config.initial.position_m
-    q0[3:7] = rpy_to_quat(*np.radians(config.initial.rpy_deg))
-    q0[7:] = np.radians(config.initial.joint_angles_deg)
-    zeta0 = np.zeros(plant.nv)
-    if config.initial.velocity is not None:
-        _check_length("initial.velocity", config.initial.velocity, plant.nv)
-        zeta0[:] = config.initial.velocity
-
-    cc = config.controller
-    theta_C = np.radians(cc.joint_reference_deg)
-    levels = [Level(CameraTask(), 0.0, np.array(cc.camera_damping)),
-              Level(JointTask(n_joints=n), cc.joint_stiffness, cc.joint_damping)]
-    obstacle, d_min, report, set_tasks = None, None, None, []
-    if config.obstacle.enabled:
-        obstacle = SphereDistanceTask(center_m=tuple(config.obstacle.center_m), radius_m=config.obstacle.radius_m)
-        d_min = config.obstacle.d_min_m
-        if d_min is None:
-            from uvms.analysis.safezone import estimate_d_min
-
-            report = estimate_d_min(config, control_model=control_model)
-            d_min = report.d_min_m
-            if not math.isfinite(d_min):
-                raise ConfigError(
-                    "obstacle.d_min_m", "the worst-case estimate of eq. 25 is unbounded (the obstacle task's total "
-                    f"damping can be negative at the approach speed {report.approach_speed_m_s:.2f} m/s)",
-                    "a finite d_min: set obstacle.d_min_m, raise controller.obstacle_damping, or lower "
-                    "ibvs.max_linear_m_s / ibvs.max_angular_rad_s")
-        set_tasks = [SetBasedTask(obstacle, lower=d_min, stiffness=cc.obstacle_stiffness, damping=cc.obstacle_damping)]
-    policy_params = {}
-    if cc.activation != "paper":
-        policy_params = dict(look_ahead_s=cc.look_ahead_s, hysteresis=cc.hysteresis_m, min_dwell_s=cc.min_dwell_s)
-        if cc.activation == "smooth":
-            policy_params["blend_time_s"] = cc.blend_time_s
-    controller = SetBasedController(
-        control_model, levels, set_tasks, policy=make_policy(cc.activation, **policy_params),
-        theta_delta_rad=math.radians(cc.theta_delta_deg), singular_value_bound=cc.singular_value_bound)
-    ib = config.ibvs
-    ibvs = IBVS(gain=ib.gain, max_linear_m_s=ib.max_linear_m_s, max_angular_rad_s=ib.max_angular_rad_s, depth=ib.depth)
-    # thruster lag: the scenario's time constant if set, else each thruster's own from the vehicle file
-    T = np.zeros(plant.n_thrusters + n)
-    T[: plant.n_thrusters] = (config.actuators.thruster_time_constant_s or
-                              [t.time_constant_s for t in plant.description.thrusters])
-    lag = FirstOrderLag(T) if T.any() else None
-    return DockingSetup(
-        config=config, plant=plant, control_model=control_model, camera=camera, station=station,
-        controller=controller, allocator=ThrusterAllocator(plant, config.actuators.saturation), ibvs=ibvs,
-        obstacle=obstacle, d_min_m=d_min, p_star=p_star, Z_star=Z_star, theta_C=theta_C, q0=q0, zeta0=zeta0,
-        T_world_camera_docked=station.docked_camera_pose(standoff), d_min_report=report, lag=lag,
-        rng=np.random.default_rng(config.simulation.seed),
-    )
-
-
-def _criteria(docking) -> np.ndarray:
-    """The docking criteria in the order of ``DockingSimulation._criteria_columns``."""
-    return np.array([docking.feature_error, docking.position_error_m, docking.attitude_error_deg])
-
-
-def _check_length(field_name: str, values, n: int) -> None:
+def check_length(field_name: str, values, n: int) -> None:
     if len(values) != n:
         raise ConfigError(field_name, f"has {len(values)} entries", f"exactly {n}")
 
 
-@dataclass
-class DockingRun:
-    """The outcome of a run: the log, the final state, why it ended."""
-
-    setup: DockingSetup
-    trajectory: Trajectory
-    status: str = "ok"
-    reason: str = ""
-    t_end_s: float = 0.0
-    q: np.ndarray | None = None
-    zeta: np.ndarray | None = None
-    min_obstacle_distance_m: float = math.inf
-    obstacle_activations: int = 0
-    excluded_joint_switches: int = 0
-    saturated_steps: int = 0
-    control_steps: int = 0
-    wall_time_s: float = 0.0  # the whole simulate() call
-    setup_time_s: float = 0.0  # building the scenario and the first control step (JIT compile or cache load)
+def plant_and_control_models(vc) -> tuple[VehicleModel, VehicleModel]:
+    """The plant (drag and current as configured) and the controller's model (linear damping, no current, the
+    relative parameter errors of ``[vehicle]``)."""
+    plant = load_vehicle(vc.name, quadratic_drag=vc.quadratic_drag, current_m_s=vc.current_m_s)
+    control_model = with_parameter_errors(
+        load_vehicle(vc.name), added_mass=vc.added_mass_error, damping=vc.damping_error, mass=vc.mass_error)
+    return plant, control_model
 
 
-NOISE_BLOCK = 256  # control periods of pixel noise drawn at a time (the stream does not depend on it)
+def initial_state(plant: VehicleModel, initial) -> tuple[np.ndarray, np.ndarray]:
+    """(q0, ζ0) of an ``[initial]`` section."""
+    check_length("initial.joint_angles_deg", initial.joint_angles_deg, plant.n_joints)
+    q0 = plant.neutral_configuration()
+    q0[0:3] = initial.position_m
+    q0[3:7] = rpy_to_quat(*np.radians(initial.rpy_deg))
+    q0[7:] = np.radians(initial.joint_angles_deg)
+    zeta0 = np.zeros(plant.nv)
+    if initial.velocity is not None:
+        check_length("initial.velocity", initial.velocity, plant.nv)
+        zeta0[:] = initial.velocity
+    return q0, zeta0
 
 
-class DockingSimulation:
-    """Steps the docking scenario one control period at a time (usable from code, the CLI and sweeps).
+def actuation_of(plant: VehicleModel, actuators, period_s: float) -> Actuation:
+    """Allocation with the configured saturation, and the thruster lag: the scenario's time constant if set,
+    else each thruster's own from the vehicle file."""
+    T = np.zeros(plant.n_thrusters + plant.n_joints)
+    T[: plant.n_thrusters] = (actuators.thruster_time_constant_s or
+                              [t.time_constant_s for t in plant.description.thrusters])
+    return Actuation(ThrusterAllocator(plant, actuators.saturation), FirstOrderLag(T) if T.any() else None, period_s)
 
-    :meth:`step` is the reference loop body in Python. :meth:`advance` runs chunks of periods in compiled code
-    (:mod:`uvms.scenarios.fastpath`) while the set-based layer has nothing to decide, and falls back to
-    :meth:`step` for every other period; both take the same decisions with the same kernels.
-    """
 
-    def __init__(self, setup: DockingSetup):
-        self.setup = setup
-        plant = setup.plant
-        n_markers = setup.station.n_markers
-        self.trajectory = Trajectory(trajectory_columns(plant.n_joints, plant.n_thrusters, n_markers))
-        self.derivative = FilteredDerivative(setup.config.ibvs.derivative_tau_s)
-        self.markers_world = setup.station.markers_world()
-        self.run = DockingRun(setup, self.trajectory, q=setup.q0.copy(), zeta=setup.zeta0.copy())
-        columns = self.trajectory.columns
-        self._criteria_columns = np.array([columns.index("feature_error_norm"), columns.index("camera_position_error_m"),
-                                           columns.index("camera_attitude_error_deg")])
-        self._previous_active = False
-        self._previous_excluded = 0
-        n_joints = len(setup.theta_C)
-        self._joint_reference = TaskReference(position=setup.theta_C, velocity=np.zeros(n_joints),
-                                              acceleration=np.zeros(n_joints))
-        self._obstacle_center = (np.array(setup.obstacle.center_m, dtype=float) if setup.obstacle is not None
-                                 else None)
-        self._noise_scale = setup.camera.noise_scale(setup.config.camera.pixel_noise_px)
-        self._noise = np.zeros((0, n_markers, 2))
-        self._noise_start = 0
-        self.docked_for = 0  # consecutive logged periods that met the docking criteria
-        self._fast = self._fast_arguments()
-        self.setup.controller.reset()
-        if setup.lag is not None:
-            setup.lag.reset()
+def camera_of(plant: VehicleModel, vehicle_name: str) -> PinholeCamera:
+    mount = plant.description.camera
+    if mount is None:
+        raise ConfigError("vehicle.name", f"vehicle {vehicle_name!r} has no camera", "a vehicle with a [camera] section")
+    return PinholeCamera(mount.width_px, mount.height_px, mount.fx_px, mount.fy_px, mount.cx_px, mount.cy_px)
 
-    def step(self, t: float) -> None:
-        """One control period starting at time t: sense, control, allocate, integrate, log."""
-        s, run = self.setup, self.run
-        cfg = s.config
-        q, zeta = run.q, run.zeta
-        T_wc = dynamics.frame_pose(s.plant, q, "camera")
-        obs = s.camera.observe(T_wc, self.markers_world, t=t, margin_px=cfg.camera.margin_px)
-        p = obs.features
-        if cfg.camera.pixel_noise_px > 0.0:  # from the run's noise stream, period by period
-            noise = self._noise_rows(int(round(t / cfg.control_period_s)), 1)[0]
-            p = s.camera.apply_pixel_noise(np.array(obs.normalized), self._noise_scale, noise).reshape(-1)
-        nu_c = s.ibvs.velocity(p, s.p_star, obs.depth_m, s.Z_star)
-        nu_c_dot = self.derivative.update(t, nu_c)
-        refs = {"camera": TaskReference(velocity=nu_c, acceleration=nu_c_dot), "joints": self._joint_reference}
-        out: SetBasedOutput = s.controller.compute(t, q, zeta, refs)
-        if out.switched:
-            self.derivative.reset()
-        alloc = s.allocator.allocate(q, out.tau)
-        u = alloc.u if s.lag is None else s.lag.step(alloc.u, cfg.control_period_s)
-        tau_applied = alloc.tau_applied if s.lag is None else actuator_matrix(s.plant, q) @ u
-        active = bool(out.active)
-        excluded = out.excluded_joints[0] + 1 if out.excluded_joints else 0
-        run.obstacle_activations += int(active and not self._previous_active)
-        # a switch: the excluded joint differs from the last one excluded (also across deactivations)
-        if excluded:
-            run.excluded_joint_switches += int(self._previous_excluded != 0 and excluded != self._previous_excluded)
-            self._previous_excluded = excluded
-        self._previous_active = active
-        run.saturated_steps += int(alloc.any_saturated)
-        run.control_steps += 1
-        self._log(t, q, zeta, T_wc, p, nu_c, out, u, alloc.any_saturated, active, excluded)
-        q_next, zeta_next, path = simulate_path(s.plant, q, zeta, tau_applied, cfg.simulation.dt_s, cfg.substeps)
-        if self._obstacle_center is not None:
-            run.min_obstacle_distance_m = min(run.min_obstacle_distance_m,
-                                              fastpath.closest_distance(self._obstacle_center, q, path))
-        self._check_divergence(t + cfg.control_period_s, q_next, zeta_next)
-        run.q, run.zeta = q_next, zeta_next
-        run.t_end_s = (round(t / cfg.control_period_s) + 1) * cfg.control_period_s  # as the compiled chunks
 
-    def _noise_rows(self, k: int, n: int) -> np.ndarray:
-        """Standard-normal pixel noise (n, markers, 2) of periods k … k + n − 1, drawn from the run's generator in
-        period order whichever loop asks (periods are asked for in order)."""
-        if not self.setup.config.camera.pixel_noise_px > 0.0:
-            return np.zeros((n,) + self._noise.shape[1:])
-        while k + n > self._noise_start + len(self._noise):
-            keep = self._noise[k - self._noise_start:]
-            self._noise_start = k
-            self._noise = np.concatenate([keep, self.setup.rng.standard_normal((NOISE_BLOCK,) + keep.shape[1:])])
-        return self._noise[k - self._noise_start:k - self._noise_start + n]
+def d_min_estimate(config: ScenarioConfig, control_model: VehicleModel | None = None, **options) -> DMinEstimate:
+    """The safe-zone bound d_min of the docking scenario's obstacle task (eq. 25, :func:`~uvms.analysis.safezone.
+    estimate_d_min`) over the envelope the scenario can reach: its C-shape, its IBVS speed bounds, its rate."""
+    model = control_model if control_model is not None else load_vehicle(config.vehicle.name)
+    cc = config.controller
+    bounds = ApproachBounds(tuple(np.radians(cc.joint_reference_deg)), config.ibvs.max_linear_m_s,
+                            config.ibvs.max_angular_rad_s, config.simulation.control_rate_hz)
+    obstacle = SphereDistanceTask(center_m=tuple(config.obstacle.center_m), radius_m=config.obstacle.radius_m)
+    return estimate_d_min(model, obstacle, cc.obstacle_stiffness, cc.obstacle_damping, bounds, **options)
 
-    def _fast_arguments(self) -> dict | None:
-        """The static arguments of the compiled chunk, or None where it does not apply (a Python task, more than
-        one set task)."""
-        s = self.setup
-        cfg = s.config
-        sb = s.controller
-        ctl = sb.controller_for((), ())
-        if not ctl.compiled or len(sb.set_tasks) > 1:
-            return None
-        if any(not isinstance(st.task, SphereDistanceTask) for st in sb.set_tasks):
-            return None
-        # the references the chunk does not write itself: θ_C of the joint task (its ẋ^d = ẍ^d = 0)
-        x_des, pose_des, has_position, _, _ = ctl.reference_arrays({sb.joint_task: self._joint_reference})
-        camera_rows = np.array([ctl.reference_rows("camera")[0]])
-        names = ctl.level_names
-        set_task = np.zeros(6)
-        if sb.set_tasks:
-            st = sb.set_tasks[0]
-            set_task[:] = [1.0, *st.task.center_m, st.lower, st.upper]
+
+def docking_log(n_joints: int, n_thrusters: int, n_markers: int, camera_frame: int, T_docked,
+                set_tasks: tuple[str, ...] = ("obstacle",)) -> ch.LogSpec:
+    """The channels of a docking run's ``trajectory.csv``: state, camera pose error against the docked pose,
+    features, IBVS twist, the set tasks, actuators, saturation, σ_min of the camera and joint levels."""
+    blocks = [ch.state_block(), ch.frame_pose_block("camera", camera_frame, T_docked), ch.features_block(n_markers),
+              ch.twist_block("ibvs")]
+    if set_tasks:
+        blocks.append(ch.set_tasks_block(set_tasks, [SphereDistanceTask.quantity] * len(set_tasks)))
+    blocks += [ch.Block(ch.ACTUATORS), ch.Block(ch.SATURATED), ch.sigma_block(("camera", "joints"))]
+    return ch.LogSpec(tuple(blocks), n_joints, n_thrusters)
+
+
+def trajectory_columns(n_joints: int, n_thrusters: int, n_markers: int) -> list[str]:
+    """The columns of a docking run's ``trajectory.csv`` (units in the names)."""
+    return list(docking_log(n_joints, n_thrusters, n_markers, 0, np.eye(4)).columns)
+
+
+@register
+class DockingScenario(Scenario):
+    """The paper's docking case study: IBVS to a station's four markers past a spherical obstacle."""
+
+    kind = "docking"
+    config_class = ScenarioConfig
+    summary_line = "the paper's case study: IBVS docking past a spherical obstacle (set-based avoidance)"
+    packaged_file = "docking.toml"
+    figures = ("fig3_feature_error", "fig4_image_features", "fig5_obstacle", "fig6_actuators", "fig7_joint_angles",
+               "trajectory_3d")
+
+    def __init__(self, config: ScenarioConfig):
+        super().__init__(config)
+        vc = config.vehicle
+        self.plant, self.control_model = plant, control_model = plant_and_control_models(vc)
+        n = plant.n_joints
+        check_length("controller.joint_reference_deg", config.controller.joint_reference_deg, n)
+        check_length("controller.camera_damping", config.controller.camera_damping, 6)
+        self.camera = camera_of(plant, vc.name)
+        self.station = DockingStation.facing(np.array(config.dock.position_m), math.radians(config.dock.yaw_deg),
+                                             config.dock.marker_side_m)
+        standoff = config.dock.standoff_m
+        self.p_star = self.station.desired_features(self.camera, standoff)
+        self.Z_star = self.station.desired_depths_m(standoff)
+        self.T_world_camera_docked = self.station.docked_camera_pose(standoff)
+        self.q0, self.zeta0 = initial_state(plant, config.initial)
+
+        cc = config.controller
+        self.theta_C = np.radians(cc.joint_reference_deg)
+        levels = [Level(CameraTask(), 0.0, np.array(cc.camera_damping)),
+                  Level(JointTask(n_joints=n), cc.joint_stiffness, cc.joint_damping)]
+        self.obstacle, self.d_min_m, self.d_min_report, set_tasks = None, None, None, []
+        if config.obstacle.enabled:
+            self.obstacle = SphereDistanceTask(center_m=tuple(config.obstacle.center_m),
+                                               radius_m=config.obstacle.radius_m)
+            self.d_min_m = config.obstacle.d_min_m
+            if self.d_min_m is None:
+                self.d_min_report = report = d_min_estimate(config, control_model)
+                self.d_min_m = report.d_min_m
+                if not math.isfinite(self.d_min_m):
+                    raise ConfigError(
+                        "obstacle.d_min_m", "the worst-case estimate of eq. 25 is unbounded (the obstacle task's "
+                        f"total damping can be negative at the approach speed {report.approach_speed_m_s:.2f} m/s)",
+                        "a finite d_min: set obstacle.d_min_m, raise controller.obstacle_damping, or lower "
+                        "ibvs.max_linear_m_s / ibvs.max_angular_rad_s")
+            set_tasks = [SetBasedTask(self.obstacle, lower=self.d_min_m, stiffness=cc.obstacle_stiffness,
+                                      damping=cc.obstacle_damping)]
+        policy_params = {}
+        if cc.activation != "paper":
+            policy_params = dict(look_ahead_s=cc.look_ahead_s, hysteresis=cc.hysteresis_m, min_dwell_s=cc.min_dwell_s)
+            if cc.activation == "smooth":
+                policy_params["blend_time_s"] = cc.blend_time_s
+        self.controller = SetBasedController(
+            control_model, levels, set_tasks, policy=make_policy(cc.activation, **policy_params),
+            theta_delta_rad=math.radians(cc.theta_delta_deg), singular_value_bound=cc.singular_value_bound)
+        ib = config.ibvs
+        self.ibvs = IBVS(gain=ib.gain, max_linear_m_s=ib.max_linear_m_s, max_angular_rad_s=ib.max_angular_rad_s,
+                         depth=ib.depth)
+        self.actuation = actuation_of(plant, config.actuators, config.control_period_s)
+
+    def sensor(self) -> CameraIBVS:
+        cfg = self.config
+        return CameraIBVS(self.plant, self.camera, self.station.markers_world(), self.ibvs, self.p_star,
+                          self.Z_star, cfg.ibvs.derivative_tau_s, cfg.camera.pixel_noise_px, cfg.camera.margin_px,
+                          seed=cfg.simulation.seed)
+
+    def mission(self) -> DockingMission:
+        cfg = self.config
+        n = len(self.theta_C)
+        criteria = {"feature_error_norm": cfg.docking.feature_error,
+                    "camera_position_error_m": cfg.docking.position_error_m,
+                    "camera_attitude_error_deg": cfg.docking.attitude_error_deg}
+        return DockingMission(
+            references={"joints": TaskReference(self.theta_C, np.zeros(n), np.zeros(n))}, criteria=criteria,
+            settle_periods=int(round(cfg.simulation.settle_time_s / cfg.control_period_s)),
+            watch_events=cfg.simulation.stop_when_docked,
+            event_reason=f"docked; stopped after {cfg.simulation.settle_time_s} s of settling")
+
+    def log(self) -> ch.LogSpec:
+        names = (self.obstacle.name,) if self.obstacle is not None else ()
+        return docking_log(self.plant.n_joints, self.plant.n_thrusters, self.station.n_markers,
+                           self.plant.frame_index("camera"), self.T_world_camera_docked, names)
+
+    def simulation(self) -> Simulation:
+        cfg = self.config
         sim = cfg.simulation
-        kinds, args, joint_list, floats, offsets, K, D, fd_step, exact = ctl.kernel_program
-        return dict(
-            plant=(*s.plant.arrays, s.plant.frame_index("camera")),
-            control=s.control_model.arrays,
-            vision=(np.array(s.camera.projection_parameters(cfg.camera.margin_px, MIN_DEPTH_M)),
-                    np.ascontiguousarray(self.markers_world, dtype=float)),
-            ibvs=(*s.ibvs.kernel_parameters, np.ascontiguousarray(s.p_star, dtype=float),
-                  np.ascontiguousarray(s.Z_star, dtype=float)),
-            controller=(kinds, args, joint_list, floats, offsets, x_des, pose_des, has_position,
-                        K, D, fd_step, exact, ctl.singular_value_bound, camera_rows,
-                        np.array([names.index(x) if x in names else -1 for x in ("camera", "joints")])),
-            set_task=(set_task, np.array(sb.policy.parameters, dtype=float)),
-            allocation=s.allocator.kernel_parameters,
-            lag_alpha=np.zeros(0) if s.lag is None else s.lag.alpha(cfg.control_period_s),
-            checks=(np.array([sim.max_speed_m_s, sim.max_rate_rad_s]), bool(sim.stop_when_docked),
-                    _criteria(cfg.docking), float(round(sim.settle_time_s / cfg.control_period_s)),
-                    self._criteria_columns),
-        )
+        return Simulation(
+            plant=Plant(self.plant, sim.dt_s, cfg.substeps), controller=SetBasedPart(self.controller),
+            actuation=self.actuation, mission=self.mission(), log=self.log(), q0=self.q0, zeta0=self.zeta0,
+            period_s=cfg.control_period_s, sensor=self.sensor(),
+            limits=DivergenceLimits(sim.max_speed_m_s, sim.max_rate_rad_s))
 
-    def fast_path_ready(self) -> bool:
-        """Whether the next periods may run compiled: nothing for the set-based layer to decide right now."""
-        lag = self.setup.lag
-        return (self._fast is not None and self.setup.controller.idle and self.derivative.state is not None
-                and (lag is None or lag.state is not None))
+    # --- what a run means ------------------------------------------------------------------------------------
+    def docked_mask(self, traj) -> np.ndarray:
+        criteria = self.config.docking
+        if len(traj) == 0:
+            return np.zeros(0, dtype=bool)
+        return ((traj["feature_error_norm"] < criteria.feature_error)
+                & (traj["camera_position_error_m"] < criteria.position_error_m)
+                & (traj["camera_attitude_error_deg"] < criteria.attitude_error_deg))
 
-    def advance(self, k0: int, n_max: int) -> tuple[int, int]:
-        """Run up to ``n_max`` periods from period ``k0`` compiled; returns (periods done, why it stopped:
-        ``fastpath.COMPLETED``, ``NEEDS_PYTHON`` (call :meth:`step` next) or ``DOCKED``)."""
-        s, run, f = self.setup, self.run, self._fast
-        cfg = s.config
-        period = cfg.control_period_s
-        q, zeta = run.q.copy(), run.zeta.copy()
-        rows = np.empty((n_max, len(self.trajectory.columns)))
-        d = self.derivative
-        t_last, last, estimate = d.state
-        filter_state = np.array([d.tau_s, t_last])
-        counters = np.array([float(run.saturated_steps), float(run.control_steps), float(self.docked_for),
-                             run.min_obstacle_distance_m])
-        done, status = fastpath.inactive_chunk_kernel(
-            k0, n_max, period, cfg.simulation.dt_s, cfg.substeps, *f["plant"], *f["control"], *f["vision"],
-            self._noise_rows(k0, n_max), self._noise_scale, *f["ibvs"], filter_state, last, estimate,
-            *f["controller"], *f["set_task"], s.controller.switch_time(0) if s.controller.set_tasks else -math.inf,
-            *f["allocation"], f["lag_alpha"], np.zeros(0) if s.lag is None else s.lag.state,
-            *f["checks"], counters, s.T_world_camera_docked, q, zeta, rows)
-        if done:
-            d.time_s = filter_state[1]
-            run.saturated_steps, run.control_steps = int(counters[0]), int(counters[1])
-            self.docked_for = int(counters[2])
-            run.min_obstacle_distance_m = float(counters[3])
-            run.q, run.zeta = q, zeta
-            run.t_end_s = (k0 + done) * period
-            self.trajectory.extend(rows[:done])
-        return done, status
+    def summarize(self, run: Run) -> dict:
+        cfg, traj = self.config, run.trajectory
+        mask = self.docked_mask(traj)
+        docked = bool(len(mask) and mask[-1])
+        docking_time = math.nan
+        if docked:
+            not_docked = np.flatnonzero(~mask)
+            first = not_docked[-1] + 1 if len(not_docked) else 0
+            docking_time = float(traj["t_s"][first])
+        last = lambda c: float(traj[c][-1]) if len(traj) else math.nan  # noqa: E731
+        has_obstacle = self.obstacle is not None
+        closest = run.closest_m.get(self.obstacle.name, math.inf) if has_obstacle else math.nan
+        summary = {
+            "kind": self.kind,
+            "status": run.status,
+            "reason": run.reason,
+            "docked": docked,
+            "docking_time_s": docking_time,
+            "final_feature_error": last("feature_error_norm"),
+            "final_position_error_m": last("camera_position_error_m"),
+            "final_attitude_error_deg": last("camera_attitude_error_deg"),
+            "min_obstacle_distance_m": closest,
+            "obstacle_radius_m": cfg.obstacle.radius_m if has_obstacle else math.nan,
+            "d_min_m": self.d_min_m if self.d_min_m is not None else math.nan,
+            "collision": bool(has_obstacle and closest < cfg.obstacle.radius_m),
+            "obstacle_activations": run.set_task_activations,
+            "excluded_joint_switches": run.excluded_joint_switches,
+            **actuator_summary(run, cfg.control_period_s),
+            "activation_policy": cfg.controller.activation,
+            "seed": cfg.simulation.seed,
+            "control_rate_hz": cfg.simulation.control_rate_hz,
+            "dt_s": cfg.simulation.dt_s,
+            "desired_features": [float(x) for x in self.p_star],
+        }
+        if self.d_min_report is not None:
+            r = self.d_min_report
+            summary["d_min_estimate"] = {k: getattr(r, k) for k in r.__dataclass_fields__}
+        return summary
 
-    def docked_now(self, criteria) -> bool:
-        """Whether the last logged sample meets the docking criteria."""
-        row = self.trajectory.last()
-        return row is not None and bool(fastpath.docking_criteria_met(row, self._criteria_columns, _criteria(criteria)))
+    def scene(self) -> dict:
+        return docking_scene(self)
 
-    def _check_divergence(self, t, q, zeta):
-        sim = self.setup.config.simulation
-        finite, speed, rate = fastpath.state_speeds(q, zeta)
-        if not finite:
-            raise DivergenceError(f"t = {t:.3f} s: the state is not finite; lower simulation.dt_s")
-        if speed > sim.max_speed_m_s or rate > sim.max_rate_rad_s:
-            raise DivergenceError(
-                f"t = {t:.3f} s: the simulation diverged (base speed {speed:.3g} m/s, largest rate {rate:.3g} rad/s; "
-                f"limits simulation.max_speed_m_s = {sim.max_speed_m_s}, simulation.max_rate_rad_s = {sim.max_rate_rad_s})")
 
-    def _log(self, t, q, zeta, T_wc, p, nu_c, out: SetBasedOutput, u, saturated, active, excluded):
-        """One row of trajectory.csv, in the column order of :func:`trajectory_columns`."""
-        s = self.setup
-        name = s.obstacle.name if s.obstacle is not None else None
-        obstacle = (np.array([out.sigma[name], out.sigma_dot[name], out.sigma_ddot_prior.get(name, math.nan)])
-                    if name else np.full(3, math.nan))
-        sig = dict(zip(out.control.level_names, out.control.sigma_min))
-        row = np.empty(len(self.trajectory.columns))
-        fastpath.fill_log_row(row, t, q, zeta, np.ascontiguousarray(T_wc[:3, :3]), T_wc[:3, 3].copy(),
-                              s.T_world_camera_docked, np.array(p, dtype=float), s.p_star,
-                              np.ascontiguousarray(nu_c, dtype=float), obstacle, float(active), float(excluded),
-                              float(out.blend), np.ascontiguousarray(u, dtype=float), float(saturated),
-                              float(sig.get("camera", math.nan)), float(sig.get("joints", math.nan)))
-        self.trajectory.append_array(row)
+class DockingMission(Mission):
+    """One phase: the camera task follows the IBVS twist (routed by the sensor), the joint task holds θ_C; the
+    event is "docked" (feature, camera position and attitude errors below their criteria)."""
+
+
+def actuator_summary(run: Run, period_s: float) -> dict:
+    """The summary fields every scenario shares: actuator peaks, saturation, times."""
+    traj = run.trajectory
+    thrust, torque = traj.group("thrust"), traj.group("joint_torque")
+    return {
+        "max_thrust_N": float(np.abs(thrust).max()) if thrust.size else 0.0,
+        "max_joint_torque_Nm": float(np.abs(torque).max()) if torque.size else 0.0,
+        "saturated_fraction": run.saturated_steps / run.control_steps if run.control_steps else 0.0,
+        "sim_time_s": run.t_end_s,
+        "wall_time_s": run.wall_time_s,
+        "setup_time_s": run.setup_time_s,
+        "real_time_factor": run.real_time_factor(period_s),
+    }
+
+
+def vehicle_scene(plant: VehicleModel, vehicle_name: str, name: str, theta_C) -> dict:
+    """The scene entries of the vehicle (what the 3-D view and the actuator figures need)."""
+    return {
+        "name": name,
+        "vehicle": vehicle_name,
+        "thrust_limits_N": [float(x) for x in plant.thrust_limits_N],
+        "joint_torque_limits_Nm": [float(x) for x in plant.joint_torque_limits_Nm],
+        "theta_C_rad": [float(x) for x in theta_C],
+        "link_lengths_m": [float(link.length_m) for link in plant.description.links],
+    }
+
+
+def docking_scene(s: DockingScenario) -> dict:
+    """``scene.json`` of a docking run: the camera, the station and its markers, the obstacle, the limits."""
+    cam, station, cfg = s.camera, s.station, s.config
+    scene = vehicle_scene(s.plant, cfg.vehicle.name, cfg.name, s.theta_C)
+    scene.update({
+        "p_star": [float(x) for x in s.p_star],
+        "camera": {"fx_px": cam.fx_px, "fy_px": cam.fy_px, "cx_px": cam.cx_px, "cy_px": cam.cy_px,
+                   "width_px": int(cam.width_px), "height_px": int(cam.height_px)},
+        "obstacle": None if s.obstacle is None else {
+            "center_m": [float(x) for x in s.obstacle.center_m], "radius_m": float(s.obstacle.radius_m),
+            "d_min_m": None if s.d_min_m is None else float(s.d_min_m)},
+        "markers_world_m": station.markers_world().tolist(),
+        "station_position_m": [float(x) for x in station.position_m],
+        "station_rotation": np.asarray(station.rotation).tolist(),
+        "marker_side_m": float(cfg.dock.marker_side_m),
+        "docked_camera_position_m": [float(x) for x in s.T_world_camera_docked[:3, 3]],
+        "docking_feature_error": float(cfg.docking.feature_error),
+    })
+    return scene
+
+
+def build_docking(config: ScenarioConfig) -> DockingScenario:
+    """The docking scenario of a validated config (its parts built)."""
+    return DockingScenario(config)

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from uvms.control.linalg import solve_upper_vec
+from uvms.linalg import solve_upper_vec
 from uvms.errors import ConfigError
 from uvms.spatial import jit
 from uvms.vision.interaction import _as_depths, _as_features, _fill_interaction_for_mode, depth_mode_code

@@ -17,8 +17,13 @@ Every function returns a :class:`matplotlib.figure.Figure` built without pyplot,
 from uvms.viz.animation import write_animation
 from uvms.viz.context import FigureContext, load_run_folder
 from uvms.viz.export import FIGURES, write_figures
-from uvms.viz.figures import (fig3_feature_error, fig4_image_features, fig5_obstacle, fig6_actuators,
-                              fig7_joint_angles)
+from uvms.viz.figures import (
+                              fig3_feature_error,
+                              fig4_image_features,
+                              fig5_obstacle,
+                              fig6_actuators,
+                              fig7_joint_angles,
+)
 from uvms.viz.scene import trajectory_3d
 
 __all__ = [

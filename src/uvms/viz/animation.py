@@ -22,8 +22,14 @@ from PIL import Image
 
 from uvms.viz import style as S
 from uvms.viz.context import FigureContext, resolve
-from uvms.viz.scene import (draw_static, label_ned_axes, segment_colors, segment_widths, set_ned_limits,
-                            vehicle_segments)
+from uvms.viz.scene import (
+    draw_static,
+    label_ned_axes,
+    segment_colors,
+    segment_widths,
+    set_ned_limits,
+    vehicle_segments,
+)
 from uvms.viz.style import style
 
 
@@ -106,7 +112,7 @@ def write_animation(data, path: str | Path, ctx: FigureContext | None = None, *,
                     azim_deg: float = -125.0) -> Path:
     """Write an animated GIF of the run (3-D scene left, image plane with p and p* right); return its path.
 
-    ``data``: a DockingRun, or a Trajectory with ``ctx``. At most ``max_frames`` frames, evenly subsampled,
+    ``data``: a :class:`~uvms.sim.engine.Run`, or a Trajectory with ``ctx``. At most ``max_frames`` frames, evenly subsampled,
     played at ``fps`` frames per second. Uses FuncAnimation and PillowWriter on a figure detached from pyplot.
     """
     log, ctx = resolve(data, ctx)

@@ -2,25 +2,23 @@
 
 Every figure function takes plain data, a :class:`~uvms.sim.trajectory.Trajectory` and a
 :class:`FigureContext`, so figures can be redrawn from a run folder without rerunning the simulation
-(:func:`load_run_folder`). A :class:`~uvms.scenarios.docking.DockingRun` is accepted as well; its context is
-built by :meth:`FigureContext.from_run`.
+(:func:`load_run_folder`). A :class:`~uvms.sim.engine.Run` is accepted as well; its context comes from the
+scene description its scenario attached (``run.scene``, the same data as a run folder's ``scene.json``), so this
+package never rebuilds a scenario.
 """
 
 from __future__ import annotations
 
 import json
-import math
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 
+from uvms.model.vehicle import VehicleModel, load_vehicle
+from uvms.sim.engine import Run
 from uvms.sim.trajectory import Trajectory
-
-if TYPE_CHECKING:  # pragma: no cover
-    from uvms.model.vehicle import VehicleModel
-    from uvms.scenarios.docking import DockingRun, DockingSetup
 
 
 def _array(x, shape: tuple[int, ...] | None = None) -> np.ndarray:
@@ -105,56 +103,45 @@ class FigureContext:
 
     # --- construction --------------------------------------------------------------------------------------
     @classmethod
-    def from_setup(cls, setup: DockingSetup, *, status: str = "ok", reason: str = "") -> FigureContext:
-        """The context of a built scenario (:func:`uvms.scenarios.build_docking`)."""
-        cfg, plant, cam, station = setup.config, setup.plant, setup.camera, setup.station
-        obstacle = setup.obstacle
+    def from_scene(cls, scene: dict, *, status: str = "ok", reason: str = "") -> FigureContext:
+        """The context of a scene description (``scene.json`` of a run folder, ``run.scene``): plain JSON data
+        with the keys of this class (``camera`` holds the intrinsics, ``obstacle`` the centre, d_r and d_min,
+        ``vehicle`` the vehicle to draw). Missing keys stay unset."""
+        camera = scene.get("camera") or {}
+        obstacle = scene.get("obstacle") or {}
+        vehicle = scene.get("vehicle")
+        keys = ("thrust_limits_N", "joint_torque_limits_Nm", "theta_C_rad", "link_lengths_m", "markers_world_m",
+                "station_position_m", "station_rotation", "marker_side_m", "docked_camera_position_m",
+                "docking_feature_error")
         return cls(
-            p_star=setup.p_star,
-            fx_px=cam.fx_px, fy_px=cam.fy_px, cx_px=cam.cx_px, cy_px=cam.cy_px,
-            width_px=int(cam.width_px), height_px=int(cam.height_px),
-            obstacle_radius_m=float(obstacle.radius_m) if obstacle is not None else None,
-            d_min_m=float(setup.d_min_m) if (obstacle is not None and setup.d_min_m is not None) else None,
-            obstacle_center_m=np.asarray(obstacle.center_m, dtype=float) if obstacle is not None else None,
-            thrust_limits_N=plant.thrust_limits_N,
-            joint_torque_limits_Nm=plant.joint_torque_limits_Nm,
-            theta_C_rad=setup.theta_C,
-            plant=plant,
-            link_lengths_m=np.array([link.length_m for link in plant.description.links]),
-            markers_world_m=station.markers_world(),
-            station_position_m=station.position_m,
-            station_rotation=station.rotation,
-            marker_side_m=float(cfg.dock.marker_side_m),
-            docked_camera_position_m=setup.T_world_camera_docked[:3, 3],
-            docking_feature_error=float(cfg.docking.feature_error),
-            status=status, reason=reason, name=cfg.name,
+            p_star=np.array(scene.get("p_star", []), dtype=float),
+            **{k: camera[k] for k in ("fx_px", "fy_px", "cx_px", "cy_px", "width_px", "height_px") if k in camera},
+            obstacle_radius_m=obstacle.get("radius_m"), d_min_m=obstacle.get("d_min_m"),
+            obstacle_center_m=obstacle.get("center_m"),
+            plant=load_vehicle(vehicle) if vehicle else None,
+            **{k: scene[k] for k in keys if scene.get(k) is not None},
+            status=status, reason=reason, name=scene.get("name", ""),
         )
 
     @classmethod
-    def from_run(cls, run: DockingRun) -> FigureContext:
-        """The context of a simulated run (``run.setup`` holds the plant, camera, station and obstacle)."""
-        return cls.from_setup(run.setup, status=run.status, reason=run.reason)
+    def from_run(cls, run: Run) -> FigureContext:
+        """The context of a simulated run (its scenario attached ``run.scene``)."""
+        if run.scene is None:
+            raise TypeError("this run carries no scene description (run.scene): build it through a scenario")
+        return cls.from_scene(run.scene, status=run.status, reason=run.reason)
 
 
 def load_run_folder(path: str | Path) -> tuple[Trajectory, FigureContext]:
-    """The log and figure context of a run folder (``trajectory.csv``, ``config.resolved.toml``,
-    ``summary.json``).
-
-    The scenario is rebuilt from the resolved config with the logged ``d_min_m`` (d_min is not re-estimated).
-    """
-    from uvms.scenarios import build_docking, load_scenario
-
+    """The log and figure context of a run folder (``trajectory.csv``, ``scene.json``, ``summary.json``)."""
     folder = Path(path)
     traj = Trajectory.from_csv(folder / "trajectory.csv")
     summary: dict[str, Any] = {}
     if (folder / "summary.json").exists():
         summary = json.loads((folder / "summary.json").read_text())
-    overrides = []
-    d_min = summary.get("d_min_m")
-    if isinstance(d_min, (int, float)) and math.isfinite(d_min):
-        overrides.append(f"obstacle.d_min_m={float(d_min)!r}")
-    setup = build_docking(load_scenario(folder / "config.resolved.toml", overrides=overrides))
-    return traj, FigureContext.from_setup(setup, status=str(summary.get("status", "ok")),
+    if not (folder / "scene.json").exists():
+        raise FileNotFoundError(f"{folder / 'scene.json'}: not a run folder of this uvms version (no scene.json)")
+    scene = json.loads((folder / "scene.json").read_text())
+    return traj, FigureContext.from_scene(scene, status=str(summary.get("status", "ok")),
                                           reason=str(summary.get("reason", "")))
 
 
@@ -214,17 +201,17 @@ class Log:
 
 
 def resolve(data, ctx: FigureContext | None) -> tuple[Log, FigureContext]:
-    """(Log, FigureContext) from a DockingRun, or from a Trajectory (or Log) with its context."""
+    """(Log, FigureContext) from a Run, or from a Trajectory (or Log) with its context."""
     if isinstance(data, Log):
         log = data
     elif isinstance(data, Trajectory):
         log = Log(data)
-    elif hasattr(data, "trajectory") and hasattr(data, "setup"):
+    elif isinstance(data, Run):
         log = Log(data.trajectory)
         if ctx is None:
             ctx = FigureContext.from_run(data)
     else:
-        raise TypeError(f"expected a DockingRun or a Trajectory, got {type(data).__name__}")
+        raise TypeError(f"expected a Run or a Trajectory, got {type(data).__name__}")
     if ctx is None:
         raise TypeError("a Trajectory needs its FigureContext: pass ctx=FigureContext.from_run(run) "
                         "or use uvms.viz.load_run_folder(path)")

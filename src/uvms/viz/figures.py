@@ -1,6 +1,6 @@
 """The paper's Figures 3-7 (Section VI) from a run's log.
 
-Each function takes a :class:`~uvms.scenarios.docking.DockingRun`, or a
+Each function takes a :class:`~uvms.sim.engine.Run`, or a
 :class:`~uvms.sim.trajectory.Trajectory` with its :class:`~uvms.viz.context.FigureContext`, and returns a
 :class:`matplotlib.figure.Figure` (never shown, never registered with pyplot). Columns are those of
 ``trajectory.csv`` (:func:`uvms.scenarios.docking.trajectory_columns`).

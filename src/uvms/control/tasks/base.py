@@ -8,6 +8,7 @@ from __future__ import annotations
 
 from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
+from typing import ClassVar
 
 import numpy as np
 
@@ -28,6 +29,7 @@ class Task(ABC):
     """Base class of every task. Subclasses set ``name`` and ``dim`` and implement the kinematics."""
 
     name: str = field(default="task")
+    quantity: ClassVar[tuple[str, str]] = ("value", "")  # what a scalar task's value is, and its unit (log names)
 
     @property
     @abstractmethod

@@ -42,6 +42,7 @@ class SphereDistanceTask(Task):
     With n̂ = (p_o − p_b)/σ: J = [−n̂ᵀR_b, 0_{1×3}, 0] and J̇ζ = ‖(I − n̂n̂ᵀ)ṗ_b‖²/σ − n̂ᵀR_b(ω × v), ṗ_b = R_b v.
     """
 
+    quantity = ("distance", "m")
     name: str = "obstacle"
     center_m: tuple[float, float, float] = (0.0, 0.0, 0.0)
     radius_m: float = 0.5

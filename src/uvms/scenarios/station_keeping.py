@@ -1,0 +1,164 @@
+"""Station keeping: the camera holds a pose against a current the controller does not know.
+
+The camera task regulates the camera pose (pose mode: K_c > 0, x̃_c = [R_cᵀ(p_c − p_d); log(R_dᵀR_c)]) at the top
+of the hierarchy, the joint task holds the C-shape below it; no sensor, no set task. The plant has the current and
+quadratic drag, the controller's model neither, so the current is a disturbance that the camera stiffness
+rejects (to x̃ ≈ F/K: no integral action). Built from the engine's parts, it runs compiled like docking.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Annotated, Literal
+
+import numpy as np
+from pydantic import Field
+
+from uvms.control import CameraTask, HierarchicalComplianceController, JointTask, Level, TaskReference
+from uvms.dynamics import frame_pose
+from uvms.scenarios.base import Scenario, register
+from uvms.scenarios.config import (
+    ActuatorSection,
+    InitialSection,
+    NonNegative,
+    Positive,
+    SimulationSection,
+    Vec3,
+    VehicleSection,
+    _Section,
+)
+from uvms.scenarios.docking import (
+    actuation_of,
+    actuator_summary,
+    check_length,
+    initial_state,
+    plant_and_control_models,
+    vehicle_scene,
+)
+from uvms.sim import channels as ch
+from uvms.sim.engine import DivergenceLimits, Run, Simulation
+from uvms.sim.parts import Mission, Plant, SetBasedPart
+from uvms.spatial import quat_to_rotation, rpy_to_quat
+
+
+class HoldSection(_Section):
+    position_m: Vec3 | None = None  # camera position to hold, inertial NED; omitted: where it starts
+    rpy_deg: Vec3 | None = None  # camera attitude to hold (roll, pitch, yaw of R_world_camera); omitted: its start
+
+
+class StationKeepingController(_Section):
+    camera_stiffness: list[float] = [3000.0, 3000.0, 3000.0, 400.0, 400.0, 400.0]  # K_c [N/m ×3, N m/rad ×3]
+    camera_damping: list[float] = [800.0, 800.0, 800.0, 80.0, 80.0, 80.0]  # D_c [N s/m ×3, N m s/rad ×3]
+    joint_stiffness: Annotated[float, Field(ge=0.0, allow_inf_nan=False)] = 20.0  # K_θ [N m/rad]
+    joint_damping: Annotated[float, Field(ge=0.0, allow_inf_nan=False)] = 15.0  # D_θ [N m s/rad]
+    joint_reference_deg: list[float] = [45.0, 0.0, 45.0, 0.0, 45.0, 0.0, 45.0, 0.0]  # θ_C (the C-shape)
+    singular_value_bound: Positive = 1e-6
+
+
+class HoldCriteria(_Section):
+    position_error_m: Positive = 0.01  # camera position error bound once settled
+    attitude_error_deg: Positive = 1.0  # camera attitude error bound once settled
+    after_s: NonNegative = 20.0  # the bounds hold from this time on
+
+
+class StationKeepingConfig(_Section):
+    """The station-keeping scenario (``kind = "station_keeping"``)."""
+
+    kind: Literal["station_keeping"] = "station_keeping"
+    name: str = "station-keeping"
+    description: str = ""
+    vehicle: VehicleSection = VehicleSection(current_m_s=(0.2, 0.0, 0.0))
+    initial: InitialSection = InitialSection()
+    hold: HoldSection = HoldSection()
+    controller: StationKeepingController = StationKeepingController()
+    actuators: ActuatorSection = ActuatorSection()
+    simulation: SimulationSection = SimulationSection()
+    holding: HoldCriteria = HoldCriteria()
+
+    @property
+    def control_period_s(self) -> float:
+        return 1.0 / self.simulation.control_rate_hz
+
+    @property
+    def substeps(self) -> int:
+        return int(round(self.control_period_s / self.simulation.dt_s))
+
+
+@register
+class StationKeepingScenario(Scenario):
+    """Hold the camera pose in a current: pose-mode camera task over the joint task."""
+
+    kind = "station_keeping"
+    config_class = StationKeepingConfig
+    summary_line = "hold the camera pose against a 0.2 m/s current the controller does not know"
+    packaged_file = "station-keeping.toml"
+    figures = ("fig6_actuators", "fig7_joint_angles", "trajectory_3d")
+
+    def __init__(self, config: StationKeepingConfig):
+        super().__init__(config)
+        self.plant, self.control_model = plant_and_control_models(config.vehicle)
+        n = self.plant.n_joints
+        cc = config.controller
+        check_length("controller.joint_reference_deg", cc.joint_reference_deg, n)
+        check_length("controller.camera_stiffness", cc.camera_stiffness, 6)
+        check_length("controller.camera_damping", cc.camera_damping, 6)
+        self.q0, self.zeta0 = initial_state(self.plant, config.initial)
+        start = frame_pose(self.plant, self.q0, "camera")
+        hold = config.hold
+        self.T_hold = start.copy()
+        if hold.position_m is not None:
+            self.T_hold[:3, 3] = hold.position_m
+        if hold.rpy_deg is not None:
+            self.T_hold[:3, :3] = quat_to_rotation(rpy_to_quat(*np.radians(hold.rpy_deg)))
+        self.theta_C = np.radians(cc.joint_reference_deg)
+        self.controller = HierarchicalComplianceController(
+            self.control_model,
+            [Level(CameraTask(), np.array(cc.camera_stiffness), np.array(cc.camera_damping)),
+             Level(JointTask(n_joints=n), cc.joint_stiffness, cc.joint_damping)],
+            singular_value_bound=cc.singular_value_bound)
+        self.actuation = actuation_of(self.plant, config.actuators, config.control_period_s)
+
+    def simulation(self) -> Simulation:
+        cfg = self.config
+        n = len(self.theta_C)
+        mission = Mission(references={"camera": TaskReference(self.T_hold, np.zeros(6), np.zeros(6)),
+                                      "joints": TaskReference(self.theta_C, np.zeros(n), np.zeros(n))})
+        log = ch.LogSpec((ch.state_block(), ch.frame_pose_block("camera", self.plant.frame_index("camera"),
+                                                                 self.T_hold),
+                          ch.Block(ch.ACTUATORS), ch.Block(ch.SATURATED), ch.sigma_block(("camera", "joints"))),
+                         self.plant.n_joints, self.plant.n_thrusters)
+        sim = cfg.simulation
+        return Simulation(
+            plant=Plant(self.plant, sim.dt_s, cfg.substeps), controller=SetBasedPart(self.controller),
+            actuation=self.actuation, mission=mission, log=log, q0=self.q0, zeta0=self.zeta0,
+            period_s=cfg.control_period_s, limits=DivergenceLimits(sim.max_speed_m_s, sim.max_rate_rad_s))
+
+    def summarize(self, run: Run) -> dict:
+        cfg, traj = self.config, run.trajectory
+        crit = cfg.holding
+        settled = traj["t_s"] >= crit.after_s if len(traj) else np.zeros(0, dtype=bool)
+        worst = lambda c: float(traj[c][settled].max()) if settled.any() else math.nan  # noqa: E731
+        last = lambda c: float(traj[c][-1]) if len(traj) else math.nan  # noqa: E731
+        position, attitude = worst("camera_position_error_m"), worst("camera_attitude_error_deg")
+        return {
+            "kind": self.kind,
+            "status": run.status,
+            "reason": run.reason,
+            "held": bool(run.status == "ok" and position < crit.position_error_m
+                         and attitude < crit.attitude_error_deg),
+            "max_position_error_after_m": position,
+            "max_attitude_error_after_deg": attitude,
+            "settle_time_s": crit.after_s,
+            "final_position_error_m": last("camera_position_error_m"),
+            "final_attitude_error_deg": last("camera_attitude_error_deg"),
+            "current_m_s": list(cfg.vehicle.current_m_s),
+            **actuator_summary(run, cfg.control_period_s),
+            "seed": cfg.simulation.seed,
+            "control_rate_hz": cfg.simulation.control_rate_hz,
+            "dt_s": cfg.simulation.dt_s,
+        }
+
+    def scene(self) -> dict:
+        scene = vehicle_scene(self.plant, self.config.vehicle.name, self.config.name, self.theta_C)
+        scene["docked_camera_position_m"] = [float(x) for x in self.T_hold[:3, 3]]  # the held camera position
+        return scene

@@ -1,0 +1,208 @@
+"""The closed loop in compiled code: one kernel that interprets a loop described as data.
+
+Most control periods of a run need no decision: the set-based layer keeps the hierarchy as it is (every set task
+may stay inactive, no blend in progress), the markers stay in the image, nothing diverges. :func:`run_chunk` runs
+a chunk of such periods in one call for any loop built from the built-in parts, each given as a small tuple of
+arrays (:meth:`uvms.sim.engine.Simulation.compiled_loop` assembles them from the parts' ``compiled`` forms):
+
+* ``plant`` = (body, frames, ints, current, dt, substeps): the plant model and its RK4 substeps;
+* ``model`` = (body, frames, ints, current): the controller's model;
+* ``sensor`` = (code, frame, intrinsics, markers, noise scale, IBVS code, IBVS floats, p*, Z*, route row):
+  ``NO_SENSOR``, or ``CAMERA_IBVS`` — the camera on ``frame`` projects the markers, IBVS turns the features into
+  a twist and its filtered derivative, which are added to the velocity and acceleration references of the rows
+  from ``route row`` on; ``sensor_state`` = (filter [τ, t_last], last sample, estimate) and ``noise`` the
+  standard-normal pixel noise of the chunk's periods;
+* ``program`` = the controller's task program (:attr:`~uvms.control.HierarchicalComplianceController.
+  kernel_program` with its constant references, see :func:`uvms.control.compiled.controller_step_kernel`);
+* ``sets`` = (table (n_set, 6) = [kind, centre (3), lower, upper], policy parameters, switch times): the set
+  tasks, all inactive, checked by the shared activation test :func:`uvms.control.activation.may_be_inactive`;
+* ``actuation`` = (thruster bodies, thruster wrenches, W⁻¹, limits, scale, lag α) and ``lag_state``;
+* ``log`` = (program, frames, targets, logged levels): :func:`uvms.sim.channels.write_row`;
+* ``checks`` = (divergence limits [m/s, rad/s], stop on event, criteria columns, thresholds, settle periods).
+
+The kernel stops *before* any period that needs more: a set task wants in, a marker leaves the image, the
+interaction matrix is rank deficient, a level is singular, or the state diverges. Nothing of that period is
+committed; the Python step redoes it (and switches the mode, or raises the error with its message), so both
+paths take the same decisions. A new built-in part extends its stage here, in one place.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from uvms.actuators.allocation import allocate_kernel, lag_step
+from uvms.actuators.thrusters import actuator_matrix_kernel
+from uvms.control.activation import may_be_inactive
+from uvms.control.compiled import controller_step_kernel
+from uvms.control.tasks.distance import sphere_distance_kinematics
+from uvms.dynamics.integrator import rk4_rollout_path_kernel
+from uvms.dynamics.kernels import forward_dynamics_kernel, frame_pose_kernel
+from uvms.linalg import dot, matvec
+from uvms.sim.channels import criteria_met, write_row
+from uvms.spatial import jit
+from uvms.vision.camera import _project_and_check
+from uvms.vision.ibvs import _ibvs_twist, filtered_derivative_step
+
+COMPLETED, NEEDS_PYTHON, EVENT = 0, 1, 2  # why a chunk ended
+NO_SENSOR, CAMERA_IBVS = 0, 1  # sensor codes
+
+
+@jit
+def state_speeds(q, zeta):
+    """(finite, base speed ‖v‖ [m/s], largest rate max|ζ_{3:}|): what the divergence check compares."""
+    finite = True
+    for j in range(q.shape[0]):
+        finite = finite and math.isfinite(q[j])
+    rate = 0.0
+    for j in range(zeta.shape[0]):
+        finite = finite and math.isfinite(zeta[j])
+        if j >= 3:
+            rate = max(rate, abs(zeta[j]))
+    return finite, math.sqrt(zeta[0] ** 2 + zeta[1] ** 2 + zeta[2] ** 2), rate
+
+
+@jit
+def closest_distance(center, q, path):
+    """The smallest distance from ``center`` to the base position of q and to the positions of ``path``."""
+    closest = math.sqrt((q[0] - center[0]) ** 2 + (q[1] - center[1]) ** 2 + (q[2] - center[2]) ** 2)
+    for s in range(path.shape[0]):
+        closest = min(closest, math.sqrt((path[s, 0] - center[0]) ** 2 + (path[s, 1] - center[1]) ** 2
+                                         + (path[s, 2] - center[2]) ** 2))
+    return closest
+
+
+@jit
+def run_chunk(k0, n_max, period, plant, model, sensor, sensor_state, noise, program, sets, actuation, lag_state,
+              log, checks, counters, closest, q, zeta, rows):
+    """Up to ``n_max`` control periods from period ``k0``; see the module docstring for the parts.
+
+    ``counters`` = [saturated steps, control steps, consecutive periods meeting the criteria], ``closest`` the
+    smallest base distance to each set task's sphere so far. q, ζ, the sensor state, the lag state, the counters
+    and ``closest`` are updated in place for every committed period; the rows go to ``rows``. Returns (committed
+    periods, COMPLETED | NEEDS_PYTHON | EVENT).
+    """
+    p_body, p_frames, p_ints, p_vc, dt, substeps = plant
+    body, frames, ints, vc = model
+    s_code, s_frame, intrinsics, markers_world, noise_scale, ibvs_code, ibvs_floats, p_star, Z_star, route = sensor
+    filter_state, filter_last, filter_y = sensor_state
+    (kinds, args, joint_list, task_floats, offsets, x_des, pose_des, has_position, xd_base, xdd_base, K, D_K,
+     fd_step, exact, sigma_bound) = program
+    set_table, policy, switch_times = sets
+    thruster_body, thruster_wrench, w_inv, limits, scale, lag_alpha = actuation
+    log_program, log_frames, log_targets, sigma_levels = log
+    limits_divergence, stop_on_event, criteria_columns, thresholds, settle = checks
+
+    nv = zeta.shape[0]
+    r = offsets.shape[0] - 1
+    n_set = set_table.shape[0]
+    n_markers = markers_world.shape[0]
+    xd_des = np.empty(nv)
+    xdd_des = np.empty(nv)
+    out = np.empty(5 * nv + r + 1)
+    twist = np.zeros(6)
+    y_new = np.zeros(6)
+    last_new = np.empty(6)
+    p = np.empty(2 * n_markers)
+    set_values = np.full((n_set, 3), np.nan)
+    zeros_set = np.zeros(n_set)
+    sigma_logged = np.empty(sigma_levels.shape[0])
+    for i in range(n_max):
+        t = (k0 + i) * period
+        for j in range(nv):
+            xd_des[j] = xd_base[j]
+            xdd_des[j] = xdd_base[j]
+        # sense: camera pose, markers, IBVS and its filtered derivative into the routed references
+        if s_code == CAMERA_IBVS:
+            R_wc, p_wc = frame_pose_kernel(p_body, p_frames, p_ints, q, s_frame)
+            T_wc = np.eye(4)
+            for a in range(3):
+                for c in range(3):
+                    T_wc[a, c] = R_wc[a, c]
+                T_wc[a, 3] = p_wc[a]
+            _, xy, _, depth, kind, _ = _project_and_check(T_wc, markers_world, intrinsics[0], intrinsics[1],
+                                                          intrinsics[2], intrinsics[3], intrinsics[4],
+                                                          intrinsics[5], intrinsics[6], intrinsics[7])
+            if kind != 0:
+                return i, NEEDS_PYTHON
+            for m in range(n_markers):
+                p[2 * m] = xy[m, 0]
+                p[2 * m + 1] = xy[m, 1]
+            if noise_scale[0] > 0.0 or noise_scale[1] > 0.0:
+                for m in range(n_markers):
+                    p[2 * m] += noise_scale[0] * noise[i, m, 0]
+                    p[2 * m + 1] += noise_scale[1] * noise[i, m, 1]
+            solved, _ = _ibvs_twist(ibvs_code, p, depth, p_star, Z_star, ibvs_floats[0], ibvs_floats[1] != 0.0,
+                                    ibvs_floats[2], ibvs_floats[3], ibvs_floats[4], ibvs_floats[5],
+                                    ibvs_floats[6], twist)
+            if not solved:
+                return i, NEEDS_PYTHON
+            h = t - filter_state[1]
+            for j in range(6):
+                y_new[j] = filter_y[j]
+                last_new[j] = filter_last[j]
+            if h > 0.0:
+                filtered_derivative_step(y_new, last_new, h, filter_state[0], twist)
+            for j in range(6):
+                xd_des[route + j] += twist[j]
+                xdd_des[route + j] += y_new[j]
+        # control: the inactive hierarchy, then the activation test of every set task on its acceleration prior
+        controller_step_kernel(body, frames, ints, vc, q, zeta, kinds, args, joint_list, task_floats, offsets,
+                               x_des, pose_des, has_position, xd_des, xdd_des, K, D_K, fd_step, exact,
+                               sigma_bound, out)
+        if out[5 * nv + r] >= 0.0:
+            return i, NEEDS_PYTHON
+        tau = out[0:nv].copy()
+        if n_set > 0:
+            zeta_dot = forward_dynamics_kernel(body, ints, vc, q, zeta, tau)
+            for s in range(n_set):
+                sigma, J, jdz = sphere_distance_kinematics(set_table[s, 1:4], q, zeta)
+                sd = dot(J, zeta)
+                sdd = dot(J, zeta_dot) + jdz
+                if not may_be_inactive(int(policy[0]), policy[1], policy[2], policy[3], policy[4], sigma, sd,
+                                       sdd, False, t - switch_times[s], set_table[s, 4], set_table[s, 5]):
+                    return i, NEEDS_PYTHON
+                set_values[s, 0], set_values[s, 1], set_values[s, 2] = sigma, sd, sdd
+        # actuate and integrate
+        B = actuator_matrix_kernel(p_body, p_ints, q, thruster_body, thruster_wrench)
+        _, u, applied, saturated, _ = allocate_kernel(B, tau, w_inv, limits, scale)
+        if lag_alpha.shape[0] > 0:  # the actuators follow the command through the lag: B(q) u_lagged
+            u_cmd = u
+            u = lag_state.copy()
+            lag_step(u, u_cmd, lag_alpha)
+            applied = matvec(B, u)
+        q_next, zeta_next, path = rk4_rollout_path_kernel(p_body, p_ints, p_vc, q, zeta, applied, dt, substeps)
+        finite, speed, rate = state_speeds(q_next, zeta_next)
+        if not finite or speed > limits_divergence[0] or rate > limits_divergence[1]:
+            return i, NEEDS_PYTHON
+        # commit the period
+        any_saturated = False
+        for j in range(saturated.shape[0]):
+            any_saturated = any_saturated or saturated[j]
+        for j in range(sigma_levels.shape[0]):
+            sigma_logged[j] = out[5 * nv + sigma_levels[j]] if sigma_levels[j] >= 0 else np.nan
+        row = rows[i]
+        write_row(row, log_program, log_frames, log_targets, p_body, p_frames, p_ints, t, q, zeta, p, p_star,
+                  twist, set_values, zeros_set, zeros_set, 1.0, u, 1.0 if any_saturated else 0.0, sigma_logged)
+        for s in range(n_set):
+            closest[s] = min(closest[s], closest_distance(set_table[s, 1:4], q, path))
+        if s_code == CAMERA_IBVS:
+            for j in range(6):
+                filter_y[j] = y_new[j]
+                filter_last[j] = last_new[j]
+            filter_state[1] = t
+        if lag_alpha.shape[0] > 0:
+            for j in range(u.shape[0]):
+                lag_state[j] = u[j]
+        counters[0] += 1.0 if any_saturated else 0.0
+        counters[1] += 1.0
+        for j in range(q.shape[0]):
+            q[j] = q_next[j]
+        for j in range(nv):
+            zeta[j] = zeta_next[j]
+        if stop_on_event:
+            counters[2] = counters[2] + 1.0 if criteria_met(row, criteria_columns, thresholds) else 0.0
+            if counters[2] > settle:
+                return i + 1, EVENT
+    return n_max, COMPLETED

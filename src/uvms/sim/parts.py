@@ -1,0 +1,345 @@
+"""The parts of a closed loop: plant, sensors, controller, actuation, mission.
+
+Each part has a Python form (the reference loop of :class:`uvms.sim.engine.Simulation` calls it period by period)
+and, for the built-in parts, a ``compiled`` form: the tuple of arrays that :func:`uvms.sim.compiled.run_chunk`
+interprets. A part without a compiled form (a user's Python part) returns None there, and the whole loop then
+runs in Python, with the same results.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Protocol
+
+import numpy as np
+
+from uvms import dynamics
+from uvms.actuators import FirstOrderLag, ThrusterAllocator, actuator_matrix
+from uvms.control.compiled import SPHERE
+from uvms.control.controller import HierarchicalComplianceController
+from uvms.control.setbased import SetBasedController
+from uvms.control.tasks.base import TaskReference
+from uvms.control.tasks.distance import SphereDistanceTask
+from uvms.dynamics.integrator import rk4_rollout_path_kernel
+from uvms.model.vehicle import VehicleModel
+from uvms.sim.compiled import CAMERA_IBVS, NO_SENSOR
+from uvms.vision import IBVS, FilteredDerivative, PinholeCamera
+from uvms.vision.camera import MIN_DEPTH_M
+
+NOISE_BLOCK = 256  # control periods of pixel noise drawn at a time (the stream does not depend on it)
+
+
+# --- plant ---------------------------------------------------------------------------------------------------
+class ExternalForce(Protocol):
+    """A source of external generalized force τ_ext (nv) acting on the plant (contact, a tether, a user's force)."""
+
+    def generalized_force(self, model: VehicleModel, q: np.ndarray, zeta: np.ndarray, t: float) -> np.ndarray:
+        """τ_ext at (q, ζ, t), in the convention of τ (base wrench in the base frame, then joint torques)."""
+
+
+@dataclass(eq=False)
+class Plant:
+    """The simulated vehicle: its model (quadratic drag, current and parameter errors as the scenario sets
+    them), ``substeps`` RK4 steps of ``dt_s`` per control period, and the external force sources.
+
+    The actuators' force is held over the control period (ZOH). An external force is held over each RK4
+    substep, evaluated at its start; a plant with external forces has no compiled form yet.
+    """
+
+    model: VehicleModel
+    dt_s: float
+    substeps: int
+    forces: Sequence[ExternalForce] = ()
+
+    def step(self, q, zeta, tau, t: float):
+        """(q, ζ, base positions after each substep) after one control period under the held force τ."""
+        body, _, ints, vc = self.model.arrays
+        q = np.asarray(q, dtype=float)
+        zeta = np.asarray(zeta, dtype=float)
+        tau = np.asarray(tau, dtype=float)
+        if not self.forces:
+            return rk4_rollout_path_kernel(body, ints, vc, q, zeta, tau, float(self.dt_s), int(self.substeps))
+        path = np.empty((self.substeps, 3))
+        for s in range(self.substeps):
+            total = tau.copy()
+            for source in self.forces:
+                total += source.generalized_force(self.model, q, zeta, t + s * self.dt_s)
+            q, zeta, _ = rk4_rollout_path_kernel(body, ints, vc, q, zeta, total, float(self.dt_s), 1)
+            path[s] = q[0:3]
+        return q, zeta, path
+
+    @property
+    def compiled(self):
+        if self.forces:
+            return None
+        return (*self.model.arrays, float(self.dt_s), int(self.substeps))
+
+
+# --- sensors -------------------------------------------------------------------------------------------------
+@dataclass
+class Measurement:
+    """What the sensors report in one period: image features p (2N) and depths, the IBVS twist and its filtered
+    derivative (camera frame), by name."""
+
+    features: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    depth_m: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    twist: np.ndarray | None = None
+    twist_rate: np.ndarray | None = None
+
+
+@dataclass(eq=False)
+class CameraIBVS:
+    """The end-effector camera seeing the station's markers, and IBVS of eq. 22 on their features.
+
+    Each period: the camera pose of the plant, the markers projected (a marker leaving the image or coming too
+    close raises :class:`~uvms.errors.VisibilityError`), white pixel noise from the run's generator, the twist
+    ν_c = λE⁺(p* − p) and its filtered derivative (CONTROLLER.md §8). ``route`` names the task whose velocity
+    and acceleration references receive ν_c and ν̇_c. The noise is drawn from a generator seeded by ``seed`` in
+    blocks of periods, the same stream whichever loop runs.
+    """
+
+    plant_model: VehicleModel
+    camera: PinholeCamera
+    markers_world: np.ndarray
+    ibvs: IBVS
+    p_star: np.ndarray
+    Z_star: np.ndarray
+    derivative_tau_s: float
+    pixel_noise_px: float = 0.0
+    margin_px: float = 0.0
+    frame: str = "camera"
+    route: str = "camera"
+    seed: int = 0  # of the pixel noise stream
+
+    def __post_init__(self):
+        self.markers_world = np.ascontiguousarray(self.markers_world, dtype=float)
+        self.p_star = np.ascontiguousarray(self.p_star, dtype=float)
+        self.Z_star = np.ascontiguousarray(self.Z_star, dtype=float)
+        self.derivative = FilteredDerivative(self.derivative_tau_s)
+        self._noise_scale = self.camera.noise_scale(self.pixel_noise_px)
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the derivative and restart the noise stream from the seed."""
+        self.derivative.reset()
+        self.rng = np.random.default_rng(self.seed)
+        self._noise = np.zeros((0, len(self.markers_world), 2))
+        self._noise_start = 0
+
+    def on_switch(self) -> None:
+        """The controller changed its mode: restart the derivative (no kick from the switch)."""
+        self.derivative.reset()
+
+    def noise_rows(self, k: int, n: int) -> np.ndarray:
+        """Standard-normal pixel noise (n, markers, 2) of periods k … k + n − 1, drawn from the run's generator in
+        period order whichever loop asks (periods are asked for in order)."""
+        if not self.pixel_noise_px > 0.0:
+            return np.zeros((n,) + self._noise.shape[1:])
+        while k + n > self._noise_start + len(self._noise):
+            keep = self._noise[k - self._noise_start:]
+            self._noise_start = k
+            self._noise = np.concatenate([keep, self.rng.standard_normal((NOISE_BLOCK,) + keep.shape[1:])])
+        return self._noise[k - self._noise_start:k - self._noise_start + n]
+
+    def measure(self, t: float, k: int, q) -> Measurement:
+        T_wc = dynamics.frame_pose(self.plant_model, q, self.frame)
+        obs = self.camera.observe(T_wc, self.markers_world, t=t, margin_px=self.margin_px)
+        p = obs.features
+        if self.pixel_noise_px > 0.0:
+            p = self.camera.apply_pixel_noise(np.array(obs.normalized), self._noise_scale,
+                                              self.noise_rows(k, 1)[0]).reshape(-1)
+        nu_c = self.ibvs.velocity(p, self.p_star, obs.depth_m, self.Z_star)
+        return Measurement(np.array(p, dtype=float), obs.depth_m, nu_c, self.derivative.update(t, nu_c))
+
+    @property
+    def ready(self) -> bool:
+        """The compiled loop continues the derivative from a stored sample."""
+        return self.derivative.state is not None
+
+    def compiled(self, route_row: int) -> tuple:
+        ibvs_code, ibvs_floats = self.ibvs.kernel_parameters
+        return (CAMERA_IBVS, self.plant_model.frame_index(self.frame),
+                np.array(self.camera.projection_parameters(self.margin_px, MIN_DEPTH_M)), self.markers_world,
+                self._noise_scale, ibvs_code, ibvs_floats, self.p_star, self.Z_star, route_row)
+
+    def compiled_state(self) -> tuple:
+        t_last, last, estimate = self.derivative.state
+        return np.array([self.derivative.tau_s, t_last]), last, estimate
+
+    def commit_compiled_state(self, state: tuple) -> None:
+        self.derivative.time_s = state[0][1]
+
+
+def no_sensor_program() -> tuple:
+    """The ``sensor`` tuple of a loop without a camera (same types as :meth:`CameraIBVS.compiled`)."""
+    return (NO_SENSOR, -1, np.zeros(8), np.zeros((0, 3)), np.zeros(2), 0, np.zeros(7), np.zeros(0), np.zeros(0), 0)
+
+
+def no_sensor_state() -> tuple:
+    return np.zeros(2), np.zeros(6), np.zeros(6)
+
+
+# --- controller ----------------------------------------------------------------------------------------------
+@dataclass
+class ControlStep:
+    """What the controller decided in one period, as the engine logs and counts it."""
+
+    tau: np.ndarray
+    set_values: np.ndarray  # (n_set, 3): σ, σ̇, σ̈_prior per set task
+    set_active: np.ndarray  # (n_set,) 1.0 where active
+    excluded: np.ndarray  # (n_set,) excluded joint per slot, 1-based (0: none)
+    blend: float
+    switched: bool
+    sigma_min: dict  # σ_min per level name of the applied hierarchy
+
+
+class Controller(Protocol):
+    """Anything that maps time, state and task references to the generalized force τ."""
+
+    set_task_names: tuple[str, ...]
+
+    def reset(self) -> None: ...
+
+    def compute(self, t: float, q, zeta, references: Mapping[str, TaskReference]) -> ControlStep: ...
+
+
+@dataclass(eq=False)
+class SetBasedPart:
+    """The set-based hierarchical compliance controller (Section IV, eqs. 26-28) as a loop part. A plain
+    :class:`~uvms.control.HierarchicalComplianceController` is wrapped the same way, without set tasks."""
+
+    controller: SetBasedController | HierarchicalComplianceController
+
+    def __post_init__(self):
+        self._set_based = isinstance(self.controller, SetBasedController)
+        tasks = self.controller.set_tasks if self._set_based else ()
+        self.set_task_names = tuple(st.name for st in tasks)
+
+    def reset(self) -> None:
+        if self._set_based:
+            self.controller.reset()
+
+    @property
+    def idle(self) -> bool:
+        return not self._set_based or self.controller.idle
+
+    @property
+    def base(self) -> HierarchicalComplianceController:
+        """The hierarchy of the inactive mode (what the compiled chunk runs)."""
+        return self.controller.controller_for((), ()) if self._set_based else self.controller
+
+    def compute(self, t: float, q, zeta, references) -> ControlStep:
+        n = len(self.set_task_names)
+        if not self._set_based:
+            out = self.controller.compute(t, q, zeta, references)
+            return ControlStep(out.tau, np.zeros((0, 3)), np.zeros(0), np.zeros(0), 1.0, False,
+                               dict(zip(out.level_names, out.sigma_min)))
+        out = self.controller.compute(t, q, zeta, references)
+        values = np.full((n, 3), math.nan)
+        active = np.zeros(n)
+        excluded = np.zeros(n)
+        for i, name in enumerate(self.set_task_names):
+            values[i] = out.sigma[name], out.sigma_dot[name], out.sigma_ddot_prior.get(name, math.nan)
+            active[i] = float(name in out.active)
+        for i, joint in enumerate(out.excluded_joints):
+            excluded[i] = joint + 1
+        return ControlStep(out.tau, values, active, excluded, float(out.blend), bool(out.switched),
+                           dict(zip(out.control.level_names, out.control.sigma_min)))
+
+    def compiled(self, references: Mapping[str, TaskReference]) -> tuple | None:
+        """(program, sets) of the inactive mode for :func:`~uvms.sim.compiled.run_chunk`, with ``references`` as
+        the constant references; None when a task or a set task has no compiled form."""
+        ctl = self.base
+        if not ctl.compiled:
+            return None
+        tasks = self.controller.set_tasks if self._set_based else ()
+        if any(not isinstance(st.task, SphereDistanceTask) for st in tasks):
+            return None
+        x_des, pose_des, has_position, xd, xdd = ctl.reference_arrays(references)
+        kinds, args, joint_list, floats, offsets, K, D, fd_step, exact = ctl.kernel_program
+        program = (kinds, args, joint_list, floats, offsets, x_des, pose_des, has_position, xd, xdd, K, D,
+                   float(fd_step), bool(exact), float(ctl.singular_value_bound))
+        table = np.array([[SPHERE, *st.task.center_m, st.lower, st.upper] for st in tasks], dtype=float)
+        policy = self.controller.policy.parameters if self._set_based else (0, 0.0, 0.0, 0.0, 0.0)
+        return program, (table.reshape(-1, 6), np.array(policy, dtype=float), self.switch_times())
+
+    def switch_times(self) -> np.ndarray:
+        if not self._set_based:
+            return np.zeros(0)
+        return np.array([self.controller.switch_time(i) for i in range(len(self.set_task_names))], dtype=float)
+
+    def level_index(self, name: str) -> int:
+        """Index of level ``name`` in the inactive hierarchy (−1 if it has none)."""
+        names = self.base.level_names
+        return names.index(name) if name in names else -1
+
+
+# --- actuation -----------------------------------------------------------------------------------------------
+@dataclass(eq=False)
+class Actuation:
+    """τ → thruster forces and joint torques (weighted pseudo-inverse, saturation), then an optional first-order
+    lag of each actuator: the generalized force B(q)u that reaches the plant."""
+
+    allocator: ThrusterAllocator
+    lag: FirstOrderLag | None = None
+    period_s: float = 0.01
+
+    def reset(self) -> None:
+        if self.lag is not None:
+            self.lag.reset()
+
+    def apply(self, q, tau):
+        """(u, applied generalized force, any actuator saturated)."""
+        alloc = self.allocator.allocate(q, tau)
+        if self.lag is None:
+            return alloc.u, alloc.tau_applied, alloc.any_saturated
+        u = self.lag.step(alloc.u, self.period_s)
+        return u, actuator_matrix(self.allocator.model, q) @ u, alloc.any_saturated
+
+    @property
+    def ready(self) -> bool:
+        return self.lag is None or self.lag.state is not None
+
+    def compiled(self) -> tuple:
+        alpha = np.zeros(0) if self.lag is None else self.lag.alpha(self.period_s)
+        return (*self.allocator.kernel_parameters, alpha)
+
+    def lag_state(self) -> np.ndarray:
+        return np.zeros(0) if self.lag is None else self.lag.state
+
+
+# --- mission -------------------------------------------------------------------------------------------------
+@dataclass(eq=False)
+class Mission:
+    """A scenario's references, phases and events.
+
+    ``references`` are the task references of the current phase that do not come from a sensor (a pose to hold,
+    θ_C of the joint task, a velocity offset). ``routes`` maps a sensor's output to a task: the task named by
+    :attr:`CameraIBVS.route` receives ν_c and ν̇_c on top of its references. An *event* is ``criteria`` — logged
+    columns below their thresholds — held for more than ``settle_periods``, watched when ``watch_events``;
+    :meth:`on_event` says what it means (True, the default: the run ends). Subclasses add phases by changing
+    ``references`` (and the criteria) in :meth:`on_event` and returning False.
+    """
+
+    references: dict = field(default_factory=dict)
+    criteria: Mapping[str, float] = field(default_factory=dict)
+    settle_periods: int = 0
+    watch_events: bool = False
+    event_reason: str = "the mission's criteria held"
+
+    def references_for(self, measurement: Measurement, route: str | None) -> dict:
+        """The references of this period: the phase's, plus the routed sensor twist."""
+        refs = dict(self.references)
+        if route is not None and measurement.twist is not None:
+            base = refs.get(route)
+            velocity = measurement.twist if base is None or base.velocity is None else measurement.twist + base.velocity
+            acceleration = (measurement.twist_rate if base is None or base.acceleration is None
+                            else measurement.twist_rate + base.acceleration)
+            refs[route] = TaskReference(None if base is None else base.position, velocity, acceleration)
+        return refs
+
+    def on_event(self, t: float) -> bool:
+        """The criteria held at time t: True ends the run."""
+        return True
