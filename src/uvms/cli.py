@@ -1,4 +1,4 @@
-"""The ``uvms`` command: ``dock``, ``describe``, ``dmin``, ``sweep``.
+"""The ``uvms`` command: ``run``, ``dock``, ``scenarios``, ``describe``, ``dmin``, ``sweep``.
 
 Errors in the input (a bad config value, an unknown key, a missing file) print one clear line naming the field
 and exit with status 2; a run that fails still writes its complete folder and exits with status 1.
@@ -21,32 +21,64 @@ def _describe(args) -> int:
     return 0
 
 
-def _scenario(args):
-    from uvms.scenarios.config import load_scenario
+def scenario_file(name: str | None) -> str | None:
+    """A scenario file given by path, or by the name of a packaged one (``station-keeping`` or
+    ``station-keeping.toml``, as ``uvms scenarios`` lists them)."""
+    from uvms.scenarios import packaged_path
+
+    if name is None or Path(name).exists():
+        return name
+    packaged = packaged_path(name if name.endswith(".toml") else f"{name}.toml")
+    return str(packaged) if packaged.exists() else name
+
+
+def _scenario(args, kind: str | None = None):
+    from uvms.scenarios import load_scenario
 
     overrides = list(args.set or [])
     if getattr(args, "seed", None) is not None:
         overrides.append(f"simulation.seed={args.seed}")
-    return load_scenario(args.config, overrides)
+    config = load_scenario(scenario_file(args.config), overrides)
+    if kind is not None and config.kind != kind:
+        raise ConfigError("kind", f"the file is a {config.kind!r} scenario", f"a {kind!r} scenario (or use uvms run)")
+    return config
+
+
+def _run(args) -> int:
+    return _run_scenario(args, _scenario(args), f"uvms {args.command}")
 
 
 def _dock(args) -> int:
-    from uvms.scenarios.run import run_docking
+    return _run_scenario(args, _scenario(args, kind="docking"), "uvms dock")
 
-    config = _scenario(args)
-    out = Path(args.out) if args.out else Path("runs") / f"dock-{datetime.now():%Y%m%d-%H%M%S}"
+
+def _run_scenario(args, config, command: str) -> int:
+    from uvms.scenarios.run import run_scenario
+
+    out = Path(args.out) if args.out else Path("runs") / f"{config.kind}-{datetime.now():%Y%m%d-%H%M%S}"
     if not args.quiet:
-        print(f"uvms dock: {config.name}, {config.simulation.duration_s:g} s simulated, "
-              f"activation {config.controller.activation!r}, writing {out}", flush=True)
-        _cold_start_notice("uvms dock")
-    result = run_docking(config, out, progress=not args.quiet, animation=not args.no_animation)
+        policy = getattr(getattr(config, "controller", None), "activation", None)
+        extra = f", activation {policy!r}" if policy is not None else ""
+        print(f"{command}: {config.name} ({config.kind}), {config.simulation.duration_s:g} s simulated{extra}, "
+              f"writing {out}", flush=True)
+        _cold_start_notice(command)
+    result = run_scenario(config, out, progress=not args.quiet, animation=not args.no_animation)
     s = result.summary
     if not args.quiet:
         print(_summary_table(s))
         print(f"run folder: {out}")
     if s["status"] != "ok":
-        print(f"uvms dock: run failed: {s['reason']}", file=sys.stderr)
+        print(f"{command}: run failed: {s['reason']}", file=sys.stderr)
         return 1
+    return 0
+
+
+def _scenarios(args) -> int:
+    from uvms.scenarios import SCENARIOS, packaged_path
+
+    for kind, cls in sorted(SCENARIOS.items()):
+        print(f"{cls.packaged_file:<22} kind = {kind!r:<18} {cls.summary_line}")
+    print(f"(packaged in {packaged_path('')}; run one with: uvms run NAME.toml)")
     return 0
 
 
@@ -60,13 +92,11 @@ def _cold_start_notice(command: str) -> None:
 
 
 def _summary_table(s: dict) -> str:
-    keys = ["status", "reason", "docked", "docking_time_s", "final_feature_error", "final_position_error_m",
-            "final_attitude_error_deg", "min_obstacle_distance_m", "obstacle_radius_m", "d_min_m",
-            "obstacle_activations", "excluded_joint_switches", "max_thrust_N", "max_joint_torque_Nm",
-            "saturated_fraction", "sim_time_s", "wall_time_s", "setup_time_s", "real_time_factor"]
+    """The scalar fields of a summary, one a line (lists and nested tables are in summary.json)."""
     rows = []
-    for k in keys:
-        v = s.get(k)
+    for k, v in s.items():
+        if isinstance(v, (dict, list)) or k in ("kind", "seed", "control_rate_hz", "dt_s"):
+            continue
         if isinstance(v, float):
             v = f"{v:.4g}"
         rows.append(f"  {k:<26} {v}")
@@ -74,10 +104,10 @@ def _summary_table(s: dict) -> str:
 
 
 def _dmin(args) -> int:
-    from uvms.analysis.safezone import estimate_d_min
+    from uvms.scenarios.docking import d_min_estimate
 
-    config = _scenario(args)
-    estimate = estimate_d_min(config, n_samples=args.samples)
+    config = _scenario(args, kind="docking")
+    estimate = d_min_estimate(config, n_samples=args.samples)
     print(estimate.report())
     if config.obstacle.d_min_m is not None:
         print(f"  (the scenario sets obstacle.d_min_m = {config.obstacle.d_min_m:.3f} m explicitly)")
@@ -87,6 +117,7 @@ def _dmin(args) -> int:
 def _sweep(args) -> int:
     from uvms.batch.cli import run_sweep_command
 
+    args.config = scenario_file(args.config)
     if args.scheduler is None:  # (the workers of a remote cluster have caches of their own)
         _cold_start_notice("uvms sweep")
     return run_sweep_command(args)
@@ -101,25 +132,39 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("vehicle", nargs="?", default="aiauv", help="built-in vehicle name or vehicle TOML (default aiauv)")
     p.set_defaults(func=_describe)
 
-    def scenario_args(p):
-        p.add_argument("--config", help="scenario TOML (default: the packaged docking scenario)")
+    def scenario_args(p, config=True):
+        if config:
+            p.add_argument("--config", help="scenario TOML (default: the packaged docking scenario)")
         p.add_argument("--set", action="append", metavar="KEY=VALUE",
                        help="override a scenario key, VALUE in TOML syntax (repeatable)")
         p.add_argument("--seed", type=int, help="simulation.seed")
 
-    p = sub.add_parser("dock", help="run the docking scenario and write a run folder")
+    def run_args(p):
+        p.add_argument("--out", help="run folder (default runs/<kind>-<timestamp>)")
+        p.add_argument("--quiet", action="store_true", help="no progress bar, no summary")
+        p.add_argument("--no-animation", action="store_true", help="skip the animation (faster)")
+
+    p = sub.add_parser("run", help="run any scenario (a TOML file naming its kind) and write a run folder")
+    p.add_argument("config", metavar="SCENARIO.toml",
+                   help="scenario file, or the name of a packaged one (see uvms scenarios)")
+    scenario_args(p, config=False)
+    run_args(p)
+    p.set_defaults(func=_run)
+
+    p = sub.add_parser("dock", help="run the docking scenario and write a run folder (uvms run for docking)")
     scenario_args(p)
-    p.add_argument("--out", help="run folder (default runs/dock-<timestamp>)")
-    p.add_argument("--quiet", action="store_true", help="no progress bar, no summary")
-    p.add_argument("--no-animation", action="store_true", help="skip the animation (faster)")
+    run_args(p)
     p.set_defaults(func=_dock)
+
+    p = sub.add_parser("scenarios", help="list the packaged scenarios")
+    p.set_defaults(func=_scenarios)
 
     p = sub.add_parser("dmin", help="estimate the obstacle safe-zone bound d_min (eq. 25)")
     scenario_args(p)
     p.add_argument("--samples", type=int, default=256, help="sampled configurations of the envelope")
     p.set_defaults(func=_dmin)
 
-    p = sub.add_parser("sweep", help="Monte Carlo sweep of the docking scenario")
+    p = sub.add_parser("sweep", help="Monte Carlo sweep of a scenario (default: docking)")
     scenario_args(p)
     p.add_argument("--runs", type=int, required=True, help="number of runs")
     p.add_argument("--out", required=True, help="sweep folder")

@@ -47,8 +47,8 @@ class HoldSection(_Section):
 
 
 class StationKeepingController(_Section):
-    camera_stiffness: list[float] = [3000.0, 3000.0, 3000.0, 400.0, 400.0, 400.0]  # K_c [N/m ×3, N m/rad ×3]
-    camera_damping: list[float] = [800.0, 800.0, 800.0, 80.0, 80.0, 80.0]  # D_c [N s/m ×3, N m s/rad ×3]
+    camera_stiffness: list[float] = [2000.0, 2000.0, 2000.0, 200.0, 200.0, 200.0]  # K_c [N/m ×3, N m/rad ×3]
+    camera_damping: list[float] = [400.0, 400.0, 400.0, 40.0, 40.0, 40.0]  # D_c [N s/m ×3, N m s/rad ×3]
     joint_stiffness: Annotated[float, Field(ge=0.0, allow_inf_nan=False)] = 20.0  # K_θ [N m/rad]
     joint_damping: Annotated[float, Field(ge=0.0, allow_inf_nan=False)] = 15.0  # D_θ [N m s/rad]
     joint_reference_deg: list[float] = [45.0, 0.0, 45.0, 0.0, 45.0, 0.0, 45.0, 0.0]  # θ_C (the C-shape)

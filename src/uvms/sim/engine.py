@@ -124,10 +124,11 @@ class Simulation:
         self.actuation.reset()
         if self.sensor is not None:
             self.sensor.reset()
-        self._mission_changed()
+        self.mission_changed()
 
-    def _mission_changed(self) -> None:
-        """Read the mission's criteria and references again (at the start, and after a phase change)."""
+    def mission_changed(self) -> None:
+        """Read the mission's criteria and references again: at the start, after a phase change, and whenever a
+        caller changed them (an agent's action)."""
         columns = self.log.columns
         self._criteria_columns = np.array([columns.index(c) for c in self.mission.criteria], dtype=np.int64)
         self._criteria = np.array(list(self.mission.criteria.values()), dtype=float)
@@ -287,7 +288,7 @@ class Simulation:
         if self.mission.on_event(self.k * self.period_s):
             self.run.event = True
             return True
-        self._mission_changed()
+        self.mission_changed()
         return False
 
     def run_for(self, duration_s: float, *, fast: bool = True, progress: Callable[[int], None] | None = None,

@@ -143,6 +143,11 @@ class CameraIBVS:
             self._noise = np.concatenate([keep, self.rng.standard_normal((NOISE_BLOCK,) + keep.shape[1:])])
         return self._noise[k - self._noise_start:k - self._noise_start + n]
 
+    def features_at(self, q) -> np.ndarray:
+        """The noise-free features p (2N) the camera sees at q (no state changes; raises VisibilityError)."""
+        T_wc = dynamics.frame_pose(self.plant_model, q, self.frame)
+        return np.array(self.camera.observe(T_wc, self.markers_world, margin_px=self.margin_px).features)
+
     def measure(self, t: float, k: int, q) -> Measurement:
         T_wc = dynamics.frame_pose(self.plant_model, q, self.frame)
         obs = self.camera.observe(T_wc, self.markers_world, t=t, margin_px=self.margin_px)

@@ -1,0 +1,19 @@
+"""Gymnasium environments over the scenarios (the optional extra ``uvms[rl]``).
+
+Importing this package registers ``uvms/Docking-v0`` (:class:`~uvms.envs.scenario.DockingEnv`), so
+``gymnasium.make("uvms/Docking-v0")`` works. Every environment steps the scenario's own closed loop
+(:class:`uvms.sim.engine.Simulation`, compiled where it can be): an environment adds no loop of its own, only
+what the agent sees, does and is rewarded for.
+"""
+
+try:
+    import gymnasium
+except ImportError as exc:  # pragma: no cover - the extra is missing
+    raise ImportError("uvms.envs needs gymnasium: pip install 'uvms[rl]'") from exc
+
+from uvms.envs.scenario import DockingEnv, ScenarioEnv  # noqa: E402
+
+if "uvms/Docking-v0" not in gymnasium.registry:
+    gymnasium.register(id="uvms/Docking-v0", entry_point="uvms.envs.scenario:DockingEnv")
+
+__all__ = ["DockingEnv", "ScenarioEnv"]
