@@ -1,11 +1,11 @@
-"""Benchmark of the whole default docking run: real-time factor, JIT apart (not a test; always exits 0).
+"""Benchmark of whole runs of the packaged scenarios: real-time factor, JIT apart (not a test; always exits 0).
 
-The default scenario (60 s, controller at 100 Hz, one 10 ms RK4 step per period, paper policy) is simulated
-several times in one process, figures excluded. The first run carries the JIT compile or the cache load; it is
-reported apart, as ``setup_time_s`` is in every ``summary.json``. The real-time factor is simulated time over the
-wall time of the loop. The baseline, timed in the same process, is the same run with every period stepped in
-Python (``simulate(..., fast=False)``); both must give the same trajectory (checked before timing). A 2 ms plant
-step is timed too.
+The default docking scenario (60 s, controller at 100 Hz, one 10 ms RK4 step per period, paper policy) and the
+station-keeping scenario (60 s in a 0.2 m/s current) are simulated several times in one process, figures
+excluded. The first run carries the JIT compile or the cache load; it is reported apart, as ``setup_time_s`` is
+in every ``summary.json``. The real-time factor is simulated time over the wall time of the loop. The baseline,
+timed in the same process, is the same run with every period stepped in Python (``simulate(..., fast=False)``);
+both must give the same trajectory (checked before timing). A 2 ms plant step is timed too.
 
     /work/venv/bin/python bench/docking.py [--quick]
 """
@@ -23,7 +23,7 @@ try:
 except ImportError:  # imported as bench.docking
     from bench._common import environment, fmt, print_table, run_main
 
-TARGET_RTF = 100.0
+TARGET_RTF = {"docking": 120.0, "station keeping": 100.0}
 
 
 def main(argv=None) -> int:
@@ -33,19 +33,24 @@ def main(argv=None) -> int:
     repeats = 1 if args.quick else 3
 
     t0 = time.perf_counter()
-    from uvms.scenarios.config import load_scenario
+    from uvms.scenarios import load_scenario, packaged_path
     from uvms.scenarios.run import simulate, summarize
 
     config = load_scenario()
     first = simulate(config)
     t_first = time.perf_counter() - t0
     s_first = summarize(first)
-    python = simulate(config, fast=False)
-    worst = float(np.abs(first.trajectory.array() - python.trajectory.array()).max())
+    holding = load_scenario(packaged_path("station-keeping.toml"))
+    worst = 0.0
+    for cfg in (config, holding):
+        a, b = simulate(cfg).trajectory.array(), simulate(cfg, fast=False).trajectory.array()
+        worst = max(worst, float(np.abs(a - b).max()))
     assert worst <= 1e-9, f"the compiled and Python loops disagree by {worst:.2e}"
 
-    variants = [("uvms (compiled chunks)", config, True), ("baseline: Python loop", config, False),
-                ("uvms, 2 ms plant step", load_scenario(overrides=["simulation.dt_s=0.002"]), True)]
+    variants = [("docking (compiled chunks)", config, True), ("baseline: docking, Python loop", config, False),
+                ("docking, 2 ms plant step", load_scenario(overrides=["simulation.dt_s=0.002"]), True),
+                ("station keeping (compiled chunks)", holding, True),
+                ("baseline: station keeping, Python loop", holding, False)]
     rows = []
     rtf = {}
     for name, cfg, fast in variants:
@@ -54,18 +59,20 @@ def main(argv=None) -> int:
         loop_s = statistics.median(r["wall_time_s"] - r["setup_time_s"] for r in runs)
         rows.append((name, fmt(rtf[name], 1), fmt(loop_s, 3), fmt(statistics.median(r["setup_time_s"] for r in runs),
                                                                    2)))
-    ok = "met" if rtf["uvms (compiled chunks)"] >= TARGET_RTF else "MISSED"
-    print(f"# uvms default docking run ({'quick' if args.quick else 'full'}: medians of {repeats} runs)")
+    print(f"# uvms scenario runs ({'quick' if args.quick else 'full'}: medians of {repeats} runs)")
     print()
     print(environment())
-    print(f"Scenario: {config.simulation.duration_s:g} s, controller {config.simulation.control_rate_hz:g} Hz, "
+    print(f"Docking: {config.simulation.duration_s:g} s, controller {config.simulation.control_rate_hz:g} Hz, "
           f"plant step {config.simulation.dt_s * 1e3:g} ms, policy {config.controller.activation!r}; the two loops "
-          f"agree to {worst:.1e}.")
+          f"agree to {worst:.1e} (station keeping included).")
     print()
     print_table(("run", "real-time factor", "loop [s]", "setup [s]"), rows)
     print()
-    print(f"Real-time factor of the default run: {rtf['uvms (compiled chunks)']:.0f} (target ≥ {TARGET_RTF:g}, {ok}); "
-          f"{rtf['uvms (compiled chunks)'] / rtf['baseline: Python loop']:.1f}× the Python loop.")
+    for scenario, target in TARGET_RTF.items():
+        fast, slow = rtf[f"{scenario} (compiled chunks)"], rtf[f"baseline: {scenario}, Python loop"]
+        verdict = "met" if fast >= target else "MISSED"
+        print(f"Real-time factor of {scenario}: {fast:.0f} (target ≥ {target:g}, {verdict}); "
+              f"{fast / slow:.1f}× its Python loop.")
     print(f"First run in this process (JIT compile or cache load, then the run): {t_first:.1f} s, of which setup "
           f"{s_first['setup_time_s']:.1f} s.")
     return 0

@@ -16,7 +16,8 @@ from scipy.integrate import solve_ivp
 
 from helpers import base_rotation, fd_along, random_state
 from uvms import dynamics as dyn
-from uvms.analysis.safezone import estimate_d_min, obstacle_task_dynamics, penetration_depth
+from uvms.analysis.safezone import obstacle_task_dynamics, penetration_depth
+from uvms.scenarios.docking import d_min_estimate as estimate_d_min
 from uvms.control import SphereDistanceTask
 from uvms.scenarios.config import load_scenario
 

@@ -26,13 +26,14 @@ import pytest
 from uvms import dynamics, load_vehicle
 from uvms.cli import main
 from uvms.errors import ConfigError, VisibilityError
-from uvms.scenarios import DockingSimulation, load_scenario, run_docking
+from uvms.scenarios import load_scenario, run_docking
 from uvms.scenarios.config import ScenarioConfig, to_toml
 from uvms.scenarios.docking import trajectory_columns
 from uvms.scenarios.run import simulate
+from uvms.sim.engine import Simulation
 from uvms.sim.trajectory import Trajectory
 
-RUN_FILES = ("config.resolved.toml", "summary.json", "trajectory.csv")
+RUN_FILES = ("config.resolved.toml", "summary.json", "trajectory.csv", "scene.json")
 YAW_RATE_START = "initial.velocity=[0, 0, 0, 0, 0, 1.0, 0, 0, 0, 0, 0, 0, 0, 0]"  # r = 1 rad/s: the dock swings away
 
 
@@ -48,7 +49,7 @@ class FinishedRun:
 def _run(config: ScenarioConfig, out: Path) -> FinishedRun:
     result = run_docking(config, out, figures=False)
     summary = json.loads((out / "summary.json").read_text())
-    return FinishedRun(config, out, summary, Trajectory.from_csv(out / "trajectory.csv"), result.run.setup)
+    return FinishedRun(config, out, summary, Trajectory.from_csv(out / "trajectory.csv"), result.run.scenario)
 
 
 @pytest.fixture(scope="module")
@@ -154,7 +155,7 @@ def test_obstacle_free_run_docks_without_saturating(obstacle_free_run):
     assert s["collision"] is False
     assert s["saturated_fraction"] == 0
     assert np.all(traj["saturated"] == 0)
-    assert np.all(traj["obstacle_task_active"] == 0)
+    assert "obstacle_task_active" not in traj.columns  # no set task: no set-task channels
     assert np.abs(traj.group("thrust")).max() < plant.thrust_limits_N.min()
     assert np.abs(traj.group("joint_torque")).max() < plant.joint_torque_limits_Nm.min()
     assert s["max_thrust_N"] < 60.0 and s["max_joint_torque_Nm"] < 20.0
@@ -300,7 +301,7 @@ def test_markers_leaving_the_image_end_the_run_with_a_complete_folder(tmp_path):
     assert on_disk["sim_time_s"] == pytest.approx(t_fail)
     assert on_disk["docked"] is False
     # the reason is right: from the final state the same marker is out of view
-    setup = result.run.setup
+    setup = result.run.scenario
     T_wc = dynamics.frame_pose(setup.plant, result.run.q, "camera")
     with pytest.raises(VisibilityError) as info:
         setup.camera.observe(T_wc, setup.station.markers_world(), t=t_fail)
@@ -329,7 +330,7 @@ def test_a_diverging_run_ends_failed_with_a_complete_folder(overrides, errors, t
     assert assert_complete_folder(tmp_path, config, "failed", n_rows)["reason"] == s["reason"]
     # these runs saturate the actuators: the logged commands are the saturated ones, within the plant's limits
     traj = Trajectory.from_csv(tmp_path / "trajectory.csv")
-    plant = result.run.setup.plant
+    plant = result.run.scenario.plant
     thrust, torque = np.abs(traj.group("thrust")), np.abs(traj.group("joint_torque"))
     assert s["saturated_fraction"] > 0.5
     assert s["saturated_fraction"] == pytest.approx(traj["saturated"].mean(), abs=1e-12)
@@ -341,17 +342,17 @@ def test_a_diverging_run_ends_failed_with_a_complete_folder(overrides, errors, t
 
 
 def test_ctrl_c_ends_the_run_with_a_complete_folder(tmp_path, monkeypatch):
-    original = DockingSimulation.step
+    original = Simulation.step
     calls = []
 
-    def interrupted_step(self, t):
-        calls.append(t)
+    def interrupted_step(self):
+        calls.append(self.k)
         if len(calls) == 10:
             raise KeyboardInterrupt
-        return original(self, t)
+        return original(self)
 
-    monkeypatch.setattr("uvms.scenarios.docking.DockingSimulation.step", interrupted_step)
-    monkeypatch.setattr("uvms.scenarios.docking.DockingSimulation.fast_path_ready", lambda self: False)
+    monkeypatch.setattr(Simulation, "step", interrupted_step)
+    monkeypatch.setattr(Simulation, "fast_path_ready", lambda self: False)
     config = load_scenario()
     result = run_docking(config, tmp_path, figures=False)
     assert len(calls) == 10
@@ -362,17 +363,17 @@ def test_ctrl_c_ends_the_run_with_a_complete_folder(tmp_path, monkeypatch):
 
 
 def test_ctrl_c_between_compiled_chunks_ends_the_run_with_a_complete_folder(tmp_path, monkeypatch):
-    original = DockingSimulation.advance
+    original = Simulation.advance
     calls = []
 
-    def interrupted_advance(self, k0, n_max):
+    def interrupted_advance(self, n_max):
         if n_max > 0:
-            calls.append(k0)
+            calls.append(self.k)
             if len(calls) == 3:
                 raise KeyboardInterrupt
-        return original(self, k0, n_max)
+        return original(self, n_max)
 
-    monkeypatch.setattr("uvms.scenarios.docking.DockingSimulation.advance", interrupted_advance)
+    monkeypatch.setattr(Simulation, "advance", interrupted_advance)
     config = load_scenario()
     result = run_docking(config, tmp_path, figures=False)
     assert len(calls) == 3
@@ -397,7 +398,7 @@ def test_a_failed_factorization_ends_the_run_with_a_complete_folder(tmp_path, mo
         return original(self, q, tau)
 
     monkeypatch.setattr(ThrusterAllocator, "allocate", failing_allocate)
-    monkeypatch.setattr("uvms.scenarios.docking.DockingSimulation.fast_path_ready", lambda self: False)
+    monkeypatch.setattr(Simulation, "fast_path_ready", lambda self: False)
     config = load_scenario()
     result = run_docking(config, tmp_path, figures=False)
     s = result.summary

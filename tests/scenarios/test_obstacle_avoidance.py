@@ -18,7 +18,7 @@ import math
 import numpy as np
 import pytest
 
-from uvms.analysis.safezone import estimate_d_min
+from uvms.scenarios.docking import d_min_estimate as estimate_d_min
 from uvms.scenarios.config import load_scenario
 from uvms.scenarios.run import run_docking
 

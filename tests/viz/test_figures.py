@@ -131,8 +131,8 @@ def test_run_folder_gets_figures_and_can_be_redrawn(failed_run, tmp_path):
     assert set(summary["figures"]) == set(FIGURE_NAMES)
     traj, ctx = load_run_folder(tmp_path)
     assert len(traj) == 2 and ctx.status == "failed"
-    assert ctx.d_min_m == pytest.approx(failed_run.setup.d_min_m)
-    np.testing.assert_array_equal(ctx.p_star, failed_run.setup.p_star)
+    assert ctx.d_min_m == pytest.approx(failed_run.scenario.d_min_m)
+    np.testing.assert_array_equal(ctx.p_star, failed_run.scenario.p_star)
     out = write_figures(traj, tmp_path / "again", ctx=ctx, animation=False, formats=("png",))
     assert all(len(paths) == 1 for paths in out.values())
 
@@ -151,7 +151,7 @@ def test_write_figures_handles_tiny_logs(run, tmp_path):
 
 def test_write_figures_with_a_minimal_context(run, tmp_path):
     """A context with only p* (no plant, no obstacle, default limits): every figure still draws."""
-    ctx = FigureContext(p_star=run.setup.p_star)
+    ctx = FigureContext(p_star=run.scenario.p_star)
     out = write_figures(run.trajectory, tmp_path, ctx=ctx, animation=False, formats=("png",))
     assert set(out) == set(FIGURE_NAMES)
     for paths in out.values():
@@ -183,7 +183,7 @@ def test_trajectory_with_context_equals_run(run):
 
 def test_context_from_run(run):
     ctx = FigureContext.from_run(run)
-    s = run.setup
+    s = run.scenario
     np.testing.assert_array_equal(ctx.p_star, s.p_star)
     assert (ctx.width_px, ctx.height_px, ctx.fx_px, ctx.cx_px) == (640, 480, s.camera.fx_px, s.camera.cx_px)
     assert ctx.obstacle_radius_m == s.config.obstacle.radius_m and ctx.d_min_m == s.d_min_m
@@ -205,13 +205,13 @@ def test_fig3_plots_the_logged_error_norm(run):
     assert ax.get_yscale() == "log"
     criterion = [ln for ln in ax.get_lines() if ln.get_label().startswith("docking criterion")]
     assert len(criterion) == 1 and criterion[0].get_linestyle() == "--"
-    assert criterion[0].get_ydata()[0] == run.setup.config.docking.feature_error
+    assert criterion[0].get_ydata()[0] == run.scenario.config.docking.feature_error
     assert fig3_feature_error(run, log_scale=False).axes[0].get_yscale() == "linear"
 
 
 def test_fig4_plots_pixels_in_the_image_frame(run):
     ax = fig4_image_features(run).axes[0]
-    traj, cam = run.trajectory, run.setup.camera
+    traj, cam = run.trajectory, run.scenario.camera
     assert ax.get_xlim() == (0.0, 640.0)
     assert ax.get_ylim() == (480.0, 0.0)  # image v axis points down
     tracks = [ln for ln in ax.get_lines() if ln.get_linestyle() == "-"]
@@ -222,8 +222,8 @@ def test_fig4_plots_pixels_in_the_image_frame(run):
         assert line.get_color() == "tab:blue"
     star = _line(ax, r"$\mathbf{p}^*$ (desired)")
     assert star.get_marker() == "x" and star.get_color() == "tab:red"
-    np.testing.assert_allclose(star.get_xdata(), cam.fx_px * run.setup.p_star[0::2] + cam.cx_px)
-    np.testing.assert_allclose(star.get_ydata(), cam.fy_px * run.setup.p_star[1::2] + cam.cy_px)
+    np.testing.assert_allclose(star.get_xdata(), cam.fx_px * run.scenario.p_star[0::2] + cam.cx_px)
+    np.testing.assert_allclose(star.get_ydata(), cam.fy_px * run.scenario.p_star[1::2] + cam.cy_px)
     start = _line(ax, "start")
     np.testing.assert_allclose(start.get_xdata(), [tracks[i].get_xdata()[0] for i in range(4)])
 
@@ -236,8 +236,8 @@ def test_fig5_obstacle_panels(run):
     np.testing.assert_array_equal(sigma.get_ydata(), traj["obstacle_distance_m"])
     d_r = [ln for ln in top.get_lines() if ln.get_label().startswith("$d_r$")][0]
     d_min = [ln for ln in top.get_lines() if ln.get_label().startswith("$d_\\min$")][0]
-    assert d_r.get_ydata()[0] == run.setup.config.obstacle.radius_m and d_r.get_color() == "tab:green"
-    assert d_min.get_ydata()[0] == pytest.approx(run.setup.d_min_m) and d_min.get_color() == "tab:red"
+    assert d_r.get_ydata()[0] == run.scenario.config.obstacle.radius_m and d_r.get_color() == "tab:green"
+    assert d_min.get_ydata()[0] == pytest.approx(run.scenario.d_min_m) and d_min.get_color() == "tab:red"
     assert "safety limit" in d_r.get_label() and "set-based" in d_min.get_label()
     (k_line,) = middle.get_lines()
     np.testing.assert_array_equal(k_line.get_ydata(), traj["excluded_joint"])
@@ -273,7 +273,7 @@ def test_fig7_joint_angles_in_degrees_with_references(run):
         np.testing.assert_allclose(line.get_ydata(), np.degrees(theta[:, i]))
         refs = [ln for ln in ax.get_lines() if ln.get_linestyle() == "--"
                 and ln.get_color() == line.get_color() and len(ln.get_ydata()) == 2]
-        assert [r.get_ydata()[0] for r in refs] == pytest.approx([math.degrees(run.setup.theta_C[i])])
+        assert [r.get_ydata()[0] for r in refs] == pytest.approx([math.degrees(run.scenario.theta_C[i])])
     assert "[deg]" in ax.get_ylabel()
 
 
@@ -286,7 +286,7 @@ def test_trajectory_3d_draws_the_vehicle_and_paths(run):
     alphas = [c.get_alpha() for c in vehicles]
     assert alphas == sorted(alphas) and alphas[-1] == 1.0
     fig.savefig(io.BytesIO(), format="png")  # 3-D collections hold their projected segments after a draw
-    assert all(len(c.get_segments()) == run.setup.plant.n_bodies for c in vehicles)
+    assert all(len(c.get_segments()) == run.scenario.plant.n_bodies for c in vehicles)
     traj = run.trajectory
     base = ax.get_lines()
     xs = [ln for ln in base if len(ln.get_data_3d()[0]) == len(traj)]
@@ -300,10 +300,10 @@ def test_trajectory_3d_draws_the_vehicle_and_paths(run):
 
 def test_link_segments_follow_the_chain(run):
     ctx = FigureContext.from_run(run)
-    q = run.setup.q0
+    q = run.scenario.q0
     seg = link_segments(ctx, q)
-    lengths = np.array([link.length_m for link in run.setup.plant.description.links])
-    assert seg.shape == (run.setup.plant.n_bodies, 2, 3)
+    lengths = np.array([link.length_m for link in run.scenario.plant.description.links])
+    assert seg.shape == (run.scenario.plant.n_bodies, 2, 3)
     np.testing.assert_allclose(seg[0, 0], q[0:3], atol=1e-12)  # the base starts at its frame origin
     np.testing.assert_allclose(np.linalg.norm(seg[:, 1] - seg[:, 0], axis=1), lengths, rtol=1e-12)
     np.testing.assert_allclose(seg[1:, 0], seg[:-1, 1], atol=1e-12)  # each joint sits at its parent's end

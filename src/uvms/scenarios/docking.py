@@ -72,7 +72,8 @@ def actuation_of(plant: VehicleModel, actuators, period_s: float) -> Actuation:
 def camera_of(plant: VehicleModel, vehicle_name: str) -> PinholeCamera:
     mount = plant.description.camera
     if mount is None:
-        raise ConfigError("vehicle.name", f"vehicle {vehicle_name!r} has no camera", "a vehicle with a [camera] section")
+        raise ConfigError("vehicle.name", f"vehicle {vehicle_name!r} has no camera",
+                          "a vehicle with a [camera] section")
     return PinholeCamera(mount.width_px, mount.height_px, mount.fx_px, mount.fy_px, mount.cx_px, mount.cy_px)
 
 

@@ -1,0 +1,151 @@
+"""The closed-loop engine (``uvms.sim``): the compiled loop against the Python loop body, on whole runs of every
+packaged scenario kind; the default docking run against today's reference; the parts as data.
+
+The compiled chunks take over the periods in which nothing needs a decision and hand every other period back to
+the Python step, so both loops must log the same trajectory and reach the same summary: with the obstacle task
+switching (paper and smooth policies, with its blend), with pixel noise from the run's seeded stream, with a
+thruster lag, with and without the obstacle, when the run stops once docked, and for station keeping.
+"""
+
+from __future__ import annotations
+
+import gzip
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from uvms.scenarios import build, load_scenario, packaged_path
+from uvms.scenarios.run import simulate, summarize
+from uvms.sim import compiled
+from uvms.sim.channels import LogSpec, expand, state_block
+
+DATA = Path(__file__).resolve().parent / "data"
+
+CASES = {
+    "paper": (None, ["simulation.duration_s=25"]),
+    "smooth, 2 ms plant step": (None, ["simulation.duration_s=25", 'controller.activation="smooth"',
+                                       "simulation.dt_s=0.002"]),
+    "pixel noise": (None, ["simulation.duration_s=15", "camera.pixel_noise_px=0.5", "simulation.seed=3"]),
+    "no obstacle": (None, ["simulation.duration_s=10", "obstacle.enabled=false"]),
+    "thruster lag": (None, ["simulation.duration_s=15", "actuators.thruster_time_constant_s=0.1"]),
+    "stop when docked": (None, ["simulation.duration_s=45", "simulation.stop_when_docked=true",
+                                "simulation.settle_time_s=0.5"]),
+    "station keeping": ("station-keeping.toml", ["simulation.duration_s=10"]),
+}
+SUMMARY_FIELDS = ("status", "docked", "held", "docking_time_s", "obstacle_activations", "excluded_joint_switches",
+                  "saturated_fraction", "sim_time_s")
+
+
+@pytest.mark.parametrize("case", list(CASES))
+def test_compiled_loop_gives_the_python_loop_run(case):
+    file, overrides = CASES[case]
+    config = load_scenario(packaged_path(file) if file else None, overrides)
+    fast, python = simulate(config, fast=True), simulate(config, fast=False)
+    a, b = fast.trajectory.array(), python.trajectory.array()
+    assert a.shape == b.shape
+    # the kernels are the same; inlined into the chunk they may contract a few operations differently (FMA),
+    # which the acceleration prior (through M⁻¹) would show at 1e-11
+    np.testing.assert_allclose(a, b, rtol=1e-9, atol=1e-10)
+    sa, sb = summarize(fast), summarize(python)
+    for key in SUMMARY_FIELDS:
+        if key in sa:
+            assert sa[key] == sb[key] or (sa[key] != sa[key] and sb[key] != sb[key]), key  # NaN: not docked
+    if "min_obstacle_distance_m" in sa:
+        assert sa["min_obstacle_distance_m"] == pytest.approx(sb["min_obstacle_distance_m"], rel=1e-13,
+                                                              nan_ok=True)
+    if case == "stop when docked":
+        assert sa["docked"] and "docked; stopped" in fast.reason and sa["sim_time_s"] < 45.0
+
+
+def periods_by_path(config) -> tuple[int, int]:
+    """(compiled, Python) control periods of a whole run, counted through the engine's own stepping."""
+    sim = build(config).simulation()
+    n = int(round(config.simulation.duration_s / config.control_period_s))
+    counts = {"compiled": 0, "python": 0}
+    advance, step = sim.advance, sim.step
+
+    def counted_advance(n_max):
+        k = sim.k
+        why = advance(n_max)
+        counts["compiled"] += sim.k - k
+        return why
+
+    def counted_step():
+        counts["python"] += 1
+        step()
+
+    sim.advance, sim.step = counted_advance, counted_step
+    sim.run_periods(n)
+    assert len(sim.trajectory) == n == counts["compiled"] + counts["python"]
+    return counts["compiled"], counts["python"]
+
+
+def test_compiled_loop_runs_most_periods_of_both_scenarios():
+    """On the default docking scenario the chunks carry the periods without a decision (all but about 800 of
+    6000); station keeping, which never has one, runs compiled from its second period on."""
+    compiled_periods, _ = periods_by_path(load_scenario())
+    assert compiled_periods > 0.8 * 6000
+    compiled_periods, python_periods = periods_by_path(
+        load_scenario(packaged_path("station-keeping.toml"), ["simulation.duration_s=5"]))
+    assert (compiled_periods, python_periods) == (499, 1)
+
+
+def test_a_python_part_runs_the_whole_loop_in_python_with_the_same_run():
+    """A part without a compiled form (here a controller wrapped by the user) makes the loop run in Python."""
+    config = load_scenario(overrides=["simulation.duration_s=3"])
+    reference = simulate(config)
+    sim = build(config).simulation()
+
+    class UserController:  # the same controller, seen as a Python part (no ``compiled``)
+        def __init__(self, inner):
+            self.inner = inner
+            self.set_task_names = inner.set_task_names
+            self.controller = inner.controller
+            self.idle = True
+
+        def reset(self):
+            self.inner.reset()
+
+        def compute(self, t, q, zeta, refs):
+            return self.inner.compute(t, q, zeta, refs)
+
+    sim.controller = UserController(sim.controller)
+    sim.reset()
+    assert sim.compiled_loop() is None and not sim.fast_path_ready()
+    run = sim.run_for(config.simulation.duration_s)
+    np.testing.assert_array_equal(run.trajectory.array(), reference.trajectory.array())
+
+
+def test_the_default_docking_run_is_unchanged():
+    """The default run against the log of the code before the engine (every 50th row at 17 digits, and the
+    last): unchanged to 1e-9, with the same counts."""
+    with gzip.open(DATA / "docking_default_reference.json.gz", "rt") as f:
+        ref = json.load(f)
+    run = simulate(load_scenario())
+    a = run.trajectory.array()
+    assert list(run.trajectory.columns) == ref["columns"]
+    assert len(a) == ref["n_rows"]
+    rows = np.array(ref["rows"], dtype=float)
+    np.testing.assert_allclose(a[ref["row_index"]], rows, rtol=0, atol=1e-9)
+    s = summarize(run)
+    for key, value in ref["summary"].items():
+        assert s[key] == pytest.approx(value, rel=1e-9, abs=1e-12), key
+
+
+def test_state_speeds_and_closest_distance():
+    finite, speed, rate = compiled.state_speeds(np.array([0.0, 0, 0, 1, 0, 0, 0]), np.array([3.0, 4, 0, 0, 2, 0]))
+    assert finite and speed == 5.0 and rate == 2.0
+    assert not compiled.state_speeds(np.array([np.nan, 0, 0, 1, 0, 0, 0]), np.zeros(6))[0]
+    path = np.array([[0.0, 0.0, 1.0], [0.0, 0.0, 0.5]])
+    assert compiled.closest_distance(np.zeros(3), np.array([0.0, 0, 2, 1, 0, 0, 0]), path) == 0.5
+
+
+def test_log_spec_names_its_columns_with_units():
+    spec = LogSpec((state_block(),), n_joints=2, n_thrusters=1)
+    assert spec.columns[:4] == ("t_s", "base_x_m", "base_y_m", "base_z_m")
+    assert list(spec.columns[-2:]) == expand("theta_dot", 2, "rad_s")
+    assert spec.program.tolist() == [[0, 0]]
+    with pytest.raises(ValueError, match="duplicate"):
+        LogSpec((state_block(), state_block()), n_joints=2, n_thrusters=1)
