@@ -160,5 +160,6 @@ class StationKeepingScenario(Scenario):
 
     def scene(self) -> dict:
         scene = vehicle_scene(self.plant, self.config.vehicle.name, self.config.name, self.theta_C)
-        scene["docked_camera_position_m"] = [float(x) for x in self.T_hold[:3, 3]]  # the held camera position
+        scene["docked_camera_position_m"] = [float(x) for x in self.T_hold[:3, 3]]
+        scene.update(title="Station keeping in a current", camera_target_label="held camera position")
         return scene

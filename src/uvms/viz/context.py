@@ -40,7 +40,7 @@ class FigureContext:
     ``link_lengths_m`` (n_bodies,); ``markers_world_m`` (N, 3), ``station_position_m`` (3,) and
     ``station_rotation`` (3, 3) R_world_station; ``marker_side_m``; ``docked_camera_position_m`` (3,);
     ``docking_feature_error`` the docking criterion on ‖p − p*‖; ``status`` and ``reason`` of the run;
-    ``name`` of the scenario.
+    ``name`` of the scenario; ``title`` of the 3-D view and ``camera_target_label`` of its camera target.
     """
 
     p_star: np.ndarray
@@ -67,6 +67,8 @@ class FigureContext:
     status: str = "ok"
     reason: str = ""
     name: str = "docking"
+    title: str = "Docking manoeuvre"  # of the 3-D view
+    camera_target_label: str = "docked camera"  # what docked_camera_position_m marks
 
     def __post_init__(self):
         for key in ("p_star", "obstacle_center_m", "thrust_limits_N", "joint_torque_limits_Nm", "theta_C_rad",
@@ -112,7 +114,7 @@ class FigureContext:
         vehicle = scene.get("vehicle")
         keys = ("thrust_limits_N", "joint_torque_limits_Nm", "theta_C_rad", "link_lengths_m", "markers_world_m",
                 "station_position_m", "station_rotation", "marker_side_m", "docked_camera_position_m",
-                "docking_feature_error")
+                "docking_feature_error", "title", "camera_target_label")
         return cls(
             p_star=np.array(scene.get("p_star", []), dtype=float),
             **{k: camera[k] for k in ("fx_px", "fy_px", "cx_px", "cy_px", "width_px", "height_px") if k in camera},

@@ -212,7 +212,7 @@ def trajectory_3d(data, ctx: FigureContext | None = None, *, n_snapshots: int = 
             no_data(ax)
         if ctx.docked_camera_position_m is not None:
             handles.append(Line2D([], [], marker="*", color=S.CAMERA_PATH, linestyle="none",
-                                  markeredgecolor="black", markersize=9, label="docked camera"))
+                                  markeredgecolor="black", markersize=9, label=ctx.camera_target_label))
         if ctx.station_position_m is not None or ctx.markers_world_m is not None:
             handles.append(Patch(facecolor=S.STATION, edgecolor="0.25", alpha=0.5,
                                  label="station face, markers"))
@@ -226,7 +226,7 @@ def trajectory_3d(data, ctx: FigureContext | None = None, *, n_snapshots: int = 
         label_ned_axes(ax)
         ax.legend(handles=handles, loc="upper left", fontsize=7.5, framealpha=0.9)
         if title:
-            fig.suptitle("Docking manoeuvre in 3-D (inertial NED frame, z down)", fontsize=10.0)
+            fig.suptitle(f"{ctx.title} in 3-D (inertial NED frame, z down)", fontsize=10.0)
         if ctx.status != "ok":
             status_note(fig, ctx)
         return fig
