@@ -3,10 +3,14 @@
 from __future__ import annotations
 
 import csv
+import io
 from collections.abc import Sequence
 from pathlib import Path
+from typing import TextIO
 
 import numpy as np
+
+from uvms.atomic import write_text_atomic
 
 
 class Trajectory:
@@ -77,13 +81,25 @@ class Trajectory:
         data = self.array()
         return data[:, [self._index[c] for c in cols]] if len(data) else np.zeros((0, len(cols)))
 
+    def write_csv(self, f: TextIO) -> None:
+        """Write the log as CSV into the text file ``f`` (opened with ``newline=""``, or a StringIO): a header of
+        the column names, then one row per sample, floats with 17 significant digits so that a rerun can be
+        compared byte for byte."""
+        writer = csv.writer(f)
+        writer.writerow(self.columns)
+        for row in self._rows:
+            writer.writerow([repr(float(x)) for x in row])
+
+    def csv_text(self) -> str:
+        """The CSV file of :meth:`write_csv` as one string."""
+        buffer = io.StringIO(newline="")
+        self.write_csv(buffer)
+        return buffer.getvalue()
+
     def to_csv(self, path: str | Path) -> None:
-        """Write the log; floats with 17 significant digits so a rerun can be compared byte for byte."""
-        with open(path, "w", newline="") as f:
-            writer = csv.writer(f)
-            writer.writerow(self.columns)
-            for row in self._rows:
-                writer.writerow([repr(float(x)) for x in row])
+        """Write the CSV of :meth:`write_csv` to ``path`` through a temporary file and a rename: a reader (or a
+        run that is cut short) sees the old file or the whole new one, never a part."""
+        write_text_atomic(path, self.csv_text())
 
     @classmethod
     def from_csv(cls, path: str | Path) -> Trajectory:
