@@ -14,9 +14,9 @@ Every function returns a :class:`matplotlib.figure.Figure` built without pyplot,
     traj, ctx = viz.load_run_folder("out/")    # redraw from a run folder without simulating
 """
 
-from uvms.viz.animation import write_animation
+from uvms.viz.animation import animation_gif, write_animation
 from uvms.viz.context import FigureContext, load_run_folder
-from uvms.viz.export import FIGURES, write_figures
+from uvms.viz.export import FIGURES, figure_files, write_figures
 from uvms.viz.figures import (fig3_feature_error, fig4_image_features, fig5_obstacle, fig6_actuators,
                               fig7_joint_angles)
 from uvms.viz.scene import trajectory_3d
@@ -24,11 +24,13 @@ from uvms.viz.scene import trajectory_3d
 __all__ = [
     "FIGURES",
     "FigureContext",
+    "animation_gif",
     "fig3_feature_error",
     "fig4_image_features",
     "fig5_obstacle",
     "fig6_actuators",
     "fig7_joint_angles",
+    "figure_files",
     "load_run_folder",
     "trajectory_3d",
     "write_animation",

@@ -9,6 +9,7 @@ the figure a second time.
 
 from __future__ import annotations
 
+import io
 from pathlib import Path
 
 import numpy as np
@@ -20,6 +21,7 @@ from matplotlib.patches import Rectangle
 from mpl_toolkits.mplot3d.art3d import Line3DCollection
 from PIL import Image
 
+from uvms.atomic import write_bytes_atomic
 from uvms.viz import style as S
 from uvms.viz.context import FigureContext, resolve
 from uvms.viz.scene import (draw_static, label_ned_axes, segment_colors, segment_widths, set_ned_limits,
@@ -85,8 +87,12 @@ def shared_palette(frames: list[Image.Image], fixed=PALETTE_COLORS, n_samples: i
 
 
 class _CanvasPillowWriter(PillowWriter):
-    """PillowWriter that grabs the canvas as drawn by the animation (no second render per frame) and writes
-    every frame on one shared palette."""
+    """PillowWriter that grabs the canvas as drawn by the animation (no second render per frame), writes every
+    frame on one shared palette, and writes into a binary file object as well as to a path."""
+
+    def setup(self, fig, outfile, dpi=None):
+        # PillowWriter's setup checks that outfile is a path in an existing folder; the GIF is written by finish
+        self.outfile, self.fig, self.dpi, self._frames = outfile, fig, fig.dpi if dpi is None else dpi, []
 
     def grab_frame(self, **savefig_kwargs):
         canvas = self.fig.canvas
@@ -97,14 +103,23 @@ class _CanvasPillowWriter(PillowWriter):
     def finish(self):
         palette = shared_palette(self._frames)
         frames = [f.quantize(palette=palette, dither=Image.Dither.NONE) for f in self._frames]
-        frames[0].save(self.outfile, save_all=True, append_images=frames[1:], duration=int(1000 / self.fps),
-                       loop=0)
+        frames[0].save(self.outfile, format="GIF", save_all=True, append_images=frames[1:],
+                       duration=int(1000 / self.fps), loop=0)
 
 
-def write_animation(data, path: str | Path, ctx: FigureContext | None = None, *, fps: float = 12.0,
-                    max_frames: int = 150, dpi: float = 80.0, elev_deg: float = 28.0,
-                    azim_deg: float = -125.0) -> Path:
-    """Write an animated GIF of the run (3-D scene left, image plane with p and p* right); return its path.
+def write_animation(data, path: str | Path, ctx: FigureContext | None = None, **options) -> Path:
+    """Write the animated GIF of :func:`animation_gif` to ``path`` (whole: temporary file and rename); return
+    the path. ``options``: those of :func:`animation_gif`."""
+    gif = animation_gif(data, ctx, **options)
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    write_bytes_atomic(path, gif)
+    return path
+
+
+def animation_gif(data, ctx: FigureContext | None = None, *, fps: float = 12.0, max_frames: int = 150,
+                  dpi: float = 80.0, elev_deg: float = 28.0, azim_deg: float = -125.0) -> bytes:
+    """An animated GIF of the run (3-D scene left, image plane with p and p* right), as the bytes of the file.
 
     ``data``: a DockingRun, or a Trajectory with ``ctx``. At most ``max_frames`` frames, evenly subsampled,
     played at ``fps`` frames per second. Uses FuncAnimation and PillowWriter on a figure detached from pyplot.
@@ -112,7 +127,6 @@ def write_animation(data, path: str | Path, ctx: FigureContext | None = None, *,
     log, ctx = resolve(data, ctx)
     if len(log) == 0:
         raise ValueError("cannot animate an empty trajectory")
-    path = Path(path)
     rows = frame_rows(len(log), max_frames)
     t = log.t
     base = np.column_stack([log.get("base_x_m"), log.get("base_y_m"), log.get("base_z_m")])
@@ -179,6 +193,6 @@ def write_animation(data, path: str | Path, ctx: FigureContext | None = None, *,
             return []
 
         anim = FuncAnimation(fig, update, frames=len(rows), interval=1000.0 / fps, blit=False, repeat=False)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        anim.save(str(path), writer=_CanvasPillowWriter(fps=fps), dpi=dpi)
-    return path
+        gif = io.BytesIO()
+        anim.save(gif, writer=_CanvasPillowWriter(fps=fps), dpi=dpi)
+    return gif.getvalue()

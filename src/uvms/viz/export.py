@@ -1,10 +1,15 @@
-"""Write every figure of a run into its folder (called by :func:`uvms.scenarios.write_run_folder`)."""
+"""Every figure of a run, rendered in memory one by one (:func:`figure_files`, which the run folder writer
+:func:`uvms.scenarios.write_run_folder` uses) or written into a folder (:func:`write_figures`)."""
 
 from __future__ import annotations
 
+import io
+from collections.abc import Callable
+from functools import partial
 from pathlib import Path
 
-from uvms.viz.animation import write_animation
+from uvms.atomic import write_bytes_atomic
+from uvms.viz.animation import animation_gif
 from uvms.viz.context import FigureContext, resolve
 from uvms.viz.figures import (fig3_feature_error, fig4_image_features, fig5_obstacle, fig6_actuators,
                               fig7_joint_angles)
@@ -24,35 +29,59 @@ FIGURES = {
 ANIMATION_NAME = "animation"
 
 
+def figure_files(run, *, animation: bool = True, ctx: FigureContext | None = None,
+                 formats: tuple[str, ...] = ("png", "pdf"), dpi: float = 120.0, fps: float = 12.0,
+                 max_frames: int = 150) -> dict[str, Callable[[], dict[str, bytes]]]:
+    """The figures of a run, not drawn yet: {name: render}, in the order they are written. ``render()`` draws
+    that figure and returns its files, {file name: content}: ``<name>.<fmt>`` for each format of ``formats``
+    (``fig3_feature_error.png``, ``.pdf``, ...), ``animation.gif`` for the animation (planned with
+    ``animation`` and a log that is not empty).
+
+    ``run``: a DockingRun, or a Trajectory with ``ctx`` (e.g. from :func:`uvms.viz.load_run_folder`). Works for
+    a run without an obstacle and for a failed, short run. Figures are detached from pyplot and dropped once
+    rendered. The run folder writer (:func:`uvms.sim.runfolder.write_run`) writes each figure's files as soon as
+    it is drawn, so an interrupt costs only the figures not drawn yet.
+    """
+    log, ctx = resolve(run, ctx)
+    plan = {name: partial(_render_figure, make, name, log, ctx, formats, dpi) for name, make in FIGURES.items()}
+    if animation and len(log) > 0:
+        plan[ANIMATION_NAME] = lambda: {f"{ANIMATION_NAME}.gif": animation_gif(log, ctx, fps=fps,
+                                                                              max_frames=max_frames)}
+    return plan
+
+
 def write_figures(run, out_dir: str | Path, *, animation: bool = True, ctx: FigureContext | None = None,
                   formats: tuple[str, ...] = ("png", "pdf"), dpi: float = 120.0, fps: float = 12.0,
                   max_frames: int = 150) -> dict[str, list[str]]:
-    """Write the paper's figures (and ``animation.gif``) into ``out_dir``; return {name: [paths]}.
+    """Write the paper's figures (and ``animation.gif``) of :func:`figure_files` into ``out_dir``; return
+    {name: [paths]}. Each file is written whole (temporary file and rename).
 
-    ``run``: a DockingRun, or a Trajectory with ``ctx`` (e.g. from :func:`uvms.viz.load_run_folder`). Each
-    figure goes out in every format of ``formats`` (``fig3_feature_error.png``, ``.pdf``, ...). Works for a
-    run without an obstacle and for a failed, short run. Figures are detached from pyplot and dropped once
-    written.
     Paths are strings (JSON-ready for ``summary.json``): ``out_dir`` joined with the file name.
     """
-    log, ctx = resolve(run, ctx)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     written: dict[str, list[str]] = {}
-    for name, make in FIGURES.items():
-        fig = make(log, ctx)
-        paths = []
-        with style():  # savefig-time settings (TrueType fonts in PDFs)
-            for fmt in formats:
-                p = out / f"{name}.{fmt}"
-                fig.savefig(p, dpi=dpi, format=fmt, metadata=_metadata(fmt, name))
-                paths.append(str(p))
-        fig.clear()
-        written[name] = paths
-    if animation and len(log) > 0:
-        p = write_animation(log, out / f"{ANIMATION_NAME}.gif", ctx, fps=fps, max_frames=max_frames)
-        written[ANIMATION_NAME] = [str(p)]
+    plan = figure_files(run, animation=animation, ctx=ctx, formats=formats, dpi=dpi, fps=fps, max_frames=max_frames)
+    for name, render in plan.items():
+        written[name] = []
+        for file_name, data in render().items():
+            write_bytes_atomic(out / file_name, data)
+            written[name].append(str(out / file_name))
     return written
+
+
+def _render_figure(make, name: str, log, ctx: FigureContext, formats: tuple[str, ...],
+                   dpi: float) -> dict[str, bytes]:
+    """Draw one figure and save it in each format, in memory: {file name: content}."""
+    fig = make(log, ctx)
+    files = {}
+    with style():  # savefig-time settings (TrueType fonts in PDFs)
+        for fmt in formats:
+            buffer = io.BytesIO()
+            fig.savefig(buffer, dpi=dpi, format=fmt, metadata=_metadata(fmt, name))
+            files[f"{name}.{fmt}"] = buffer.getvalue()
+    fig.clear()
+    return files
 
 
 def _metadata(fmt: str, name: str) -> dict | None:
