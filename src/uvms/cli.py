@@ -1,7 +1,9 @@
 """The ``uvms`` command: ``dock``, ``describe``, ``dmin``, ``sweep``.
 
-Errors in the input (a bad config value, an unknown key, a missing file) print one clear line naming the field
-and exit with status 2; a run that fails still writes its complete folder and exits with status 1.
+Errors in the input (a bad config value, an unknown key, a missing file, an ``--out`` folder that cannot be used)
+print one clear line naming the field and exit with status 2, before anything is simulated; a run that fails
+still writes its complete folder and exits with status 1; a run interrupted by Ctrl-C or SIGTERM writes what it
+has (``summary.json`` says what is missing) and exits with status 130.
 """
 
 from __future__ import annotations
@@ -32,18 +34,33 @@ def _scenario(args):
 
 def _dock(args) -> int:
     from uvms.scenarios.run import run_docking
+    from uvms.sim.runfolder import prepare_run_folder, terminate_as_interrupt
 
     config = _scenario(args)
     out = Path(args.out) if args.out else Path("runs") / f"dock-{datetime.now():%Y%m%d-%H%M%S}"
-    if not args.quiet:
-        print(f"uvms dock: {config.name}, {config.simulation.duration_s:g} s simulated, "
-              f"activation {config.controller.activation!r}, writing {out}", flush=True)
-        _cold_start_notice("uvms dock")
-    result = run_docking(config, out, progress=not args.quiet, animation=not args.no_animation)
+    # kill (SIGTERM) ends the run as Ctrl-C does; the folder is checked and locked before the run starts
+    with terminate_as_interrupt() as signals, prepare_run_folder(out, force=args.force) as folder:
+        for notice in folder.notices:
+            print(f"uvms dock: {notice}", file=sys.stderr)
+        if not args.quiet:
+            print(f"uvms dock: {config.name}, {config.simulation.duration_s:g} s simulated, "
+                  f"activation {config.controller.activation!r}, writing {out}", flush=True)
+            _cold_start_notice("uvms dock")
+        try:
+            result = run_docking(config, folder, progress=not args.quiet, animation=not args.no_animation)
+        except KeyboardInterrupt:  # during the setup: the folder holds the config and a summary that says so
+            print(f"uvms dock: interrupted during the setup; {out} holds the config and summary.json",
+                  file=sys.stderr)
+            return 130
     s = result.summary
     if not args.quiet:
         print(_summary_table(s))
         print(f"run folder: {out}")
+    if signals.received:
+        missing = s.get("figures_missing")
+        print(f"uvms dock: interrupted ({', '.join(signals.received)}): {out} holds what was done"
+              + (f" (figures missing: {', '.join(missing)})" if missing else ""), file=sys.stderr)
+        return 130
     if s["status"] != "ok":
         print(f"uvms dock: run failed: {s['reason']}", file=sys.stderr)
         return 1
@@ -109,7 +126,10 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("dock", help="run the docking scenario and write a run folder")
     scenario_args(p)
-    p.add_argument("--out", help="run folder (default runs/dock-<timestamp>)")
+    p.add_argument("--out", help="run folder (default runs/dock-<timestamp>): new, empty, or an earlier run folder "
+                   "(whose files are replaced)")
+    p.add_argument("--force", action="store_true",
+                   help="write into --out even if it holds other files (those of the same names are replaced)")
     p.add_argument("--quiet", action="store_true", help="no progress bar, no summary")
     p.add_argument("--no-animation", action="store_true", help="skip the animation (faster)")
     p.set_defaults(func=_dock)

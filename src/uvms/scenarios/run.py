@@ -2,12 +2,12 @@
 
 A run folder always ends complete, even when the run fails (singularity, divergence, markers leaving the image,
 Ctrl-C): ``config.resolved.toml``, ``summary.json`` (``status`` and ``reason``), ``trajectory.csv`` and the
-figures of what was simulated.
+figures of what was simulated. The folder is checked and locked before the run starts, and written by
+:mod:`uvms.sim.runfolder` (results first, then the figures; every file whole).
 """
 
 from __future__ import annotations
 
-import json
 import math
 import time
 from dataclasses import dataclass
@@ -19,6 +19,10 @@ from uvms.errors import UVMSError
 from uvms.scenarios import fastpath
 from uvms.scenarios.config import ScenarioConfig, to_toml
 from uvms.scenarios.docking import DockingRun, DockingSimulation, build_docking
+from uvms.sim.runfolder import RunFolder, prepare_run_folder, write_run
+
+CONFIG_NAME = "config.resolved.toml"
+TRAJECTORY_NAME = "trajectory.csv"
 
 
 @dataclass
@@ -155,44 +159,49 @@ def simulate(config: ScenarioConfig, *, progress: bool = False, fast: bool = Tru
     return run
 
 
-def write_run_folder(run: DockingRun, out_dir: str | Path, *, figures: bool = True, animation: bool = True) -> dict:
-    """Write config, summary, trajectory and figures; return the summary."""
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    (out / "config.resolved.toml").write_text(to_toml(run.setup.config))
-    run.trajectory.to_csv(out / "trajectory.csv")
-    summary = summarize(run)
-    if figures:
-        try:
-            from uvms.viz import write_figures
+def write_run_folder(run: DockingRun, out_dir: str | Path | RunFolder, *, figures: bool = True,
+                     animation: bool = True, force: bool = False) -> dict:
+    """Write config, trajectory and summary, then the figures (:func:`uvms.sim.runfolder.write_run`); return
+    the summary.
 
-            summary["figures"] = write_figures(run, out, animation=animation)
-        except Exception as exc:  # a figure must never cost the run its results
-            summary["figures_error"] = f"{type(exc).__name__}: {exc}"
-    (out / "summary.json").write_text(json.dumps(_jsonable(summary), indent=2) + "\n")
-    return summary
+    ``out_dir``: a folder, checked, locked and cleared by :func:`~uvms.sim.runfolder.prepare_run_folder` (new,
+    empty or an earlier run folder; any folder with ``force``), or a RunFolder already prepared (left open).
+    """
+    if not isinstance(out_dir, RunFolder):
+        with prepare_run_folder(out_dir, force=force, field="out_dir") as folder:
+            return write_run_folder(run, folder, figures=figures, animation=animation)
+
+    def figure_plan():
+        from uvms.viz import figure_files
+
+        return figure_files(run, animation=animation)
+
+    return write_run(out_dir, files={CONFIG_NAME: lambda: to_toml(run.setup.config),
+                                     TRAJECTORY_NAME: run.trajectory.csv_text},
+                     summary=summarize(run), figures=figure_plan if figures else None)
 
 
-def run_docking(config: ScenarioConfig, out_dir: str | Path | None = None, *, progress: bool = False,
-                figures: bool = True, animation: bool = True) -> RunResult:
-    """Simulate a docking scenario and, with ``out_dir``, write its complete run folder."""
-    run = simulate(config, progress=progress)
+def run_docking(config: ScenarioConfig, out_dir: str | Path | RunFolder | None = None, *, progress: bool = False,
+                figures: bool = True, animation: bool = True, force: bool = False) -> RunResult:
+    """Simulate a docking scenario and, with ``out_dir``, write its complete run folder.
+
+    The folder is checked and locked before the run starts (:func:`~uvms.sim.runfolder.prepare_run_folder`, with
+    ``force``), so a folder that cannot be used costs no simulation; a RunFolder already prepared is taken as is
+    (and closed at the end). Ctrl-C during the setup, before :func:`simulate` can end the run itself, leaves the
+    config and a failed summary, and is raised again.
+    """
     if out_dir is None:
+        run = simulate(config, progress=progress)
         return RunResult(run, summarize(run), None)
-    summary = write_run_folder(run, out_dir, figures=figures, animation=animation)
-    return RunResult(run, summary, Path(out_dir))
+    folder = out_dir if isinstance(out_dir, RunFolder) else prepare_run_folder(out_dir, force=force, field="out_dir")
+    with folder:
+        try:
+            run = simulate(config, progress=progress)
+        except KeyboardInterrupt:
+            write_run(folder, files={CONFIG_NAME: lambda: to_toml(config)},
+                      summary={"status": "failed", "reason": "interrupted during the setup, before the first "
+                               "control period (nothing was simulated)"})
+            raise
+        summary = write_run_folder(run, folder, figures=figures, animation=animation)
+    return RunResult(run, summary, folder.root)
 
-
-def _jsonable(value):
-    if isinstance(value, dict):
-        return {k: _jsonable(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_jsonable(v) for v in value]
-    if isinstance(value, (float, np.floating)):
-        v = float(value)
-        return v if math.isfinite(v) else None
-    if isinstance(value, (np.integer,)):
-        return int(value)
-    if isinstance(value, np.bool_):
-        return bool(value)
-    return value
