@@ -305,6 +305,16 @@ def test_a_signal_while_the_results_are_written_waits_until_they_are_complete(si
     assert summary == on_disk
 
 
+def test_an_interrupt_raised_by_code_while_the_results_are_written_is_not_swallowed(tmp_path):
+    def trajectory_text():
+        raise KeyboardInterrupt  # not a signal: nothing holds it, and the results are incomplete
+
+    calls = []
+    with prepare_run_folder(tmp_path) as folder, pytest.raises(KeyboardInterrupt):
+        write_run(folder, files={"trajectory.csv": trajectory_text}, summary={"status": "ok"}, figures=_figures(calls))
+    assert calls == [] and not (tmp_path / "summary.json").exists()
+
+
 def test_without_figures_write_run_writes_the_results_only(tmp_path):
     with prepare_run_folder(tmp_path) as folder:
         summary = write_run(folder, files={"trajectory.csv": lambda: "t_s\n"}, summary={"status": "ok"})

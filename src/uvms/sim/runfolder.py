@@ -180,7 +180,7 @@ def prepare_run_folder(path: str | Path, *, force: bool = False, field: str = "-
 
 def write_run(folder: RunFolder, *, files: Mapping[str, Callable[[], str]], summary: dict,
               figures: Callable[[], Mapping[str, Render]] | None = None) -> dict:
-    """Write a run's results into ``folder``; return ``summary`` as written to ``summary.json``.
+    """Write a run's results into ``folder``; return ``summary``, with the figure fields added.
 
     First, with SIGINT and SIGTERM held (:func:`hold_interrupts`): each of ``files`` ({name: function giving its
     text}, called here so that building a large text is covered too), then ``summary.json``, then the plan of
@@ -194,18 +194,20 @@ def write_run(folder: RunFolder, *, files: Mapping[str, Callable[[], str]], summ
     * ``figures_interrupted``: whether an interrupt stopped them,
     * ``figures_error``: the errors of the figures that failed (only if one did).
 
-    The interrupt is not raised again: the folder is complete, and the summary (or, for a command, the record
-    of :func:`terminate_as_interrupt`) says what happened.
+    An interrupt after the results are written is not raised again: the folder is complete, and the summary
+    (or, for a command, the record of :func:`terminate_as_interrupt`) says what happened. One that is not a
+    signal (a ``KeyboardInterrupt`` raised by code) while the results are written is raised.
     """
     plan: dict[str, Render] = {}
     written: dict[str, list[str]] = {}
     errors: list[str] = []
-    interrupted = False
+    results_written = interrupted = False
     try:
         with hold_interrupts():  # one that comes meanwhile is raised when the block ends: figures not begun
             for name, text in files.items():
                 folder.write_text(name, text())
             folder.write_json(SUMMARY_NAME, summary)
+            results_written = True
             if figures is not None:
                 try:
                     plan = dict(figures())
@@ -219,6 +221,8 @@ def write_run(folder: RunFolder, *, files: Mapping[str, Callable[[], str]], summ
                 continue
             written[name] = [str(folder.write_bytes(file_name, data)) for file_name, data in contents.items()]
     except KeyboardInterrupt:
+        if not results_written:
+            raise
         interrupted = True
     if figures is None:
         return summary
