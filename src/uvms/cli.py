@@ -1,7 +1,9 @@
 """The ``uvms`` command: ``run``, ``dock``, ``scenarios``, ``describe``, ``dmin``, ``sweep``.
 
-Errors in the input (a bad config value, an unknown key, a missing file) print one clear line naming the field
-and exit with status 2; a run that fails still writes its complete folder and exits with status 1.
+Errors in the input (a bad config value, an unknown key, a missing file, an ``--out`` folder that cannot be used)
+print one clear line naming the field and exit with status 2, before anything is simulated; a run that fails
+still writes its complete folder and exits with status 1; a run interrupted by Ctrl-C or SIGTERM writes what it
+has (``summary.json`` says what is missing) and exits with status 130.
 """
 
 from __future__ import annotations
@@ -54,19 +56,34 @@ def _dock(args) -> int:
 
 def _run_scenario(args, config, command: str) -> int:
     from uvms.scenarios.run import run_scenario
+    from uvms.sim.runfolder import prepare_run_folder, terminate_as_interrupt
 
     out = Path(args.out) if args.out else Path("runs") / f"{config.kind}-{datetime.now():%Y%m%d-%H%M%S}"
-    if not args.quiet:
-        policy = getattr(getattr(config, "controller", None), "activation", None)
-        extra = f", activation {policy!r}" if policy is not None else ""
-        print(f"{command}: {config.name} ({config.kind}), {config.simulation.duration_s:g} s simulated{extra}, "
-              f"writing {out}", flush=True)
-        _cold_start_notice(command)
-    result = run_scenario(config, out, progress=not args.quiet, animation=not args.no_animation)
+    # kill (SIGTERM) ends the run as Ctrl-C does; the folder is checked and locked before the run starts
+    with terminate_as_interrupt() as signals, prepare_run_folder(out, force=args.force) as folder:
+        for notice in folder.notices:
+            print(f"{command}: {notice}", file=sys.stderr)
+        if not args.quiet:
+            policy = getattr(getattr(config, "controller", None), "activation", None)
+            extra = f", activation {policy!r}" if policy is not None else ""
+            print(f"{command}: {config.name} ({config.kind}), {config.simulation.duration_s:g} s simulated{extra}, "
+                  f"writing {out}", flush=True)
+            _cold_start_notice(command)
+        try:
+            result = run_scenario(config, folder, progress=not args.quiet, animation=not args.no_animation)
+        except KeyboardInterrupt:  # during the setup: the folder holds the config and a summary that says so
+            print(f"{command}: interrupted during the setup; {out} holds the config and summary.json",
+                  file=sys.stderr)
+            return 130
     s = result.summary
     if not args.quiet:
         print(_summary_table(s))
         print(f"run folder: {out}")
+    if signals.received:
+        missing = s.get("figures_missing")
+        print(f"{command}: interrupted ({', '.join(signals.received)}): {out} holds what was done"
+              + (f" (figures missing: {', '.join(missing)})" if missing else ""), file=sys.stderr)
+        return 130
     if s["status"] != "ok":
         print(f"{command}: run failed: {s['reason']}", file=sys.stderr)
         return 1
@@ -140,7 +157,10 @@ def build_parser() -> argparse.ArgumentParser:
         p.add_argument("--seed", type=int, help="simulation.seed")
 
     def run_args(p):
-        p.add_argument("--out", help="run folder (default runs/<kind>-<timestamp>)")
+        p.add_argument("--out", help="run folder (default runs/<kind>-<timestamp>): new, empty, or an earlier run "
+                       "folder (whose files are replaced)")
+        p.add_argument("--force", action="store_true",
+                       help="write into --out even if it holds other files (those of the same names are replaced)")
         p.add_argument("--quiet", action="store_true", help="no progress bar, no summary")
         p.add_argument("--no-animation", action="store_true", help="skip the animation (faster)")
 

@@ -1,23 +1,27 @@
 """Run any scenario end to end and write its run folder.
 
 A run folder always ends complete, even when the run fails (singularity, divergence, markers leaving the image,
-Ctrl-C): ``config.resolved.toml``, ``summary.json`` (``status`` and ``reason``), ``trajectory.csv``, ``scene.json``
-(what the figures draw besides the log) and the figures of what was simulated.
+Ctrl-C, SIGTERM): ``config.resolved.toml``, ``summary.json`` (``status`` and ``reason``), ``trajectory.csv``,
+``scene.json`` (what the figures draw besides the log) and the figures of what was simulated. The folder is
+checked and locked before the run starts, and written by :mod:`uvms.sim.runfolder` (results first, then the
+figures; every file whole).
 """
 
 from __future__ import annotations
 
 import json
-import math
 import time
 from dataclasses import dataclass
 from pathlib import Path
 
-import numpy as np
-
 from uvms.scenarios.base import build
 from uvms.scenarios.config import to_toml
 from uvms.sim.engine import Run
+from uvms.sim.runfolder import RunFolder, jsonable, prepare_run_folder, write_run
+
+CONFIG_NAME = "config.resolved.toml"
+TRAJECTORY_NAME = "trajectory.csv"
+SCENE_NAME = "scene.json"
 
 
 @dataclass
@@ -61,49 +65,53 @@ def simulate(config, *, progress: bool = False, fast: bool = True) -> Run:
     return run
 
 
-def write_run_folder(run: Run, out_dir: str | Path, *, figures: bool = True, animation: bool = True) -> dict:
-    """Write config, trajectory, scene, summary and the scenario's figures; return the summary."""
-    from uvms.viz import write_figures
+def write_run_folder(run: Run, out_dir: str | Path | RunFolder, *, figures: bool = True, animation: bool = True,
+                     force: bool = False) -> dict:
+    """Write config, trajectory, scene and summary, then the scenario's figures (:func:`uvms.sim.runfolder.
+    write_run`); return the summary.
 
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    ``out_dir``: a folder, checked, locked and cleared by :func:`~uvms.sim.runfolder.prepare_run_folder` (new,
+    empty or an earlier run folder; any folder with ``force``), or a RunFolder already prepared (left open).
+    """
+    if not isinstance(out_dir, RunFolder):
+        with prepare_run_folder(out_dir, force=force, field="out_dir") as folder:
+            return write_run_folder(run, folder, figures=figures, animation=animation)
     scenario = run.scenario
-    (out / "config.resolved.toml").write_text(to_toml(scenario.config))
-    run.trajectory.to_csv(out / "trajectory.csv")
-    (out / "scene.json").write_text(json.dumps(_jsonable(run.scene), indent=1) + "\n")
-    summary = summarize(run)
-    if figures:
-        try:
-            summary["figures"] = write_figures(run, out, animation=animation, names=scenario.figures)
-        except Exception as exc:  # a figure must never cost the run its results
-            summary["figures_error"] = f"{type(exc).__name__}: {exc}"
-    (out / "summary.json").write_text(json.dumps(_jsonable(summary), indent=2) + "\n")
-    return summary
+
+    def figure_plan():
+        from uvms.viz import figure_files
+
+        return figure_files(run, animation=animation, names=scenario.figures)
+
+    return write_run(out_dir, files={CONFIG_NAME: lambda: to_toml(scenario.config),
+                                     TRAJECTORY_NAME: run.trajectory.csv_text,
+                                     SCENE_NAME: lambda: json.dumps(jsonable(run.scene), indent=1) + "\n"},
+                     summary=summarize(run), figures=figure_plan if figures else None)
 
 
-def run_scenario(config, out_dir: str | Path | None = None, *, progress: bool = False, figures: bool = True,
-                 animation: bool = True) -> RunResult:
-    """Simulate a scenario and, with ``out_dir``, write its complete run folder."""
-    run = simulate(config, progress=progress)
+def run_scenario(config, out_dir: str | Path | RunFolder | None = None, *, progress: bool = False,
+                 figures: bool = True, animation: bool = True, force: bool = False) -> RunResult:
+    """Simulate a scenario and, with ``out_dir``, write its complete run folder.
+
+    The folder is checked and locked before the run starts (:func:`~uvms.sim.runfolder.prepare_run_folder`, with
+    ``force``), so a folder that cannot be used costs no simulation; a RunFolder already prepared is taken as is
+    (and closed at the end). Ctrl-C during the setup, before :func:`simulate` can end the run itself, leaves the
+    config and a failed summary, and is raised again.
+    """
     if out_dir is None:
+        run = simulate(config, progress=progress)
         return RunResult(run, summarize(run), None)
-    summary = write_run_folder(run, out_dir, figures=figures, animation=animation)
-    return RunResult(run, summary, Path(out_dir))
+    folder = out_dir if isinstance(out_dir, RunFolder) else prepare_run_folder(out_dir, force=force, field="out_dir")
+    with folder:
+        try:
+            run = simulate(config, progress=progress)
+        except KeyboardInterrupt:
+            write_run(folder, files={CONFIG_NAME: lambda: to_toml(config)},
+                      summary={"status": "failed", "reason": "interrupted during the setup, before the first "
+                               "control period (nothing was simulated)"})
+            raise
+        summary = write_run_folder(run, folder, figures=figures, animation=animation)
+    return RunResult(run, summary, folder.root)
 
 
 run_docking = run_scenario  # the docking scenario is one scenario among others
-
-
-def _jsonable(value):
-    if isinstance(value, dict):
-        return {k: _jsonable(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_jsonable(v) for v in value]
-    if isinstance(value, (float, np.floating)):
-        v = float(value)
-        return v if math.isfinite(v) else None
-    if isinstance(value, (np.integer,)):
-        return int(value)
-    if isinstance(value, np.bool_):
-        return bool(value)
-    return value

@@ -316,8 +316,9 @@ class Simulation:
             run.status, run.reason = "failed", f"{type(exc).__name__}: {exc}"
         except np.linalg.LinAlgError as exc:  # e.g. the actuators lose rank in some configuration
             run.status, run.reason = "failed", f"a factorization failed at t = {run.t_end_s:.3f} s: {exc}"
-        except KeyboardInterrupt:
-            run.status, run.reason = "failed", f"interrupted by the user (Ctrl-C) at t = {run.t_end_s:.3f} s"
+        except KeyboardInterrupt as exc:  # Ctrl-C, or SIGTERM turned into one (its message names the signal)
+            by = str(exc) or "the user (Ctrl-C)"
+            run.status, run.reason = "failed", f"interrupted by {by} at t = {run.t_end_s:.3f} s"
         finally:
             run.wall_time_s = time.perf_counter() - start
         return run

@@ -1,18 +1,18 @@
-"""Write the figures of a run into its folder (called by :func:`uvms.scenarios.write_run_folder`)."""
+"""Every figure of a run, rendered in memory one by one (:func:`figure_files`, which the run folder writer
+:func:`uvms.scenarios.write_run_folder` uses) or written into a folder (:func:`write_figures`)."""
 
 from __future__ import annotations
 
+import io
+from collections.abc import Callable
+from functools import partial
 from pathlib import Path
 
-from uvms.viz.animation import write_animation
+from uvms.atomic import write_bytes_atomic
+from uvms.viz.animation import animation_gif
 from uvms.viz.context import FigureContext, resolve
-from uvms.viz.figures import (
-    fig3_feature_error,
-    fig4_image_features,
-    fig5_obstacle,
-    fig6_actuators,
-    fig7_joint_angles,
-)
+from uvms.viz.figures import (fig3_feature_error, fig4_image_features, fig5_obstacle, fig6_actuators,
+                              fig7_joint_angles)
 from uvms.viz.scene import trajectory_3d
 from uvms.viz.style import style
 
@@ -29,41 +29,66 @@ FIGURES = {
 ANIMATION_NAME = "animation"
 
 
-def write_figures(run, out_dir: str | Path, *, animation: bool = True, ctx: FigureContext | None = None,
-                  formats: tuple[str, ...] = ("png", "pdf"), dpi: float = 120.0, fps: float = 12.0,
-                  max_frames: int = 150, names: tuple[str, ...] | None = None) -> dict[str, list[str]]:
-    """Write the figures ``names`` of :data:`FIGURES` (default: all, the paper's) and ``animation.gif`` into
-    ``out_dir``; return {name: [paths]}.
+def figure_files(run, *, animation: bool = True, ctx: FigureContext | None = None,
+                 formats: tuple[str, ...] = ("png", "pdf"), dpi: float = 120.0, fps: float = 12.0,
+                 max_frames: int = 150, names: tuple[str, ...] | None = None
+                 ) -> dict[str, Callable[[], dict[str, bytes]]]:
+    """The figures ``names`` of :data:`FIGURES` (default: all, the paper's) of a run, not drawn yet: {name:
+    render}, in the order they are written. ``render()`` draws
+    that figure and returns its files, {file name: content}: ``<name>.<fmt>`` for each format of ``formats``
+    (``fig3_feature_error.png``, ``.pdf``, ...), ``animation.gif`` for the animation (planned with
+    ``animation`` and a log that is not empty).
 
-    ``run``: a :class:`~uvms.sim.engine.Run`, or a Trajectory with ``ctx`` (e.g. from :func:`uvms.viz.load_run_folder`). Each
-    figure goes out in every format of ``formats`` (``fig3_feature_error.png``, ``.pdf``, ...). Works for a
-    run without an obstacle and for a failed, short run. Figures are detached from pyplot and dropped once
-    written.
-    Paths are strings (JSON-ready for ``summary.json``): ``out_dir`` joined with the file name.
+    ``run``: a :class:`~uvms.sim.engine.Run`, or a Trajectory with ``ctx`` (e.g. from :func:`uvms.viz.load_run_folder`). Works for
+    a run without an obstacle and for a failed, short run. Figures are detached from pyplot and dropped once
+    rendered. The run folder writer (:func:`uvms.sim.runfolder.write_run`) writes each figure's files as soon as
+    it is drawn, so an interrupt costs only the figures not drawn yet.
     """
-    log, ctx = resolve(run, ctx)
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    written: dict[str, list[str]] = {}
     unknown = set(names or ()) - set(FIGURES)
     if unknown:
         raise ValueError(f"unknown figures {sorted(unknown)}; known: {list(FIGURES)}")
-    for name, make in FIGURES.items():
-        if names is not None and name not in names:
-            continue
-        fig = make(log, ctx)
-        paths = []
-        with style():  # savefig-time settings (TrueType fonts in PDFs)
-            for fmt in formats:
-                p = out / f"{name}.{fmt}"
-                fig.savefig(p, dpi=dpi, format=fmt, metadata=_metadata(fmt, name))
-                paths.append(str(p))
-        fig.clear()
-        written[name] = paths
+    log, ctx = resolve(run, ctx)
+    plan = {name: partial(_render_figure, make, name, log, ctx, formats, dpi) for name, make in FIGURES.items()
+            if names is None or name in names}
     if animation and len(log) > 0:
-        p = write_animation(log, out / f"{ANIMATION_NAME}.gif", ctx, fps=fps, max_frames=max_frames)
-        written[ANIMATION_NAME] = [str(p)]
+        plan[ANIMATION_NAME] = lambda: {f"{ANIMATION_NAME}.gif": animation_gif(log, ctx, fps=fps,
+                                                                              max_frames=max_frames)}
+    return plan
+
+
+def write_figures(run, out_dir: str | Path, *, animation: bool = True, ctx: FigureContext | None = None,
+                  formats: tuple[str, ...] = ("png", "pdf"), dpi: float = 120.0, fps: float = 12.0,
+                  max_frames: int = 150, names: tuple[str, ...] | None = None) -> dict[str, list[str]]:
+    """Write the figures ``names`` (default: all) and ``animation.gif`` of :func:`figure_files` into ``out_dir``;
+    return {name: [paths]}. Each file is written whole (temporary file and rename).
+
+    Paths are strings (JSON-ready for ``summary.json``): ``out_dir`` joined with the file name.
+    """
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    written: dict[str, list[str]] = {}
+    plan = figure_files(run, animation=animation, ctx=ctx, formats=formats, dpi=dpi, fps=fps, max_frames=max_frames,
+                        names=names)
+    for name, render in plan.items():
+        written[name] = []
+        for file_name, data in render().items():
+            write_bytes_atomic(out / file_name, data)
+            written[name].append(str(out / file_name))
     return written
+
+
+def _render_figure(make, name: str, log, ctx: FigureContext, formats: tuple[str, ...],
+                   dpi: float) -> dict[str, bytes]:
+    """Draw one figure and save it in each format, in memory: {file name: content}."""
+    fig = make(log, ctx)
+    files = {}
+    with style():  # savefig-time settings (TrueType fonts in PDFs)
+        for fmt in formats:
+            buffer = io.BytesIO()
+            fig.savefig(buffer, dpi=dpi, format=fmt, metadata=_metadata(fmt, name))
+            files[f"{name}.{fmt}"] = buffer.getvalue()
+    fig.clear()
+    return files
 
 
 def _metadata(fmt: str, name: str) -> dict | None:
