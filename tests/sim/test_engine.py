@@ -149,3 +149,34 @@ def test_log_spec_names_its_columns_with_units():
     assert spec.program.tolist() == [[0, 0]]
     with pytest.raises(ValueError, match="duplicate"):
         LogSpec((state_block(), state_block()), n_joints=2, n_thrusters=1)
+
+
+def test_an_external_force_acts_on_the_plant_and_keeps_the_loop_in_python():
+    """A source of τ_ext (here a constant surge force on the base) enters every RK4 substep; a plant with one
+    has no compiled form, so the loop runs in Python."""
+    from uvms.sim.parts import Plant
+
+    config = load_scenario(packaged_path("station-keeping.toml"), ["simulation.duration_s=2"])
+    scenario = build(config)
+    push = np.zeros(scenario.plant.nv)
+    push[0] = 30.0
+
+    class Push:
+        def generalized_force(self, model, q, zeta, t):
+            return push
+
+    plain = Plant(scenario.plant, 0.01, 2)
+    pushed = Plant(scenario.plant, 0.01, 2, forces=(Push(),))
+    q, zeta = scenario.q0, scenario.zeta0
+    tau = np.zeros(scenario.plant.nv)
+    expected = plain.step(q, zeta, tau + push, 0.0)
+    np.testing.assert_array_equal(pushed.step(q, zeta, tau, 0.0)[1], expected[1])
+    assert pushed.compiled is None
+    sim = scenario.simulation()
+    sim.plant = pushed
+    sim.reset()
+    assert not sim.fast_path_ready()
+    run = sim.run_for(2.0)
+    free = simulate(config)
+    assert run.status == "ok" and run.trajectory["camera_position_error_m"][-1] > 1.5 * free.trajectory[
+        "camera_position_error_m"][-1]

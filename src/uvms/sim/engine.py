@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -323,7 +323,3 @@ class Simulation:
             run.wall_time_s = time.perf_counter() - start
         return run
 
-
-def stacked_set_values(names: Sequence[str]) -> np.ndarray:
-    """An (n, 3) NaN block for the set-task values of ``names`` (before the first period)."""
-    return np.full((len(names), 3), math.nan)
