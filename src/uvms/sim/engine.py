@@ -23,7 +23,7 @@ import numpy as np
 
 from uvms.errors import DivergenceError, UVMSError
 from uvms.sim import compiled
-from uvms.sim.channels import SET_TASKS, LogSpec, criteria_met, write_row
+from uvms.sim.channels import LogSpec, criteria_met, write_row
 from uvms.sim.parts import (
     Actuation,
     CameraIBVS,
@@ -107,7 +107,6 @@ class Simulation:
         self._spheres = [(st.name, np.array(st.task.center_m, dtype=float))
                          for st in getattr(self.controller.controller, "set_tasks", ())
                          if hasattr(st.task, "center_m")]
-        self._logs_set_tasks = any(b.kind == SET_TASKS for b in self.log.blocks)
         self.reset()
 
     # --- state -------------------------------------------------------------------------------------------------
