@@ -14,8 +14,8 @@ def describe_vehicle(name_or_path: str = "aiauv") -> str:
     d = model.description
     rho = d.fluid_density_kg_m3
     lines = [f"vehicle {d.name!r}: {d.description}", f"  source: {d.source}",
-             f"  {model.n_bodies} bodies, {model.n_joints} joints, nq = {model.nq}, nv = {model.nv}, "
-             f"{model.n_thrusters} thrusters; fluid density {rho:g} kg/m^3, g = {d.gravity_m_s2:g} m/s^2", ""]
+             (f"  {model.n_bodies} bodies, {model.n_joints} joints, nq = {model.nq}, nv = {model.nv}, "
+             f"{model.n_thrusters} thrusters; fluid density {rho:g} kg/m^3, g = {d.gravity_m_s2:g} m/s^2"), ""]
     lines.append(f"  {'link':<12} {'L [m]':>6} {'r [m]':>6} {'m [kg]':>8} {'V [m^3]':>9} {'rhoV-m [kg]':>11} "
                  f"{'A11':>6} {'A22':>7} {'A33':>7} {'A55':>7} {'A66':>7}  CG [m]")
     for link in d.links:
@@ -28,8 +28,8 @@ def describe_vehicle(name_or_path: str = "aiauv") -> str:
     total_mass = model.total_mass_kg()
     total_volume = sum(link.displaced_volume_m3 for link in d.links)
     added = sum(link.added_mass[1, 1] for link in d.links)
-    lines += [f"  total: length {sum(lk.length_m for lk in d.links):.3f} m, mass {total_mass:.2f} kg, "
-              f"displacement {rho * total_volume:.2f} kg, lateral added mass {added:.2f} kg", ""]
+    lines += [(f"  total: length {sum(lk.length_m for lk in d.links):.3f} m, mass {total_mass:.2f} kg, "
+              f"displacement {rho * total_volume:.2f} kg, lateral added mass {added:.2f} kg"), ""]
     lines.append(f"  {'joint':<8} {'parent':<12} {'child':<12} {'axis':<16} {'offset [m]':<22} {'|tau| [Nm]':>10}"
                  f" {'limits [deg]':>16}")
     for joint in d.joints:
@@ -44,7 +44,7 @@ def describe_vehicle(name_or_path: str = "aiauv") -> str:
                      f"{np.array2string(t.direction, precision=2):<18} {t.max_thrust_N:>8.1f}")
     if d.camera is not None:
         c = d.camera
-        lines += ["", f"  camera on {d.links[c.link].name} at {np.array2string(c.position_m, precision=3)} m, "
+        lines += ["", (f"  camera on {d.links[c.link].name} at {np.array2string(c.position_m, precision=3)} m, "
                   f"{c.width_px}x{c.height_px} px, f = ({c.fx_px:g}, {c.fy_px:g}) px, c = ({c.cx_px:g}, {c.cy_px:g}) px, "
-                  f"optical axis (link frame) {np.array2string(c.rotation[:, 2], precision=2)}"]
+                  f"optical axis (link frame) {np.array2string(c.rotation[:, 2], precision=2)}")]
     return "\n".join(lines)

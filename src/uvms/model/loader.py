@@ -1,8 +1,11 @@
 """Load a vehicle TOML file into a validated :class:`VehicleDescription`.
 
-Checks (each a ConfigError naming the field path): unknown keys, non-positive masses and lengths (schema);
-joints whose parents and children do not form a tree rooted at one base link; zero or non-unit axes and
-thruster directions; non-positive-definite inertias; references to links that do not exist.
+Checks (each a ConfigError naming the field path): unknown keys, numbers that are not finite, non-positive masses
+and lengths (schema); joints whose parents and children do not form a tree rooted at one base link; zero or
+non-unit axes and thruster directions; inertias that no rigid body has (not positive definite, or a principal
+moment larger than the sum of the other two); added mass that is not symmetric positive semi-definite; linear
+damping that adds energy; a centre of gravity or buoyancy, or a joint, off its link; a principal point outside
+the image; references to links that do not exist.
 """
 
 from __future__ import annotations
@@ -17,7 +20,7 @@ from uvms.configfile import read_toml, validate
 from uvms.errors import ConfigError
 from uvms.model import hydro
 from uvms.model.description import CameraMount, Joint, Link, Thruster, VehicleDescription
-from uvms.model.schema import HydroCoefficients, VehicleSpec
+from uvms.model.schema import HydroCoefficients, LinkSpec, VehicleSpec
 
 _UNIT_TOLERANCE = 1e-6
 
@@ -51,13 +54,24 @@ def _check_unit(vec, field: str) -> np.ndarray:
     n = float(np.linalg.norm(v))
     if n == 0.0:
         raise ConfigError(field, "zero vector", "a unit vector")
-    if abs(n - 1.0) > _UNIT_TOLERANCE:
+    if not math.isfinite(n) or abs(n - 1.0) > _UNIT_TOLERANCE:
         raise ConfigError(field, f"norm {n:.6g} is not 1", "a unit vector (norm 1 within 1e-6)")
     return v / n
 
 
+def _scale(matrix: np.ndarray) -> float:
+    return max(1.0, float(np.abs(matrix).max()))
+
+
+def _check_finite(matrix: np.ndarray, field: str, what: str) -> None:
+    """A matrix computed from several inputs is finite (huge inputs can overflow)."""
+    if not np.isfinite(matrix).all():
+        raise ConfigError(field, f"{what} is not finite (its inputs overflow)", "values of a physical scale")
+
+
 def _check_spd(matrix: np.ndarray, field: str, what: str) -> None:
-    if not np.allclose(matrix, matrix.T, rtol=0.0, atol=1e-9 * max(1.0, np.abs(matrix).max())):
+    _check_finite(matrix, field, what)
+    if not np.allclose(matrix, matrix.T, rtol=0.0, atol=1e-9 * _scale(matrix)):
         raise ConfigError(field, f"{what} is not symmetric", "a symmetric positive-definite matrix")
     eig = np.linalg.eigvalsh(0.5 * (matrix + matrix.T))
     if eig.min() <= 0.0:
@@ -65,6 +79,35 @@ def _check_spd(matrix: np.ndarray, field: str, what: str) -> None:
             field, f"{what} is not positive definite (smallest eigenvalue {eig.min():.3g})",
             "a symmetric positive-definite matrix",
         )
+
+
+def _check_rigid_inertia(inertia: np.ndarray, field: str) -> None:
+    """The rotational inertia of a rigid body: symmetric positive definite, and each principal moment at most the
+    sum of the other two (the triangle inequality every mass distribution satisfies)."""
+    _check_spd(inertia, field, "the inertia about the CoG")
+    moments = np.linalg.eigvalsh(inertia)  # ascending
+    if moments[0] + moments[1] < moments[2] * (1.0 - 1e-9):
+        raise ConfigError(
+            field, f"principal moments {np.array2string(moments, precision=4)} violate I1 + I2 >= I3",
+            "the inertia of a rigid body: each principal moment at most the sum of the other two")
+
+
+def _check_psd(matrix: np.ndarray, field: str, what: str, allowed: str) -> None:
+    """The symmetric part of ``matrix`` is positive semi-definite (within round-off)."""
+    eig = np.linalg.eigvalsh(0.5 * (matrix + matrix.T))
+    if eig.min() < -1e-9 * _scale(matrix):
+        raise ConfigError(field, f"{what} (smallest eigenvalue {eig.min():.3g})", allowed)
+
+
+def _check_on_link(point: np.ndarray, link: LinkSpec, field: str, what: str) -> None:
+    """``point`` (in the frame of ``link``) lies in the link's cylinder: 0 <= x <= L, sqrt(y^2 + z^2) <= r."""
+    L, r = link.length_m, link.radius_m
+    tol = 1e-9 * max(L, r)
+    if not (-tol <= point[0] <= L + tol and math.hypot(point[1], point[2]) <= r + tol):
+        raise ConfigError(
+            field, f"{what} at {np.array2string(point, precision=4)} m lies outside link {link.name!r} "
+            f"(length {L:g} m, radius {r:g} m)",
+            "a point of the link's cylinder: 0 <= x <= length_m and sqrt(y^2 + z^2) <= radius_m")
 
 
 def _coefficients(vehicle: HydroCoefficients, link: HydroCoefficients) -> dict[str, float]:
@@ -85,7 +128,8 @@ def _tree_order(spec: VehicleSpec) -> tuple[int, list[int]]:
     index = {}
     for i, name in enumerate(names):
         if name in index:
-            raise ConfigError(f"links[{i}].name", f"duplicate link name {name!r}", "unique names")
+            raise ConfigError(f"links[{i}].name", f"duplicate link name {name!r} (as links[{index[name]}].name)",
+                              "unique names")
         index[name] = i
     children: dict[str, int] = {}
     for j, joint in enumerate(spec.joints):
@@ -139,24 +183,34 @@ def describe(spec: VehicleSpec, source: str = "") -> VehicleDescription:
         L, r = ls.length_m, ls.radius_m
         volume = hydro.displaced_volume_m3(L, r)
         mass = ls.mass_kg if ls.mass_kg is not None else rho * volume
-        cog = np.array(ls.cog_m if ls.cog_m is not None else (L / 2, 0.0, 0.0))
-        cob = np.array(ls.cob_m if ls.cob_m is not None else (L / 2, 0.0, 0.0))
+        cog = np.array(ls.cog_m if ls.cog_m is not None else (L / 2, 0.0, 0.0), dtype=float)
+        cob = np.array(ls.cob_m if ls.cob_m is not None else (L / 2, 0.0, 0.0), dtype=float)
+        _check_on_link(cog, ls, f"{where}.cog_m", "the centre of gravity")
+        _check_on_link(cob, ls, f"{where}.cob_m", "the centre of buoyancy")
         if ls.inertia_cog_kg_m2 is not None:
             inertia_cog = np.array(ls.inertia_cog_kg_m2, dtype=float)
-            _check_spd(inertia_cog, f"{where}.inertia_cog_kg_m2", "the inertia about the CoG")
+            _check_rigid_inertia(inertia_cog, f"{where}.inertia_cog_kg_m2")
         else:
             inertia_cog = hydro.solid_cylinder_inertia_cog(mass, L, r)
         c = _coefficients(spec.hydrodynamics, ls.hydrodynamics)
         if ls.added_mass is not None:
             added = np.array(ls.added_mass, dtype=float)
-            if not np.allclose(added, added.T, atol=1e-9 * max(1.0, np.abs(added).max())):
+            if not np.allclose(added, added.T, atol=1e-9 * _scale(added)):
                 raise ConfigError(f"{where}.added_mass", "not symmetric", "a symmetric 6x6 matrix")
+            _check_psd(added, f"{where}.added_mass", "not positive semi-definite",
+                       "a symmetric positive semi-definite 6x6 matrix (the fluid's kinetic energy is never negative)")
         else:
             added = hydro.strip_added_mass(L, r, rho, c["lateral_added_mass_coefficient"], c["axial_added_mass_ratio"])
         rigid = hydro.rigid_body_inertia(mass, cog, inertia_cog)
-        _check_spd(rigid + added, where, "the 6x6 generalized inertia M_RB + M_A")
-        damping = (np.array(ls.linear_damping, dtype=float) if ls.linear_damping is not None
-                   else hydro.strip_linear_damping(L, r, rho, c["linear_damping_coefficient"]))
+        _check_spd(rigid + added, where, "the 6x6 generalized inertia M_RB + M_A (from mass_kg, cog_m, "
+                   "inertia_cog_kg_m2, added_mass and the hydrodynamics)")
+        if ls.linear_damping is not None:
+            damping = np.array(ls.linear_damping, dtype=float)
+            _check_psd(damping, f"{where}.linear_damping", "adds energy: D + D^T is not positive semi-definite",
+                       "a 6x6 matrix with D + D^T positive semi-definite (damping only dissipates)")
+        else:
+            damping = hydro.strip_linear_damping(L, r, rho, c["linear_damping_coefficient"])
+        _check_finite(damping, f"{where}.linear_damping", "the linear damping")
         k_cross, k_surge, k_roll = hydro.quadratic_drag_gains(
             L, r, rho, c["cross_flow_drag_coefficient"], c["surge_drag_coefficient"], c["roll_drag_coefficient"])
         links.append(Link(
@@ -170,7 +224,9 @@ def describe(spec: VehicleSpec, source: str = "") -> VehicleDescription:
         js = spec.joints[j]
         parent_li = link_index[js.parent]
         axis = _check_unit(js.axis, f"joints[{j}].axis")
-        offset = np.array(js.offset_m if js.offset_m is not None else (spec.links[parent_li].length_m, 0.0, 0.0))
+        parent = spec.links[parent_li]
+        offset = np.array(js.offset_m if js.offset_m is not None else (parent.length_m, 0.0, 0.0), dtype=float)
+        _check_on_link(offset, parent, f"joints[{j}].offset_m", "the joint")
         lo, hi = js.angle_limits_deg
         if not lo < hi:
             raise ConfigError(f"joints[{j}].angle_limits_deg", f"[{lo}, {hi}] is empty", "[lower, upper] with lower < upper")
@@ -198,6 +254,10 @@ def describe(spec: VehicleSpec, source: str = "") -> VehicleDescription:
         R = np.array(cs.rotation, dtype=float)
         if not np.allclose(R @ R.T, np.eye(3), atol=1e-9) or np.linalg.det(R) < 0:
             raise ConfigError("camera.rotation", "not a proper rotation matrix", "an orthonormal matrix with det +1")
+        for key, value, size in (("cx_px", cs.cx_px, cs.width_px), ("cy_px", cs.cy_px, cs.height_px)):
+            if not 0.0 <= value <= size:
+                raise ConfigError(f"camera.{key}", f"the principal point {value:g} px lies outside the image",
+                                  f"0 <= {key} <= {size} (the image's {'width' if key == 'cx_px' else 'height'})")
         camera = CameraMount(
             link=body(cs.link, "camera.link"), position_m=np.array(cs.position_m, dtype=float), rotation=R,
             width_px=cs.width_px, height_px=cs.height_px, fx_px=cs.fx_px, fy_px=cs.fy_px, cx_px=cs.cx_px,

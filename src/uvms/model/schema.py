@@ -1,8 +1,9 @@
 """The vehicle file format: a floating-base tree of cylindrical links, as pydantic models.
 
-Unknown keys are rejected, every length and mass must be positive. Values that are omitted are computed from
-the geometry by strip theory (:mod:`uvms.model.hydro`). The physical checks that need more than one field
-(tree structure, unit thruster directions, positive-definite inertias) live in :mod:`uvms.model.loader`.
+Unknown keys are rejected; every number is finite (the number types of :mod:`uvms.configfile`), every length and
+mass positive. Values that are omitted are computed from the geometry by strip theory (:mod:`uvms.model.hydro`).
+The physical checks that need more than one field (tree structure, unit thruster directions, positive-definite
+inertias, points that lie on their link) live in :mod:`uvms.model.loader`.
 """
 
 from __future__ import annotations
@@ -11,12 +12,9 @@ from typing import Annotated
 
 from pydantic import BaseModel, ConfigDict, Field
 
-Positive = Annotated[float, Field(gt=0.0, allow_inf_nan=False)]
-NonNegative = Annotated[float, Field(ge=0.0, allow_inf_nan=False)]
-Vec3 = tuple[float, float, float]
-Mat3 = tuple[Vec3, Vec3, Vec3]
-Vec6 = tuple[float, float, float, float, float, float]
-Mat6 = tuple[Vec6, Vec6, Vec6, Vec6, Vec6, Vec6]
+from uvms.configfile import Finite, Integer, Mat3, Mat6, NonNegative, Positive, Vec3, numbers
+
+Range = numbers(2)  # [lower, upper]
 
 
 class _Strict(BaseModel):
@@ -54,7 +52,7 @@ class JointSpec(_Strict):
     axis: Vec3  # revolute axis in the child frame (unit)
     offset_m: Vec3 | None = None  # joint position in the parent frame; default (L_parent, 0, 0)
     torque_limit_Nm: Positive = 20.0
-    angle_limits_deg: tuple[float, float] = (-90.0, 90.0)
+    angle_limits_deg: Range = (-90.0, 90.0)
 
 
 class ThrusterSpec(_Strict):
@@ -70,12 +68,12 @@ class CameraSpec(_Strict):
     link: str
     position_m: Vec3  # camera centre in the link frame
     rotation: Mat3 = ((0.0, 0.0, 1.0), (1.0, 0.0, 0.0), (0.0, 1.0, 0.0))  # R_link_camera (z_c along x_link)
-    width_px: Annotated[int, Field(gt=0)] = 640
-    height_px: Annotated[int, Field(gt=0)] = 480
+    width_px: Annotated[Integer, Field(gt=0)] = 640
+    height_px: Annotated[Integer, Field(gt=0)] = 480
     fx_px: Positive = 500.0
     fy_px: Positive = 500.0
-    cx_px: float = 320.0
-    cy_px: float = 240.0
+    cx_px: Finite = 320.0  # principal point, inside the image
+    cy_px: Finite = 240.0
 
 
 class VehicleSpec(_Strict):
@@ -83,7 +81,7 @@ class VehicleSpec(_Strict):
     description: str = ""
     fluid_density_kg_m3: Positive = 1026.0
     gravity_m_s2: Positive = 9.81
-    drag_strips: Annotated[int, Field(ge=2, le=64)] = 9
+    drag_strips: Annotated[Integer, Field(ge=2, le=64)] = 9
     hydrodynamics: HydroCoefficients = HydroCoefficients(
         lateral_added_mass_coefficient=1.0,
         axial_added_mass_ratio=0.2,

@@ -19,6 +19,7 @@ from uvms.errors import ConfigError
 from uvms.model.description import VehicleDescription
 from uvms.model.loader import load_description
 
+
 @dataclass(frozen=True, eq=False)
 class VehicleModel:
     """A floating-base tree of rigid cylinders in a fluid, ready for the dynamics kernels.

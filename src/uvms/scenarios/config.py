@@ -1,7 +1,11 @@
 """The docking scenario's configuration: a TOML file validated by pydantic models.
 
-Unknown keys are rejected and every bad value names its field (``obstacle.radius_m``) and what is allowed.
+Unknown keys are rejected and every bad value names its field (``obstacle.radius_m``, ``obstacle.center_m[1]``)
+and what is allowed. Every number is finite unless its comment says ``inf`` is allowed (the divergence limits).
 Any key can be overridden with ``KEY=VALUE`` (VALUE in TOML syntax: ``obstacle.center_m=[-1.2, 0.1, 0.2]``).
+
+What depends on the vehicle (the number of joint angles, the joint limits, the image size) is checked when the
+scenario is built, by :func:`check_against_vehicle`.
 """
 
 from __future__ import annotations
@@ -11,16 +15,30 @@ import math
 import tomllib
 from importlib import resources
 from pathlib import Path
-from typing import Annotated, Any, Literal
+from typing import TYPE_CHECKING, Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
-from uvms.configfile import read_toml, validate
+from uvms.configfile import (
+    Finite,
+    Integer,
+    InvalidValue,
+    NonNegative,
+    Positive,
+    PositiveOrInf,
+    Vec3,
+    numbers,
+    read_toml,
+    validate,
+)
 from uvms.errors import ConfigError
 
-Positive = Annotated[float, Field(gt=0.0, allow_inf_nan=False)]
-NonNegative = Annotated[float, Field(ge=0.0, allow_inf_nan=False)]
-Vec3 = tuple[float, float, float]
+if TYPE_CHECKING:
+    from uvms.model.vehicle import VehicleModel
+
+RelativeError = Annotated[Finite, Field(gt=-1.0)]  # a parameter is scaled by (1 + error)
+Angles = numbers()  # one entry per joint [deg]; the builder checks the count and the limits
+MAX_SUBSTEPS = 100_000  # plant steps in one control period, at most
 
 
 class _Section(BaseModel):
@@ -31,21 +49,37 @@ class VehicleSection(_Section):
     name: str = "aiauv"  # built-in vehicle or path to a vehicle TOML
     quadratic_drag: bool = True  # plant only; the controller model has linear damping
     current_m_s: Vec3 = (0.0, 0.0, 0.0)  # uniform ocean current, inertial frame (plant only)
-    added_mass_error: Annotated[float, Field(gt=-1.0)] = 0.0  # controller model: M_A × (1 + error)
-    damping_error: Annotated[float, Field(gt=-1.0)] = 0.0  # controller model: linear damping × (1 + error)
-    mass_error: Annotated[float, Field(gt=-1.0)] = 0.0  # controller model: rigid-body inertia × (1 + error)
+    added_mass_error: RelativeError = 0.0  # controller model: M_A × (1 + error)
+    damping_error: RelativeError = 0.0  # controller model: linear damping × (1 + error)
+    mass_error: RelativeError = 0.0  # controller model: rigid-body inertia × (1 + error)
+
+    @field_validator("name")
+    @classmethod
+    def _known_vehicle(cls, name: str) -> str:
+        from uvms.model.loader import resolve_vehicle_path
+
+        try:
+            path = resolve_vehicle_path(name)
+        except ConfigError as exc:
+            raise InvalidValue(exc.problem, exc.allowed) from None
+        if not path.is_file():
+            from uvms.model.loader import builtin_vehicles
+
+            problem = f"{name!r} is not a file" if path.exists() else f"no such file {name!r}"
+            raise InvalidValue(problem, f"a vehicle TOML file or one of {builtin_vehicles()}")
+        return name
 
 
 class InitialSection(_Section):
     position_m: Vec3 = (0.5, -0.3, 0.4)  # base origin, inertial NED
     rpy_deg: Vec3 = (0.0, 0.0, 10.0)  # base roll, pitch, yaw
-    joint_angles_deg: list[float] = [45.0, 0.0, 45.0, 0.0, 45.0, 0.0, 45.0, 0.0]
-    velocity: list[float] | None = None  # ζ(0) (nv); default at rest
+    joint_angles_deg: Angles = [45.0, 0.0, 45.0, 0.0, 45.0, 0.0, 45.0, 0.0]
+    velocity: numbers() | None = None  # ζ(0) (nv); default at rest
 
 
 class DockSection(_Section):
     position_m: Vec3 = (-3.0, 1.876, 0.0)  # centre of the connector on the station face, inertial NED
-    yaw_deg: float = 0.0  # heading of the face's outward normal
+    yaw_deg: Finite = 0.0  # heading of the face's outward normal
     marker_side_m: Positive = 0.30  # the four markers sit on a square of this side around the connector
     standoff_m: Positive = 0.5  # camera distance from the face when docked
 
@@ -54,13 +88,7 @@ class ObstacleSection(_Section):
     enabled: bool = True
     center_m: Vec3 = (-1.2, -0.55, 0.25)
     radius_m: Positive = 0.3  # d_r
-    d_min_m: Positive | None = None  # safe-set bound; omitted: computed by uvms.analysis.estimate_d_min
-
-    @model_validator(mode="after")
-    def _margin(self):
-        if self.d_min_m is not None and self.d_min_m <= self.radius_m:
-            raise ValueError(f"d_min_m = {self.d_min_m} must exceed radius_m = {self.radius_m}")
-        return self
+    d_min_m: Positive | None = None  # safe-set bound (> radius_m); omitted: computed by uvms.analysis.estimate_d_min
 
 
 class CameraSection(_Section):
@@ -78,10 +106,10 @@ class IBVSSection(_Section):
 
 class ControllerSection(_Section):
     activation: Literal["paper", "robust", "smooth"] = "paper"
-    camera_damping: list[float] = [300.0, 300.0, 300.0, 60.0, 60.0, 60.0]  # D_c [N s/m ×3, N m s/rad ×3]
-    joint_stiffness: Annotated[float, Field(ge=0.0)] = 20.0  # K_θ [N m/rad]
-    joint_damping: Annotated[float, Field(ge=0.0)] = 15.0  # D_θ [N m s/rad]
-    joint_reference_deg: list[float] = [45.0, 0.0, 45.0, 0.0, 45.0, 0.0, 45.0, 0.0]  # θ_C (the C-shape)
+    camera_damping: numbers(6, NonNegative, as_list=True) = [300.0, 300.0, 300.0, 60.0, 60.0, 60.0]  # D_c [N s/m ×3, N m s/rad ×3]
+    joint_stiffness: NonNegative = 20.0  # K_θ [N m/rad]
+    joint_damping: NonNegative = 15.0  # D_θ [N m s/rad]
+    joint_reference_deg: Angles = [45.0, 0.0, 45.0, 0.0, 45.0, 0.0, 45.0, 0.0]  # θ_C (the C-shape)
     obstacle_stiffness: Positive = 60.0  # K_obs [N/m]
     obstacle_damping: Positive = 150.0  # D_obs [N s/m]
     theta_delta_deg: NonNegative = 3.0  # θ_δ of eq. 28
@@ -98,29 +126,49 @@ class ActuatorSection(_Section):
 
 
 class SimulationSection(_Section):
-    duration_s: Positive = 60.0
+    duration_s: Positive = 60.0  # at least one control period
     dt_s: Positive = 0.01  # plant integration step (RK4; one step per control period by default)
-    control_rate_hz: Positive = 100.0
-    seed: Annotated[int, Field(ge=0)] = 0
+    control_rate_hz: Positive = 100.0  # 1/control_rate_hz must be a whole multiple (≤ MAX_SUBSTEPS) of dt_s
+    seed: Annotated[Integer, Field(ge=0)] = 0
     stop_when_docked: bool = False  # end the run once the docking criteria have held for settle_time_s
     settle_time_s: NonNegative = 2.0
-    max_speed_m_s: Annotated[float, Field(gt=0.0)] = 5.0  # divergence check on the base speed (inf: off)
-    max_rate_rad_s: Annotated[float, Field(gt=0.0)] = 10.0  # divergence check on angular and joint rates (inf: off)
-
-    @model_validator(mode="after")
-    def _periods(self):
-        ratio = 1.0 / (self.control_rate_hz * self.dt_s)
-        if ratio < 1.0 - 1e-9 or abs(ratio - round(ratio)) > 1e-6:
-            raise ValueError(
-                f"the control period 1/control_rate_hz = {1.0 / self.control_rate_hz:g} s must be a whole multiple "
-                f"of dt_s = {self.dt_s:g} s")
-        return self
+    max_speed_m_s: PositiveOrInf = 5.0  # divergence check on the base speed (inf: off)
+    max_rate_rad_s: PositiveOrInf = 10.0  # divergence check on angular and joint rates (inf: off)
 
 
 class DockingCriteria(_Section):
     feature_error: Positive = 1e-3  # ‖p − p*‖ (normalized coordinates)
     position_error_m: Positive = 0.01  # camera position error
     attitude_error_deg: Positive = 1.0  # camera attitude error
+
+
+def _check_obstacle(obstacle: ObstacleSection) -> None:
+    if obstacle.d_min_m is not None and obstacle.d_min_m <= obstacle.radius_m:
+        raise InvalidValue(
+            f"{obstacle.d_min_m:g} m does not exceed obstacle.radius_m = {obstacle.radius_m:g} m",
+            "a bound > obstacle.radius_m, or omit it to estimate it", field="obstacle.d_min_m")
+
+
+def _check_timing(sim: SimulationSection) -> None:
+    """The plant step divides the control period into at most MAX_SUBSTEPS steps; the run takes at least one
+    period."""
+    period = 1.0 / sim.control_rate_hz
+    ratio = period / sim.dt_s
+    where = f"the control period 1/simulation.control_rate_hz = {period:g} s"
+    if ratio < 1.0 - 1e-9:
+        raise InvalidValue(f"{sim.dt_s:g} s is longer than {where}",
+                           f"{period:g} s / k for a whole k >= 1", field="simulation.dt_s")
+    if ratio > MAX_SUBSTEPS + 0.5:
+        raise InvalidValue(f"{where} would take {ratio:.3g} plant steps of {sim.dt_s:g} s",
+                           f"at most {MAX_SUBSTEPS} steps per period: dt_s >= {period / MAX_SUBSTEPS:g} s",
+                           field="simulation.dt_s")
+    if abs(ratio - round(ratio)) > 1e-6:
+        raise InvalidValue(f"{where} is not a whole multiple of {sim.dt_s:g} s",
+                           f"{period:g} s / k for a whole k, e.g. {period / max(1, round(ratio)):g} s",
+                           field="simulation.dt_s")
+    if sim.duration_s < period * (1.0 - 1e-9):
+        raise InvalidValue(f"{sim.duration_s:g} s is shorter than {where}: the run would take no step",
+                           f"at least {period:g} s", field="simulation.duration_s")
 
 
 class ScenarioConfig(_Section):
@@ -137,13 +185,52 @@ class ScenarioConfig(_Section):
     simulation: SimulationSection = SimulationSection()
     docking: DockingCriteria = DockingCriteria()
 
+    @model_validator(mode="after")
+    def _consistent(self):
+        """The checks that involve more than one field (each names every field it involves)."""
+        _check_obstacle(self.obstacle)
+        _check_timing(self.simulation)
+        return self
+
     @property
     def control_period_s(self) -> float:
         return 1.0 / self.simulation.control_rate_hz
 
     @property
     def substeps(self) -> int:
-        return int(round(self.control_period_s / self.simulation.dt_s))
+        return round(self.control_period_s / self.simulation.dt_s)
+
+
+def check_against_vehicle(config: ScenarioConfig, plant: VehicleModel) -> None:
+    """The checks of a scenario that need its vehicle, for the builder to call once the plant is loaded.
+
+    The vehicle has a camera; ``initial.joint_angles_deg`` and ``controller.joint_reference_deg`` have one entry
+    per joint, each within that joint's ``angle_limits_deg``; ``initial.velocity`` has nv entries;
+    ``camera.margin_px`` leaves some of the image. Raises ConfigError naming the field (with the index of a bad
+    entry) and what this vehicle allows.
+    """
+    d = plant.description
+    vehicle = f"vehicle {config.vehicle.name!r}"
+    if d.camera is None:
+        raise ConfigError("vehicle.name", f"{vehicle} has no camera", "a vehicle with a [camera] section")
+    for field, angles in (("initial.joint_angles_deg", config.initial.joint_angles_deg),
+                          ("controller.joint_reference_deg", config.controller.joint_reference_deg)):
+        if len(angles) != plant.n_joints:
+            raise ConfigError(field, f"has {len(angles)} entries", f"exactly {plant.n_joints} (the joints of {vehicle})")
+        for j, (angle, joint) in enumerate(zip(angles, d.joints)):
+            lo, hi = (math.degrees(a) for a in joint.angle_limits_rad)
+            if not lo - 1e-9 <= angle <= hi + 1e-9:
+                raise ConfigError(f"{field}[{j}]", f"{angle:g} deg is outside the limits of joint {joint.name!r}",
+                                  f"[{lo:g}, {hi:g}] deg (angle_limits_deg in the vehicle file)")
+    velocity = config.initial.velocity
+    if velocity is not None and len(velocity) != plant.nv:
+        raise ConfigError("initial.velocity", f"has {len(velocity)} entries",
+                          f"exactly nv = {plant.nv} (6 base + {plant.n_joints} joint rates of {vehicle})")
+    side_px = min(d.camera.width_px, d.camera.height_px)
+    if 2.0 * config.camera.margin_px >= side_px:
+        raise ConfigError("camera.margin_px", f"{config.camera.margin_px:g} px leaves nothing of the "
+                          f"{d.camera.width_px}x{d.camera.height_px} px image",
+                          f"less than {side_px / 2:g} px (half the image's smaller side)")
 
 
 def default_scenario_path() -> Path:
@@ -161,7 +248,7 @@ def parse_override(item: str) -> tuple[list[str], Any]:
         raise ConfigError("--set", f"bad key {key!r}", "a dotted key such as simulation.duration_s")
     try:
         value = tomllib.loads(f"v = {text}")["v"]
-    except tomllib.TOMLDecodeError:
+    except (tomllib.TOMLDecodeError, RecursionError):
         value = text.strip()
     return key.split("."), value
 
