@@ -4,9 +4,10 @@
 Shared by the vehicle description and the scenario: every error names the dotted field path
 (``links[2].mass_kg``, ``obstacle.center_m[1]``) and what is allowed.
 
-Numbers in a schema are finite (:data:`Finite`, :data:`Positive`, :data:`NonNegative` and the vectors of
-:func:`numbers`) unless the field's type says otherwise (:data:`PositiveOrInf`: a limit that ``inf`` switches off).
-They are also strict: ``true`` or ``"0.3"`` is not a number, and ``1.0`` is not an integer.
+Numbers in a schema are finite and of a physical scale, ``|x| <= MAX_MAGNITUDE`` (:data:`Finite`,
+:data:`Positive`, :data:`NonNegative` and the vectors of :func:`numbers`), unless the field's type says otherwise
+(:data:`PositiveOrInf`: a limit that ``inf`` switches off). They are also strict: ``true`` or ``"0.3"`` is not a
+number, and ``1.0`` is not an integer.
 """
 
 from __future__ import annotations
@@ -44,8 +45,20 @@ def _short(value: Any, limit: int = 60) -> str:
 
 
 # --- number types ---------------------------------------------------------------------------------------------
-Finite = Annotated[float, Field(strict=True, allow_inf_nan=False)]
-"""A finite float (an integer is accepted and converted; NaN, ±inf, booleans and strings are not)."""
+MAX_MAGNITUDE = 1e15
+"""No input number is larger in SI units (a link of 10^15 m, a gain of 10^15): beyond it a typo, not a value, and
+the products of a few inputs (a link's volume, inertia, drag) would overflow."""
+
+
+def _physical_scale(value: float) -> float:
+    if abs(value) > MAX_MAGNITUDE:
+        raise InvalidValue(f"got {value:g}", f"a number of magnitude at most {MAX_MAGNITUDE:g}")
+    return value
+
+
+Finite = Annotated[float, Field(strict=True, allow_inf_nan=False), AfterValidator(_physical_scale)]
+"""A finite float of a physical scale (an integer is accepted and converted; NaN, ±inf, |x| > MAX_MAGNITUDE,
+booleans and strings are not)."""
 Positive = Annotated[Finite, Field(gt=0.0)]
 NonNegative = Annotated[Finite, Field(ge=0.0)]
 Integer = Annotated[int, Field(strict=True)]
@@ -170,7 +183,7 @@ def config_error(exc: pydantic.ValidationError, prefix: str = "") -> ConfigError
         allowed = _WRONG_TYPE[kind]
     elif kind in _BOUNDS:
         problem = f"got {value!r}"
-        allowed = f"a number {_BOUNDS[kind]} {next(iter(ctx.values()))}"
+        allowed = f"a number {_BOUNDS[kind]} {next(iter(ctx.values())):g}"
     elif kind == "too_short":
         problem = f"has {ctx.get('actual_length', len(value) if isinstance(value, list) else '?')} entries"
         allowed = f"at least {ctx.get('min_length')}"

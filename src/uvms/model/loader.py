@@ -4,8 +4,8 @@ Checks (each a ConfigError naming the field path): unknown keys, numbers that ar
 and lengths (schema); joints whose parents and children do not form a tree rooted at one base link; zero or
 non-unit axes and thruster directions; inertias that no rigid body has (not positive definite, or a principal
 moment larger than the sum of the other two); added mass that is not symmetric positive semi-definite; linear
-damping that adds energy; a centre of gravity or buoyancy, or a joint, off its link; a principal point outside
-the image; references to links that do not exist.
+damping that adds energy; a centre of gravity or buoyancy off its link, a joint, thruster or camera farther than
+one link length from its link; a principal point outside the image; references to links that do not exist.
 """
 
 from __future__ import annotations
@@ -69,12 +69,15 @@ def _check_finite(matrix: np.ndarray, field: str, what: str) -> None:
         raise ConfigError(field, f"{what} is not finite (its inputs overflow)", "values of a physical scale")
 
 
-def _check_spd(matrix: np.ndarray, field: str, what: str) -> None:
+def _check_spd(matrix: np.ndarray, field: str, what: str, *, relative: bool = False) -> None:
+    """Symmetric positive definite; ``relative``: only no eigenvalue clearly negative against the largest (for a
+    sum of matrices already checked one by one, where round-off is all that can fail)."""
     _check_finite(matrix, field, what)
     if not np.allclose(matrix, matrix.T, rtol=0.0, atol=1e-9 * _scale(matrix)):
         raise ConfigError(field, f"{what} is not symmetric", "a symmetric positive-definite matrix")
     eig = np.linalg.eigvalsh(0.5 * (matrix + matrix.T))
-    if eig.min() <= 0.0:
+    bound = -1e-9 * abs(eig).max() if relative else 0.0
+    if eig.min() <= bound:
         raise ConfigError(
             field, f"{what} is not positive definite (smallest eigenvalue {eig.min():.3g})",
             "a symmetric positive-definite matrix",
@@ -99,15 +102,25 @@ def _check_psd(matrix: np.ndarray, field: str, what: str, allowed: str) -> None:
         raise ConfigError(field, f"{what} (smallest eigenvalue {eig.min():.3g})", allowed)
 
 
-def _check_on_link(point: np.ndarray, link: LinkSpec, field: str, what: str) -> None:
-    """``point`` (in the frame of ``link``) lies in the link's cylinder: 0 <= x <= L, sqrt(y^2 + z^2) <= r."""
+def _check_on_link(point: np.ndarray, link: LinkSpec, field: str, what: str, reach_m: float = 0.0) -> None:
+    """``point`` (in the frame of ``link``) lies in the link's cylinder (0 <= x <= L, sqrt(y^2 + z^2) <= r)
+    enlarged by ``reach_m`` on every side."""
     L, r = link.length_m, link.radius_m
-    tol = 1e-9 * max(L, r)
+    tol = 1e-9 * max(L, r) + reach_m
     if not (-tol <= point[0] <= L + tol and math.hypot(point[1], point[2]) <= r + tol):
-        raise ConfigError(
-            field, f"{what} at {np.array2string(point, precision=4)} m lies outside link {link.name!r} "
-            f"(length {L:g} m, radius {r:g} m)",
-            "a point of the link's cylinder: 0 <= x <= length_m and sqrt(y^2 + z^2) <= radius_m")
+        where = f"link {link.name!r} (length {L:g} m, radius {r:g} m)"
+        allowed = ("a point of the link's cylinder: 0 <= x <= length_m and sqrt(y^2 + z^2) <= radius_m" if not reach_m
+                   else "a point within one link length of the link's cylinder (a farther mount would need a "
+                   "structure that the model does not have)")
+        raise ConfigError(field, f"{what} at {np.array2string(point, precision=4)} m lies "
+                          f"{'outside' if not reach_m else 'too far from'} {where}", allowed)
+
+
+def _check_mount(point, link: LinkSpec, field: str, what: str) -> np.ndarray:
+    """A joint, thruster or camera: on its link or within one link length of it."""
+    point = np.array(point, dtype=float)
+    _check_on_link(point, link, field, what, reach_m=link.length_m)
+    return point
 
 
 def _coefficients(vehicle: HydroCoefficients, link: HydroCoefficients) -> dict[str, float]:
@@ -203,7 +216,7 @@ def describe(spec: VehicleSpec, source: str = "") -> VehicleDescription:
             added = hydro.strip_added_mass(L, r, rho, c["lateral_added_mass_coefficient"], c["axial_added_mass_ratio"])
         rigid = hydro.rigid_body_inertia(mass, cog, inertia_cog)
         _check_spd(rigid + added, where, "the 6x6 generalized inertia M_RB + M_A (from mass_kg, cog_m, "
-                   "inertia_cog_kg_m2, added_mass and the hydrodynamics)")
+                   "inertia_cog_kg_m2, added_mass and the hydrodynamics)", relative=True)
         if ls.linear_damping is not None:
             damping = np.array(ls.linear_damping, dtype=float)
             _check_psd(damping, f"{where}.linear_damping", "adds energy: D + D^T is not positive semi-definite",
@@ -225,8 +238,8 @@ def describe(spec: VehicleSpec, source: str = "") -> VehicleDescription:
         parent_li = link_index[js.parent]
         axis = _check_unit(js.axis, f"joints[{j}].axis")
         parent = spec.links[parent_li]
-        offset = np.array(js.offset_m if js.offset_m is not None else (parent.length_m, 0.0, 0.0), dtype=float)
-        _check_on_link(offset, parent, f"joints[{j}].offset_m", "the joint")
+        offset = _check_mount(js.offset_m if js.offset_m is not None else (parent.length_m, 0.0, 0.0), parent,
+                              f"joints[{j}].offset_m", "the joint")
         lo, hi = js.angle_limits_deg
         if not lo < hi:
             raise ConfigError(f"joints[{j}].angle_limits_deg", f"[{lo}, {hi}] is empty", "[lower, upper] with lower < upper")
@@ -240,14 +253,19 @@ def describe(spec: VehicleSpec, source: str = "") -> VehicleDescription:
             raise ConfigError(field, f"unknown link {name!r}", f"one of {list(link_index)}")
         return position[link_index[name]]
 
-    thrusters = tuple(
-        Thruster(
-            name=ts.name, link=body(ts.link, f"thrusters[{k}].link"), position_m=np.array(ts.position_m, dtype=float),
+    def mount(name: str, point, where: str, what: str) -> tuple[int, np.ndarray]:
+        """(body index, position) of something mounted on link ``name``."""
+        index = body(name, f"{where}.link")
+        return index, _check_mount(point, spec.links[link_index[name]], f"{where}.position_m", what)
+
+    thrusters = []
+    for k, ts in enumerate(spec.thrusters):
+        link, position_m = mount(ts.link, ts.position_m, f"thrusters[{k}]", "the thruster")
+        thrusters.append(Thruster(
+            name=ts.name, link=link, position_m=position_m,
             direction=_check_unit(ts.direction, f"thrusters[{k}].direction"), max_thrust_N=ts.max_thrust_N,
             time_constant_s=ts.time_constant_s,
-        )
-        for k, ts in enumerate(spec.thrusters)
-    )
+        ))
     camera = None
     if spec.camera is not None:
         cs = spec.camera
@@ -258,13 +276,15 @@ def describe(spec: VehicleSpec, source: str = "") -> VehicleDescription:
             if not 0.0 <= value <= size:
                 raise ConfigError(f"camera.{key}", f"the principal point {value:g} px lies outside the image",
                                   f"0 <= {key} <= {size} (the image's {'width' if key == 'cx_px' else 'height'})")
+        link, position_m = mount(cs.link, cs.position_m, "camera", "the camera")
         camera = CameraMount(
-            link=body(cs.link, "camera.link"), position_m=np.array(cs.position_m, dtype=float), rotation=R,
+            link=link, position_m=position_m, rotation=R,
             width_px=cs.width_px, height_px=cs.height_px, fx_px=cs.fx_px, fy_px=cs.fy_px, cx_px=cs.cx_px,
             cy_px=cs.cy_px,
         )
     return VehicleDescription(
         name=spec.name, description=spec.description, fluid_density_kg_m3=rho, gravity_m_s2=spec.gravity_m_s2,
-        drag_strips=spec.drag_strips, links=tuple(links), joints=tuple(joints), thrusters=thrusters, camera=camera,
+        drag_strips=spec.drag_strips, links=tuple(links), joints=tuple(joints), thrusters=tuple(thrusters),
+        camera=camera,
         source=source,
     )

@@ -17,7 +17,8 @@ from importlib import resources
 from pathlib import Path
 from typing import TYPE_CHECKING, Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+import numpy as np
+from pydantic import AfterValidator, BaseModel, ConfigDict, Field, field_validator, model_validator
 
 from uvms.configfile import (
     Finite,
@@ -31,13 +32,24 @@ from uvms.configfile import (
     read_toml,
     validate,
 )
-from uvms.errors import ConfigError
+from uvms.errors import ConfigError, VisibilityError
 
 if TYPE_CHECKING:
     from uvms.model.vehicle import VehicleModel
 
-RelativeError = Annotated[Finite, Field(gt=-1.0)]  # a parameter is scaled by (1 + error)
+MAX_RELATIVE_ERROR = 10.0  # +1000 %: a controller model further off is a model of another vehicle
+RelativeError = Annotated[Finite, Field(gt=-1.0, le=MAX_RELATIVE_ERROR)]  # a parameter is scaled by (1 + error)
 Angles = numbers()  # one entry per joint [deg]; the builder checks the count and the limits
+MAX_POSITION_M = 1e7  # a local NED frame ends well before 10,000 km (the Earth's radius is 6,371 km)
+
+
+def _in_the_local_frame(value: float) -> float:
+    if abs(value) > MAX_POSITION_M:
+        raise InvalidValue(f"got {value:g} m", f"a coordinate of a local NED frame, |x| <= {MAX_POSITION_M:g} m")
+    return value
+
+
+Position = numbers(3, Annotated[Finite, AfterValidator(_in_the_local_frame)])  # [x, y, z] m, inertial NED
 MAX_SUBSTEPS = 100_000  # plant steps in one control period, at most
 
 
@@ -71,14 +83,14 @@ class VehicleSection(_Section):
 
 
 class InitialSection(_Section):
-    position_m: Vec3 = (0.5, -0.3, 0.4)  # base origin, inertial NED
+    position_m: Position = (0.5, -0.3, 0.4)  # base origin, inertial NED
     rpy_deg: Vec3 = (0.0, 0.0, 10.0)  # base roll, pitch, yaw
     joint_angles_deg: Angles = [45.0, 0.0, 45.0, 0.0, 45.0, 0.0, 45.0, 0.0]
     velocity: numbers() | None = None  # ζ(0) (nv); default at rest
 
 
 class DockSection(_Section):
-    position_m: Vec3 = (-3.0, 1.876, 0.0)  # centre of the connector on the station face, inertial NED
+    position_m: Position = (-3.0, 1.876, 0.0)  # centre of the connector on the station face, inertial NED
     yaw_deg: Finite = 0.0  # heading of the face's outward normal
     marker_side_m: Positive = 0.30  # the four markers sit on a square of this side around the connector
     standoff_m: Positive = 0.5  # camera distance from the face when docked
@@ -86,7 +98,7 @@ class DockSection(_Section):
 
 class ObstacleSection(_Section):
     enabled: bool = True
-    center_m: Vec3 = (-1.2, -0.55, 0.25)
+    center_m: Position = (-1.2, -0.55, 0.25)
     radius_m: Positive = 0.3  # d_r
     d_min_m: Positive | None = None  # safe-set bound (> radius_m); omitted: computed by uvms.analysis.estimate_d_min
 
@@ -202,12 +214,13 @@ class ScenarioConfig(_Section):
 
 
 def check_against_vehicle(config: ScenarioConfig, plant: VehicleModel) -> None:
-    """The checks of a scenario that need its vehicle, for the builder to call once the plant is loaded.
+    """The checks of a scenario that need its vehicle, for the builder to call right after loading the plant.
 
     The vehicle has a camera; ``initial.joint_angles_deg`` and ``controller.joint_reference_deg`` have one entry
     per joint, each within that joint's ``angle_limits_deg``; ``initial.velocity`` has nv entries;
-    ``camera.margin_px`` leaves some of the image. Raises ConfigError naming the field (with the index of a bad
-    entry) and what this vehicle allows.
+    ``camera.margin_px`` and ``camera.pixel_noise_px`` leave some of the image, and the markers seen from the
+    docked pose fit in it. Raises ConfigError naming the field (with the index of a bad entry) and what this
+    vehicle allows.
     """
     d = plant.description
     vehicle = f"vehicle {config.vehicle.name!r}"
@@ -226,11 +239,33 @@ def check_against_vehicle(config: ScenarioConfig, plant: VehicleModel) -> None:
     if velocity is not None and len(velocity) != plant.nv:
         raise ConfigError("initial.velocity", f"has {len(velocity)} entries",
                           f"exactly nv = {plant.nv} (6 base + {plant.n_joints} joint rates of {vehicle})")
-    side_px = min(d.camera.width_px, d.camera.height_px)
-    if 2.0 * config.camera.margin_px >= side_px:
-        raise ConfigError("camera.margin_px", f"{config.camera.margin_px:g} px leaves nothing of the "
-                          f"{d.camera.width_px}x{d.camera.height_px} px image",
-                          f"less than {side_px / 2:g} px (half the image's smaller side)")
+    _check_docked_view(config, d.camera, vehicle)
+
+
+def _check_docked_view(config: ScenarioConfig, mount, vehicle: str) -> None:
+    """The image margin and the pixel noise leave some of the image; the markers seen from the docked pose lie in
+    it (else the run could only fail, or the desired features p* would not exist)."""
+    from uvms.vision import DockingStation, PinholeCamera
+
+    cam = config.camera
+    image = f"{mount.width_px}x{mount.height_px} px image of {vehicle}"
+    half_side_px = min(mount.width_px, mount.height_px) / 2.0
+    for key, value, what in (("margin_px", cam.margin_px, "leaves nothing of"),
+                             ("pixel_noise_px", cam.pixel_noise_px, "is as large as")):
+        if value >= half_side_px:
+            raise ConfigError(f"camera.{key}", f"{value:g} px {what} the {image}",
+                              f"less than {half_side_px:g} px (half the image's smaller side)")
+    dock = config.dock
+    camera = PinholeCamera(mount.width_px, mount.height_px, mount.fx_px, mount.fy_px, mount.cx_px, mount.cy_px)
+    station = DockingStation.facing(np.array(dock.position_m), math.radians(dock.yaw_deg), dock.marker_side_m)
+    try:
+        camera.observe(station.docked_camera_pose(dock.standoff_m), station.markers_world(), margin_px=cam.margin_px)
+    except VisibilityError as exc:
+        raise ConfigError(
+            "dock.marker_side_m", f"seen from dock.standoff_m = {dock.standoff_m:g} m, marker {exc.marker} of the "
+            f"{dock.marker_side_m:g} m square falls outside the {image} (margin camera.margin_px = "
+            f"{cam.margin_px:g} px)",
+            "a smaller dock.marker_side_m, a larger dock.standoff_m, or a camera (vehicle.name) that sees them all")
 
 
 def default_scenario_path() -> Path:
