@@ -300,7 +300,7 @@ BAD_FILES = [
         "duplicate link name",
         ('name = "c"\nlength_m = 0.3', 'name = "a"\nlength_m = 0.3'),
         "links[2].name",
-        ["duplicate", "unique names"],
+        ["duplicate", "as links[0].name", "unique names"],
     ),
     (
         "inertia not positive definite",
@@ -332,6 +332,50 @@ BAD_FILES = [
         "joints[0].angle_limits_deg",
         ["empty", "lower < upper"],
     ),
+    # --- issue #12, item 14: every number finite, named with its index ---------------------------------------
+    ("NaN thruster direction", (DIRECTION, "direction = [0.0, nan, 0.0]"), "thrusters[0].direction[1]",
+     ["got nan", "a finite number"]),
+    ("NaN thruster position", ("position_m = [0.2, 0.0, 0.0]", "position_m = [nan, 0.0, 0.0]"),
+     "thrusters[0].position_m[0]", ["got nan", "a finite number"]),
+    ("inf joint axis", ("axis = [0.0, 0.0, 1.0]", "axis = [0.0, 0.0, inf]"), "joints[0].axis[2]",
+     ["got inf", "a finite number"]),
+    ("NaN inertia entry", (LINK_B, LINK_B + "inertia_cog_kg_m2 = [[nan, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]\n"),
+     "links[1].inertia_cog_kg_m2[0][0]", ["got nan"]),
+    ("NaN mass", (LINK_B, LINK_B + "mass_kg = nan\n"), "links[1].mass_kg", ["got nan", "a finite number"]),
+    ("infinite angle limit", ("axis = [0.0, 0.0, 1.0]\n", "axis = [0.0, 0.0, 1.0]\nangle_limits_deg = [-90.0, inf]\n"),
+     "joints[0].angle_limits_deg[1]", ["got inf"]),
+    ("NaN principal point", (CAMERA, CAMERA + "cx_px = nan\n"), "camera.cx_px", ["got nan"]),
+    ("NaN camera rotation", (CAMERA, CAMERA + "rotation = [[0.0, 0.0, 1.0], [1.0, nan, 0.0], [0.0, 1.0, 0.0]]\n"),
+     "camera.rotation[1][1]", ["got nan"]),
+    ("NaN hydrodynamic coefficient", ('name = "three"\n', 'name = "three"\n[hydrodynamics]\nsurge_drag_coefficient = nan\n'),
+     "hydrodynamics.surge_drag_coefficient", ["got nan"]),
+    ("huge length", (LINK_B, 'name = "b"\nlength_m = 1e300\n'), "links[1].length_m", ["1e+300", "magnitude"]),
+    ("direction of two numbers", (DIRECTION, "direction = [0.0, 1.0]"), "thrusters[0].direction",
+     ["has 2 entries", "exactly 3"]),
+    ("direction not a list", (DIRECTION, 'direction = "y"'), "thrusters[0].direction", ["'y'", "a list of 3 numbers"]),
+    ("boolean mass", (LINK_B, LINK_B + "mass_kg = true\n"), "links[1].mass_kg", ["True", "a number"]),
+    ("fractional pixel count", (CAMERA, CAMERA + "width_px = 640.0\n"), "camera.width_px", ["640.0", "an integer"]),
+    # --- physically valid: bodies, mounts, a camera that a pinhole model can be -----------------------------
+    ("centre of gravity off the link", (LINK_B, LINK_B + "cog_m = [0.2, 0.0, 0.15]\n"), "links[1].cog_m",
+     ["outside link 'b'", "radius 0.1 m", "sqrt(y^2 + z^2) <= radius_m"]),
+    ("centre of buoyancy beyond the link's end", (LINK_B, LINK_B + "cob_m = [0.5, 0.0, 0.0]\n"), "links[1].cob_m",
+     ["outside link 'b'", "0 <= x <= length_m"]),
+    ("joint far from its parent", ('child = "b"\n', 'child = "b"\noffset_m = [1.2, 0.0, 0.0]\n'),
+     "joints[0].offset_m", ["too far from link 'a'", "one link length"]),
+    ("thruster far from its link", ("position_m = [0.2, 0.0, 0.0]", "position_m = [0.2, 0.0, 0.6]"),
+     "thrusters[0].position_m", ["too far from link 'b'", "one link length"]),
+    ("camera far from its link", (CAMERA, "position_m = [5.0, 0.0, 0.0]\n"), "camera.position_m",
+     ["too far from link 'c'"]),
+    ("inertia that no body has", (LINK_B, LINK_B + "inertia_cog_kg_m2 = [[0.1, 0.0, 0.0], [0.0, 0.1, 0.0], [0.0, 0.0, 0.5]]\n"),
+     "links[1].inertia_cog_kg_m2", ["I1 + I2 >= I3", "each principal moment at most the sum"]),
+    ("added mass with negative energy",
+     (LINK_B, LINK_B + "added_mass = " + str(np.diag([1.0, 1.0, -1.0, 0.0, 1.0, 1.0]).tolist()) + "\n"),
+     "links[1].added_mass", ["not positive semi-definite", "kinetic energy"]),
+    ("damping that adds energy",
+     (LINK_B, LINK_B + "linear_damping = " + str(np.diag([1.0, 1.0, 1.0, -0.5, 1.0, 1.0]).tolist()) + "\n"),
+     "links[1].linear_damping", ["adds energy", "D + D^T positive semi-definite"]),
+    ("principal point outside the image", (CAMERA, CAMERA + "cy_px = 500.0\n"), "camera.cy_px",
+     ["500 px lies outside the image", "0 <= cy_px <= 480"]),
 ]
 
 
@@ -407,6 +451,47 @@ def test_toml_syntax_error_names_the_file_and_the_line(tmp_path):
     assert info.value.field == str(path)
     assert str(path) in str(info.value)
     assert "not valid TOML" in str(info.value) and "line 1" in str(info.value)
+
+
+def test_a_nonsymmetric_damping_that_dissipates_is_accepted(tmp_path):
+    """Linear damping need not be symmetric: only D + Dᵀ must be positive semi-definite."""
+    D = np.diag([1.0, 2.0, 3.0, 0.1, 1.0, 1.0])
+    D[1, 5], D[5, 1] = 0.5, -0.5  # a skew part does no work
+    path = write_vehicle(tmp_path, (LINK_B, LINK_B + f"linear_damping = {D.tolist()}\n"))
+    np.testing.assert_array_equal(load_vehicle(path).description.links[1].linear_damping, D)
+
+
+def test_mounts_within_one_link_length_are_accepted(tmp_path):
+    """A thruster may stick out of the hull (the AIAUV's surge thrusters do) by up to one link length."""
+    path = write_vehicle(tmp_path, ("position_m = [0.2, 0.0, 0.0]", "position_m = [0.2, 0.0, 0.45]"))
+    np.testing.assert_array_equal(load_vehicle(path).description.thrusters[0].position_m, (0.2, 0.0, 0.45))
+
+
+def test_describe_of_a_nan_vehicle_is_a_config_error(tmp_path, capsys):
+    """Issue #12, item 14: ``uvms describe`` printed [nan nan nan] and exited 0."""
+    from uvms.cli import main
+
+    path = write_vehicle(tmp_path, (DIRECTION, "direction = [nan, nan, nan]"))
+    assert main(["describe", str(path)]) == 2
+    captured = capsys.readouterr()
+    assert captured.out == ""
+    assert captured.err.strip().splitlines() == [
+        "uvms describe: configuration error: thrusters[0].direction[0]: got nan (allowed: a finite number)"]
+
+
+@pytest.mark.parametrize("line", ["direction = [nan, 1.0, 0.0]", "position_m = [0.2, nan, 0.0]"])
+def test_a_scenario_with_a_nan_thruster_is_a_config_error(tmp_path, capsys, line):
+    """Issue #12, item 14: a NaN thruster direction or position ended in ``LinAlgError: SVD did not converge``."""
+    from uvms.cli import main
+
+    old = DIRECTION if line.startswith("direction") else "position_m = [0.2, 0.0, 0.0]"
+    path = write_vehicle(tmp_path, (old, line))
+    out = tmp_path / "run"
+    assert main(["dock", "--set", f"vehicle.name='{path}'", "--out", str(out), "--quiet", "--no-animation"]) == 2
+    err = capsys.readouterr().err
+    assert len(err.strip().splitlines()) == 1, err
+    assert ("thrusters[0].direction[0]" if "direction" in line else "thrusters[0].position_m[1]") in err
+    assert not out.exists()
 
 
 def test_config_error_is_a_value_error(tmp_path):
