@@ -19,10 +19,18 @@ import numpy as np
 from uvms.configfile import read_toml, validate
 from uvms.errors import ConfigError
 from uvms.model import hydro
+from uvms.model.checks import (
+    check_added_mass,
+    check_dissipative,
+    check_finite,
+    check_mount,
+    check_on_link,
+    check_rigid_inertia,
+    check_spd,
+    check_unit,
+)
 from uvms.model.description import CameraMount, Joint, Link, Thruster, VehicleDescription
-from uvms.model.schema import HydroCoefficients, LinkSpec, VehicleSpec
-
-_UNIT_TOLERANCE = 1e-6
+from uvms.model.schema import HydroCoefficients, VehicleSpec
 
 
 def builtin_vehicles() -> list[str]:
@@ -47,80 +55,6 @@ def load_description(name_or_path: str | Path) -> VehicleDescription:
     path = resolve_vehicle_path(name_or_path)
     spec = validate(VehicleSpec, read_toml(path))
     return describe(spec, source=str(path))
-
-
-def _check_unit(vec, field: str) -> np.ndarray:
-    v = np.asarray(vec, dtype=float)
-    n = float(np.linalg.norm(v))
-    if n == 0.0:
-        raise ConfigError(field, "zero vector", "a unit vector")
-    if not math.isfinite(n) or abs(n - 1.0) > _UNIT_TOLERANCE:
-        raise ConfigError(field, f"norm {n:.6g} is not 1", "a unit vector (norm 1 within 1e-6)")
-    return v / n
-
-
-def _scale(matrix: np.ndarray) -> float:
-    return max(1.0, float(np.abs(matrix).max()))
-
-
-def _check_finite(matrix: np.ndarray, field: str, what: str) -> None:
-    """A matrix computed from several inputs is finite (huge inputs can overflow)."""
-    if not np.isfinite(matrix).all():
-        raise ConfigError(field, f"{what} is not finite (its inputs overflow)", "values of a physical scale")
-
-
-def _check_spd(matrix: np.ndarray, field: str, what: str, *, relative: bool = False) -> None:
-    """Symmetric positive definite; ``relative``: only no eigenvalue clearly negative against the largest (for a
-    sum of matrices already checked one by one, where round-off is all that can fail)."""
-    _check_finite(matrix, field, what)
-    if not np.allclose(matrix, matrix.T, rtol=0.0, atol=1e-9 * _scale(matrix)):
-        raise ConfigError(field, f"{what} is not symmetric", "a symmetric positive-definite matrix")
-    eig = np.linalg.eigvalsh(0.5 * (matrix + matrix.T))
-    bound = -1e-9 * abs(eig).max() if relative else 0.0
-    if eig.min() <= bound:
-        raise ConfigError(
-            field, f"{what} is not positive definite (smallest eigenvalue {eig.min():.3g})",
-            "a symmetric positive-definite matrix",
-        )
-
-
-def _check_rigid_inertia(inertia: np.ndarray, field: str) -> None:
-    """The rotational inertia of a rigid body: symmetric positive definite, and each principal moment at most the
-    sum of the other two (the triangle inequality every mass distribution satisfies)."""
-    _check_spd(inertia, field, "the inertia about the CoG")
-    moments = np.linalg.eigvalsh(inertia)  # ascending
-    if moments[0] + moments[1] < moments[2] * (1.0 - 1e-9):
-        raise ConfigError(
-            field, f"principal moments {np.array2string(moments, precision=4)} violate I1 + I2 >= I3",
-            "the inertia of a rigid body: each principal moment at most the sum of the other two")
-
-
-def _check_psd(matrix: np.ndarray, field: str, what: str, allowed: str) -> None:
-    """The symmetric part of ``matrix`` is positive semi-definite (within round-off)."""
-    eig = np.linalg.eigvalsh(0.5 * (matrix + matrix.T))
-    if eig.min() < -1e-9 * _scale(matrix):
-        raise ConfigError(field, f"{what} (smallest eigenvalue {eig.min():.3g})", allowed)
-
-
-def _check_on_link(point: np.ndarray, link: LinkSpec, field: str, what: str, reach_m: float = 0.0) -> None:
-    """``point`` (in the frame of ``link``) lies in the link's cylinder (0 <= x <= L, sqrt(y^2 + z^2) <= r)
-    enlarged by ``reach_m`` on every side."""
-    L, r = link.length_m, link.radius_m
-    tol = 1e-9 * max(L, r) + reach_m
-    if not (-tol <= point[0] <= L + tol and math.hypot(point[1], point[2]) <= r + tol):
-        where = f"link {link.name!r} (length {L:g} m, radius {r:g} m)"
-        allowed = ("a point of the link's cylinder: 0 <= x <= length_m and sqrt(y^2 + z^2) <= radius_m" if not reach_m
-                   else "a point within one link length of the link's cylinder (a farther mount would need a "
-                   "structure that the model does not have)")
-        raise ConfigError(field, f"{what} at {np.array2string(point, precision=4)} m lies "
-                          f"{'outside' if not reach_m else 'too far from'} {where}", allowed)
-
-
-def _check_mount(point, link: LinkSpec, field: str, what: str) -> np.ndarray:
-    """A joint, thruster or camera: on its link or within one link length of it."""
-    point = np.array(point, dtype=float)
-    _check_on_link(point, link, field, what, reach_m=link.length_m)
-    return point
 
 
 def _coefficients(vehicle: HydroCoefficients, link: HydroCoefficients) -> dict[str, float]:
@@ -198,32 +132,28 @@ def describe(spec: VehicleSpec, source: str = "") -> VehicleDescription:
         mass = ls.mass_kg if ls.mass_kg is not None else rho * volume
         cog = np.array(ls.cog_m if ls.cog_m is not None else (L / 2, 0.0, 0.0), dtype=float)
         cob = np.array(ls.cob_m if ls.cob_m is not None else (L / 2, 0.0, 0.0), dtype=float)
-        _check_on_link(cog, ls, f"{where}.cog_m", "the centre of gravity")
-        _check_on_link(cob, ls, f"{where}.cob_m", "the centre of buoyancy")
+        check_on_link(cog, ls, f"{where}.cog_m", "the centre of gravity")
+        check_on_link(cob, ls, f"{where}.cob_m", "the centre of buoyancy")
         if ls.inertia_cog_kg_m2 is not None:
             inertia_cog = np.array(ls.inertia_cog_kg_m2, dtype=float)
-            _check_rigid_inertia(inertia_cog, f"{where}.inertia_cog_kg_m2")
+            check_rigid_inertia(inertia_cog, f"{where}.inertia_cog_kg_m2")
         else:
             inertia_cog = hydro.solid_cylinder_inertia_cog(mass, L, r)
         c = _coefficients(spec.hydrodynamics, ls.hydrodynamics)
         if ls.added_mass is not None:
             added = np.array(ls.added_mass, dtype=float)
-            if not np.allclose(added, added.T, atol=1e-9 * _scale(added)):
-                raise ConfigError(f"{where}.added_mass", "not symmetric", "a symmetric 6x6 matrix")
-            _check_psd(added, f"{where}.added_mass", "not positive semi-definite",
-                       "a symmetric positive semi-definite 6x6 matrix (the fluid's kinetic energy is never negative)")
+            check_added_mass(added, f"{where}.added_mass")
         else:
             added = hydro.strip_added_mass(L, r, rho, c["lateral_added_mass_coefficient"], c["axial_added_mass_ratio"])
         rigid = hydro.rigid_body_inertia(mass, cog, inertia_cog)
-        _check_spd(rigid + added, where, "the 6x6 generalized inertia M_RB + M_A (from mass_kg, cog_m, "
+        check_spd(rigid + added, where, "the 6x6 generalized inertia M_RB + M_A (from mass_kg, cog_m, "
                    "inertia_cog_kg_m2, added_mass and the hydrodynamics)", relative=True)
         if ls.linear_damping is not None:
             damping = np.array(ls.linear_damping, dtype=float)
-            _check_psd(damping, f"{where}.linear_damping", "adds energy: D + D^T is not positive semi-definite",
-                       "a 6x6 matrix with D + D^T positive semi-definite (damping only dissipates)")
+            check_dissipative(damping, f"{where}.linear_damping")
         else:
             damping = hydro.strip_linear_damping(L, r, rho, c["linear_damping_coefficient"])
-        _check_finite(damping, f"{where}.linear_damping", "the linear damping")
+        check_finite(damping, f"{where}.linear_damping", "the linear damping")
         k_cross, k_surge, k_roll = hydro.quadratic_drag_gains(
             L, r, rho, c["cross_flow_drag_coefficient"], c["surge_drag_coefficient"], c["roll_drag_coefficient"])
         links.append(Link(
@@ -236,9 +166,9 @@ def describe(spec: VehicleSpec, source: str = "") -> VehicleDescription:
     for j in joint_order:
         js = spec.joints[j]
         parent_li = link_index[js.parent]
-        axis = _check_unit(js.axis, f"joints[{j}].axis")
+        axis = check_unit(js.axis, f"joints[{j}].axis")
         parent = spec.links[parent_li]
-        offset = _check_mount(js.offset_m if js.offset_m is not None else (parent.length_m, 0.0, 0.0), parent,
+        offset = check_mount(js.offset_m if js.offset_m is not None else (parent.length_m, 0.0, 0.0), parent,
                               f"joints[{j}].offset_m", "the joint")
         lo, hi = js.angle_limits_deg
         if not lo < hi:
@@ -256,14 +186,14 @@ def describe(spec: VehicleSpec, source: str = "") -> VehicleDescription:
     def mount(name: str, point, where: str, what: str) -> tuple[int, np.ndarray]:
         """(body index, position) of something mounted on link ``name``."""
         index = body(name, f"{where}.link")
-        return index, _check_mount(point, spec.links[link_index[name]], f"{where}.position_m", what)
+        return index, check_mount(point, spec.links[link_index[name]], f"{where}.position_m", what)
 
     thrusters = []
     for k, ts in enumerate(spec.thrusters):
         link, position_m = mount(ts.link, ts.position_m, f"thrusters[{k}]", "the thruster")
         thrusters.append(Thruster(
             name=ts.name, link=link, position_m=position_m,
-            direction=_check_unit(ts.direction, f"thrusters[{k}].direction"), max_thrust_N=ts.max_thrust_N,
+            direction=check_unit(ts.direction, f"thrusters[{k}].direction"), max_thrust_N=ts.max_thrust_N,
             time_constant_s=ts.time_constant_s,
         ))
     camera = None

@@ -38,9 +38,8 @@ if TYPE_CHECKING:
     from uvms.model.vehicle import VehicleModel
 
 MAX_RELATIVE_ERROR = 10.0  # +1000 %: a controller model further off is a model of another vehicle
-RelativeError = Annotated[Finite, Field(gt=-1.0, le=MAX_RELATIVE_ERROR)]  # a parameter is scaled by (1 + error)
-Angles = numbers()  # one entry per joint [deg]; the builder checks the count and the limits
 MAX_POSITION_M = 1e7  # a local NED frame ends well before 10,000 km (the Earth's radius is 6,371 km)
+MAX_SUBSTEPS = 100_000  # plant steps in one control period, at most
 
 
 def _in_the_local_frame(value: float) -> float:
@@ -50,7 +49,9 @@ def _in_the_local_frame(value: float) -> float:
 
 
 Position = numbers(3, Annotated[Finite, AfterValidator(_in_the_local_frame)])  # [x, y, z] m, inertial NED
-MAX_SUBSTEPS = 100_000  # plant steps in one control period, at most
+RelativeError = Annotated[Finite, Field(gt=-1.0, le=MAX_RELATIVE_ERROR)]  # a parameter is scaled by (1 + error)
+PerVehicle = numbers()  # a list whose length (and limits) the builder checks against the vehicle
+CameraDamping = numbers(6, NonNegative, as_list=True)  # D_c [N s/m ×3, N m s/rad ×3]
 
 
 class _Section(BaseModel):
@@ -85,8 +86,8 @@ class VehicleSection(_Section):
 class InitialSection(_Section):
     position_m: Position = (0.5, -0.3, 0.4)  # base origin, inertial NED
     rpy_deg: Vec3 = (0.0, 0.0, 10.0)  # base roll, pitch, yaw
-    joint_angles_deg: Angles = [45.0, 0.0, 45.0, 0.0, 45.0, 0.0, 45.0, 0.0]
-    velocity: numbers() | None = None  # ζ(0) (nv); default at rest
+    joint_angles_deg: PerVehicle = [45.0, 0.0, 45.0, 0.0, 45.0, 0.0, 45.0, 0.0]
+    velocity: PerVehicle | None = None  # ζ(0) (nv); default at rest
 
 
 class DockSection(_Section):
@@ -118,10 +119,10 @@ class IBVSSection(_Section):
 
 class ControllerSection(_Section):
     activation: Literal["paper", "robust", "smooth"] = "paper"
-    camera_damping: numbers(6, NonNegative, as_list=True) = [300.0, 300.0, 300.0, 60.0, 60.0, 60.0]  # D_c [N s/m ×3, N m s/rad ×3]
+    camera_damping: CameraDamping = [300.0, 300.0, 300.0, 60.0, 60.0, 60.0]
     joint_stiffness: NonNegative = 20.0  # K_θ [N m/rad]
     joint_damping: NonNegative = 15.0  # D_θ [N m s/rad]
-    joint_reference_deg: Angles = [45.0, 0.0, 45.0, 0.0, 45.0, 0.0, 45.0, 0.0]  # θ_C (the C-shape)
+    joint_reference_deg: PerVehicle = [45.0, 0.0, 45.0, 0.0, 45.0, 0.0, 45.0, 0.0]  # θ_C (the C-shape)
     obstacle_stiffness: Positive = 60.0  # K_obs [N/m]
     obstacle_damping: Positive = 150.0  # D_obs [N s/m]
     theta_delta_deg: NonNegative = 3.0  # θ_δ of eq. 28
@@ -155,6 +156,7 @@ class DockingCriteria(_Section):
 
 
 def _check_obstacle(obstacle: ObstacleSection) -> None:
+    """A given safe-set bound lies outside the obstacle."""
     if obstacle.d_min_m is not None and obstacle.d_min_m <= obstacle.radius_m:
         raise InvalidValue(
             f"{obstacle.d_min_m:g} m does not exceed obstacle.radius_m = {obstacle.radius_m:g} m",
