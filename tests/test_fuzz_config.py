@@ -114,45 +114,41 @@ class Shape:
     kind: str
     length: int | None = None
     element: Shape | None = None
-    choices: tuple = ()
-    optional: bool = False
 
 
-def _strip(annotation) -> tuple[Any, bool]:
-    """The annotation without ``Annotated`` metadata and ``| None``; and whether None is allowed."""
-    optional = False
+def _strip(annotation) -> Any:
+    """The annotation without ``Annotated`` metadata and ``| None``."""
     while True:
         origin = get_origin(annotation)
         if origin is Annotated:
             annotation = get_args(annotation)[0]
         elif origin in (Union, types.UnionType):
             args = [a for a in get_args(annotation) if a is not type(None)]
-            optional = optional or len(args) < len(get_args(annotation))
             if len(args) != 1:
                 raise TypeError(f"the fuzzer does not know the union {annotation!r}")
             annotation = args[0]
         else:
-            return annotation, optional
+            return annotation
 
 
 def shape_of(annotation) -> Shape:
-    a, optional = _strip(annotation)
+    a = _strip(annotation)
     origin = get_origin(a)
     if isinstance(a, type) and issubclass(a, BaseModel):
-        return Shape("table", 1, optional=optional)
+        return Shape("table", 1)
     for python_type, kind in ((bool, "bool"), (int, "integer"), (float, "number"), (str, "string")):
         if a is python_type:
-            return Shape(kind, optional=optional)
+            return Shape(kind)
     if origin is Literal:
-        return Shape("choice", choices=get_args(a), optional=optional)
+        return Shape("choice")
     if origin is tuple:
         args = get_args(a)
-        return Shape("vector", len(args), shape_of(args[0]), optional=optional)
+        return Shape("vector", len(args), shape_of(args[0]))
     if origin is list:
-        item, _ = _strip(get_args(a)[0])
+        item = _strip(get_args(a)[0])
         if isinstance(item, type) and issubclass(item, BaseModel):
-            return Shape("table", None, optional=optional)
-        return Shape("vector", None, shape_of(get_args(a)[0]), optional=optional)
+            return Shape("table", None)
+        return Shape("vector", None, shape_of(item))
     raise TypeError(f"the fuzzer does not know the type {annotation!r}: teach shape_of about it")
 
 
@@ -165,11 +161,8 @@ def fields(model: type[BaseModel], prefix: tuple = ()) -> list[tuple[tuple, Shap
         shape = shape_of(info.annotation)
         out.append((path, shape))
         if shape.kind == "table":
-            a, _ = _strip(info.annotation)
-            if shape.length is None:
-                out += fields(_strip(get_args(a)[0])[0], path + (ITEM,))
-            else:
-                out += fields(a, path)
+            a = _strip(info.annotation)
+            out += fields(_strip(get_args(a)[0]), path + (ITEM,)) if shape.length is None else fields(a, path)
     return out
 
 
@@ -337,7 +330,7 @@ def scenario_case(draw):
     return data, expected_name(path, below, value), dotted(path), value
 
 
-@settings(max_examples=800, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=1500, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(case=scenario_case(), run=st.booleans())
 def test_fuzz_scenario_fields(case, run):
     data, named, field, value = case
@@ -369,7 +362,7 @@ def vehicle_case(draw):
 NON_FINITE_TEXT = re.compile(r"\b(nan|inf)\b", re.IGNORECASE)
 
 
-@settings(max_examples=600, deadline=None, suppress_health_check=[HealthCheck.too_slow,
+@settings(max_examples=1000, deadline=None, suppress_health_check=[HealthCheck.too_slow,
                                                                    HealthCheck.function_scoped_fixture])
 @given(case=vehicle_case(), build=st.integers(0, 3).map(lambda k: k == 0))
 def test_fuzz_vehicle_fields(case, build, tmp_path):
@@ -385,7 +378,7 @@ def test_fuzz_vehicle_fields(case, build, tmp_path):
     if not build:  # a quarter of the valid vehicles: the scenario's build covers allocation, camera, d_min
         return
     # the vehicle is valid; the scenario with it may not be (no camera, thrusters that do not span the base, an
-    # unbounded d_min): a ConfigError of the build then names a scenario field or the vehicle's
+    # unbounded d_min): the build then ends in a one-line ConfigError, which may name a field of the scenario
     config = scenario_from_dict(SCENARIO_BASE, [f"vehicle.name={json.dumps(str(path))}"] + RUN_OVERRIDES)
     err = build_and_run(config, run=True)
     if err is not None:
