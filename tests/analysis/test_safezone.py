@@ -184,3 +184,10 @@ def test_estimate_d_min_responds_to_its_inputs(default_estimate):
     assert margin.d_min_m == pytest.approx(e.d_min_m + 0.15, rel=1e-12)
     again = estimate_d_min(config)
     assert again == e, "the estimate must be deterministic for a fixed seed"
+
+
+def test_penetration_depth_of_a_huge_damping_ratio_is_finite():
+    """ζ ≈ 1e9: the slow root no longer cancels to zero (it gave ZeroDivisionError); the depth tends to
+    speed/(c/Λ)·… → 0 as damping grows, and stays positive."""
+    deep = penetration_depth(1.0, 1e9, 1.0, 0.2)
+    assert 0.0 < deep < penetration_depth(1.0, 1e3, 1.0, 0.2)

@@ -74,6 +74,8 @@ def penetration_depth(lam: float, damping: float, stiffness: float, speed: float
         return speed / wn * math.exp(-1.0)
     r1 = -wn * (zeta - math.sqrt(zeta * zeta - 1.0))
     r2 = -wn * (zeta + math.sqrt(zeta * zeta - 1.0))
+    if r1 == 0.0:  # ζ ≳ 1e8: the difference cancels; r1 r2 = ωn² gives the slow root without it (the direct form
+        r1 = wn * wn / r2  # is kept elsewhere: the d_min of the scenarios stays the same to the last bit)
     t_peak = math.log(r2 / r1) / (r1 - r2)
     return speed * (math.exp(r1 * t_peak) - math.exp(r2 * t_peak)) / (r1 - r2)
 

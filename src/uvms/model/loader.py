@@ -1,8 +1,11 @@
 """Load a vehicle TOML file into a validated :class:`VehicleDescription`.
 
-Checks (each a ConfigError naming the field path): unknown keys, non-positive masses and lengths (schema);
-joints whose parents and children do not form a tree rooted at one base link; zero or non-unit axes and
-thruster directions; non-positive-definite inertias; references to links that do not exist.
+Checks (each a ConfigError naming the field path): unknown keys, numbers that are not finite, non-positive masses
+and lengths (schema); joints whose parents and children do not form a tree rooted at one base link; zero or
+non-unit axes and thruster directions; inertias that no rigid body has (not positive definite, or a principal
+moment larger than the sum of the other two); added mass that is not symmetric positive semi-definite; linear
+damping that adds energy; a centre of gravity or buoyancy off its link, a joint, thruster or camera farther than
+one link length from its link; a principal point outside the image; references to links that do not exist.
 """
 
 from __future__ import annotations
@@ -16,10 +19,18 @@ import numpy as np
 from uvms.configfile import read_toml, validate
 from uvms.errors import ConfigError
 from uvms.model import hydro
+from uvms.model.checks import (
+    check_added_mass,
+    check_dissipative,
+    check_finite,
+    check_mount,
+    check_on_link,
+    check_rigid_inertia,
+    check_spd,
+    check_unit,
+)
 from uvms.model.description import CameraMount, Joint, Link, Thruster, VehicleDescription
 from uvms.model.schema import HydroCoefficients, VehicleSpec
-
-_UNIT_TOLERANCE = 1e-6
 
 
 def builtin_vehicles() -> list[str]:
@@ -46,27 +57,6 @@ def load_description(name_or_path: str | Path) -> VehicleDescription:
     return describe(spec, source=str(path))
 
 
-def _check_unit(vec, field: str) -> np.ndarray:
-    v = np.asarray(vec, dtype=float)
-    n = float(np.linalg.norm(v))
-    if n == 0.0:
-        raise ConfigError(field, "zero vector", "a unit vector")
-    if abs(n - 1.0) > _UNIT_TOLERANCE:
-        raise ConfigError(field, f"norm {n:.6g} is not 1", "a unit vector (norm 1 within 1e-6)")
-    return v / n
-
-
-def _check_spd(matrix: np.ndarray, field: str, what: str) -> None:
-    if not np.allclose(matrix, matrix.T, rtol=0.0, atol=1e-9 * max(1.0, np.abs(matrix).max())):
-        raise ConfigError(field, f"{what} is not symmetric", "a symmetric positive-definite matrix")
-    eig = np.linalg.eigvalsh(0.5 * (matrix + matrix.T))
-    if eig.min() <= 0.0:
-        raise ConfigError(
-            field, f"{what} is not positive definite (smallest eigenvalue {eig.min():.3g})",
-            "a symmetric positive-definite matrix",
-        )
-
-
 def _coefficients(vehicle: HydroCoefficients, link: HydroCoefficients) -> dict[str, float]:
     defaults = VehicleSpec.model_fields["hydrodynamics"].default
     out = {}
@@ -85,7 +75,8 @@ def _tree_order(spec: VehicleSpec) -> tuple[int, list[int]]:
     index = {}
     for i, name in enumerate(names):
         if name in index:
-            raise ConfigError(f"links[{i}].name", f"duplicate link name {name!r}", "unique names")
+            raise ConfigError(f"links[{i}].name", f"duplicate link name {name!r} (as links[{index[name]}].name)",
+                              "unique names")
         index[name] = i
     children: dict[str, int] = {}
     for j, joint in enumerate(spec.joints):
@@ -139,24 +130,30 @@ def describe(spec: VehicleSpec, source: str = "") -> VehicleDescription:
         L, r = ls.length_m, ls.radius_m
         volume = hydro.displaced_volume_m3(L, r)
         mass = ls.mass_kg if ls.mass_kg is not None else rho * volume
-        cog = np.array(ls.cog_m if ls.cog_m is not None else (L / 2, 0.0, 0.0))
-        cob = np.array(ls.cob_m if ls.cob_m is not None else (L / 2, 0.0, 0.0))
+        cog = np.array(ls.cog_m if ls.cog_m is not None else (L / 2, 0.0, 0.0), dtype=float)
+        cob = np.array(ls.cob_m if ls.cob_m is not None else (L / 2, 0.0, 0.0), dtype=float)
+        check_on_link(cog, ls, f"{where}.cog_m", "the centre of gravity")
+        check_on_link(cob, ls, f"{where}.cob_m", "the centre of buoyancy")
         if ls.inertia_cog_kg_m2 is not None:
             inertia_cog = np.array(ls.inertia_cog_kg_m2, dtype=float)
-            _check_spd(inertia_cog, f"{where}.inertia_cog_kg_m2", "the inertia about the CoG")
+            check_rigid_inertia(inertia_cog, f"{where}.inertia_cog_kg_m2")
         else:
             inertia_cog = hydro.solid_cylinder_inertia_cog(mass, L, r)
         c = _coefficients(spec.hydrodynamics, ls.hydrodynamics)
         if ls.added_mass is not None:
             added = np.array(ls.added_mass, dtype=float)
-            if not np.allclose(added, added.T, atol=1e-9 * max(1.0, np.abs(added).max())):
-                raise ConfigError(f"{where}.added_mass", "not symmetric", "a symmetric 6x6 matrix")
+            check_added_mass(added, f"{where}.added_mass")
         else:
             added = hydro.strip_added_mass(L, r, rho, c["lateral_added_mass_coefficient"], c["axial_added_mass_ratio"])
         rigid = hydro.rigid_body_inertia(mass, cog, inertia_cog)
-        _check_spd(rigid + added, where, "the 6x6 generalized inertia M_RB + M_A")
-        damping = (np.array(ls.linear_damping, dtype=float) if ls.linear_damping is not None
-                   else hydro.strip_linear_damping(L, r, rho, c["linear_damping_coefficient"]))
+        check_spd(rigid + added, where, "the 6x6 generalized inertia M_RB + M_A (from mass_kg, cog_m, "
+                   "inertia_cog_kg_m2, added_mass and the hydrodynamics)", relative=True)
+        if ls.linear_damping is not None:
+            damping = np.array(ls.linear_damping, dtype=float)
+            check_dissipative(damping, f"{where}.linear_damping")
+        else:
+            damping = hydro.strip_linear_damping(L, r, rho, c["linear_damping_coefficient"])
+        check_finite(damping, f"{where}.linear_damping", "the linear damping")
         k_cross, k_surge, k_roll = hydro.quadratic_drag_gains(
             L, r, rho, c["cross_flow_drag_coefficient"], c["surge_drag_coefficient"], c["roll_drag_coefficient"])
         links.append(Link(
@@ -169,8 +166,10 @@ def describe(spec: VehicleSpec, source: str = "") -> VehicleDescription:
     for j in joint_order:
         js = spec.joints[j]
         parent_li = link_index[js.parent]
-        axis = _check_unit(js.axis, f"joints[{j}].axis")
-        offset = np.array(js.offset_m if js.offset_m is not None else (spec.links[parent_li].length_m, 0.0, 0.0))
+        axis = check_unit(js.axis, f"joints[{j}].axis")
+        parent = spec.links[parent_li]
+        offset = check_mount(js.offset_m if js.offset_m is not None else (parent.length_m, 0.0, 0.0), parent,
+                              f"joints[{j}].offset_m", "the joint")
         lo, hi = js.angle_limits_deg
         if not lo < hi:
             raise ConfigError(f"joints[{j}].angle_limits_deg", f"[{lo}, {hi}] is empty", "[lower, upper] with lower < upper")
@@ -184,27 +183,38 @@ def describe(spec: VehicleSpec, source: str = "") -> VehicleDescription:
             raise ConfigError(field, f"unknown link {name!r}", f"one of {list(link_index)}")
         return position[link_index[name]]
 
-    thrusters = tuple(
-        Thruster(
-            name=ts.name, link=body(ts.link, f"thrusters[{k}].link"), position_m=np.array(ts.position_m, dtype=float),
-            direction=_check_unit(ts.direction, f"thrusters[{k}].direction"), max_thrust_N=ts.max_thrust_N,
+    def mount(name: str, point, where: str, what: str) -> tuple[int, np.ndarray]:
+        """(body index, position) of something mounted on link ``name``."""
+        index = body(name, f"{where}.link")
+        return index, check_mount(point, spec.links[link_index[name]], f"{where}.position_m", what)
+
+    thrusters = []
+    for k, ts in enumerate(spec.thrusters):
+        link, position_m = mount(ts.link, ts.position_m, f"thrusters[{k}]", "the thruster")
+        thrusters.append(Thruster(
+            name=ts.name, link=link, position_m=position_m,
+            direction=check_unit(ts.direction, f"thrusters[{k}].direction"), max_thrust_N=ts.max_thrust_N,
             time_constant_s=ts.time_constant_s,
-        )
-        for k, ts in enumerate(spec.thrusters)
-    )
+        ))
     camera = None
     if spec.camera is not None:
         cs = spec.camera
         R = np.array(cs.rotation, dtype=float)
         if not np.allclose(R @ R.T, np.eye(3), atol=1e-9) or np.linalg.det(R) < 0:
             raise ConfigError("camera.rotation", "not a proper rotation matrix", "an orthonormal matrix with det +1")
+        for key, value, size in (("cx_px", cs.cx_px, cs.width_px), ("cy_px", cs.cy_px, cs.height_px)):
+            if not 0.0 <= value <= size:
+                raise ConfigError(f"camera.{key}", f"the principal point {value:g} px lies outside the image",
+                                  f"0 <= {key} <= {size} (the image's {'width' if key == 'cx_px' else 'height'})")
+        link, position_m = mount(cs.link, cs.position_m, "camera", "the camera")
         camera = CameraMount(
-            link=body(cs.link, "camera.link"), position_m=np.array(cs.position_m, dtype=float), rotation=R,
+            link=link, position_m=position_m, rotation=R,
             width_px=cs.width_px, height_px=cs.height_px, fx_px=cs.fx_px, fy_px=cs.fy_px, cx_px=cs.cx_px,
             cy_px=cs.cy_px,
         )
     return VehicleDescription(
         name=spec.name, description=spec.description, fluid_density_kg_m3=rho, gravity_m_s2=spec.gravity_m_s2,
-        drag_strips=spec.drag_strips, links=tuple(links), joints=tuple(joints), thrusters=thrusters, camera=camera,
+        drag_strips=spec.drag_strips, links=tuple(links), joints=tuple(joints), thrusters=tuple(thrusters),
+        camera=camera,
         source=source,
     )

@@ -24,17 +24,12 @@ from uvms.control.setbased import SetBasedController, SetBasedTask
 from uvms.errors import ConfigError
 from uvms.model.vehicle import VehicleModel, load_vehicle, with_parameter_errors
 from uvms.scenarios.base import Scenario, register
-from uvms.scenarios.config import ScenarioConfig
+from uvms.scenarios.config import ScenarioConfig, check_against_vehicle
 from uvms.sim import channels as ch
 from uvms.sim.engine import DivergenceLimits, Run, Simulation
 from uvms.sim.parts import Actuation, CameraIBVS, Mission, Plant, SetBasedPart
 from uvms.spatial import rpy_to_quat
 from uvms.vision import IBVS, DockingStation, PinholeCamera
-
-
-def check_length(field_name: str, values, n: int) -> None:
-    if len(values) != n:
-        raise ConfigError(field_name, f"has {len(values)} entries", f"exactly {n}")
 
 
 def plant_and_control_models(vc) -> tuple[VehicleModel, VehicleModel]:
@@ -47,15 +42,14 @@ def plant_and_control_models(vc) -> tuple[VehicleModel, VehicleModel]:
 
 
 def initial_state(plant: VehicleModel, initial) -> tuple[np.ndarray, np.ndarray]:
-    """(q0, ζ0) of an ``[initial]`` section."""
-    check_length("initial.joint_angles_deg", initial.joint_angles_deg, plant.n_joints)
+    """(q0, ζ0) of an ``[initial]`` section (checked against the vehicle: :func:`~uvms.scenarios.config.
+    check_joint_angles`, :func:`~uvms.scenarios.config.check_initial_velocity`)."""
     q0 = plant.neutral_configuration()
     q0[0:3] = initial.position_m
     q0[3:7] = rpy_to_quat(*np.radians(initial.rpy_deg))
     q0[7:] = np.radians(initial.joint_angles_deg)
     zeta0 = np.zeros(plant.nv)
     if initial.velocity is not None:
-        check_length("initial.velocity", initial.velocity, plant.nv)
         zeta0[:] = initial.velocity
     return q0, zeta0
 
@@ -69,11 +63,9 @@ def actuation_of(plant: VehicleModel, actuators, period_s: float) -> Actuation:
     return Actuation(ThrusterAllocator(plant, actuators.saturation), FirstOrderLag(T) if T.any() else None, period_s)
 
 
-def camera_of(plant: VehicleModel, vehicle_name: str) -> PinholeCamera:
+def camera_of(plant: VehicleModel) -> PinholeCamera:
+    """The pinhole camera of the vehicle's camera mount (checked to exist by check_against_vehicle)."""
     mount = plant.description.camera
-    if mount is None:
-        raise ConfigError("vehicle.name", f"vehicle {vehicle_name!r} has no camera",
-                          "a vehicle with a [camera] section")
     return PinholeCamera(mount.width_px, mount.height_px, mount.fx_px, mount.fy_px, mount.cx_px, mount.cy_px)
 
 
@@ -120,10 +112,9 @@ class DockingScenario(Scenario):
         super().__init__(config)
         vc = config.vehicle
         self.plant, self.control_model = plant, control_model = plant_and_control_models(vc)
+        check_against_vehicle(config, plant)
         n = plant.n_joints
-        check_length("controller.joint_reference_deg", config.controller.joint_reference_deg, n)
-        check_length("controller.camera_damping", config.controller.camera_damping, 6)
-        self.camera = camera_of(plant, vc.name)
+        self.camera = camera_of(plant)
         self.station = DockingStation.facing(np.array(config.dock.position_m), math.radians(config.dock.yaw_deg),
                                              config.dock.marker_side_m)
         standoff = config.dock.standoff_m

@@ -9,28 +9,30 @@ rejects (to x̃ ≈ F/K: no integral action). Built from the engine's parts, it 
 from __future__ import annotations
 
 import math
-from typing import Annotated, Literal
+from typing import Literal
 
 import numpy as np
-from pydantic import Field
+from pydantic import model_validator
 
+from uvms.configfile import Finite, NonNegative, Positive, numbers
 from uvms.control import CameraTask, HierarchicalComplianceController, JointTask, Level, TaskReference
 from uvms.dynamics import frame_pose
 from uvms.scenarios.base import Scenario, register
 from uvms.scenarios.config import (
     ActuatorSection,
     InitialSection,
-    NonNegative,
-    Positive,
+    PerVehicle,
+    Position,
     SimulationSection,
-    Vec3,
     VehicleSection,
     _Section,
+    check_initial_velocity,
+    check_joint_angles,
+    check_timing,
 )
 from uvms.scenarios.docking import (
     actuation_of,
     actuator_summary,
-    check_length,
     initial_state,
     plant_and_control_models,
     vehicle_scene,
@@ -40,18 +42,20 @@ from uvms.sim.engine import DivergenceLimits, Run, Simulation
 from uvms.sim.parts import Mission, Plant, SetBasedPart
 from uvms.spatial import quat_to_rotation, rpy_to_quat
 
+CameraGains = numbers(6, NonNegative, as_list=True)  # [linear ×3, angular ×3]
+
 
 class HoldSection(_Section):
-    position_m: Vec3 | None = None  # camera position to hold, inertial NED; omitted: where it starts
-    rpy_deg: Vec3 | None = None  # camera attitude to hold (roll, pitch, yaw of R_world_camera); omitted: its start
+    position_m: Position | None = None  # camera position to hold, inertial NED; omitted: where it starts
+    rpy_deg: numbers(3, Finite) | None = None  # camera attitude to hold (roll, pitch, yaw of R_world_camera)
 
 
 class StationKeepingController(_Section):
-    camera_stiffness: list[float] = [2000.0, 2000.0, 2000.0, 200.0, 200.0, 200.0]  # K_c [N/m ×3, N m/rad ×3]
-    camera_damping: list[float] = [400.0, 400.0, 400.0, 40.0, 40.0, 40.0]  # D_c [N s/m ×3, N m s/rad ×3]
-    joint_stiffness: Annotated[float, Field(ge=0.0, allow_inf_nan=False)] = 20.0  # K_θ [N m/rad]
-    joint_damping: Annotated[float, Field(ge=0.0, allow_inf_nan=False)] = 15.0  # D_θ [N m s/rad]
-    joint_reference_deg: list[float] = [45.0, 0.0, 45.0, 0.0, 45.0, 0.0, 45.0, 0.0]  # θ_C (the C-shape)
+    camera_stiffness: CameraGains = [2000.0, 2000.0, 2000.0, 200.0, 200.0, 200.0]  # K_c [N/m ×3, N m/rad ×3]
+    camera_damping: CameraGains = [400.0, 400.0, 400.0, 40.0, 40.0, 40.0]  # D_c [N s/m ×3, N m s/rad ×3]
+    joint_stiffness: NonNegative = 20.0  # K_θ [N m/rad]
+    joint_damping: NonNegative = 15.0  # D_θ [N m s/rad]
+    joint_reference_deg: PerVehicle = [45.0, 0.0, 45.0, 0.0, 45.0, 0.0, 45.0, 0.0]  # θ_C (the C-shape)
     singular_value_bound: Positive = 1e-6
 
 
@@ -74,6 +78,11 @@ class StationKeepingConfig(_Section):
     actuators: ActuatorSection = ActuatorSection()
     simulation: SimulationSection = SimulationSection()
     holding: HoldCriteria = HoldCriteria()
+
+    @model_validator(mode="after")
+    def _consistent(self):
+        check_timing(self.simulation)
+        return self
 
     @property
     def control_period_s(self) -> float:
@@ -98,10 +107,10 @@ class StationKeepingScenario(Scenario):
         super().__init__(config)
         self.plant, self.control_model = plant_and_control_models(config.vehicle)
         n = self.plant.n_joints
-        cc = config.controller
-        check_length("controller.joint_reference_deg", cc.joint_reference_deg, n)
-        check_length("controller.camera_stiffness", cc.camera_stiffness, 6)
-        check_length("controller.camera_damping", cc.camera_damping, 6)
+        cc, name = config.controller, config.vehicle.name
+        check_joint_angles("initial.joint_angles_deg", config.initial.joint_angles_deg, self.plant, name)
+        check_joint_angles("controller.joint_reference_deg", cc.joint_reference_deg, self.plant, name)
+        check_initial_velocity(config.initial.velocity, self.plant, name)
         self.q0, self.zeta0 = initial_state(self.plant, config.initial)
         start = frame_pose(self.plant, self.q0, "camera")
         hold = config.hold
