@@ -66,3 +66,53 @@ def test_a_run_gives_the_same_bits_whether_its_kernels_were_compiled_or_loaded(t
         runs.append(np.load(out))
     assert runs[0].shape == runs[1].shape and runs[0].shape[0] == 200
     assert np.array_equal(runs[0], runs[1], equal_nan=True)
+
+
+def _import_uvms(cache_root) -> str:
+    """Import uvms in a fresh process with ``NUMBA_CACHE_DIR=cache_root`` (which configures and prunes the cache);
+    returns the cache folder it chose."""
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(cache_root))
+    code = "import uvms; from uvms import _numba_cache; print(_numba_cache.cache_dir())"
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
+    return out.stdout.strip().splitlines()[-1]
+
+
+def test_pruning_never_touches_folders_that_uvms_did_not_create(tmp_path):
+    """``NUMBA_CACHE_DIR`` shared with the user's own folders: ``uvms-thesis-data1…5`` (older than any cache, so
+    first in line by age) all survive, contents included; of the caches that uvms created (marked), the most
+    recent ones are kept and the oldest pruned. Before the marker, importing uvms deleted two of the user's folders."""
+    from uvms._numba_cache import MARKER
+
+    for i in range(1, 6):
+        data = tmp_path / f"uvms-thesis-data{i}"
+        (data / "raw").mkdir(parents=True)
+        (data / "raw" / "run.csv").write_text(f"t,x\n0,{i}\n")
+        os.utime(data, (1_000_000 + i, 1_000_000 + i))
+    for i in range(5):  # old caches of other source versions, created (and marked) by uvms
+        old = tmp_path / f"uvms-{i:016x}"
+        old.mkdir()
+        (old / MARKER).write_text("")
+        os.utime(old, (2_000_000 + i, 2_000_000 + i))
+    unmarked = tmp_path / f"uvms-{99:016x}"  # looks like a cache, but no marker: not provably ours
+    unmarked.mkdir()
+    os.utime(unmarked, (1_500_000, 1_500_000))
+
+    used = _import_uvms(tmp_path)
+
+    for i in range(1, 6):
+        assert (tmp_path / f"uvms-thesis-data{i}" / "raw" / "run.csv").read_text() == f"t,x\n0,{i}\n"
+    assert unmarked.is_dir()
+    kept = sorted(p.name for p in tmp_path.glob("uvms-*") if (p / MARKER).is_file() and str(p) != used)
+    assert kept == [f"uvms-{i:016x}" for i in (2, 3, 4)]  # n_keep = 4 with the one in use
+    # the folder it created for this version is marked as uvms's, so a later version may prune it
+    assert (tmp_path / used / MARKER).is_file()
+
+
+def test_an_existing_cache_folder_is_not_marked(tmp_path):
+    """A folder that was there before (an old unmarked cache, or the user's) is used but never claimed."""
+    from uvms._numba_cache import MARKER, source_hash
+
+    mine = tmp_path / f"uvms-{source_hash()}"
+    mine.mkdir()
+    assert _import_uvms(tmp_path) == str(mine)
+    assert not (mine / MARKER).exists()

@@ -32,7 +32,7 @@ def write_bytes_atomic(path: str | Path, data: bytes) -> Path:
             f.flush()
             os.fsync(f.fileno())
         os.replace(tmp, path)
-    except BaseException:  # noqa: BLE001 - also on Ctrl-C: never leave the temporary file
+    except BaseException:  # also on Ctrl-C: never leave the temporary file behind
         tmp.unlink(missing_ok=True)
         raise
     _fsync_folder(path.parent)
