@@ -121,12 +121,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("sweep", help="Monte Carlo sweep of the docking scenario")
     scenario_args(p)
-    p.add_argument("--runs", type=int, required=True, help="number of runs")
-    p.add_argument("--out", required=True, help="sweep folder")
-    p.add_argument("--vary", action="append", metavar="KEY=DIST",
-                   help="uniform(a,b), normal(m,s) or a list [a, b, ...] for a scenario key (repeatable)")
-    p.add_argument("--workers", type=int, help="local Dask workers (default: the number of cores)")
-    p.add_argument("--scheduler", help="address of an existing Dask scheduler, e.g. tcp://host:8786")
+    from uvms.batch.cli import add_sweep_arguments
+
+    add_sweep_arguments(p)
     p.set_defaults(func=_sweep)
     return parser
 

@@ -3,25 +3,30 @@
 from __future__ import annotations
 
 import csv
+import io
 import math
 from pathlib import Path
 
 import numpy as np
 
+from uvms.atomic import write_bytes_atomic, write_text_atomic
+
 
 def write_runs_csv(rows: list[dict], path: Path) -> None:
-    """One row per run, sorted by index; columns: index, seed, the varied keys, the summary fields."""
+    """One row per run, sorted by index; columns: index, seed, the varied keys, the summary fields (written
+    atomically: a reader never sees half a table)."""
     rows = sorted(rows, key=lambda r: r["index"])
     columns: list[str] = []
     for row in rows:
         for k in row:
             if k not in columns:
                 columns.append(k)
-    with open(path, "w", newline="") as f:
-        writer = csv.writer(f)
-        writer.writerow(columns)
-        for row in rows:
-            writer.writerow(["" if row.get(c) is None else _cell(row.get(c)) for c in columns])
+    text = io.StringIO(newline="")
+    writer = csv.writer(text)
+    writer.writerow(columns)
+    for row in rows:
+        writer.writerow(["" if row.get(c) is None else _cell(row.get(c)) for c in columns])
+    write_text_atomic(path, text.getvalue())
 
 
 def _cell(v):
@@ -35,7 +40,8 @@ def _values(rows, key) -> np.ndarray:
 
 
 def summarize_sweep(rows: list[dict], spec) -> dict:
-    """Docking success rate, collisions, minimum-distance quantiles, saturation statistics."""
+    """Docking success rate, collisions, minimum-distance quantiles, saturation statistics; ``undone``: the runs of
+    the sweep without a row yet (the infrastructure did not finish them: a resume does them)."""
     n = len(rows)
     ok = [r for r in rows if r.get("status") == "ok"]
     failed = [r for r in rows if r.get("status") != "ok"]
@@ -46,13 +52,14 @@ def summarize_sweep(rows: list[dict], spec) -> dict:
                          for r in rows if isinstance(r.get("min_obstacle_distance_m"), (int, float))
                          and isinstance(r.get("obstacle_radius_m"), (int, float))], "c")
     sat = _values(rows, "saturated_fraction")
-    q = lambda a, p: float(np.quantile(a, p)) if a.size else None  # noqa: E731
+    q = lambda a, p: float(np.quantile(a, p)) if a.size else None
     reasons: dict[str, int] = {}
     for r in failed:
         kind = str(r.get("reason", "")).split(":")[0] or "unknown"
         reasons[kind] = reasons.get(kind, 0) + 1
     return {
         "runs": n,
+        "undone": spec.runs - n,
         "seed": spec.seed,
         "variations": list(spec.variations),
         "overrides": list(spec.overrides),
@@ -96,6 +103,8 @@ def write_histograms(rows: list[dict], out: Path) -> list[str]:
     paths = []
     for ext in ("png", "pdf"):
         p = out / f"histograms.{ext}"
-        fig.savefig(p)
+        data = io.BytesIO()
+        fig.savefig(data, format=ext)
+        write_bytes_atomic(p, data.getvalue())
         paths.append(str(p))
     return paths
