@@ -187,6 +187,23 @@ def test_a_lost_scheduler_leaves_runs_undone_and_the_resume_does_them(dask_proce
     assert len(_row_files(out)) == SPEC.runs
 
 
+def test_when_every_worker_is_gone_the_wait_is_bounded_and_the_runs_left_are_undone(dask_processes, tmp_path):
+    """The only worker is killed mid-sweep and none comes back: after --worker-timeout-s the sweep ends, with the
+    rows it has and the other runs undone (not failed rows), instead of waiting forever."""
+    scheduler = dask_processes.scheduler()
+    worker = dask_processes.worker(scheduler, "only")
+    out = tmp_path / "sweep"
+    sweep = Background(run_sweep, SPEC, out, scheduler=scheduler.address, progress=False, figures=False,
+                       worker_timeout_s=1.0)
+    sweep.start()
+    wait_until(lambda: _row_files(out), 60, "the first row")
+    dask_processes.kill(worker)
+    result = sweep.result()
+    assert result.undone and len(result.rows) + len(result.undone) == SPEC.runs
+    assert set(result.undone.values()) == {"no Dask worker for 1 s"}
+    assert len(_row_files(out)) == len(result.rows) and all(r["status"] == "ok" for r in result.rows)
+
+
 def test_a_scheduler_without_workers_times_out_with_one_line(dask_processes, tmp_path, capsys):
     """It waited forever, silently. Now: exit 1 after --worker-timeout-s, one line, and the folder unclaimed."""
     scheduler = dask_processes.scheduler()

@@ -28,7 +28,7 @@ def row_name(index: int) -> str:
 
 def write_row(rows_dir: Path, row: dict) -> None:
     """Write one finished run's row atomically: a reader (or a resume) never sees a part of it."""
-    write_text_atomic(rows_dir / row_name(row["index"]), json.dumps(row, allow_nan=False) + "\n")
+    write_text_atomic(rows_dir / row_name(row["index"]), json.dumps(row) + "\n")
 
 
 def check_folder(out: Path, identity: dict) -> bool:
