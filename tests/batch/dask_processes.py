@@ -22,6 +22,9 @@ import pytest
 import uvms
 
 START_TIMEOUT_S = 60.0  # a scheduler file or a worker to appear (a worker imports distributed: a few seconds)
+# if the test process dies before its teardown (killed by a timeout), its schedulers exit after this long idle and
+# its workers after this long without a scheduler
+ORPHAN_TIMEOUT = "120s"
 
 
 @dataclass
@@ -55,7 +58,9 @@ class DaskProcesses:
         n = len(self.started)
         file = self.folder / f"scheduler-{n}.json"
         proc, log = self._start(["distributed.cli.dask_scheduler", "--host", "127.0.0.1", "--port", "0",
-                                 "--no-dashboard", "--scheduler-file", str(file)], f"scheduler-{n}.log")
+                                 "--no-dashboard", "--dashboard-address", "127.0.0.1:0",  # its HTTP server too
+                                 "--idle-timeout", ORPHAN_TIMEOUT, "--scheduler-file", str(file)],
+                                f"scheduler-{n}.log")
         started = DaskProcess(proc, log)
         self.started.append(started)
         deadline = time.monotonic() + START_TIMEOUT_S
@@ -72,7 +77,8 @@ class DaskProcesses:
     def worker(self, scheduler: DaskProcess, name: str) -> DaskProcess:
         """A single-threaded worker without a nanny (killed, it stays dead). Wait for it with :func:`wait_for`."""
         proc, log = self._start(["distributed.cli.dask_worker", scheduler.address, "--name", name, "--nthreads", "1",
-                                 "--no-nanny", "--no-dashboard", "--death-timeout", "30"], f"worker-{name}.log")
+                                 "--no-nanny", "--no-dashboard", "--death-timeout", ORPHAN_TIMEOUT],
+                                f"worker-{name}.log")
         started = DaskProcess(proc, log, name=name)
         self.started.append(started)
         return started
