@@ -61,10 +61,12 @@ def _without_timing(rows: list[dict]) -> list[dict]:
 
 @pytest.fixture(scope="module")
 def inproc():
-    """The address of an in-process Dask cluster (one worker thread): a real scheduler, no process start-up."""
+    """The address of an in-process Dask cluster (one worker thread): a real scheduler, no process start-up.
+    Everything it serves (scheduler, worker, HTTP) listens on 127.0.0.1 only."""
     from dask.distributed import LocalCluster
 
-    with LocalCluster(n_workers=1, threads_per_worker=1, processes=False, dashboard_address=None) as cluster:
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=False, protocol="tcp://", host="127.0.0.1",
+                      dashboard_address="127.0.0.1:0") as cluster:
         yield cluster.scheduler_address
 
 
