@@ -26,6 +26,7 @@ class Scenario(ABC):
     summary_line: ClassVar[str]  # one line for ``uvms scenarios``
     packaged_file: ClassVar[str]  # its file in uvms/scenarios/data
     figures: ClassVar[tuple[str, ...]]  # the figures of uvms.viz.FIGURES its run folder gets
+    summary_fields: ClassVar[tuple[str, ...]]  # the scalar fields of its summary that a sweep's rows keep
 
     def __init__(self, config):
         self.config = config

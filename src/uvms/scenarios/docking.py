@@ -107,6 +107,11 @@ class DockingScenario(Scenario):
     packaged_file = "docking.toml"
     figures = ("fig3_feature_error", "fig4_image_features", "fig5_obstacle", "fig6_actuators", "fig7_joint_angles",
                "trajectory_3d")
+    summary_fields = (
+        "status", "reason", "docked", "docking_time_s", "final_feature_error", "final_position_error_m",
+        "final_attitude_error_deg", "min_obstacle_distance_m", "obstacle_radius_m", "d_min_m", "collision",
+        "obstacle_activations", "excluded_joint_switches", "max_thrust_N", "max_joint_torque_Nm",
+        "saturated_fraction", "sim_time_s", "wall_time_s", "setup_time_s", "real_time_factor")
 
     def __init__(self, config: ScenarioConfig):
         super().__init__(config)
