@@ -39,26 +39,17 @@ from uvms.errors import ConfigError
 from uvms.model.describe import describe_vehicle
 from uvms.model.loader import resolve_vehicle_path
 from uvms.model.schema import VehicleSpec
-from uvms.scenarios.config import (
-    ScenarioConfig,
-    check_against_vehicle,
-    default_scenario_path,
-    scenario_from_dict,
-)
+from uvms.scenarios import SCENARIOS, build, packaged_path
+from uvms.scenarios.config import ScenarioConfig, default_scenario_path, scenario_from_dict
 
 INF_ALLOWED = {"simulation.max_speed_m_s", "simulation.max_rate_rad_s"}  # documented "inf: off"
 RUN_OVERRIDES = ["simulation.duration_s=0.1", "simulation.stop_when_docked=false"]
 
 
-def build_scenario(config: ScenarioConfig):
-    """Build a scenario's models the way a run does: the one place that names today's builder.
-
-    ``check_against_vehicle`` is the validation the builder is to call once it has loaded the plant; it is
-    called here too, so the fuzzer covers it whether or not the builder already does."""
-    from uvms.scenarios.docking import build_docking
-
-    check_against_vehicle(config, load_vehicle(config.vehicle.name))
-    return build_docking(config)
+def build_scenario(config):
+    """Build a scenario's models the way a run does (the registry's builder of its kind, which checks what
+    depends on the vehicle)."""
+    return build(config)
 
 
 def simulate_scenario(config: ScenarioConfig):
@@ -162,7 +153,8 @@ def fields(model: type[BaseModel], prefix: tuple = ()) -> list[tuple[tuple, Shap
     return out
 
 
-SCENARIO_FIELDS = fields(ScenarioConfig)
+KIND_FIELDS = {kind: fields(cls.config_class) for kind, cls in SCENARIOS.items()}  # every kind's schema
+SCENARIO_FIELDS = KIND_FIELDS["docking"]
 VEHICLE_FIELDS = fields(VehicleSpec)
 
 
@@ -181,10 +173,12 @@ def plain(value):
     return value
 
 
-def scenario_base() -> dict:
-    """The packaged scenario with every value written out (``initial.velocity`` too)."""
-    data = plain(scenario_from_dict(read_toml(default_scenario_path())).model_dump())
+def scenario_base(kind: str = "docking") -> dict:
+    """The packaged scenario of a kind with every value written out (``initial.velocity`` too)."""
+    data = plain(scenario_from_dict(read_toml(packaged_path(SCENARIOS[kind].packaged_file))).model_dump())
     data["initial"]["velocity"] = [0.0] * 14
+    if "hold" in data:  # station keeping: a held pose given (omitted, the start's is held)
+        data["hold"] = {"position_m": [1.0, 1.5, 0.2], "rpy_deg": [0.0, 90.0, 30.0]}
     return data
 
 
@@ -204,7 +198,8 @@ def vehicle_base() -> dict:
     return data
 
 
-SCENARIO_BASE = scenario_base()
+KIND_BASE = {kind: scenario_base(kind) for kind in SCENARIOS}
+SCENARIO_BASE = KIND_BASE["docking"]
 VEHICLE_BASE = vehicle_base()
 
 
@@ -318,10 +313,11 @@ def finite_numbers(value, path: str = "") -> list[str]:
 
 # --- the scenario -------------------------------------------------------------------------------------------------
 @st.composite
-def scenario_case(draw):
-    path, shape = draw(st.sampled_from(SCENARIO_FIELDS))
-    below, value = draw(mutation(shape, get_at(SCENARIO_BASE, path)))
-    data = copy.deepcopy(SCENARIO_BASE)
+def scenario_case(draw, kind: str = "docking"):
+    path, shape = draw(st.sampled_from(KIND_FIELDS[kind]))
+    base = KIND_BASE[kind]
+    below, value = draw(mutation(shape, get_at(base, path)))
+    data = copy.deepcopy(base)
     set_at(data, path + below, value)
     return data, expected_name(path, below, value), dotted(path), value
 
@@ -329,6 +325,17 @@ def scenario_case(draw):
 @settings(max_examples=1500, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(case=scenario_case(), run=st.booleans())
 def test_fuzz_scenario_fields(case, run):
+    check_scenario_case(case, run)
+
+
+@settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(case=scenario_case("station_keeping"), run=st.booleans())
+def test_fuzz_station_keeping_fields(case, run):
+    check_scenario_case(case, run)
+
+
+def check_scenario_case(case, run):
+    """A mutated scenario file: a one-line ConfigError naming the field, or a config that builds and runs."""
     data, named, field, value = case
     try:
         config = scenario_from_dict(data)
@@ -404,11 +411,12 @@ def number_entries(fields_) -> list[tuple[tuple, str]]:
     return out
 
 
-def test_every_scenario_number_rejects_nan_and_inf_but_the_documented_limits():
+@pytest.mark.parametrize("kind", sorted(SCENARIOS))
+def test_every_scenario_number_rejects_nan_and_inf_but_the_documented_limits(kind):
     accepting_inf = set()
-    for entry, field in number_entries(SCENARIO_FIELDS):
+    for entry, field in number_entries(KIND_FIELDS[kind]):
         for value in (NAN, INF, -INF):
-            data = copy.deepcopy(SCENARIO_BASE)
+            data = copy.deepcopy(KIND_BASE[kind])
             set_at(data, entry, value)
             try:
                 scenario_from_dict(data)
