@@ -236,12 +236,11 @@ class SetBasedPart:
         return self.controller.controller_for((), ()) if self._set_based else self.controller
 
     def compute(self, t: float, q, zeta, references) -> ControlStep:
-        n = len(self.set_task_names)
+        out = self.controller.compute(t, q, zeta, references)
         if not self._set_based:
-            out = self.controller.compute(t, q, zeta, references)
             return ControlStep(out.tau, np.zeros((0, 3)), np.zeros(0), np.zeros(0), 1.0, False,
                                dict(zip(out.level_names, out.sigma_min)))
-        out = self.controller.compute(t, q, zeta, references)
+        n = len(self.set_task_names)
         values = np.full((n, 3), math.nan)
         active = np.zeros(n)
         excluded = np.zeros(n)
