@@ -66,7 +66,8 @@ def _run_scenario(args, config, command: str) -> int:
         if not args.quiet:
             policy = getattr(getattr(config, "controller", None), "activation", None)
             extra = f", activation {policy!r}" if policy is not None else ""
-            print(f"{command}: {config.name} ({config.kind}), {config.simulation.duration_s:g} s simulated{extra}, "
+            kind = "" if config.name == config.kind else f" ({config.kind})"
+            print(f"{command}: {config.name}{kind}, {config.simulation.duration_s:g} s simulated{extra}, "
                   f"writing {out}", flush=True)
             _cold_start_notice(command)
         try:
