@@ -184,29 +184,26 @@ def check_timing(sim: SimulationSection) -> None:
                            f"at least {period:g} s", field="simulation.duration_s")
 
 
-class ScenarioConfig(_Section):
-    """The docking scenario (``kind = "docking"``, the default of a file without ``kind``)."""
+class ScenarioBase(_Section):
+    """What the config of every scenario kind has: its name, the vehicle, the initial state, the actuators and the
+    simulation settings, and the rules between fields (:meth:`check_fields`; the timing rule for all)."""
 
-    kind: Literal["docking"] = "docking"
-    name: str = "docking"
+    name: str = ""
     description: str = ""
     vehicle: VehicleSection = VehicleSection()
     initial: InitialSection = InitialSection()
-    dock: DockSection = DockSection()
-    obstacle: ObstacleSection = ObstacleSection()
-    camera: CameraSection = CameraSection()
-    ibvs: IBVSSection = IBVSSection()
-    controller: ControllerSection = ControllerSection()
     actuators: ActuatorSection = ActuatorSection()
     simulation: SimulationSection = SimulationSection()
-    docking: DockingCriteria = DockingCriteria()
 
     @model_validator(mode="after")
     def _consistent(self):
         """The checks that involve more than one field (each names every field it involves)."""
-        _check_obstacle(self.obstacle)
         check_timing(self.simulation)
+        self.check_fields()
         return self
+
+    def check_fields(self) -> None:
+        """A kind's own rules between fields (raise InvalidValue naming the fields)."""
 
     @property
     def control_period_s(self) -> float:
@@ -215,6 +212,22 @@ class ScenarioConfig(_Section):
     @property
     def substeps(self) -> int:
         return round(self.control_period_s / self.simulation.dt_s)
+
+
+class ScenarioConfig(ScenarioBase):
+    """The docking scenario (``kind = "docking"``, the default of a file without ``kind``)."""
+
+    kind: Literal["docking"] = "docking"
+    name: str = "docking"
+    dock: DockSection = DockSection()
+    obstacle: ObstacleSection = ObstacleSection()
+    camera: CameraSection = CameraSection()
+    ibvs: IBVSSection = IBVSSection()
+    controller: ControllerSection = ControllerSection()
+    docking: DockingCriteria = DockingCriteria()
+
+    def check_fields(self) -> None:
+        _check_obstacle(self.obstacle)
 
 
 def check_against_vehicle(config: ScenarioConfig, plant: VehicleModel) -> None:

@@ -12,23 +12,19 @@ import math
 from typing import Literal
 
 import numpy as np
-from pydantic import model_validator
 
 from uvms.configfile import Finite, NonNegative, Positive, numbers
 from uvms.control import CameraTask, HierarchicalComplianceController, JointTask, Level, TaskReference
 from uvms.dynamics import frame_pose
 from uvms.scenarios.base import Scenario, register
 from uvms.scenarios.config import (
-    ActuatorSection,
-    InitialSection,
     PerVehicle,
     Position,
-    SimulationSection,
+    ScenarioBase,
     VehicleSection,
     _Section,
     check_initial_velocity,
     check_joint_angles,
-    check_timing,
 )
 from uvms.scenarios.docking import (
     actuation_of,
@@ -65,32 +61,15 @@ class HoldCriteria(_Section):
     after_s: NonNegative = 20.0  # the bounds hold from this time on
 
 
-class StationKeepingConfig(_Section):
+class StationKeepingConfig(ScenarioBase):
     """The station-keeping scenario (``kind = "station_keeping"``)."""
 
     kind: Literal["station_keeping"] = "station_keeping"
     name: str = "station-keeping"
-    description: str = ""
     vehicle: VehicleSection = VehicleSection(current_m_s=(0.2, 0.0, 0.0))
-    initial: InitialSection = InitialSection()
     hold: HoldSection = HoldSection()
     controller: StationKeepingController = StationKeepingController()
-    actuators: ActuatorSection = ActuatorSection()
-    simulation: SimulationSection = SimulationSection()
     holding: HoldCriteria = HoldCriteria()
-
-    @model_validator(mode="after")
-    def _consistent(self):
-        check_timing(self.simulation)
-        return self
-
-    @property
-    def control_period_s(self) -> float:
-        return 1.0 / self.simulation.control_rate_hz
-
-    @property
-    def substeps(self) -> int:
-        return int(round(self.control_period_s / self.simulation.dt_s))
 
 
 @register
