@@ -8,13 +8,18 @@ is created with mode 0o666 less the umask, as ``open(path, "w")`` would create t
 
 from __future__ import annotations
 
+import io
 import os
 import secrets
+from collections.abc import Callable
 from pathlib import Path
+from typing import BinaryIO, TextIO
 
 
-def write_bytes_atomic(path: str | Path, data: bytes) -> None:
-    """Replace the file ``path`` by ``data`` in one step (temporary file in the same folder, fsync, rename)."""
+def write_atomic_with(path: str | Path, write: Callable[[BinaryIO], object]) -> None:
+    """Replace the file ``path`` by what ``write(f)`` writes into the open binary file ``f``, in one step
+    (temporary file in the same folder, fsync, rename): for contents written piece by piece, which need never be
+    held in memory whole (the ``trajectory.csv`` of a long run)."""
     path = Path(path)
     while True:
         tmp = path.with_name(f".{path.name}.{secrets.token_hex(4)}.tmp")
@@ -25,7 +30,7 @@ def write_bytes_atomic(path: str | Path, data: bytes) -> None:
             continue
     try:
         with os.fdopen(fd, "wb") as f:
-            f.write(data)
+            write(f)
             f.flush()
             os.fsync(f.fileno())
         os.replace(tmp, path)
@@ -37,6 +42,26 @@ def write_bytes_atomic(path: str | Path, data: bytes) -> None:
         raise
 
 
+def write_bytes_atomic(path: str | Path, data: bytes) -> None:
+    """Replace the file ``path`` by ``data`` in one step (temporary file in the same folder, fsync, rename)."""
+    write_atomic_with(path, lambda f: f.write(data))
+
+
 def write_text_atomic(path: str | Path, text: str) -> None:
     """Replace the file ``path`` by ``text`` (UTF-8, newlines as given) in one step, as :func:`write_bytes_atomic`."""
     write_bytes_atomic(path, text.encode("utf-8"))
+
+
+def write_text_atomic_with(path: str | Path, write: Callable[[TextIO], object]) -> None:
+    """Replace the text file ``path`` (UTF-8, newlines as written) by what ``write(f)`` writes into the open text
+    file ``f``, in one step, as :func:`write_atomic_with`."""
+
+    def text(f: BinaryIO) -> None:
+        wrapper = io.TextIOWrapper(f, encoding="utf-8", newline="")
+        try:
+            write(wrapper)
+            wrapper.flush()
+        finally:
+            wrapper.detach()  # the binary file stays open for the fsync
+
+    write_atomic_with(path, text)

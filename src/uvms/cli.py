@@ -2,8 +2,9 @@
 
 Errors in the input (a bad config value, an unknown key, a missing file, an ``--out`` folder that cannot be used)
 print one clear line naming the field and exit with status 2, before anything is simulated; a run that fails
-still writes its complete folder and exits with status 1; a run interrupted by Ctrl-C or SIGTERM writes what it
-has (``summary.json`` says what is missing) and exits with status 130.
+still writes its complete folder and exits with status 1 (also when a full disk refused its log or a file: the
+summary says which); a run interrupted by Ctrl-C or SIGTERM writes what it has (``summary.json`` says what is
+missing) and exits with status 130. A folder that cannot take even the summary is one line and status 1.
 """
 
 from __future__ import annotations
@@ -13,7 +14,7 @@ import sys
 from datetime import datetime
 from pathlib import Path
 
-from uvms.errors import ConfigError
+from uvms.errors import ConfigError, RunFolderError
 
 
 def _describe(args) -> int:
@@ -203,6 +204,9 @@ def main(argv: list[str] | None = None) -> int:
     except ConfigError as exc:
         print(f"uvms {args.command}: configuration error: {exc}", file=sys.stderr)
         return 2
+    except RunFolderError as exc:
+        print(f"uvms {args.command}: {exc}", file=sys.stderr)
+        return 1
 
 
 if __name__ == "__main__":

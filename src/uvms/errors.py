@@ -56,3 +56,13 @@ class VisibilityError(UVMSError):
         self.t = t
         self.marker = marker
         super().__init__(message)
+
+
+class LogStorageError(UVMSError):
+    """The run log could not be stored: its file on disk (beyond the rows held in memory) could not be written,
+    e.g. because the disk is full. The rows logged so far are kept; the run ends as failed."""
+
+
+class RunFolderError(UVMSError):
+    """A run's results could not be written into its folder (a full disk, a quota, an I/O error), not even the
+    summary that would say so."""

@@ -13,6 +13,7 @@ option), the camera + IBVS sensor routed to the camera task, the set-based contr
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 
 import numpy as np
 
@@ -198,24 +199,30 @@ class DockingScenario(Scenario):
             limits=DivergenceLimits(sim.max_speed_m_s, sim.max_rate_rad_s))
 
     # --- what a run means ------------------------------------------------------------------------------------
-    def docked_mask(self, traj) -> np.ndarray:
+    def docking_time_s(self, traj) -> float:
+        """When the run docked for good: the time of the first row of the last streak of rows that meet the
+        docking criteria and lasts to the end of the log; NaN if its last row does not. Read block by block."""
         criteria = self.config.docking
-        if len(traj) == 0:
-            return np.zeros(0, dtype=bool)
-        return ((traj["feature_error_norm"] < criteria.feature_error)
-                & (traj["camera_position_error_m"] < criteria.position_error_m)
-                & (traj["camera_attitude_error_deg"] < criteria.attitude_error_deg))
+        docked_since = math.nan
+        columns = ("t_s", "feature_error_norm", "camera_position_error_m", "camera_attitude_error_deg")
+        for block in traj.chunks(columns):
+            not_docked = np.flatnonzero(~((block[:, 1] < criteria.feature_error)
+                                          & (block[:, 2] < criteria.position_error_m)
+                                          & (block[:, 3] < criteria.attitude_error_deg)))
+            if len(not_docked) == 0:
+                if math.isnan(docked_since):  # the streak starts with this block (else it goes on)
+                    docked_since = float(block[0, 0])
+            elif not_docked[-1] + 1 < len(block):
+                docked_since = float(block[not_docked[-1] + 1, 0])
+            else:
+                docked_since = math.nan
+        return docked_since
 
     def summarize(self, run: Run) -> dict:
         cfg, traj = self.config, run.trajectory
-        mask = self.docked_mask(traj)
-        docked = bool(len(mask) and mask[-1])
-        docking_time = math.nan
-        if docked:
-            not_docked = np.flatnonzero(~mask)
-            first = not_docked[-1] + 1 if len(not_docked) else 0
-            docking_time = float(traj["t_s"][first])
-        last = lambda c: float(traj[c][-1]) if len(traj) else math.nan  # noqa: E731
+        docking_time = self.docking_time_s(traj)
+        docked = not math.isnan(docking_time)
+        last = last_values(traj)
         has_obstacle = self.obstacle is not None
         closest = run.closest_m.get(self.obstacle.name, math.inf) if has_obstacle else math.nan
         summary = {
@@ -254,13 +261,23 @@ class DockingMission(Mission):
     event is "docked" (feature, camera position and attitude errors below their criteria)."""
 
 
+def last_values(traj) -> Callable[[str], float]:
+    """A function of a column name giving its value in the last row of ``traj`` (NaN for an empty log)."""
+    row = traj.last()
+    return lambda column: float(row[traj.index(column)]) if row is not None else math.nan
+
+
 def actuator_summary(run: Run, period_s: float) -> dict:
-    """The summary fields every scenario shares: actuator peaks, saturation, times."""
+    """The summary fields every scenario shares: actuator peaks, saturation, times (read block by block)."""
     traj = run.trajectory
-    thrust, torque = traj.group("thrust"), traj.group("joint_torque")
+
+    def peak(prefix: str) -> float:
+        columns = traj.group_columns(prefix)
+        return float(traj.maxima(columns, absolute=True).max()) if columns and len(traj) else 0.0
+
     return {
-        "max_thrust_N": float(np.abs(thrust).max()) if thrust.size else 0.0,
-        "max_joint_torque_Nm": float(np.abs(torque).max()) if torque.size else 0.0,
+        "max_thrust_N": peak("thrust"),
+        "max_joint_torque_Nm": peak("joint_torque"),
         "saturated_fraction": run.saturated_steps / run.control_steps if run.control_steps else 0.0,
         "sim_time_s": run.t_end_s,
         "wall_time_s": run.wall_time_s,

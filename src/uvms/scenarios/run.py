@@ -4,7 +4,8 @@ A run folder always ends complete, even when the run fails (singularity, diverge
 Ctrl-C, SIGTERM): ``config.resolved.toml``, ``summary.json`` (``status`` and ``reason``), ``trajectory.csv``,
 ``scene.json`` (what the figures draw besides the log) and the figures of what was simulated. The folder is
 checked and locked before the run starts, and written by :mod:`uvms.sim.runfolder` (results first, then the
-figures; every file whole).
+figures; every file whole). A long run's log spills into the folder while it runs (an anonymous file, gone with
+the run) and ``trajectory.csv`` is written from it block by block, so memory stays bounded whatever the duration.
 """
 
 from __future__ import annotations
@@ -14,10 +15,11 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
+from uvms.interrupts import interrupt_of
 from uvms.scenarios.base import build
 from uvms.scenarios.config import to_toml
 from uvms.sim.engine import Run
-from uvms.sim.runfolder import RunFolder, jsonable, prepare_run_folder, write_run
+from uvms.sim.runfolder import RunFolder, TextStream, jsonable, prepare_run_folder, write_run
 
 CONFIG_NAME = "config.resolved.toml"
 TRAJECTORY_NAME = "trajectory.csv"
@@ -36,15 +38,19 @@ def summarize(run: Run) -> dict:
     return run.scenario.summarize(run)
 
 
-def simulate(config, *, progress: bool = False, fast: bool = True) -> Run:
+def simulate(config, *, progress: bool = False, fast: bool = True, log_dir: str | Path | None = None) -> Run:
     """Simulate a scenario of any kind; failures end the run with ``status = "failed"`` and the reason (never
     raise; a configuration error found while building the scenario is raised as :class:`~uvms.errors.ConfigError`).
 
     ``fast`` runs the periods without a decision in compiled chunks (:mod:`uvms.sim.compiled`); ``fast=False``
-    steps every period in Python (the reference loop; both give the same run)."""
+    steps every period in Python (the reference loop; both give the same run). ``log_dir``: where the log spills
+    the rows beyond its in-memory bound (the run folder; None: the temp dir)."""
     start = time.perf_counter()
     scenario = build(config)
     sim = scenario.simulation()
+    if log_dir is not None:
+        sim.log_dir = log_dir
+        sim.reset()  # (a new, empty log that spills there)
     bar = None  # shown from the second period on: the first one carries any JIT compile
 
     def first_period():
@@ -84,7 +90,7 @@ def write_run_folder(run: Run, out_dir: str | Path | RunFolder, *, figures: bool
         return figure_files(run, animation=animation, names=scenario.figures)
 
     return write_run(out_dir, files={CONFIG_NAME: lambda: to_toml(scenario.config),
-                                     TRAJECTORY_NAME: run.trajectory.csv_text,
+                                     TRAJECTORY_NAME: TextStream(run.trajectory.write_csv),
                                      SCENE_NAME: lambda: json.dumps(jsonable(run.scene), indent=1) + "\n"},
                      summary=summarize(run), figures=figure_plan if figures else None)
 
@@ -104,12 +110,15 @@ def run_scenario(config, out_dir: str | Path | RunFolder | None = None, *, progr
     folder = out_dir if isinstance(out_dir, RunFolder) else prepare_run_folder(out_dir, force=force, field="out_dir")
     with folder:
         try:
-            run = simulate(config, progress=progress)
-        except KeyboardInterrupt:
+            run = simulate(config, progress=progress, log_dir=folder.root)
+        except (KeyboardInterrupt, SystemError) as exc:  # (one that came inside a kernel shows as a SystemError)
+            interrupt = interrupt_of(exc)
+            if interrupt is None:
+                raise
             write_run(folder, files={CONFIG_NAME: lambda: to_toml(config)},
                       summary={"status": "failed", "reason": "interrupted during the setup, before the first "
                                "control period (nothing was simulated)"})
-            raise
+            raise interrupt from None
         summary = write_run_folder(run, folder, figures=figures, animation=animation)
     return RunResult(run, summary, folder.root)
 

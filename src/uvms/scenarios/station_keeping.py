@@ -8,7 +8,6 @@ rejects (to x̃ ≈ F/K: no integral action). Built from the engine's parts, it 
 
 from __future__ import annotations
 
-import math
 from typing import Annotated, Literal
 
 import numpy as np
@@ -32,6 +31,7 @@ from uvms.scenarios.docking import (
     actuator_summary,
     check_length,
     initial_state,
+    last_values,
     plant_and_control_models,
     vehicle_scene,
 )
@@ -136,10 +136,9 @@ class StationKeepingScenario(Scenario):
     def summarize(self, run: Run) -> dict:
         cfg, traj = self.config, run.trajectory
         crit = cfg.holding
-        settled = traj["t_s"] >= crit.after_s if len(traj) else np.zeros(0, dtype=bool)
-        worst = lambda c: float(traj[c][settled].max()) if settled.any() else math.nan  # noqa: E731
-        last = lambda c: float(traj[c][-1]) if len(traj) else math.nan  # noqa: E731
-        position, attitude = worst("camera_position_error_m"), worst("camera_attitude_error_deg")
+        position, attitude = (float(x) for x in traj.maxima(("camera_position_error_m", "camera_attitude_error_deg"),
+                                                             since_t_s=crit.after_s))
+        last = last_values(traj)
         return {
             "kind": self.kind,
             "status": run.status,

@@ -8,8 +8,13 @@ the mission's event.
 
 :meth:`Simulation.step` is that period in Python (the reference loop). :meth:`Simulation.advance` runs chunks of
 periods through :func:`uvms.sim.compiled.run_chunk` while nothing needs a decision, whenever every part has a
-compiled form; both take the same decisions with the same kernels. :meth:`Simulation.run` drives either and never
-raises on a failed run: the :class:`Run` says why it ended.
+compiled form; both take the same decisions with the same kernels. :meth:`Simulation.run_for` drives either and
+never raises on a failed run: the :class:`Run` says why it ended.
+
+Interrupts (Ctrl-C, SIGTERM) are held while periods run (:meth:`Simulation.run_periods`) and delivered between
+them, and between slices of at most ``CHUNK_SUBSTEPS`` RK4 substeps within a period, so a run ends within a few
+tens of milliseconds at a period boundary, its state, counts and log in step (:mod:`uvms.interrupts` says why an
+interrupt must not land inside a compiled kernel).
 """
 
 from __future__ import annotations
@@ -18,13 +23,16 @@ import math
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 
 from uvms.errors import DivergenceError, UVMSError
+from uvms.interrupts import hold_interrupts, interrupt_of, safe_point
 from uvms.sim import compiled
 from uvms.sim.channels import SET_TASKS, LogSpec, criteria_met, write_row
 from uvms.sim.parts import (
+    CHUNK_SUBSTEPS,
     Actuation,
     CameraIBVS,
     Measurement,
@@ -37,7 +45,8 @@ from uvms.sim.parts import (
 from uvms.sim.trajectory import Trajectory
 
 CHUNK = 100  # control periods per compiled call at most (Ctrl-C and the progress bar act between calls)
-CHUNK_SUBSTEPS = 2000  # RK4 substeps per compiled call at most, so that a tiny dt_s still returns often
+# CHUNK_SUBSTEPS (uvms.sim.parts): RK4 substeps per compiled call at most, so that a tiny dt_s still returns often;
+# a period of more substeps runs in Python, whose plant step is interruptible between slices of that many
 
 
 @dataclass(frozen=True)
@@ -87,7 +96,8 @@ class Simulation:
 
     ``sensor`` is a :class:`~uvms.sim.parts.CameraIBVS` or None; ``controller`` a
     :class:`~uvms.sim.parts.SetBasedPart` (or any part with its interface and no ``compiled``: Python only);
-    ``log`` the scenario's log; ``q0``, ``zeta0`` the initial state.
+    ``log`` the scenario's log; ``q0``, ``zeta0`` the initial state; ``log_dir`` where the log spills the rows
+    beyond its in-memory bound (:class:`~uvms.sim.trajectory.Trajectory`; None: the temp dir).
     """
 
     plant: Plant
@@ -101,6 +111,7 @@ class Simulation:
     sensor: CameraIBVS | None = None
     limits: DivergenceLimits = field(default_factory=DivergenceLimits)
     use_compiled: bool = True
+    log_dir: str | Path | None = None
 
     def __post_init__(self):
         self._sigma_names = self.log.sigma_levels
@@ -113,7 +124,7 @@ class Simulation:
     # --- state -------------------------------------------------------------------------------------------------
     def reset(self) -> None:
         """Back to the initial state with an empty log (the parts forget their state)."""
-        self.trajectory = Trajectory(self.log.columns)
+        self.trajectory = Trajectory(self.log.columns, spill_dir=self.log_dir)
         self.run = Run(self.trajectory, q=np.array(self.q0, dtype=float), zeta=np.array(self.zeta0, dtype=float),
                        closest_m={name: math.inf for name, _ in self._spheres})
         self.event_count = 0  # consecutive logged periods that met the mission's criteria
@@ -136,7 +147,10 @@ class Simulation:
 
     # --- the Python loop body ----------------------------------------------------------------------------------
     def step(self) -> None:
-        """Control period k: sense, reference, control, actuate, integrate, log, check."""
+        """Control period k: sense, reference, control, actuate, integrate, log, check.
+
+        The period's row and counts are committed after the plant step, which delivers held interrupts between
+        its slices: an interrupted period leaves no trace in the run. (A diverged one is logged, then raises.)"""
         run, k = self.run, self.k
         t = k * self.period_s
         q, zeta = run.q, run.zeta
@@ -146,9 +160,6 @@ class Simulation:
         if out.switched and self.sensor is not None:
             self.sensor.on_switch()
         u, applied, saturated = self.actuation.apply(q, out.tau)
-        self._count_switches(out.set_active, out.excluded)
-        run.saturated_steps += int(saturated)
-        run.control_steps += 1
         row = np.empty(len(self.log.columns))
         twist = measurement.twist if measurement.twist is not None else np.zeros(6)
         p_star = self.sensor.p_star if self.sensor is not None else np.zeros(0)
@@ -159,8 +170,11 @@ class Simulation:
                   np.ascontiguousarray(out.set_active, dtype=float), np.ascontiguousarray(out.excluded, dtype=float),
                   float(out.blend), np.ascontiguousarray(u, dtype=float), float(saturated),
                   np.array([out.sigma_min.get(name, math.nan) for name in self._sigma_names], dtype=float))
-        self.trajectory.append_array(row)
         q_next, zeta_next, path = self.plant.step(q, zeta, applied, t)
+        self._count_switches(out.set_active, out.excluded)
+        run.saturated_steps += int(saturated)
+        run.control_steps += 1
+        self.trajectory.append_array(row)
         for name, center in self._spheres:
             run.closest_m[name] = min(run.closest_m[name], compiled.closest_distance(center, q, path))
         self._check_divergence(t + self.period_s, q_next, zeta_next)
@@ -258,17 +272,32 @@ class Simulation:
     def run_periods(self, n: int, *, fast: bool = True, on_periods: Callable[[int], None] | None = None) -> bool:
         """Advance ``n`` control periods (fewer if the mission's event ends the run); True when it ended so.
 
-        Raises what the Python step raises (a singular level, divergence, a lost marker); :meth:`run` turns it
-        into the run's status.
+        SIGINT and SIGTERM are held meanwhile and delivered at the end of a period or of a compiled chunk (and
+        between slices of a long plant step): Ctrl-C raises ``KeyboardInterrupt`` there, with the state and the
+        log in step. Raises what the Python step raises (a singular level, divergence, a lost marker);
+        :meth:`run_for` turns it into the run's status.
         """
+        with hold_interrupts(at_safe_points=True):
+            return self._periods(n, fast=fast, on_periods=on_periods)
+
+    def _chunk_periods(self) -> int:
+        """Periods per compiled call: at most CHUNK and CHUNK_SUBSTEPS substeps; 0 when one period has more
+        substeps (it then runs in Python, interruptible between slices of its plant step)."""
+        return min(CHUNK, CHUNK_SUBSTEPS // max(1, self.plant.substeps))
+
+    def _periods(self, n: int, *, fast: bool, on_periods: Callable[[int], None] | None) -> bool:
+        """The loop of :meth:`run_periods`, with a safe point (:func:`~uvms.interrupts.safe_point`) after every
+        compiled chunk and every Python period."""
         end = self.k + n
-        chunk = max(1, min(CHUNK, CHUNK_SUBSTEPS // max(1, self.plant.substeps)))
+        chunk = self._chunk_periods()
+        fast = fast and chunk > 0
         while self.k < end:
             if fast and self.k > 0 and self.fast_path_ready():
                 k_before = self.k
                 why = self.advance(min(chunk, end - self.k))
                 if on_periods is not None:
                     on_periods(self.k - k_before)
+                safe_point()
                 if why == compiled.EVENT:
                     if self._event():
                         return True
@@ -278,6 +307,7 @@ class Simulation:
             self.step()
             if on_periods is not None:
                 on_periods(1)
+            safe_point()
             if self.mission.watch_events and self.event_count > self.mission.settle_periods and self._event():
                 return True
         return False
@@ -299,10 +329,10 @@ class Simulation:
         run = self.run
         n_steps = int(round(duration_s / self.period_s))
         try:
-            if n_steps > 0 and self.k == 0:
-                ended = self.run_periods(1, fast=False)
-                if fast and self.fast_path_ready():  # load the compiled chunk now, outside the timed loop
-                    self.advance(0)
+            if n_steps > 0 and self.k == 0:  # the setup: interrupts are not held while the kernels compile
+                ended = self._periods(1, fast=False, on_periods=None)
+                if fast and self._chunk_periods() > 0 and self.fast_path_ready():  # load the compiled chunk now,
+                    self.advance(0)  # outside the timed loop
                 run.setup_time_s = time.perf_counter() - start
                 if on_first_period is not None:
                     on_first_period()
@@ -316,8 +346,11 @@ class Simulation:
             run.status, run.reason = "failed", f"{type(exc).__name__}: {exc}"
         except np.linalg.LinAlgError as exc:  # e.g. the actuators lose rank in some configuration
             run.status, run.reason = "failed", f"a factorization failed at t = {run.t_end_s:.3f} s: {exc}"
-        except KeyboardInterrupt as exc:  # Ctrl-C, or SIGTERM turned into one (its message names the signal)
-            by = str(exc) or "the user (Ctrl-C)"
+        except (KeyboardInterrupt, SystemError) as exc:  # Ctrl-C, or SIGTERM turned into one (named in its message)
+            interrupt = interrupt_of(exc)  # (in the setup, one that came inside a kernel shows as a SystemError)
+            if interrupt is None:
+                raise
+            by = str(interrupt) or "the user (Ctrl-C)"
             run.status, run.reason = "failed", f"interrupted by {by} at t = {run.t_end_s:.3f} s"
         finally:
             run.wall_time_s = time.perf_counter() - start

@@ -23,12 +23,16 @@ from uvms.control.setbased import SetBasedController
 from uvms.control.tasks.base import TaskReference
 from uvms.control.tasks.distance import SphereDistanceTask
 from uvms.dynamics.integrator import rk4_rollout_path_kernel
+from uvms.interrupts import safe_point
 from uvms.model.vehicle import VehicleModel
 from uvms.sim.compiled import CAMERA_IBVS, NO_SENSOR
 from uvms.vision import IBVS, FilteredDerivative, PinholeCamera
 from uvms.vision.camera import MIN_DEPTH_M
 
 NOISE_BLOCK = 256  # control periods of pixel noise drawn at a time (the stream does not depend on it)
+CHUNK_SUBSTEPS = 2000
+"""RK4 substeps per call of a compiled kernel at most (about 10-40 ms): held interrupts are delivered between
+calls, so a tiny ``dt_s`` still stops within that time (the engine's compiled chunks keep to it too)."""
 
 
 # --- plant ---------------------------------------------------------------------------------------------------
@@ -46,6 +50,10 @@ class Plant:
 
     The actuators' force is held over the control period (ZOH). An external force is held over each RK4
     substep, evaluated at its start; a plant with external forces has no compiled form yet.
+
+    :meth:`step` integrates in slices of at most :data:`CHUNK_SUBSTEPS` substeps with a
+    :func:`~uvms.interrupts.safe_point` after each, so that an interrupt held by the engine ends even a period
+    of very many substeps within tens of milliseconds (the slices give the same result as one call).
     """
 
     model: VehicleModel
@@ -59,15 +67,22 @@ class Plant:
         q = np.asarray(q, dtype=float)
         zeta = np.asarray(zeta, dtype=float)
         tau = np.asarray(tau, dtype=float)
-        if not self.forces:
-            return rk4_rollout_path_kernel(body, ints, vc, q, zeta, tau, float(self.dt_s), int(self.substeps))
-        path = np.empty((self.substeps, 3))
-        for s in range(self.substeps):
-            total = tau.copy()
-            for source in self.forces:
-                total += source.generalized_force(self.model, q, zeta, t + s * self.dt_s)
-            q, zeta, _ = rk4_rollout_path_kernel(body, ints, vc, q, zeta, total, float(self.dt_s), 1)
-            path[s] = q[0:3]
+        dt, substeps = float(self.dt_s), int(self.substeps)
+        if not self.forces and substeps <= CHUNK_SUBSTEPS:
+            return rk4_rollout_path_kernel(body, ints, vc, q, zeta, tau, dt, substeps)
+        path = np.empty((substeps, 3))
+        for first in range(0, substeps, CHUNK_SUBSTEPS):
+            stop = min(first + CHUNK_SUBSTEPS, substeps)
+            if self.forces:
+                for s in range(first, stop):
+                    total = tau.copy()
+                    for source in self.forces:
+                        total += source.generalized_force(self.model, q, zeta, t + s * dt)
+                    q, zeta, _ = rk4_rollout_path_kernel(body, ints, vc, q, zeta, total, dt, 1)
+                    path[s] = q[0:3]
+            else:
+                q, zeta, path[first:stop] = rk4_rollout_path_kernel(body, ints, vc, q, zeta, tau, dt, stop - first)
+            safe_point()
         return q, zeta, path
 
     @property

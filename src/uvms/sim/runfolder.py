@@ -9,9 +9,11 @@ folder is refused at once; the lock file of a process that died is taken over, w
 through a temporary file and a rename (:mod:`uvms.atomic`), so a reader never sees half of one.
 
 :func:`write_run` writes a run's results in the order that loses least when the run is cut short: its files and
-``summary.json`` first, with SIGINT and SIGTERM held (:func:`hold_interrupts`), then the figures one by one; an
-interrupt there stops them, and ``summary.json`` is rewritten to say which are missing.
-:func:`terminate_as_interrupt` makes SIGTERM (``kill``) end a command as Ctrl-C does.
+``summary.json`` first, with SIGINT and SIGTERM held (:func:`~uvms.interrupts.hold_interrupts`), then the figures
+one by one; an interrupt there stops them, and ``summary.json`` is rewritten to say which are missing. A large
+file is written piece by piece (:class:`TextStream`); a file that a full disk refuses makes the run failed, with
+the reason in its summary. :func:`~uvms.interrupts.terminate_as_interrupt` (here for the command, as
+:func:`~uvms.interrupts.hold_interrupts`) makes SIGTERM (``kill``) end a command as Ctrl-C does.
 
 This module knows nothing of scenarios or figures: it takes the contents as data and callables from above.
 """
@@ -21,19 +23,21 @@ from __future__ import annotations
 import json
 import math
 import os
-import signal
 import socket
-import threading
-from collections.abc import Callable, Iterator, Mapping
-from contextlib import contextmanager
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
 from datetime import datetime
 from pathlib import Path
-from typing import Self
+from typing import Self, TextIO
 
 import numpy as np
 
-from uvms.atomic import write_bytes_atomic, write_text_atomic
-from uvms.errors import ConfigError
+from uvms.atomic import write_bytes_atomic, write_text_atomic, write_text_atomic_with
+from uvms.errors import ConfigError, RunFolderError
+from uvms.interrupts import InterruptSignals, hold_interrupts, interrupt_of, terminate_as_interrupt
+
+__all__ = ["FORMAT_VERSION", "LOCK_NAME", "MARKER_NAME", "SUMMARY_NAME", "InterruptSignals", "RunFolder", "TextStream",
+           "hold_interrupts", "jsonable", "prepare_run_folder", "terminate_as_interrupt", "write_run"]
 
 try:
     import fcntl
@@ -51,7 +55,19 @@ Render = Callable[[], Mapping[str, bytes]]
 """Draws one figure and returns its files: {file name: content}."""
 
 _ALLOWED = f"a new or empty folder, or an earlier run folder of uvms (marked by {MARKER_NAME})"
-_INTERRUPT_SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
+
+@dataclass(frozen=True)
+class TextStream:
+    """The text of a result file given as ``write(f)``, which writes it into the open text file ``f`` (UTF-8,
+    ``newline=""``) piece by piece: for a file too large to build as one string (``trajectory.csv`` of a long
+    run)."""
+
+    write: Callable[[TextIO], object]
+
+
+Content = Callable[[], str] | TextStream
+"""A result file for :func:`write_run`: a function giving its text, or a :class:`TextStream`."""
 
 
 class RunFolder:
@@ -98,6 +114,13 @@ class RunFolder:
         """Write the text file ``name`` (UTF-8) whole; return its path."""
         path = self.path(name)
         write_text_atomic(path, text)
+        return path
+
+    def write_stream(self, name: str, stream: TextStream) -> Path:
+        """Write the text file ``name`` (UTF-8) whole from ``stream``, never holding all of it in memory; return
+        its path."""
+        path = self.path(name)
+        write_text_atomic_with(path, stream.write)
         return path
 
     def write_json(self, name: str, value) -> Path:
@@ -178,21 +201,26 @@ def prepare_run_folder(path: str | Path, *, force: bool = False, field: str = "-
         raise
 
 
-def write_run(folder: RunFolder, *, files: Mapping[str, Callable[[], str]], summary: dict,
+def write_run(folder: RunFolder, *, files: Mapping[str, Content], summary: dict,
               figures: Callable[[], Mapping[str, Render]] | None = None) -> dict:
     """Write a run's results into ``folder``; return ``summary``, with the figure fields added.
 
-    First, with SIGINT and SIGTERM held (:func:`hold_interrupts`): each of ``files`` ({name: function giving its
-    text}, called here so that building a large text is covered too), then ``summary.json``, then the plan of
-    the figures, ``figures()`` = {figure name: render}. Then each ``render()`` draws a figure, whose files are
-    written at once. A figure that raises is skipped (the others are still drawn); an interrupt
-    (``KeyboardInterrupt``: Ctrl-C, or SIGTERM under :func:`terminate_as_interrupt`) stops the figures. With
-    ``figures``, ``summary.json`` is then rewritten with
+    First, with SIGINT and SIGTERM held (:func:`hold_interrupts`): each of ``files`` ({name: a function giving its
+    text, called here so that building a large text is covered too, or a :class:`TextStream` that writes it piece
+    by piece}), then ``summary.json``, then the plan of the figures, ``figures()`` = {figure name: render}. Then
+    each ``render()`` draws a figure, whose files are written at once. A figure that raises is skipped (the others
+    are still drawn); an interrupt (``KeyboardInterrupt``: Ctrl-C, or SIGTERM under
+    :func:`terminate_as_interrupt`) stops the figures. With ``figures``, ``summary.json`` is then rewritten with
 
     * ``figures``: {name: [paths]} of the figures written whole,
     * ``figures_missing``: [names] of the planned figures that were not,
     * ``figures_interrupted``: whether an interrupt stopped them,
     * ``figures_error``: the errors of the figures that failed (only if one did).
+
+    A result file that cannot be written (``OSError``: a full disk, a quota, an I/O error) is left out, and the
+    summary says so: ``status`` "failed", its ``reason`` names the file and the error (then the run's own
+    reason), ``files_missing`` lists it. Only a ``summary.json`` that cannot be written either raises
+    :class:`~uvms.errors.RunFolderError`.
 
     An interrupt after the results are written is not raised again: the folder is complete, and the summary
     (or, for a command, the record of :func:`terminate_as_interrupt`) says what happened. One that is not a
@@ -204,9 +232,7 @@ def write_run(folder: RunFolder, *, files: Mapping[str, Callable[[], str]], summ
     results_written = interrupted = False
     try:
         with hold_interrupts():  # one that comes meanwhile is raised when the block ends: figures not begun
-            for name, text in files.items():
-                folder.write_text(name, text())
-            folder.write_json(SUMMARY_NAME, summary)
+            _write_results(folder, files, summary)
             results_written = True
             if figures is not None:
                 try:
@@ -216,11 +242,13 @@ def write_run(folder: RunFolder, *, files: Mapping[str, Callable[[], str]], summ
         for name, render in plan.items():
             try:
                 contents = render()
+                with hold_interrupts():  # a figure's files (PNG and PDF) are written all or none
+                    written[name] = _write_figure(folder, contents)
             except Exception as exc:  # noqa: BLE001 - a figure must never cost the run its results, nor the others
+                interrupt = interrupt_of(exc)  # Ctrl-C that came inside a compiled kernel: an interrupt all the same
+                if interrupt is not None:
+                    raise interrupt from None
                 errors.append(f"{name}: {type(exc).__name__}: {exc}")
-                continue
-            with hold_interrupts():  # a figure's files (PNG and PDF) are written all or none
-                written[name] = [str(folder.write_bytes(file_name, data)) for file_name, data in contents.items()]
     except KeyboardInterrupt:
         if not results_written:
             raise
@@ -237,67 +265,54 @@ def write_run(folder: RunFolder, *, files: Mapping[str, Callable[[], str]], summ
             folder.write_json(SUMMARY_NAME, summary)
     except KeyboardInterrupt:  # it came while the summary was rewritten, the last thing there was to do
         pass
+    except OSError as exc:  # the summary of the results stands, without the figure fields
+        summary["figures_error"] = "; ".join(errors + [f"{SUMMARY_NAME} not rewritten: {_describe(exc)}"])
     return summary
 
 
-@contextmanager
-def hold_interrupts() -> Iterator[None]:
-    """Hold SIGINT and SIGTERM for the block: a signal that comes meanwhile is delivered when the block ends, to
-    the handler that was in place (so Ctrl-C raises ``KeyboardInterrupt`` there, and an unhandled SIGTERM ends
-    the process there). The block's writes are never cut short. Outside the main thread (where Python runs no
-    signal handler) it does nothing."""
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-    received: list[int] = []
-    previous = {}
-    for signum in _INTERRUPT_SIGNALS:
-        if signal.getsignal(signum) is not None:  # None: a handler installed outside Python, left alone
-            previous[signum] = signal.signal(signum, lambda s, frame: received.append(s))
+def _write_results(folder: RunFolder, files: Mapping[str, Content], summary: dict) -> None:
+    """The result files, then ``summary.json``; a file that cannot be written makes the run failed (in
+    ``summary``, updated in place) rather than ending the writing with a traceback."""
+    unwritten: dict[str, str] = {}
+    for name, content in files.items():
+        try:
+            if isinstance(content, TextStream):
+                folder.write_stream(name, content)
+            else:
+                folder.write_text(name, content())
+        except OSError as exc:
+            unwritten[name] = _describe(exc)
+    if unwritten:
+        problem = "; ".join(f"{name} could not be written: {error}" for name, error in unwritten.items())
+        earlier = summary.get("reason")
+        summary["status"] = "failed"
+        summary["reason"] = f"{problem} (the run: {earlier})" if earlier else problem
+        summary["files_missing"] = list(unwritten)
     try:
-        yield
-    finally:
-        for signum, handler in previous.items():
-            signal.signal(signum, handler)
-        for signum in dict.fromkeys(received):
-            signal.raise_signal(signum)
+        folder.write_json(SUMMARY_NAME, summary)
+    except OSError as exc:
+        lost = f" (nor {', '.join(unwritten)})" if unwritten else ""
+        raise RunFolderError(f"cannot write {SUMMARY_NAME} into {folder.root}: {_describe(exc)}{lost}; free space "
+                             "there or choose another folder") from exc
 
 
-class InterruptSignals:
-    """The interrupt signals that came during a :func:`terminate_as_interrupt` block: ``received``, their names
-    ("SIGTERM", "SIGINT") in order."""
-
-    def __init__(self):
-        self.received: list[str] = []
-
-    def __repr__(self) -> str:
-        return f"InterruptSignals(received={self.received!r})"
-
-
-@contextmanager
-def terminate_as_interrupt() -> Iterator[InterruptSignals]:
-    """Within the block, SIGTERM raises ``KeyboardInterrupt`` in the main thread, as Ctrl-C (SIGINT) does, so that
-    ``kill`` ends a run as cleanly as Ctrl-C; the old handlers are restored at the end. Yields the record of the
-    signals received (SIGINT is recorded too). A signal whose handler is not the default one (ignored, or taken
-    by the caller) is left alone; outside the main thread nothing changes."""
-    record = InterruptSignals()
-    if threading.current_thread() is not threading.main_thread():
-        yield record
-        return
-
-    def interrupt(signum, frame):
-        record.received.append(signal.Signals(signum).name)
-        raise KeyboardInterrupt(signal.Signals(signum).name)
-
-    previous = {}
-    for signum, default in ((signal.SIGTERM, signal.SIG_DFL), (signal.SIGINT, signal.default_int_handler)):
-        if signal.getsignal(signum) is default:
-            previous[signum] = signal.signal(signum, interrupt)
+def _write_figure(folder: RunFolder, contents: Mapping[str, bytes]) -> list[str]:
+    """Write one figure's files ({file name: content}); return their paths. All or none: if one cannot be
+    written, those written already are removed and the error raised."""
+    paths: list[Path] = []
     try:
-        yield record
-    finally:
-        for signum, handler in previous.items():
-            signal.signal(signum, handler)
+        for file_name, data in contents.items():
+            paths.append(folder.write_bytes(file_name, data))
+    except BaseException:
+        for path in paths:
+            path.unlink(missing_ok=True)
+        raise
+    return [str(path) for path in paths]
+
+
+def _describe(exc: OSError) -> str:
+    """'No space left on device' (the system's words for an OSError, without the file name)."""
+    return exc.strerror or str(exc)
 
 
 def jsonable(value):

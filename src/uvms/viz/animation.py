@@ -23,7 +23,7 @@ from PIL import Image
 
 from uvms.atomic import write_bytes_atomic
 from uvms.viz import style as S
-from uvms.viz.context import FigureContext, resolve
+from uvms.viz.context import FigureContext, evenly_spaced_rows, resolve
 from uvms.viz.scene import (
     draw_static,
     label_ned_axes,
@@ -37,10 +37,7 @@ from uvms.viz.style import style
 
 def frame_rows(n_samples: int, max_frames: int) -> np.ndarray:
     """Sample indices of the frames: evenly spaced, first and last included, at most ``max_frames``."""
-    if n_samples <= 0:
-        return np.zeros(0, dtype=int)
-    count = max(1, min(int(max_frames), n_samples))
-    return np.unique(np.linspace(0, n_samples - 1, count).round().astype(int))
+    return evenly_spaced_rows(n_samples, max_frames)
 
 
 class _BlitCanvas(FigureCanvasAgg):

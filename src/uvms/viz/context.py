@@ -4,7 +4,7 @@ Every figure function takes plain data, a :class:`~uvms.sim.trajectory.Trajector
 :class:`FigureContext`, so figures can be redrawn from a run folder without rerunning the simulation
 (:func:`load_run_folder`). A :class:`~uvms.sim.engine.Run` is accepted as well; its context comes from the
 scene description its scenario attached (``run.scene``, the same data as a run folder's ``scene.json``), so this
-package never rebuilds a scenario.
+package never rebuilds a scenario. A log longer than :data:`MAX_PLOT_ROWS` is drawn from evenly spaced rows.
 """
 
 from __future__ import annotations
@@ -19,6 +19,19 @@ import numpy as np
 from uvms.model.vehicle import VehicleModel, load_vehicle
 from uvms.sim.engine import Run
 from uvms.sim.trajectory import Trajectory
+
+MAX_PLOT_ROWS = 200_000
+"""Rows a figure draws at most: a longer log (a long run's) is sampled at evenly spaced rows, first and last
+included, so its figures draw quickly and in bounded memory. A peak between two samples is not drawn; the summary's
+maxima are taken over every row."""
+
+
+def evenly_spaced_rows(n_rows: int, count: int) -> np.ndarray:
+    """Indices of ``count`` rows (at most ``n_rows``) evenly spaced over ``n_rows``, first and last included."""
+    if n_rows <= 0:
+        return np.zeros(0, dtype=int)
+    count = max(1, min(int(count), n_rows))
+    return np.unique(np.linspace(0, n_rows - 1, count).round().astype(int))
 
 
 def _array(x, shape: tuple[int, ...] | None = None) -> np.ndarray:
@@ -148,15 +161,21 @@ def load_run_folder(path: str | Path) -> tuple[Trajectory, FigureContext]:
 
 
 class Log:
-    """Column access on one copy of a trajectory's data (``Trajectory[...]`` stacks the rows on every call).
+    """Column access on the rows of a trajectory that the figures draw: all of them, or, beyond ``max_rows``,
+    evenly spaced ones (:func:`evenly_spaced_rows`), read block by block into one array.
 
-    ``log["t_s"]``; ``log.get(name)`` gives NaNs for a missing column; ``log.group("thrust")`` (n_samples, k).
+    ``log["t_s"]``; ``log.get(name)`` gives NaNs for a missing column; ``log.group("thrust")`` (n_samples, k);
+    ``n_logged`` is the number of rows of the trajectory, ``n`` (``len``) that of the rows drawn.
     """
 
-    def __init__(self, traj: Trajectory):
+    def __init__(self, traj: Trajectory, max_rows: int = MAX_PLOT_ROWS):
         self.columns = tuple(traj.columns)
         self._index = {c: i for i, c in enumerate(self.columns)}
-        self.data = traj.array()
+        self.n_logged = len(traj)
+        if self.n_logged <= max_rows:
+            self.data = traj.array()
+        else:
+            self.data = traj.take(evenly_spaced_rows(self.n_logged, max_rows))
         self.n = self.data.shape[0]
 
     def __len__(self) -> int:

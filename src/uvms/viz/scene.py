@@ -15,7 +15,7 @@ from mpl_toolkits.mplot3d import Axes3D  # noqa: F401  (registers the "3d" proje
 from mpl_toolkits.mplot3d.art3d import Line3DCollection, Poly3DCollection
 
 from uvms.viz import style as S
-from uvms.viz.context import FigureContext, Log, resolve
+from uvms.viz.context import FigureContext, Log, evenly_spaced_rows, resolve
 from uvms.viz.style import new_figure, no_data, status_note, style
 
 MODULE_LENGTH_M = 0.2
@@ -66,7 +66,7 @@ def snapshot_rows(log: Log, n_snapshots: int) -> np.ndarray:
         step = np.linalg.norm(np.diff(xyz, axis=0), axis=1)
         travel[1:] += np.cumsum(np.nan_to_num(step))
     if travel[-1] <= 1e-9:
-        return np.unique(np.linspace(0, n - 1, count).round().astype(int))
+        return evenly_spaced_rows(n, count)
     levels = np.linspace(0.0, travel[-1], count)
     rows = np.searchsorted(travel, levels, side="left").clip(0, n - 1)
     rows[-1] = n - 1
