@@ -1,6 +1,7 @@
 """Run folders through the command (issue #12, "nothing lost, nothing mixed"), with real processes and signals
-where it matters: two ``uvms dock`` into one folder, SIGTERM and Ctrl-C during the simulation and during the
-figures, an ``--out`` that cannot be used, a folder that holds something else.
+where it matters: two ``uvms dock`` into one folder, SIGTERM and Ctrl-C during the simulation (also with a tiny
+``dt_s`` on the Python loop) and during the figures, an ``--out`` that cannot be used, a folder that holds something
+else, a disk that refuses the run's files.
 
 The runs are short (a few tenths of a simulated second up to a few seconds of wall time); the building blocks
 are tested in ``tests/sim/test_runfolder.py``.
@@ -10,6 +11,8 @@ from __future__ import annotations
 
 import json
 import os
+import re
+import resource
 import signal
 import subprocess
 import sys
@@ -19,6 +22,8 @@ from pathlib import Path
 import pytest
 
 from uvms.cli import main
+from uvms.scenarios import load_scenario, packaged_path
+from uvms.scenarios.run import simulate
 from uvms.sim.trajectory import Trajectory
 
 RESULTS = ("config.resolved.toml", "summary.json", "trajectory.csv")
@@ -48,12 +53,17 @@ def no_simulation(monkeypatch):
 def _dock(tmp_path: Path, out: Path, *args: str, duration_s: float = 1.0, quiet: bool = True) -> subprocess.Popen:
     """``uvms dock`` in a process of its own (the environment's PYTHONPATH and NUMBA_CACHE_DIR included); its
     stderr goes to a file beside ``out``, read by :func:`_stderr`."""
+    return _uvms(tmp_path, out, ["-m", "uvms.cli", "dock", "--out", str(out), "--set",
+                                 f"simulation.duration_s={duration_s}", *args] + (["--quiet"] if quiet else []))
+
+
+def _uvms(tmp_path: Path, out: Path, python_args: list[str], **popen) -> subprocess.Popen:
+    """``python *python_args`` in a process of its own, as :func:`_dock` (``popen``: more Popen arguments)."""
     env = dict(os.environ, MPLBACKEND="Agg", PYTHONIOENCODING="utf-8")
-    cmd = [sys.executable, "-m", "uvms.cli", "dock", "--out", str(out), "--set",
-           f"simulation.duration_s={duration_s}", *args] + (["--quiet"] if quiet else [])
     err_path = tmp_path / f"{out.name}-{time.monotonic_ns()}.err"
     with open(err_path, "w") as err:
-        proc = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=err)
+        proc = subprocess.Popen([sys.executable, *python_args], env=env, stdout=subprocess.DEVNULL, stderr=err,
+                                **popen)
     proc.err_path = err_path
     return proc
 
@@ -225,3 +235,77 @@ def test_dock_into_an_earlier_run_folder_replaces_that_run_and_nothing_else(tmp_
     assert json.loads((out / "summary.json").read_text())["sim_time_s"] == pytest.approx(0.2)
     assert len(Trajectory.from_csv(out / "trajectory.csv")) == 20
     _check_marker_and_lock(out, others=("notes.txt",))
+
+
+# --- item 15: interrupts with a tiny dt_s, a full disk ----------------------------------------------------------
+OBSTACLE_AHEAD = ("--set", "obstacle.center_m=[-0.3,-0.3,0.4]", "--set", "obstacle.d_min_m=0.8",
+                  "--set", "initial.velocity=[-0.2,0,0,0,0,0,0,0,0,0,0,0,0,0]")
+"""Docking with the obstacle just ahead of a vehicle that already moves towards it: the obstacle task is active
+from the first period on, so the periods run on the Python loop (the set-based layer decides each one)."""
+
+
+def _periods_done(proc: subprocess.Popen) -> int:
+    """The control periods the progress bar of ``proc`` shows last (0 before it shows)."""
+    counts = re.findall(r"\| *(\d+)/\d+ \[", _stderr(proc))
+    return int(counts[-1]) if counts else 0
+
+
+@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM], ids=["ctrl-c", "sigterm"])
+def test_an_interrupt_with_a_tiny_dt_acts_at_once_and_leaves_a_complete_failed_folder(signum, tmp_path):
+    """dt_s = 10 µs: 1000 RK4 substeps a period, so the Python loop spends its time inside the RK4 kernel of the
+    plant step, where an interrupt used to come out as a SystemError traceback (exit 1, no folder). Now it is
+    held there and delivered at the end of the slice: the results are written within a few seconds of the
+    signal, the command exits 130, and the log has a row for every period the summary counts."""
+    out = tmp_path / "run"
+    proc = _dock(tmp_path, out, "--no-animation", "--set", "simulation.dt_s=1e-5", *OBSTACLE_AHEAD,
+                 duration_s=1000.0, quiet=False)
+    _wait_until(lambda: _periods_done(proc) >= 20, proc, "20 periods of the loop")
+    sent = time.monotonic()
+    proc.send_signal(signum)
+    _wait_until(lambda: (out / "summary.json").exists(), proc, "the summary")
+    assert time.monotonic() - sent < 5.0
+    assert proc.wait(timeout=120) == 130, _stderr(proc)
+    err = _stderr(proc)
+    assert f"uvms dock: interrupted ({signum.name})" in err and "Traceback" not in err, err
+    for name in RESULTS:
+        assert (out / name).is_file(), name
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["status"] == "failed", summary
+    assert summary["reason"].startswith(f"interrupted by {signum.name} at t = "), summary["reason"]
+    n_rows = len(Trajectory.from_csv(out / "trajectory.csv"))
+    assert n_rows >= 20 and summary["sim_time_s"] == pytest.approx(n_rows * 0.01)
+    _check_marker_and_lock(out)
+
+
+_SMALL_LOG_MEMORY = ("import sys; from uvms.sim import trajectory; trajectory.RAM_ROWS = 512; "
+                     "from uvms.cli import main; sys.exit(main(sys.argv[1:]))")
+
+
+def _files_up_to(limit_bytes: int):
+    """A ``preexec_fn`` that lets the child write no file past ``limit_bytes`` (the kernel refuses: EFBIG)."""
+    return lambda: resource.setrlimit(resource.RLIMIT_FSIZE, (limit_bytes, limit_bytes))
+
+
+def test_a_full_disk_ends_the_run_as_failed_with_its_reason(tmp_path):
+    """No file may grow past 1 MB (RLIMIT_FSIZE: the kernel refuses the write with "File too large", as a full disk
+    does with "No space left on device"). The log, spilling every 512 rows, is refused at its fifth block: the run
+    ends failed, with that reason; trajectory.csv (3 MB) cannot be written either, and the summary says so. The
+    command exits 1 with one line, not a traceback."""
+    simulate(load_scenario(packaged_path("station-keeping.toml"), ["simulation.duration_s=0.1"]))  # the kernels
+    out = tmp_path / "run"  # cached before the child runs (it could not write them)
+    proc = _uvms(tmp_path, out, ["-c", _SMALL_LOG_MEMORY, "run", "station-keeping", "--out", str(out), "--quiet",
+                                 "--no-animation", "--set", "simulation.duration_s=60"],
+                 preexec_fn=_files_up_to(2**20))
+    assert proc.wait(timeout=180) == 1, _stderr(proc)
+    err = _stderr(proc)
+    assert "Traceback" not in err and len(err.strip().splitlines()) == 1, err
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["status"] == "failed" and summary["files_missing"] == ["trajectory.csv"]
+    reason = summary["reason"]
+    assert reason.startswith("trajectory.csv could not be written: File too large (the run: LogStorageError: "
+                             "cannot store the log beyond "), reason
+    assert f"writing its file in {out} failed: File too large" in reason
+    assert err.startswith(f"uvms run: run failed: {reason}"), err
+    assert 0.0 < summary["sim_time_s"] < 60.0
+    assert not (out / "trajectory.csv").exists()
+    _check_marker_and_lock(out)

@@ -26,7 +26,7 @@ RAM_ROWS = 2**16
 """Rows a log holds in memory at most before it spills them to its file (read when a log is created)."""
 READ_ROWS = 4096
 """Rows per block when a log is read back block by block (at most its in-memory bound)."""
-CSV_ROWS = 256
+CSV_ROWS = 64
 """Rows formatted at a time when the CSV is written (their text is the largest temporary)."""
 _FIRST_RAM_ROWS = 1024  # the in-memory block starts this small and doubles up to RAM_ROWS (a short run stays small)
 

@@ -162,13 +162,15 @@ def load_run_folder(path: str | Path) -> tuple[Trajectory, FigureContext]:
 
 class Log:
     """Column access on the rows of a trajectory that the figures draw: all of them, or, beyond ``max_rows``,
-    evenly spaced ones (:func:`evenly_spaced_rows`), read block by block into one array.
+    evenly spaced ones (:func:`evenly_spaced_rows`), read block by block into one array (``max_rows``: default
+    :data:`MAX_PLOT_ROWS`).
 
     ``log["t_s"]``; ``log.get(name)`` gives NaNs for a missing column; ``log.group("thrust")`` (n_samples, k);
     ``n_logged`` is the number of rows of the trajectory, ``n`` (``len``) that of the rows drawn.
     """
 
-    def __init__(self, traj: Trajectory, max_rows: int = MAX_PLOT_ROWS):
+    def __init__(self, traj: Trajectory, max_rows: int | None = None):
+        max_rows = MAX_PLOT_ROWS if max_rows is None else max_rows
         self.columns = tuple(traj.columns)
         self._index = {c: i for i, c in enumerate(self.columns)}
         self.n_logged = len(traj)
