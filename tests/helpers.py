@@ -1,8 +1,11 @@
-"""Helpers shared by several test modules: random states, SE(3) log, finite differences, tolerances."""
+"""Helpers shared by several test modules: random states, SE(3) log, finite differences, tolerances, a file size
+limit (a disk that refuses writes)."""
 
 from __future__ import annotations
 
 import math
+import resource
+from contextlib import contextmanager
 
 import numpy as np
 
@@ -102,3 +105,16 @@ def nonsingular_dropped_joint(model, q, tasks_above, joint_task, bound: float = 
         f"every dropped joint leaves a singular hierarchy: σ_min = {np.round(sigma, 5)}"
     )
     return joint_task.joints[best]
+
+
+@contextmanager
+def file_size_limit(limit_bytes: int):
+    """Within the block, no file of this process may grow past ``limit_bytes``: the kernel refuses the write with
+    EFBIG ("File too large"), as a full disk refuses it with ENOSPC (Python ignores the SIGXFSZ that comes with
+    it). The soft RLIMIT_FSIZE is set, and restored after."""
+    soft, hard = resource.getrlimit(resource.RLIMIT_FSIZE)
+    resource.setrlimit(resource.RLIMIT_FSIZE, (limit_bytes, hard))
+    try:
+        yield
+    finally:
+        resource.setrlimit(resource.RLIMIT_FSIZE, (soft, hard))

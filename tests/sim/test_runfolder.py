@@ -18,12 +18,14 @@ import time
 
 import numpy as np
 import pytest
+from helpers import file_size_limit
 
 from uvms.atomic import write_bytes_atomic, write_text_atomic
-from uvms.errors import ConfigError
+from uvms.errors import ConfigError, RunFolderError
 from uvms.sim.runfolder import (
     LOCK_NAME,
     MARKER_NAME,
+    TextStream,
     hold_interrupts,
     prepare_run_folder,
     terminate_as_interrupt,
@@ -313,6 +315,48 @@ def test_an_interrupt_raised_by_code_while_the_results_are_written_is_not_swallo
     with prepare_run_folder(tmp_path) as folder, pytest.raises(KeyboardInterrupt):
         write_run(folder, files={"trajectory.csv": trajectory_text}, summary={"status": "ok"}, figures=_figures(calls))
     assert calls == [] and not (tmp_path / "summary.json").exists()
+
+
+def test_a_large_file_is_streamed_and_a_disk_that_refuses_files_fails_the_run_without_a_traceback(tmp_path):
+    """No file may grow past 64 kB (a full disk, as far as the writer can tell): the streamed CSV of 100 kB and the
+    figure whose PDF is 100 kB are left out, whole (no part, no temporary file), the summary says so; a summary
+    that cannot be written either is a RunFolderError naming the folder."""
+    def csv_of_100_kb(f):
+        for _ in range(1000):
+            f.write("0.1," * 25 + "\r\n")
+
+    with file_size_limit(64 * 1024), prepare_run_folder(tmp_path / "run") as folder:
+        summary = write_run(
+            folder, files={"config.resolved.toml": lambda: "x = 1\n", "trajectory.csv": TextStream(csv_of_100_kb)},
+            summary={"status": "ok", "reason": "completed the configured duration"},
+            figures=lambda: {"fig_a": lambda: {"fig_a.png": b"png", "fig_a.pdf": bytes(100_000)},
+                             "fig_b": lambda: {"fig_b.png": b"png"}})
+    on_disk = json.loads((tmp_path / "run" / "summary.json").read_text())
+    assert on_disk == summary and summary["status"] == "failed" and summary["files_missing"] == ["trajectory.csv"]
+    assert summary["reason"] == ("trajectory.csv could not be written: File too large "
+                                 "(the run: completed the configured duration)")
+    assert list(summary["figures"]) == ["fig_b"] and summary["figures_missing"] == ["fig_a"]
+    assert summary["figures_error"] == "fig_a: OSError: [Errno 27] File too large"
+    assert _names(tmp_path / "run") == {MARKER_NAME, "config.resolved.toml", "summary.json", "fig_b.png"}
+    with file_size_limit(64), prepare_run_folder(tmp_path / "full") as folder, pytest.raises(RunFolderError) as info:
+        write_run(folder, files={"trajectory.csv": TextStream(csv_of_100_kb)}, summary={"status": "ok"})
+    assert str(info.value) == (f"cannot write summary.json into {tmp_path / 'full'}: File too large (nor "
+                               "trajectory.csv); free space there or choose another folder")
+
+
+def test_closing_a_run_folder_on_a_full_disk_still_releases_it(tmp_path):
+    """The final marker cannot be written (the disk is full): the lock is released all the same, and the marker
+    written before the last file stands."""
+    long_name = "f" * 60 + ".png"
+    with prepare_run_folder(tmp_path) as folder:
+        folder.write_text("a.txt", "")
+        with file_size_limit(80):
+            with pytest.raises(OSError):
+                folder.path(long_name)  # listed, but the marker that lists it is refused
+            (tmp_path / long_name).touch()  # (an empty file fits)
+            folder.close()
+    assert not (tmp_path / LOCK_NAME).exists()
+    assert _marker(tmp_path)["files"] == ["a.txt"]
 
 
 def test_without_figures_write_run_writes_the_results_only(tmp_path):

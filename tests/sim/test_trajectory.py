@@ -1,19 +1,17 @@
 """The run log (issue #12, item 15, "nothing lost"): rows beyond the in-memory bound spill to a file and read back
 exactly, by every reader; a long log costs bounded memory; a disk that refuses the log loses no row.
 
-The disk limits are real: ``RLIMIT_FSIZE`` makes the kernel refuse writes past a file size (``EFBIG``, "File
-too large"), as a full disk does (``ENOSPC``); Python ignores the SIGXFSZ that comes with it.
+The disk limits are real (:func:`helpers.file_size_limit`: the kernel refuses writes past a file size).
 """
 
 from __future__ import annotations
 
 import errno
-import resource
 import tracemalloc
-from contextlib import contextmanager
 
 import numpy as np
 import pytest
+from helpers import file_size_limit
 
 from uvms.errors import LogStorageError
 from uvms.sim.trajectory import Trajectory
@@ -40,17 +38,6 @@ def _logged(rows: np.ndarray, **options) -> Trajectory:
             traj.extend(rows[i:i + n])
         i += n
     return traj
-
-
-@contextmanager
-def file_size_limit(limit_bytes: int):
-    """Files of this process cannot grow past ``limit_bytes`` within the block (the soft limit, restored after)."""
-    soft, hard = resource.getrlimit(resource.RLIMIT_FSIZE)
-    resource.setrlimit(resource.RLIMIT_FSIZE, (limit_bytes, hard))
-    try:
-        yield
-    finally:
-        resource.setrlimit(resource.RLIMIT_FSIZE, (soft, hard))
 
 
 def test_a_log_that_spills_reads_back_exactly_by_every_reader(tmp_path):

@@ -270,14 +270,15 @@ def last_values(traj) -> Callable[[str], float]:
 def actuator_summary(run: Run, period_s: float) -> dict:
     """The summary fields every scenario shares: actuator peaks, saturation, times (read block by block)."""
     traj = run.trajectory
+    thrust, torque = traj.group_columns("thrust"), traj.group_columns("joint_torque")
+    peaks = traj.maxima(thrust + torque, absolute=True)  # one pass over the log
 
-    def peak(prefix: str) -> float:
-        columns = traj.group_columns(prefix)
-        return float(traj.maxima(columns, absolute=True).max()) if columns and len(traj) else 0.0
+    def peak(values: np.ndarray) -> float:
+        return float(values.max()) if len(values) and len(traj) else 0.0
 
     return {
-        "max_thrust_N": peak("thrust"),
-        "max_joint_torque_Nm": peak("joint_torque"),
+        "max_thrust_N": peak(peaks[:len(thrust)]),
+        "max_joint_torque_Nm": peak(peaks[len(thrust):]),
         "saturated_fraction": run.saturated_steps / run.control_steps if run.control_steps else 0.0,
         "sim_time_s": run.t_end_s,
         "wall_time_s": run.wall_time_s,

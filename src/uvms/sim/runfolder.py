@@ -138,6 +138,8 @@ class RunFolder:
                 self._write_marker()
             else:
                 (self.root / MARKER_NAME).unlink(missing_ok=True)
+        except OSError:  # a full disk: the marker written before each file lists them all already (and more)
+            pass
         finally:
             self._lock.release()
             self._lock = None
