@@ -150,7 +150,8 @@ class Simulation:
         """Control period k: sense, reference, control, actuate, integrate, log, check.
 
         The period's row and counts are committed after the plant step, which delivers held interrupts between
-        its slices: an interrupted period leaves no trace in the run. (A diverged one is logged, then raises.)"""
+        its slices: an interrupted period leaves no trace in the run's log and counts (the parts may have moved
+        on; the run ends there). A diverged period is logged, then raises."""
         run, k = self.run, self.k
         t = k * self.period_s
         q, zeta = run.q, run.zeta
