@@ -74,7 +74,12 @@ class Trajectory:
         row = np.asarray(row, dtype=float)
         if row.shape != (len(self.columns),):
             raise ValueError(f"a row has {len(self.columns)} values, got {row.shape}")
-        self._store(row[None, :])
+        if self._n_ram < len(self._ram):  # room in the block: the Python loop's every period, kept cheap
+            self._ram[self._n_ram] = row
+            self._n_ram += 1
+            self._array = None
+        else:
+            self._store(row[None, :])
 
     def extend(self, rows: np.ndarray) -> None:
         """Append the rows of an (n, n_columns) array (copied: the caller may reuse it)."""
