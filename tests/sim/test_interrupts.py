@@ -105,10 +105,12 @@ def test_an_interrupt_ends_a_python_loop_run_at_a_period_boundary(signum):
 
 def test_a_period_of_more_substeps_than_a_compiled_call_runs_in_python():
     """5000 substeps a period (dt_s = 2 µs) exceed CHUNK_SUBSTEPS: those periods run on the Python path, whose
-    plant step is interruptible between slices, with the run the compiled path would give."""
-    config = load_scenario(packaged_path("station-keeping.toml"), ["simulation.duration_s=0.05", "simulation.dt_s=2e-6"])
-    sim = build(config).simulation()
-    assert sim.plant.substeps == 5000 > CHUNK_SUBSTEPS and sim.fast_path_ready()
+    plant step is interruptible between slices. (The plant is set here rather than by the config, whose bounds on
+    the substeps are not this test's subject.)"""
+    sim = build(load_scenario(packaged_path("station-keeping.toml"))).simulation()
+    sim.plant.dt_s, sim.plant.substeps = 2e-6, 5000
+    sim.reset()
+    assert sim.plant.substeps > CHUNK_SUBSTEPS and sim.fast_path_ready()
     advanced = []
     advance = sim.advance
     sim.advance = lambda n: advanced.append(n) or advance(n)
