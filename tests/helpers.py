@@ -4,7 +4,6 @@ limit (a disk that refuses writes)."""
 from __future__ import annotations
 
 import math
-import resource
 from contextlib import contextmanager
 
 import numpy as np
@@ -111,7 +110,10 @@ def nonsingular_dropped_joint(model, q, tasks_above, joint_task, bound: float = 
 def file_size_limit(limit_bytes: int):
     """Within the block, no file of this process may grow past ``limit_bytes``: the kernel refuses the write with
     EFBIG ("File too large"), as a full disk refuses it with ENOSPC (Python ignores the SIGXFSZ that comes with
-    it). The soft RLIMIT_FSIZE is set, and restored after."""
+    it). The soft RLIMIT_FSIZE is set, and restored after (POSIX only: imported here, so that the other helpers
+    load everywhere)."""
+    import resource
+
     soft, hard = resource.getrlimit(resource.RLIMIT_FSIZE)
     resource.setrlimit(resource.RLIMIT_FSIZE, (limit_bytes, hard))
     try:

@@ -12,7 +12,6 @@ from __future__ import annotations
 import json
 import os
 import re
-import resource
 import signal
 import subprocess
 import sys
@@ -283,6 +282,8 @@ _SMALL_LOG_MEMORY = ("import sys; from uvms.sim import trajectory; trajectory.RA
 
 def _files_up_to(limit_bytes: int):
     """A ``preexec_fn`` that lets the child write no file past ``limit_bytes`` (the kernel refuses: EFBIG)."""
+    import resource  # (POSIX only, as preexec_fn)
+
     return lambda: resource.setrlimit(resource.RLIMIT_FSIZE, (limit_bytes, limit_bytes))
 
 
