@@ -13,8 +13,8 @@ from uvms.actuators.thrusters import (
     actuator_matrix_kernel,
     thruster_wrenches,
 )
-from uvms.linalg import cholesky_lower, cholesky_solve, matvec, matvec_transposed
 from uvms.errors import ConfigError
+from uvms.linalg import cholesky_lower, cholesky_solve, matvec, matvec_transposed
 from uvms.model.vehicle import VehicleModel
 from uvms.spatial import jit
 

@@ -28,13 +28,7 @@ from uvms.control.hierarchy import (
     lower_block_inverses,
     whiten,
 )
-from uvms.linalg import (
-    matvec,
-    matvec_transposed,
-    solve_lower,
-    solve_lower_vec,
-    solve_upper_vec,
-)
+from uvms.dynamics.integrator import retract
 from uvms.dynamics.kernels import (
     _frame_offset,
     _twist_to_child,
@@ -45,7 +39,13 @@ from uvms.dynamics.kernels import (
     kinematics_into,
     relative_velocity,
 )
-from uvms.dynamics.integrator import retract
+from uvms.linalg import (
+    matvec,
+    matvec_transposed,
+    solve_lower,
+    solve_lower_vec,
+    solve_upper_vec,
+)
 from uvms.spatial import jit, rotation_log
 
 FRAME, JOINTS, SPHERE = 0, 1, 2

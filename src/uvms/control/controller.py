@@ -22,9 +22,9 @@ from uvms.control.hierarchy import (
     level_offsets,
 )
 from uvms.control.tasks.base import Task, TaskReference
+from uvms.dynamics.integrator import integrate_configuration
 from uvms.errors import ConfigError, SingularityError
 from uvms.model.vehicle import VehicleModel
-from uvms.dynamics.integrator import integrate_configuration
 
 
 def gain_matrix(value, dim: int, field_name: str) -> np.ndarray:

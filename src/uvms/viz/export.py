@@ -11,8 +11,13 @@ from pathlib import Path
 from uvms.atomic import write_bytes_atomic
 from uvms.viz.animation import animation_gif
 from uvms.viz.context import FigureContext, resolve
-from uvms.viz.figures import (fig3_feature_error, fig4_image_features, fig5_obstacle, fig6_actuators,
-                              fig7_joint_angles)
+from uvms.viz.figures import (
+    fig3_feature_error,
+    fig4_image_features,
+    fig5_obstacle,
+    fig6_actuators,
+    fig7_joint_angles,
+)
 from uvms.viz.scene import trajectory_3d
 from uvms.viz.style import style
 
