@@ -37,7 +37,10 @@ Algorithms (all exact but the capsule–funnel search):
   is the exact minimum unless two sign changes of the slope fall between the same two samples; in any case it is
   never more than h/2 = L / (2 (CONE_SAMPLES − 1)) above the true minimum, because the distance is 1-Lipschitz
   along the segment and the best sample stands in when no candidate beats it (tests/geometry/test_cone.py
-  measures the error).
+  measures the error). The wall is not convex: a negative d is the depth along the local wall normal, not a
+  minimum translation, and when a capsule's axis pierces the mid-surface (ψ = 0) d saturates at −(r_v + t/2), n
+  being the wall's outer normal at the crossing (a direction to push out along, not the gradient of a saturated
+  d; a contact model keeps penetrations far below the capsule's radius).
 
 Ties (a box face parallel to a plane or to another face, a segment parallel to a face): the witness is the
 centroid of the touching region (clipped against the reference face), within :data:`TIE_M`.
@@ -102,6 +105,8 @@ def _add_dir(c, second, e, kappa):
     """Record a direction e (unit) along which the first (second=False) or second core's witness may slide."""
     count = COUNT_E if second else COUNT_V
     k = int(c[count])
+    if k >= 2:  # a third direction of one core is never independent
+        return
     at = (DIRS_E if second else DIRS_V) + 3 * k
     c[at], c[at + 1], c[at + 2] = e[0], e[1], e[2]
     c[(KAPPA_E if second else KAPPA_V) + k] = kappa
@@ -234,6 +239,13 @@ def _closest_on_box_local(u, h):
     left free (|u_k| < h_k)."""
     q0, q1, q2 = clamp(u[0], -h[0], h[0]), clamp(u[1], -h[1], h[1]), clamp(u[2], -h[2], h[2])
     mask = (1 if q0 == u[0] else 0) | (2 if q1 == u[1] else 0) | (4 if q2 == u[2] else 0)
+    if mask == 7:  # on the surface to rounding (the callers' points are not inside): the nearest face
+        s0, s1, s2 = h[0] - abs(u[0]), h[1] - abs(u[1]), h[2] - abs(u[2])
+        if s0 <= s1 and s0 <= s2:
+            return (h[0] if u[0] >= 0.0 else -h[0], q1, q2), 6
+        if s1 <= s2:
+            return (q0, h[1] if u[1] >= 0.0 else -h[1], q2), 5
+        return (q0, q1, h[2] if u[2] >= 0.0 else -h[2]), 3
     return (q0, q1, q2), mask
 
 

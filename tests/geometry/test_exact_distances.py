@@ -1,0 +1,95 @@
+"""Signed distances and witness points of every exact pair (vehicle sphere, capsule, box against environment
+sphere, capsule, box, plane) against brute force, at random poses, apart and overlapping.
+
+For a pair apart, the witnesses prove the distance from both sides: w_v lies on the vehicle shape, w_e on the
+environment shape, w_v − w_e = d n, and the distance of w_v to the environment shape (and of w_e to the vehicle
+shape) is d, so d is attained; no sampled point of either surface is closer to the other shape than d, so d is the
+minimum (to the sampling). For a pair that overlaps, moving the vehicle shape by −d along n separates it (the
+support functions say so exactly) and no sampled direction separates it with a shorter move, so −d is the
+penetration depth.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from geometry_reference import (
+    interior_samples,
+    min_overlap,
+    overlap,
+    random_rotation,
+    random_shape,
+    signed_distance,
+    surface_samples,
+)
+
+from uvms.geometry import world_distance
+from uvms.model.shapes import PlacedShape
+
+VEHICLE_KINDS = ("sphere", "capsule", "box")
+ENVIRONMENT_KINDS = ("sphere", "capsule", "box", "plane")
+TRIALS = 40
+SAMPLES = 4000
+
+
+def random_pair(vehicle_kind, environment_kind, rng):
+    env = PlacedShape("env", random_shape(environment_kind, rng), None, random_rotation(rng),
+                      rng.uniform(-0.3, 0.3, 3))
+    veh_shape = random_shape(vehicle_kind, rng)
+    if environment_kind == "plane":
+        offset = env.rotation @ np.array([*rng.uniform(-1, 1, 2), rng.uniform(-0.4, 0.9)])
+    else:
+        direction = rng.normal(size=3)
+        reach = env.shape.bounding_radius_m() + veh_shape.bounding_radius_m()
+        offset = direction / np.linalg.norm(direction) * rng.uniform(0.0, 1.4 * reach)
+    return PlacedShape("veh", veh_shape, None, random_rotation(rng), env.position_m + offset), env
+
+
+@pytest.mark.parametrize("environment_kind", ENVIRONMENT_KINDS)
+@pytest.mark.parametrize("vehicle_kind", VEHICLE_KINDS)
+def test_distance_and_witnesses_against_brute_force(vehicle_kind, environment_kind):
+    rng = np.random.default_rng(hash((vehicle_kind, environment_kind)) % 2**32)
+    apart = overlapping = 0
+    worst_sampling_gap = 0.0
+    for _ in range(TRIALS):
+        veh, env = random_pair(vehicle_kind, environment_kind, rng)
+        d, w_v, w_e, n = world_distance(veh, env)
+        where = f"{vehicle_kind}-{environment_kind}: d = {d:.6f}"
+        assert abs(np.linalg.norm(n) - 1.0) < 1e-12, where
+        np.testing.assert_allclose(w_v - w_e, d * n, atol=1e-12, err_msg=where)
+        assert abs(signed_distance(veh, w_v)[0]) < 1e-9, where + ": w_v is not on the vehicle shape"
+        assert abs(signed_distance(env, w_e)[0]) < 1e-9, where + ": w_e is not on the environment shape"
+        if d > 0.0:
+            apart += 1
+            assert signed_distance(env, w_v)[0] == pytest.approx(d, abs=1e-9), where
+            assert signed_distance(veh, w_e)[0] == pytest.approx(d, abs=1e-9), where
+            brute = min(signed_distance(env, surface_samples(veh, SAMPLES)).min(),
+                        signed_distance(veh, surface_samples(env, SAMPLES, around=w_v)).min())
+            assert d <= brute + 1e-9, where + f": a sampled pair is closer ({brute:.6f})"
+            worst_sampling_gap = max(worst_sampling_gap, brute - d)
+        else:
+            overlapping += 1
+            if environment_kind == "plane":
+                assert np.allclose(n, env.rotation[:, 2], atol=1e-12), where
+                deepest = signed_distance(env, np.concatenate([surface_samples(veh, SAMPLES),
+                                                               interior_samples(veh, SAMPLES, rng)])).min()
+                assert d <= deepest + 1e-9, where + f": a sampled point is deeper ({deepest:.6f})"
+                assert deepest - d < 0.02, where
+            else:
+                assert overlap(veh, env, n[None, :])[0] == pytest.approx(-d, abs=1e-9), \
+                    where + ": moving the vehicle shape by −d n does not separate the shapes"
+                assert -d <= min_overlap(veh, env, rng) + 1e-9, where + ": a shorter separating move exists"
+    assert apart >= 5 and overlapping >= 5, (apart, overlapping)
+    assert worst_sampling_gap < 0.02, worst_sampling_gap
+
+
+@pytest.mark.parametrize("vehicle_kind", VEHICLE_KINDS)
+def test_touching_shapes_have_zero_distance(vehicle_kind):
+    """A vehicle shape moved along the normal by d touches: the distance is 0 to rounding (apart or overlapping)."""
+    rng = np.random.default_rng(7)
+    for environment_kind in ENVIRONMENT_KINDS:
+        for _ in range(10):
+            veh, env = random_pair(vehicle_kind, environment_kind, rng)
+            d, _, _, n = world_distance(veh, env)
+            moved = PlacedShape("veh", veh.shape, None, veh.rotation, veh.position_m - d * n)
+            assert abs(world_distance(moved, env)[0]) < 1e-9, (vehicle_kind, environment_kind, d)
