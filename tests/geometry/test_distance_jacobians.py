@@ -54,7 +54,8 @@ def environment_near(kind, model, q, placed, rng) -> PlacedShape:
         local = np.array([0.4, rng.uniform(0.05, 0.15) if rng.uniform() < 0.5 else rng.uniform(0.7, 0.9), 0.0])
         return PlacedShape("env", cone, None, R, centre - R @ local)
     shape = {"sphere": Sphere(0.3), "capsule": Capsule(0.15, 0.4), "box": Box((0.3, 0.2, 0.4))}[kind]
-    return PlacedShape("env", shape, None, R, centre + u * (reach + shape.bounding_radius_m()) * rng.uniform(0.5, 1.4))
+    distance = (reach + shape.bounding_radius_m()) * rng.uniform(0.5, 1.4)
+    return PlacedShape("env", shape, None, R, centre + u * distance)
 
 
 def features(model, q, placed, env):
@@ -62,7 +63,7 @@ def features(model, q, placed, env):
     switches)."""
     R, p = world_pose(model, q, placed)
     in_world = PlacedShape("v", placed.shape, None, R, p)
-    *_, c = _world_contact(pack_shapes([in_world])[0], pack_shapes([env])[0])
+    *_, c = _world_contact(np.concatenate([pack_shapes([in_world]), pack_shapes([env])]))
     return int(c[N.COUNT_V]), int(c[N.COUNT_E]), c[N.X_V:N.X_V + 3].copy(), c[N.RHO]
 
 
@@ -96,9 +97,15 @@ def test_jacobian_and_jdot_zeta_against_finite_differences(aiauv, states, vehicl
                 continue  # a feature switch within ±h: d is not twice differentiable there
             result = shape_distance(aiauv, placed, env, q, zeta)
             where = f"{placed.name} vs {environment_kind}, d = {result.distance_m:.4f}"
-            rate = fd_along(lambda qs: shape_distance(aiauv, placed, env, qs).distance_m, q, zeta)
+            def distance(qs, placed=placed, env=env):
+                return shape_distance(aiauv, placed, env, qs).distance_m
+
+            def rate_of_change(qs, placed=placed, env=env, zeta=zeta):
+                return shape_distance(aiauv, placed, env, qs).jacobian @ zeta
+
+            rate = fd_along(distance, q, zeta)
             assert result.jacobian @ zeta == pytest.approx(rate, rel=1e-6, abs=1e-9), where + ": J ζ"
-            expected = fd_along(lambda qs: shape_distance(aiauv, placed, env, qs).jacobian @ zeta, q, zeta)
+            expected = fd_along(rate_of_change, q, zeta)
             assert result.jdot_zeta == pytest.approx(expected, rel=1e-6, abs=1e-8), where + ": J̇ζ"
             assert np.all(result.jacobian[6 + link:] == 0.0), where + ": columns beyond the link's chain"
             checked += 1

@@ -50,6 +50,14 @@ class PairDistances:
     jdot_zeta: np.ndarray  # (nV, nE) [m/s²]
     n_in_range: int
 
+    @classmethod
+    def from_output(cls, vehicle_names, environment_names, out: np.ndarray, n_in_range: int) -> PairDistances:
+        """Views of the columns of :func:`uvms.geometry.distance.pair_distances`'s output array ``out``."""
+        return cls(vehicle_names, environment_names, out[:, :, D.PAIR_DISTANCE],
+                   out[:, :, D.PAIR_WITNESS_V:D.PAIR_WITNESS_V + 3], out[:, :, D.PAIR_WITNESS_E:D.PAIR_WITNESS_E + 3],
+                   out[:, :, D.PAIR_NORMAL:D.PAIR_NORMAL + 3], out[:, :, D.PAIR_JACOBIAN:],
+                   out[:, :, D.PAIR_JDOT_ZETA], n_in_range)
+
     def pair(self, vehicle: str, environment: str) -> ShapeDistance:
         """The pair of two named shapes."""
         i = _index(self.vehicle_names, vehicle, "vehicle shape")
@@ -96,7 +104,8 @@ class DistanceQuery:
     packed once; ``query(q, zeta)`` evaluates them at one state (:func:`uvms.geometry.distance.pair_distances`).
 
     ``margin_m``: pairs farther apart than this read +inf (bounding spheres skip most of them before any exact
-    work); ``math.inf`` evaluates every pair. The arrays of the result are copies.
+    work); ``math.inf`` evaluates every pair. Each result owns its arrays (views of one copy of the kernel's
+    output).
     """
 
     def __init__(self, model: VehicleModel, vehicle_shapes: Sequence[PlacedShape],
@@ -112,17 +121,17 @@ class DistanceQuery:
         self.vehicle_rows = pack_shapes(self.vehicle_shapes, model.n_bodies)
         self.environment_rows = pack_shapes(self.environment_shapes)
         self._workspace = D.pair_workspace(model.n_bodies)
-        self._out = D.pair_outputs(len(self.vehicle_shapes), len(self.environment_shapes), model.nv)
+        self._out = np.empty((len(self.vehicle_shapes), len(self.environment_shapes), D.pair_width(model.nv)))
+        self._names = (tuple(s.name for s in self.vehicle_shapes), tuple(s.name for s in self.environment_shapes))
+        self._zero_velocity = np.zeros(model.nv)
 
     def __call__(self, q, zeta=None) -> PairDistances:
         body, _, ints, _ = self.model.arrays
         q = _vec(q, self.model.nq, "q")
-        zeta = np.zeros(self.model.nv) if zeta is None else _vec(zeta, self.model.nv, "zeta")
+        zeta = self._zero_velocity if zeta is None else _vec(zeta, self.model.nv, "zeta")
         found = D.pair_distances(body, ints, self.vehicle_rows, self.environment_rows, q, zeta, self.margin_m,
                                  self._out, self._workspace)
-        return PairDistances(tuple(s.name for s in self.vehicle_shapes),
-                             tuple(s.name for s in self.environment_shapes), *(a.copy() for a in self._out),
-                             n_in_range=int(found))
+        return PairDistances.from_output(*self._names, self._out.copy(), int(found))
 
     def __repr__(self) -> str:
         return (f"DistanceQuery({self.model.name!r}, vehicle={[s.name for s in self.vehicle_shapes]}, "
@@ -137,15 +146,16 @@ def shape_distance(model: VehicleModel, vehicle_shape: PlacedShape, environment_
 
 
 @jit
-def _world_contact(row_a, row_b):
-    """(d, w_a, w_b, n, contact record) of two shapes given in the world (row_a of a vehicle kind)."""
+def _world_contact(rows):
+    """(d, w_a, w_b, n, contact record) of two shapes given in the world (rows 0 and 1, the first of a vehicle
+    kind)."""
     none = np.empty((1, 3, 3))
-    p_a, axes_a = D._shape_pose(row_a, none, none[0])
-    p_b, axes_b = D._shape_pose(row_b, none, none[0])
+    p_a, axes_a = D.shape_origin(rows, 0, none, none[0]), D.shape_axes(rows, 0, none)
+    p_b, axes_b = D.shape_origin(rows, 1, none, none[0]), D.shape_axes(rows, 1, none)
     c = np.empty(narrow.CONTACT_WIDTH)
     tmp = np.empty(narrow.CONTACT_WIDTH)
-    r_a, r_b = narrow.core_contact(int(row_a[K.SHAPE_KIND]), p_a, axes_a, row_a[K.SHAPE_PARAMS:],
-                                   int(row_b[K.SHAPE_KIND]), p_b, axes_b, row_b[K.SHAPE_PARAMS:], c, tmp)
+    r_a, r_b = narrow.core_contact(int(rows[0, K.SHAPE_KIND]), p_a, axes_a, D.shape_params(rows, 0),
+                                   int(rows[1, K.SHAPE_KIND]), p_b, axes_b, D.shape_params(rows, 1), c, tmp)
     n = c[narrow.N:narrow.N + 3].copy()
     w_a = c[narrow.X_V:narrow.X_V + 3] - r_a * n
     w_b = c[narrow.X_E:narrow.X_E + 3] + r_b * n
@@ -163,5 +173,6 @@ def world_distance(first: PlacedShape, second: PlacedShape) -> tuple[float, np.n
                           "Sphere, Capsule or Box first")
     if (first.shape.kind, second.shape.kind) in UNSUPPORTED_PAIRS:
         raise ConfigError(f"shapes ({first.name!r}, {second.name!r})", "no distance algorithm for this pair")
-    d, w_a, w_b, n, _ = _world_contact(pack_shapes([first])[0], pack_shapes([second])[0])
+    rows = np.concatenate([pack_shapes([first]), pack_shapes([second])])
+    d, w_a, w_b, n, _ = _world_contact(rows)
     return float(d), w_a, w_b, n

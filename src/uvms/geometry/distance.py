@@ -92,8 +92,13 @@ def _vec(a, at):
 
 
 @jit
-def _put(a, at, x):
-    a[at], a[at + 1], a[at + 2] = x[0], x[1], x[2]
+def _get(a, i, at):
+    return (a[i, at], a[i, at + 1], a[i, at + 2])
+
+
+@jit
+def _set(a, i, at, x):
+    a[i, at], a[i, at + 1], a[i, at + 2] = x[0], x[1], x[2]
 
 
 @jit
@@ -112,11 +117,11 @@ def world_motion_into(body, ints, R_w, p_w, zeta, motion):
     v = (R0[0, 0] * zeta[0] + R0[0, 1] * zeta[1] + R0[0, 2] * zeta[2],
          R0[1, 0] * zeta[0] + R0[1, 1] * zeta[1] + R0[1, 2] * zeta[2],
          R0[2, 0] * zeta[0] + R0[2, 1] * zeta[1] + R0[2, 2] * zeta[2])
-    _put(motion[0], OMEGA, w)
-    _put(motion[0], P_DOT, v)
-    _put(motion[0], ALPHA, (0.0, 0.0, 0.0))
-    _put(motion[0], P_DDOT, cross(w, v))
-    _put(motion[0], AXIS_WORLD, (0.0, 0.0, 0.0))
+    _set(motion, 0, OMEGA, w)
+    _set(motion, 0, P_DOT, v)
+    _set(motion, 0, ALPHA, (0.0, 0.0, 0.0))
+    _set(motion, 0, P_DDOT, cross(w, v))
+    _set(motion, 0, AXIS_WORLD, (0.0, 0.0, 0.0))
     for i in range(1, ints[0]):
         lam = ints[2 + i]
         Ri = R_w[i]
@@ -126,130 +131,140 @@ def world_motion_into(body, ints, R_w, p_w, zeta, motion):
                  Ri[2, 0] * ax + Ri[2, 1] * ay + Ri[2, 2] * az)
         qd = zeta[5 + i]
         d = (p_w[i, 0] - p_w[lam, 0], p_w[i, 1] - p_w[lam, 1], p_w[i, 2] - p_w[lam, 2])
-        w_l = _vec(motion[lam], OMEGA)
-        al_l = _vec(motion[lam], ALPHA)
+        w_l = _get(motion, lam, OMEGA)
+        al_l = _get(motion, lam, ALPHA)
         w_d = cross(w_l, d)
-        _put(motion[i], OMEGA, (w_l[0] + a_hat[0] * qd, w_l[1] + a_hat[1] * qd, w_l[2] + a_hat[2] * qd))
-        _put(motion[i], P_DOT, add(_vec(motion[lam], P_DOT), w_d))
+        _set(motion, i, OMEGA, (w_l[0] + a_hat[0] * qd, w_l[1] + a_hat[1] * qd, w_l[2] + a_hat[2] * qd))
+        _set(motion, i, P_DOT, add(_get(motion, lam, P_DOT), w_d))
         wa = cross(w_l, a_hat)
-        _put(motion[i], ALPHA, (al_l[0] + wa[0] * qd, al_l[1] + wa[1] * qd, al_l[2] + wa[2] * qd))
-        _put(motion[i], P_DDOT, add(add(_vec(motion[lam], P_DDOT), cross(al_l, d)), cross(w_l, w_d)))
-        _put(motion[i], AXIS_WORLD, a_hat)
+        _set(motion, i, ALPHA, (al_l[0] + wa[0] * qd, al_l[1] + wa[1] * qd, al_l[2] + wa[2] * qd))
+        _set(motion, i, P_DDOT, add(add(_get(motion, lam, P_DDOT), cross(al_l, d)), cross(w_l, w_d)))
+        _set(motion, i, AXIS_WORLD, a_hat)
 
 
 @jit
-def point_normal_jacobian(ints, R_w, p_w, motion, b, x, n, J):
-    """The row J (nv, filled in place) with nᵀẋ = J ζ for the material point of body b at world position x, and
+def point_normal_jacobian(ints, R_w, p_w, motion, b, x, n, J, i_row, j_row, at):
+    """The row J[i_row, j_row, at:at + nv] (filled in place) with nᵀẋ = J ζ for the material point of body b at
+    world position x, and
     that point's velocity v = ṗ_b + ω_b × (x − p_b), ω_b, and nᵀa with a = p̈_b + α_b × r + ω_b × (ω_b × r),
     r = x − p_b, its acceleration at ζ̇ = 0. Columns: n·R_0 e_c (base linear), (R_0 e_c)·((x − p_0) × n) (base
     angular), â_i·((x − p_i) × n) for every joint between the base and body b, 0 elsewhere."""
-    for c in range(J.shape[0]):
-        J[c] = 0.0
+    for c in range(5 + ints[0]):
+        J[i_row, j_row, at + c] = 0.0
     R0 = R_w[0]
     m = cross((x[0] - p_w[0, 0], x[1] - p_w[0, 1], x[2] - p_w[0, 2]), n)
     for c in range(3):
-        J[c] = n[0] * R0[0, c] + n[1] * R0[1, c] + n[2] * R0[2, c]
-        J[3 + c] = m[0] * R0[0, c] + m[1] * R0[1, c] + m[2] * R0[2, c]
+        J[i_row, j_row, at + c] = n[0] * R0[0, c] + n[1] * R0[1, c] + n[2] * R0[2, c]
+        J[i_row, j_row, at + 3 + c] = m[0] * R0[0, c] + m[1] * R0[1, c] + m[2] * R0[2, c]
     i = b
     while i > 0:
-        J[5 + i] = dot(_vec(motion[i], AXIS_WORLD),
-                       cross((x[0] - p_w[i, 0], x[1] - p_w[i, 1], x[2] - p_w[i, 2]), n))
+        J[i_row, j_row, at + 5 + i] = dot(_get(motion, i, AXIS_WORLD),
+                                          cross((x[0] - p_w[i, 0], x[1] - p_w[i, 1], x[2] - p_w[i, 2]), n))
         i = ints[2 + i]
     r = (x[0] - p_w[b, 0], x[1] - p_w[b, 1], x[2] - p_w[b, 2])
-    w = _vec(motion[b], OMEGA)
+    w = _get(motion, b, OMEGA)
     wr = cross(w, r)
-    v = add(_vec(motion[b], P_DOT), wr)
-    a = add(add(_vec(motion[b], P_DDOT), cross(_vec(motion[b], ALPHA), r)), cross(w, wr))
+    v = add(_get(motion, b, P_DOT), wr)
+    a = add(add(_get(motion, b, P_DDOT), cross(_get(motion, b, ALPHA), r)), cross(w, wr))
     return v, w, dot(n, a)
 
 
 # --------------------------------------------------------------------------------------------------------------
 # the curvature part of J̇ζ, one formula for every feature pair
 # --------------------------------------------------------------------------------------------------------------
+# the flat work array of feature_pair_jdot_zeta: k ≤ 4 directions E (k × 3), M and its factor L (4 × 4 each),
+# then the vectors W, κ, g = Eᵀv, the pivots D, y = M⁻¹g, z = M⁻¹W
+_E, _M, _L, _W, _KAPPA, _G, _D, _Y, _Z = 0, 12, 28, 44, 48, 52, 56, 60, 64
+SCRATCH_WIDTH = 68
+
+
 @jit
-def _ldl_factor(M, k, L, D):
-    """M = L D Lᵀ for a symmetric positive semi-definite k×k M; a pivot below PIVOT·M_jj drops direction j
+def _ldl_factor(S, k):
+    """M = L D Lᵀ for the symmetric positive semi-definite k×k M in S; a pivot below PIVOT·M_jj drops direction j
     (D_j = 0 and column j of L zero): the factor of M on the independent directions."""
     for j in range(k):
-        d = M[j, j]
+        d = S[_M + 4 * j + j]
         for m in range(j):
-            d -= L[j, m] * L[j, m] * D[m]
-        if d <= PIVOT * abs(M[j, j]) or d <= 0.0:
-            D[j] = 0.0
+            d -= S[_L + 4 * j + m] * S[_L + 4 * j + m] * S[_D + m]
+        if d <= PIVOT * abs(S[_M + 4 * j + j]) or d <= 0.0:
+            S[_D + j] = 0.0
             for i in range(j + 1, k):
-                L[i, j] = 0.0
+                S[_L + 4 * i + j] = 0.0
             continue
-        D[j] = d
+        S[_D + j] = d
         for i in range(j + 1, k):
-            s = M[i, j]
+            t = S[_M + 4 * i + j]
             for m in range(j):
-                s -= L[i, m] * L[j, m] * D[m]
-            L[i, j] = s / d
+                t -= S[_L + 4 * i + m] * S[_L + 4 * j + m] * S[_D + m]
+            S[_L + 4 * i + j] = t / d
 
 
 @jit
-def _ldl_solve(L, D, k, b, x):
-    """x = M⁺b from :func:`_ldl_factor` (x_j = 0 and equation j ignored for a dropped direction)."""
+def _ldl_solve(S, k, b, x):
+    """S[x:x+k] = M⁺ S[b:b+k] from :func:`_ldl_factor` (x_j = 0, equation j ignored, for a dropped direction)."""
     for j in range(k):  # L u = b
-        s = b[j]
+        t = S[b + j]
         for m in range(j):
-            s -= L[j, m] * x[m]
-        x[j] = s if D[j] > 0.0 else 0.0
+            t -= S[_L + 4 * j + m] * S[x + m]
+        S[x + j] = t if S[_D + j] > 0.0 else 0.0
     for j in range(k - 1, -1, -1):  # D Lᵀ x = u
-        if D[j] > 0.0:
-            s = x[j] / D[j]
+        if S[_D + j] > 0.0:
+            t = S[x + j] / S[_D + j]
             for i in range(j + 1, k):
-                s -= L[i, j] * x[i]
-            x[j] = s
+                t -= S[_L + 4 * i + j] * S[x + i]
+            S[x + j] = t
         else:
-            x[j] = 0.0
+            S[x + j] = 0.0
 
 
 @jit
-def feature_pair_jdot_zeta(c, v, w, n_a, scratch):
+def feature_pair_jdot_zeta(c, v, w, n_a, S):
     """J̇ζ of a contact record c (see the module docstring):
     nᵀa + ‖r‖²/ρ + yᵀKy − 2Wᵀy − ρWᵀM⁻¹W with M = EᵀE + ρK, y = M⁻¹Eᵀv, r = (I − nnᵀ)v − Ey.
 
     ``v`` and ``w`` are the velocity of the vehicle's material point at x_v and its body's angular velocity
-    (world), ``n_a`` = nᵀa; ``scratch`` is a (4, 17) work array."""
+    (world), ``n_a`` = nᵀa; ``S`` is a work array of SCRATCH_WIDTH floats."""
     rho = c[RHO]
     n = (c[NORMAL], c[NORMAL + 1], c[NORMAL + 2])
-    E, M, L = scratch[:, 0:3], scratch[:, 3:7], scratch[:, 7:11]
-    W, kappa, g, D, y, z = scratch[:, 11], scratch[:, 12], scratch[:, 13], scratch[:, 14], scratch[:, 15], \
-        scratch[:, 16]
     count_v = int(c[COUNT_V])
     k = count_v + int(c[COUNT_E])
+    out = n_a
+    nv = dot(n, v)
+    r0, r1, r2 = v[0] - n[0] * nv, v[1] - n[1] * nv, v[2] - n[2] * nv  # (I − nnᵀ) v
+    if k == 0:
+        rr = r0 * r0 + r1 * r1 + r2 * r2
+        return out + rr / rho if rho != 0.0 and rr > 1e-24 * dot(v, v) else out
     turning = False
     for i in range(k):
         on_vehicle = i < count_v
         at = DIRS_V + 3 * i if on_vehicle else DIRS_E + 3 * (i - count_v)
         sign = 1.0 if on_vehicle else -1.0  # ∂Δ/∂s: +e on the vehicle, −e on the environment (Δ = x_v − x_e)
         e = (sign * c[at], sign * c[at + 1], sign * c[at + 2])
-        _put(E[i], 0, e)
-        W[i] = dot(n, cross(w, e)) if on_vehicle else 0.0
-        turning = turning or W[i] != 0.0
-        kappa[i] = c[KAPPA_V + i] if on_vehicle else c[KAPPA_E + i - count_v]
-        g[i] = dot(e, v)
+        S[_E + 3 * i], S[_E + 3 * i + 1], S[_E + 3 * i + 2] = e[0], e[1], e[2]
+        S[_W + i] = dot(n, cross(w, e)) if on_vehicle else 0.0
+        turning = turning or S[_W + i] != 0.0
+        S[_KAPPA + i] = c[KAPPA_V + i] if on_vehicle else c[KAPPA_E + i - count_v]
+        S[_G + i] = dot(e, v)
     for i in range(k):
         for j in range(k):
-            M[i, j] = E[i, 0] * E[j, 0] + E[i, 1] * E[j, 1] + E[i, 2] * E[j, 2] + (rho * kappa[i] if i == j else 0.0)
-    _ldl_factor(M, k, L, D)
-    _ldl_solve(L, D, k, g, y)
-    nv = dot(n, v)
-    r0, r1, r2 = v[0] - n[0] * nv, v[1] - n[1] * nv, v[2] - n[2] * nv
-    out = n_a
+            m_ij = S[_E + 3 * i] * S[_E + 3 * j] + S[_E + 3 * i + 1] * S[_E + 3 * j + 1] \
+                + S[_E + 3 * i + 2] * S[_E + 3 * j + 2]
+            S[_M + 4 * i + j] = m_ij + rho * S[_KAPPA + i] if i == j else m_ij
+    _ldl_factor(S, k)
+    _ldl_solve(S, k, _G, _Y)
     for i in range(k):
-        r0 -= E[i, 0] * y[i]
-        r1 -= E[i, 1] * y[i]
-        r2 -= E[i, 2] * y[i]
-        out += kappa[i] * y[i] * y[i] - 2.0 * W[i] * y[i]
+        y = S[_Y + i]
+        r0 -= S[_E + 3 * i] * y
+        r1 -= S[_E + 3 * i + 1] * y
+        r2 -= S[_E + 3 * i + 2] * y
+        out += S[_KAPPA + i] * y * y - 2.0 * S[_W + i] * y
     rr = r0 * r0 + r1 * r1 + r2 * r2
     if rho != 0.0 and rr > 1e-24 * dot(v, v):  # else r vanishes: E spans the tangent plane (to rounding)
         out += rr / rho
     if turning:
-        _ldl_solve(L, D, k, W, z)
+        _ldl_solve(S, k, _W, _Z)
         for i in range(k):
-            out -= rho * W[i] * z[i]
+            out -= rho * S[_W + i] * S[_Z + i]
     return out
 
 
@@ -257,101 +272,130 @@ def feature_pair_jdot_zeta(c, v, w, n_a, scratch):
 # all pairs of two shape lists
 # --------------------------------------------------------------------------------------------------------------
 @jit
-def _shape_pose(row, R_w, p_w):
-    """World pose of a packed shape: origin p and axes (the columns of R_world_shape) as tuples."""
-    b = int(row[SHAPE_BODY])
-    R = row[SHAPE_R:SHAPE_R + 9]
-    P = row[SHAPE_P:SHAPE_P + 3]
+def shape_origin(rows, i, R_w, p_w):
+    """World position of packed shape i's origin (its frame's pose composed with its offset)."""
+    b = int(rows[i, SHAPE_BODY])
+    P0, P1, P2 = rows[i, SHAPE_P], rows[i, SHAPE_P + 1], rows[i, SHAPE_P + 2]
     if b < 0:
-        p = (P[0], P[1], P[2])
-        axes = ((R[0], R[3], R[6]), (R[1], R[4], R[7]), (R[2], R[5], R[8]))
-        return p, axes
-    Rb = R_w[b]
-    p = (p_w[b, 0] + Rb[0, 0] * P[0] + Rb[0, 1] * P[1] + Rb[0, 2] * P[2],
-         p_w[b, 1] + Rb[1, 0] * P[0] + Rb[1, 1] * P[1] + Rb[1, 2] * P[2],
-         p_w[b, 2] + Rb[2, 0] * P[0] + Rb[2, 1] * P[1] + Rb[2, 2] * P[2])
-    a0 = (Rb[0, 0] * R[0] + Rb[0, 1] * R[3] + Rb[0, 2] * R[6], Rb[1, 0] * R[0] + Rb[1, 1] * R[3] + Rb[1, 2] * R[6],
-          Rb[2, 0] * R[0] + Rb[2, 1] * R[3] + Rb[2, 2] * R[6])
-    a1 = (Rb[0, 0] * R[1] + Rb[0, 1] * R[4] + Rb[0, 2] * R[7], Rb[1, 0] * R[1] + Rb[1, 1] * R[4] + Rb[1, 2] * R[7],
-          Rb[2, 0] * R[1] + Rb[2, 1] * R[4] + Rb[2, 2] * R[7])
-    a2 = (Rb[0, 0] * R[2] + Rb[0, 1] * R[5] + Rb[0, 2] * R[8], Rb[1, 0] * R[2] + Rb[1, 1] * R[5] + Rb[1, 2] * R[8],
-          Rb[2, 0] * R[2] + Rb[2, 1] * R[5] + Rb[2, 2] * R[8])
-    return p, (a0, a1, a2)
+        return (P0, P1, P2)
+    return (p_w[b, 0] + R_w[b, 0, 0] * P0 + R_w[b, 0, 1] * P1 + R_w[b, 0, 2] * P2,
+            p_w[b, 1] + R_w[b, 1, 0] * P0 + R_w[b, 1, 1] * P1 + R_w[b, 1, 2] * P2,
+            p_w[b, 2] + R_w[b, 2, 0] * P0 + R_w[b, 2, 1] * P1 + R_w[b, 2, 2] * P2)
 
 
 @jit
-def _lower_bound(kind_e, p_v, bound_v, p_e, axes_e, bound_e):
-    """A lower bound of the pair's distance: bounding spheres, or a plane's signed height of the sphere."""
-    if kind_e == KIND_PLANE:
-        return dot(sub(p_v, p_e), axes_e[2]) - bound_v
-    return norm(sub(p_v, p_e)) - bound_v - bound_e
+def shape_axes(rows, i, R_w):
+    """World axes of packed shape i (the columns of R_world_shape = R_world_frame R_frame_shape) as tuples."""
+    b = int(rows[i, SHAPE_BODY])
+    R = SHAPE_R
+    if b < 0:
+        return ((rows[i, R], rows[i, R + 3], rows[i, R + 6]), (rows[i, R + 1], rows[i, R + 4], rows[i, R + 7]),
+                (rows[i, R + 2], rows[i, R + 5], rows[i, R + 8]))
+    Rb = R_w[b]
+    a0 = (Rb[0, 0] * rows[i, R] + Rb[0, 1] * rows[i, R + 3] + Rb[0, 2] * rows[i, R + 6],
+          Rb[1, 0] * rows[i, R] + Rb[1, 1] * rows[i, R + 3] + Rb[1, 2] * rows[i, R + 6],
+          Rb[2, 0] * rows[i, R] + Rb[2, 1] * rows[i, R + 3] + Rb[2, 2] * rows[i, R + 6])
+    a1 = (Rb[0, 0] * rows[i, R + 1] + Rb[0, 1] * rows[i, R + 4] + Rb[0, 2] * rows[i, R + 7],
+          Rb[1, 0] * rows[i, R + 1] + Rb[1, 1] * rows[i, R + 4] + Rb[1, 2] * rows[i, R + 7],
+          Rb[2, 0] * rows[i, R + 1] + Rb[2, 1] * rows[i, R + 4] + Rb[2, 2] * rows[i, R + 7])
+    a2 = (Rb[0, 0] * rows[i, R + 2] + Rb[0, 1] * rows[i, R + 5] + Rb[0, 2] * rows[i, R + 8],
+          Rb[1, 0] * rows[i, R + 2] + Rb[1, 1] * rows[i, R + 5] + Rb[1, 2] * rows[i, R + 8],
+          Rb[2, 0] * rows[i, R + 2] + Rb[2, 1] * rows[i, R + 5] + Rb[2, 2] * rows[i, R + 8])
+    return (a0, a1, a2)
+
+
+@jit
+def shape_params(rows, i):
+    """The SHAPE_N_PARAMS parameters of packed shape i, as a tuple."""
+    return (rows[i, SHAPE_PARAMS], rows[i, SHAPE_PARAMS + 1], rows[i, SHAPE_PARAMS + 2], rows[i, SHAPE_PARAMS + 3])
+
+
+@jit
+def _lower_bound(environment, j, p_v, bound_v, p_e):
+    """A lower bound of a pair's distance: the bounding spheres' gap, or for a plane the signed height of the
+    vehicle shape's bounding sphere."""
+    if int(environment[j, SHAPE_KIND]) == KIND_PLANE:
+        normal = (environment[j, SHAPE_R + 2], environment[j, SHAPE_R + 5], environment[j, SHAPE_R + 8])
+        return dot(sub(p_v, p_e), normal) - bound_v
+    return norm(sub(p_v, p_e)) - bound_v - environment[j, SHAPE_BOUND]
+
+
+# one pair's entry in the output of pair_distances: out[i, j, :] for vehicle shape i and environment shape j
+PAIR_DISTANCE = 0  # signed distance d (m), +inf beyond the margin
+PAIR_WITNESS_V = 1  # 1..3: the vehicle shape's surface witness w_v (world, m)
+PAIR_WITNESS_E = 4  # 4..6: the environment shape's surface witness w_e (world, m)
+PAIR_NORMAL = 7  # 7..9: unit normal n from the environment towards the vehicle (w_v − w_e = d n)
+PAIR_JDOT_ZETA = 10  # J̇ζ (m/s²)
+PAIR_JACOBIAN = 11  # 11..11+nv: the row J with ḋ = J ζ
+
+
+def pair_width(nv: int) -> int:
+    """The length of one pair's entry in the output of :func:`pair_distances`."""
+    return PAIR_JACOBIAN + nv
 
 
 @jit
 def pair_workspace(n_bodies):
-    """Scratch of :func:`pair_distances`: body poses (R_w, p_w), parent-to-child rotations, world motion, two
-    contact records, the (4, 17) work array of :func:`feature_pair_jdot_zeta`."""
-    return (np.empty((n_bodies, 3, 3)), np.empty((n_bodies, 3)), np.empty((n_bodies, 3, 3)),
-            np.empty((n_bodies, MOTION_WIDTH)), np.empty(CONTACT_WIDTH), np.empty(CONTACT_WIDTH),
-            np.zeros((4, 17)))
-
-
-@jit
-def pair_outputs(n_vehicle, n_environment, nv):
-    """The arrays :func:`pair_distances` fills: distance (nV, nE) m, vehicle and environment witnesses (nV, nE,
-    3) m, normal (nV, nE, 3), Jacobian rows (nV, nE, nv), J̇ζ (nV, nE) m/s²."""
-    return (np.empty((n_vehicle, n_environment)), np.empty((n_vehicle, n_environment, 3)),
-            np.empty((n_vehicle, n_environment, 3)), np.empty((n_vehicle, n_environment, 3)),
-            np.empty((n_vehicle, n_environment, nv)), np.empty((n_vehicle, n_environment)))
+    """Scratch of :func:`pair_distances`, one flat array: body rotations and parent-to-child rotations (9 each per
+    body), positions (3), world motion (MOTION_WIDTH), two contact records, the work array of
+    :func:`feature_pair_jdot_zeta`."""
+    return np.zeros(n_bodies * (21 + MOTION_WIDTH) + 2 * CONTACT_WIDTH + SCRATCH_WIDTH)
 
 
 @jit
 def pair_distances(body, ints, vehicle, environment, q, zeta, margin_m, out, ws):
-    """Every pair (vehicle shape i, environment shape j) at the configuration q and velocity ζ: the signed
-    distance, witnesses, normal, Jacobian row and J̇ζ into ``out`` (:func:`pair_outputs`); returns the number of
-    pairs with d ≤ margin_m. ``vehicle`` and ``environment`` are packed shape rows (uvms.model.shapes.pack_shapes),
-    the first on vehicle bodies, the second in the world; ``ws`` is :func:`pair_workspace`. A pair with d >
-    margin_m gets d = inf, NaN witnesses and normal, a zero row and J̇ζ = 0 (margin_m = inf: no broad phase)."""
-    distance, witness_v, witness_e, normal, J, jdz = out
-    R_w, p_w, R_rel, motion, c, tmp, scratch = ws
+    """Every pair (vehicle shape i, environment shape j) at the configuration q and velocity ζ into
+    ``out[i, j, :]`` (columns PAIR_*: signed distance, witnesses, normal, J̇ζ, Jacobian row; shape (nV, nE,
+    pair_width(nv))); returns the number of pairs with d ≤ margin_m. ``vehicle`` and ``environment`` are packed
+    shape rows (uvms.model.shapes.pack_shapes), the first on vehicle bodies, the second in the world; ``ws`` is
+    :func:`pair_workspace`. A pair with d > margin_m gets d = +inf, NaN witnesses and normal, J̇ζ = 0 and a zero
+    row (margin_m = inf: no broad phase)."""
+    nb = ints[0]
+    R_w = ws[0:9 * nb].reshape((nb, 3, 3))
+    R_rel = ws[9 * nb:18 * nb].reshape((nb, 3, 3))
+    p_w = ws[18 * nb:21 * nb].reshape((nb, 3))
+    motion = ws[21 * nb:(21 + MOTION_WIDTH) * nb].reshape((nb, MOTION_WIDTH))
+    at = (21 + MOTION_WIDTH) * nb
+    c = ws[at:at + CONTACT_WIDTH]
+    tmp = ws[at + CONTACT_WIDTH:at + 2 * CONTACT_WIDTH]
+    scratch = ws[at + 2 * CONTACT_WIDTH:at + 2 * CONTACT_WIDTH + SCRATCH_WIDTH]
     kinematics_into(body, ints, q, R_w, p_w, R_rel)
     moving = False
     found = 0
     for i in range(vehicle.shape[0]):
-        row_v = vehicle[i]
-        b = int(row_v[SHAPE_BODY])
-        p_v, axes_v = _shape_pose(row_v, R_w, p_w)
+        b = int(vehicle[i, SHAPE_BODY])
+        p_v = shape_origin(vehicle, i, R_w, p_w)
+        axes_v = ((0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+        posed = False
         for j in range(environment.shape[0]):
-            row_e = environment[j]
-            p_e, axes_e = _shape_pose(row_e, R_w, p_w)
-            kind_e = int(row_e[SHAPE_KIND])
+            p_e = shape_origin(environment, j, R_w, p_w)
             d = math.inf
-            if _lower_bound(kind_e, p_v, row_v[SHAPE_BOUND], p_e, axes_e, row_e[SHAPE_BOUND]) <= margin_m:
-                r_v, r_e = core_contact(int(row_v[SHAPE_KIND]), p_v, axes_v, row_v[SHAPE_PARAMS:],
-                                        kind_e, p_e, axes_e, row_e[SHAPE_PARAMS:], c, tmp)
+            if _lower_bound(environment, j, p_v, vehicle[i, SHAPE_BOUND], p_e) <= margin_m:
+                if not posed:
+                    axes_v = shape_axes(vehicle, i, R_w)
+                    posed = True
+                r_v, r_e = core_contact(int(vehicle[i, SHAPE_KIND]), p_v, axes_v, shape_params(vehicle, i),
+                                        int(environment[j, SHAPE_KIND]), p_e, shape_axes(environment, j, R_w),
+                                        shape_params(environment, j), c, tmp)
                 d = c[RHO] - r_v - r_e
             if not d <= margin_m:
-                distance[i, j] = math.inf
-                jdz[i, j] = 0.0
-                for r in range(3):
-                    witness_v[i, j, r] = math.nan
-                    witness_e[i, j, r] = math.nan
-                    normal[i, j, r] = math.nan
-                for r in range(J.shape[2]):
-                    J[i, j, r] = 0.0
+                out[i, j, PAIR_DISTANCE] = math.inf
+                for r in range(PAIR_WITNESS_V, PAIR_JDOT_ZETA):
+                    out[i, j, r] = math.nan
+                for r in range(PAIR_JDOT_ZETA, out.shape[2]):
+                    out[i, j, r] = 0.0
                 continue
             if not moving:
                 world_motion_into(body, ints, R_w, p_w, zeta, motion)
                 moving = True
             n = _vec(c, NORMAL)
             x_v = _vec(c, X_V)
-            x_e = _vec(c, X_E)
-            distance[i, j] = d
+            out[i, j, PAIR_DISTANCE] = d
             for r in range(3):
-                normal[i, j, r] = n[r]
-                witness_v[i, j, r] = x_v[r] - r_v * n[r]
-                witness_e[i, j, r] = x_e[r] + r_e * n[r]
-            v, w, n_a = point_normal_jacobian(ints, R_w, p_w, motion, b, x_v, n, J[i, j])
-            jdz[i, j] = feature_pair_jdot_zeta(c, v, w, n_a, scratch)
+                out[i, j, PAIR_NORMAL + r] = n[r]
+                out[i, j, PAIR_WITNESS_V + r] = x_v[r] - r_v * n[r]
+                out[i, j, PAIR_WITNESS_E + r] = c[X_E + r] + r_e * n[r]
+            v, w, n_a = point_normal_jacobian(ints, R_w, p_w, motion, b, x_v, n, out, i, j, PAIR_JACOBIAN)
+            out[i, j, PAIR_JDOT_ZETA] = feature_pair_jdot_zeta(c, v, w, n_a, scratch)
             found += 1
     return found
