@@ -106,8 +106,8 @@ def main(argv=None) -> int:
     for name, q, zeta, env, margin in scenes(model):
         query = DistanceQuery(model, hull, env, margin_m=margin)
         result = query(q, zeta)
-        pair_loop(body, ints, query.vehicle_rows, query.environment_rows, q, zeta, margin, query._out,
-                  query._workspace, 1)
+        pair_loop(body, ints, query.vehicle_rows, query.environment_rows, q, zeta, margin, query.output,
+                  query.workspace, 1)
         cases.append((name, q, zeta, query, result))
     q0, zeta0 = cases[0][1], cases[0][2]
     rk4_rollout_kernel(body, ints, vc, q0, zeta0, tau, DT_S, 1)
@@ -125,7 +125,7 @@ def main(argv=None) -> int:
     for _, q, zeta, query, _ in cases:
         def compiled(q=q, zeta=zeta, query=query):
             return round_samples_us(lambda: pair_loop(body, ints, query.vehicle_rows, query.environment_rows, q,
-                                                      zeta, query.margin_m, query._out, query._workspace, LOOP),
+                                                      zeta, query.margin_m, query.output, query.workspace, LOOP),
                                     rounds // PASSES, LOOP)
 
         def python(q=q, zeta=zeta, query=query):

@@ -24,7 +24,7 @@ from geometry_reference import (
 )
 
 from uvms.geometry import world_distance
-from uvms.model.shapes import PlacedShape
+from uvms.model.shapes import Box, Capsule, PlacedShape, Plane
 
 VEHICLE_KINDS = ("sphere", "capsule", "box")
 ENVIRONMENT_KINDS = ("sphere", "capsule", "box", "plane")
@@ -93,3 +93,42 @@ def test_touching_shapes_have_zero_distance(vehicle_kind):
             d, _, _, n = world_distance(veh, env)
             moved = PlacedShape("veh", veh.shape, None, veh.rotation, veh.position_m - d * n)
             assert abs(world_distance(moved, env)[0]) < 1e-9, (vehicle_kind, environment_kind, d)
+
+
+@pytest.mark.parametrize("depth", [0.01, -0.02])
+def test_resting_contact_takes_the_centroid_of_the_touching_region(depth):
+    """Ties (a face on a plane or on a face, a capsule lying along a face): the witness is the centroid of the
+    overlap, whether the shapes press into each other (depth > 0) or hover just apart (depth < 0)."""
+    R = random_rotation(np.random.default_rng(8))  # the whole scene turned: nothing depends on world axes
+
+    def placed(name, shape, centre):
+        return PlacedShape(name, shape, None, R, R @ np.asarray(centre, dtype=float))
+
+    floor = PlacedShape("floor", Plane(), None, R, np.zeros(3))
+    table = placed("table", Box((0.5, 0.5, 0.5)), (0.0, 0.0, 0.0))
+    cases = [
+        # a box on the floor: its whole bottom face touches, the centroid is under its centre
+        (placed("box", Box((0.2, 0.1, 0.3)), (0.3, -0.2, 0.3 - depth)), floor, (0.3, -0.2, 0.0)),
+        # a box overhanging the table's edge: the overlap is x ∈ [0.3, 0.5], y ∈ [−0.2, 0.2]
+        (placed("box", Box((0.2, 0.2, 0.2)), (0.5, 0.0, 0.7 - depth)), table, (0.4, 0.0, 0.5)),
+        # a capsule lying along the table, overhanging: its axis over the table is x ∈ [0.3, 0.5]
+        (placed("capsule", Capsule(0.05, 0.3), (0.6, 0.1, 0.55 - depth)), table, (0.4, 0.1, 0.5)),
+        # a capsule lying on the floor: its middle
+        (placed("capsule", Capsule(0.05, 0.3), (0.6, 0.1, 0.05 - depth)), floor, (0.6, 0.1, 0.0)),
+    ]
+    for veh, env, expected in cases:
+        d, w_v, w_e, n = world_distance(veh, env)
+        assert d == pytest.approx(-depth, abs=1e-12), veh.name
+        np.testing.assert_allclose(n, R[:, 2], atol=1e-12)
+        np.testing.assert_allclose(w_e, R @ np.array(expected), atol=1e-9, err_msg=f"{veh.name} on {env.name}")
+        np.testing.assert_allclose(w_v, w_e + d * n, atol=1e-12)
+
+
+def test_parallel_capsules_take_the_middle_of_their_overlap():
+    R = random_rotation(np.random.default_rng(9))
+    a = PlacedShape("a", Capsule(0.1, 0.5), None, R, np.zeros(3))
+    b = PlacedShape("b", Capsule(0.1, 0.5), None, R, R @ np.array([0.6, 0.0, 0.3]))
+    d, w_v, w_e, _ = world_distance(a, b)  # overlap of the axes: x ∈ [0.1, 0.5] on a's
+    assert d == pytest.approx(0.1, abs=1e-12)
+    np.testing.assert_allclose(R.T @ w_v, [0.3, 0.0, 0.1], atol=1e-9)
+    np.testing.assert_allclose(R.T @ w_e, [0.3, 0.0, 0.2], atol=1e-9)

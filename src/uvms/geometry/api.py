@@ -105,7 +105,8 @@ class DistanceQuery:
 
     ``margin_m``: pairs farther apart than this read +inf (bounding spheres skip most of them before any exact
     work); ``math.inf`` evaluates every pair. Each result owns its arrays (views of one copy of the kernel's
-    output).
+    output). Compiled callers pass ``vehicle_rows``, ``environment_rows``, ``margin_m``, ``output`` and
+    ``workspace`` to :func:`~uvms.geometry.distance.pair_distances` themselves.
     """
 
     def __init__(self, model: VehicleModel, vehicle_shapes: Sequence[PlacedShape],
@@ -120,8 +121,8 @@ class DistanceQuery:
         _check_pairs(self.vehicle_shapes, self.environment_shapes, model.n_bodies)
         self.vehicle_rows = pack_shapes(self.vehicle_shapes, model.n_bodies)
         self.environment_rows = pack_shapes(self.environment_shapes)
-        self._workspace = D.pair_workspace(model.n_bodies)
-        self._out = np.empty((len(self.vehicle_shapes), len(self.environment_shapes), D.pair_width(model.nv)))
+        self.workspace = D.pair_workspace(model.n_bodies)
+        self.output = np.empty((len(self.vehicle_shapes), len(self.environment_shapes), D.pair_width(model.nv)))
         self._names = (tuple(s.name for s in self.vehicle_shapes), tuple(s.name for s in self.environment_shapes))
         self._zero_velocity = np.zeros(model.nv)
 
@@ -130,8 +131,8 @@ class DistanceQuery:
         q = _vec(q, self.model.nq, "q")
         zeta = self._zero_velocity if zeta is None else _vec(zeta, self.model.nv, "zeta")
         found = D.pair_distances(body, ints, self.vehicle_rows, self.environment_rows, q, zeta, self.margin_m,
-                                 self._out, self._workspace)
-        return PairDistances.from_output(*self._names, self._out.copy(), int(found))
+                                 self.output, self.workspace)
+        return PairDistances.from_output(*self._names, self.output.copy(), int(found))
 
     def __repr__(self) -> str:
         return (f"DistanceQuery({self.model.name!r}, vehicle={[s.name for s in self.vehicle_shapes]}, "

@@ -161,13 +161,19 @@ def point_segment(x, a, e, L, c):
 @jit
 def closest_segment_segment(a1, e1, L1, a2, e2, L2):
     """Parameters (s, t) of the closest points a1 + s e1, a2 + t e2 of two segments (unit e, lengths L):
-    the unconstrained minimum of the two lines, clamped (Ericson, RTCD §5.1.9). Parallel segments: s = 0 first."""
+    the unconstrained minimum of the two lines, clamped (Ericson, RTCD §5.1.9). Parallel segments: the middle of
+    the overlap of their projections on the first (its nearer end if they do not overlap)."""
     r = sub(a1, a2)
     b = dot(e1, e2)
     c1 = dot(e1, r)
     f = dot(e2, r)
     denom = 1.0 - b * b
-    s = clamp((b * f - c1) / denom, 0.0, L1) if denom > 1e-14 else 0.0
+    if denom > 1e-14:
+        s = clamp((b * f - c1) / denom, 0.0, L1)
+    else:  # the second segment spans s ∈ [−c1, −c1 + b L2] on the first's line
+        u0, u1 = min(-c1, -c1 + b * L2), max(-c1, -c1 + b * L2)
+        lo, hi = max(0.0, u0), min(L1, u1)
+        s = 0.5 * (lo + hi) if lo <= hi else (0.0 if u1 < 0.0 else L1)
     t = b * s + f
     if t < 0.0:
         t = 0.0
@@ -428,6 +434,33 @@ def _line_line(a1, e1, a2, e2):
 
 
 @jit
+def _segment_on_face(a, e, L, o, axes, h, k, rho, n, c):
+    """Record a segment (first) against the face of the box (second) with outward normal n = ±a_k, at signed
+    distance ρ: the witness on the face under the segment's end nearest the face, or, when the segment lies
+    parallel to it, under the middle of its part over the face (the centroid of the touching region)."""
+    f = axpy(h[k] if dot(n, axes[k]) > 0.0 else -h[k], axes[k], o)
+    i, j = (k + 1) % 3, (k + 2) % 3
+    slope = L * dot(e, n)
+    if abs(slope) <= TIE_M:
+        x_e = _contact_on_face(f, axes[i], axes[j], h[i], h[j], axpy(0.5 * L, e, a), 1, e, 0.5 * L, e, 0.0)
+    else:
+        x_e = _contact_on_face(f, axes[i], axes[j], h[i], h[j], a if slope > 0.0 else axpy(L, e, a), 0, e, 0.0,
+                               e, 0.0)
+    _store(c, rho, n, axpy(rho, n, x_e), x_e)
+    _add_dir(c, True, axes[i], 0.0)
+    _add_dir(c, True, axes[j], 0.0)
+
+
+@jit
+def _face_axis(n, axes):
+    """k if the unit n is ±a_k to rounding (the contact is with a face of that box), else −1."""
+    for k in range(3):
+        if abs(dot(n, axes[k])) > 1.0 - 1e-12:
+            return k
+    return -1
+
+
+@jit
 def segment_box(a, e, L, o, axes, h, c):
     """Segment (first) and box (second): separating axes u ∈ {a_k, e × a_k}; apart → enumeration; overlapping →
     ρ = −min_u overlap(u), exact, with n = ±u the direction that moves the segment out. Witness on a box-normal
@@ -449,28 +482,20 @@ def segment_box(a, e, L, o, axes, h, c):
         gap = -min(plus, minus)
         if gap > gap_max:
             gap_max, gap_n = gap, (u if plus < minus else scale(u, -1.0))
-        if min(plus, minus) < best_overlap:
+        if min(plus, minus) < best_overlap - (TIE_M if k >= 3 else 0.0):  # faces win ties
             best_overlap, best_k = min(plus, minus), k
             best_n = u if plus <= minus else scale(u, -1.0)
     if gap_max > 0.0:
         _segment_box_separated(a, e, L, o, axes, h, gap_n, c)
+        n = (c[N], c[N + 1], c[N + 2])
+        k = _face_axis(n, axes)
+        if k >= 0 and abs(L * dot(e, n)) <= TIE_M:  # lying parallel over a face: the middle of the overlap
+            _segment_on_face(a, e, L, o, axes, h, k, c[RHO], n, c)
+        return
+    if best_k < 3:
+        _segment_on_face(a, e, L, o, axes, h, best_k, -best_overlap, best_n, c)
         return
     rho, n = -best_overlap, best_n
-    if best_k < 3:
-        k = best_k
-        f = axpy(h[k] if dot(n, axes[k]) > 0.0 else -h[k], axes[k], o)  # the box face facing the segment
-        i, j = (k + 1) % 3, (k + 2) % 3
-        slope = L * dot(e, n)
-        if abs(slope) <= TIE_M:
-            x_e = _contact_on_face(f, axes[i], axes[j], h[i], h[j], axpy(0.5 * L, e, a), 1, e, 0.5 * L,
-                                   e, 0.0)
-        else:
-            end = a if slope > 0.0 else axpy(L, e, a)
-            x_e = _contact_on_face(f, axes[i], axes[j], h[i], h[j], end, 0, e, 0.0, e, 0.0)
-        _store(c, rho, n, axpy(rho, n, x_e), x_e)
-        _add_dir(c, True, axes[i], 0.0)
-        _add_dir(c, True, axes[j], 0.0)
-        return
     k = best_k - 3
     edge = o  # the box edge along a_k that is extreme along +n
     for m in range(3):
@@ -493,6 +518,29 @@ def _box_box_axis(k, ax1, ax2):
 
 
 @jit
+def _box_on_face(o1, ax1, h1, o2, ax2, h2, first_face, k, rho, n, c):
+    """Record two boxes (first, second) touching through a face, at signed distance ρ with n (from the second
+    to the first): the face of the first (first_face, outward normal −n = ∓a1_k) or of the second (+n = ±a2_k)
+    is the reference; the other box's support feature towards it (a vertex, or an edge or face on a tie) is
+    clipped to the face and the witness put under its centroid."""
+    i, j = (k + 1) % 3, (k + 2) % 3
+    if first_face:
+        f = axpy(-h1[k] if dot(n, ax1[k]) > 0.0 else h1[k], ax1[k], o1)
+        centre, n_free, d1, l1, d2, l2 = _support(o2, ax2, h2, n)
+        x_v = _contact_on_face(f, ax1[i], ax1[j], h1[i], h1[j], centre, n_free, d1, l1, d2, l2)
+        _store(c, rho, n, x_v, axpy(-rho, n, x_v))
+        _add_dir(c, False, ax1[i], 0.0)
+        _add_dir(c, False, ax1[j], 0.0)
+    else:
+        f = axpy(h2[k] if dot(n, ax2[k]) > 0.0 else -h2[k], ax2[k], o2)
+        centre, n_free, d1, l1, d2, l2 = _support(o1, ax1, h1, scale(n, -1.0))
+        x_e = _contact_on_face(f, ax2[i], ax2[j], h2[i], h2[j], centre, n_free, d1, l1, d2, l2)
+        _store(c, rho, n, axpy(rho, n, x_e), x_e)
+        _add_dir(c, True, ax2[i], 0.0)
+        _add_dir(c, True, ax2[j], 0.0)
+
+
+@jit
 def box_box(o1, ax1, h1, o2, ax2, h2, c, tmp):
     """Two boxes, first and second: the separating-axis test on 15 axes; apart → each edge of the first against
     the second, each vertex of the second against the first; overlapping → the smallest overlap (exact). Witness:
@@ -512,7 +560,7 @@ def box_box(o1, ax1, h1, o2, ax2, h2, c, tmp):
         gap = -min(plus, minus)
         if gap > gap_max:
             gap_max, gap_n = gap, (u if plus < minus else scale(u, -1.0))
-        if min(plus, minus) < best_overlap:
+        if min(plus, minus) < best_overlap - (TIE_M if k >= 6 else 0.0):  # faces win ties
             best_overlap, best_k = min(plus, minus), k
             best_n = u if plus <= minus else scale(u, -1.0)
     if gap_max > 0.0:
@@ -533,26 +581,16 @@ def box_box(o1, ax1, h1, o2, ax2, h2, c, tmp):
             if tmp[RHO] < c[RHO]:
                 _copy(tmp, c)
                 swap_roles(c)
+        n = (c[N], c[N + 1], c[N + 2])
+        k2, k1 = _face_axis(n, ax2), _face_axis(n, ax1)
+        if k2 >= 0 and _support(o1, ax1, h1, scale(n, -1.0))[1] > 0:  # an edge or face over the second's face
+            _box_on_face(o1, ax1, h1, o2, ax2, h2, False, k2, c[RHO], n, c)
+        elif k1 >= 0 and _support(o2, ax2, h2, n)[1] > 0:
+            _box_on_face(o1, ax1, h1, o2, ax2, h2, True, k1, c[RHO], n, c)
         return
     rho, n = -best_overlap, best_n
     if best_k < 6:
-        first_face = best_k < 3
-        k = best_k if first_face else best_k - 3
-        i, j = (k + 1) % 3, (k + 2) % 3
-        if first_face:  # the first box's face facing the second (outward normal −n), the second's support in +n
-            f = axpy(-h1[k] if dot(n, ax1[k]) > 0.0 else h1[k], ax1[k], o1)
-            centre, n_free, d1, l1, d2, l2 = _support(o2, ax2, h2, n)
-            x_v = _contact_on_face(f, ax1[i], ax1[j], h1[i], h1[j], centre, n_free, d1, l1, d2, l2)
-            _store(c, rho, n, x_v, axpy(-rho, n, x_v))
-            _add_dir(c, False, ax1[i], 0.0)
-            _add_dir(c, False, ax1[j], 0.0)
-        else:  # the second box's face facing the first (outward normal +n), the first's support in −n
-            f = axpy(h2[k] if dot(n, ax2[k]) > 0.0 else -h2[k], ax2[k], o2)
-            centre, n_free, d1, l1, d2, l2 = _support(o1, ax1, h1, scale(n, -1.0))
-            x_e = _contact_on_face(f, ax2[i], ax2[j], h2[i], h2[j], centre, n_free, d1, l1, d2, l2)
-            _store(c, rho, n, axpy(rho, n, x_e), x_e)
-            _add_dir(c, True, ax2[i], 0.0)
-            _add_dir(c, True, ax2[j], 0.0)
+        _box_on_face(o1, ax1, h1, o2, ax2, h2, best_k < 3, best_k % 3, rho, n, c)
         return
     i, j = (best_k - 6) // 3, (best_k - 6) % 3
     e1, e2 = o1, o2  # the support edges: the first's along a1_i extreme in −n, the second's along a2_j in +n
