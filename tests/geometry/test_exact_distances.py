@@ -28,7 +28,7 @@ from uvms.model.shapes import Box, Capsule, PlacedShape, Plane
 
 VEHICLE_KINDS = ("sphere", "capsule", "box")
 ENVIRONMENT_KINDS = ("sphere", "capsule", "box", "plane")
-TRIALS = 40
+TRIALS = 80
 SAMPLES = 4000
 
 

@@ -328,6 +328,31 @@ def _segment_box_separated(a, e, L, o, axes, h, fallback, c):
             _add_dir(c, True, axes[k], 0.0)
 
 
+_SAT_START = (INF, -1, (0.0, 0.0, 0.0), -INF, (0.0, 0.0, 0.0))
+
+
+@jit
+def _sat_step(state, k, edge_axis, u, lo, hi, centre, radius):
+    """One axis of a separating-axis test. The first shape spans [lo, hi] along u (not yet normalized), the box
+    [centre − radius, centre + radius]; plus and minus are the shifts of the first along +u and −u that separate
+    them. ``state`` = (smallest overlap, its axis k, its direction n (the one that separates), largest gap, its
+    direction); a gap > 0 means apart. Face axes win ties against edge axes (``edge_axis``), which duplicate a
+    face normal when two edges are perpendicular. Axes shorter than AXIS_EPS (parallel edges) are skipped."""
+    length = norm(u)
+    if length < AXIS_EPS:
+        return state
+    best_overlap, best_k, best_n, gap_max, gap_n = state
+    u = scale(u, 1.0 / length)
+    lo, hi, centre, radius = lo / length, hi / length, centre / length, radius / length
+    plus, minus = centre + radius - lo, hi - (centre - radius)
+    overlap = min(plus, minus)
+    if -overlap > gap_max:
+        gap_max, gap_n = -overlap, (u if plus < minus else scale(u, -1.0))
+    if overlap < best_overlap - (TIE_M if edge_axis else 0.0):
+        best_overlap, best_k, best_n = overlap, k, (u if plus <= minus else scale(u, -1.0))
+    return best_overlap, best_k, best_n, gap_max, gap_n
+
+
 @jit
 def _sat_axis(k, e_first, axes):
     """Candidate axis k of a segment (e_first) against a box: the box normals (k < 3), then e × a_{k−3}."""
@@ -466,25 +491,13 @@ def segment_box(a, e, L, o, axes, h, c):
     ρ = −min_u overlap(u), exact, with n = ±u the direction that moves the segment out. Witness on a box-normal
     axis: the segment's deepest end (its clipped middle when parallel to the face); on an e × a_k axis: the
     closest points of the segment's line and the box edge along a_k."""
-    best_overlap, best_k, best_n = INF, -1, (0.0, 0.0, 0.0)
-    gap_max, gap_n = -INF, (0.0, 0.0, 0.0)
+    state = _SAT_START
     for k in range(6):
         u = _sat_axis(k, e, axes)
-        un = norm(u)
-        if un < AXIS_EPS:
-            continue
-        u = scale(u, 1.0 / un)
         pa = dot(u, a)
         pb = pa + L * dot(u, e)
-        smin, smax = min(pa, pb), max(pa, pb)
-        po, rb = dot(u, o), _box_radius(axes, h, u)
-        plus, minus = po + rb - smin, smax - (po - rb)  # the shift along +u, −u that separates
-        gap = -min(plus, minus)
-        if gap > gap_max:
-            gap_max, gap_n = gap, (u if plus < minus else scale(u, -1.0))
-        if min(plus, minus) < best_overlap - (TIE_M if k >= 3 else 0.0):  # faces win ties
-            best_overlap, best_k = min(plus, minus), k
-            best_n = u if plus <= minus else scale(u, -1.0)
+        state = _sat_step(state, k, k >= 3, u, min(pa, pb), max(pa, pb), dot(u, o), _box_radius(axes, h, u))
+    best_overlap, best_k, best_n, gap_max, gap_n = state
     if gap_max > 0.0:
         _segment_box_separated(a, e, L, o, axes, h, gap_n, c)
         n = (c[N], c[N + 1], c[N + 2])
@@ -546,23 +559,12 @@ def box_box(o1, ax1, h1, o2, ax2, h2, c, tmp):
     the second, each vertex of the second against the first; overlapping → the smallest overlap (exact). Witness:
     on a face axis, the support feature of the other box clipped to the face (its centroid); on an edge-edge axis,
     the closest points of the two support edges."""
-    best_overlap, best_k, best_n = INF, -1, (0.0, 0.0, 0.0)
-    gap_max, gap_n = -INF, (0.0, 0.0, 0.0)
+    state = _SAT_START
     for k in range(15):
         u = _box_box_axis(k, ax1, ax2)
-        un = norm(u)
-        if un < AXIS_EPS:
-            continue
-        u = scale(u, 1.0 / un)
         p1, r1 = dot(u, o1), _box_radius(ax1, h1, u)
-        p2, r2 = dot(u, o2), _box_radius(ax2, h2, u)
-        plus, minus = p2 + r2 - (p1 - r1), p1 + r1 - (p2 - r2)
-        gap = -min(plus, minus)
-        if gap > gap_max:
-            gap_max, gap_n = gap, (u if plus < minus else scale(u, -1.0))
-        if min(plus, minus) < best_overlap - (TIE_M if k >= 6 else 0.0):  # faces win ties
-            best_overlap, best_k = min(plus, minus), k
-            best_n = u if plus <= minus else scale(u, -1.0)
+        state = _sat_step(state, k, k >= 6, u, p1 - r1, p1 + r1, dot(u, o2), _box_radius(ax2, h2, u))
+    best_overlap, best_k, best_n, gap_max, gap_n = state
     if gap_max > 0.0:
         c[RHO] = INF
         for k in range(3):  # the edges of the first box along a1_k against the second box
