@@ -14,8 +14,8 @@ theorem) only the motion of the material point of body b at x_v counts, and the 
 
 with J_p the world-frame linear Jacobian of that material point (:func:`point_normal_jacobian`, the one
 point-on-body Jacobian every pair uses): n·R_0 e_c for the base's linear velocity, (R_0 e_c)·((x − p_0) × n) for
-its angular velocity, â_i·((x − p_i) × n) for a joint i between the base and body b (â_i its world axis).
-ν = J ζ with the same ζ as every task (base twist in the base frame, joint rates).
+its angular velocity, â_i·((x − p_i) × n) for a joint i between the base and body b (â_i its world axis), 0 for
+the other joints; ḋ = J ζ with the ζ of every task (base twist in the base frame, joint rates).
 
 **J̇ζ** (the part of d̈ = J ζ̇ + J̇ζ that does not depend on ζ̇). With Δ(t, s) = x_v − x_e and the free (interior)
 parameters s stacked, E = ∂Δ/∂s (unit directions, +e on the vehicle, −e on the environment), the implicit function
@@ -28,14 +28,28 @@ theorem on ∂ρ/∂s = 0 gives d̈ = ρ_tt − ρ_tsᵀ ρ_ss⁻¹ ρ_st; writt
     W_i = nᵀ(ω_b × e_i) for a vehicle direction (it turns with the body), 0 for an environment one,
     r = (I − nnᵀ) v − E y   (the part of the tangential velocity that the sliding witnesses cannot follow).
 
-Cases: two points (spheres, a capsule's end): E empty, J̇ζ = nᵀa + ‖(I − nnᵀ)v‖²/ρ. Point–line: the term
-(eᵀv)² leaves ‖r‖². Point–face, point–plane, two crossing lines: E spans the tangent plane, r = 0, and the formula
-holds through ρ = 0 into penetration. A direction that depends on the others (a segment parallel to a face) has a
-non-unique witness; it is dropped (a zero pivot of M) and the witness moves with the body. Where the closest
-features change (a capsule's witness reaching its end, a box's vertex becoming an edge) d stays continuous and
-C¹ for smooth contact, but J̇ζ jumps: a controller sees a step in the curvature term, as with any task whose
-active constraint switches; set-based tasks tolerate it because their activation looks at σ and σ̇, which stay
-continuous.
+The cases, written out (P = I − nnᵀ):
+
+* two points (sphere–sphere, a capsule's end, a box vertex against a sphere): E empty,
+  J̇ζ = nᵀa + ‖P v‖²/ρ;
+* a vehicle point against an environment line (sphere–capsule interior, a point against a box edge e):
+  J̇ζ = nᵀa + (‖P v‖² − (eᵀv)²)/ρ;
+* a vehicle line e against an environment point (capsule interior–sphere), W = nᵀ(ω_b × e):
+  J̇ζ = nᵀa + (‖P v‖² − (eᵀv)²)/ρ − 2 W eᵀv − ρ W²;
+* a vehicle point against an environment face or plane (tangents t_1, t_2): E spans the tangent plane, r = 0,
+  J̇ζ = nᵀa (a material point against a fixed plane);
+* a vehicle face (box) against an environment point: J̇ζ = nᵀa − Σ_i (2 W_i t_iᵀv + ρ W_i²);
+* two lines (capsule–capsule interiors, an edge against an edge, penetrating or not): the 2×2 M = EᵀE, r = 0;
+* a funnel's wall: its hoop direction has K = n·e_r / r_circle (inside the funnel n·e_r < 0: the wall wraps
+  around the probe, M shrinks), its generator K = 0.
+
+Wherever E spans the tangent plane (r = 0) the formula holds through ρ = 0 into penetration. A direction that
+depends on the others (a segment parallel to a face) has a non-unique witness; it is dropped (a zero pivot of M)
+and the witness moves with the body. Where the closest features change (a capsule's witness reaching its end, a
+box's vertex becoming an edge) d stays continuous and, for convex shapes apart, differentiable, but J̇ζ jumps;
+where the witness itself jumps (parallel faces, a capsule across a funnel) J jumps too. A controller sees a step
+in the curvature term, as with any task whose active constraint switches; set-based tasks cope because their
+activation looks at σ and σ̇, which stay continuous (EXTENSIONS.md §2 for the switch between links).
 
 **Broad phase.** Each pair's bounding spheres (about the shape frames' origins, radius SHAPE_BOUND; a plane's
 signed height instead) give a lower bound of d; a pair whose bound exceeds the margin is skipped. Every pair with

@@ -14,8 +14,8 @@ witnesses are w_v = x_v − r_v n and w_e = x_e + r_e n, so w_v − w_e = d n.
 Each routine also records, for the derivatives (:func:`uvms.geometry.distance.feature_pair_jdot_zeta`), the
 *features* that touch: the directions in which each witness may slide (none for a point, a vertex or a segment's
 end; the axis for a segment's interior or a box edge; two tangents for a box face, a plane or a funnel wall) and,
-for a curved feature, the normal curvature nᵀ∂²x/∂s² along that direction (the funnel's hoop circle). They are
-written into one contact record ``c`` (:data:`CONTACT_WIDTH` floats, offsets below).
+for a curved feature, nᵀ∂²Δ/∂s² along that direction (Δ = x_v − x_e, s the arc length: the funnel's hoop circle).
+They are written into one contact record ``c`` (:data:`CONTACT_WIDTH` floats, offsets below).
 
 Algorithms (all exact but the capsule–funnel search):
 * point–point, point–segment (clamped projection), segment–segment (Ericson, *Real-Time Collision Detection*
@@ -42,8 +42,9 @@ Algorithms (all exact but the capsule–funnel search):
   being the wall's outer normal at the crossing (a direction to push out along, not the gradient of a saturated
   d; a contact model keeps penetrations far below the capsule's radius).
 
-Ties (a box face parallel to a plane or to another face, a segment parallel to a face): the witness is the
-centroid of the touching region (clipped against the reference face), within :data:`TIE_M`.
+Ties (a box face parallel to a plane or to another face, a segment parallel to a face or to another segment):
+the witness is the centroid of the touching region (clipped against the reference face, or the middle of the two
+segments' overlap), within :data:`TIE_M`; face axes win the separating-axis test's ties against edge axes.
 """
 
 from __future__ import annotations
@@ -77,7 +78,7 @@ COUNT_V = 10  # number of vehicle directions (0..2)
 COUNT_E = 11  # number of environment directions (0..2)
 DIRS_V = 12  # 12..17: vehicle directions (unit, world), two rows of 3
 DIRS_E = 18  # 18..23: environment directions
-KAPPA_V = 24  # 24..25: normal curvature nᵀ∂²x/∂s² along each vehicle direction (1/m)
+KAPPA_V = 24  # 24..25: nᵀ∂²Δ/∂s² along each vehicle direction (Δ = x_v − x_e, s its arc length; 1/m)
 KAPPA_E = 26  # 26..27: the same for the environment directions
 CONTACT_WIDTH = 28
 
