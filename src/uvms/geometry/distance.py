@@ -245,9 +245,11 @@ def feature_pair_jdot_zeta(c, v, w, n_a, S):
     out = n_a
     nv = dot(n, v)
     r0, r1, r2 = v[0] - n[0] * nv, v[1] - n[1] * nv, v[2] - n[2] * nv  # (I − nnᵀ) v
-    if k == 0:
+    if k == 0:  # two points
         rr = r0 * r0 + r1 * r1 + r2 * r2
         return out + rr / rho if rho != 0.0 and rr > 1e-24 * dot(v, v) else out
+    if count_v == 0 and k == 2 and c[KAPPA_E] == 0.0 and c[KAPPA_E + 1] == 0.0:
+        return out  # a vehicle point against a flat face or plane: r = 0, W = 0, K = 0
     turning = False
     for i in range(k):
         on_vehicle = i < count_v
