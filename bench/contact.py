@@ -158,7 +158,7 @@ def main(argv=None) -> int:
     print()
     print("A pair in range costs its narrow phase, its Jacobian row (a walk up the link's chain) and its J̇ζ; the")
     print("first pair in range also costs one pass of world-frame body velocities and accelerations. Skipped pairs")
-    print("cost a bounding-sphere test. The Python call adds the dispatch of 9 arguments and six array copies.")
+    print("cost a bounding-sphere test. The Python call adds the dispatch of 9 arguments, the checks of q and ζ and one copy of the output.")
     print(f"Import: {t_import:.2f} s; first calls (JIT compile or cache load): {t_warm:.2f} s.")
     return 0
 
