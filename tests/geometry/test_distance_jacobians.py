@@ -39,22 +39,22 @@ def world_pose(model, q, placed: PlacedShape):
 
 
 def environment_near(kind, model, q, placed, rng) -> PlacedShape:
-    """An environment shape at a distance of about −0.1 … 0.4 m from the vehicle shape."""
+    """An environment shape from a little overlapping to about 0.4 m away from the vehicle shape."""
     _, centre = world_pose(model, q, placed)
     R = random_rotation(rng)
     u = rng.normal(size=3)
     u /= np.linalg.norm(u)
     reach = placed.shape.bounding_radius_m()
     if kind == "plane":
-        return PlacedShape("env", Plane(), None, R, centre - R[:, 2] * rng.uniform(0.0, 1.5 * reach))
+        return PlacedShape("env", Plane(), None, R, centre - R[:, 2] * rng.uniform(-0.5 * reach, 1.5 * reach))
     if kind == "cone":
-        cone = Cone(0.2, 0.9, 0.8, 0.02)  # radius 0.55 m at mid depth
-        # the vehicle shape's centre at mid depth, near the axis (not on it: the distance has a ridge there) or
-        # outside the wall
-        local = np.array([0.4, rng.uniform(0.05, 0.15) if rng.uniform() < 0.5 else rng.uniform(0.7, 0.9), 0.0])
+        cone = Cone(0.2, 0.9, 0.8, 0.02)
+        # the vehicle shape's centre anywhere around the funnel, from its seat to beyond its mouth, but not on the
+        # axis (the distance has a ridge there, where finite differences mean nothing)
+        local = np.array([rng.uniform(-0.2, 1.0), rng.uniform(0.05, 1.1), 0.0])
         return PlacedShape("env", cone, None, R, centre - R @ local)
     shape = {"sphere": Sphere(0.3), "capsule": Capsule(0.15, 0.4), "box": Box((0.3, 0.2, 0.4))}[kind]
-    distance = (reach + shape.bounding_radius_m()) * rng.uniform(0.5, 1.4)
+    distance = (reach + shape.bounding_radius_m()) * rng.uniform(0.3, 1.4)
     return PlacedShape("env", shape, None, R, centre + u * distance)
 
 
@@ -82,36 +82,67 @@ def same_features(model, q, zeta, placed, env, h=1e-5) -> bool:
     return True
 
 
+# the feature classes (apart or overlapping, vehicle directions, environment directions) each pair must be checked
+# in: a point (0), a line (1) or a face (2) on each side; "in" means the cores overlap (ρ < 0)
+REQUIRED = {
+    ("sphere", "sphere"): {("out", 0, 0)},
+    ("sphere", "capsule"): {("out", 0, 0), ("out", 0, 1)},
+    ("sphere", "box"): {("out", 0, 0), ("out", 0, 1), ("out", 0, 2), ("in", 0, 2)},
+    ("sphere", "plane"): {("out", 0, 2), ("in", 0, 2)},
+    ("sphere", "cone"): {("out", 0, 1), ("out", 0, 2)},
+    ("capsule", "sphere"): {("out", 0, 0), ("out", 1, 0)},
+    ("capsule", "capsule"): {("out", 0, 0), ("out", 0, 1), ("out", 1, 0), ("out", 1, 1)},
+    ("capsule", "box"): {("out", 0, 1), ("out", 0, 2), ("out", 1, 0), ("out", 1, 1), ("in", 0, 2), ("in", 1, 1)},
+    ("capsule", "plane"): {("out", 0, 2), ("in", 0, 2)},
+    ("capsule", "cone"): {("out", 0, 1), ("out", 0, 2), ("out", 1, 1), ("out", 1, 2)},
+    ("box", "sphere"): {("out", 0, 0), ("out", 1, 0), ("out", 2, 0)},
+    ("box", "capsule"): {("out", 0, 1), ("out", 1, 0), ("out", 1, 1), ("out", 2, 0)},
+    ("box", "box"): {("out", 0, 1), ("out", 0, 2), ("out", 1, 0), ("out", 1, 1), ("out", 2, 0), ("in", 0, 2),
+                     ("in", 2, 0), ("in", 1, 1)},
+    ("box", "plane"): {("out", 0, 2), ("in", 0, 2)},
+}
+ATTEMPTS = 400  # random placements per pair, at most
+PER_CLASS = 3  # checks per feature class
+
+
 @pytest.mark.parametrize("environment_kind", ENVIRONMENT_KINDS)
 @pytest.mark.parametrize("vehicle_kind", sorted(VEHICLE_SHAPES))
-def test_jacobian_and_jdot_zeta_against_finite_differences(aiauv, states, vehicle_kind, environment_kind):
+def test_jacobian_and_jdot_zeta_against_finite_differences(aiauv, vehicle_kind, environment_kind):
+    """J ζ against the central difference of d(q ⊕ tζ), J̇ζ against that of J(q ⊕ tζ) ζ, at random states, links
+    (0, 2, 5, 8) and placements, until every feature class of REQUIRED has been checked PER_CLASS times."""
     if (vehicle_kind, environment_kind) == ("box", "cone"):
         pytest.skip("no box–funnel algorithm (DistanceQuery rejects the pair, see the test below)")
+    required = REQUIRED[(vehicle_kind, environment_kind)]
     rng = np.random.default_rng(abs(hash((vehicle_kind, environment_kind))) % 2**32)
-    checked = penetrating = 0
-    for link in LINKS:
-        for q, zeta in states:
-            placed = vehicle_shape(vehicle_kind, link, rng)
-            env = environment_near(environment_kind, aiauv, q, placed, rng)
-            if not same_features(aiauv, q, zeta, placed, env):
-                continue  # a feature switch within ±h: d is not twice differentiable there
-            result = shape_distance(aiauv, placed, env, q, zeta)
-            where = f"{placed.name} vs {environment_kind}, d = {result.distance_m:.4f}"
-            def distance(qs, placed=placed, env=env):
-                return shape_distance(aiauv, placed, env, qs).distance_m
+    seen = {}
+    for attempt in range(ATTEMPTS):
+        q, zeta = random_state(aiauv, rng)
+        link = LINKS[attempt % len(LINKS)]
+        placed = vehicle_shape(vehicle_kind, link, rng)
+        env = environment_near(environment_kind, aiauv, q, placed, rng)
+        count_v, count_e, _, rho = features(aiauv, q, placed, env)
+        kind = ("in" if rho < 0.0 else "out", count_v, count_e)
+        if seen.get(kind, 0) >= PER_CLASS or not same_features(aiauv, q, zeta, placed, env):
+            continue  # enough of this class, or a feature switch within ±h (d not twice differentiable there)
+        result = shape_distance(aiauv, placed, env, q, zeta)
+        where = f"{placed.name} vs {environment_kind} {kind}, d = {result.distance_m:.4f}"
 
-            def rate_of_change(qs, placed=placed, env=env, zeta=zeta):
-                return shape_distance(aiauv, placed, env, qs).jacobian @ zeta
+        def distance(qs, placed=placed, env=env):
+            return shape_distance(aiauv, placed, env, qs).distance_m
 
-            rate = fd_along(distance, q, zeta)
-            assert result.jacobian @ zeta == pytest.approx(rate, rel=1e-6, abs=1e-9), where + ": J ζ"
-            expected = fd_along(rate_of_change, q, zeta)
-            assert result.jdot_zeta == pytest.approx(expected, rel=1e-6, abs=1e-8), where + ": J̇ζ"
-            assert np.all(result.jacobian[6 + link:] == 0.0), where + ": columns beyond the link's chain"
-            checked += 1
-            penetrating += result.distance_m < 0.0
-    print(f"{vehicle_kind}-{environment_kind}: {checked} checked, {penetrating} penetrating")
-    assert checked >= 0.7 * len(LINKS) * len(states), checked
+        def rate_of_change(qs, placed=placed, env=env, zeta=zeta):
+            return shape_distance(aiauv, placed, env, qs).jacobian @ zeta
+
+        assert result.jacobian @ zeta == pytest.approx(fd_along(distance, q, zeta), rel=1e-6, abs=1e-9), \
+            where + ": J ζ"
+        assert result.jdot_zeta == pytest.approx(fd_along(rate_of_change, q, zeta), rel=1e-6, abs=1e-8), \
+            where + ": J̇ζ"
+        assert np.all(result.jacobian[6 + link:] == 0.0), where + ": columns beyond the link's chain"
+        seen[kind] = seen.get(kind, 0) + 1
+        if all(seen.get(k, 0) >= PER_CLASS for k in required):
+            break
+    missing = sorted(k for k in required if k not in seen)
+    assert not missing, f"feature classes never checked: {missing} (checked: {seen})"
 
 
 def test_two_spheres_agree_with_the_body_jacobians(aiauv, states):
