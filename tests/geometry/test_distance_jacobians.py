@@ -4,6 +4,8 @@ J̇ζ of two spheres against the body Jacobians of uvms.dynamics (an independent
 
 from __future__ import annotations
 
+import zlib
+
 import numpy as np
 import pytest
 from geometry_reference import random_rotation
@@ -59,24 +61,30 @@ def environment_near(kind, model, q, placed, rng) -> PlacedShape:
 
 
 def features(model, q, placed, env):
-    """(vehicle directions, environment directions, core witness, ρ) of the pair at q (to spot feature
+    """(vehicle directions, environment directions, core witness and normal, ρ) of the pair at q (to spot feature
     switches)."""
     R, p = world_pose(model, q, placed)
     in_world = PlacedShape("v", placed.shape, None, R, p)
     *_, c = _world_contact(np.concatenate([pack_shapes([in_world]), pack_shapes([env])]))
-    return int(c[N.COUNT_V]), int(c[N.COUNT_E]), c[N.X_V:N.X_V + 3].copy(), c[N.RHO]
+    return int(c[N.COUNT_V]), int(c[N.COUNT_E]), np.concatenate([c[N.X_V:N.X_V + 3], c[N.N:N.N + 3]]), c[N.RHO]
 
 
-def same_features(model, q, zeta, placed, env, h=1e-5) -> bool:
-    """False if the touching features change within ±h along ζ, or a capsule's axis pierces a funnel's wall
-    (ψ = 0: the distance saturates there, see uvms.geometry.narrow)."""
+def fd_richardson(fun, q, zeta, h=2e-5):
+    """The central difference along q ⊕ tζ, Richardson-extrapolated ((4 D(h/2) − D(h)) / 3, error O(h⁴)): near a
+    contact of small ρ the third derivative grows like 1/ρ², which the plain O(h²) difference does not resolve."""
+    return (4.0 * fd_along(fun, q, zeta, h / 2) - fd_along(fun, q, zeta, h)) / 3.0
+
+
+def same_features(model, q, zeta, placed, env, h=2e-5) -> bool:
+    """False if the touching features change within ±h along ζ (the steps of fd_richardson), or a capsule's axis
+    pierces a funnel's wall (ψ = 0: the distance saturates there, see uvms.geometry.narrow)."""
     from uvms.dynamics.integrator import integrate_configuration
 
     centre = features(model, q, placed, env)
     if isinstance(env.shape, Cone) and centre[3] < 1e-9:
         return False
-    for sign in (-1.0, 1.0):
-        moved = features(model, integrate_configuration(q, sign * h * zeta), placed, env)
+    for step in (-h, -0.5 * h, 0.5 * h, h):
+        moved = features(model, integrate_configuration(q, step * zeta), placed, env)
         if moved[:2] != centre[:2] or np.linalg.norm(moved[2] - centre[2]) > 1e-3:
             return False
     return True
@@ -101,8 +109,9 @@ REQUIRED = {
                      ("in", 2, 0), ("in", 1, 1)},
     ("box", "plane"): {("out", 0, 2), ("in", 0, 2)},
 }
-ATTEMPTS = 400  # random placements per pair, at most
+ATTEMPTS = 800  # random placements per pair, at most (the loop ends when every class is checked)
 PER_CLASS = 3  # checks per feature class
+SEED = 0
 
 
 @pytest.mark.parametrize("environment_kind", ENVIRONMENT_KINDS)
@@ -113,7 +122,7 @@ def test_jacobian_and_jdot_zeta_against_finite_differences(aiauv, vehicle_kind, 
     if (vehicle_kind, environment_kind) == ("box", "cone"):
         pytest.skip("no box–funnel algorithm (DistanceQuery rejects the pair, see the test below)")
     required = REQUIRED[(vehicle_kind, environment_kind)]
-    rng = np.random.default_rng(abs(hash((vehicle_kind, environment_kind))) % 2**32)
+    rng = np.random.default_rng(zlib.crc32(f"{vehicle_kind}-{environment_kind}".encode()) + SEED)
     seen = {}
     for attempt in range(ATTEMPTS):
         q, zeta = random_state(aiauv, rng)
@@ -133,9 +142,9 @@ def test_jacobian_and_jdot_zeta_against_finite_differences(aiauv, vehicle_kind, 
         def rate_of_change(qs, placed=placed, env=env, zeta=zeta):
             return shape_distance(aiauv, placed, env, qs).jacobian @ zeta
 
-        assert result.jacobian @ zeta == pytest.approx(fd_along(distance, q, zeta), rel=1e-6, abs=1e-9), \
+        assert result.jacobian @ zeta == pytest.approx(fd_richardson(distance, q, zeta), rel=1e-6, abs=1e-9), \
             where + ": J ζ"
-        assert result.jdot_zeta == pytest.approx(fd_along(rate_of_change, q, zeta), rel=1e-6, abs=1e-8), \
+        assert result.jdot_zeta == pytest.approx(fd_richardson(rate_of_change, q, zeta), rel=1e-6, abs=1e-6), \
             where + ": J̇ζ"
         assert np.all(result.jacobian[6 + link:] == 0.0), where + ": columns beyond the link's chain"
         seen[kind] = seen.get(kind, 0) + 1

@@ -11,6 +11,8 @@ penetration depth.
 
 from __future__ import annotations
 
+import zlib
+
 import numpy as np
 import pytest
 from geometry_reference import (
@@ -48,7 +50,7 @@ def random_pair(vehicle_kind, environment_kind, rng):
 @pytest.mark.parametrize("environment_kind", ENVIRONMENT_KINDS)
 @pytest.mark.parametrize("vehicle_kind", VEHICLE_KINDS)
 def test_distance_and_witnesses_against_brute_force(vehicle_kind, environment_kind):
-    rng = np.random.default_rng(hash((vehicle_kind, environment_kind)) % 2**32)
+    rng = np.random.default_rng(zlib.crc32(f"{vehicle_kind}-{environment_kind}".encode()))
     apart = overlapping = 0
     worst_sampling_gap = 0.0
     for _ in range(TRIALS):

@@ -33,10 +33,12 @@ Algorithms (all exact but the capsule–funnel search):
 * segment–funnel (capsule–funnel): the minimum over the segment of the point–funnel distance, which is not convex
   (a segment across the funnel has a minimum near each wall). It is sampled at :data:`CONE_SAMPLES` points; every
   local minimum that two neighbouring samples bracket (the slope nᵀe turns from − to +) is refined by bisection on
-  the slope to rounding, and the ends count when the distance rises from s = 0 or falls towards s = L. The result
-  is the exact minimum unless two sign changes of the slope fall between the same two samples; in any case it is
-  never more than h/2 = L / (2 (CONE_SAMPLES − 1)) above the true minimum, because the distance is 1-Lipschitz
-  along the segment and the best sample stands in when no candidate beats it (tests/geometry/test_cone.py
+  the slope to rounding, and the ends count when the distance rises from s = 0 or falls towards s = L; when none
+  of them beats the best sample, the interval from it towards the side where the distance falls is scanned in 16
+  steps for the slope's turn. The result is the exact minimum unless the global minimum and another sign change of
+  the slope share one of those finer steps (or two minima share a sample interval and the other is lower); in any
+  case it is never more than h/2 = L / (2 (CONE_SAMPLES − 1)) above the true minimum, because the distance is
+  1-Lipschitz along the segment and the best sample stands in when nothing beats it (tests/geometry/test_cone.py
   measures the error). The wall is not convex: a negative d is the depth along the local wall normal, not a
   minimum translation, and when a capsule's axis pierces the mid-surface (ψ = 0) d saturates at −(r_v + t/2), n
   being the wall's outer normal at the crossing (a direction to push out along, not the gradient of a saturated
@@ -663,41 +665,67 @@ def _cone_slope(s, a, e, o, axes, r_seat, r_mouth, depth):
 
 
 @jit
+def _bisect_slope(lo, hi, a, e, o, axes, r_seat, r_mouth, depth):
+    """The stationary point in [lo, hi] of ψ(a + s e) where dψ/ds turns from − (at lo) to + (at hi), to
+    rounding; returns (s, ψ(s))."""
+    for _ in range(80):
+        mid = 0.5 * (lo + hi)
+        if mid <= lo or mid >= hi:
+            break
+        if _cone_slope(mid, a, e, o, axes, r_seat, r_mouth, depth)[1] < 0.0:
+            lo = mid
+        else:
+            hi = mid
+    mid = 0.5 * (lo + hi)
+    return mid, _cone_slope(mid, a, e, o, axes, r_seat, r_mouth, depth)[0]
+
+
+@jit
 def segment_cone(a, e, L, o, axes, r_seat, r_mouth, depth, c):
     """Segment (first) and funnel (second): s* = argmin ψ(a + s e) over s ∈ [0, L]. The candidates are the local
     minima that the CONE_SAMPLES samples bracket (dψ/ds = n·e from − to + between two samples, refined by
-    bisection to rounding) and the clamped ends (s = 0 rising, s = L falling); the best sample stands in if no
-    candidate beats it (see the module docstring for the error bound)."""
+    bisection to rounding) and the clamped ends (s = 0 rising, s = L falling). If none beats the best sample, a
+    minimum hides next to it (ψ falls from it towards a neighbour it is not above): the interval towards that
+    neighbour is scanned in 16 steps for the slope's turn, then bisected. See the module docstring for the error
+    bound."""
     if L <= 0.0:
         point_cone(a, o, axes, r_seat, r_mouth, depth, c)
         return
     h = L / (CONE_SAMPLES - 1)
     best, s_best = INF, 0.0  # the best candidate
-    sample, s_sample = INF, 0.0  # the best sample
+    sample, s_sample, slope_sample = INF, 0.0, 0.0  # the best sample
     prev_slope = 0.0
     for k in range(CONE_SAMPLES):
         s = L if k == CONE_SAMPLES - 1 else k * h
         psi, slope = _cone_slope(s, a, e, o, axes, r_seat, r_mouth, depth)
         if psi < sample:
-            sample, s_sample = psi, s
+            sample, s_sample, slope_sample = psi, s, slope
         clamped_end = (k == 0 and slope >= 0.0) or (k == CONE_SAMPLES - 1 and slope < 0.0)
         if clamped_end and psi < best:
             best, s_best = psi, s
         if k > 0 and prev_slope < 0.0 <= slope:
-            lo, hi = s - h, s
-            for _ in range(80):
-                mid = 0.5 * (lo + hi)
-                if mid <= lo or mid >= hi:
-                    break
-                if _cone_slope(mid, a, e, o, axes, r_seat, r_mouth, depth)[1] < 0.0:
-                    lo = mid
-                else:
-                    hi = mid
-            mid = 0.5 * (lo + hi)
-            value = _cone_slope(mid, a, e, o, axes, r_seat, r_mouth, depth)[0]
+            s_min, value = _bisect_slope(s - h, s, a, e, o, axes, r_seat, r_mouth, depth)
             if value < best:
-                best, s_best = value, mid
+                best, s_best = value, s_min
         prev_slope = slope
+    if best > sample:  # scan from the best sample in the direction in which ψ falls
+        step = h / 16.0 if slope_sample < 0.0 else -h / 16.0
+        s0 = s_sample
+        for _ in range(16):
+            s1 = min(max(s0 + step, 0.0), L)
+            slope1 = _cone_slope(s1, a, e, o, axes, r_seat, r_mouth, depth)[1]
+            if (slope1 >= 0.0) == (step > 0.0):  # the slope turned between s0 and s1
+                lo, hi = (s0, s1) if step > 0.0 else (s1, s0)
+                s_min, value = _bisect_slope(lo, hi, a, e, o, axes, r_seat, r_mouth, depth)
+                if value < best:
+                    best, s_best = value, s_min
+                break
+            if s1 == 0.0 or s1 == L:  # the end, still falling: a clamped minimum
+                value = _cone_slope(s1, a, e, o, axes, r_seat, r_mouth, depth)[0]
+                if value < best:
+                    best, s_best = value, s1
+                break
+            s0 = s1
     s = s_best if best <= sample else s_sample
     point_cone(axpy(s, e, a), o, axes, r_seat, r_mouth, depth, c)
     if 0.0 < s < L:
