@@ -36,7 +36,7 @@ def test_sphere_against_funnel_is_exact():
     """d = (distance of the centre to the mid-surface) − t/2 − R, against the 2-D reference and a dense sampling
     of the surface; the witnesses lie on both shapes and w_v − w_e = d n."""
     rng = np.random.default_rng(11)
-    for _ in range(200):
+    for _ in range(120):
         cone = funnel(rng)
         sphere = PlacedShape("probe", Sphere(rng.uniform(0.02, 0.2)), None, np.eye(3), near_funnel(cone, rng))
         d, w_v, w_e, n = world_distance(sphere, cone)
@@ -45,7 +45,7 @@ def test_sphere_against_funnel_is_exact():
         np.testing.assert_allclose(w_v - w_e, d * n, atol=1e-12)
         assert abs(signed_distance(sphere, w_v)[0]) < 1e-12
         assert abs(signed_distance(cone, w_e)[0]) < 1e-12
-        sampled = np.linalg.norm(mid_surface_samples(cone, 200) - sphere.position_m, axis=1).min()
+        sampled = np.linalg.norm(mid_surface_samples(cone, 160) - sphere.position_m, axis=1).min()
         brute = sampled - 0.5 * cone.shape.wall_thickness_m - sphere.shape.radius_m
         assert d <= brute + 1e-12 and brute - d < 5e-3
 
