@@ -43,7 +43,7 @@ class FinishedRun:
     out: Path
     summary: dict  # as read back from summary.json
     trajectory: Trajectory  # as read back from trajectory.csv
-    setup: object  # the DockingSetup the run used (plant, obstacle, station, ...)
+    setup: object  # the DockingScenario the run used (plant, obstacle, station, ...)
 
 
 def _run(config: ScenarioConfig, out: Path) -> FinishedRun:
