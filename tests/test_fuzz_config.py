@@ -195,6 +195,9 @@ def vehicle_base() -> dict:
                      linear_damping=link.linear_damping.tolist(), hydrodynamics=dict(data["hydrodynamics"]))
     for entry, joint in zip(data["joints"], d.joints):
         entry["offset_m"] = joint.offset_m.tolist()
+    data["shapes"] = [{"name": "probe", "link": "link5", "kind": "sphere", "radius_m": 0.04, "half_length_m": None,
+                       "half_extents_m": None,
+                       "position_m": [0.42, 0.0, 0.0], "rotation": [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]}]
     return data
 
 
@@ -433,7 +436,10 @@ def test_every_vehicle_number_rejects_nan_and_inf(tmp_path):
     for entry, _ in number_entries(VEHICLE_FIELDS):
         for value in (NAN, INF, -INF):
             data = copy.deepcopy(VEHICLE_BASE)
-            set_at(data, entry, value)
+            if isinstance(entry[-1], int) and get_at(data, entry[:-1]) is None:  # a vector the base leaves out
+                set_at(data, entry[:-1], [value] * (entry[-1] + 3))
+            else:
+                set_at(data, entry, value)
             path.write_text(toml_text(data))
             with pytest.raises(ConfigError) as info:
                 load_vehicle(path)

@@ -42,6 +42,13 @@ def describe_vehicle(name_or_path: str = "aiauv") -> str:
     for t in d.thrusters:
         lines.append(f"  {t.name:<20} {d.links[t.link].name:<8} {np.array2string(t.position_m, precision=3):<24} "
                      f"{np.array2string(t.direction, precision=2):<18} {t.max_thrust_N:>8.1f}")
+    lines += ["", f"  {'shape':<16} {'link':<12} {'kind':<8} {'size [m]':<28} {'centre [m]':<22}"]
+    for shape in d.shapes:
+        size = ", ".join(f"{k.removesuffix('_m')} {v:.3g}" if not isinstance(v, tuple) else
+                         f"{k.removesuffix('_m')} {np.array2string(np.array(v), precision=3)}"
+                         for k, v in vars(shape.shape).items())
+        lines.append(f"  {shape.name:<16} {d.links[shape.link].name:<12} {type(shape.shape).__name__.lower():<8} "
+                     f"{size:<28} {np.array2string(shape.position_m, precision=3):<22}")
     if d.camera is not None:
         c = d.camera
         lines += ["", (f"  camera on {d.links[c.link].name} at {np.array2string(c.position_m, precision=3)} m, "

@@ -79,6 +79,7 @@ class VehicleDescription:
     thrusters: tuple[Thruster, ...] = ()
     camera: CameraMount | None = None
     source: str = field(default="")
+    shapes: tuple = ()  # the collision shapes (uvms.model.shapes.PlacedShape): the hull and the extra shapes
 
     @property
     def link_names(self) -> tuple[str, ...]:

@@ -11,6 +11,7 @@ one link length from its link; a principal point outside the image; references t
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 from importlib import resources
 from pathlib import Path
 
@@ -30,7 +31,8 @@ from uvms.model.checks import (
     check_unit,
 )
 from uvms.model.description import CameraMount, Joint, Link, Thruster, VehicleDescription
-from uvms.model.schema import HydroCoefficients, VehicleSpec
+from uvms.model.schema import HydroCoefficients, ShapeSpec, VehicleSpec
+from uvms.model.shapes import Box, Capsule, PlacedShape, Sphere, default_hull
 
 
 def builtin_vehicles() -> list[str]:
@@ -212,9 +214,43 @@ def describe(spec: VehicleSpec, source: str = "") -> VehicleDescription:
             width_px=cs.width_px, height_px=cs.height_px, fx_px=cs.fx_px, fy_px=cs.fy_px, cx_px=cs.cx_px,
             cy_px=cs.cy_px,
         )
-    return VehicleDescription(
+    description = VehicleDescription(
         name=spec.name, description=spec.description, fluid_density_kg_m3=rho, gravity_m_s2=spec.gravity_m_s2,
         drag_strips=spec.drag_strips, links=tuple(links), joints=tuple(joints), thrusters=tuple(thrusters),
         camera=camera,
         source=source,
     )
+    hull = {shape.name: shape for shape in default_hull(description)} if spec.hull == "capsules" else {}
+    extra = []
+    for k, ss in enumerate(spec.shapes):
+        where = f"shapes[{k}]"
+        link, position_m = mount(ss.link, ss.position_m, where, "the shape")
+        R = np.array(ss.rotation, dtype=float)
+        if not np.allclose(R @ R.T, np.eye(3), atol=1e-9) or np.linalg.det(R) < 0:
+            raise ConfigError(f"{where}.rotation", "not a proper rotation matrix", "an orthonormal matrix with det +1")
+        placed = PlacedShape(ss.name, _shape(ss, where), link, R, position_m)
+        if ss.name in hull:
+            if hull[ss.name].link != link:
+                raise ConfigError(f"{where}.link", f"shape {ss.name!r} replaces the hull of link {ss.name!r} but "
+                                  f"sits on {ss.link!r}", f"link {ss.name!r}, or another name for an extra shape")
+            hull[ss.name] = placed
+        elif any(e.name == ss.name for e in extra):
+            raise ConfigError(f"{where}.name", f"{ss.name!r} is used twice", "unique shape names")
+        else:
+            extra.append(placed)
+    return replace(description, shapes=tuple(hull.values()) + tuple(extra))
+
+
+def _shape(ss: ShapeSpec, where: str):
+    """The shape of a ``[[shapes]]`` entry: its kind's parameters given, the others not."""
+    needs = {"sphere": ("radius_m",), "capsule": ("radius_m", "half_length_m"), "box": ("half_extents_m",)}[ss.kind]
+    for key in ("radius_m", "half_length_m", "half_extents_m"):
+        given = getattr(ss, key) is not None
+        if given != (key in needs):
+            problem = f"a {ss.kind} needs {key}" if not given else f"{key} is not a parameter of a {ss.kind}"
+            raise ConfigError(f"{where}.{key}", problem, f"{ss.kind}: {', '.join(needs)}")
+    if ss.kind == "sphere":
+        return Sphere(ss.radius_m)
+    if ss.kind == "capsule":
+        return Capsule(ss.radius_m, ss.half_length_m)
+    return Box(tuple(ss.half_extents_m))

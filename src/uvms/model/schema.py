@@ -8,7 +8,7 @@ inertias, points that lie on their link) live in :mod:`uvms.model.loader`.
 
 from __future__ import annotations
 
-from typing import Annotated
+from typing import Annotated, Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 
@@ -76,6 +76,23 @@ class CameraSpec(_Strict):
     cy_px: Finite = 240.0
 
 
+IDENTITY = ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0))
+
+
+class ShapeSpec(_Strict):
+    """A collision shape on a link (a docking probe, a gripper). One named like a link replaces that link's hull
+    capsule (and must sit on that link)."""
+
+    name: str
+    link: str
+    kind: Literal["sphere", "capsule", "box"]
+    radius_m: Positive | None = None  # sphere, capsule
+    half_length_m: NonNegative | None = None  # capsule: half its axis segment, along the shape's x axis
+    half_extents_m: numbers(3, Positive) | None = None  # box
+    position_m: Vec3 = (0.0, 0.0, 0.0)  # shape centre in the link frame
+    rotation: Mat3 = IDENTITY  # R_link_shape
+
+
 class VehicleSpec(_Strict):
     name: str
     description: str = ""
@@ -94,3 +111,5 @@ class VehicleSpec(_Strict):
     joints: list[JointSpec] = []
     thrusters: list[ThrusterSpec] = []
     camera: CameraSpec | None = None
+    hull: Literal["capsules", "none"] = "capsules"  # the default hull: one capsule per link (model.shapes)
+    shapes: list[ShapeSpec] = []

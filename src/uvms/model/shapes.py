@@ -231,7 +231,7 @@ def default_hull(model) -> tuple[PlacedShape, ...]:
 
     ``model``: a :class:`~uvms.model.vehicle.VehicleModel` or its description.
     """
-    description = getattr(model, "description", model)
+    description = model if hasattr(model, "links") else model.description  # a model or its description
     links, joints = description.links, description.joints
     shapes = []
     for i, link in enumerate(links):
