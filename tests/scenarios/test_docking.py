@@ -472,7 +472,10 @@ def test_cli_describe_lists_links_and_thrusters(capsys):
     text = capsys.readouterr().out
     model = load_vehicle("aiauv")
     lines = text.splitlines()
-    link_rows = [ln for ln in lines if ln.split() and ln.split()[0] in model.link_names]
+    link_table = lines[:lines.index("", 4)]  # the link table ends at the first blank line after it (shapes follow)
+    link_rows = [ln for ln in link_table if ln.split() and ln.split()[0] in model.link_names]
+    shape_rows = [ln for ln in lines if ln.split()[:1] and ln.split()[0] in model.link_names and "capsule" in ln]
+    assert len(shape_rows) == len(model.link_names)  # the default hull: one capsule per link
     thruster_names = [t.name for t in model.description.thrusters]
     thruster_rows = [ln for ln in lines if ln.split() and ln.split()[0] in thruster_names]
     assert len(model.link_names) == 9 and [ln.split()[0] for ln in link_rows] == list(model.link_names)
