@@ -168,13 +168,15 @@ class DockingScenario(Scenario):
                           self.Z_star, cfg.ibvs.derivative_tau_s, cfg.camera.pixel_noise_px, cfg.camera.margin_px,
                           seed=cfg.simulation.seed)
 
-    def mission(self) -> DockingMission:
+    def mission(self) -> Mission:
+        """One phase: the camera task follows the IBVS twist (routed by the sensor), the joint task holds θ_C; the
+        event is "docked" (feature, camera position and attitude errors below their criteria)."""
         cfg = self.config
         n = len(self.theta_C)
         criteria = {"feature_error_norm": cfg.docking.feature_error,
                     "camera_position_error_m": cfg.docking.position_error_m,
                     "camera_attitude_error_deg": cfg.docking.attitude_error_deg}
-        return DockingMission(
+        return Mission(
             references={"joints": TaskReference(self.theta_C, np.zeros(n), np.zeros(n))}, criteria=criteria,
             settle_periods=int(round(cfg.simulation.settle_time_s / cfg.control_period_s)),
             watch_events=cfg.simulation.stop_when_docked,
@@ -250,11 +252,6 @@ class DockingScenario(Scenario):
 
     def scene(self) -> dict:
         return docking_scene(self)
-
-
-class DockingMission(Mission):
-    """One phase: the camera task follows the IBVS twist (routed by the sensor), the joint task holds θ_C; the
-    event is "docked" (feature, camera position and attitude errors below their criteria)."""
 
 
 def last_values(traj) -> Callable[[str], float]:

@@ -18,7 +18,7 @@ arrays (:meth:`uvms.sim.engine.Simulation.compiled_loop` assembles them from the
   tasks, all inactive, checked by the shared activation test :func:`uvms.control.activation.may_be_inactive`;
 * ``actuation`` = (thruster bodies, thruster wrenches, W⁻¹, limits, scale, lag α) and ``lag_state``;
 * ``log`` = (program, frames, targets, logged levels): :func:`uvms.sim.channels.write_row`;
-* ``checks`` = (divergence limits [m/s, rad/s], stop on event, criteria columns, thresholds, settle periods).
+* ``checks`` = (divergence limits [m/s, rad/s], watch events, criteria columns, thresholds, settle periods).
 
 The kernel stops *before* any period that needs more: a set task wants in, a marker leaves the image, the
 interaction matrix is rank deficient, a level is singular, or the state diverges. Nothing of that period is
@@ -92,7 +92,7 @@ def run_chunk(k0, n_max, period, plant, model, sensor, sensor_state, noise, prog
     set_table, policy, switch_times = sets
     thruster_body, thruster_wrench, w_inv, limits, scale, lag_alpha = actuation
     log_program, log_frames, log_targets, sigma_levels = log
-    limits_divergence, stop_on_event, criteria_columns, thresholds, settle = checks
+    limits_divergence, watch_events, criteria_columns, thresholds, settle = checks
 
     nv = zeta.shape[0]
     r = offsets.shape[0] - 1
@@ -201,7 +201,7 @@ def run_chunk(k0, n_max, period, plant, model, sensor, sensor_state, noise, prog
             q[j] = q_next[j]
         for j in range(nv):
             zeta[j] = zeta_next[j]
-        if stop_on_event:
+        if watch_events:
             counters[2] = counters[2] + 1.0 if criteria_met(row, criteria_columns, thresholds) else 0.0
             if counters[2] > settle:
                 return i + 1, EVENT

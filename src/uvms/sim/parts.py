@@ -95,11 +95,10 @@ class Plant:
 # --- sensors -------------------------------------------------------------------------------------------------
 @dataclass
 class Measurement:
-    """What the sensors report in one period: image features p (2N) and depths, the IBVS twist and its filtered
-    derivative (camera frame), by name."""
+    """What the sensors report in one period: image features p (2N), the IBVS twist and its filtered derivative
+    (camera frame)."""
 
     features: np.ndarray = field(default_factory=lambda: np.zeros(0))
-    depth_m: np.ndarray = field(default_factory=lambda: np.zeros(0))
     twist: np.ndarray | None = None
     twist_rate: np.ndarray | None = None
 
@@ -158,20 +157,23 @@ class CameraIBVS:
             self._noise = np.concatenate([keep, self.rng.standard_normal((NOISE_BLOCK,) + keep.shape[1:])])
         return self._noise[k - self._noise_start:k - self._noise_start + n]
 
+    def _observe(self, q, t: float | None = None):
+        """The markers seen from the camera pose of the plant at q (raises VisibilityError)."""
+        T_wc = dynamics.frame_pose(self.plant_model, q, self.frame)
+        return self.camera.observe(T_wc, self.markers_world, t=t, margin_px=self.margin_px)
+
     def features_at(self, q) -> np.ndarray:
         """The noise-free features p (2N) the camera sees at q (no state changes; raises VisibilityError)."""
-        T_wc = dynamics.frame_pose(self.plant_model, q, self.frame)
-        return np.array(self.camera.observe(T_wc, self.markers_world, margin_px=self.margin_px).features)
+        return np.array(self._observe(q).features)
 
     def measure(self, t: float, k: int, q) -> Measurement:
-        T_wc = dynamics.frame_pose(self.plant_model, q, self.frame)
-        obs = self.camera.observe(T_wc, self.markers_world, t=t, margin_px=self.margin_px)
+        obs = self._observe(q, t)
         p = obs.features
         if self.pixel_noise_px > 0.0:
             p = self.camera.apply_pixel_noise(np.array(obs.normalized), self._noise_scale,
                                               self.noise_rows(k, 1)[0]).reshape(-1)
         nu_c = self.ibvs.velocity(p, self.p_star, obs.depth_m, self.Z_star)
-        return Measurement(np.array(p, dtype=float), obs.depth_m, nu_c, self.derivative.update(t, nu_c))
+        return Measurement(np.array(p, dtype=float), nu_c, self.derivative.update(t, nu_c))
 
     @property
     def ready(self) -> bool:
@@ -335,8 +337,8 @@ class Mission:
     """A scenario's references, phases and events.
 
     ``references`` are the task references of the current phase that do not come from a sensor (a pose to hold,
-    θ_C of the joint task, a velocity offset). ``routes`` maps a sensor's output to a task: the task named by
-    :attr:`CameraIBVS.route` receives ν_c and ν̇_c on top of its references. An *event* is ``criteria`` — logged
+    θ_C of the joint task, a velocity offset); the task that the sensor routes its twist to
+    (:attr:`CameraIBVS.route`) receives ν_c and ν̇_c on top of its references. An *event* is ``criteria`` — logged
     columns below their thresholds — held for more than ``settle_periods``, watched when ``watch_events``;
     :meth:`on_event` says what it means (True, the default: the run ends). Subclasses add phases by changing
     ``references`` (and the criteria) in :meth:`on_event` and returning False.
