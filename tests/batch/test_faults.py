@@ -250,10 +250,10 @@ def test_ctrl_c_keeps_the_rows_says_how_to_resume_and_exits_130(tmp_path):
     The command runs in its own process group, and SIGINT goes to the whole group, as a terminal sends it (to the
     local cluster's workers as well)."""
     out = tmp_path / "sweep"
-    # runs long enough (about 0.5 s each) that the interrupt, sent once the first row is there, finds some undone
+    # runs long enough (about 1 s each) that the interrupt, sent once the first row is there, finds some undone
     spec = SweepSpec(runs=SPEC.runs, variations=VARY, seed=SPEC.seed,
                      overrides=tuple(o for o in SHORT if not o.startswith("simulation.duration_s"))
-                     + ("simulation.duration_s=30",))
+                     + ("simulation.duration_s=120",))
     argv = [sys.executable, "-m", "uvms.cli", *_cli_args(spec, out), "--workers", "1"]
     env = DaskProcesses(tmp_path).env
     proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env,
