@@ -40,6 +40,10 @@ EXPECTED = {
         r"trajectory\.csv: 4500 rows x \d+ columns",
         r"run folder \(temporary\) .*config\.resolved\.toml.*summary\.json.*trajectory\.csv",
     ],
+    "04_hull_clearance.py": [
+        r"run  0: radius 0\.\d\d m, hull clearance [+-]\d\.\d{3} m",
+        r"10 runs: the base origin entered the obstacle in 0 \(the paper's measure\), the hull in \d+, at most",
+    ],
 }
 
 
