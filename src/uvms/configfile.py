@@ -64,6 +64,20 @@ NonNegative = Annotated[Finite, Field(ge=0.0)]
 Integer = Annotated[int, Field(strict=True)]
 """An integer (``1.0``, ``true`` and ``"1"`` are not)."""
 
+MAX_POSITION_M = 1e7  # a local NED frame ends well before 10,000 km (the Earth's radius is 6,371 km)
+
+
+def _in_the_local_frame(value: float) -> float:
+    if abs(value) > MAX_POSITION_M:
+        raise InvalidValue(f"got {value:g} m", f"a coordinate of a local NED frame, |x| <= {MAX_POSITION_M:g} m")
+    return value
+
+
+class Section(pydantic.BaseModel):
+    """A section of a config file: unknown keys are rejected, the values are frozen."""
+
+    model_config = pydantic.ConfigDict(extra="forbid", frozen=True)
+
 
 def _positive_or_inf(value: float) -> float:
     if not value > 0.0:  # also NaN
@@ -100,6 +114,7 @@ def numbers(length: int | None = None, element: Any = Finite, *, as_list: bool =
 
 
 Vec3 = numbers(3)
+Position = numbers(3, Annotated[Finite, AfterValidator(_in_the_local_frame)])  # [x, y, z] m, inertial NED
 Mat3 = numbers(3, Vec3)
 Mat6 = numbers(6, numbers(6))
 

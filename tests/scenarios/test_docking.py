@@ -73,7 +73,8 @@ def assert_complete_folder(out: Path, config: ScenarioConfig, status: str, n_row
     assert load_scenario(out / "config.resolved.toml") == config
     traj = Trajectory.from_csv(out / "trajectory.csv")
     plant = load_vehicle(config.vehicle.name)
-    assert list(traj.columns) == trajectory_columns(plant.n_joints, plant.n_thrusters, 4)
+    bodies = ("obstacle",) * config.obstacle.enabled + ("station",) + tuple(b.name for b in config.bodies)
+    assert list(traj.columns) == trajectory_columns(plant.n_joints, plant.n_thrusters, 4, bodies)
     assert len(traj) == n_rows
     return summary
 

@@ -120,15 +120,23 @@ def test_a_python_part_runs_the_whole_loop_in_python_with_the_same_run():
 
 def test_the_default_docking_run_is_unchanged():
     """The default run against the log of the code before the engine (every 50th row at 17 digits, and the
-    last): unchanged to 1e-9, with the same counts."""
+    last): unchanged to 1e-9, with the same counts. Contact is on and nothing touches: the columns added since
+    (the hull's clearance and contact force per body) follow the old ones, and the old ones keep their bits."""
     with gzip.open(DATA / "docking_default_reference.json.gz", "rt") as f:
         ref = json.load(f)
-    run = simulate(load_scenario())
+    config = load_scenario()
+    assert config.contact.enabled
+    run = simulate(config)
     a = run.trajectory.array()
-    assert list(run.trajectory.columns) == ref["columns"]
+    columns = list(run.trajectory.columns)
+    assert columns[:len(ref["columns"])] == ref["columns"]
+    assert columns[len(ref["columns"]):] == [f"{body}_{quantity}" for body in ("obstacle", "station", "seabed")
+                                             for quantity in ("clearance_m", "contact_force_N")]
     assert len(a) == ref["n_rows"]
     rows = np.array(ref["rows"], dtype=float)
-    np.testing.assert_allclose(a[ref["row_index"]], rows, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(a[ref["row_index"], :len(ref["columns"])], rows, rtol=0, atol=1e-9)
+    assert np.all(a[:, len(ref["columns"]):][:, 1::2] == 0.0)  # no contact force
+    assert np.all(a[:, len(ref["columns"]):][:, 0::2] > 0.0)  # the hull never touched
     s = summarize(run)
     for key, value in ref["summary"].items():
         assert s[key] == pytest.approx(value, rel=1e-9, abs=1e-12), key

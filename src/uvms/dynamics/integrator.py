@@ -34,7 +34,7 @@ def retract(q0, delta):
 
 
 @jit
-def _delta_dot(delta, zeta, out):
+def delta_dot(delta, zeta, out):
     """out = δ̇ of the exponential coordinates for the velocity ζ (body twist of the base + joint rates)."""
     for r in range(zeta.shape[0]):
         out[r] = zeta[r]
@@ -65,29 +65,40 @@ def rk4_workspace(nb, nv):
 
 
 @jit
-def rk4_into(body, ints, vc, ws, q, zeta, tau, dt):
-    """One RK4 step of (q, ζ) under a constant generalized force τ; returns (q_next, ζ_next)."""
-    aba_ws, acc, vel, delta, z_stage, zr = ws
+def rk4_stage(q, zeta, delta, z_stage, vel, acc, k, dt):
+    """After stage k < 3 of an RK4 step from (q, ζ): the state of stage k + 1 (δ and ζ in place, q returned)."""
+    h = (0.5, 0.5, 1.0)[k] * dt
+    for r in range(zeta.shape[0]):
+        delta[r] = h * vel[k, r]
+        z_stage[r] = zeta[r] + h * acc[k, r]
+    return retract(q, delta)
+
+
+@jit
+def rk4_combine(q, zeta, delta, vel, acc, dt):
+    """(q_next, ζ_next) of an RK4 step from (q, ζ) whose four stage rates are ``vel`` (δ̇) and ``acc`` (ζ̇)."""
     nv = zeta.shape[0]
-    weights = (0.5, 0.5, 1.0)
-    for r in range(nv):
-        delta[r] = 0.0
-        z_stage[r] = zeta[r]
-    q_stage = q
-    for k in range(4):
-        forward_dynamics_into(body, ints, vc, q_stage, z_stage, tau, aba_ws, zr, acc[k])
-        _delta_dot(delta, z_stage, vel[k])
-        if k < 3:
-            h = weights[k] * dt
-            for r in range(nv):
-                delta[r] = h * vel[k, r]
-                z_stage[r] = zeta[r] + h * acc[k, r]
-            q_stage = retract(q, delta)
     zeta_next = np.empty(nv)
     for r in range(nv):
         delta[r] = dt / 6.0 * (vel[0, r] + 2.0 * vel[1, r] + 2.0 * vel[2, r] + vel[3, r])
         zeta_next[r] = zeta[r] + dt / 6.0 * (acc[0, r] + 2.0 * acc[1, r] + 2.0 * acc[2, r] + acc[3, r])
     return retract(q, delta), zeta_next
+
+
+@jit
+def rk4_into(body, ints, vc, ws, q, zeta, tau, dt):
+    """One RK4 step of (q, ζ) under a constant generalized force τ; returns (q_next, ζ_next)."""
+    aba_ws, acc, vel, delta, z_stage, zr = ws
+    for r in range(zeta.shape[0]):
+        delta[r] = 0.0
+        z_stage[r] = zeta[r]
+    q_stage = q
+    for k in range(4):
+        forward_dynamics_into(body, ints, vc, q_stage, z_stage, tau, aba_ws, zr, acc[k])
+        delta_dot(delta, z_stage, vel[k])
+        if k < 3:
+            q_stage = rk4_stage(q, zeta, delta, z_stage, vel, acc, k, dt)
+    return rk4_combine(q, zeta, delta, vel, acc, dt)
 
 
 @jit

@@ -327,7 +327,7 @@ def shape_params(rows, i):
 
 
 @jit
-def _lower_bound(environment, j, p_v, bound_v, p_e):
+def pair_lower_bound(environment, j, p_v, bound_v, p_e):
     """A lower bound of a pair's distance: the bounding spheres' gap, or for a plane the signed height of the
     vehicle shape's bounding sphere."""
     if int(environment[j, SHAPE_KIND]) == KIND_PLANE:
@@ -386,7 +386,7 @@ def pair_distances(body, ints, vehicle, environment, q, zeta, margin_m, out, ws)
         for j in range(environment.shape[0]):
             p_e = shape_origin(environment, j, R_w, p_w)
             d = math.inf
-            if _lower_bound(environment, j, p_v, vehicle[i, SHAPE_BOUND], p_e) <= margin_m:
+            if pair_lower_bound(environment, j, p_v, vehicle[i, SHAPE_BOUND], p_e) <= margin_m:
                 if not posed:
                     axes_v = shape_axes(vehicle, i, R_w)
                     posed = True

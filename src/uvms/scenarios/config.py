@@ -16,45 +16,35 @@ import math
 import tomllib
 from importlib import resources
 from pathlib import Path
-from typing import TYPE_CHECKING, Annotated, Any, Literal
+from typing import TYPE_CHECKING, Annotated, Any, ClassVar, Literal
 
 import numpy as np
-from pydantic import AfterValidator, BaseModel, ConfigDict, Field, field_validator, model_validator
+from pydantic import BaseModel, Field, field_validator, model_validator
 
 from uvms.configfile import (
     Finite,
     Integer,
     InvalidValue,
     NonNegative,
+    Position,
     Positive,
     PositiveOrInf,
     Vec3,
     numbers,
 )
+from uvms.configfile import Section as _Section
+from uvms.scenarios.environment import BodySection, ContactSection, MaterialSection, check_body_names
 from uvms.errors import ConfigError, VisibilityError
 
 if TYPE_CHECKING:
     from uvms.model.vehicle import VehicleModel
 
 MAX_RELATIVE_ERROR = 10.0  # +1000 %: a controller model further off is a model of another vehicle
-MAX_POSITION_M = 1e7  # a local NED frame ends well before 10,000 km (the Earth's radius is 6,371 km)
 MAX_SUBSTEPS = 100_000  # plant steps in one control period, at most
 
-
-def _in_the_local_frame(value: float) -> float:
-    if abs(value) > MAX_POSITION_M:
-        raise InvalidValue(f"got {value:g} m", f"a coordinate of a local NED frame, |x| <= {MAX_POSITION_M:g} m")
-    return value
-
-
-Position = numbers(3, Annotated[Finite, AfterValidator(_in_the_local_frame)])  # [x, y, z] m, inertial NED
 RelativeError = Annotated[Finite, Field(gt=-1.0, le=MAX_RELATIVE_ERROR)]  # a parameter is scaled by (1 + error)
 PerVehicle = numbers()  # a list whose length (and limits) the builder checks against the vehicle
 CameraDamping = numbers(6, NonNegative, as_list=True)  # D_c [N s/m ×3, N m s/rad ×3]
-
-
-class _Section(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
 
 
 class VehicleSection(_Section):
@@ -94,6 +84,8 @@ class DockSection(_Section):
     yaw_deg: Finite = 0.0  # heading of the face's outward normal
     marker_side_m: Positive = 0.30  # the four markers sit on a square of this side around the connector
     standoff_m: Positive = 0.5  # camera distance from the face when docked
+    station_size_m: numbers(3, Positive) = (0.5, 1.2, 1.2)  # the station: a box behind its face (depth, width, height)
+    station_material: MaterialSection | None = None  # default: contact.material
 
 
 class ObstacleSection(_Section):
@@ -101,6 +93,7 @@ class ObstacleSection(_Section):
     center_m: Position = (-1.2, -0.55, 0.25)
     radius_m: Positive = 0.3  # d_r
     d_min_m: Positive | None = None  # safe-set bound (> radius_m); omitted: computed by uvms.analysis.estimate_d_min
+    material: MaterialSection | None = None  # of its contact with the hull; default: contact.material
 
 
 class CameraSection(_Section):
@@ -184,6 +177,16 @@ def check_timing(sim: SimulationSection) -> None:
                            f"at least {period:g} s", field="simulation.duration_s")
 
 
+def check_contact_step(config) -> None:
+    """The contact substep divides the control period into at most MAX_SUBSTEPS steps."""
+    period = 1.0 / config.simulation.control_rate_hz
+    if period / config.contact.dt_s > MAX_SUBSTEPS + 0.5:
+        raise InvalidValue(f"the control period {period:g} s would take {period / config.contact.dt_s:.3g} contact "
+                           f"steps of {config.contact.dt_s:g} s",
+                           f"at most {MAX_SUBSTEPS} per period: contact.dt_s >= {period / MAX_SUBSTEPS:g} s",
+                           field="contact.dt_s")
+
+
 class ScenarioBase(_Section):
     """What the config of every scenario kind has: its name, the vehicle, the initial state, the actuators and the
     simulation settings, and the rules between fields (:meth:`check_fields`; the timing rule for all)."""
@@ -194,11 +197,17 @@ class ScenarioBase(_Section):
     initial: InitialSection = InitialSection()
     actuators: ActuatorSection = ActuatorSection()
     simulation: SimulationSection = SimulationSection()
+    contact: ContactSection = ContactSection()
+    bodies: tuple[BodySection, ...] = ()  # static bodies of the environment ([[bodies]], uvms.scenarios.environment)
+
+    own_bodies: ClassVar[tuple[str, ...]] = ()  # names of the bodies a kind adds itself
 
     @model_validator(mode="after")
     def _consistent(self):
         """The checks that involve more than one field (each names every field it involves)."""
         check_timing(self.simulation)
+        check_body_names(self.bodies, self.own_bodies)
+        check_contact_step(self)
         self.check_fields()
         return self
 
@@ -219,6 +228,7 @@ class ScenarioConfig(ScenarioBase):
 
     kind: Literal["docking"] = "docking"
     name: str = "docking"
+    own_bodies: ClassVar[tuple[str, ...]] = ("obstacle", "station")
     dock: DockSection = DockSection()
     obstacle: ObstacleSection = ObstacleSection()
     camera: CameraSection = CameraSection()
@@ -393,4 +403,6 @@ def _toml_value(value) -> str:
         return _toml_string(value)
     if isinstance(value, (list, tuple)):
         return "[" + ", ".join(_toml_value(v) for v in value) + "]"
+    if isinstance(value, BaseModel):  # an inline table (a material, a body)
+        return "{ " + ", ".join(f"{k} = {_toml_value(v)}" for k, v in value if v is not None) + " }"
     raise TypeError(f"cannot write {value!r} as TOML")

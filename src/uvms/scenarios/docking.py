@@ -25,11 +25,13 @@ from uvms.control.setbased import SetBasedController, SetBasedTask
 from uvms.errors import ConfigError
 from uvms.model.vehicle import VehicleModel, load_vehicle, with_parameter_errors
 from uvms.scenarios.base import Scenario, register
+from uvms.model.shapes import Box, PlacedShape, Sphere
 from uvms.scenarios.config import ScenarioConfig, check_against_vehicle
+from uvms.scenarios.environment import body_scene, contact_model
 from uvms.sim import channels as ch
 from uvms.sim.engine import DivergenceLimits, Run, Simulation
 from uvms.sim.parts import Actuation, CameraIBVS, Mission, Plant, SetBasedPart
-from uvms.spatial import rpy_to_quat
+from uvms.spatial import quat_to_rotation, rpy_to_quat
 from uvms.vision import IBVS, DockingStation, PinholeCamera
 
 
@@ -82,20 +84,34 @@ def d_min_estimate(config: ScenarioConfig, control_model: VehicleModel | None = 
 
 
 def docking_log(n_joints: int, n_thrusters: int, n_markers: int, camera_frame: int, T_docked,
-                set_tasks: tuple[str, ...] = ("obstacle",)) -> ch.LogSpec:
+                set_tasks: tuple[str, ...] = ("obstacle",), bodies: tuple[str, ...] = ()) -> ch.LogSpec:
     """The channels of a docking run's ``trajectory.csv``: state, camera pose error against the docked pose,
-    features, IBVS twist, the set tasks, actuators, saturation, σ_min of the camera and joint levels."""
+    features, IBVS twist, the set tasks, actuators, saturation, σ_min of the camera and joint levels, and the
+    hull's clearance and contact force per environment body."""
     blocks = [ch.state_block(), ch.frame_pose_block("camera", camera_frame, T_docked), ch.features_block(n_markers),
               ch.twist_block("ibvs")]
     if set_tasks:
         blocks.append(ch.set_tasks_block(set_tasks, [SphereDistanceTask.quantity] * len(set_tasks)))
     blocks += [ch.Block(ch.ACTUATORS), ch.Block(ch.SATURATED), ch.sigma_block(("camera", "joints"))]
+    if bodies:
+        blocks.append(ch.contact_block(bodies))
     return ch.LogSpec(tuple(blocks), n_joints, n_thrusters)
 
 
-def trajectory_columns(n_joints: int, n_thrusters: int, n_markers: int) -> list[str]:
-    """The columns of a docking run's ``trajectory.csv`` (units in the names)."""
-    return list(docking_log(n_joints, n_thrusters, n_markers, 0, np.eye(4)).columns)
+def trajectory_columns(n_joints: int, n_thrusters: int, n_markers: int,
+                       bodies: tuple[str, ...] = ("obstacle", "station", "seabed")) -> list[str]:
+    """The columns of a docking run's ``trajectory.csv`` (units in the names) with the environment ``bodies``
+    (default: the packaged scenario's)."""
+    return list(docking_log(n_joints, n_thrusters, n_markers, 0, np.eye(4), bodies=bodies).columns)
+
+
+def station_body(config: ScenarioConfig) -> PlacedShape:
+    """The docking station as a box behind its face: the face through ``dock.position_m``, its outward normal at
+    ``dock.yaw_deg``, ``dock.station_size_m`` = (depth along the normal, width, height)."""
+    dock = config.dock
+    R = quat_to_rotation(rpy_to_quat(0.0, 0.0, math.radians(dock.yaw_deg)))
+    half = tuple(0.5 * x for x in dock.station_size_m)
+    return PlacedShape("station", Box(half), None, R, np.asarray(dock.position_m) - half[0] * R[:, 0])
 
 
 @register
@@ -110,7 +126,8 @@ class DockingScenario(Scenario):
                "trajectory_3d")
     summary_fields = (
         "status", "reason", "docked", "docking_time_s", "final_feature_error", "final_position_error_m",
-        "final_attitude_error_deg", "min_obstacle_distance_m", "obstacle_radius_m", "d_min_m", "collision",
+        "final_attitude_error_deg", "min_obstacle_distance_m", "obstacle_radius_m", "d_min_m",
+        "collision_base_origin", "collision", "min_hull_clearance_m", "max_contact_force_N", "contact_time_s",
         "obstacle_activations", "excluded_joint_switches", "max_thrust_N", "max_joint_torque_Nm",
         "saturated_fraction", "sim_time_s", "wall_time_s", "setup_time_s", "real_time_factor")
 
@@ -161,6 +178,12 @@ class DockingScenario(Scenario):
         self.ibvs = IBVS(gain=ib.gain, max_linear_m_s=ib.max_linear_m_s, max_angular_rad_s=ib.max_angular_rad_s,
                          depth=ib.depth)
         self.actuation = actuation_of(plant, config.actuators, config.control_period_s)
+        own = [(station_body(config), config.dock.station_material)]
+        if config.obstacle.enabled:
+            sphere = PlacedShape("obstacle", Sphere(config.obstacle.radius_m), None, np.eye(3),
+                                 config.obstacle.center_m)
+            own.insert(0, (sphere, config.obstacle.material))
+        self.contact = contact_model(plant, config.contact, config.bodies, own)
 
     def sensor(self) -> CameraIBVS:
         cfg = self.config
@@ -185,13 +208,14 @@ class DockingScenario(Scenario):
     def log(self) -> ch.LogSpec:
         names = (self.obstacle.name,) if self.obstacle is not None else ()
         return docking_log(self.plant.n_joints, self.plant.n_thrusters, self.station.n_markers,
-                           self.plant.frame_index("camera"), self.T_world_camera_docked, names)
+                           self.plant.frame_index("camera"), self.T_world_camera_docked, names,
+                           self.contact.body_names)
 
     def simulation(self) -> Simulation:
         cfg = self.config
         sim = cfg.simulation
         return Simulation(
-            plant=Plant(self.plant, sim.dt_s, cfg.substeps), controller=SetBasedPart(self.controller),
+            plant=Plant(self.plant, sim.dt_s, cfg.substeps, contact=self.contact), controller=SetBasedPart(self.controller),
             actuation=self.actuation, mission=self.mission(), log=self.log(), q0=self.q0, zeta0=self.zeta0,
             period_s=cfg.control_period_s, sensor=self.sensor(),
             limits=DivergenceLimits(sim.max_speed_m_s, sim.max_rate_rad_s))
@@ -235,7 +259,8 @@ class DockingScenario(Scenario):
             "min_obstacle_distance_m": closest,
             "obstacle_radius_m": cfg.obstacle.radius_m if has_obstacle else math.nan,
             "d_min_m": self.d_min_m if self.d_min_m is not None else math.nan,
-            "collision": bool(has_obstacle and closest < cfg.obstacle.radius_m),
+            "collision_base_origin": bool(has_obstacle and closest < cfg.obstacle.radius_m),
+            **contact_summary(run),
             "obstacle_activations": run.set_task_activations,
             "excluded_joint_switches": run.excluded_joint_switches,
             **actuator_summary(run, cfg.control_period_s),
@@ -280,6 +305,14 @@ def actuator_summary(run: Run, period_s: float) -> dict:
     }
 
 
+def contact_summary(run: Run) -> dict:
+    """The summary fields of the hull's contact (every scenario): ``collision`` (the hull penetrated a body),
+    the smallest hull clearance, the largest contact force and the time in contact with any body, and the same
+    per body under ``bodies``."""
+    overall, per_body = run.contact_summary()
+    return {"collision": bool(overall["min_hull_clearance_m"] < 0.0), **overall, "bodies": per_body}
+
+
 def vehicle_scene(plant: VehicleModel, vehicle_name: str, name: str, theta_C) -> dict:
     """The scene entries of the vehicle (what the 3-D view and the actuator figures need)."""
     return {
@@ -309,6 +342,7 @@ def docking_scene(s: DockingScenario) -> dict:
         "marker_side_m": float(cfg.dock.marker_side_m),
         "docked_camera_position_m": [float(x) for x in s.T_world_camera_docked[:3, 3]],
         "docking_feature_error": float(cfg.docking.feature_error),
+        "bodies": body_scene(s.contact),
     })
     return scene
 

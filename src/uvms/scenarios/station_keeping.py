@@ -28,11 +28,13 @@ from uvms.scenarios.config import (
 from uvms.scenarios.docking import (
     actuation_of,
     actuator_summary,
+    contact_summary,
     initial_state,
     last_values,
     plant_and_control_models,
     vehicle_scene,
 )
+from uvms.scenarios.environment import body_scene, contact_model
 from uvms.sim import channels as ch
 from uvms.sim.engine import DivergenceLimits, Run, Simulation
 from uvms.sim.parts import Mission, Plant, SetBasedPart
@@ -83,7 +85,8 @@ class StationKeepingScenario(Scenario):
     figures = ("fig6_actuators", "fig7_joint_angles", "trajectory_3d")
     summary_fields = (
         "status", "reason", "held", "max_position_error_after_m", "max_attitude_error_after_deg",
-        "final_position_error_m", "final_attitude_error_deg", "max_thrust_N", "max_joint_torque_Nm",
+        "final_position_error_m", "final_attitude_error_deg", "collision", "min_hull_clearance_m",
+        "max_contact_force_N", "max_thrust_N", "max_joint_torque_Nm",
         "saturated_fraction", "sim_time_s", "wall_time_s", "setup_time_s", "real_time_factor")
 
     def __init__(self, config: StationKeepingConfig):
@@ -109,19 +112,21 @@ class StationKeepingScenario(Scenario):
              Level(JointTask(n_joints=n), cc.joint_stiffness, cc.joint_damping)],
             singular_value_bound=cc.singular_value_bound)
         self.actuation = actuation_of(self.plant, config.actuators, config.control_period_s)
+        self.contact = contact_model(self.plant, config.contact, config.bodies)
 
     def simulation(self) -> Simulation:
         cfg = self.config
         n = len(self.theta_C)
         mission = Mission(references={"camera": TaskReference(self.T_hold, np.zeros(6), np.zeros(6)),
                                       "joints": TaskReference(self.theta_C, np.zeros(n), np.zeros(n))})
-        log = ch.LogSpec((ch.state_block(), ch.frame_pose_block("camera", self.plant.frame_index("camera"),
-                                                                 self.T_hold),
-                          ch.Block(ch.ACTUATORS), ch.Block(ch.SATURATED), ch.sigma_block(("camera", "joints"))),
-                         self.plant.n_joints, self.plant.n_thrusters)
+        blocks = [ch.state_block(), ch.frame_pose_block("camera", self.plant.frame_index("camera"), self.T_hold),
+                  ch.Block(ch.ACTUATORS), ch.Block(ch.SATURATED), ch.sigma_block(("camera", "joints"))]
+        if self.contact.bodies:
+            blocks.append(ch.contact_block(self.contact.body_names))
+        log = ch.LogSpec(tuple(blocks), self.plant.n_joints, self.plant.n_thrusters)
         sim = cfg.simulation
         return Simulation(
-            plant=Plant(self.plant, sim.dt_s, cfg.substeps), controller=SetBasedPart(self.controller),
+            plant=Plant(self.plant, sim.dt_s, cfg.substeps, contact=self.contact), controller=SetBasedPart(self.controller),
             actuation=self.actuation, mission=mission, log=log, q0=self.q0, zeta0=self.zeta0,
             period_s=cfg.control_period_s, limits=DivergenceLimits(sim.max_speed_m_s, sim.max_rate_rad_s))
 
@@ -143,6 +148,7 @@ class StationKeepingScenario(Scenario):
             "final_position_error_m": last("camera_position_error_m"),
             "final_attitude_error_deg": last("camera_attitude_error_deg"),
             "current_m_s": list(cfg.vehicle.current_m_s),
+            **contact_summary(run),
             **actuator_summary(run, cfg.control_period_s),
             "seed": cfg.simulation.seed,
             "control_rate_hz": cfg.simulation.control_rate_hz,
@@ -151,6 +157,7 @@ class StationKeepingScenario(Scenario):
 
     def scene(self) -> dict:
         scene = vehicle_scene(self.plant, self.config.vehicle.name, self.config.name, self.theta_C)
+        scene["bodies"] = body_scene(self.contact)
         scene["docked_camera_position_m"] = [float(x) for x in self.T_hold[:3, 3]]
         scene.update(title="Station keeping in a current", camera_target_label="held camera position")
         return scene

@@ -16,10 +16,11 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from uvms.dynamics.kernels import frame_pose_kernel
+from uvms.geometry.contact import CLEARANCE, FORCE
 from uvms.spatial import jit, quat_to_rotation, rotation_log, rotation_to_rpy
 
 # block codes of the log program
-STATE, FRAME_POSE, FEATURES, TWIST, SET_TASKS, ACTUATORS, SATURATED, SIGMA_MIN = range(8)
+STATE, FRAME_POSE, FEATURES, TWIST, SET_TASKS, ACTUATORS, SATURATED, SIGMA_MIN, CONTACT = range(9)
 
 
 def expand(prefix: str, n: int, unit: str = "") -> list[str]:
@@ -35,8 +36,9 @@ class Block:
     ``kind`` is one of the block codes. ``name`` prefixes the columns of a FRAME_POSE block (``camera`` →
     ``camera_x_m`` …) and of a TWIST block (``ibvs`` → ``ibvs_vx_m_s`` …). ``frame`` (the plant frame whose pose is
     logged) and ``target`` (its 4×4 reference pose, world frame) belong to FRAME_POSE; ``names`` are the set tasks
-    (SET_TASKS, with their ``quantities``: ``("distance", "m")`` gives ``obstacle_distance_m``) or the levels
-    (SIGMA_MIN); ``count`` is the number of image points (FEATURES).
+    (SET_TASKS, with their ``quantities``: ``("distance", "m")`` gives ``obstacle_distance_m``), the levels
+    (SIGMA_MIN) or the environment bodies (CONTACT: ``<body>_clearance_m``, the smallest distance of the hull to
+    the body, and ``<body>_contact_force_N``, the magnitude of its total contact force); ``count`` is the number of image points (FEATURES).
     """
 
     kind: int
@@ -70,6 +72,10 @@ def set_tasks_block(names: Sequence[str], quantities: Sequence[tuple[str, str]])
 
 def sigma_block(levels: Sequence[str]) -> Block:
     return Block(SIGMA_MIN, names=tuple(levels))
+
+
+def contact_block(bodies: Sequence[str]) -> Block:
+    return Block(CONTACT, names=tuple(bodies))
 
 
 @dataclass(frozen=True, eq=False)
@@ -134,6 +140,10 @@ class LogSpec:
             elif b.kind == SIGMA_MIN:
                 cols += [f"sigma_min_{name}" for name in b.names]
                 arg = len(b.names)
+            elif b.kind == CONTACT:
+                for name in b.names:
+                    cols += [f"{name}_clearance_m", f"{name}_contact_force_N"]
+                arg = len(b.names)
             else:
                 raise ValueError(f"unknown log block kind {b.kind}")
             program.append((b.kind, arg))
@@ -154,11 +164,12 @@ class LogSpec:
 
 @jit
 def write_row(row, program, frames, targets, body, frame_table, ints, t, q, zeta, p, p_star, twist, set_values,
-              set_active, excluded, blend, u, saturated, sigma):
+              set_active, excluded, blend, u, saturated, sigma, contact):
     """One row of the log in the order of ``program`` (:class:`LogSpec`).
 
     ``set_values`` (n_set, 3) = [σ, σ̇, σ̈_prior] per set task, ``set_active`` and ``excluded`` (n_set,) the
-    activity flags and the excluded joints (1-based, 0: none), ``sigma`` the logged σ_min values. FRAME_POSE
+    activity flags and the excluded joints (1-based, 0: none), ``sigma`` the logged σ_min values, ``contact``
+    the plant's contact state at q, ζ (:attr:`uvms.sim.parts.Plant.stats`, one row per body). FRAME_POSE
     computes the frame pose of the plant (``body``, ``frame_table``, ``ints``) at q: position, ‖p − p_target‖ [m]
     and the angle of R_targetᵀR [deg].
     """
@@ -220,10 +231,15 @@ def write_row(row, program, frames, targets, body, frame_table, ints, t, q, zeta
         elif code == SATURATED:
             row[k] = saturated
             k += 1
-        else:  # SIGMA_MIN
+        elif code == SIGMA_MIN:
             for j in range(arg):
                 row[k + j] = sigma[j]
             k += arg
+        else:  # CONTACT
+            for j in range(arg):
+                row[k] = contact[j, CLEARANCE]
+                row[k + 1] = math.sqrt(contact[j, FORCE] ** 2 + contact[j, FORCE + 1] ** 2 + contact[j, FORCE + 2] ** 2)
+                k += 2
 
 
 @jit

@@ -5,7 +5,8 @@ may stay inactive, no blend in progress), the markers stay in the image, nothing
 a chunk of such periods in one call for any loop built from the built-in parts, each given as a small tuple of
 arrays (:meth:`uvms.sim.engine.Simulation.compiled_loop` assembles them from the parts' ``compiled`` forms):
 
-* ``plant`` = (body, frames, ints, current, dt, substeps): the plant model and its RK4 substeps;
+* ``plant`` = (body, frames, ints, current, dt, substeps, contact): the plant model, its RK4 substeps and its
+  contact with the environment (:func:`uvms.geometry.contact.plant_period`; ``contact_acc`` accumulates it);
 * ``model`` = (body, frames, ints, current): the controller's model;
 * ``sensor`` = (code, frame, intrinsics, markers, noise scale, IBVS code, IBVS floats, p*, Z*, route row):
   ``NO_SENSOR``, or ``CAMERA_IBVS`` — the camera on ``frame`` projects the markers, IBVS turns the features into
@@ -37,8 +38,8 @@ from uvms.actuators.thrusters import actuator_matrix_kernel
 from uvms.control.activation import may_be_inactive
 from uvms.control.compiled import controller_step_kernel
 from uvms.control.tasks.distance import sphere_distance_kinematics
-from uvms.dynamics.integrator import rk4_rollout_path_kernel
 from uvms.dynamics.kernels import forward_dynamics_kernel, frame_pose_kernel
+from uvms.geometry.contact import STATS_WIDTH, plant_period
 from uvms.linalg import dot, matvec
 from uvms.sim.channels import criteria_met, write_row
 from uvms.spatial import jit
@@ -75,15 +76,16 @@ def closest_distance(center, q, path):
 
 @jit
 def run_chunk(k0, n_max, period, plant, model, sensor, sensor_state, noise, program, sets, actuation, lag_state,
-              log, checks, counters, closest, q, zeta, rows):
+              log, checks, counters, closest, contact_acc, q, zeta, rows):
     """Up to ``n_max`` control periods from period ``k0``; see the module docstring for the parts.
 
     ``counters`` = [saturated steps, control steps, consecutive periods meeting the criteria], ``closest`` the
-    smallest base distance to each set task's sphere so far. q, ζ, the sensor state, the lag state, the counters
-    and ``closest`` are updated in place for every committed period; the rows go to ``rows``. Returns (committed
+    smallest base distance to each set task's sphere so far, ``contact_acc`` the plant's contact accumulators
+    (:meth:`uvms.sim.parts.Plant.new_accumulators`). q, ζ, the sensor state, the lag state, the counters,
+    ``closest`` and ``contact_acc`` are updated in place for every committed period; the rows go to ``rows``. Returns (committed
     periods, COMPLETED | NEEDS_PYTHON | EVENT).
     """
-    p_body, p_frames, p_ints, p_vc, dt, substeps = plant
+    p_body, p_frames, p_ints, p_vc, dt, substeps, contact = plant
     body, frames, ints, vc = model
     s_code, s_frame, intrinsics, markers_world, noise_scale, ibvs_code, ibvs_floats, p_star, Z_star, route = sensor
     filter_state, filter_last, filter_y = sensor_state
@@ -108,6 +110,8 @@ def run_chunk(k0, n_max, period, plant, model, sensor, sensor_state, noise, prog
     set_values = np.full((n_set, 3), np.nan)
     zeros_set = np.zeros(n_set)
     sigma_logged = np.empty(sigma_levels.shape[0])
+    stats = np.empty((contact[1].shape[0], STATS_WIDTH))
+    acc = contact_acc.copy()  # committed with the period
     for i in range(n_max):
         t = (k0 + i) * period
         for j in range(nv):
@@ -172,7 +176,11 @@ def run_chunk(k0, n_max, period, plant, model, sensor, sensor_state, noise, prog
             u = lag_state.copy()
             lag_step(u, u_cmd, lag_alpha)
             applied = matvec(B, u)
-        q_next, zeta_next, path = rk4_rollout_path_kernel(p_body, p_ints, p_vc, q, zeta, applied, dt, substeps)
+        for j in range(acc.shape[0]):
+            for c in range(acc.shape[1]):
+                acc[j, c] = contact_acc[j, c]
+        q_next, zeta_next, path = plant_period(p_body, p_ints, p_vc, dt, substeps, contact, period, q, zeta,
+                                               applied, stats, acc)
         finite, speed, rate = state_speeds(q_next, zeta_next)
         if not finite or speed > limits_divergence[0] or rate > limits_divergence[1]:
             return i, NEEDS_PYTHON
@@ -184,7 +192,11 @@ def run_chunk(k0, n_max, period, plant, model, sensor, sensor_state, noise, prog
             sigma_logged[j] = out[5 * nv + sigma_levels[j]] if sigma_levels[j] >= 0 else np.nan
         row = rows[i]
         write_row(row, log_program, log_frames, log_targets, p_body, p_frames, p_ints, t, q, zeta, p, p_star,
-                  twist, set_values, zeros_set, zeros_set, 1.0, u, 1.0 if any_saturated else 0.0, sigma_logged)
+                  twist, set_values, zeros_set, zeros_set, 1.0, u, 1.0 if any_saturated else 0.0, sigma_logged,
+                  stats)
+        for j in range(acc.shape[0]):
+            for c in range(acc.shape[1]):
+                contact_acc[j, c] = acc[j, c]
         for s in range(n_set):
             closest[s] = min(closest[s], closest_distance(set_table[s, 1:4], q, path))
         if s_code == CAMERA_IBVS:

@@ -62,8 +62,12 @@ class Run:
     """The outcome of a run: the log, the final state, why it ended, and the counts the summary reports.
 
     ``closest_m`` is the smallest distance of the base origin to each sphere set task's centre over every RK4
-    substep (the paper's collision measure); ``setup_time_s`` the wall time of building and of the first
-    period (any JIT compile or cache load), ``wall_time_s`` of the whole run.
+    substep (the paper's collision measure). ``contact`` holds, per environment body of the plant
+    (``contact_bodies``) and then for all of them, the hull's smallest clearance [m] (at every period's start and
+    every contact substep), the largest total contact force [N] and the time in contact [s]
+    (:meth:`contact_summary`).
+    ``setup_time_s`` is the wall time of building and of the first period (any JIT compile or cache load),
+    ``wall_time_s`` of the whole run.
     """
 
     trajectory: Trajectory
@@ -73,6 +77,8 @@ class Run:
     q: np.ndarray | None = None
     zeta: np.ndarray | None = None
     closest_m: dict = field(default_factory=dict)
+    contact_bodies: tuple[str, ...] = ()
+    contact: np.ndarray = field(default_factory=lambda: np.array([[math.inf, 0.0, 0.0]]))
     set_task_activations: int = 0
     excluded_joint_switches: int = 0
     saturated_steps: int = 0
@@ -82,6 +88,14 @@ class Run:
     setup_time_s: float = 0.0
     scenario: object = None  # the built scenario that ran (set by the scenario layer)
     scene: dict | None = None  # what its figures draw besides the log (scene.json; set by the scenario layer)
+
+    def contact_summary(self) -> tuple[dict, dict]:
+        """({"min_hull_clearance_m", "max_contact_force_N", "contact_time_s"} over all bodies (the time: in
+        contact with any), the same per body name)."""
+        def fields(row):
+            return {"min_hull_clearance_m": float(row[0]), "max_contact_force_N": float(row[1]),
+                    "contact_time_s": float(row[2])}
+        return fields(self.contact[-1]), {name: fields(row) for name, row in zip(self.contact_bodies, self.contact)}
 
     def real_time_factor(self, period_s: float) -> float:
         """Simulated over wall time for the periods after the first (which carries setup and JIT work)."""
@@ -125,7 +139,8 @@ class Simulation:
         """Back to the initial state with an empty log (the parts forget their state)."""
         self.trajectory = Trajectory(self.log.columns, spill_dir=self.log_dir)
         self.run = Run(self.trajectory, q=np.array(self.q0, dtype=float), zeta=np.array(self.zeta0, dtype=float),
-                       closest_m={name: math.inf for name, _ in self._spheres})
+                       closest_m={name: math.inf for name, _ in self._spheres},
+                       contact_bodies=self.plant.body_names, contact=self.plant.new_accumulators())
         self.event_count = 0  # consecutive logged periods that met the mission's criteria
         self.k = 0  # the next period
         self._previous_active = np.zeros(len(self.controller.set_task_names))
@@ -160,6 +175,8 @@ class Simulation:
         if out.switched and self.sensor is not None:
             self.sensor.on_switch()
         u, applied, saturated = self.actuation.apply(q, out.tau)
+        contact = run.contact.copy()
+        q_next, zeta_next, path = self.plant.step(q, zeta, applied, t, contact)
         row = np.empty(len(self.log.columns))
         twist = measurement.twist if measurement.twist is not None else np.zeros(6)
         p_star = self.sensor.p_star if self.sensor is not None else np.zeros(0)
@@ -169,8 +186,9 @@ class Simulation:
                   np.ascontiguousarray(twist, dtype=float), np.ascontiguousarray(out.set_values, dtype=float),
                   np.ascontiguousarray(out.set_active, dtype=float), np.ascontiguousarray(out.excluded, dtype=float),
                   float(out.blend), np.ascontiguousarray(u, dtype=float), float(saturated),
-                  np.array([out.sigma_min.get(name, math.nan) for name in self._sigma_names], dtype=float))
-        q_next, zeta_next, path = self.plant.step(q, zeta, applied, t)
+                  np.array([out.sigma_min.get(name, math.nan) for name in self._sigma_names], dtype=float),
+                  self.plant.stats)
+        run.contact = contact
         self._count_switches(out.set_active, out.excluded)
         run.saturated_steps += int(saturated)
         run.control_steps += 1
@@ -250,11 +268,12 @@ class Simulation:
             sensor_state, noise = no_sensor_state(), np.zeros((n_max, 0, 2))
         counters = np.array([float(run.saturated_steps), float(run.control_steps), float(self.event_count)])
         closest = np.array([run.closest_m[name] for name, _ in self._spheres])
+        contact = run.contact.copy()
         lag_state = self.actuation.lag_state()
         done, why = compiled.run_chunk(
             k0, n_max, self.period_s, f["plant"], f["model"], f["sensor"], sensor_state, noise, f["program"],
             (f["table"], f["policy"], self.controller.switch_times()), f["actuation"], lag_state, f["log"],
-            f["checks"], counters, closest, q, zeta, rows)
+            f["checks"], counters, closest, contact, q, zeta, rows)
         if done:
             if self.sensor is not None:
                 self.sensor.commit_compiled_state(sensor_state)
@@ -262,6 +281,7 @@ class Simulation:
             self.event_count = int(counters[2])
             for (name, _), value in zip(self._spheres, closest):
                 run.closest_m[name] = float(value)
+            run.contact = contact
             run.q, run.zeta = q, zeta
             self.k = k0 + done
             run.t_end_s = self.k * self.period_s
@@ -283,7 +303,7 @@ class Simulation:
     def _chunk_periods(self) -> int:
         """Periods per compiled call: at most CHUNK and CHUNK_SUBSTEPS substeps; 0 when one period has more
         substeps (it then runs in Python, interruptible between slices of its plant step)."""
-        return min(CHUNK, CHUNK_SUBSTEPS // max(1, self.plant.substeps))
+        return min(CHUNK, CHUNK_SUBSTEPS // max(1, self.plant.max_substeps))
 
     def _periods(self, n: int, *, fast: bool, on_periods: Callable[[int], None] | None) -> bool:
         """The loop of :meth:`run_periods`, with a safe point (:func:`~uvms.interrupts.safe_point`) after every

@@ -23,6 +23,18 @@ from uvms.control.setbased import SetBasedController
 from uvms.control.tasks.base import TaskReference
 from uvms.control.tasks.distance import SphereDistanceTask
 from uvms.dynamics.integrator import rk4_rollout_path_kernel
+from uvms.geometry.contact import (
+    ACC_CLEARANCE,
+    ACC_WIDTH,
+    STATS_WIDTH,
+    ContactModel,
+    accumulate,
+    contact_rollout,
+    contact_state,
+    near_contact,
+    no_contact,
+    plant_period,
+)
 from uvms.interrupts import safe_point
 from uvms.model.vehicle import VehicleModel
 from uvms.sim.compiled import CAMERA_IBVS, NO_SENSOR
@@ -46,10 +58,13 @@ class ExternalForce(Protocol):
 @dataclass(eq=False)
 class Plant:
     """The simulated vehicle: its model (quadratic drag, current and parameter errors as the scenario sets
-    them), ``substeps`` RK4 steps of ``dt_s`` per control period, and the external force sources.
+    them), ``substeps`` RK4 steps of ``dt_s`` per control period, the contact with the environment's bodies
+    (:class:`~uvms.geometry.contact.ContactModel`), and the external force sources.
 
-    The actuators' force is held over the control period (ZOH). An external force is held over each RK4
-    substep, evaluated at its start; a plant with external forces has no compiled form yet.
+    The actuators' force is held over the control period (ZOH). Near contact a period runs in the contact
+    substeps, each RK4 stage with its own contact force (:func:`~uvms.geometry.contact.plant_period`). A
+    source in ``forces`` is held over each substep, evaluated at its start; a plant with sources has no compiled
+    form. :attr:`stats` is the contact state at the start of the last period stepped (what the log records).
 
     :meth:`step` integrates in slices of at most :data:`CHUNK_SUBSTEPS` substeps with a
     :func:`~uvms.interrupts.safe_point` after each, so that an interrupt held by the engine ends even a period
@@ -60,28 +75,57 @@ class Plant:
     dt_s: float
     substeps: int
     forces: Sequence[ExternalForce] = ()
+    contact: ContactModel | None = None
 
-    def step(self, q, zeta, tau, t: float):
-        """(q, ζ, base positions after each substep) after one control period under the held force τ."""
+    def __post_init__(self):
+        self.period_s = float(self.dt_s) * int(self.substeps)
+        c = self.contact
+        self.contact_program = no_contact(self.model.n_bodies) if c is None else c.compiled(self.period_s)
+        self.body_names = () if c is None else c.body_names
+        self.stats = np.full((len(self.body_names), STATS_WIDTH), np.nan)
+        acts = c is not None and c.enabled and len(c.bodies) > 0
+        self.max_substeps = max(int(self.substeps), c.substeps(self.period_s)) if acts else int(self.substeps)
+
+    def new_accumulators(self) -> np.ndarray:
+        """Per body, then for all of them: [smallest clearance (m), largest contact force (N), time in contact
+        (s)] of a run so far (:func:`~uvms.geometry.contact.accumulate`)."""
+        acc = np.zeros((len(self.body_names) + 1, ACC_WIDTH))
+        acc[:, ACC_CLEARANCE] = np.inf
+        return acc
+
+    def step(self, q, zeta, tau, t: float, acc: np.ndarray | None = None):
+        """(q, ζ, base positions after each substep) after one control period under the held force τ; the
+        period's contact is folded into ``acc`` (:meth:`new_accumulators`)."""
         body, _, ints, vc = self.model.arrays
         q = np.asarray(q, dtype=float)
         zeta = np.asarray(zeta, dtype=float)
         tau = np.asarray(tau, dtype=float)
-        dt, substeps = float(self.dt_s), int(self.substeps)
-        if not self.forces and substeps <= CHUNK_SUBSTEPS:
-            return rk4_rollout_path_kernel(body, ints, vc, q, zeta, tau, dt, substeps)
-        path = np.empty((substeps, 3))
-        for first in range(0, substeps, CHUNK_SUBSTEPS):
-            stop = min(first + CHUNK_SUBSTEPS, substeps)
+        acc = self.new_accumulators() if acc is None else acc
+        dt, substeps, contact, period = float(self.dt_s), int(self.substeps), self.contact_program, self.period_s
+        if not self.forces and self.max_substeps <= CHUNK_SUBSTEPS:
+            return plant_period(body, ints, vc, dt, substeps, contact, period, q, zeta, tau, self.stats, acc)
+        contact_state(body, ints, contact, q, zeta, self.stats)
+        accumulate(acc, self.stats, 0.0)
+        near = near_contact(contact, zeta, period, self.stats)
+        n = self.max_substeps if near else substeps
+        h = period / n if near else dt
+
+        def rollout(q, zeta, force, count):
+            if near:
+                return contact_rollout(body, ints, vc, contact, q, zeta, force, h, count, acc)
+            return rk4_rollout_path_kernel(body, ints, vc, q, zeta, force, h, count)
+
+        path = np.empty((n, 3))
+        for first in range(0, n, CHUNK_SUBSTEPS):
+            stop = min(first + CHUNK_SUBSTEPS, n)
             if self.forces:
                 for s in range(first, stop):
                     total = tau.copy()
                     for source in self.forces:
-                        total += source.generalized_force(self.model, q, zeta, t + s * dt)
-                    q, zeta, _ = rk4_rollout_path_kernel(body, ints, vc, q, zeta, total, dt, 1)
-                    path[s] = q[0:3]
+                        total += source.generalized_force(self.model, q, zeta, t + s * h)
+                    q, zeta, path[s:s + 1] = rollout(q, zeta, total, 1)
             else:
-                q, zeta, path[first:stop] = rk4_rollout_path_kernel(body, ints, vc, q, zeta, tau, dt, stop - first)
+                q, zeta, path[first:stop] = rollout(q, zeta, tau, stop - first)
             safe_point()
         return q, zeta, path
 
@@ -89,7 +133,7 @@ class Plant:
     def compiled(self):
         if self.forces:
             return None
-        return (*self.model.arrays, float(self.dt_s), int(self.substeps))
+        return (*self.model.arrays, float(self.dt_s), int(self.substeps), self.contact_program)
 
 
 # --- sensors -------------------------------------------------------------------------------------------------
