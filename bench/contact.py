@@ -12,8 +12,14 @@ pair within the margin). Scenes:
 
 Each is timed two ways: one compiled call (``uvms.geometry.distance.pair_distances``) inside a compiled loop,
 against one RK4 step inside a compiled rollout (``rk4_rollout_kernel``), and one Python call
-(``DistanceQuery.__call__``, which also copies the results) against one ``rk4_step`` call. The target is ≤ 10 % of
-an RK4 step. The plant is ``load_vehicle("aiauv")`` (added mass, linear damping, restoring), dt = 10 ms.
+(``DistanceQuery.__call__``, which also copies the results) against one ``rk4_step`` call. The plant is
+``load_vehicle("aiauv")`` (added mass, linear damping, restoring), dt = 10 ms.
+
+The contact part of the plant (``uvms.geometry.contact``) is timed the same way: the contact state that every
+control period evaluates (``contact_state``: the exact clearance of every body, and the contact forces), in the
+same scenes, against one RK4 step (target ≤ 10 %); and one RK4 substep with contact (every stage evaluating the
+contact force) against one without, in contact. Last, whole runs of the default docking scenario with contact on
+(as packaged) and with ``contact.enabled = false`` (the distances only) give the real-time factor (target ≥ 100).
 
     /work/venv/bin/python bench/contact.py [--quick]
 """
@@ -48,6 +54,7 @@ except ImportError:  # imported as bench.contact
     )
 
 TARGET_RATIO = 0.10
+TARGET_RTF = 100.0
 DT_S = 0.01
 LOOP = 2000  # calls per compiled round
 PASSES = 5
@@ -84,9 +91,18 @@ def main(argv=None) -> int:
     from uvms import load_vehicle
     from uvms.dynamics.integrator import rk4_rollout_kernel, rk4_step
     from uvms.geometry import DistanceQuery
+    from uvms.geometry.contact import STATS_WIDTH, ContactModel, Material, contact_rollout, contact_state
     from uvms.geometry.distance import pair_distances
     from uvms.model.shapes import default_hull
+    from uvms.scenarios import load_scenario
+    from uvms.scenarios.run import simulate, summarize
     from uvms.spatial import jit
+
+    @jit
+    def state_loop(body, ints, contact, q, zeta, stats, n):
+        for _ in range(n):
+            contact_state(body, ints, contact, q, zeta, stats)
+        return stats[0, 0]
 
     @jit
     def pair_loop(body, ints, vehicle, env, q, zeta, margin, out, ws, n):
@@ -122,6 +138,37 @@ def main(argv=None) -> int:
         return call_samples_us(lambda: rk4_step(model, q0, zeta0, tau, DT_S), calls=calls // PASSES)
 
     samplers = [rk4_compiled, rk4_python]
+    contacts = []
+    for _, q, zeta, query, _ in cases:
+        model_contact = ContactModel.of(model, query.environment_shapes, [Material()] * len(query.environment_shapes))
+        program = model_contact.compiled(DT_S)
+        stats = np.empty((len(query.environment_shapes), STATS_WIDTH))
+        state_loop(body, ints, program, q, zeta, stats, 1)
+        contacts.append((program, stats))
+
+        def state(q=q, zeta=zeta, program=program, stats=stats):
+            return round_samples_us(lambda: state_loop(body, ints, program, q, zeta, stats, LOOP), rounds // PASSES,
+                                    LOOP)
+
+        samplers.append(state)
+    # in contact: the C-shape lowered 5 mm into the seabed (several capsules touch)
+    q_in = q0.copy()
+    program_in = ContactModel.of(model, [cases[0][3].environment_shapes[2]], [Material()]).compiled(DT_S)
+    stats_in = np.empty((1, STATS_WIDTH))
+    contact_state(body, ints, program_in, q_in, zeta0, stats_in)
+    q_in[2] += stats_in[0, 0] + 0.005
+    acc_in = np.zeros((2, 3))
+    contact_rollout(body, ints, vc, program_in, q_in, zeta0, tau, 1e-3, 1, acc_in)
+
+    def rk4_in_contact():
+        return round_samples_us(lambda: contact_rollout(body, ints, vc, program_in, q_in, zeta0, tau, 1e-3, LOOP,
+                                                        acc_in), rounds // PASSES, LOOP)
+
+    def rk4_plain_short():
+        return round_samples_us(lambda: rk4_rollout_kernel(body, ints, vc, q_in, zeta0, tau, 1e-3, LOOP),
+                                rounds // PASSES, LOOP)
+
+    samplers += [rk4_in_contact, rk4_plain_short]
     for _, q, zeta, query, _ in cases:
         def compiled(q=q, zeta=zeta, query=query):
             return round_samples_us(lambda: pair_loop(body, ints, query.vehicle_rows, query.environment_rows, q,
@@ -134,6 +181,18 @@ def main(argv=None) -> int:
         samplers += [compiled, python]
     medians = interleaved_medians(samplers, PASSES)
     t_rk4_compiled, t_rk4_python = medians[0], medians[1]
+    t_states = medians[2:2 + len(cases)]
+    t_contact_step, t_plain_step = medians[2 + len(cases)], medians[3 + len(cases)]
+    stats_in_contact = np.empty((1, STATS_WIDTH))
+    contact_state(body, ints, program_in, q_in, zeta0, stats_in_contact)
+    samplers_done = 4 + len(cases)
+    medians = medians[:2] + medians[samplers_done:]
+
+    runs = {}
+    for name, overrides in (("contact on (packaged)", []), ("contact.enabled = false", ["contact.enabled=false"])):
+        cfg = load_scenario(overrides=overrides)
+        simulate(cfg)  # JIT / cache load
+        runs[name] = [summarize(simulate(cfg)) for _ in range(1 if args.quick else 3)]
 
     mode = "quick" if args.quick else "full"
     print(f"# uvms distance benchmark ({mode}: compiled: medians of {rounds} rounds of {LOOP} calls; Python: "
@@ -144,6 +203,8 @@ def main(argv=None) -> int:
           f"{t_rk4_python:.2f} µs per `rk4_step` call.")
     print(f"Hull: {len(hull)} capsules (default_hull); environment: sphere obstacle r 0.3 m, station box "
           f"0.5 × 1.2 × 1.2 m, seabed plane.")
+    print()
+    print("## Distances with Jacobian rows and J̇ζ (pair_distances)")
     print()
     rows = []
     for k, (name, _, _, query, result) in enumerate(cases):
@@ -159,6 +220,31 @@ def main(argv=None) -> int:
     print("A pair in range costs its narrow phase, its Jacobian row (a walk up the link's chain) and its J̇ζ; the")
     print("first pair in range also costs one pass of world-frame body velocities and accelerations. Skipped pairs")
     print("cost a bounding-sphere test. The Python call adds the dispatch of 9 arguments, the checks of q and ζ and one copy of the output.")
+    print()
+    print("## The plant's contact (uvms.geometry.contact)")
+    print()
+    rows = []
+    for (name, _, _, query, _), t_s, (_, stats) in zip(cases, t_states, contacts):
+        ratio = t_s / t_rk4_compiled
+        rows.append((name, f"{len(hull)} × {len(query.environment_shapes)}", f"{np.min(stats[:, 0]):.3f}", fmt(t_s),
+                     f"{ratio:.3f}", "met" if ratio <= TARGET_RATIO else "MISSED"))
+    print_table(["scene", "pairs", "closest [m]", "contact state [µs]", "/ RK4 step", f"≤ {TARGET_RATIO:g}"], rows,
+                "lrrrrl")
+    print()
+    print("The contact state is what every control period evaluates: the exact clearance of each body (a pair is")
+    print("skipped when its bound exceeds that body's best distance so far) and the forces of penetrating pairs.")
+    print(f"In contact (the C-shape 5 mm into the seabed, {int(stats_in_contact[0, 4])} contact points): one RK4 "
+          f"substep with contact {fmt(t_contact_step)} µs against {fmt(t_plain_step)} µs without "
+          f"({t_contact_step / t_plain_step:.2f}×); a 10 ms period in contact takes 10 such substeps.")
+    print()
+    rows = []
+    for name, results in runs.items():
+        rtf = float(np.median([r["real_time_factor"] for r in results]))
+        rows.append((name, fmt(rtf, 1), "met" if rtf >= TARGET_RTF else "MISSED",
+                     f"{results[0]['min_hull_clearance_m']:.3f}"))
+    print_table(["default docking run", "real-time factor", f"≥ {TARGET_RTF:g}", "min hull clearance [m]"], rows,
+                "lrlr")
+    print()
     print(f"Import: {t_import:.2f} s; first calls (JIT compile or cache load): {t_warm:.2f} s.")
     return 0
 

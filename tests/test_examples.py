@@ -41,8 +41,9 @@ EXPECTED = {
         r"run folder \(temporary\) .*config\.resolved\.toml.*summary\.json.*trajectory\.csv",
     ],
     "04_hull_clearance.py": [
-        r"run  0: radius 0\.\d\d m, hull clearance [+-]\d\.\d{3} m",
+        r"run  0: radius 0\.\d\d m, hull clearance [+-]\d\.\d{3} m without contact; with contact +\d+\.\d N",
         r"10 runs: the base origin entered the obstacle in 0 \(the paper's measure\), the hull in \d+, at most",
+        r"with contact on, the hull touched the obstacle in \d+ runs, at most \d+\.\d N",
     ],
 }
 

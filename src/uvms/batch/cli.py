@@ -56,7 +56,8 @@ def run_sweep_command(args) -> int:
         return EXIT_UNDONE
     s = result.summary
     print(json.dumps({k: s[k] for k in ("runs", "undone", "completed", "failed", "docked", "docking_success_rate",
-                                          "collisions", "min_obstacle_distance_m", "saturated_fraction")}, indent=2))
+                                          "collisions", "collisions_base_origin", "min_hull_clearance_m",
+                                          "min_obstacle_distance_m", "saturated_fraction") if k in s}, indent=2))
     if result.resumed:
         print(f"resumed: {result.resumed} runs were already finished in {args.out}")
     print(f"sweep folder: {args.out}")

@@ -41,7 +41,7 @@ def _values(rows, key) -> np.ndarray:
 
 def summarize_sweep(rows: list[dict], spec) -> dict:
     """Completed and failed runs, saturation statistics, and what the scenario kind reports: for docking the
-    success rate, collisions and minimum-distance quantiles, for station keeping the runs that held the pose;
+    success rate, collisions (the hull's, and the paper's base-origin measure) and minimum-distance quantiles, for station keeping the runs that held the pose;
     ``undone``: the runs of the sweep without a row yet (the infrastructure did not finish them: a resume does
     them)."""
     n = len(rows)
@@ -49,6 +49,8 @@ def summarize_sweep(rows: list[dict], spec) -> dict:
     failed = [r for r in rows if r.get("status") != "ok"]
     docked = sum(1 for r in rows if r.get("docked") is True)
     collisions = sum(1 for r in rows if r.get("collision") is True)
+    base_collisions = sum(1 for r in rows if r.get("collision_base_origin") is True)
+    hull = _values(rows, "min_hull_clearance_m")
     dist = _values(rows, "min_obstacle_distance_m")
     clearance = _values([{"c": (r["min_obstacle_distance_m"] - r["obstacle_radius_m"])}
                          for r in rows if isinstance(r.get("min_obstacle_distance_m"), (int, float))
@@ -81,6 +83,8 @@ def summarize_sweep(rows: list[dict], spec) -> dict:
         "docked": docked,
         "docking_success_rate": docked / n if n else None,
         "collisions": collisions,
+        "collisions_base_origin": base_collisions,
+        "min_hull_clearance_m": {p: q(hull, v) for p, v in (("min", 0.0), ("q05", 0.05), ("median", 0.5))},
         "min_obstacle_distance_m": {p: q(dist, v) for p, v in (("min", 0.0), ("q05", 0.05), ("median", 0.5),
                                                                 ("q95", 0.95), ("max", 1.0))},
         "min_clearance_m": {p: q(clearance, v) for p, v in (("min", 0.0), ("q05", 0.05), ("median", 0.5))},

@@ -78,13 +78,26 @@ class Plant:
     contact: ContactModel | None = None
 
     def __post_init__(self):
-        self.period_s = float(self.dt_s) * int(self.substeps)
-        c = self.contact
-        self.contact_program = no_contact(self.model.n_bodies) if c is None else c.compiled(self.period_s)
-        self.body_names = () if c is None else c.body_names
+        self.body_names = () if self.contact is None else self.contact.body_names
         self.stats = np.full((len(self.body_names), STATS_WIDTH), np.nan)
-        acts = c is not None and c.enabled and len(c.bodies) > 0
-        self.max_substeps = max(int(self.substeps), c.substeps(self.period_s)) if acts else int(self.substeps)
+
+    @property
+    def period_s(self) -> float:
+        return float(self.dt_s) * int(self.substeps)
+
+    @property
+    def contact_program(self) -> tuple:
+        """The contact's compiled tuple (:meth:`~uvms.geometry.contact.ContactModel.compiled`)."""
+        c = self.contact
+        return no_contact(self.model.n_bodies) if c is None else c.compiled(self.period_s)
+
+    @property
+    def max_substeps(self) -> int:
+        """RK4 substeps of a period at most: the contact substeps when contact forces can act."""
+        c = self.contact
+        if c is None or not c.enabled or not c.bodies:
+            return int(self.substeps)
+        return max(int(self.substeps), c.substeps(self.period_s))
 
     def new_accumulators(self) -> np.ndarray:
         """Per body, then for all of them: [smallest clearance (m), largest contact force (N), time in contact
