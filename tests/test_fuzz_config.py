@@ -179,6 +179,12 @@ def scenario_base(kind: str = "docking") -> dict:
     data["initial"]["velocity"] = [0.0] * 14
     if "hold" in data:  # station keeping: a held pose given (omitted, the start's is held)
         data["hold"] = {"position_m": [1.0, 1.5, 0.2], "rpy_deg": [0.0, 90.0, 30.0]}
+    material = data["contact"]["material"]  # the optional materials written out
+    for section, key in (("obstacle", "material"), ("dock", "station_material")):
+        if section in data:
+            data[section][key] = dict(material)
+    for body in data["bodies"]:
+        body["material"] = dict(material)
     return data
 
 
@@ -455,4 +461,7 @@ def test_the_fuzzers_starting_points_are_valid(tmp_path):
     data = copy.deepcopy(SCENARIO_BASE)
     assert scenario_from_dict(data).initial.velocity == [0.0] * 14
     data["initial"]["velocity"] = None
+    data["obstacle"]["material"] = data["dock"]["station_material"] = None  # written out by scenario_base
+    for body in data["bodies"]:
+        body["material"] = None
     assert scenario_from_dict(data) == scenario_from_dict(read_toml(default_scenario_path()))

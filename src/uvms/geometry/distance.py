@@ -81,6 +81,7 @@ from uvms.geometry.narrow import N as NORMAL
 from uvms.geometry.vec3 import add, cross, dot, norm, sub
 from uvms.model.layout import (
     AXIS,
+    KIND_BOX,
     KIND_PLANE,
     SHAPE_BODY,
     SHAPE_BOUND,
@@ -328,12 +329,23 @@ def shape_params(rows, i):
 
 @jit
 def pair_lower_bound(environment, j, p_v, bound_v, p_e):
-    """A lower bound of a pair's distance: the bounding spheres' gap, or for a plane the signed height of the
-    vehicle shape's bounding sphere."""
-    if int(environment[j, SHAPE_KIND]) == KIND_PLANE:
-        normal = (environment[j, SHAPE_R + 2], environment[j, SHAPE_R + 5], environment[j, SHAPE_R + 8])
-        return dot(sub(p_v, p_e), normal) - bound_v
-    return norm(sub(p_v, p_e)) - bound_v - environment[j, SHAPE_BOUND]
+    """A lower bound of a pair's distance: the bounding spheres' gap; for a plane the signed height of the
+    vehicle shape's bounding sphere; for a box the distance of that sphere's centre to the box minus its radius
+    (the box's bounding sphere would be loose around a flat station)."""
+    kind = int(environment[j, SHAPE_KIND])
+    r = sub(p_v, p_e)
+    if kind == KIND_PLANE:
+        return dot(r, (environment[j, SHAPE_R + 2], environment[j, SHAPE_R + 5], environment[j, SHAPE_R + 8])) - bound_v
+    if kind == KIND_BOX:
+        outside = 0.0
+        for k in range(3):  # the box frame's axis k is column k of R_world_shape
+            u = r[0] * environment[j, SHAPE_R + k] + r[1] * environment[j, SHAPE_R + 3 + k] \
+                + r[2] * environment[j, SHAPE_R + 6 + k]
+            excess = abs(u) - environment[j, SHAPE_PARAMS + k]
+            if excess > 0.0:
+                outside += excess * excess
+        return math.sqrt(outside) - bound_v
+    return norm(r) - bound_v - environment[j, SHAPE_BOUND]
 
 
 # one pair's entry in the output of pair_distances: out[i, j, :] for vehicle shape i and environment shape j
