@@ -155,9 +155,11 @@ class ContactModel:
         object.__setattr__(self, "material_rows", mats)
 
     @classmethod
-    def of(cls, model, bodies: Sequence[PlacedShape], materials: Sequence[Material], **options) -> ContactModel:
-        """The contact of ``model``'s own collision shapes (its vehicle file's hull and shapes) with ``bodies``."""
-        shapes = tuple(model.description.shapes)
+    def of(cls, model, bodies: Sequence[PlacedShape], materials: Sequence[Material],
+           extra_shapes: Sequence[PlacedShape] = (), **options) -> ContactModel:
+        """The contact of ``model``'s own collision shapes (its vehicle file's hull and shapes, and
+        ``extra_shapes``) with ``bodies``."""
+        shapes = tuple(model.description.shapes) + tuple(extra_shapes)
         reach = sum(link.length_m for link in model.description.links) + max(
             (s.shape.bounding_radius_m() + float(np.linalg.norm(s.position_m)) for s in shapes), default=0.0)
         return cls(shapes, tuple(bodies), tuple(materials), model.n_bodies, reach_m=reach, **options)

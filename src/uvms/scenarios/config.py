@@ -34,6 +34,7 @@ from uvms.configfile import (
 )
 from uvms.configfile import Section as _Section
 from uvms.scenarios.environment import BodySection, ContactSection, MaterialSection, check_body_names
+from uvms.scenarios.insertion import InsertionSection, ProbeSection, ReceptacleSection
 from uvms.errors import ConfigError, VisibilityError
 
 if TYPE_CHECKING:
@@ -228,13 +229,16 @@ class ScenarioConfig(ScenarioBase):
 
     kind: Literal["docking"] = "docking"
     name: str = "docking"
-    own_bodies: ClassVar[tuple[str, ...]] = ("obstacle", "station")
+    own_bodies: ClassVar[tuple[str, ...]] = ("obstacle", "station", "receptacle")
     dock: DockSection = DockSection()
     obstacle: ObstacleSection = ObstacleSection()
     camera: CameraSection = CameraSection()
     ibvs: IBVSSection = IBVSSection()
     controller: ControllerSection = ControllerSection()
     docking: DockingCriteria = DockingCriteria()
+    insertion: InsertionSection = InsertionSection()  # the insertion phase after docking (off: the paper's run)
+    probe: ProbeSection = ProbeSection()  # with insertion: a capsule on the camera's axis
+    receptacle: ReceptacleSection = ReceptacleSection()  # with insertion: the funnel on the station's face
 
     def check_fields(self) -> None:
         _check_obstacle(self.obstacle)

@@ -28,6 +28,7 @@ from uvms.scenarios.base import Scenario, register
 from uvms.model.shapes import Box, PlacedShape, Sphere
 from uvms.scenarios.config import ScenarioConfig, check_against_vehicle
 from uvms.scenarios.environment import body_scene, contact_model
+from uvms.scenarios.insertion import InsertionMission, funnel_pose, latch_summary, probe_shape, receptacle_body
 from uvms.sim import channels as ch
 from uvms.sim.engine import DivergenceLimits, Run, Simulation
 from uvms.sim.parts import Actuation, CameraIBVS, Mission, Plant, SetBasedPart
@@ -183,7 +184,12 @@ class DockingScenario(Scenario):
             sphere = PlacedShape("obstacle", Sphere(config.obstacle.radius_m), None, np.eye(3),
                                  config.obstacle.center_m)
             own.insert(0, (sphere, config.obstacle.material))
-        self.contact = contact_model(plant, config.contact, config.bodies, own)
+        probe = ()
+        if config.insertion.enabled:
+            own.append((receptacle_body(self.station, config.receptacle), config.dock.station_material))
+            probe = (probe_shape(plant, config.probe),)
+        self.contact = contact_model(plant, config.contact, config.bodies, own, probe)
+        self.mission_used: Mission | None = None
 
     def sensor(self) -> CameraIBVS:
         cfg = self.config
@@ -199,17 +205,25 @@ class DockingScenario(Scenario):
         criteria = {"feature_error_norm": cfg.docking.feature_error,
                     "camera_position_error_m": cfg.docking.position_error_m,
                     "camera_attitude_error_deg": cfg.docking.attitude_error_deg}
-        return Mission(
+        mission = Mission(
             references={"joints": TaskReference(self.theta_C, np.zeros(n), np.zeros(n))}, criteria=criteria,
             settle_periods=int(round(cfg.simulation.settle_time_s / cfg.control_period_s)),
             watch_events=cfg.simulation.stop_when_docked,
             event_reason=f"docked; stopped after {cfg.simulation.settle_time_s} s of settling")
+        self.mission_used = InsertionMission(self, mission) if cfg.insertion.enabled else mission
+        return self.mission_used
 
     def log(self) -> ch.LogSpec:
         names = (self.obstacle.name,) if self.obstacle is not None else ()
-        return docking_log(self.plant.n_joints, self.plant.n_thrusters, self.station.n_markers,
-                           self.plant.frame_index("camera"), self.T_world_camera_docked, names,
-                           self.contact.body_names)
+        log = docking_log(self.plant.n_joints, self.plant.n_thrusters, self.station.n_markers,
+                          self.plant.frame_index("camera"), self.T_world_camera_docked, names,
+                          self.contact.body_names)
+        ins = self.config.insertion
+        if not ins.enabled:
+            return log
+        probe = ch.probe_block(self.plant.frame_index("camera"), self.config.probe.length_m, funnel_pose(self.station),
+                               self.contact.body_names.index("station"), ins.axial_stiffness_N_m * ins.preload_m)
+        return ch.LogSpec(log.blocks + (probe,), log.n_joints, log.n_thrusters)
 
     def simulation(self) -> Simulation:
         cfg = self.config
@@ -260,7 +274,7 @@ class DockingScenario(Scenario):
             "obstacle_radius_m": cfg.obstacle.radius_m if has_obstacle else math.nan,
             "d_min_m": self.d_min_m if self.d_min_m is not None else math.nan,
             "collision_base_origin": bool(has_obstacle and closest < cfg.obstacle.radius_m),
-            **contact_summary(run),
+            **contact_summary(run, ("station", "receptacle") if cfg.insertion.enabled else ()),
             "obstacle_activations": run.set_task_activations,
             "excluded_joint_switches": run.excluded_joint_switches,
             **actuator_summary(run, cfg.control_period_s),
@@ -270,6 +284,10 @@ class DockingScenario(Scenario):
             "dt_s": cfg.simulation.dt_s,
             "desired_features": [float(x) for x in self.p_star],
         }
+        if cfg.insertion.enabled and isinstance(self.mission_used, InsertionMission):
+            summary.update(latch_summary(self, run, self.mission_used))
+            summary["docked"] = not math.isnan(self.mission_used.insertion_start_s)
+            summary["docking_time_s"] = self.mission_used.insertion_start_s - cfg.simulation.settle_time_s
         if self.d_min_report is not None:
             r = self.d_min_report
             summary["d_min_estimate"] = {k: getattr(r, k) for k in r.__dataclass_fields__}
@@ -305,12 +323,14 @@ def actuator_summary(run: Run, period_s: float) -> dict:
     }
 
 
-def contact_summary(run: Run) -> dict:
-    """The summary fields of the hull's contact (every scenario): ``collision`` (the hull penetrated a body),
-    the smallest hull clearance, the largest contact force and the time in contact with any body, and the same
-    per body under ``bodies``."""
+def contact_summary(run: Run, intended: tuple[str, ...] = ()) -> dict:
+    """The summary fields of the hull's contact (every scenario): ``collision`` (the vehicle's shapes penetrated a
+    body other than the ``intended`` ones, which the mission means to touch: the station in an insertion), the
+    smallest clearance, the largest contact force and the time in contact with any body, and the same per body
+    under ``bodies``."""
     overall, per_body = run.contact_summary()
-    return {"collision": bool(overall["min_hull_clearance_m"] < 0.0), **overall, "bodies": per_body}
+    hit = any(b["min_hull_clearance_m"] < 0.0 for name, b in per_body.items() if name not in intended)
+    return {"collision": bool(hit), **overall, "bodies": per_body}
 
 
 def vehicle_scene(plant: VehicleModel, vehicle_name: str, name: str, theta_C) -> dict:

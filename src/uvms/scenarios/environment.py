@@ -132,13 +132,15 @@ def check_body_names(bodies: Sequence[BodySection], reserved: Sequence[str] = ()
 
 
 def contact_model(plant, contact: ContactSection, bodies: Sequence[BodySection],
-                  own: Sequence[tuple[PlacedShape, MaterialSection | None]] = ()) -> ContactModel:
+                  own: Sequence[tuple[PlacedShape, MaterialSection | None]] = (),
+                  vehicle_shapes: Sequence[PlacedShape] = ()) -> ContactModel:
     """The plant's contact with the scenario's own bodies (``own``: shape and material, None for the default)
-    and the bodies of its file."""
+    and the bodies of its file; ``vehicle_shapes`` are the scenario's additions to the vehicle's own (a probe)."""
     placed = [shape for shape, _ in own] + [b.placed() for b in bodies]
     materials = [(m or contact.material).material() for _, m in own] + \
         [(b.material or contact.material).material() for b in bodies]
-    return ContactModel.of(plant, placed, materials, enabled=contact.enabled, dt_s=contact.dt_s)
+    return ContactModel.of(plant, placed, materials, enabled=contact.enabled, dt_s=contact.dt_s,
+                           extra_shapes=vehicle_shapes)
 
 
 def body_scene(contact: ContactModel) -> list[dict]:

@@ -20,7 +20,7 @@ from uvms.geometry.contact import CLEARANCE, FORCE
 from uvms.spatial import jit, quat_to_rotation, rotation_log, rotation_to_rpy
 
 # block codes of the log program
-STATE, FRAME_POSE, FEATURES, TWIST, SET_TASKS, ACTUATORS, SATURATED, SIGMA_MIN, CONTACT = range(9)
+STATE, FRAME_POSE, FEATURES, TWIST, SET_TASKS, ACTUATORS, SATURATED, SIGMA_MIN, CONTACT, PROBE = range(10)
 
 
 def expand(prefix: str, n: int, unit: str = "") -> list[str]:
@@ -48,6 +48,7 @@ class Block:
     names: tuple[str, ...] = ()
     quantities: tuple[tuple[str, str], ...] = ()
     count: int = 0
+    params: tuple[float, ...] = ()
 
 
 def state_block() -> Block:
@@ -78,14 +79,24 @@ def contact_block(bodies: Sequence[str]) -> Block:
     return Block(CONTACT, names=tuple(bodies))
 
 
+def probe_block(frame: int, length_m: float, T_world_funnel, seat_body: int, target_force_N: float) -> Block:
+    """A probe ``length_m`` ahead of ``frame`` along its z axis, in a funnel whose pose is ``T_world_funnel`` (x
+    its axis, out of the station): ``probe_axial_m`` (the tip's coordinate along the axis, 0 at the seat),
+    ``probe_radial_m`` (its distance from the axis) and ``latch_force_error_N`` (|the contact force of the body
+    ``seat_body`` (an index of the contact block's bodies) − ``target_force_N``|)."""
+    return Block(PROBE, name="probe", frame=frame, target=np.array(T_world_funnel, dtype=float), count=seat_body,
+                 params=(float(length_m), float(target_force_N)))
+
+
 @dataclass(frozen=True, eq=False)
 class LogSpec:
     """The blocks of a run's log for a vehicle of ``n_joints`` joints and ``n_thrusters`` thrusters.
 
     ``columns`` are the column names; ``program`` (n_blocks, 2) = [code, argument] rows for :func:`write_row`
-    (the argument: the target index of a FRAME_POSE block, the point count of FEATURES, the number of set tasks
-    or of logged levels); ``frames`` (n_targets,) and ``targets`` (n_targets, 4, 4) the FRAME_POSE frames and
-    poses; ``sigma_levels`` the level names whose σ_min is logged, in order.
+    (the argument: the target index of a FRAME_POSE or PROBE block, the point count of FEATURES, the number of set
+    tasks or of logged levels); ``frames`` (n_targets,) and ``targets`` (n_targets, 4, 4) the frames and poses of
+    those blocks, ``params`` (n_targets, 3) their numbers (a PROBE block's length, target force and seat body);
+    ``sigma_levels`` the level names whose σ_min is logged, in order.
     """
 
     blocks: tuple[Block, ...]
@@ -95,9 +106,10 @@ class LogSpec:
     program: np.ndarray = field(init=False)
     frames: np.ndarray = field(init=False)
     targets: np.ndarray = field(init=False)
+    params: np.ndarray = field(init=False)
 
     def __post_init__(self):
-        cols, program, frames, targets = [], [], [], []
+        cols, program, frames, targets, params = [], [], [], [], []
         n, nu = self.n_joints, self.n_thrusters
         for b in self.blocks:
             if b.kind == STATE:
@@ -113,6 +125,13 @@ class LogSpec:
                 arg = len(targets)
                 frames.append(b.frame)
                 targets.append(b.target)
+                params.append((0.0, 0.0, 0.0))
+            elif b.kind == PROBE:
+                cols += ["probe_axial_m", "probe_radial_m", "latch_force_error_N"]
+                arg = len(targets)
+                frames.append(b.frame)
+                targets.append(b.target)
+                params.append((*b.params, float(b.count)))
             elif b.kind == FEATURES:
                 cols.append("feature_error_norm")
                 for i in range(b.count):
@@ -153,6 +172,7 @@ class LogSpec:
         object.__setattr__(self, "program", np.array(program, dtype=np.int64).reshape(-1, 2))
         object.__setattr__(self, "frames", np.array(frames, dtype=np.int64))
         object.__setattr__(self, "targets", np.array(targets, dtype=float).reshape(-1, 4, 4))
+        object.__setattr__(self, "params", np.array(params, dtype=float).reshape(-1, 3))
 
     @property
     def sigma_levels(self) -> tuple[str, ...]:
@@ -163,8 +183,8 @@ class LogSpec:
 
 
 @jit
-def write_row(row, program, frames, targets, body, frame_table, ints, t, q, zeta, p, p_star, twist, set_values,
-              set_active, excluded, blend, u, saturated, sigma, contact):
+def write_row(row, program, frames, targets, params, body, frame_table, ints, t, q, zeta, p, p_star, twist,
+              set_values, set_active, excluded, blend, u, saturated, sigma, contact):
     """One row of the log in the order of ``program`` (:class:`LogSpec`).
 
     ``set_values`` (n_set, 3) = [σ, σ̇, σ̈_prior] per set task, ``set_active`` and ``excluded`` (n_set,) the
@@ -235,6 +255,20 @@ def write_row(row, program, frames, targets, body, frame_table, ints, t, q, zeta
             for j in range(arg):
                 row[k + j] = sigma[j]
             k += arg
+        elif code == PROBE:
+            R, pf = frame_pose_kernel(body, frame_table, ints, q, frames[arg])
+            T = targets[arg]
+            length, target, seat = params[arg, 0], params[arg, 1], int(params[arg, 2])
+            d = np.empty(3)  # the tip in the funnel frame
+            for c in range(3):
+                d[c] = 0.0
+                for r in range(3):
+                    d[c] += T[r, c] * (pf[r] + length * R[r, 2] - T[r, 3])
+            row[k] = d[0]
+            row[k + 1] = math.sqrt(d[1] ** 2 + d[2] ** 2)
+            force = math.sqrt(contact[seat, FORCE] ** 2 + contact[seat, FORCE + 1] ** 2 + contact[seat, FORCE + 2] ** 2)
+            row[k + 2] = abs(force - target)
+            k += 3
         else:  # CONTACT
             for j in range(arg):
                 row[k] = contact[j, CLEARANCE]

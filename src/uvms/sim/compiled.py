@@ -13,12 +13,13 @@ arrays (:meth:`uvms.sim.engine.Simulation.compiled_loop` assembles them from the
   a twist and its filtered derivative, which are added to the velocity and acceleration references of the rows
   from ``route row`` on; ``sensor_state`` = (filter [τ, t_last], last sample, estimate) and ``noise`` the
   standard-normal pixel noise of the chunk's periods;
+* ``ramp`` = a pose ramp of the mission (:data:`RAMP_WIDTH` floats, :func:`apply_ramp`) or empty;
 * ``program`` = the controller's task program (:attr:`~uvms.control.HierarchicalComplianceController.
   kernel_program` with its constant references, see :func:`uvms.control.compiled.controller_step_kernel`);
 * ``sets`` = (table (n_set, 6) = [kind, centre (3), lower, upper], policy parameters, switch times): the set
   tasks, all inactive, checked by the shared activation test :func:`uvms.control.activation.may_be_inactive`;
 * ``actuation`` = (thruster bodies, thruster wrenches, W⁻¹, limits, scale, lag α) and ``lag_state``;
-* ``log`` = (program, frames, targets, logged levels): :func:`uvms.sim.channels.write_row`;
+* ``log`` = (program, frames, targets, params, logged levels): :func:`uvms.sim.channels.write_row`;
 * ``checks`` = (divergence limits [m/s, rad/s], watch events, criteria columns, thresholds, settle periods).
 
 The kernel stops *before* any period that needs more: a set task wants in, a marker leaves the image, the
@@ -74,9 +75,41 @@ def closest_distance(center, q, path):
     return closest
 
 
+# a pose ramp (uvms.sim.parts.PoseRamp.program): [level, reference row, p0 (3), direction (3), speed, t0, length,
+# the velocity of the reference in the task's frame per unit speed (3)]
+RAMP_WIDTH = 14
+
+
 @jit
-def run_chunk(k0, n_max, period, plant, model, sensor, sensor_state, noise, program, sets, actuation, lag_state,
-              log, checks, counters, closest, contact_acc, q, zeta, rows):
+def ramp_state(ramp, t):
+    """(position (3), velocity in the task frame (3)) of a pose ramp at time t: p0 + s·dir with
+    s = clip(speed·(t − t0), 0, length), moving (velocity ≠ 0) while 0 ≤ s < length."""
+    speed, t0, length = ramp[8], ramp[9], ramp[10]
+    s = min(max(speed * (t - t0), 0.0), length)
+    moving = t >= t0 and s < length
+    p = np.empty(3)
+    v = np.zeros(3)
+    for r in range(3):
+        p[r] = ramp[2 + r] + s * ramp[5 + r]
+        if moving:
+            v[r] = speed * ramp[11 + r]
+    return p, v
+
+
+@jit
+def apply_ramp(ramp, t, pose_des, xd_des):
+    """The ramp's reference at t into the controller's reference arrays: the position of its level's pose, and
+    its velocity added to the level's rows."""
+    p, v = ramp_state(ramp, t)
+    level, row = int(ramp[0]), int(ramp[1])
+    for r in range(3):
+        pose_des[level, r, 3] = p[r]
+        xd_des[row + r] += v[r]
+
+
+@jit
+def run_chunk(k0, n_max, period, plant, model, sensor, sensor_state, noise, program, ramp, sets, actuation,
+              lag_state, log, checks, counters, closest, contact_acc, q, zeta, rows):
     """Up to ``n_max`` control periods from period ``k0``; see the module docstring for the parts.
 
     ``counters`` = [saturated steps, control steps, consecutive periods meeting the criteria], ``closest`` the
@@ -93,7 +126,7 @@ def run_chunk(k0, n_max, period, plant, model, sensor, sensor_state, noise, prog
      fd_step, exact, sigma_bound) = program
     set_table, policy, switch_times = sets
     thruster_body, thruster_wrench, w_inv, limits, scale, lag_alpha = actuation
-    log_program, log_frames, log_targets, sigma_levels = log
+    log_program, log_frames, log_targets, log_params, sigma_levels = log
     limits_divergence, watch_events, criteria_columns, thresholds, settle = checks
 
     nv = zeta.shape[0]
@@ -151,6 +184,11 @@ def run_chunk(k0, n_max, period, plant, model, sensor, sensor_state, noise, prog
             for j in range(6):
                 xd_des[route + j] += twist[j]
                 xdd_des[route + j] += y_new[j]
+        else:  # no camera (or one switched off): no features
+            for j in range(p.shape[0]):
+                p[j] = np.nan
+        if ramp.shape[0] > 0:
+            apply_ramp(ramp, t, pose_des, xd_des)
         # control: the inactive hierarchy, then the activation test of every set task on its acceleration prior
         controller_step_kernel(body, frames, ints, vc, q, zeta, kinds, args, joint_list, task_floats, offsets,
                                x_des, pose_des, has_position, xd_des, xdd_des, K, D_K, fd_step, exact,
@@ -191,7 +229,7 @@ def run_chunk(k0, n_max, period, plant, model, sensor, sensor_state, noise, prog
         for j in range(sigma_levels.shape[0]):
             sigma_logged[j] = out[5 * nv + sigma_levels[j]] if sigma_levels[j] >= 0 else np.nan
         row = rows[i]
-        write_row(row, log_program, log_frames, log_targets, p_body, p_frames, p_ints, t, q, zeta, p, p_star,
+        write_row(row, log_program, log_frames, log_targets, log_params, p_body, p_frames, p_ints, t, q, zeta, p, p_star,
                   twist, set_values, zeros_set, zeros_set, 1.0, u, 1.0 if any_saturated else 0.0, sigma_logged,
                   stats)
         for j in range(acc.shape[0]):

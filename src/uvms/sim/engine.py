@@ -27,6 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
+from uvms.control.tasks.base import TaskReference
 from uvms.errors import DivergenceError, UVMSError
 from uvms.interrupts import hold_interrupts, interrupt_of, safe_point
 from uvms.sim import compiled
@@ -170,7 +171,7 @@ class Simulation:
         t = k * self.period_s
         q, zeta = run.q, run.zeta
         measurement = self.sensor.measure(t, k, q) if self.sensor is not None else Measurement()
-        refs = self.mission.references_for(measurement, self.sensor.route if self.sensor is not None else None)
+        refs = self.mission.references_for(measurement, self.sensor.route if self.sensor is not None else None, t)
         out = self.controller.compute(t, q, zeta, refs)
         if out.switched and self.sensor is not None:
             self.sensor.on_switch()
@@ -181,7 +182,8 @@ class Simulation:
         twist = measurement.twist if measurement.twist is not None else np.zeros(6)
         p_star = self.sensor.p_star if self.sensor is not None else np.zeros(0)
         body, frames, ints, _ = self.plant.model.arrays
-        write_row(row, self.log.program, self.log.frames, self.log.targets, body, frames, ints, t, q, zeta,
+        write_row(row, self.log.program, self.log.frames, self.log.targets, self.log.params, body, frames, ints, t,
+                  q, zeta,
                   np.ascontiguousarray(measurement.features, dtype=float), p_star,
                   np.ascontiguousarray(twist, dtype=float), np.ascontiguousarray(out.set_values, dtype=float),
                   np.ascontiguousarray(out.set_active, dtype=float), np.ascontiguousarray(out.excluded, dtype=float),
@@ -232,7 +234,11 @@ class Simulation:
         """The constant tuples of :func:`~uvms.sim.compiled.run_chunk` for this loop, or None when a part has no
         compiled form (the loop then runs in Python)."""
         plant = self.plant.compiled
-        ctl = self.controller.compiled(self.mission.references) if hasattr(self.controller, "compiled") else None
+        refs = dict(self.mission.references)
+        if self.mission.ramp is not None:  # its pose (the kernel moves the position) and no velocity of its own
+            T0, zero = self.mission.ramp.T0, np.zeros(6)
+            refs[self.mission.ramp.task] = TaskReference(np.array(T0, dtype=float), zero, zero)
+        ctl = self.controller.compiled(refs) if hasattr(self.controller, "compiled") else None
         if plant is None or ctl is None:
             return None
         program, sets = ctl
@@ -241,11 +247,16 @@ class Simulation:
         else:
             sensor = no_sensor_program()
         sigma_levels = np.array([self.controller.level_index(n) for n in self._sigma_names], dtype=np.int64)
+        ramp = self.mission.ramp
+        if ramp is not None:
+            level = self.controller.level_index(ramp.task)
+            ramp = ramp.program(level, self.controller.base.reference_rows(ramp.task)[0])
         lim = self.limits
         return dict(
-            plant=plant, model=self.controller.base.model.arrays, sensor=sensor, program=program, table=sets[0],
+            plant=plant, model=self.controller.base.model.arrays, sensor=sensor, program=program,
+            ramp=np.zeros(0) if ramp is None else ramp, table=sets[0],
             policy=sets[1], actuation=self.actuation.compiled(),
-            log=(self.log.program, self.log.frames, self.log.targets, sigma_levels),
+            log=(self.log.program, self.log.frames, self.log.targets, self.log.params, sigma_levels),
             checks=(np.array([lim.max_speed_m_s, lim.max_rate_rad_s]), bool(self.mission.watch_events),
                     self._criteria_columns, self._criteria, float(self.mission.settle_periods)),
         )
@@ -271,7 +282,7 @@ class Simulation:
         contact = run.contact.copy()
         lag_state = self.actuation.lag_state()
         done, why = compiled.run_chunk(
-            k0, n_max, self.period_s, f["plant"], f["model"], f["sensor"], sensor_state, noise, f["program"],
+            k0, n_max, self.period_s, f["plant"], f["model"], f["sensor"], sensor_state, noise, f["program"], f["ramp"],
             (f["table"], f["policy"], self.controller.switch_times()), f["actuation"], lag_state, f["log"],
             f["checks"], counters, closest, contact, q, zeta, rows)
         if done:
@@ -335,7 +346,7 @@ class Simulation:
     def _event(self) -> bool:
         """The mission's criteria held: ask the mission (True: the run ends), and count afresh."""
         self.event_count = 0
-        if self.mission.on_event(self.k * self.period_s):
+        if self.mission.on_event(self.k * self.period_s, self):
             self.run.event = True
             return True
         self.mission_changed()

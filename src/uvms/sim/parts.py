@@ -37,7 +37,7 @@ from uvms.geometry.contact import (
 )
 from uvms.interrupts import safe_point
 from uvms.model.vehicle import VehicleModel
-from uvms.sim.compiled import CAMERA_IBVS, NO_SENSOR
+from uvms.sim.compiled import CAMERA_IBVS, NO_SENSOR, ramp_state
 from uvms.vision import IBVS, FilteredDerivative, PinholeCamera
 from uvms.vision.camera import MIN_DEPTH_M
 
@@ -183,6 +183,7 @@ class CameraIBVS:
     frame: str = "camera"
     route: str = "camera"
     seed: int = 0  # of the pixel noise stream
+    active: bool = True  # off: no features (NaN) and no twist (a phase that does without the camera)
 
     def __post_init__(self):
         self.markers_world = np.ascontiguousarray(self.markers_world, dtype=float)
@@ -224,6 +225,10 @@ class CameraIBVS:
         return np.array(self._observe(q).features)
 
     def measure(self, t: float, k: int, q) -> Measurement:
+        if not self.active:
+            if self.pixel_noise_px > 0.0:
+                self.noise_rows(k, 1)  # the stream stays in period order, as the compiled loop draws it
+            return Measurement(np.full(2 * len(self.markers_world), np.nan))
         obs = self._observe(q, t)
         p = obs.features
         if self.pixel_noise_px > 0.0:
@@ -234,21 +239,24 @@ class CameraIBVS:
 
     @property
     def ready(self) -> bool:
-        """The compiled loop continues the derivative from a stored sample."""
-        return self.derivative.state is not None
+        """The compiled loop continues the derivative from a stored sample (or the camera is off)."""
+        return not self.active or self.derivative.state is not None
 
     def compiled(self, route_row: int) -> tuple:
         ibvs_code, ibvs_floats = self.ibvs.kernel_parameters
-        return (CAMERA_IBVS, self.plant_model.frame_index(self.frame),
+        return (CAMERA_IBVS if self.active else NO_SENSOR, self.plant_model.frame_index(self.frame),
                 np.array(self.camera.projection_parameters(self.margin_px, MIN_DEPTH_M)), self.markers_world,
                 self._noise_scale, ibvs_code, ibvs_floats, self.p_star, self.Z_star, route_row)
 
     def compiled_state(self) -> tuple:
+        if self.derivative.state is None:  # the camera is off (and was never on)
+            return no_sensor_state()
         t_last, last, estimate = self.derivative.state
         return np.array([self.derivative.tau_s, t_last]), last, estimate
 
     def commit_compiled_state(self, state: tuple) -> None:
-        self.derivative.time_s = state[0][1]
+        if self.active:
+            self.derivative.time_s = state[0][1]
 
 
 def no_sensor_program() -> tuple:
@@ -389,6 +397,33 @@ class Actuation:
 
 
 # --- mission -------------------------------------------------------------------------------------------------
+@dataclass(frozen=True, eq=False)
+class PoseRamp:
+    """A pose reference that moves: the pose ``T0`` (4×4, world) translated by s·``direction`` (world, unit) with
+    s = clip(``speed_m_s``·(t − ``t0_s``), 0, ``length_m``), and the velocity of that motion as the velocity
+    reference (in the frame of ``T0``'s rotation, the task's frame at x̃ = 0) while it moves. Both loops evaluate
+    it through :func:`uvms.sim.compiled.ramp_state`."""
+
+    task: str
+    T0: np.ndarray
+    direction: np.ndarray
+    speed_m_s: float
+    t0_s: float
+    length_m: float
+
+    def program(self, level: int, row: int) -> np.ndarray:
+        d = np.asarray(self.direction, dtype=float)
+        R = np.asarray(self.T0, dtype=float)[:3, :3]
+        return np.array([level, row, *np.asarray(self.T0)[:3, 3], *d, self.speed_m_s, self.t0_s, self.length_m,
+                         *(R.T @ d)], dtype=float)
+
+    def reference(self, t: float) -> TaskReference:
+        p, v = ramp_state(self.program(0, 0), float(t))
+        T = np.array(self.T0, dtype=float)
+        T[:3, 3] = p
+        return TaskReference(T, np.concatenate([v, np.zeros(3)]), np.zeros(6))
+
+
 @dataclass(eq=False)
 class Mission:
     """A scenario's references, phases and events.
@@ -398,7 +433,8 @@ class Mission:
     (:attr:`CameraIBVS.route`) receives ν_c and ν̇_c on top of its references. An *event* is ``criteria`` — logged
     columns below their thresholds — held for more than ``settle_periods``, watched when ``watch_events``;
     :meth:`on_event` says what it means (True, the default: the run ends). Subclasses add phases by changing
-    ``references`` (and the criteria) in :meth:`on_event` and returning False.
+    ``references`` (and the criteria, the ramp, the simulation's parts) in :meth:`on_event` and returning False.
+    ``ramp`` is a moving pose reference (:class:`PoseRamp`) that replaces its task's references.
     """
 
     references: dict = field(default_factory=dict)
@@ -406,10 +442,13 @@ class Mission:
     settle_periods: int = 0
     watch_events: bool = False
     event_reason: str = "the mission's criteria held"
+    ramp: PoseRamp | None = None
 
-    def references_for(self, measurement: Measurement, route: str | None) -> dict:
-        """The references of this period: the phase's, plus the routed sensor twist."""
+    def references_for(self, measurement: Measurement, route: str | None, t: float = 0.0) -> dict:
+        """The references of this period (time t): the phase's, the ramp's, plus the routed sensor twist."""
         refs = dict(self.references)
+        if self.ramp is not None:
+            refs[self.ramp.task] = self.ramp.reference(t)
         if route is not None and measurement.twist is not None:
             base = refs.get(route)
             velocity = measurement.twist if base is None or base.velocity is None else measurement.twist + base.velocity
@@ -418,6 +457,7 @@ class Mission:
             refs[route] = TaskReference(None if base is None else base.position, velocity, acceleration)
         return refs
 
-    def on_event(self, t: float) -> bool:
-        """The criteria held at time t: True ends the run."""
+    def on_event(self, t: float, sim=None) -> bool:
+        """The criteria held at time t: True ends the run; False goes on (a new phase, which may change the
+        simulation's parts: its controller, its sensor)."""
         return True
