@@ -36,6 +36,9 @@ from uvms.spatial import quat_to_rotation, rpy_to_quat
 from uvms.vision import IBVS, DockingStation, PinholeCamera
 
 
+INSERTION_FIGURES = ("fig_contact_forces", "fig_probe_path", "fig_compliance")
+
+
 def plant_and_control_models(vc) -> tuple[VehicleModel, VehicleModel]:
     """The plant (drag and current as configured) and the controller's model (linear damping, no current, the
     relative parameter errors of ``[vehicle]``)."""
@@ -190,6 +193,8 @@ class DockingScenario(Scenario):
             probe = (probe_shape(plant, config.probe),)
         self.contact = contact_model(plant, config.contact, config.bodies, own, probe)
         self.mission_used: Mission | None = None
+        if config.insertion.enabled:
+            self.figures = type(self).figures + INSERTION_FIGURES
 
     def sensor(self) -> CameraIBVS:
         cfg = self.config
@@ -364,6 +369,15 @@ def docking_scene(s: DockingScenario) -> dict:
         "docking_feature_error": float(cfg.docking.feature_error),
         "bodies": body_scene(s.contact),
     })
+    if cfg.insertion.enabled:
+        ins, rec, mission = cfg.insertion, cfg.receptacle, s.mission_used
+        scene["insertion"] = {
+            "target_force_N": ins.axial_stiffness_N_m * ins.preload_m, "axial_stiffness_N_m": ins.axial_stiffness_N_m,
+            "preload_m": ins.preload_m, "seat_radius_m": rec.seat_radius_m, "mouth_radius_m": rec.mouth_radius_m,
+            "depth_m": rec.depth_m, "wall_thickness_m": rec.wall_thickness_m, "probe_radius_m": cfg.probe.radius_m,
+            "probe_length_m": cfg.probe.length_m,
+            "insertion_start_s": getattr(mission, "insertion_start_s", None),
+            "latch_time_s": getattr(mission, "latched_at_s", None)}
     return scene
 
 

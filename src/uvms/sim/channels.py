@@ -81,8 +81,8 @@ def contact_block(bodies: Sequence[str]) -> Block:
 
 def probe_block(frame: int, length_m: float, T_world_funnel, seat_body: int, target_force_N: float) -> Block:
     """A probe ``length_m`` ahead of ``frame`` along its z axis, in a funnel whose pose is ``T_world_funnel`` (x
-    its axis, out of the station): ``probe_axial_m`` (the tip's coordinate along the axis, 0 at the seat),
-    ``probe_radial_m`` (its distance from the axis) and ``latch_force_error_N`` (|the contact force of the body
+    its axis, out of the station): the tip in the funnel frame, ``probe_axial_m`` (along the axis, 0 at the
+    seat), ``probe_y_m`` and ``probe_z_m`` (across it), ``probe_radial_m`` (its distance from the axis) and ``latch_force_error_N`` (|the contact force of the body
     ``seat_body`` (an index of the contact block's bodies) − ``target_force_N``|)."""
     return Block(PROBE, name="probe", frame=frame, target=np.array(T_world_funnel, dtype=float), count=seat_body,
                  params=(float(length_m), float(target_force_N)))
@@ -127,7 +127,7 @@ class LogSpec:
                 targets.append(b.target)
                 params.append((0.0, 0.0, 0.0))
             elif b.kind == PROBE:
-                cols += ["probe_axial_m", "probe_radial_m", "latch_force_error_N"]
+                cols += ["probe_axial_m", "probe_y_m", "probe_z_m", "probe_radial_m", "latch_force_error_N"]
                 arg = len(targets)
                 frames.append(b.frame)
                 targets.append(b.target)
@@ -264,11 +264,11 @@ def write_row(row, program, frames, targets, params, body, frame_table, ints, t,
                 d[c] = 0.0
                 for r in range(3):
                     d[c] += T[r, c] * (pf[r] + length * R[r, 2] - T[r, 3])
-            row[k] = d[0]
-            row[k + 1] = math.sqrt(d[1] ** 2 + d[2] ** 2)
+            row[k], row[k + 1], row[k + 2] = d[0], d[1], d[2]
+            row[k + 3] = math.sqrt(d[1] ** 2 + d[2] ** 2)
             force = math.sqrt(contact[seat, FORCE] ** 2 + contact[seat, FORCE + 1] ** 2 + contact[seat, FORCE + 2] ** 2)
-            row[k + 2] = abs(force - target)
-            k += 3
+            row[k + 4] = abs(force - target)
+            k += 5
         else:  # CONTACT
             for j in range(arg):
                 row[k] = contact[j, CLEARANCE]

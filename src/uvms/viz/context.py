@@ -82,6 +82,7 @@ class FigureContext:
     name: str = "docking"
     title: str = "Docking manoeuvre"  # of the 3-D view
     camera_target_label: str = "docked camera"  # what docked_camera_position_m marks
+    insertion: dict | None = None  # an insertion's funnel, probe, K_c δ and phase times (uvms.viz.insertion)
 
     def __post_init__(self):
         for key in ("p_star", "obstacle_center_m", "thrust_limits_N", "joint_torque_limits_Nm", "theta_C_rad",
@@ -127,7 +128,7 @@ class FigureContext:
         vehicle = scene.get("vehicle")
         keys = ("thrust_limits_N", "joint_torque_limits_Nm", "theta_C_rad", "link_lengths_m", "markers_world_m",
                 "station_position_m", "station_rotation", "marker_side_m", "docked_camera_position_m",
-                "docking_feature_error", "title", "camera_target_label")
+                "docking_feature_error", "title", "camera_target_label", "insertion")
         return cls(
             p_star=np.array(scene.get("p_star", []), dtype=float),
             **{k: camera[k] for k in ("fx_px", "fy_px", "cx_px", "cy_px", "width_px", "height_px") if k in camera},

@@ -18,6 +18,7 @@ from uvms.viz.figures import (
     fig6_actuators,
     fig7_joint_angles,
 )
+from uvms.viz.insertion import fig_compliance, fig_contact_forces, fig_probe_path
 from uvms.viz.scene import trajectory_3d
 from uvms.viz.style import style
 
@@ -28,6 +29,9 @@ FIGURES = {
     "fig6_actuators": fig6_actuators,
     "fig7_joint_angles": fig7_joint_angles,
     "trajectory_3d": trajectory_3d,
+    "fig_contact_forces": fig_contact_forces,
+    "fig_probe_path": fig_probe_path,
+    "fig_compliance": fig_compliance,
 }
 """File stem → figure function, in the order they are written."""
 
