@@ -45,6 +45,10 @@ EXPECTED = {
         r"10 runs: the base origin entered the obstacle in 0 \(the paper's measure\), the hull in \d+, at most",
         r"with contact on, the hull touched the obstacle in \d+ runs, at most \d+\.\d N",
     ],
+    "05_insertion_study.py": [
+        r"run  0: offset +\d\.\d cm, K_c +\d+ N/m: latched, peak +\d+\.\d N",
+        r"8 runs: \d latched; peak force",
+    ],
 }
 
 

@@ -133,7 +133,8 @@ class DockingScenario(Scenario):
         "final_attitude_error_deg", "min_obstacle_distance_m", "obstacle_radius_m", "d_min_m",
         "collision_base_origin", "collision", "min_hull_clearance_m", "max_contact_force_N", "contact_time_s",
         "obstacle_activations", "excluded_joint_switches", "max_thrust_N", "max_joint_torque_Nm",
-        "saturated_fraction", "sim_time_s", "wall_time_s", "setup_time_s", "real_time_factor")
+        "saturated_fraction", "sim_time_s", "wall_time_s", "setup_time_s", "real_time_factor", "latched",
+        "latch_time_s", "peak_contact_force_N", "preload_force_N", "insertion_failure")
 
     def __init__(self, config: ScenarioConfig):
         super().__init__(config)
