@@ -91,7 +91,14 @@ def main(argv=None) -> int:
     from uvms import load_vehicle
     from uvms.dynamics.integrator import rk4_rollout_kernel, rk4_step
     from uvms.geometry import DistanceQuery
-    from uvms.geometry.contact import STATS_WIDTH, ContactModel, Material, contact_rollout, contact_state
+    from uvms.geometry.contact import (
+        STATS_WIDTH,
+        ContactModel,
+        Material,
+        contact_rollout,
+        contact_state,
+        contact_state_workspace,
+    )
     from uvms.geometry.distance import pair_distances
     from uvms.model.shapes import default_hull
     from uvms.scenarios import load_scenario
@@ -100,8 +107,9 @@ def main(argv=None) -> int:
 
     @jit
     def state_loop(body, ints, contact, q, zeta, stats, n):
+        ws = contact_state_workspace(ints[0], zeta.shape[0], contact)
         for _ in range(n):
-            contact_state(body, ints, contact, q, zeta, stats)
+            contact_state(body, ints, contact, q, zeta, stats, ws)
         return stats[0, 0]
 
     @jit
@@ -155,7 +163,7 @@ def main(argv=None) -> int:
     q_in = q0.copy()
     program_in = ContactModel.of(model, [cases[0][3].environment_shapes[2]], [Material()]).compiled(DT_S)
     stats_in = np.empty((1, STATS_WIDTH))
-    contact_state(body, ints, program_in, q_in, zeta0, stats_in)
+    state_loop(body, ints, program_in, q_in, zeta0, stats_in, 1)
     q_in[2] += stats_in[0, 0] + 0.005
     acc_in = np.zeros((2, 3))
     contact_rollout(body, ints, vc, program_in, q_in, zeta0, tau, 1e-3, 1, acc_in)
@@ -184,7 +192,7 @@ def main(argv=None) -> int:
     t_states = medians[2:2 + len(cases)]
     t_contact_step, t_plain_step = medians[2 + len(cases)], medians[3 + len(cases)]
     stats_in_contact = np.empty((1, STATS_WIDTH))
-    contact_state(body, ints, program_in, q_in, zeta0, stats_in_contact)
+    state_loop(body, ints, program_in, q_in, zeta0, stats_in_contact, 1)
     samplers_done = 4 + len(cases)
     medians = medians[:2] + medians[samplers_done:]
 

@@ -40,7 +40,7 @@ from uvms.control.activation import may_be_inactive
 from uvms.control.compiled import controller_step_kernel
 from uvms.control.tasks.distance import sphere_distance_kinematics
 from uvms.dynamics.kernels import forward_dynamics_kernel, frame_pose_kernel
-from uvms.geometry.contact import STATS_WIDTH, plant_period
+from uvms.geometry.contact import STATS_WIDTH, contact_state_workspace, plant_period
 from uvms.linalg import dot, matvec
 from uvms.sim.channels import criteria_met, write_row
 from uvms.spatial import jit
@@ -144,6 +144,7 @@ def run_chunk(k0, n_max, period, plant, model, sensor, sensor_state, noise, prog
     zeros_set = np.zeros(n_set)
     sigma_logged = np.empty(sigma_levels.shape[0])
     stats = np.empty((contact[1].shape[0], STATS_WIDTH))
+    contact_ws = contact_state_workspace(p_ints[0], nv, contact)
     acc = contact_acc.copy()  # committed with the period
     for i in range(n_max):
         t = (k0 + i) * period
@@ -218,7 +219,7 @@ def run_chunk(k0, n_max, period, plant, model, sensor, sensor_state, noise, prog
             for c in range(acc.shape[1]):
                 acc[j, c] = contact_acc[j, c]
         q_next, zeta_next, path = plant_period(p_body, p_ints, p_vc, dt, substeps, contact, period, q, zeta,
-                                               applied, stats, acc)
+                                               applied, stats, acc, contact_ws)
         finite, speed, rate = state_speeds(q_next, zeta_next)
         if not finite or speed > limits_divergence[0] or rate > limits_divergence[1]:
             return i, NEEDS_PYTHON

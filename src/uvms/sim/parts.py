@@ -31,6 +31,7 @@ from uvms.geometry.contact import (
     accumulate,
     contact_rollout,
     contact_state,
+    contact_state_workspace,
     near_contact,
     no_contact,
     plant_period,
@@ -99,6 +100,11 @@ class Plant:
             return int(self.substeps)
         return max(int(self.substeps), c.substeps(self.period_s))
 
+    def _workspace(self):
+        if getattr(self, "_ws", None) is None:
+            self._ws = contact_state_workspace(self.model.n_bodies, self.model.nv, self.contact_program)
+        return self._ws
+
     def new_accumulators(self) -> np.ndarray:
         """Per body, then for all of them: [smallest clearance (m), largest contact force (N), time in contact
         (s)] of a run so far (:func:`~uvms.geometry.contact.accumulate`)."""
@@ -116,8 +122,9 @@ class Plant:
         acc = self.new_accumulators() if acc is None else acc
         dt, substeps, contact, period = float(self.dt_s), int(self.substeps), self.contact_program, self.period_s
         if not self.forces and self.max_substeps <= CHUNK_SUBSTEPS:
-            return plant_period(body, ints, vc, dt, substeps, contact, period, q, zeta, tau, self.stats, acc)
-        contact_state(body, ints, contact, q, zeta, self.stats)
+            return plant_period(body, ints, vc, dt, substeps, contact, period, q, zeta, tau, self.stats, acc,
+                                self._workspace())
+        contact_state(body, ints, contact, q, zeta, self.stats, self._workspace())
         accumulate(acc, self.stats, 0.0)
         near = near_contact(contact, zeta, period, self.stats)
         n = self.max_substeps if near else substeps
