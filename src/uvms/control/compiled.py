@@ -177,8 +177,9 @@ def controller_step_kernel(body, frames, ints, vc, q, zeta, kinds, args, joint_l
     central difference of §4a along q ⊕ ±hζ, h‖ζ‖ = ``fd_step``.
     Position references: for levels with ``has_position``, x^d in ``x_des`` (JOINTS, SPHERE) or, for FRAME levels,
     the desired 4 × 4 pose ``pose_des[lvl]``; x̃ = x − x^d as the tasks' ``error``.
-    Writes [τ, F, x̃, ẋ̃, ṽ (nv each), σ_min per level (r), the first level with σ_min < ``sigma_bound`` or −1]
-    into ``out``.
+    Writes [τ, F, x̃, ẋ̃, ṽ (nv each), σ_min per level (r), the first level with σ_min < ``sigma_bound`` or −1,
+    then the momentum p = Mζ_r and its bias β = Cᵀζ_r − Dζ_r − g (nv each, for the momentum observer of
+    :mod:`uvms.control.observer`)] into ``out`` (7 nv + r + 1 entries; :func:`step_output_size`).
     """
     nv = zeta.shape[0]
     r = offsets.shape[0] - 1
@@ -286,6 +287,28 @@ def controller_step_kernel(body, frames, ints, vc, q, zeta, kinds, args, joint_l
     Jt_F = matvec_transposed(A, solve_upper_vec(Lbt, _block_rows_transposed_times(Lb, F, offsets)))
     for i in range(nv):
         out[i] = g[i] + CD_z[i] + Jt_F[i]
+    momentum_terms_into(M, C, D, g, relative_velocity(vc, q, zeta), out[5 * nv + r + 1:6 * nv + r + 1],
+                        out[6 * nv + r + 1:7 * nv + r + 1])
+
+
+def step_output_size(nv: int, r: int) -> int:
+    """The length of :func:`controller_step_kernel`'s ``out`` for nv DOF and r levels."""
+    return 7 * nv + r + 1
+
+
+@jit
+def momentum_terms_into(M, C, D, g, zeta, p, beta):
+    """p = Mζ and β = Cᵀζ − Dζ − g: the generalized momentum and what moves it besides τ and τ_ext
+    (ṗ = τ + τ_ext + β, from Ṁ = C + Cᵀ)."""
+    nv = zeta.shape[0]
+    for i in range(nv):
+        sp = 0.0
+        sb = 0.0
+        for j in range(nv):
+            sp += M[i, j] * zeta[j]
+            sb += C[j, i] * zeta[j] - D[i, j] * zeta[j]
+        p[i] = sp
+        beta[i] = sb - g[i]
 
 
 @jit

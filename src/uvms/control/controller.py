@@ -14,13 +14,22 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from uvms import dynamics
-from uvms.control.compiled import FRAME, JOINTS, SPHERE, controller_step_kernel, exact_derivatives_kernel
+from uvms.control.compiled import (
+    FRAME,
+    JOINTS,
+    SPHERE,
+    controller_step_kernel,
+    exact_derivatives_kernel,
+    momentum_terms_into,
+    step_output_size,
+)
 from uvms.control.hierarchy import (
     compact_torque_kernel,
     decompose_kernel,
     extended_jacobian_kernel,
     level_offsets,
 )
+from uvms.control.observer import DisturbanceObserver
 from uvms.control.tasks.base import Task, TaskReference
 from uvms.dynamics.integrator import integrate_configuration
 from uvms.errors import ConfigError, SingularityError
@@ -70,6 +79,10 @@ class ControlOutput:
     forces: np.ndarray  # F stacked: τ = g + (C + D)ζ + J̄ᵀF
     sigma_min: np.ndarray  # σ_min(L_ii) per level
     singular_levels: tuple[int, ...] = ()  # indices (0-based) of the levels below the bound, when reporting
+    momentum: np.ndarray | None = None  # p = Mζ of the controller's model (the momentum observer's input)
+    momentum_bias: np.ndarray | None = None  # β = Cᵀζ − Dζ − g: ṗ = τ + τ_ext + β
+    tau_ext_estimate: np.ndarray | None = None  # r = τ̂_ext of the controller's observer (None: it has none)
+    compensation: np.ndarray | None = None  # τ_c subtracted from τ (None: no observer)
 
     def level(self, name: str, quantity: str = "task_velocity_error") -> np.ndarray:
         i = self.level_names.index(name)
@@ -97,6 +110,7 @@ class HierarchicalComplianceController:
     fd_step: float = 1e-6
     jbar_dot: str = "exact"
     use_compiled: bool = True  # run the whole step in one kernel when every task has a compiled form
+    observer: DisturbanceObserver | None = None
     _offsets: np.ndarray = field(init=False, repr=False)
     _K: np.ndarray = field(init=False, repr=False)
     _D: np.ndarray = field(init=False, repr=False)
@@ -280,7 +294,31 @@ class HierarchicalComplianceController:
             C + D, g, zeta, A, A_dot, Jbar, Jbar_dot, Jbar_inv, Lam, T, A_inv, self._offsets, xd, xdd, x_err,
             self._K, self._D,
         )
-        return ControlOutput(tau, self.level_names, self._offsets, x_err, xd_err, v_err, F, sigma, singular)
+        p, beta = np.empty(self.model.nv), np.empty(self.model.nv)
+        momentum_terms_into(M, C, D, g, dynamics.relative_velocity(self.model, q, zeta), p, beta)
+        return self._observed(ControlOutput(tau, self.level_names, self._offsets, x_err, xd_err, v_err, F, sigma,
+                                            singular, p, beta))
+
+    def _observed(self, out: ControlOutput) -> ControlOutput:
+        """With an observer: update it from this step's p and β, and subtract its compensation from τ."""
+        obs = self.observer
+        if obs is None:
+            return out
+        obs.update(out.momentum, out.momentum_bias)
+        out.tau_ext_estimate, out.compensation = obs.estimate, obs.compensation
+        if obs.compensate:
+            out.tau = out.tau - out.compensation
+        return out
+
+    def actuated(self, tau_applied) -> None:
+        """The generalized force allocated from this period's τ (after saturation), for the observer."""
+        if self.observer is not None:
+            self.observer.actuated(tau_applied)
+
+    def reset(self) -> None:
+        """Forget the observer's state (nothing else of the controller has any)."""
+        if self.observer is not None:
+            self.observer.reset()
 
     def _compute_compiled(self, t, q, zeta, references):
         n = self.model.nv
@@ -289,14 +327,16 @@ class HierarchicalComplianceController:
         body, frames, ints, vc = self.model.arrays
         kinds, args, joint_list, floats = self._program
         r = len(self.levels)
-        out = np.empty(5 * n + r + 1)
+        out = np.empty(step_output_size(n, r))
         controller_step_kernel(body, frames, ints, vc, q, zeta, kinds, args, joint_list, floats, self._offsets,
                                refs[0], self._pose_des, self._has_position, refs[1], refs[2], self._K, self._D,
                                self.fd_step, self._exact, self.singular_value_bound, out)
         sigma = out[5 * n:5 * n + r]
         singular = () if out[5 * n + r] < 0.0 else self._singular_levels(sigma, t)
-        return ControlOutput(out[0:n], self._level_names, self._offsets, out[2 * n:3 * n], out[3 * n:4 * n],
-                             out[4 * n:5 * n], out[n:2 * n], sigma, singular)
+        m = 5 * n + r + 1
+        return self._observed(ControlOutput(out[0:n], self._level_names, self._offsets, out[2 * n:3 * n],
+                                            out[3 * n:4 * n], out[4 * n:5 * n], out[n:2 * n], sigma, singular,
+                                            out[m:m + n], out[m + n:m + 2 * n]))
 
     def _singular_levels(self, sigma, t) -> tuple[int, ...]:
         """Indices of the levels with σ_min below the bound; raises SingularityError (1-based level) in "raise"

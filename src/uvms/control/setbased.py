@@ -23,7 +23,9 @@ import numpy as np
 
 from uvms import dynamics
 from uvms.control.activation import PaperPolicy, SetTaskState, smoothstep
+from uvms.control.compiled import momentum_terms_into
 from uvms.control.controller import ControlOutput, HierarchicalComplianceController, Level
+from uvms.control.observer import DisturbanceObserver
 from uvms.control.tasks.base import Task, TaskReference
 from uvms.control.tasks.joints import JointTask
 from uvms.errors import ConfigError, SingularityError
@@ -66,6 +68,9 @@ class SetBasedOutput:
     sigma_ddot_prior: dict  # σ̈ under the torque of the mode without the task
     blend: float = 1.0  # α of the torque blend (1: no blend in progress)
     switched: bool = False  # the mode changed at this step
+    tau_ext_estimate: np.ndarray | None = None  # r = τ̂_ext of the observer (None: no observer)
+    compensation: np.ndarray | None = None  # τ_c subtracted from τ (zeros when the observer does not compensate)
+    compensation_frozen: bool = False
 
 
 @dataclass(eq=False)
@@ -75,6 +80,13 @@ class SetBasedController:
     ``levels`` are the regular levels in priority order; one of them, named ``joint_task``, is a
     :class:`JointTask` that gives up one joint per active set task. ``set_tasks`` are in priority order.
     The joint task's reference (``references[joint_task].position``, θ_C of its joints) drives eq. 26.
+
+    ``observer`` (:class:`~uvms.control.observer.DisturbanceObserver`, optional) is updated once per
+    :meth:`compute` (one call per control period; then :meth:`actuated` with the force allocated). Its estimate
+    r = τ̂_ext enters Algorithm 1's acceleration prior, ζ̇_pri = M⁻¹(τ_pri + τ̂_ext − Cζ − Dζ − g), when it is
+    ``in_prior``; its compensation τ_c is subtracted from the torque of every mode (and of a blend) when it
+    ``compensate`` s. A joint-space τ_c acts on each level only through that level's share (J̄_i^{M+})ᵀτ_c, so
+    strict priority is kept (docs/controller.md §9).
     """
 
     model: VehicleModel
@@ -88,6 +100,7 @@ class SetBasedController:
     on_singularity: str = "raise"
     fd_step: float = 1e-6
     jbar_dot: str = "exact"  # how each mode's controller obtains J̄̇ (HierarchicalComplianceController)
+    observer: DisturbanceObserver | None = None
 
     def __post_init__(self):
         self.levels = tuple(self.levels)
@@ -115,6 +128,13 @@ class SetBasedController:
         self._last_excluded: tuple[int, ...] = ()  # k_p of eq. 28, kept across deactivations
         self._switch_time = {i: -math.inf for i in range(len(self.set_tasks))}
         self._blend_from: tuple | None = None  # (mode key, start time)
+        if self.observer is not None:
+            self.observer.reset()
+
+    def actuated(self, tau_applied) -> None:
+        """The generalized force allocated from this period's τ (after saturation), for the observer."""
+        if self.observer is not None:
+            self.observer.actuated(tau_applied)
 
     @property
     def idle(self) -> bool:
@@ -237,6 +257,9 @@ class SetBasedController:
         prior = {}
         chosen = None
         cache = {}
+        obs = self.observer
+        observed = obs is None
+        compensation = prior_force = None
         for mode in modes:
             try:
                 excluded, out = self._mode(t, q, zeta, mode, references, sigma, theta_C)
@@ -245,7 +268,14 @@ class SetBasedController:
                     raise
                 continue
             cache[mode] = (excluded, out)
-            zeta_dot = dynamics.forward_dynamics(self.model, q, zeta, out.tau)
+            if not observed:  # once per period, from the first hierarchy computed (p and β are the model's)
+                obs.update(out.momentum, out.momentum_bias)
+                observed = True
+                compensation, prior_force = obs.compensation, obs.prior_force
+            if obs is None:
+                zeta_dot = dynamics.forward_dynamics(self.model, q, zeta, out.tau)
+            else:
+                zeta_dot = dynamics.forward_dynamics(self.model, q, zeta, out.tau - compensation, prior_force)
             ok = True
             for i in range(n):
                 if i in mode:
@@ -286,6 +316,11 @@ class SetBasedController:
                 else:
                     old_out = old[1]
                 tau = (1.0 - alpha) * old_out.tau + alpha * out.tau
+        if obs is not None:
+            if not observed:  # (no hierarchy of this period was computed: cannot happen, every mode raised)
+                obs.update(*momentum_terms(self.model, q, zeta))
+                compensation = obs.compensation
+            tau = tau - compensation
         self._active = chosen
         self._excluded = excluded
         if excluded:
@@ -295,7 +330,17 @@ class SetBasedController:
             tau=tau, control=out, active=tuple(names[i] for i in chosen), excluded_joints=excluded,
             sigma=dict(zip(names, sigma)), sigma_dot=dict(zip(names, sigma_dot)), sigma_ddot_prior=prior,
             blend=alpha, switched=switched,
+            tau_ext_estimate=None if obs is None else obs.estimate, compensation=compensation,
+            compensation_frozen=obs is not None and obs.frozen,
         )
+
+
+def momentum_terms(model: VehicleModel, q, zeta) -> tuple[np.ndarray, np.ndarray]:
+    """(p, β) = (Mζ_r, Cᵀζ_r − Dζ_r − g) of ``model`` at (q, ζ): the momentum observer's inputs."""
+    M, C, D, g = dynamics.dynamics_terms(model, q, zeta)
+    p, beta = np.empty(model.nv), np.empty(model.nv)
+    momentum_terms_into(M, C, D, g, dynamics.relative_velocity(model, q, zeta), p, beta)
+    return p, beta
 
 
 def _sub_gain(gain, select: list[int], dim: int):

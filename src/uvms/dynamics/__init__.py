@@ -20,6 +20,7 @@ from uvms.dynamics.api import (
     link_poses,
     mass_matrix,
     nonlinear_effects,
+    relative_velocity,
     restoring_forces,
 )
 
@@ -37,5 +38,6 @@ __all__ = [
     "link_poses",
     "mass_matrix",
     "nonlinear_effects",
+    "relative_velocity",
     "restoring_forces",
 ]

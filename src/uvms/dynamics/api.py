@@ -68,6 +68,12 @@ def forward_dynamics(model: VehicleModel, q, zeta, tau, tau_ext=None) -> np.ndar
     return K.forward_dynamics_kernel(body, ints, vc, _vec(q, model.nq, "q"), _vec(zeta, model.nv, "zeta"), tau)
 
 
+def relative_velocity(model: VehicleModel, q, zeta) -> np.ndarray:
+    """ζ_r = ζ − [R_bᵀ v_c; 0]: the velocity relative to the model's uniform current (ζ itself without one)."""
+    _, _, _, vc = model.arrays
+    return K.relative_velocity(vc, _vec(q, model.nq, "q"), _vec(zeta, model.nv, "zeta"))
+
+
 def kinetic_energy(model: VehicleModel, q, zeta) -> float:
     """½ ζ_rᵀ M ζ_r (added mass included; relative to the fluid)."""
     _, _, _, vc = model.arrays

@@ -114,6 +114,7 @@ class IBVSSection(_Section):
     max_linear_m_s: Positive = 0.15
     max_angular_rad_s: Positive = 0.15
     derivative_tau_s: Positive = 0.3  # time constant of the filtered derivative giving ẍ_c^d
+    integral_gain: NonNegative = 0.0  # k_I [1/s²]: ν_c += k_I E⁺∫(p* − p)dt, integrated while not capped (0: off)
 
 
 class ControllerSection(_Section):
@@ -130,6 +131,12 @@ class ControllerSection(_Section):
     min_dwell_s: NonNegative = 0.5  # robust/smooth
     blend_time_s: NonNegative = 0.5  # smooth
     singular_value_bound: Positive = 1e-6
+    disturbance_observer: bool = False  # the momentum observer of τ_ext on the controller's model (docs/controller.md §9)
+    observer_gain_per_s: Positive = 5.0  # K_O: the estimate's time constant is 1/K_O
+    compensate_disturbance: bool = True  # with the observer: τ −= τ_c (the torque law's compensation)
+    compensation_time_constant_s: NonNegative = 0.0  # T_c of the low-pass from τ̂_ext to τ_c (0: τ_c = τ̂_ext)
+    compensation_freeze_threshold: PositiveOrInf = math.inf  # ‖τ̂_ext − τ_c‖ [N, N m] that freezes τ_c (contact)
+    observer_in_prior: bool = True  # with the observer: Algorithm 1's prior takes τ̂_ext (else free movement)
 
 
 class ActuatorSection(_Section):
@@ -150,6 +157,9 @@ class SimulationSection(_Section):
 
 class DockingCriteria(_Section):
     feature_error: Positive = 1e-3  # ‖p − p*‖ (normalized coordinates)
+    # the feature criterion reads the features low-passed with this time constant [s] (0: the raw features);
+    # omitted: 0 without pixel noise (the paper's criterion), 1 s with it
+    feature_filter_s: NonNegative | None = None
     position_error_m: Positive = 0.01  # camera position error
     attitude_error_deg: Positive = 1.0  # camera attitude error
 

@@ -21,6 +21,7 @@ from uvms.actuators import FirstOrderLag, ThrusterAllocator
 from uvms.analysis.safezone import ApproachBounds, DMinEstimate, estimate_d_min
 from uvms.control import CameraTask, JointTask, Level, SphereDistanceTask, TaskReference
 from uvms.control.activation import make_policy
+from uvms.control.observer import DisturbanceObserver
 from uvms.control.setbased import SetBasedController, SetBasedTask
 from uvms.errors import ConfigError
 from uvms.model.vehicle import VehicleModel, load_vehicle, with_parameter_errors
@@ -82,15 +83,40 @@ def d_min_estimate(config: ScenarioConfig, control_model: VehicleModel | None = 
 
 
 def docking_log(n_joints: int, n_thrusters: int, n_markers: int, camera_frame: int, T_docked,
-                set_tasks: tuple[str, ...] = ("obstacle",)) -> ch.LogSpec:
+                set_tasks: tuple[str, ...] = ("obstacle",), *, filtered_features: bool = False,
+                observer: bool = False) -> ch.LogSpec:
     """The channels of a docking run's ``trajectory.csv``: state, camera pose error against the docked pose,
-    features, IBVS twist, the set tasks, actuators, saturation, σ_min of the camera and joint levels."""
+    features, IBVS twist, the set tasks, actuators, saturation, σ_min of the camera and joint levels; with
+    ``filtered_features`` the error of the filtered features, with ``observer`` the estimate τ̂_ext (at the end)."""
     blocks = [ch.state_block(), ch.frame_pose_block("camera", camera_frame, T_docked), ch.features_block(n_markers),
               ch.twist_block("ibvs")]
     if set_tasks:
         blocks.append(ch.set_tasks_block(set_tasks, [SphereDistanceTask.quantity] * len(set_tasks)))
     blocks += [ch.Block(ch.ACTUATORS), ch.Block(ch.SATURATED), ch.sigma_block(("camera", "joints"))]
+    if filtered_features:
+        blocks.append(ch.filtered_features_block(n_markers))
+    if observer:
+        blocks.append(ch.observer_block())
     return ch.LogSpec(tuple(blocks), n_joints, n_thrusters)
+
+
+def feature_filter_s(config: ScenarioConfig) -> float:
+    """T_f of the features the docking criterion reads: ``docking.feature_filter_s``, or when omitted 0 without
+    pixel noise (the paper's criterion on the raw features) and 1 s with it."""
+    value = config.docking.feature_filter_s
+    if value is None:
+        return 1.0 if config.camera.pixel_noise_px > 0.0 else 0.0
+    return float(value)
+
+
+def disturbance_observer(cc, nv: int, period_s: float) -> DisturbanceObserver | None:
+    """The controller's momentum observer of a ``[controller]`` section (None when ``disturbance_observer`` is
+    off)."""
+    if not cc.disturbance_observer:
+        return None
+    return DisturbanceObserver(nv, cc.observer_gain_per_s, period_s, compensate=cc.compensate_disturbance,
+                               compensation_time_constant_s=cc.compensation_time_constant_s,
+                               freeze_threshold=cc.compensation_freeze_threshold, in_prior=cc.observer_in_prior)
 
 
 def trajectory_columns(n_joints: int, n_thrusters: int, n_markers: int) -> list[str]:
@@ -109,8 +135,8 @@ class DockingScenario(Scenario):
     figures = ("fig3_feature_error", "fig4_image_features", "fig5_obstacle", "fig6_actuators", "fig7_joint_angles",
                "trajectory_3d")
     summary_fields = (
-        "status", "reason", "docked", "docking_time_s", "final_feature_error", "final_position_error_m",
-        "final_attitude_error_deg", "min_obstacle_distance_m", "obstacle_radius_m", "d_min_m", "collision",
+        "status", "reason", "docked", "docking_time_s", "final_feature_error", "final_feature_error_filtered",
+        "final_position_error_m", "final_attitude_error_deg", "min_obstacle_distance_m", "obstacle_radius_m", "d_min_m", "collision",
         "obstacle_activations", "excluded_joint_switches", "max_thrust_N", "max_joint_torque_Nm",
         "saturated_fraction", "sim_time_s", "wall_time_s", "setup_time_s", "real_time_factor")
 
@@ -154,9 +180,13 @@ class DockingScenario(Scenario):
             policy_params = dict(look_ahead_s=cc.look_ahead_s, hysteresis=cc.hysteresis_m, min_dwell_s=cc.min_dwell_s)
             if cc.activation == "smooth":
                 policy_params["blend_time_s"] = cc.blend_time_s
+        self.observer = disturbance_observer(cc, control_model.nv, config.control_period_s)
         self.controller = SetBasedController(
             control_model, levels, set_tasks, policy=make_policy(cc.activation, **policy_params),
-            theta_delta_rad=math.radians(cc.theta_delta_deg), singular_value_bound=cc.singular_value_bound)
+            theta_delta_rad=math.radians(cc.theta_delta_deg), singular_value_bound=cc.singular_value_bound,
+            observer=self.observer)
+        self.feature_filter_s = feature_filter_s(config)
+        self.feature_column = "feature_error_filtered" if self.feature_filter_s > 0.0 else "feature_error_norm"
         ib = config.ibvs
         self.ibvs = IBVS(gain=ib.gain, max_linear_m_s=ib.max_linear_m_s, max_angular_rad_s=ib.max_angular_rad_s,
                          depth=ib.depth)
@@ -166,14 +196,16 @@ class DockingScenario(Scenario):
         cfg = self.config
         return CameraIBVS(self.plant, self.camera, self.station.markers_world(), self.ibvs, self.p_star,
                           self.Z_star, cfg.ibvs.derivative_tau_s, cfg.camera.pixel_noise_px, cfg.camera.margin_px,
-                          seed=cfg.simulation.seed)
+                          seed=cfg.simulation.seed, feature_filter_s=self.feature_filter_s,
+                          integral_gain_per_s2=cfg.ibvs.integral_gain)
 
     def mission(self) -> Mission:
         """One phase: the camera task follows the IBVS twist (routed by the sensor), the joint task holds θ_C; the
-        event is "docked" (feature, camera position and attitude errors below their criteria)."""
+        event is "docked" (feature, camera position and attitude errors below their criteria; the feature error
+        of the filtered features when ``docking.feature_filter_s`` > 0)."""
         cfg = self.config
         n = len(self.theta_C)
-        criteria = {"feature_error_norm": cfg.docking.feature_error,
+        criteria = {self.feature_column: cfg.docking.feature_error,
                     "camera_position_error_m": cfg.docking.position_error_m,
                     "camera_attitude_error_deg": cfg.docking.attitude_error_deg}
         return Mission(
@@ -185,7 +217,8 @@ class DockingScenario(Scenario):
     def log(self) -> ch.LogSpec:
         names = (self.obstacle.name,) if self.obstacle is not None else ()
         return docking_log(self.plant.n_joints, self.plant.n_thrusters, self.station.n_markers,
-                           self.plant.frame_index("camera"), self.T_world_camera_docked, names)
+                           self.plant.frame_index("camera"), self.T_world_camera_docked, names,
+                           filtered_features=self.feature_filter_s > 0.0, observer=self.observer is not None)
 
     def simulation(self) -> Simulation:
         cfg = self.config
@@ -199,10 +232,11 @@ class DockingScenario(Scenario):
     # --- what a run means ------------------------------------------------------------------------------------
     def docking_time_s(self, traj) -> float:
         """When the run docked for good: the time of the first row of the last streak of rows that meet the
-        docking criteria and lasts to the end of the log; NaN if its last row does not. Read block by block."""
+        docking criteria and lasts to the end of the log; NaN if its last row does not. Read block by block.
+        The feature criterion reads the filtered features when ``docking.feature_filter_s`` > 0."""
         criteria = self.config.docking
         docked_since = math.nan
-        columns = ("t_s", "feature_error_norm", "camera_position_error_m", "camera_attitude_error_deg")
+        columns = ("t_s", self.feature_column, "camera_position_error_m", "camera_attitude_error_deg")
         for block in traj.chunks(columns):
             not_docked = np.flatnonzero(~((block[:, 1] < criteria.feature_error)
                                           & (block[:, 2] < criteria.position_error_m)
@@ -232,6 +266,9 @@ class DockingScenario(Scenario):
             "final_feature_error": last("feature_error_norm"),
             "final_position_error_m": last("camera_position_error_m"),
             "final_attitude_error_deg": last("camera_attitude_error_deg"),
+            "final_feature_error_filtered": (last("feature_error_filtered") if self.feature_filter_s > 0.0
+                                             else math.nan),
+            "feature_filter_s": self.feature_filter_s,
             "min_obstacle_distance_m": closest,
             "obstacle_radius_m": cfg.obstacle.radius_m if has_obstacle else math.nan,
             "d_min_m": self.d_min_m if self.d_min_m is not None else math.nan,
@@ -240,6 +277,8 @@ class DockingScenario(Scenario):
             "excluded_joint_switches": run.excluded_joint_switches,
             **actuator_summary(run, cfg.control_period_s),
             "activation_policy": cfg.controller.activation,
+            "disturbance_observer": cfg.controller.disturbance_observer,
+            "current_m_s": list(cfg.vehicle.current_m_s),
             "seed": cfg.simulation.seed,
             "control_rate_hz": cfg.simulation.control_rate_hz,
             "dt_s": cfg.simulation.dt_s,

@@ -19,7 +19,7 @@ from uvms.dynamics.kernels import frame_pose_kernel
 from uvms.spatial import jit, quat_to_rotation, rotation_log, rotation_to_rpy
 
 # block codes of the log program
-STATE, FRAME_POSE, FEATURES, TWIST, SET_TASKS, ACTUATORS, SATURATED, SIGMA_MIN = range(8)
+STATE, FRAME_POSE, FEATURES, TWIST, SET_TASKS, ACTUATORS, SATURATED, SIGMA_MIN, FILTERED_FEATURES, OBSERVER = range(10)
 
 
 def expand(prefix: str, n: int, unit: str = "") -> list[str]:
@@ -36,7 +36,10 @@ class Block:
     ``camera_x_m`` …) and of a TWIST block (``ibvs`` → ``ibvs_vx_m_s`` …). ``frame`` (the plant frame whose pose is
     logged) and ``target`` (its 4×4 reference pose, world frame) belong to FRAME_POSE; ``names`` are the set tasks
     (SET_TASKS, with their ``quantities``: ``("distance", "m")`` gives ``obstacle_distance_m``) or the levels
-    (SIGMA_MIN); ``count`` is the number of image points (FEATURES).
+    (SIGMA_MIN); ``count`` is the number of image points (FEATURES, FILTERED_FEATURES). FILTERED_FEATURES logs
+    ‖p_f − p*‖ of the sensor's low-pass filtered features (``feature_error_filtered``); OBSERVER the controller's
+    estimate τ̂_ext (base force [N] and moment [N m] in the base frame, joint torques [N m]) and whether its
+    compensation is frozen.
     """
 
     kind: int
@@ -70,6 +73,20 @@ def set_tasks_block(names: Sequence[str], quantities: Sequence[tuple[str, str]])
 
 def sigma_block(levels: Sequence[str]) -> Block:
     return Block(SIGMA_MIN, names=tuple(levels))
+
+
+def filtered_features_block(n_points: int) -> Block:
+    return Block(FILTERED_FEATURES, count=n_points)
+
+
+def observer_block() -> Block:
+    return Block(OBSERVER)
+
+
+def observer_columns(n_joints: int) -> list[str]:
+    """The OBSERVER block's columns: τ̂_ext (base wrench in the base frame, joint torques), the freeze flag."""
+    base = [f"tau_ext_{c}" for c in ("fx_N", "fy_N", "fz_N", "mx_Nm", "my_Nm", "mz_Nm")]
+    return base + expand("tau_ext_joint", n_joints, "Nm") + ["compensation_frozen"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -134,6 +151,12 @@ class LogSpec:
             elif b.kind == SIGMA_MIN:
                 cols += [f"sigma_min_{name}" for name in b.names]
                 arg = len(b.names)
+            elif b.kind == FILTERED_FEATURES:
+                cols.append("feature_error_filtered")
+                arg = b.count
+            elif b.kind == OBSERVER:
+                cols += observer_columns(n)
+                arg = 6 + n
             else:
                 raise ValueError(f"unknown log block kind {b.kind}")
             program.append((b.kind, arg))
@@ -154,11 +177,12 @@ class LogSpec:
 
 @jit
 def write_row(row, program, frames, targets, body, frame_table, ints, t, q, zeta, p, p_star, twist, set_values,
-              set_active, excluded, blend, u, saturated, sigma):
+              set_active, excluded, blend, u, saturated, sigma, p_filtered, observer):
     """One row of the log in the order of ``program`` (:class:`LogSpec`).
 
     ``set_values`` (n_set, 3) = [σ, σ̇, σ̈_prior] per set task, ``set_active`` and ``excluded`` (n_set,) the
-    activity flags and the excluded joints (1-based, 0: none), ``sigma`` the logged σ_min values. FRAME_POSE
+    activity flags and the excluded joints (1-based, 0: none), ``sigma`` the logged σ_min values, ``p_filtered``
+    the filtered features, ``observer`` = [τ̂_ext (nv), frozen]. FRAME_POSE
     computes the frame pose of the plant (``body``, ``frame_table``, ``ints``) at q: position, ‖p − p_target‖ [m]
     and the angle of R_targetᵀR [deg].
     """
@@ -220,10 +244,20 @@ def write_row(row, program, frames, targets, body, frame_table, ints, t, q, zeta
         elif code == SATURATED:
             row[k] = saturated
             k += 1
-        else:  # SIGMA_MIN
+        elif code == SIGMA_MIN:
             for j in range(arg):
                 row[k + j] = sigma[j]
             k += arg
+        elif code == FILTERED_FEATURES:
+            e = 0.0
+            for j in range(2 * arg):
+                e += (p_filtered[j] - p_star[j]) ** 2
+            row[k] = math.sqrt(e)
+            k += 1
+        else:  # OBSERVER
+            for j in range(arg + 1):
+                row[k + j] = observer[j]
+            k += arg + 1
 
 
 @jit

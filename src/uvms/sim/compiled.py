@@ -7,15 +7,19 @@ arrays (:meth:`uvms.sim.engine.Simulation.compiled_loop` assembles them from the
 
 * ``plant`` = (body, frames, ints, current, dt, substeps): the plant model and its RK4 substeps;
 * ``model`` = (body, frames, ints, current): the controller's model;
-* ``sensor`` = (code, frame, intrinsics, markers, noise scale, IBVS code, IBVS floats, p*, Z*, route row):
-  ``NO_SENSOR``, or ``CAMERA_IBVS`` — the camera on ``frame`` projects the markers, IBVS turns the features into
-  a twist and its filtered derivative, which are added to the velocity and acceleration references of the rows
-  from ``route row`` on; ``sensor_state`` = (filter [τ, t_last], last sample, estimate) and ``noise`` the
-  standard-normal pixel noise of the chunk's periods;
+* ``sensor`` = (code, frame, intrinsics, markers, noise scale, IBVS code, IBVS floats, p*, Z*, route row,
+  options [T_f, κ]): ``NO_SENSOR``, or ``CAMERA_IBVS`` — the camera on ``frame`` projects the markers, IBVS
+  (with integral action when κ = k_I/λ > 0) turns the features into a twist and its filtered derivative, which are
+  added to the velocity and acceleration references of the rows from ``route row`` on, and the features are
+  low-passed with T_f for the log; ``sensor_state`` = (filter [τ, t_last, t of the last measurement], last sample,
+  estimate, [p_f; ∫(p* − p) dt]) and ``noise`` the standard-normal pixel noise of the chunk's periods;
 * ``program`` = the controller's task program (:attr:`~uvms.control.HierarchicalComplianceController.
   kernel_program` with its constant references, see :func:`uvms.control.compiled.controller_step_kernel`);
 * ``sets`` = (table (n_set, 6) = [kind, centre (3), lower, upper], policy parameters, switch times): the set
   tasks, all inactive, checked by the shared activation test :func:`uvms.control.activation.may_be_inactive`;
+* ``observer`` = (parameters, state, flags) of the controller's momentum observer
+  (:func:`uvms.control.observer.observer_step`; its compensation is subtracted from τ, its estimate enters the
+  acceleration prior), or disabled;
 * ``actuation`` = (thruster bodies, thruster wrenches, W⁻¹, limits, scale, lag α) and ``lag_state``;
 * ``log`` = (program, frames, targets, logged levels): :func:`uvms.sim.channels.write_row`;
 * ``checks`` = (divergence limits [m/s, rad/s], watch events, criteria columns, thresholds, settle periods).
@@ -36,6 +40,16 @@ from uvms.actuators.allocation import allocate_kernel, lag_step
 from uvms.actuators.thrusters import actuator_matrix_kernel
 from uvms.control.activation import may_be_inactive
 from uvms.control.compiled import controller_step_kernel
+from uvms.control.observer import (
+    APPLIED,
+    COMPENSATION,
+    ESTIMATE,
+    FROZEN,
+    P_COMPENSATE,
+    P_ENABLED,
+    P_PRIOR,
+    observer_step,
+)
 from uvms.control.tasks.distance import sphere_distance_kinematics
 from uvms.dynamics.integrator import rk4_rollout_path_kernel
 from uvms.dynamics.kernels import forward_dynamics_kernel, frame_pose_kernel
@@ -43,7 +57,7 @@ from uvms.linalg import dot, matvec
 from uvms.sim.channels import criteria_met, write_row
 from uvms.spatial import jit
 from uvms.vision.camera import _project_and_check
-from uvms.vision.ibvs import _ibvs_twist, filtered_derivative_step
+from uvms.vision.ibvs import _ibvs_twist, filtered_derivative_step, ibvs_integral_twist, low_pass_step
 
 COMPLETED, NEEDS_PYTHON, EVENT = 0, 1, 2  # why a chunk ended
 NO_SENSOR, CAMERA_IBVS = 0, 1  # sensor codes
@@ -74,8 +88,8 @@ def closest_distance(center, q, path):
 
 
 @jit
-def run_chunk(k0, n_max, period, plant, model, sensor, sensor_state, noise, program, sets, actuation, lag_state,
-              log, checks, counters, closest, q, zeta, rows):
+def run_chunk(k0, n_max, period, plant, model, sensor, sensor_state, noise, program, sets, observer, actuation,
+              lag_state, log, checks, counters, closest, q, zeta, rows):
     """Up to ``n_max`` control periods from period ``k0``; see the module docstring for the parts.
 
     ``counters`` = [saturated steps, control steps, consecutive periods meeting the criteria], ``closest`` the
@@ -85,8 +99,10 @@ def run_chunk(k0, n_max, period, plant, model, sensor, sensor_state, noise, prog
     """
     p_body, p_frames, p_ints, p_vc, dt, substeps = plant
     body, frames, ints, vc = model
-    s_code, s_frame, intrinsics, markers_world, noise_scale, ibvs_code, ibvs_floats, p_star, Z_star, route = sensor
-    filter_state, filter_last, filter_y = sensor_state
+    (s_code, s_frame, intrinsics, markers_world, noise_scale, ibvs_code, ibvs_floats, p_star, Z_star, route,
+     s_options) = sensor
+    filter_state, filter_last, filter_y, s_extra = sensor_state
+    obs_params, obs_state, obs_flags = observer
     (kinds, args, joint_list, task_floats, offsets, x_des, pose_des, has_position, xd_base, xdd_base, K, D_K,
      fd_step, exact, sigma_bound) = program
     set_table, policy, switch_times = sets
@@ -100,11 +116,18 @@ def run_chunk(k0, n_max, period, plant, model, sensor, sensor_state, noise, prog
     n_markers = markers_world.shape[0]
     xd_des = np.empty(nv)
     xdd_des = np.empty(nv)
-    out = np.empty(5 * nv + r + 1)
+    out = np.empty(7 * nv + r + 1)  # control.compiled.step_output_size
     twist = np.zeros(6)
     y_new = np.zeros(6)
     last_new = np.empty(6)
     p = np.empty(2 * n_markers)
+    p_filtered = np.empty(2 * n_markers)
+    integral = np.empty(2 * n_markers)
+    observing = obs_params[P_ENABLED] != 0.0
+    obs_new = np.empty(obs_state.shape)
+    obs_flags_new = np.empty(2)
+    obs_row = np.zeros(nv + 1)
+    m_out = 5 * nv + r + 1  # p and β in the controller step's output
     set_values = np.full((n_set, 3), np.nan)
     zeros_set = np.zeros(n_set)
     sigma_logged = np.empty(sigma_levels.shape[0])
@@ -133,9 +156,24 @@ def run_chunk(k0, n_max, period, plant, model, sensor, sensor_state, noise, prog
                 for m in range(n_markers):
                     p[2 * m] += noise_scale[0] * noise[i, m, 0]
                     p[2 * m + 1] += noise_scale[1] * noise[i, m, 1]
-            solved, _ = _ibvs_twist(ibvs_code, p, depth, p_star, Z_star, ibvs_floats[0], ibvs_floats[1] != 0.0,
-                                    ibvs_floats[2], ibvs_floats[3], ibvs_floats[4], ibvs_floats[5],
-                                    ibvs_floats[6], twist)
+            h_s = t - filter_state[2]
+            for j in range(2 * n_markers):
+                p_filtered[j] = s_extra[0, j]
+                integral[j] = s_extra[1, j]
+            if s_options[0] > 0.0:
+                low_pass_step(p_filtered, p, math.exp(-h_s / s_options[0]))
+            else:
+                for j in range(2 * n_markers):
+                    p_filtered[j] = p[j]
+            if s_options[1] > 0.0:
+                solved, _ = ibvs_integral_twist(ibvs_code, p, depth, p_star, Z_star, integral, h_s, s_options[1],
+                                                ibvs_floats[0], ibvs_floats[1] != 0.0, ibvs_floats[2],
+                                                ibvs_floats[3], ibvs_floats[4], ibvs_floats[5], ibvs_floats[6],
+                                                twist)
+            else:
+                solved, _ = _ibvs_twist(ibvs_code, p, depth, p_star, Z_star, ibvs_floats[0], ibvs_floats[1] != 0.0,
+                                        ibvs_floats[2], ibvs_floats[3], ibvs_floats[4], ibvs_floats[5],
+                                        ibvs_floats[6], twist)
             if not solved:
                 return i, NEEDS_PYTHON
             h = t - filter_state[1]
@@ -154,8 +192,23 @@ def run_chunk(k0, n_max, period, plant, model, sensor, sensor_state, noise, prog
         if out[5 * nv + r] >= 0.0:
             return i, NEEDS_PYTHON
         tau = out[0:nv].copy()
+        if observing:  # the momentum observer, once per period, from this period's p and β; then τ − τ_c
+            observer_step(obs_state, obs_flags, obs_params, out[m_out:m_out + nv], out[m_out + nv:m_out + 2 * nv],
+                          obs_new, obs_flags_new)
+            if obs_params[P_COMPENSATE] != 0.0:
+                for j in range(nv):
+                    tau[j] = tau[j] - obs_new[COMPENSATION, j]
+            for j in range(nv):
+                obs_row[j] = obs_new[ESTIMATE, j]
+            obs_row[nv] = obs_flags_new[FROZEN]
         if n_set > 0:
-            zeta_dot = forward_dynamics_kernel(body, ints, vc, q, zeta, tau)
+            if observing and obs_params[P_PRIOR] != 0.0:  # the prior with τ̂_ext = r
+                tau_prior = np.empty(nv)
+                for j in range(nv):
+                    tau_prior[j] = tau[j] + obs_new[ESTIMATE, j]
+                zeta_dot = forward_dynamics_kernel(body, ints, vc, q, zeta, tau_prior)
+            else:
+                zeta_dot = forward_dynamics_kernel(body, ints, vc, q, zeta, tau)
             for s in range(n_set):
                 sigma, J, jdz = sphere_distance_kinematics(set_table[s, 1:4], q, zeta)
                 sd = dot(J, zeta)
@@ -167,6 +220,7 @@ def run_chunk(k0, n_max, period, plant, model, sensor, sensor_state, noise, prog
         # actuate and integrate
         B = actuator_matrix_kernel(p_body, p_ints, q, thruster_body, thruster_wrench)
         _, u, applied, saturated, _ = allocate_kernel(B, tau, w_inv, limits, scale)
+        allocated = applied  # what the observer takes as τ (before any lag)
         if lag_alpha.shape[0] > 0:  # the actuators follow the command through the lag: B(q) u_lagged
             u_cmd = u
             u = lag_state.copy()
@@ -184,7 +238,8 @@ def run_chunk(k0, n_max, period, plant, model, sensor, sensor_state, noise, prog
             sigma_logged[j] = out[5 * nv + sigma_levels[j]] if sigma_levels[j] >= 0 else np.nan
         row = rows[i]
         write_row(row, log_program, log_frames, log_targets, p_body, p_frames, p_ints, t, q, zeta, p, p_star,
-                  twist, set_values, zeros_set, zeros_set, 1.0, u, 1.0 if any_saturated else 0.0, sigma_logged)
+                  twist, set_values, zeros_set, zeros_set, 1.0, u, 1.0 if any_saturated else 0.0, sigma_logged,
+                  p_filtered, obs_row)
         for s in range(n_set):
             closest[s] = min(closest[s], closest_distance(set_table[s, 1:4], q, path))
         if s_code == CAMERA_IBVS:
@@ -192,6 +247,18 @@ def run_chunk(k0, n_max, period, plant, model, sensor, sensor_state, noise, prog
                 filter_y[j] = y_new[j]
                 filter_last[j] = last_new[j]
             filter_state[1] = t
+            filter_state[2] = t
+            for j in range(2 * n_markers):
+                s_extra[0, j] = p_filtered[j]
+                s_extra[1, j] = integral[j]
+        if observing:
+            for a in range(obs_state.shape[0]):
+                for j in range(nv):
+                    obs_state[a, j] = obs_new[a, j]
+            for j in range(nv):
+                obs_state[APPLIED, j] = allocated[j]
+            obs_flags[0] = obs_flags_new[0]
+            obs_flags[1] = obs_flags_new[1]
         if lag_alpha.shape[0] > 0:
             for j in range(u.shape[0]):
                 lag_state[j] = u[j]

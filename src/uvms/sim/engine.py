@@ -142,6 +142,9 @@ class Simulation:
         columns = self.log.columns
         self._criteria_columns = np.array([columns.index(c) for c in self.mission.criteria], dtype=np.int64)
         self._criteria = np.array(list(self.mission.criteria.values()), dtype=float)
+        freeze = getattr(self.mission, "freeze_compensation", None)
+        if freeze is not None and hasattr(self.controller, "freeze_compensation"):
+            self.controller.freeze_compensation(bool(freeze))
         self._fast = self.compiled_loop() if self.use_compiled else None
 
     # --- the Python loop body ----------------------------------------------------------------------------------
@@ -159,9 +162,18 @@ class Simulation:
         out = self.controller.compute(t, q, zeta, refs)
         if out.switched and self.sensor is not None:
             self.sensor.on_switch()
-        u, applied, saturated = self.actuation.apply(q, out.tau)
+        u, applied, saturated, allocated = self.actuation.apply(q, out.tau)
+        actuated = getattr(self.controller, "actuated", None)
+        if actuated is not None:
+            actuated(allocated)
         row = np.empty(len(self.log.columns))
         twist = measurement.twist if measurement.twist is not None else np.zeros(6)
+        filtered = measurement.features if measurement.features_filtered is None else measurement.features_filtered
+        observer = np.zeros(len(zeta) + 1)
+        estimate = getattr(out, "tau_ext_estimate", None)
+        if estimate is not None:
+            observer[:-1] = estimate
+            observer[-1] = float(out.compensation_frozen)
         p_star = self.sensor.p_star if self.sensor is not None else np.zeros(0)
         body, frames, ints, _ = self.plant.model.arrays
         write_row(row, self.log.program, self.log.frames, self.log.targets, body, frames, ints, t, q, zeta,
@@ -169,7 +181,8 @@ class Simulation:
                   np.ascontiguousarray(twist, dtype=float), np.ascontiguousarray(out.set_values, dtype=float),
                   np.ascontiguousarray(out.set_active, dtype=float), np.ascontiguousarray(out.excluded, dtype=float),
                   float(out.blend), np.ascontiguousarray(u, dtype=float), float(saturated),
-                  np.array([out.sigma_min.get(name, math.nan) for name in self._sigma_names], dtype=float))
+                  np.array([out.sigma_min.get(name, math.nan) for name in self._sigma_names], dtype=float),
+                  np.ascontiguousarray(filtered, dtype=float), observer)
         q_next, zeta_next, path = self.plant.step(q, zeta, applied, t)
         self._count_switches(out.set_active, out.excluded)
         run.saturated_steps += int(saturated)
@@ -226,7 +239,7 @@ class Simulation:
         lim = self.limits
         return dict(
             plant=plant, model=self.controller.base.model.arrays, sensor=sensor, program=program, table=sets[0],
-            policy=sets[1], actuation=self.actuation.compiled(),
+            policy=sets[1], observer=self.controller.observer_arrays(), actuation=self.actuation.compiled(),
             log=(self.log.program, self.log.frames, self.log.targets, sigma_levels),
             checks=(np.array([lim.max_speed_m_s, lim.max_rate_rad_s]), bool(self.mission.watch_events),
                     self._criteria_columns, self._criteria, float(self.mission.settle_periods)),
@@ -253,8 +266,8 @@ class Simulation:
         lag_state = self.actuation.lag_state()
         done, why = compiled.run_chunk(
             k0, n_max, self.period_s, f["plant"], f["model"], f["sensor"], sensor_state, noise, f["program"],
-            (f["table"], f["policy"], self.controller.switch_times()), f["actuation"], lag_state, f["log"],
-            f["checks"], counters, closest, q, zeta, rows)
+            (f["table"], f["policy"], self.controller.switch_times()), f["observer"], f["actuation"], lag_state,
+            f["log"], f["checks"], counters, closest, q, zeta, rows)
         if done:
             if self.sensor is not None:
                 self.sensor.commit_compiled_state(sensor_state)

@@ -19,6 +19,7 @@ from uvms import dynamics
 from uvms.actuators import FirstOrderLag, ThrusterAllocator, actuator_matrix
 from uvms.control.compiled import SPHERE
 from uvms.control.controller import HierarchicalComplianceController
+from uvms.control.observer import DisturbanceObserver, disabled_observer_arrays
 from uvms.control.setbased import SetBasedController
 from uvms.control.tasks.base import TaskReference
 from uvms.control.tasks.distance import SphereDistanceTask
@@ -28,6 +29,7 @@ from uvms.model.vehicle import VehicleModel
 from uvms.sim.compiled import CAMERA_IBVS, NO_SENSOR
 from uvms.vision import IBVS, FilteredDerivative, PinholeCamera
 from uvms.vision.camera import MIN_DEPTH_M
+from uvms.vision.ibvs import low_pass_step
 
 NOISE_BLOCK = 256  # control periods of pixel noise drawn at a time (the stream does not depend on it)
 CHUNK_SUBSTEPS = 2000
@@ -96,11 +98,12 @@ class Plant:
 @dataclass
 class Measurement:
     """What the sensors report in one period: image features p (2N), the IBVS twist and its filtered derivative
-    (camera frame)."""
+    (camera frame), and the low-pass filtered features (2N; the raw ones without a filter)."""
 
     features: np.ndarray = field(default_factory=lambda: np.zeros(0))
     twist: np.ndarray | None = None
     twist_rate: np.ndarray | None = None
+    features_filtered: np.ndarray | None = None
 
 
 @dataclass(eq=False)
@@ -112,6 +115,11 @@ class CameraIBVS:
     ν_c = λE⁺(p* − p) and its filtered derivative (CONTROLLER.md §8). ``route`` names the task whose velocity
     and acceleration references receive ν_c and ν̇_c. The noise is drawn from a generator seeded by ``seed`` in
     blocks of periods, the same stream whichever loop runs.
+
+    ``feature_filter_s`` (T_f) low-passes the measured features for the docking criteria (not for IBVS):
+    p_f ← a p_f + (1 − a) p with a = exp(−h/T_f), p_f = p at the first sample (0: p_f = p).
+    ``integral_gain_per_s2`` (k_I) adds integral action to IBVS, ν_c = λE⁺(p* − p) + k_I E⁺∫(p* − p)dt, the
+    integral running only while the twist is not capped (:meth:`~uvms.vision.IBVS.velocity_with_integral`).
     """
 
     plant_model: VehicleModel
@@ -126,6 +134,8 @@ class CameraIBVS:
     frame: str = "camera"
     route: str = "camera"
     seed: int = 0  # of the pixel noise stream
+    feature_filter_s: float = 0.0  # T_f of the filtered features [s] (0: none)
+    integral_gain_per_s2: float = 0.0  # k_I of the IBVS integral action [1/s²] (0: none)
 
     def __post_init__(self):
         self.markers_world = np.ascontiguousarray(self.markers_world, dtype=float)
@@ -136,11 +146,13 @@ class CameraIBVS:
         self.reset()
 
     def reset(self) -> None:
-        """Forget the derivative and restart the noise stream from the seed."""
+        """Forget the derivative, the filtered features and the integral; restart the noise stream from the seed."""
         self.derivative.reset()
         self.rng = np.random.default_rng(self.seed)
         self._noise = np.zeros((0, len(self.markers_world), 2))
         self._noise_start = 0
+        self._t_last: float | None = None  # of the last measurement
+        self._extra = np.zeros((2, 2 * len(self.markers_world)))  # [p_f; ∫(p* − p) dt]
 
     def on_switch(self) -> None:
         """The controller changed its mode: restart the derivative (no kick from the switch)."""
@@ -172,8 +184,20 @@ class CameraIBVS:
         if self.pixel_noise_px > 0.0:
             p = self.camera.apply_pixel_noise(np.array(obs.normalized), self._noise_scale,
                                               self.noise_rows(k, 1)[0]).reshape(-1)
-        nu_c = self.ibvs.velocity(p, self.p_star, obs.depth_m, self.Z_star)
-        return Measurement(np.array(p, dtype=float), nu_c, self.derivative.update(t, nu_c))
+        p = np.array(p, dtype=float)
+        h = 0.0 if self._t_last is None else t - self._t_last
+        filtered = self._extra[0]
+        if self._t_last is None or not self.feature_filter_s > 0.0:
+            filtered[:] = p
+        else:
+            low_pass_step(filtered, p, math.exp(-h / self.feature_filter_s))
+        if self.integral_gain_per_s2 > 0.0:
+            nu_c = self.ibvs.velocity_with_integral(p, self.p_star, obs.depth_m, self.Z_star, self._extra[1], h,
+                                                    self.integral_gain_per_s2)
+        else:
+            nu_c = self.ibvs.velocity(p, self.p_star, obs.depth_m, self.Z_star)
+        self._t_last = float(t)
+        return Measurement(p, nu_c, self.derivative.update(t, nu_c), filtered.copy())
 
     @property
     def ready(self) -> bool:
@@ -182,25 +206,30 @@ class CameraIBVS:
 
     def compiled(self, route_row: int) -> tuple:
         ibvs_code, ibvs_floats = self.ibvs.kernel_parameters
+        options = np.array([self.feature_filter_s, self.integral_gain_per_s2 / self.ibvs.integral_ratio])
         return (CAMERA_IBVS, self.plant_model.frame_index(self.frame),
                 np.array(self.camera.projection_parameters(self.margin_px, MIN_DEPTH_M)), self.markers_world,
-                self._noise_scale, ibvs_code, ibvs_floats, self.p_star, self.Z_star, route_row)
+                self._noise_scale, ibvs_code, ibvs_floats, self.p_star, self.Z_star, route_row, options)
 
     def compiled_state(self) -> tuple:
+        """([τ, t of the derivative's last sample, t of the last measurement], the derivative's last sample, its
+        estimate, [p_f; ∫(p* − p) dt]): live arrays, but for the times (:meth:`commit_compiled_state`)."""
         t_last, last, estimate = self.derivative.state
-        return np.array([self.derivative.tau_s, t_last]), last, estimate
+        return np.array([self.derivative.tau_s, t_last, self._t_last]), last, estimate, self._extra
 
     def commit_compiled_state(self, state: tuple) -> None:
         self.derivative.time_s = state[0][1]
+        self._t_last = float(state[0][2])
 
 
 def no_sensor_program() -> tuple:
     """The ``sensor`` tuple of a loop without a camera (same types as :meth:`CameraIBVS.compiled`)."""
-    return (NO_SENSOR, -1, np.zeros(8), np.zeros((0, 3)), np.zeros(2), 0, np.zeros(7), np.zeros(0), np.zeros(0), 0)
+    return (NO_SENSOR, -1, np.zeros(8), np.zeros((0, 3)), np.zeros(2), 0, np.zeros(7), np.zeros(0), np.zeros(0), 0,
+            np.zeros(2))
 
 
 def no_sensor_state() -> tuple:
-    return np.zeros(2), np.zeros(6), np.zeros(6)
+    return np.zeros(3), np.zeros(6), np.zeros(6), np.zeros((2, 0))
 
 
 # --- controller ----------------------------------------------------------------------------------------------
@@ -215,10 +244,14 @@ class ControlStep:
     blend: float
     switched: bool
     sigma_min: dict  # σ_min per level name of the applied hierarchy
+    tau_ext_estimate: np.ndarray | None = None  # r = τ̂_ext of the controller's observer (None: none)
+    compensation_frozen: bool = False
 
 
 class Controller(Protocol):
-    """Anything that maps time, state and task references to the generalized force τ."""
+    """Anything that maps time, state and task references to the generalized force τ. It may also have
+    ``actuated(tau_allocated)`` (told the force allocated in the period, after saturation) and
+    ``freeze_compensation(frozen)`` (a mission's phase freezes or releases the compensation of τ̂_ext)."""
 
     set_task_names: tuple[str, ...]
 
@@ -240,8 +273,22 @@ class SetBasedPart:
         self.set_task_names = tuple(st.name for st in tasks)
 
     def reset(self) -> None:
-        if self._set_based:
-            self.controller.reset()
+        self.controller.reset()
+
+    @property
+    def observer(self) -> DisturbanceObserver | None:
+        """The controller's momentum observer of τ_ext (None: it has none)."""
+        return self.controller.observer
+
+    def actuated(self, tau_allocated) -> None:
+        """The generalized force allocated in this period (after saturation): the observer's τ."""
+        self.controller.actuated(tau_allocated)
+
+    def freeze_compensation(self, frozen: bool) -> None:
+        """Hold the compensation of τ̂_ext where it is (True), or let it follow the estimate again (False); for a
+        mission's phase such as an insertion, whose contact force must meet the task's compliance."""
+        if self.observer is not None:
+            self.observer.freeze(frozen)
 
     @property
     def idle(self) -> bool:
@@ -254,9 +301,11 @@ class SetBasedPart:
 
     def compute(self, t: float, q, zeta, references) -> ControlStep:
         out = self.controller.compute(t, q, zeta, references)
+        obs = self.observer
+        frozen = obs is not None and obs.frozen
         if not self._set_based:
             return ControlStep(out.tau, np.zeros((0, 3)), np.zeros(0), np.zeros(0), 1.0, False,
-                               dict(zip(out.level_names, out.sigma_min)))
+                               dict(zip(out.level_names, out.sigma_min)), out.tau_ext_estimate, frozen)
         n = len(self.set_task_names)
         values = np.full((n, 3), math.nan)
         active = np.zeros(n)
@@ -267,7 +316,7 @@ class SetBasedPart:
         for i, joint in enumerate(out.excluded_joints):
             excluded[i] = joint + 1
         return ControlStep(out.tau, values, active, excluded, float(out.blend), bool(out.switched),
-                           dict(zip(out.control.level_names, out.control.sigma_min)))
+                           dict(zip(out.control.level_names, out.control.sigma_min)), out.tau_ext_estimate, frozen)
 
     def compiled(self, references: Mapping[str, TaskReference]) -> tuple | None:
         """(program, sets) of the inactive mode for :func:`~uvms.sim.compiled.run_chunk`, with ``references`` as
@@ -285,6 +334,14 @@ class SetBasedPart:
         table = np.array([[SPHERE, *st.task.center_m, st.lower, st.upper] for st in tasks], dtype=float)
         policy = self.controller.policy.parameters if self._set_based else (0, 0.0, 0.0, 0.0, 0.0)
         return program, (table.reshape(-1, 6), np.array(policy, dtype=float), self.switch_times())
+
+    def observer_arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(parameters, state, flags) of the observer for :func:`~uvms.sim.compiled.run_chunk`: the state and
+        flags live (the chunk commits into them); "disabled" arrays without an observer."""
+        obs = self.observer
+        if obs is None:
+            return disabled_observer_arrays(self.base.model.nv)
+        return obs.parameters, obs.state, obs.flags
 
     def switch_times(self) -> np.ndarray:
         if not self._set_based:
@@ -312,12 +369,13 @@ class Actuation:
             self.lag.reset()
 
     def apply(self, q, tau):
-        """(u, applied generalized force, any actuator saturated)."""
+        """(u, applied generalized force, any actuator saturated, allocated generalized force B(q)u_sat before
+        the lag: what the controller knows it asked for, its observer's τ)."""
         alloc = self.allocator.allocate(q, tau)
         if self.lag is None:
-            return alloc.u, alloc.tau_applied, alloc.any_saturated
+            return alloc.u, alloc.tau_applied, alloc.any_saturated, alloc.tau_applied
         u = self.lag.step(alloc.u, self.period_s)
-        return u, actuator_matrix(self.allocator.model, q) @ u, alloc.any_saturated
+        return u, actuator_matrix(self.allocator.model, q) @ u, alloc.any_saturated, alloc.tau_applied
 
     @property
     def ready(self) -> bool:
@@ -342,6 +400,11 @@ class Mission:
     columns below their thresholds — held for more than ``settle_periods``, watched when ``watch_events``;
     :meth:`on_event` says what it means (True, the default: the run ends). Subclasses add phases by changing
     ``references`` (and the criteria) in :meth:`on_event` and returning False.
+
+    ``freeze_compensation``: when the phase starts (and whenever :meth:`~uvms.sim.engine.Simulation.
+    mission_changed` is called), True freezes the controller's compensation of τ̂_ext where it is, False lets it
+    follow the estimate again, None leaves it as it is. An insertion phase sets True as contact begins, so that
+    the task's compliance meets the contact force instead of the compensation cancelling it.
     """
 
     references: dict = field(default_factory=dict)
@@ -349,6 +412,7 @@ class Mission:
     settle_periods: int = 0
     watch_events: bool = False
     event_reason: str = "the mission's criteria held"
+    freeze_compensation: bool | None = None  # this phase freezes (True) or releases (False) the compensation
 
     def references_for(self, measurement: Measurement, route: str | None) -> dict:
         """The references of this period: the phase's, plus the routed sensor twist."""

@@ -114,6 +114,49 @@ def _ibvs_twist(code, p, Z, p_star, Z_star, gain, adaptive, lambda0, lambda_inf,
     return True, e_inf
 
 
+@jit
+def _capped(nu, error_inf, gain, adaptive, lambda0, lambda_inf, slope0, v_max, w_max):
+    """Whether :func:`_scale_twist` would cap ν (scale it by less than λ)."""
+    lam = _adaptive_gain(error_inf, lambda0, lambda_inf, slope0) if adaptive else gain
+    speed = math.sqrt(nu[0] ** 2 + nu[1] ** 2 + nu[2] ** 2)
+    turn = math.sqrt(nu[3] ** 2 + nu[4] ** 2 + nu[5] ** 2)
+    return lam * speed > v_max or lam * turn > w_max
+
+
+@jit
+def ibvs_integral_twist(code, p, Z, p_star, Z_star, integral, h, kappa, gain, adaptive, lambda0, lambda_inf,
+                        slope0, v_max, w_max, nu):
+    """PI visual servoing: ν_c = λ E⁺ (e + κ s) with e = p* − p, s = ∫e dt and κ = k_I/λ, so that
+    ν_c = λE⁺e + k_I E⁺s; then the caps of :func:`_scale_twist`.
+
+    Conditional integration (anti-windup): s ← s + h e only in a period whose twist is not capped; a capped
+    period keeps s and solves with it. ``integral`` (s) is updated in place. Returns (solved, ‖e‖_∞) like
+    :func:`_ibvs_twist` (False: E is rank deficient, ``integral`` untouched)."""
+    m = p.shape[0]
+    E = np.empty((m, 6))
+    _fill_interaction_for_mode(code, p, Z, p_star, Z_star, E)
+    E_copy = E.copy()
+    e = np.empty(m)
+    rhs = np.empty(m)
+    e_inf = 0.0
+    for i in range(m):
+        e[i] = p_star[i] - p[i]
+        e_inf = max(e_inf, abs(e[i]))
+        rhs[i] = e[i] + kappa * (integral[i] + h * e[i])
+    if not _least_squares_qr(E, rhs, nu):
+        return False, e_inf
+    if _capped(nu, e_inf, gain, adaptive, lambda0, lambda_inf, slope0, v_max, w_max):
+        for i in range(m):
+            rhs[i] = e[i] + kappa * integral[i]
+        if not _least_squares_qr(E_copy, rhs, nu):
+            return False, e_inf
+    else:
+        for i in range(m):
+            integral[i] += h * e[i]
+    _scale_twist(nu, e_inf, gain, adaptive, lambda0, lambda_inf, slope0, v_max, w_max)
+    return True, e_inf
+
+
 def _check_positive(field: str, value: float | None, allow_none: bool) -> float:
     if value is None and allow_none:
         return math.inf
@@ -213,6 +256,39 @@ class IBVS:
             nu = np.linalg.pinv(E) @ (p_goal - p_now)
             _scale_twist(nu, error_inf, *args)
         return nu
+
+    def velocity_with_integral(self, p, p_star, Z, Z_star, integral: np.ndarray, h: float,
+                               integral_gain: float) -> np.ndarray:
+        """ν_c of :meth:`velocity` plus the integral action k_I E⁺ ∫(p* − p) dt (:func:`ibvs_integral_twist`,
+        conditional integration while the twist is not capped); ``integral`` (2N, the running ∫(p* − p) dt) is
+        updated in place with the step ``h`` [s]. ``integral_gain`` k_I [1/s²] is taken relative to ``gain``
+        (with ``adaptive``: relative to λ_0)."""
+        p_now = _as_features(p)
+        p_goal = _as_features(p_star)
+        n = p_now.shape[0] // 2
+        Z_now, Z_goal = _as_depths(Z, n), _as_depths(Z_star, n)
+        kappa = integral_gain / (self.adaptive[0] if self.adaptive is not None else self.gain)
+        nu = np.empty(6)
+        solved, error_inf = ibvs_integral_twist(self._code, p_now, Z_now, p_goal, Z_goal, integral, float(h),
+                                                kappa, *self._twist_args, nu)
+        if not solved:  # rank-deficient E: the minimum-norm solution by the SVD, the integral held
+            E = np.empty((2 * n, 6))
+            _fill_interaction_for_mode(self._code, p_now, Z_now, p_goal, Z_goal, E)
+            nu = np.linalg.pinv(E) @ (p_goal - p_now + kappa * integral)
+            _scale_twist(nu, error_inf, *self._twist_args)
+        return nu
+
+    @property
+    def integral_ratio(self) -> float:
+        """λ of the integral action's κ = k_I/λ (λ_0 with ``adaptive``)."""
+        return float(self.adaptive[0] if self.adaptive is not None else self.gain)
+
+
+@jit
+def low_pass_step(y, x, a):
+    """y ← a y + (1 − a) x in place: one period of a first-order low-pass (a = exp(−h/T); 0: y = x)."""
+    for k in range(y.shape[0]):
+        y[k] = a * y[k] + (1.0 - a) * x[k]
 
 
 @jit
