@@ -117,7 +117,19 @@ class IBVSSection(_Section):
     integral_gain: NonNegative = 0.0  # k_I [1/s²]: ν_c += k_I E⁺∫(p* − p)dt, integrated while not capped (0: off)
 
 
-class ControllerSection(_Section):
+class DisturbanceObserverKeys(_Section):
+    """The momentum observer of τ_ext on the controller's model and its uses (docs/controller.md §9), keys of a
+    ``[controller]`` section."""
+
+    disturbance_observer: bool = False  # estimate τ_ext (current, model errors, contact) without force sensors
+    observer_gain_per_s: Positive = 5.0  # K_O [1/s]: the estimate's time constant is 1/K_O
+    compensate_disturbance: bool = True  # with the observer: the torque law subtracts τ_c
+    compensation_time_constant_s: NonNegative = 0.0  # T_c of the low-pass from τ̂_ext to τ_c [s] (0: τ_c = τ̂_ext)
+    compensation_freeze_threshold: PositiveOrInf = math.inf  # ‖τ̂_ext − τ_c‖ [N, N m] freezing τ_c (inf: never)
+    observer_in_prior: bool = True  # with the observer: Algorithm 1's prior takes τ̂_ext (else free movement)
+
+
+class ControllerSection(DisturbanceObserverKeys):
     activation: Literal["paper", "robust", "smooth"] = "paper"
     camera_damping: CameraDamping = [300.0, 300.0, 300.0, 60.0, 60.0, 60.0]
     joint_stiffness: NonNegative = 20.0  # K_θ [N m/rad]
@@ -131,12 +143,6 @@ class ControllerSection(_Section):
     min_dwell_s: NonNegative = 0.5  # robust/smooth
     blend_time_s: NonNegative = 0.5  # smooth
     singular_value_bound: Positive = 1e-6
-    disturbance_observer: bool = False  # the momentum observer of τ_ext on the controller's model (docs/controller.md §9)
-    observer_gain_per_s: Positive = 5.0  # K_O: the estimate's time constant is 1/K_O
-    compensate_disturbance: bool = True  # with the observer: τ −= τ_c (the torque law's compensation)
-    compensation_time_constant_s: NonNegative = 0.0  # T_c of the low-pass from τ̂_ext to τ_c (0: τ_c = τ̂_ext)
-    compensation_freeze_threshold: PositiveOrInf = math.inf  # ‖τ̂_ext − τ_c‖ [N, N m] that freezes τ_c (contact)
-    observer_in_prior: bool = True  # with the observer: Algorithm 1's prior takes τ̂_ext (else free movement)
 
 
 class ActuatorSection(_Section):

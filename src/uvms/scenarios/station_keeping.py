@@ -17,6 +17,7 @@ from uvms.control import CameraTask, HierarchicalComplianceController, JointTask
 from uvms.dynamics import frame_pose
 from uvms.scenarios.base import Scenario, register
 from uvms.scenarios.config import (
+    DisturbanceObserverKeys,
     PerVehicle,
     Position,
     ScenarioBase,
@@ -28,6 +29,7 @@ from uvms.scenarios.config import (
 from uvms.scenarios.docking import (
     actuation_of,
     actuator_summary,
+    disturbance_observer,
     initial_state,
     last_values,
     plant_and_control_models,
@@ -46,7 +48,7 @@ class HoldSection(_Section):
     rpy_deg: numbers(3, Finite) | None = None  # camera attitude to hold (roll, pitch, yaw of R_world_camera)
 
 
-class StationKeepingController(_Section):
+class StationKeepingController(DisturbanceObserverKeys):
     camera_stiffness: CameraGains = [2000.0, 2000.0, 2000.0, 200.0, 200.0, 200.0]  # K_c [N/m ×3, N m/rad ×3]
     camera_damping: CameraGains = [400.0, 400.0, 400.0, 40.0, 40.0, 40.0]  # D_c [N s/m ×3, N m s/rad ×3]
     joint_stiffness: NonNegative = 20.0  # K_θ [N m/rad]
@@ -107,7 +109,8 @@ class StationKeepingScenario(Scenario):
             self.control_model,
             [Level(CameraTask(), np.array(cc.camera_stiffness), np.array(cc.camera_damping)),
              Level(JointTask(n_joints=n), cc.joint_stiffness, cc.joint_damping)],
-            singular_value_bound=cc.singular_value_bound)
+            singular_value_bound=cc.singular_value_bound,
+            observer=disturbance_observer(cc, self.control_model.nv, config.control_period_s))
         self.actuation = actuation_of(self.plant, config.actuators, config.control_period_s)
 
     def simulation(self) -> Simulation:
@@ -115,10 +118,11 @@ class StationKeepingScenario(Scenario):
         n = len(self.theta_C)
         mission = Mission(references={"camera": TaskReference(self.T_hold, np.zeros(6), np.zeros(6)),
                                       "joints": TaskReference(self.theta_C, np.zeros(n), np.zeros(n))})
-        log = ch.LogSpec((ch.state_block(), ch.frame_pose_block("camera", self.plant.frame_index("camera"),
-                                                                 self.T_hold),
-                          ch.Block(ch.ACTUATORS), ch.Block(ch.SATURATED), ch.sigma_block(("camera", "joints"))),
-                         self.plant.n_joints, self.plant.n_thrusters)
+        blocks = [ch.state_block(), ch.frame_pose_block("camera", self.plant.frame_index("camera"), self.T_hold),
+                  ch.Block(ch.ACTUATORS), ch.Block(ch.SATURATED), ch.sigma_block(("camera", "joints"))]
+        if self.controller.observer is not None:
+            blocks.append(ch.observer_block())
+        log = ch.LogSpec(tuple(blocks), self.plant.n_joints, self.plant.n_thrusters)
         sim = cfg.simulation
         return Simulation(
             plant=Plant(self.plant, sim.dt_s, cfg.substeps), controller=SetBasedPart(self.controller),
@@ -143,6 +147,7 @@ class StationKeepingScenario(Scenario):
             "final_position_error_m": last("camera_position_error_m"),
             "final_attitude_error_deg": last("camera_attitude_error_deg"),
             "current_m_s": list(cfg.vehicle.current_m_s),
+            "disturbance_observer": cfg.controller.disturbance_observer,
             **actuator_summary(run, cfg.control_period_s),
             "seed": cfg.simulation.seed,
             "control_rate_hz": cfg.simulation.control_rate_hz,
