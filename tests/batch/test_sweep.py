@@ -151,6 +151,25 @@ def test_list_choices_pick_from_the_list():
         assert config.controller.activation == t.varied["controller.activation"]
 
 
+def test_grid_variations_make_their_cartesian_product_by_run_index():
+    """grid(LIST): every point of the product once per len(product) runs, the last grid varying fastest; a
+    random variation beside them keeps drawing from each run's own generator."""
+    currents = [[0.0, 0.0, 0.0], [0.1, 0.0, 0.0], [0.0, 0.1, 0.0]]
+    spec = SweepSpec(runs=12, variations=(f"vehicle.current_m_s=grid({currents})",
+                                          "controller.disturbance_observer=grid([false, true])",
+                                          "obstacle.radius_m=uniform(0.2, 0.4)"), overrides=FAST, seed=3)
+    tasks = plan_tasks(spec)
+    points = [(t.varied["vehicle.current_m_s"], t.varied["controller.disturbance_observer"]) for t in tasks]
+    expected = [(tuple(c), o) for c in currents for o in (False, True)]
+    assert points == expected + expected
+    config = scenario_from_dict(tasks[3].base, list(tasks[3].overrides))
+    assert config.vehicle.current_m_s == (0.1, 0.0, 0.0) and config.controller.disturbance_observer is True
+    radii = [t.varied["obstacle.radius_m"] for t in tasks]
+    assert len(set(radii)) == 12 and radii == [t.varied["obstacle.radius_m"] for t in plan_tasks(spec)]
+    with pytest.raises(ConfigError, match="grid takes a non-empty list"):
+        parse_variation("obstacle.radius_m=grid([])")
+
+
 def test_vector_list_choice_sets_the_whole_vector():
     choices = [[-1.2, -0.5, 0.2], [-1.0, -0.6, 0.3]]
     tasks = plan_tasks(SweepSpec(runs=30, variations=(f"obstacle.center_m={choices}",), overrides=FAST, seed=2))

@@ -102,13 +102,18 @@ def plan_sweep(spec: SweepSpec) -> SweepPlan:
     base_config = scenario_from_dict(base)  # raises ConfigError on a bad base scenario
     _check_builds(base_config)
     children = np.random.SeedSequence(spec.seed).spawn(spec.runs)
+    strides, stride = {}, 1  # grid variations: the last varies fastest
+    for k in reversed(range(len(variations))):
+        if variations[k].kind == "grid":
+            strides[k] = stride
+            stride *= len(variations[k].choices)
     tasks = []
     for index, child in enumerate(children):
         rng = np.random.default_rng(child)
         run_seed = int(child.generate_state(1, dtype=np.uint32)[0])
         overrides, varied, vectors = [], {}, {}
-        for var in variations:
-            value = var.sample(rng)
+        for k, var in enumerate(variations):
+            value = var.grid_value(index, strides[k]) if k in strides else var.sample(rng)
             varied[var.column] = value
             if var.index is None:
                 overrides.append(f"{var.key}={toml_value(value)}")

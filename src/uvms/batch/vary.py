@@ -1,8 +1,11 @@
 """``--vary KEY=DIST``: which scenario key a sweep varies, and how.
 
 DIST is ``uniform(a, b)``, ``normal(mean, std)``, ``loguniform(a, b)`` or a TOML list to pick from
-(``[0.2, 0.3, 0.4]``, ``["paper", "robust"]``, ``[[-1.2, -0.5, 0.2], [-1.0, -0.6, 0.3]]``). KEY is any scenario key,
-optionally with an index into a vector key: ``obstacle.center_m[1]=uniform(-0.8, -0.3)``.
+(``[0.2, 0.3, 0.4]``, ``["paper", "robust"]``, ``[[-1.2, -0.5, 0.2], [-1.0, -0.6, 0.3]]``), or ``grid(LIST)``: the
+list's values in turn, by run index rather than at random. Several grid variations make their Cartesian product
+(the last one given varies fastest): ``--runs`` equal to the product runs each point once, a multiple of it
+repeats the grid, each repetition with its own seeds. KEY is any scenario key, optionally with an index into a
+vector key: ``obstacle.center_m[1]=uniform(-0.8, -0.3)``.
 """
 
 from __future__ import annotations
@@ -17,6 +20,7 @@ import numpy as np
 from uvms.errors import ConfigError
 
 _CALL = re.compile(r"^\s*(uniform|normal|loguniform)\s*\(\s*([^,()]+)\s*,\s*([^,()]+)\s*\)\s*$")
+_GRID = re.compile(r"^\s*grid\s*\((.*)\)\s*$", re.S)
 _KEY = re.compile(r"^([A-Za-z_][A-Za-z0-9_]*(?:\.[A-Za-z_][A-Za-z0-9_]*)*)(?:\[(\d+)\])?$")
 
 
@@ -26,7 +30,7 @@ class Variation:
 
     key: str
     index: int | None
-    kind: str  # "uniform", "normal", "loguniform", "choice"
+    kind: str  # "uniform", "normal", "loguniform", "choice", "grid"
     a: float = 0.0
     b: float = 0.0
     choices: tuple = ()
@@ -36,7 +40,13 @@ class Variation:
         """Column name in runs.csv."""
         return self.key if self.index is None else f"{self.key}[{self.index}]"
 
+    def grid_value(self, index: int, stride: int):
+        """A grid variation's value for run ``index``, its values changing every ``stride`` runs."""
+        return self.choices[(index // stride) % len(self.choices)]
+
     def sample(self, rng: np.random.Generator):
+        if self.kind == "grid":
+            raise ValueError("a grid variation takes its value by run index (grid_value)")
         if self.kind == "uniform":
             return float(rng.uniform(self.a, self.b))
         if self.kind == "normal":
@@ -48,7 +58,7 @@ class Variation:
 
 def parse_variation(item: str) -> Variation:
     """Parse one ``KEY=DIST``; a ConfigError says what is wrong and what is allowed."""
-    allowed = "KEY=uniform(a,b), KEY=normal(mean,std), KEY=loguniform(a,b) or KEY=[v1, v2, ...]"
+    allowed = "KEY=uniform(a,b), KEY=normal(mean,std), KEY=loguniform(a,b), KEY=[v1, v2, ...] or KEY=grid([v1, ...])"
     if "=" not in item:
         raise ConfigError("--vary", f"{item!r} is not KEY=DIST", allowed)
     key_text, dist = (s.strip() for s in item.split("=", 1))
@@ -57,6 +67,15 @@ def parse_variation(item: str) -> Variation:
         raise ConfigError("--vary", f"bad key {key_text!r}", "a dotted scenario key, e.g. obstacle.radius_m or "
                           "obstacle.center_m[0]")
     key, index = m.group(1), (int(m.group(2)) if m.group(2) is not None else None)
+    grid = _GRID.match(dist)
+    if grid:
+        try:
+            value = tomllib.loads(f"v = {grid.group(1)}")["v"]
+        except tomllib.TOMLDecodeError:
+            value = None
+        if not isinstance(value, list) or not value:
+            raise ConfigError(f"--vary {key_text}", f"{dist!r}: grid takes a non-empty list", allowed)
+        return Variation(key, index, "grid", choices=tuple(_freeze(v) for v in value))
     call = _CALL.match(dist)
     if call:
         kind = call.group(1)

@@ -101,6 +101,7 @@ class ObstacleSection(_Section):
     center_m: Position = (-1.2, -0.55, 0.25)
     radius_m: Positive = 0.3  # d_r
     d_min_m: Positive | None = None  # safe-set bound (> radius_m); omitted: computed by uvms.analysis.estimate_d_min
+    report_hull_clearance: bool = False  # the summary's min_hull_clearance_m: the whole hull, not the base origin
 
 
 class CameraSection(_Section):

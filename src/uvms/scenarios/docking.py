@@ -26,6 +26,7 @@ from uvms.control.setbased import SetBasedController, SetBasedTask
 from uvms.errors import ConfigError
 from uvms.model.vehicle import VehicleModel, load_vehicle, with_parameter_errors
 from uvms.scenarios.base import Scenario, register
+from uvms.scenarios.clearance import hull_clearance_m
 from uvms.scenarios.config import ScenarioConfig, check_against_vehicle
 from uvms.sim import channels as ch
 from uvms.sim.engine import DivergenceLimits, Run, Simulation
@@ -136,7 +137,8 @@ class DockingScenario(Scenario):
                "trajectory_3d")
     summary_fields = (
         "status", "reason", "docked", "docking_time_s", "final_feature_error", "final_feature_error_filtered",
-        "final_position_error_m", "final_attitude_error_deg", "min_obstacle_distance_m", "obstacle_radius_m", "d_min_m", "collision",
+        "final_position_error_m", "final_attitude_error_deg", "min_obstacle_distance_m", "min_hull_clearance_m",
+        "obstacle_radius_m", "d_min_m", "collision",
         "obstacle_activations", "excluded_joint_switches", "max_thrust_N", "max_joint_torque_Nm",
         "saturated_fraction", "sim_time_s", "wall_time_s", "setup_time_s", "real_time_factor")
 
@@ -250,6 +252,14 @@ class DockingScenario(Scenario):
                 docked_since = math.nan
         return docked_since
 
+    def hull_clearance_m(self, run: Run) -> float:
+        """The smallest signed distance of the hull to the obstacle over the logged periods (< 0: inside), when
+        ``obstacle.report_hull_clearance``; NaN otherwise (:mod:`uvms.scenarios.clearance`)."""
+        ob = self.config.obstacle
+        if self.obstacle is None or not ob.report_hull_clearance:
+            return math.nan
+        return hull_clearance_m(self.plant, run.trajectory, ob.center_m, ob.radius_m)
+
     def summarize(self, run: Run) -> dict:
         cfg, traj = self.config, run.trajectory
         docking_time = self.docking_time_s(traj)
@@ -270,6 +280,7 @@ class DockingScenario(Scenario):
                                              else math.nan),
             "feature_filter_s": self.feature_filter_s,
             "min_obstacle_distance_m": closest,
+            "min_hull_clearance_m": self.hull_clearance_m(run),
             "obstacle_radius_m": cfg.obstacle.radius_m if has_obstacle else math.nan,
             "d_min_m": self.d_min_m if self.d_min_m is not None else math.nan,
             "collision": bool(has_obstacle and closest < cfg.obstacle.radius_m),
