@@ -93,10 +93,16 @@ def _run_scenario(args, config, command: str) -> int:
 
 
 def _scenarios(args) -> int:
-    from uvms.scenarios import SCENARIOS, packaged_path
+    from uvms.configfile import read_toml
+    from uvms.scenarios import SCENARIOS, kind_of, packaged_path
 
-    for kind, cls in sorted(SCENARIOS.items()):
-        print(f"{cls.packaged_file:<22} kind = {kind!r:<18} {cls.summary_line}")
+    own = {cls.packaged_file: cls for cls in SCENARIOS.values()}
+    for path in sorted(packaged_path("").glob("*.toml"), key=lambda p: (p.name not in own, p.name)):
+        cls = own.get(path.name)
+        data = {} if cls is not None else read_toml(path)
+        kind = cls.kind if cls is not None else kind_of(data)
+        line = cls.summary_line if cls is not None else str(data.get("description", ""))
+        print(f"{path.name:<22} kind = {kind!r:<18} {line}")
     print(f"(packaged in {packaged_path('')}; run one with: uvms run NAME.toml)")
     return 0
 
@@ -118,7 +124,7 @@ def _summary_table(s: dict) -> str:
             continue
         if isinstance(v, float):
             v = f"{v:.4g}"
-        rows.append(f"  {k:<26} {v}")
+        rows.append(f"  {k:<29} {v}")
     return "\n".join(rows)
 
 

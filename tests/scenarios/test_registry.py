@@ -40,6 +40,12 @@ def test_uvms_scenarios_lists_one_line_each(capsys):
     lines = capsys.readouterr().out.splitlines()
     for cls in SCENARIOS.values():
         assert sum(cls.packaged_file in line and cls.kind in line for line in lines) == 1
+    assert sum("docking-current.toml" in line and "'docking'" in line for line in lines) == 1
+
+
+def test_every_packaged_file_validates():
+    for path in packaged_path("").glob("*.toml"):
+        assert load_scenario(path).name == path.stem
 
 
 def test_uvms_dock_refuses_another_kind(capsys):

@@ -33,6 +33,14 @@ CASES = {
     "stop when docked": (None, ["simulation.duration_s=45", "simulation.stop_when_docked=true",
                                 "simulation.settle_time_s=0.5"]),
     "station keeping": ("station-keeping.toml", ["simulation.duration_s=10"]),
+    "observer in a current, noise, integral action": (None, [
+        "simulation.duration_s=25", "vehicle.current_m_s=[0.2, 0.1, 0.0]", "controller.disturbance_observer=true",
+        "camera.pixel_noise_px=0.5", "ibvs.integral_gain=0.05"]),
+    "observer, slow compensation, smooth policy": (None, [
+        "simulation.duration_s=25", "vehicle.current_m_s=[-0.1, 0.25, 0.0]", "controller.disturbance_observer=true",
+        "controller.compensation_time_constant_s=1.0", 'controller.activation="smooth"']),
+    "station keeping with the observer": ("station-keeping.toml", ["simulation.duration_s=10",
+                                                                   "controller.disturbance_observer=true"]),
 }
 SUMMARY_FIELDS = ("status", "docked", "held", "docking_time_s", "obstacle_activations", "excluded_joint_switches",
                   "saturated_fraction", "sim_time_s")
