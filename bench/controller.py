@@ -4,6 +4,8 @@ The hierarchy is the paper's active mode: [SphereDistanceTask (1); CameraTask (6
 joint (7)]. "uvms" is ``HierarchicalComplianceController.compute``: the Cholesky + QR numerics of
 CONTROLLER.md §5, J̄̇ and Ȧ (by default exactly, differentiated through the factorizations; the directional
 central difference of §4a is timed too), the compact torque law of §3.
+"uvms with the observer" is the same step with the momentum observer of τ_ext (``uvms.control.observer``):
+p = Mζ and β = Cᵀζ − Dζ − g from the step's own model terms, the observer update, τ − τ_c (target ≤ 50 µs).
 The baseline is a straightforward numpy implementation of the textbook projector formulas with explicit
 inverses for the same step: M, C, D, g from ``uvms.dynamics``; J̄ and Γ at q and at q ⊕ ±hζ by
 ``textbook_extended_jacobian``; J̄̇ and Γ̇ by the same central difference; then ``textbook_torque``.
@@ -66,6 +68,7 @@ def main(argv=None) -> int:
         textbook_extended_jacobian,
         textbook_torque,
     )
+    from uvms.control.observer import DisturbanceObserver
     from uvms.dynamics.integrator import integrate_configuration
     from uvms.spatial import rotation_about_axis, transform
     t_import = time.perf_counter() - t0
@@ -106,8 +109,10 @@ def main(argv=None) -> int:
         }
         ctl_reference = HierarchicalComplianceController(model, levels, use_compiled=False)
         ctl_difference = HierarchicalComplianceController(model, levels, jbar_dot="difference")
+        ctl_observer = HierarchicalComplianceController(model, levels,
+                                                        observer=DisturbanceObserver(model.nv, 5.0, 0.01))
         return dict(q=q, zeta=zeta, tasks=tasks, ctl=ctl, ctl_reference=ctl_reference, ctl_difference=ctl_difference,
-                    refs=refs,
+                    ctl_observer=ctl_observer, refs=refs,
                     K_blocks=K_blocks, D_blocks=D_blocks, min_sigma=max(sigma))
 
     cases = [make_case() for _ in range(N_STATES)]
@@ -135,6 +140,9 @@ def main(argv=None) -> int:
 
     def uvms_step(case):
         return case["ctl"].compute(0.0, case["q"], case["zeta"], case["refs"]).tau
+
+    def observer_step(case):
+        return case["ctl_observer"].compute(0.0, case["q"], case["zeta"], case["refs"]).tau
 
     def difference_step(case):
         return case["ctl_difference"].compute(0.0, case["q"], case["zeta"], case["refs"]).tau
@@ -182,6 +190,7 @@ def main(argv=None) -> int:
     piece_times = [(name, median_call_us(fn, [(p,) for p in pieces_args], calls)) for name, fn in pieces]
 
     t_uvms = median_call_us(uvms_step, [(c,) for c in cases], calls)
+    t_observer = median_call_us(observer_step, [(c,) for c in cases], calls)
     t_difference = median_call_us(difference_step, [(c,) for c in cases], calls)
     t_reference = median_call_us(reference_step, [(c,) for c in cases], calls)
     t_numpy = median_call_us(textbook_step, [(c,) for c in cases], baseline_calls)
@@ -204,6 +213,9 @@ def main(argv=None) -> int:
     print("|---|---:|---|")
     step_ok, speedup_ok = verdict(t_uvms <= TARGET_STEP_US), verdict(speedup >= TARGET_SPEEDUP)
     print(f"| uvms `ctl.compute` (incl. J̄̇) | {t_uvms:.1f} | ≤ {TARGET_STEP_US:g} µs ({step_ok}) |")
+    observer_ok = verdict(t_observer <= TARGET_STEP_US)
+    print(f"| uvms `ctl.compute` with the momentum observer (update, τ − τ_c) | {t_observer:.1f} "
+          f"(+{t_observer - t_uvms:.1f}) | ≤ {TARGET_STEP_US:g} µs ({observer_ok}) |")
     print(f"| uvms `ctl.compute` with `jbar_dot=\"difference\"` (§4a) | {t_difference:.1f} | |")
     print(f"| uvms reference path (`use_compiled=False`: one kernel per piece) | {t_reference:.1f} | |")
     print(f"| numpy textbook projectors, explicit inverses | {t_numpy:.1f} | |")
