@@ -83,13 +83,14 @@ def per_speed(rows, observer: bool) -> list[dict]:
         times = np.array([_number(r["docking_time_s"]) for r in docked])
         sat = np.array([_number(r.get("saturated_fraction")) for r in group])
         hull = np.array([_number(r.get("min_hull_clearance_m")) for r in group])
-        out.append(dict(speed=speed, runs=len(group), docked=len(docked),
-                        time_mean=float(np.nanmean(times)) if len(times) else math.nan,
-                        time_max=float(np.nanmax(times)) if len(times) else math.nan,
-                        sat_mean=float(np.nanmean(sat)) if np.isfinite(sat).any() else math.nan,
-                        sat_max=float(np.nanmax(sat)) if np.isfinite(sat).any() else math.nan,
-                        hull_min=float(np.nanmin(hull)) if np.isfinite(hull).any() else math.nan,
-                        failed=sum(1 for r in group if r.get("status") != "ok")))
+        some_sat, some_hull = np.isfinite(sat).any(), np.isfinite(hull).any()
+        out.append({"speed": speed, "runs": len(group), "docked": len(docked),
+                    "time_mean": float(np.nanmean(times)) if len(times) else math.nan,
+                    "time_max": float(np.nanmax(times)) if len(times) else math.nan,
+                    "sat_mean": float(np.nanmean(sat)) if some_sat else math.nan,
+                    "sat_max": float(np.nanmax(sat)) if some_sat else math.nan,
+                    "hull_min": float(np.nanmin(hull)) if some_hull else math.nan,
+                    "failed": sum(1 for r in group if r.get("status") != "ok")})
     return out
 
 
@@ -107,7 +108,7 @@ def per_heading(rows) -> list[dict]:
             elif r.get("docked") is not True and first_fail is None:
                 first_fail = r
         at = next((r for r in group if r["speed"] == 0.3), None)
-        out.append(dict(heading=h, up_to=up_to, first_fail=first_fail, at_03=at))
+        out.append({"heading": h, "up_to": up_to, "first_fail": first_fail, "at_03": at})
     return out
 
 
@@ -123,7 +124,7 @@ def holding_limits_m_s() -> dict[int, float]:
     zero = np.zeros(len(q) - 1)
     limits = {}
     for h in HEADINGS_DEG:
-        def over(speed):
+        def over(speed, h=h):
             d = [speed * math.cos(math.radians(h)), speed * math.sin(math.radians(h)), 0.0]
             plant = load_vehicle("aiauv", quadratic_drag=True, current_m_s=d)
             alloc = ThrusterAllocator(plant).allocate(q, dynamics.inverse_dynamics(plant, q, zero, zero))
@@ -137,8 +138,8 @@ def holding_limits_m_s() -> dict[int, float]:
 
 
 def markdown(rows, holding=None) -> str:
-    lines = ["| current [m/s] | docked, observer off | docked, observer on | docking time on [s] (mean, max) | "
-             "saturated fraction on (mean, max) | min hull clearance on / off [m] |",
+    lines = [("| current [m/s] | docked, observer off | docked, observer on | docking time on [s] (mean, max) | "
+              "saturated fraction on (mean, max) | min hull clearance on / off [m] |"),
              "|---:|---:|---:|---|---|---|"]
     off = {s["speed"]: s for s in per_speed(rows, False)}
     for s in per_speed(rows, True):
@@ -148,8 +149,8 @@ def markdown(rows, holding=None) -> str:
         lines.append(f"| {s['speed']:.1f} | {off_text} | {s['docked']}/{s['runs']} | "
                      f"{s['time_mean']:.1f}, {s['time_max']:.1f} | {s['sat_mean']:.4f}, {s['sat_max']:.4f} | "
                      f"{s['hull_min']:.3f} / {off_hull} |")
-    lines += ["", "| heading | current direction | docks up to [m/s] | first failure | at 0.3 m/s: docking time, "
-              "saturated fraction, hull clearance | actuators hold the docked vehicle up to [m/s] |",
+    lines += ["", ("| heading | current direction | docks up to [m/s] | first failure | at 0.3 m/s: docking time, "
+                   "saturated fraction, hull clearance | actuators hold the docked vehicle up to [m/s] |"),
               "|---:|---|---:|---|---|---:|"]
     names = {0: "+x (from the station towards the vehicle)", 45: "", 90: "+y (across the docking axis)", 135: "",
              180: "−x (towards the station)", 225: "", 270: "−y (across)", 315: ""}
@@ -177,8 +178,8 @@ def figure(rows, path: Path) -> None:
     fig = plt.figure(figsize=(13, 7.5))
     panels = [fig.add_subplot(2, 3, k) for k in (1, 2, 4, 5)]
     polar = fig.add_subplot(1, 3, 3, projection="polar")
-    for observer, style in ((False, dict(color="tab:red", marker="s", label="observer off")),
-                            (True, dict(color="tab:blue", marker="o", label="observer on"))):
+    for observer, style in ((False, {"color": "tab:red", "marker": "s", "label": "observer off"}),
+                            (True, {"color": "tab:blue", "marker": "o", "label": "observer on"})):
         stats = per_speed(rows, observer)
         v = [s["speed"] for s in stats]
         panels[0].plot(v, [100.0 * s["docked"] / s["runs"] for s in stats], **style)

@@ -42,7 +42,8 @@ from uvms.model.schema import VehicleSpec
 from uvms.scenarios import SCENARIOS, build, packaged_path
 from uvms.scenarios.config import ScenarioConfig, default_scenario_path, scenario_from_dict
 
-INF_ALLOWED = {"simulation.max_speed_m_s", "simulation.max_rate_rad_s"}  # documented "inf: off"
+INF_ALLOWED = {"simulation.max_speed_m_s", "simulation.max_rate_rad_s",  # documented "inf: off"
+               "controller.compensation_freeze_threshold"}
 RUN_OVERRIDES = ["simulation.duration_s=0.1", "simulation.stop_when_docked=false"]
 
 

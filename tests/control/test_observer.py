@@ -69,7 +69,7 @@ def simulate(control_model, plant_model, observer, q, zeta, duration_s, *, force
             "joints": TaskReference(q[7:].copy(), np.zeros(8), np.zeros(8))}
     plant = Plant(plant_model, PERIOD_S, 1, forces)
     times, estimates, taus, states = [], [], [], []
-    for k in range(int(round(duration_s / PERIOD_S))):
+    for k in range(round(duration_s / PERIOD_S)):
         out = ctl.compute(k * PERIOD_S, q, zeta, refs)
         tau = out.tau if torque is None else torque(q, zeta)
         times.append(k * PERIOD_S)
@@ -164,8 +164,8 @@ def test_along_any_motion_the_estimate_is_the_first_order_filter_of_the_true_for
 
 def test_the_observer_checks_its_parameters_and_freezes_on_request(control_model):
     nv = control_model.nv
-    for bad in (dict(gain_per_s=0.0), dict(gain_per_s=math.inf), dict(period_s=-1.0),
-                dict(compensation_time_constant_s=-1.0), dict(freeze_threshold=0.0)):
+    for bad in ({"gain_per_s": 0.0}, {"gain_per_s": math.inf}, {"period_s": -1.0},
+                {"compensation_time_constant_s": -1.0}, {"freeze_threshold": 0.0}):
         with pytest.raises(ConfigError):
             DisturbanceObserver(nv, **{"gain_per_s": 5.0, "period_s": 0.01, **bad})
     obs = DisturbanceObserver(nv, 5.0, 0.01)

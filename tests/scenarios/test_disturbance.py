@@ -50,13 +50,13 @@ def run_with_contact(config, *, freeze_by=None):
     scenario = build(config)
     sim = scenario.simulation()
     sim.plant = Plant(scenario.plant, sim.plant.dt_s, sim.plant.substeps, forces=(CameraContact(),))
-    contact_period = int(round(CONTACT_AT_S / sim.period_s))
+    contact_period = round(CONTACT_AT_S / sim.period_s)
     if freeze_by == "mission":
         m = sim.mission
         sim.mission = ContactPhase(references=m.references, criteria={"t_s": 1e9},
                                    settle_periods=contact_period - 1, watch_events=True)
     sim.reset()
-    n = int(round(config.simulation.duration_s / sim.period_s))
+    n = round(config.simulation.duration_s / sim.period_s)
     if freeze_by == "call":
         sim.run_periods(contact_period)
         sim.controller.freeze_compensation(True)

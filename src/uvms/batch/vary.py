@@ -20,7 +20,7 @@ import numpy as np
 from uvms.errors import ConfigError
 
 _CALL = re.compile(r"^\s*(uniform|normal|loguniform)\s*\(\s*([^,()]+)\s*,\s*([^,()]+)\s*\)\s*$")
-_GRID = re.compile(r"^\s*grid\s*\((.*)\)\s*$", re.S)
+_GRID = re.compile(r"^\s*grid\s*\((.*)\)\s*$", re.DOTALL)
 _KEY = re.compile(r"^([A-Za-z_][A-Za-z0-9_]*(?:\.[A-Za-z_][A-Za-z0-9_]*)*)(?:\[(\d+)\])?$")
 
 
@@ -58,7 +58,8 @@ class Variation:
 
 def parse_variation(item: str) -> Variation:
     """Parse one ``KEY=DIST``; a ConfigError says what is wrong and what is allowed."""
-    allowed = "KEY=uniform(a,b), KEY=normal(mean,std), KEY=loguniform(a,b), KEY=[v1, v2, ...] or KEY=grid([v1, ...])"
+    allowed = ("KEY=uniform(a,b), KEY=normal(mean,std), KEY=loguniform(a,b), KEY=[v1, v2, ...] or "
+               "KEY=grid([v1, ...])")
     if "=" not in item:
         raise ConfigError("--vary", f"{item!r} is not KEY=DIST", allowed)
     key_text, dist = (s.strip() for s in item.split("=", 1))

@@ -2,7 +2,8 @@
 that other scenario kinds share).
 
 Unknown keys are rejected and every bad value names its field (``obstacle.radius_m``, ``obstacle.center_m[1]``)
-and what is allowed. Every number is finite unless its comment says ``inf`` is allowed (the divergence limits).
+and what is allowed. Every number is finite unless its comment says ``inf`` is allowed (the divergence limits,
+the freeze threshold of the compensation).
 Any key can be overridden with ``KEY=VALUE`` (VALUE in TOML syntax: ``obstacle.center_m=[-1.2, 0.1, 0.2]``).
 
 What depends on the vehicle (the number of joint angles, the joint limits, the image size) is checked when the

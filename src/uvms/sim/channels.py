@@ -19,7 +19,8 @@ from uvms.dynamics.kernels import frame_pose_kernel
 from uvms.spatial import jit, quat_to_rotation, rotation_log, rotation_to_rpy
 
 # block codes of the log program
-STATE, FRAME_POSE, FEATURES, TWIST, SET_TASKS, ACTUATORS, SATURATED, SIGMA_MIN, FILTERED_FEATURES, OBSERVER = range(10)
+(STATE, FRAME_POSE, FEATURES, TWIST, SET_TASKS, ACTUATORS, SATURATED, SIGMA_MIN, FILTERED_FEATURES,
+ OBSERVER) = range(10)
 
 
 def expand(prefix: str, n: int, unit: str = "") -> list[str]:

@@ -56,7 +56,8 @@ def fig3_feature_error(data, ctx: FigureContext | None = None, *, log_scale: boo
     """Paper Fig. 3: the Euclidean norm of the feature-point errors ‖p − p*‖ over time.
 
     ``feature_error_norm`` (normalized image coordinates, dimensionless) with the docking criterion dashed; on
-    a log scale by default. With ``shade_activation`` the intervals where the obstacle task is active are
+    a log scale by default; with filtered features (``feature_error_filtered``, pixel noise) their error too, which
+    the docking criterion then reads. With ``shade_activation`` the intervals where the obstacle task is active are
     shaded, so the ripples that the paper compares with Fig. 5 can be read off. One axes.
     """
     log, ctx = resolve(data, ctx)
@@ -68,6 +69,9 @@ def fig3_feature_error(data, ctx: FigureContext | None = None, *, log_scale: boo
         if shade_activation and ctx.obstacle_enabled:
             _shade(ax, t, log.get("obstacle_task_active"), label="obstacle task active")
         ax.plot(t, err, color=S.FEATURE, label=r"$\|\mathbf{p}-\mathbf{p}^*\|$", zorder=3)
+        if "feature_error_filtered" in log:  # the features low-passed for the docking criterion (pixel noise)
+            ax.plot(t, log["feature_error_filtered"], color="black", linewidth=1.0, zorder=4,
+                    label=r"filtered, $\|\mathbf{p}_f-\mathbf{p}^*\|$ (criterion)")
         if ctx.docking_feature_error is not None:
             ax.axhline(ctx.docking_feature_error, color="black", linestyle="--", linewidth=1.0,
                        label=f"docking criterion ({ctx.docking_feature_error:g})")
