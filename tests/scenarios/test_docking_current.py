@@ -76,6 +76,15 @@ def test_the_docking_current_scenario_docks_with_its_hull_clear_of_the_obstacle(
     assert np.ptp(traj["tau_ext_fy_N"][late]) < 0.1 * np.abs(traj["tau_ext_fy_N"][late]).mean()
 
 
+def test_with_a_thruster_lag_the_delivered_force_serves_the_observer_better():
+    """A 0.3 s thruster lag: the allocated force is not yet what the plant gets, and the difference shows in τ̂ as
+    a transient; the lag model's output ("delivered") removes it and docks sooner."""
+    base = [current(0.3, 90), "controller.disturbance_observer=true", "actuators.thruster_time_constant_s=0.3", STOP]
+    allocated = summarize(simulate(load_scenario(overrides=base)))
+    delivered = summarize(simulate(load_scenario(overrides=[*base, 'controller.observer_force="delivered"'])))
+    assert delivered["docked"] and delivered["docking_time_s"] < allocated["docking_time_s"] - 5.0
+
+
 def test_with_the_observer_off_the_default_run_has_the_same_bits_as_before():
     """The packaged default (observer off) against the log of the code before the observer (and before the
     engine): every sampled row bit for bit (on this FMA-capable machine; tests/sim/test_engine.py allows 1e-9

@@ -41,6 +41,9 @@ CASES = {
         "controller.compensation_time_constant_s=1.0", 'controller.activation="smooth"']),
     "station keeping with the observer": ("station-keeping.toml", ["simulation.duration_s=10",
                                                                    "controller.disturbance_observer=true"]),
+    "observer, thruster lag, delivered force": (None, [
+        "simulation.duration_s=15", "vehicle.current_m_s=[0.0, 0.3, 0.0]", "controller.disturbance_observer=true",
+        "actuators.thruster_time_constant_s=0.3", 'controller.observer_force="delivered"']),
 }
 SUMMARY_FIELDS = ("status", "docked", "held", "docking_time_s", "obstacle_activations", "excluded_joint_switches",
                   "saturated_fraction", "sim_time_s")

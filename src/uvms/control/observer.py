@@ -22,7 +22,8 @@ and the filter ṙ = K_O(w − r) is integrated exactly for w held over the peri
 This is the sum form above with ∫r over a period taken exactly rather than held (Euler would use 1 − K_O h for a,
 unstable for K_O h > 2): a constant τ_ext is approached as e^{−K_O t}, at any K_O. τ_{k−1} is the force the
 controller had *allocated* in the last period (after saturation: B(q)u, which the plant receives when there is no
-thruster lag), given by :meth:`DisturbanceObserver.actuated`.
+thruster lag), given by :meth:`DisturbanceObserver.actuated`; with ``applied_force="delivered"`` it is that force
+through the actuators' lag model instead (the same without a lag).
 
 **Compensation.** The controller may subtract τ_c from its torque, where τ_c follows r through a low-pass of time
 constant T_c (T_c = 0: τ_c = r), and stops following it once *frozen*: :meth:`DisturbanceObserver.freeze` (a
@@ -47,7 +48,8 @@ from uvms.spatial import jit
 # rows of the observer state (5, nv) and entries of its flags and parameters
 ESTIMATE, COMPENSATION, MOMENTUM, BIAS, APPLIED = range(5)
 HAS_PREVIOUS, FROZEN = range(2)
-P_A, P_H, P_B, P_THRESHOLD, P_COMPENSATE, P_PRIOR, P_ENABLED = range(7)
+P_A, P_H, P_B, P_THRESHOLD, P_COMPENSATE, P_PRIOR, P_ENABLED, P_DELIVERED = range(8)
+APPLIED_FORCES = ("allocated", "delivered")
 
 
 @jit
@@ -104,6 +106,7 @@ class DisturbanceObserver:
     compensation_time_constant_s: float = 0.0
     freeze_threshold: float = math.inf
     in_prior: bool = True
+    applied_force: str = "allocated"  # the τ of the momentum balance: "allocated" B(q)u_sat, or "delivered" (lagged)
     initial_estimate: np.ndarray | None = None  # r(0) (default 0)
     state: np.ndarray = field(init=False, repr=False)
     flags: np.ndarray = field(init=False, repr=False)
@@ -118,6 +121,8 @@ class DisturbanceObserver:
                               "a time >= 0 s (0: the compensation follows the estimate)")
         if not self.freeze_threshold > 0.0:
             raise ConfigError("observer.freeze_threshold", f"got {self.freeze_threshold!r}", "a norm > 0, or inf")
+        if self.applied_force not in APPLIED_FORCES:
+            raise ConfigError("observer.applied_force", f"got {self.applied_force!r}", "'allocated' or 'delivered'")
         self.state = np.zeros((5, self.nv))
         self.flags = np.zeros(2)
         self._new_state = np.zeros((5, self.nv))
@@ -126,11 +131,13 @@ class DisturbanceObserver:
 
     @property
     def parameters(self) -> np.ndarray:
-        """[a = exp(−K_O h), h, b = exp(−h/T_c), threshold, compensate, in prior, enabled] for the kernels."""
+        """[a = exp(−K_O h), h, b = exp(−h/T_c), threshold, compensate, in prior, enabled, delivered] for the
+        kernels."""
         T_c = self.compensation_time_constant_s
         b = math.exp(-self.period_s / T_c) if T_c > 0.0 else 0.0
         return np.array([math.exp(-self.gain_per_s * self.period_s), self.period_s, b, self.freeze_threshold,
-                         float(self.compensate), float(self.in_prior), 1.0])
+                         float(self.compensate), float(self.in_prior), 1.0,
+                         float(self.applied_force == "delivered")])
 
     def reset(self) -> None:
         """Back to r = r(0), τ_c = r(0), nothing stored, not frozen."""
@@ -185,6 +192,6 @@ class DisturbanceObserver:
 
 def disabled_observer_arrays(nv: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(parameters, state, flags) of "no observer" for the compiled loop (same types as an observer's)."""
-    params = np.zeros(7)
+    params = np.zeros(8)
     params[P_H] = 1.0
     return params, np.zeros((5, nv)), np.zeros(2)

@@ -129,6 +129,9 @@ class DisturbanceObserverKeys(_Section):
     compensation_time_constant_s: NonNegative = 0.0  # T_c of the low-pass from τ̂_ext to τ_c [s] (0: τ_c = τ̂_ext)
     compensation_freeze_threshold: PositiveOrInf = math.inf  # ‖τ̂_ext − τ_c‖ [N, N m] freezing τ_c (inf: never)
     observer_in_prior: bool = True  # with the observer: Algorithm 1's prior takes τ̂_ext (else free movement)
+    # the τ of the observer's momentum balance: the force allocated after saturation, or that force delivered
+    # through the actuators' lag model (the same without a lag)
+    observer_force: Literal["allocated", "delivered"] = "allocated"
 
 
 class ControllerSection(DisturbanceObserverKeys):

@@ -117,7 +117,8 @@ def disturbance_observer(cc, nv: int, period_s: float) -> DisturbanceObserver | 
         return None
     return DisturbanceObserver(nv, cc.observer_gain_per_s, period_s, compensate=cc.compensate_disturbance,
                                compensation_time_constant_s=cc.compensation_time_constant_s,
-                               freeze_threshold=cc.compensation_freeze_threshold, in_prior=cc.observer_in_prior)
+                               freeze_threshold=cc.compensation_freeze_threshold, in_prior=cc.observer_in_prior,
+                               applied_force=cc.observer_force)
 
 
 def trajectory_columns(n_joints: int, n_thrusters: int, n_markers: int) -> list[str]:

@@ -46,6 +46,7 @@ from uvms.control.observer import (
     ESTIMATE,
     FROZEN,
     P_COMPENSATE,
+    P_DELIVERED,
     P_ENABLED,
     P_PRIOR,
     observer_step,
@@ -226,6 +227,8 @@ def run_chunk(k0, n_max, period, plant, model, sensor, sensor_state, noise, prog
             u = lag_state.copy()
             lag_step(u, u_cmd, lag_alpha)
             applied = matvec(B, u)
+            if obs_params[P_DELIVERED] != 0.0:
+                allocated = applied
         q_next, zeta_next, path = rk4_rollout_path_kernel(p_body, p_ints, p_vc, q, zeta, applied, dt, substeps)
         finite, speed, rate = state_speeds(q_next, zeta_next)
         if not finite or speed > limits_divergence[0] or rate > limits_divergence[1]:

@@ -165,7 +165,7 @@ class Simulation:
         u, applied, saturated, allocated = self.actuation.apply(q, out.tau)
         actuated = getattr(self.controller, "actuated", None)
         if actuated is not None:
-            actuated(allocated)
+            actuated(allocated, applied)
         row = np.empty(len(self.log.columns))
         twist = measurement.twist if measurement.twist is not None else np.zeros(6)
         filtered = measurement.features if measurement.features_filtered is None else measurement.features_filtered

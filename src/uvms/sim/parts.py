@@ -250,7 +250,8 @@ class ControlStep:
 
 class Controller(Protocol):
     """Anything that maps time, state and task references to the generalized force τ. It may also have
-    ``actuated(tau_allocated)`` (told the force allocated in the period, after saturation) and
+    ``actuated(tau_allocated, tau_delivered)`` (told the force allocated in the period, after saturation, and the
+    one delivered through the actuators' lag) and
     ``freeze_compensation(frozen)`` (a mission's phase freezes or releases the compensation of τ̂_ext)."""
 
     set_task_names: tuple[str, ...]
@@ -280,9 +281,14 @@ class SetBasedPart:
         """The controller's momentum observer of τ_ext (None: it has none)."""
         return self.controller.observer
 
-    def actuated(self, tau_allocated) -> None:
-        """The generalized force allocated in this period (after saturation): the observer's τ."""
-        self.controller.actuated(tau_allocated)
+    def actuated(self, tau_allocated, tau_delivered=None) -> None:
+        """The generalized force allocated in this period (after saturation) and the one delivered through the
+        actuators' lag: the observer's τ is the one its ``applied_force`` names."""
+        obs = self.observer
+        if obs is not None and obs.applied_force == "delivered" and tau_delivered is not None:
+            self.controller.actuated(tau_delivered)
+        else:
+            self.controller.actuated(tau_allocated)
 
     def freeze_compensation(self, frozen: bool) -> None:
         """Hold the compensation of τ̂_ext where it is (True), or let it follow the estimate again (False); for a
