@@ -15,7 +15,8 @@ and as Markdown tables on standard output.
     python studies/docking_current.py --out runs/current-study --report-only
 
 The sweeps are resumable (the same command again does only the runs without a row). On the 2-core development
-machine both take about 4 minutes of wall time.
+machine both take about 3 minutes of wall time once the kernels are compiled (a first run compiles them in each
+worker, about a minute more).
 """
 
 from __future__ import annotations
