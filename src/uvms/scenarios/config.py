@@ -2,7 +2,8 @@
 that other scenario kinds share).
 
 Unknown keys are rejected and every bad value names its field (``obstacle.radius_m``, ``obstacle.center_m[1]``)
-and what is allowed. Every number is finite unless its comment says ``inf`` is allowed (the divergence limits).
+and what is allowed. Every number is finite unless its comment says ``inf`` is allowed (the divergence limits,
+the freeze threshold of the compensation).
 Any key can be overridden with ``KEY=VALUE`` (VALUE in TOML syntax: ``obstacle.center_m=[-1.2, 0.1, 0.2]``).
 
 What depends on the vehicle (the number of joint angles, the joint limits, the image size) is checked when the
@@ -108,9 +109,25 @@ class IBVSSection(_Section):
     max_linear_m_s: Positive = 0.15
     max_angular_rad_s: Positive = 0.15
     derivative_tau_s: Positive = 0.3  # time constant of the filtered derivative giving ẍ_c^d
+    integral_gain: NonNegative = 0.0  # k_I [1/s²]: ν_c += k_I E⁺∫(p* − p)dt, integrated while not capped (0: off)
 
 
-class ControllerSection(_Section):
+class DisturbanceObserverKeys(_Section):
+    """The momentum observer of τ_ext on the controller's model and its uses (docs/controller.md §9), keys of a
+    ``[controller]`` section."""
+
+    disturbance_observer: bool = False  # estimate τ_ext (current, model errors, contact) without force sensors
+    observer_gain_per_s: Positive = 5.0  # K_O [1/s]: the estimate's time constant is 1/K_O
+    compensate_disturbance: bool = True  # with the observer: the torque law subtracts τ_c
+    compensation_time_constant_s: NonNegative = 0.0  # T_c of the low-pass from τ̂_ext to τ_c [s] (0: τ_c = τ̂_ext)
+    compensation_freeze_threshold: PositiveOrInf = math.inf  # ‖τ̂_ext − τ_c‖ [N, N m] freezing τ_c (inf: never)
+    observer_in_prior: bool = True  # with the observer: Algorithm 1's prior takes τ̂_ext (else free movement)
+    # the τ of the observer's momentum balance: the force allocated after saturation, or that force delivered
+    # through the actuators' lag model (the same without a lag)
+    observer_force: Literal["allocated", "delivered"] = "allocated"
+
+
+class ControllerSection(DisturbanceObserverKeys):
     activation: Literal["paper", "robust", "smooth"] = "paper"
     camera_damping: CameraDamping = [300.0, 300.0, 300.0, 60.0, 60.0, 60.0]
     joint_stiffness: NonNegative = 20.0  # K_θ [N m/rad]
@@ -144,6 +161,9 @@ class SimulationSection(_Section):
 
 class DockingCriteria(_Section):
     feature_error: Positive = 1e-3  # ‖p − p*‖ (normalized coordinates)
+    # the feature criterion reads the features low-passed with this time constant [s] (0: the raw features);
+    # omitted: 0 without pixel noise (the paper's criterion), 1 s with it
+    feature_filter_s: NonNegative | None = None
     position_error_m: Positive = 0.01  # camera position error
     attitude_error_deg: Positive = 1.0  # camera attitude error
 

@@ -20,7 +20,8 @@ from uvms.geometry.contact import CLEARANCE, FORCE
 from uvms.spatial import jit, quat_to_rotation, rotation_log, rotation_to_rpy
 
 # block codes of the log program
-STATE, FRAME_POSE, FEATURES, TWIST, SET_TASKS, ACTUATORS, SATURATED, SIGMA_MIN, CONTACT, PROBE = range(10)
+(STATE, FRAME_POSE, FEATURES, TWIST, SET_TASKS, ACTUATORS, SATURATED, SIGMA_MIN, FILTERED_FEATURES, OBSERVER, CONTACT,
+ PROBE) = range(12)
 
 
 def expand(prefix: str, n: int, unit: str = "") -> list[str]:
@@ -38,7 +39,10 @@ class Block:
     logged) and ``target`` (its 4×4 reference pose, world frame) belong to FRAME_POSE; ``names`` are the set tasks
     (SET_TASKS, with their ``quantities``: ``("distance", "m")`` gives ``obstacle_distance_m``), the levels
     (SIGMA_MIN) or the environment bodies (CONTACT: ``<body>_clearance_m``, the smallest distance of the hull to
-    the body, and ``<body>_contact_force_N``, the magnitude of its total contact force); ``count`` is the number of image points (FEATURES).
+    the body, and ``<body>_contact_force_N``, the magnitude of its total contact force); ``count`` is the number
+    of image points (FEATURES, FILTERED_FEATURES). FILTERED_FEATURES logs ‖p_f − p*‖ of the sensor's low-pass
+    filtered features (``feature_error_filtered``); OBSERVER the controller's estimate τ̂_ext (base force [N] and
+    moment [N m] in the base frame, joint torques [N m]) and whether its compensation is frozen.
     """
 
     kind: int
@@ -75,6 +79,18 @@ def sigma_block(levels: Sequence[str]) -> Block:
     return Block(SIGMA_MIN, names=tuple(levels))
 
 
+def filtered_features_block(n_points: int) -> Block:
+    return Block(FILTERED_FEATURES, count=n_points)
+
+
+def observer_block() -> Block:
+    return Block(OBSERVER)
+
+
+def observer_columns(n_joints: int) -> list[str]:
+    """The OBSERVER block's columns: τ̂_ext (base wrench in the base frame, joint torques), the freeze flag."""
+    base = [f"tau_ext_{c}" for c in ("fx_N", "fy_N", "fz_N", "mx_Nm", "my_Nm", "mz_Nm")]
+    return base + expand("tau_ext_joint", n_joints, "Nm") + ["compensation_frozen"]
 def contact_block(bodies: Sequence[str]) -> Block:
     return Block(CONTACT, names=tuple(bodies))
 
@@ -159,6 +175,12 @@ class LogSpec:
             elif b.kind == SIGMA_MIN:
                 cols += [f"sigma_min_{name}" for name in b.names]
                 arg = len(b.names)
+            elif b.kind == FILTERED_FEATURES:
+                cols.append("feature_error_filtered")
+                arg = b.count
+            elif b.kind == OBSERVER:
+                cols += observer_columns(n)
+                arg = 6 + n
             elif b.kind == CONTACT:
                 for name in b.names:
                     cols += [f"{name}_clearance_m", f"{name}_contact_force_N"]
@@ -184,12 +206,13 @@ class LogSpec:
 
 @jit
 def write_row(row, program, frames, targets, params, body, frame_table, ints, t, q, zeta, p, p_star, twist,
-              set_values, set_active, excluded, blend, u, saturated, sigma, contact):
+              set_values, set_active, excluded, blend, u, saturated, sigma, p_filtered, observer, contact):
     """One row of the log in the order of ``program`` (:class:`LogSpec`).
 
     ``set_values`` (n_set, 3) = [σ, σ̇, σ̈_prior] per set task, ``set_active`` and ``excluded`` (n_set,) the
-    activity flags and the excluded joints (1-based, 0: none), ``sigma`` the logged σ_min values, ``contact``
-    the plant's contact state at q, ζ (:attr:`uvms.sim.parts.Plant.stats`, one row per body). FRAME_POSE
+    activity flags and the excluded joints (1-based, 0: none), ``sigma`` the logged σ_min values, ``p_filtered``
+    the filtered features, ``observer`` = [τ̂_ext (nv), frozen], ``contact`` the plant's contact state at q, ζ
+    (:attr:`uvms.sim.parts.Plant.stats`, one row per body). FRAME_POSE
     computes the frame pose of the plant (``body``, ``frame_table``, ``ints``) at q: position, ‖p − p_target‖ [m]
     and the angle of R_targetᵀR [deg].
     """
@@ -255,6 +278,16 @@ def write_row(row, program, frames, targets, params, body, frame_table, ints, t,
             for j in range(arg):
                 row[k + j] = sigma[j]
             k += arg
+        elif code == FILTERED_FEATURES:
+            e = 0.0
+            for j in range(2 * arg):
+                e += (p_filtered[j] - p_star[j]) ** 2
+            row[k] = math.sqrt(e)
+            k += 1
+        elif code == OBSERVER:
+            for j in range(arg + 1):
+                row[k + j] = observer[j]
+            k += arg + 1
         elif code == PROBE:
             R, pf = frame_pose_kernel(body, frame_table, ints, q, frames[arg])
             T = targets[arg]
