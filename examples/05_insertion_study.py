@@ -1,10 +1,12 @@
 """Insertion under misalignment: the latch rate, the peak force and the preload force of the docking-insertion
-scenario over the lateral offset of the final approach and the axial stiffness K_c.
+scenario over the lateral offset of the final approach, a current across the station axis and the axial
+stiffness K_c.
 
-Each run is the packaged ``docking-insertion`` scenario (obstacle off) with the offset drawn from U(0, 5 cm)
-and K_c from a log-uniform over a decade (300-3000 N/m), planned as ``uvms sweep --seed 1`` plans them. The
-figure (``--figure PATH``) shows the latches over (offset, K_c), the peak contact force against K_c, and the
-seated push against K_c δ.
+Each run is the packaged ``docking-insertion`` scenario (obstacle off, the disturbance observer on, its
+compensation frozen as the insertion starts) with the offset drawn from U(0, 5 cm), the current across the axis
+from U(0, 0.2 m/s) and K_c from a log-uniform over a decade (300-3000 N/m), planned as ``uvms sweep --seed 1``
+plans them. The figure (``--figure PATH``) shows the latches over (offset, K_c), the peak contact force against
+K_c, and the seated push against K_c δ.
 
 Run:  python examples/05_insertion_study.py [--runs N] [--figure PATH]   (default 8 runs; the README's: 60)
 """
@@ -18,7 +20,8 @@ import numpy as np
 from uvms.batch.sweep import SweepSpec, plan_sweep
 from uvms.scenarios import packaged_path, scenario_from_dict, simulate, summarize
 
-VARY = ("insertion.lateral_offset_m=uniform(0.0,0.05)", "insertion.axial_stiffness_N_m=loguniform(300,3000)")
+VARY = ("insertion.lateral_offset_m=uniform(0.0,0.05)", "vehicle.current_m_s[1]=uniform(0.0,0.2)",
+        "insertion.axial_stiffness_N_m=loguniform(300,3000)")
 
 
 def main() -> None:
@@ -26,7 +29,7 @@ def main() -> None:
     parser.add_argument("--runs", type=int, default=8)
     parser.add_argument("--figure", help="write the study's figure here (PNG)")
     args = parser.parse_args()
-    spec = SweepSpec(runs=args.runs, seed=1, variations=VARY, overrides=("obstacle.enabled=false",),
+    spec = SweepSpec(runs=args.runs, seed=1, variations=VARY, overrides=("obstacle.enabled=false", "controller.disturbance_observer=true"),
                      config_path=str(packaged_path("docking-insertion.toml")))
     rows = []
     for task in plan_sweep(spec).tasks:
@@ -35,7 +38,8 @@ def main() -> None:
         ins = config.insertion
         rows.append((ins.lateral_offset_m, ins.axial_stiffness_N_m, s["latched"], s["peak_contact_force_N"],
                      s["preload_force_N"], ins.axial_stiffness_N_m * ins.preload_m))
-        print(f"run {task.index:2d}: offset {100 * ins.lateral_offset_m:4.1f} cm, K_c {ins.axial_stiffness_N_m:6.0f} "
+        print(f"run {task.index:2d}: offset {100 * ins.lateral_offset_m:4.1f} cm, current "
+              f"{config.vehicle.current_m_s[1]:.2f} m/s, K_c {ins.axial_stiffness_N_m:6.0f} "
               f"N/m: {'latched' if s['latched'] else 'not latched (' + s['insertion_failure'] + ')'}, peak "
               f"{s['peak_contact_force_N']:5.1f} N, preload {s['preload_force_N']:5.1f} N "
               f"(K_c δ = {ins.axial_stiffness_N_m * ins.preload_m:.1f} N)")

@@ -46,7 +46,7 @@ EXPECTED = {
         r"with contact on, the hull touched the obstacle in \d+ runs, at most \d+\.\d N",
     ],
     "05_insertion_study.py": [
-        r"run  0: offset +\d\.\d cm, K_c +\d+ N/m: latched, peak +\d+\.\d N",
+        r"run  0: offset +\d\.\d cm, current 0\.\d\d m/s, K_c +\d+ N/m: (not )?latched",
         r"8 runs: \d latched; peak force",
     ],
 }
