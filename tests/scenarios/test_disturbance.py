@@ -38,7 +38,7 @@ class CameraContact:
 class ContactPhase(Mission):
     """The station-keeping mission with a second phase from CONTACT_AT_S on that freezes the compensation."""
 
-    def on_event(self, t):
+    def on_event(self, t, sim=None):
         self.freeze_compensation = True
         self.watch_events = False
         return False

@@ -29,11 +29,14 @@ FIGURES = {
     "fig6_actuators": fig6_actuators,
     "fig7_joint_angles": fig7_joint_angles,
     "trajectory_3d": trajectory_3d,
+}
+"""File stem → figure function of the paper's figures, in the order they are written."""
+MORE_FIGURES = {
     "fig_contact_forces": fig_contact_forces,
     "fig_probe_path": fig_probe_path,
     "fig_compliance": fig_compliance,
 }
-"""File stem → figure function, in the order they are written."""
+"""The figures of an insertion (:mod:`uvms.viz.insertion`), written when a scenario names them."""
 
 ANIMATION_NAME = "animation"
 
@@ -53,12 +56,13 @@ def figure_files(run, *, animation: bool = True, ctx: FigureContext | None = Non
     rendered. The run folder writer (:func:`uvms.sim.runfolder.write_run`) writes each figure's files as soon as
     it is drawn, so an interrupt costs only the figures not drawn yet.
     """
-    unknown = set(names or ()) - set(FIGURES)
+    known = FIGURES | MORE_FIGURES
+    unknown = set(names or ()) - set(known)
     if unknown:
-        raise ValueError(f"unknown figures {sorted(unknown)}; known: {list(FIGURES)}")
+        raise ValueError(f"unknown figures {sorted(unknown)}; known: {list(known)}")
     log, ctx = resolve(run, ctx)
-    plan = {name: partial(_render_figure, make, name, log, ctx, formats, dpi) for name, make in FIGURES.items()
-            if names is None or name in names}
+    plan = {name: partial(_render_figure, make, name, log, ctx, formats, dpi) for name, make in known.items()
+            if (name in FIGURES if names is None else name in names)}
     if animation and len(log) > 0:
         plan[ANIMATION_NAME] = lambda: {f"{ANIMATION_NAME}.gif": animation_gif(log, ctx, fps=fps,
                                                                               max_frames=max_frames)}
