@@ -1,6 +1,6 @@
-"""The paper's figures (Section VI, Figs. 3-7), a 3-D view and an animated replay of a docking run.
+"""The paper's figures (Section VI, Figs. 3-7), a 3-D view, the replay page and an animated GIF of a docking run.
 
-Every function returns a :class:`matplotlib.figure.Figure` built without pyplot, so importing or using
+Every figure function returns a :class:`matplotlib.figure.Figure` built without pyplot, so importing or using
 ``uvms.viz`` never changes the caller's backend and never opens a window::
 
     from uvms.scenarios import load_scenario, run_docking
@@ -9,35 +9,35 @@ Every function returns a :class:`matplotlib.figure.Figure` built without pyplot,
     run = run_docking(load_scenario(overrides=["simulation.duration_s=45"])).run
     fig = viz.fig3_feature_error(run)          # or viz.fig3_feature_error(run.trajectory, ctx)
     fig.savefig("fig3.pdf")
-    viz.write_figures(run, "out/")             # every figure as PNG + PDF, and animation.gif
+    viz.write_figures(run, "out/")             # every figure as PNG (formats=("png", "pdf") adds PDFs)
+    viz.write_replay(run, "out/replay.html")   # the replay page: open it in a browser
 
     traj, ctx = viz.load_run_folder("out/")    # redraw from a run folder without simulating
+
+The names are loaded on first use, so ``uvms.viz.replay`` (which needs no matplotlib) stays cheap to import.
 """
 
-from uvms.viz.animation import animation_gif, write_animation
-from uvms.viz.context import FigureContext, load_run_folder
-from uvms.viz.export import FIGURES, figure_files, write_figures
-from uvms.viz.figures import (
-                              fig3_feature_error,
-                              fig4_image_features,
-                              fig5_obstacle,
-                              fig6_actuators,
-                              fig7_joint_angles,
-)
-from uvms.viz.scene import trajectory_3d
+import importlib
 
-__all__ = [
-    "FIGURES",
-    "FigureContext",
-    "animation_gif",
-    "fig3_feature_error",
-    "fig4_image_features",
-    "fig5_obstacle",
-    "fig6_actuators",
-    "fig7_joint_angles",
-    "figure_files",
-    "load_run_folder",
-    "trajectory_3d",
-    "write_animation",
-    "write_figures",
-]
+_LAZY = {
+    "animation_gif": "animation", "write_animation": "animation",
+    "FigureContext": "context", "load_run_folder": "context",
+    "FIGURES": "export", "figure_files": "export", "write_figures": "export",
+    "fig3_feature_error": "figures", "fig4_image_features": "figures", "fig5_obstacle": "figures",
+    "fig6_actuators": "figures", "fig7_joint_angles": "figures",
+    "REPLAY_NAME": "replay", "read_replay": "replay", "replay_html": "replay", "write_replay": "replay",
+    "trajectory_3d": "scene",
+}
+
+
+def __getattr__(name):
+    if name in _LAZY:
+        return getattr(importlib.import_module(f"uvms.viz.{_LAZY[name]}"), name)
+    raise AttributeError(f"module 'uvms.viz' has no attribute {name!r}")
+
+
+def __dir__():
+    return sorted(set(globals()) | set(_LAZY))
+
+
+__all__ = sorted(_LAZY)

@@ -53,7 +53,8 @@ class FigureContext:
     ``link_lengths_m`` (n_bodies,); ``markers_world_m`` (N, 3), ``station_position_m`` (3,) and
     ``station_rotation`` (3, 3) R_world_station; ``marker_side_m``; ``docked_camera_position_m`` (3,);
     ``docking_feature_error`` the docking criterion on ‖p − p*‖; ``status`` and ``reason`` of the run;
-    ``name`` of the scenario; ``title`` of the 3-D view and ``camera_target_label`` of its camera target.
+    ``name`` of the scenario; ``title`` of the 3-D view and ``camera_target_label`` of its camera target;
+    ``bodies`` the environment bodies of ``scene["bodies"]`` (dicts, see :mod:`uvms.viz.replay`).
     """
 
     p_star: np.ndarray
@@ -82,6 +83,7 @@ class FigureContext:
     name: str = "docking"
     title: str = "Docking manoeuvre"  # of the 3-D view
     camera_target_label: str = "docked camera"  # what docked_camera_position_m marks
+    bodies: tuple = ()
 
     def __post_init__(self):
         for key in ("p_star", "obstacle_center_m", "thrust_limits_N", "joint_torque_limits_Nm", "theta_C_rad",
@@ -118,10 +120,11 @@ class FigureContext:
 
     # --- construction --------------------------------------------------------------------------------------
     @classmethod
-    def from_scene(cls, scene: dict, *, status: str = "ok", reason: str = "") -> FigureContext:
+    def from_scene(cls, scene: dict, *, status: str = "ok", reason: str = "",
+                   plant: VehicleModel | None = None) -> FigureContext:
         """The context of a scene description (``scene.json`` of a run folder, ``run.scene``): plain JSON data
         with the keys of this class (``camera`` holds the intrinsics, ``obstacle`` the centre, d_r and d_min,
-        ``vehicle`` the vehicle to draw). Missing keys stay unset."""
+        ``vehicle`` the vehicle to draw, loaded by name unless ``plant`` is given). Missing keys stay unset."""
         camera = scene.get("camera") or {}
         obstacle = scene.get("obstacle") or {}
         vehicle = scene.get("vehicle")
@@ -133,17 +136,21 @@ class FigureContext:
             **{k: camera[k] for k in ("fx_px", "fy_px", "cx_px", "cy_px", "width_px", "height_px") if k in camera},
             obstacle_radius_m=obstacle.get("radius_m"), d_min_m=obstacle.get("d_min_m"),
             obstacle_center_m=obstacle.get("center_m"),
-            plant=load_vehicle(vehicle) if vehicle else None,
+            plant=plant if plant is not None else load_vehicle(vehicle) if vehicle else None,
+            bodies=tuple(dict(b) for b in scene.get("bodies") or ()),
             **{k: scene[k] for k in keys if scene.get(k) is not None},
             status=status, reason=reason, name=scene.get("name", ""),
         )
 
     @classmethod
     def from_run(cls, run: Run) -> FigureContext:
-        """The context of a simulated run (its scenario attached ``run.scene``)."""
+        """The context of a simulated run (its scenario attached ``run.scene``; the vehicle drawn is the
+        scenario's plant, when it has one)."""
         if run.scene is None:
             raise TypeError("this run carries no scene description (run.scene): build it through a scenario")
-        return cls.from_scene(run.scene, status=run.status, reason=run.reason)
+        plant = getattr(run.scenario, "plant", None)
+        return cls.from_scene(run.scene, status=run.status, reason=run.reason,
+                              plant=plant if isinstance(plant, VehicleModel) else None)
 
 
 def load_run_folder(path: str | Path) -> tuple[Trajectory, FigureContext]:

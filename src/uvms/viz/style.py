@@ -1,4 +1,5 @@
-"""One look for every figure: colours, fonts, the figure factory (no pyplot, so no backend is chosen here)."""
+"""One look for every figure: colours (from :mod:`uvms.viz.colors`), fonts, the figure factory (no pyplot, so no
+backend is chosen here)."""
 
 from __future__ import annotations
 
@@ -7,29 +8,22 @@ from contextlib import contextmanager
 import matplotlib as mpl
 from matplotlib.figure import Figure
 
-# Colours (the paper: feature points p blue, desired p* red; Fig. 5: d_r green, d_min red).
-FEATURE = "tab:blue"
-DESIRED = "tab:red"
-SAFETY_LIMIT = "tab:green"  # d_r, the actual safety limit
-SET_BOUND = "tab:red"  # d_min, the set-based constraint
-DISTANCE = "black"  # σ_obs
-ACTIVE = "tab:orange"  # obstacle task active (shading)
-BASE_PATH = "tab:blue"
-CAMERA_PATH = "tab:purple"
-VEHICLE = "#d98c00"  # Eelume-like yellow-orange
-JOINT_DOT = "#5a3d00"
-STATION = "0.45"
-OBSTACLE = "tab:red"
-
-# One colour per index, shared by thrusters, joint torques and joint angles (θ_i and τ_i share a colour).
-INDEXED = ("#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b", "#e377c2", "#17becf", "#bcbd22",
-           "#7f7f7f")
-
-
-def indexed_color(i: int) -> str:
-    """Colour of channel i (0-based)."""
-    return INDEXED[i % len(INDEXED)]
-
+from uvms.viz.colors import (  # noqa: F401  (the colours, re-exported: figures use style.FEATURE, ...)
+    ACTIVE,
+    BASE_PATH,
+    CAMERA_PATH,
+    DESIRED,
+    DISTANCE,
+    FEATURE,
+    INDEXED,
+    JOINT_DOT,
+    OBSTACLE,
+    SAFETY_LIMIT,
+    SET_BOUND,
+    STATION,
+    VEHICLE,
+    indexed_color,
+)
 
 RC = {
     "font.size": 9.0,
