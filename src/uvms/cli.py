@@ -1,4 +1,4 @@
-"""The ``uvms`` command: ``run``, ``dock``, ``scenarios``, ``describe``, ``dmin``, ``sweep``.
+"""The ``uvms`` command: ``run``, ``dock``, ``view``, ``scenarios``, ``describe``, ``dmin``, ``sweep``.
 
 Errors in the input (a bad config value, an unknown key, a missing file, an ``--out`` folder that cannot be used)
 print one clear line naming the field and exit with status 2, before anything is simulated; a run that fails
@@ -56,10 +56,23 @@ def _dock(args) -> int:
 
 
 def _run_scenario(args, config, command: str) -> int:
+    from uvms.viz.workers import FigureWorkers
+
+    out = Path(args.out) if args.out else Path("runs") / f"{config.kind}-{datetime.now():%Y%m%d-%H%M%S}"
+    # forked first, before the folder's lock exists (a worker holds no copy of it) and before the run starts, so
+    # they warm up (matplotlib, the vehicle) on the other core while this process simulates
+    workers = FigureWorkers.start(args.figure_workers, vehicle=getattr(getattr(config, "vehicle", None), "name", None))
+    try:
+        return _run_into(args, config, command, out, workers)
+    finally:
+        if workers is not None:
+            workers.close()
+
+
+def _run_into(args, config, command: str, out: Path, workers) -> int:
     from uvms.scenarios.run import run_scenario
     from uvms.sim.runfolder import prepare_run_folder, terminate_as_interrupt
 
-    out = Path(args.out) if args.out else Path("runs") / f"{config.kind}-{datetime.now():%Y%m%d-%H%M%S}"
     # kill (SIGTERM) ends the run as Ctrl-C does; the folder is checked and locked before the run starts
     with terminate_as_interrupt() as signals, prepare_run_folder(out, force=args.force) as folder:
         for notice in folder.notices:
@@ -72,7 +85,8 @@ def _run_scenario(args, config, command: str) -> int:
                   f"writing {out}", flush=True)
             _cold_start_notice(command)
         try:
-            result = run_scenario(config, folder, progress=not args.quiet, animation=not args.no_animation)
+            result = run_scenario(config, folder, progress=not args.quiet, animation=args.video, pdf=args.pdf,
+                                  workers=workers)
         except KeyboardInterrupt:  # during the setup: the folder holds the config and a summary that says so
             print(f"{command}: interrupted during the setup; {out} holds the config and summary.json",
                   file=sys.stderr)
@@ -90,6 +104,12 @@ def _run_scenario(args, config, command: str) -> int:
         print(f"{command}: run failed: {s['reason']}", file=sys.stderr)
         return 1
     return 0
+
+
+def _view(args) -> int:
+    from uvms.viz.view import view_run
+
+    return view_run(args.run_dir, open_browser=not args.no_open, port=args.port)
 
 
 def _scenarios(args) -> int:
@@ -164,7 +184,13 @@ def build_parser() -> argparse.ArgumentParser:
         p.add_argument("--force", action="store_true",
                        help="write into --out even if it holds other files (those of the same names are replaced)")
         p.add_argument("--quiet", action="store_true", help="no progress bar, no summary")
-        p.add_argument("--no-animation", action="store_true", help="skip the animation (faster)")
+        p.add_argument("--pdf", action="store_true", help="PDF copies of the figures too (TrueType fonts, slower)")
+        p.add_argument("--video", action="store_true",
+                       help="the animated GIF too (animation.gif, about 1.5 s more; replay.html is always written)")
+        p.add_argument("--no-animation", action="store_true", help=argparse.SUPPRESS)  # (the default now)
+        p.add_argument("--figure-workers", type=int, default=2, metavar="N",
+                       help="processes that draw the figures while the run simulates and writes its results "
+                       "(default 2; 0: drawn in this process, one after another)")
 
     p = sub.add_parser("run", help="run any scenario (a TOML file naming its kind) and write a run folder")
     p.add_argument("config", metavar="SCENARIO.toml",
@@ -177,6 +203,14 @@ def build_parser() -> argparse.ArgumentParser:
     scenario_args(p)
     run_args(p)
     p.set_defaults(func=_dock)
+
+    p = sub.add_parser("view", help="open the replay page of a run folder in the browser")
+    p.add_argument("run_dir", metavar="RUN_DIR", help="a run folder (written by uvms run or uvms dock)")
+    p.add_argument("--no-open", action="store_true", help="print the page's address, do not start a browser")
+    p.add_argument("--port", type=int, metavar="N",
+                   help="serve the page on http://127.0.0.1:N/ until Ctrl-C (0: any free port), for a browser that "
+                   "cannot open files (e.g. on another machine, through an SSH tunnel)")
+    p.set_defaults(func=_view)
 
     p = sub.add_parser("scenarios", help="list the packaged scenarios")
     p.set_defaults(func=_scenarios)

@@ -2,7 +2,8 @@
 
 A run folder always ends complete, even when the run fails (singularity, divergence, markers leaving the image,
 Ctrl-C, SIGTERM): ``config.resolved.toml``, ``summary.json`` (``status`` and ``reason``), ``trajectory.csv``,
-``scene.json`` (what the figures draw besides the log) and the figures of what was simulated. The folder is
+``scene.json`` (what the figures draw besides the log), the replay page ``replay.html`` and the figures of what
+was simulated (PNG; PDF copies and the animated GIF on request). The folder is
 checked and locked before the run starts, and written by :mod:`uvms.sim.runfolder` (results first, then the
 figures; every file whole). A long run's log spills into the folder while it runs (an anonymous file, gone with
 the run) and ``trajectory.csv`` is written from it block by block, so memory stays bounded whatever the duration.
@@ -20,6 +21,7 @@ from uvms.scenarios.base import build
 from uvms.scenarios.config import to_toml
 from uvms.sim.engine import Run
 from uvms.sim.runfolder import RunFolder, TextStream, jsonable, prepare_run_folder, write_run
+from uvms.viz.workers import FigureWorkers
 
 CONFIG_NAME = "config.resolved.toml"
 TRAJECTORY_NAME = "trajectory.csv"
@@ -71,33 +73,56 @@ def simulate(config, *, progress: bool = False, fast: bool = True, log_dir: str 
     return run
 
 
-def write_run_folder(run: Run, out_dir: str | Path | RunFolder, *, figures: bool = True, animation: bool = True,
-                     force: bool = False) -> dict:
-    """Write config, trajectory, scene and summary, then the scenario's figures (:func:`uvms.sim.runfolder.
-    write_run`); return the summary.
+def write_run_folder(run: Run, out_dir: str | Path | RunFolder, *, figures: bool = True, replay: bool = True,
+                     animation: bool = False, pdf: bool = False, force: bool = False,
+                     workers: FigureWorkers | None = None) -> dict:
+    """Write config, trajectory, scene and summary, then the replay page and the scenario's figures
+    (:func:`uvms.sim.runfolder.write_run`, which lists them in the summary as ``figures``, the page as
+    ``replay``); return the summary.
 
     ``out_dir``: a folder, checked, locked and cleared by :func:`~uvms.sim.runfolder.prepare_run_folder` (new,
     empty or an earlier run folder; any folder with ``force``), or a RunFolder already prepared (left open).
+    ``figures``: the scenario's figures as PNG (with ``pdf``, PDF copies too); ``replay``: ``replay.html``;
+    ``animation``: ``animation.gif``. ``workers`` (:class:`uvms.viz.workers.FigureWorkers`, started before the
+    run) draw the figures while this process writes the trajectory and the replay page; without, they are drawn
+    here, one after another.
     """
     if not isinstance(out_dir, RunFolder):
         with prepare_run_folder(out_dir, force=force, field="out_dir") as folder:
-            return write_run_folder(run, folder, figures=figures, animation=animation)
+            return write_run_folder(run, folder, figures=figures, replay=replay, animation=animation, pdf=pdf,
+                                    workers=workers)
     scenario = run.scenario
+    formats = ("png", "pdf") if pdf else ("png",)
+    # sent before the results are written, so the workers draw while this process writes them
+    drawn = workers.plan(run, names=scenario.figures, animation=animation, formats=formats) \
+        if figures and workers is not None else None
 
     def figure_plan():
-        from uvms.viz import figure_files
+        plan = {}
+        if replay:
+            from uvms.viz.replay import REPLAY_NAME, replay_html
 
-        return figure_files(run, animation=animation, names=scenario.figures)
+            plan["replay"] = lambda: {REPLAY_NAME: replay_html(run)}
+        if drawn is not None:
+            plan.update(drawn)
+        elif figures or animation:
+            from uvms.viz.export import figure_files
+
+            plan.update(figure_files(run, animation=animation, formats=formats,
+                                     names=scenario.figures if figures else ()))
+        return plan
 
     return write_run(out_dir, files={CONFIG_NAME: lambda: to_toml(scenario.config),
                                      TRAJECTORY_NAME: TextStream(run.trajectory.write_csv),
                                      SCENE_NAME: lambda: json.dumps(jsonable(run.scene), indent=1) + "\n"},
-                     summary=summarize(run), figures=figure_plan if figures else None)
+                     summary=summarize(run), figures=figure_plan if figures or replay or animation else None)
 
 
 def run_scenario(config, out_dir: str | Path | RunFolder | None = None, *, progress: bool = False,
-                 figures: bool = True, animation: bool = True, force: bool = False) -> RunResult:
-    """Simulate a scenario and, with ``out_dir``, write its complete run folder.
+                 figures: bool = True, replay: bool = True, animation: bool = False, pdf: bool = False,
+                 force: bool = False, workers: FigureWorkers | None = None) -> RunResult:
+    """Simulate a scenario and, with ``out_dir``, write its complete run folder (``figures``, ``replay``,
+    ``animation``, ``pdf`` and ``workers`` as in :func:`write_run_folder`).
 
     The folder is checked and locked before the run starts (:func:`~uvms.sim.runfolder.prepare_run_folder`, with
     ``force``), so a folder that cannot be used costs no simulation; a RunFolder already prepared is taken as is
@@ -119,7 +144,8 @@ def run_scenario(config, out_dir: str | Path | RunFolder | None = None, *, progr
                       summary={"status": "failed", "reason": "interrupted during the setup, before the first "
                                "control period (nothing was simulated)"})
             raise interrupt from None
-        summary = write_run_folder(run, folder, figures=figures, animation=animation)
+        summary = write_run_folder(run, folder, figures=figures, replay=replay, animation=animation, pdf=pdf,
+                                   workers=workers)
     return RunResult(run, summary, folder.root)
 
 

@@ -187,6 +187,18 @@ class Log:
             self.data = traj.take(evenly_spaced_rows(self.n_logged, max_rows))
         self.n = self.data.shape[0]
 
+    @classmethod
+    def of_array(cls, columns, data: np.ndarray, n_logged: int | None = None) -> Log:
+        """The Log of rows already read: ``data`` (n, len(columns)), drawn from a trajectory of ``n_logged``
+        rows (default n). For a process that gets the rows from another (:mod:`uvms.viz.workers`)."""
+        log = cls.__new__(cls)
+        log.columns = tuple(columns)
+        log._index = {c: i for i, c in enumerate(log.columns)}
+        log.data = np.asarray(data, dtype=float).reshape(-1, len(log.columns))
+        log.n = log.data.shape[0]
+        log.n_logged = log.n if n_logged is None else int(n_logged)
+        return log
+
     def __len__(self) -> int:
         return self.n
 

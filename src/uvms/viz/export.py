@@ -34,15 +34,15 @@ FIGURES = {
 ANIMATION_NAME = "animation"
 
 
-def figure_files(run, *, animation: bool = True, ctx: FigureContext | None = None,
-                 formats: tuple[str, ...] = ("png", "pdf"), dpi: float = 120.0, fps: float = 12.0,
+def figure_files(run, *, animation: bool = False, ctx: FigureContext | None = None,
+                 formats: tuple[str, ...] = ("png",), dpi: float = 120.0, fps: float = 12.0,
                  max_frames: int = 150, names: tuple[str, ...] | None = None
                  ) -> dict[str, Callable[[], dict[str, bytes]]]:
     """The figures ``names`` of :data:`FIGURES` (default: all, the paper's) of a run, not drawn yet: {name:
     render}, in the order they are written. ``render()`` draws
     that figure and returns its files, {file name: content}: ``<name>.<fmt>`` for each format of ``formats``
-    (``fig3_feature_error.png``, ``.pdf``, ...), ``animation.gif`` for the animation (planned with
-    ``animation`` and a log that is not empty).
+    (``fig3_feature_error.png``; with ``formats=("png", "pdf")`` also ``.pdf``, whose TrueType fonts take most of
+    the time), ``animation.gif`` for the animation (planned with ``animation`` and a log that is not empty).
 
     ``run``: a :class:`~uvms.sim.engine.Run`, or a Trajectory with ``ctx`` (e.g. from :func:`uvms.viz.load_run_folder`). Works for
     a run without an obstacle and for a failed, short run. Figures are detached from pyplot and dropped once
@@ -61,11 +61,12 @@ def figure_files(run, *, animation: bool = True, ctx: FigureContext | None = Non
     return plan
 
 
-def write_figures(run, out_dir: str | Path, *, animation: bool = True, ctx: FigureContext | None = None,
-                  formats: tuple[str, ...] = ("png", "pdf"), dpi: float = 120.0, fps: float = 12.0,
+def write_figures(run, out_dir: str | Path, *, animation: bool = False, ctx: FigureContext | None = None,
+                  formats: tuple[str, ...] = ("png",), dpi: float = 120.0, fps: float = 12.0,
                   max_frames: int = 150, names: tuple[str, ...] | None = None) -> dict[str, list[str]]:
-    """Write the figures ``names`` (default: all) and ``animation.gif`` of :func:`figure_files` into ``out_dir``;
-    return {name: [paths]}. Each file is written whole (temporary file and rename).
+    """Write the figures ``names`` (default: all) of :func:`figure_files` (and, with ``animation``,
+    ``animation.gif``) into ``out_dir``; return {name: [paths]}. Each file is written whole (temporary file and
+    rename).
 
     Paths are strings (JSON-ready for ``summary.json``): ``out_dir`` joined with the file name.
     """

@@ -14,7 +14,7 @@ from matplotlib.patches import Rectangle
 
 from uvms.viz import style as S
 from uvms.viz.context import FigureContext, resolve
-from uvms.viz.style import new_figure, no_data, status_note, style, style_axes
+from uvms.viz.style import make_room_below, new_figure, no_data, status_note, style, style_axes
 
 TIME_LABEL = "time $t$ [s]"
 
@@ -26,7 +26,7 @@ def _title(fig: Figure, text: str, show: bool) -> None:
 
 def _finish(fig: Figure, ctx: FigureContext) -> Figure:
     if ctx.status != "ok":
-        fig.get_layout_engine().set(rect=(0.0, 0.03, 1.0, 0.97))
+        make_room_below(fig)
         status_note(fig, ctx)
     return fig
 
@@ -61,7 +61,7 @@ def fig3_feature_error(data, ctx: FigureContext | None = None, *, log_scale: boo
     """
     log, ctx = resolve(data, ctx)
     with style():
-        fig = new_figure(6.4, 3.3)
+        fig = new_figure(6.4, 3.3, (0.62, 0.08, 0.42, 0.30 if title else 0.08))
         ax = fig.add_subplot()
         style_axes(ax)
         t, err = log.t, log.get("feature_error_norm")
@@ -93,7 +93,7 @@ def fig4_image_features(data, ctx: FigureContext | None = None, *, title: bool =
     log, ctx = resolve(data, ctx)
     with style():
         aspect = ctx.height_px / ctx.width_px
-        fig = new_figure(5.6, 5.6 * aspect + 0.35)
+        fig = new_figure(5.6, 5.6 * aspect + 0.35, (0.52, 0.16, 0.42, 0.44 if title else 0.2))
         ax = fig.add_subplot()
         style_axes(ax)
         px = log.features_px(ctx)  # (n, N, 2)
@@ -137,7 +137,8 @@ def fig5_obstacle(data, ctx: FigureContext | None = None, *, title: bool = True)
     """
     log, ctx = resolve(data, ctx)
     with style():
-        fig = new_figure(6.4, 5.6)
+        top = (0.25 if title else 0.03) + (0.27 if ctx.obstacle_enabled else 0.05)
+        fig = new_figure(6.4, 5.6, (0.72, 0.06, 0.42, top), gap_in=0.15, n_rows=3)
         axes = fig.subplots(3, 1, sharex=True, gridspec_kw={"height_ratios": [2.0, 1.2, 0.8]})
         for ax in axes:
             style_axes(ax)
@@ -211,7 +212,7 @@ def fig6_actuators(data, ctx: FigureContext | None = None, *, title: bool = True
     """
     log, ctx = resolve(data, ctx)
     with style():
-        fig = new_figure(6.8, 5.4)
+        fig = new_figure(6.8, 5.4, (0.54, 1.30, 0.42, 0.30 if title else 0.08), gap_in=0.10, n_rows=2)
         axes = fig.subplots(2, 1, sharex=True)
         t = log.t
         for ax, prefix, limits, sym, unit, ylabel in (
@@ -241,7 +242,7 @@ def fig7_joint_angles(data, ctx: FigureContext | None = None, *, title: bool = T
     """
     log, ctx = resolve(data, ctx)
     with style():
-        fig = new_figure(6.8, 3.6)
+        fig = new_figure(6.8, 3.6, (0.46, 1.12, 0.42, 0.30 if title else 0.08))
         ax = fig.add_subplot()
         style_axes(ax)
         t = log.t

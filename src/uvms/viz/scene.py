@@ -176,7 +176,7 @@ def trajectory_3d(data, ctx: FigureContext | None = None, *, n_snapshots: int = 
     """
     log, ctx = resolve(data, ctx)
     with style():
-        fig = new_figure(7.0, 5.0)
+        fig = new_figure(7.0, 5.0, (0.02, 0.02, 0.04, 0.27))
         ax = fig.add_subplot(projection="3d")
         ax.view_init(elev=elev_deg, azim=azim_deg, vertical_axis="z")
         points = draw_static(ax, ctx)

@@ -52,12 +52,35 @@ def style():
         yield
 
 
-def new_figure(width_in: float, height_in: float) -> Figure:
+def new_figure(width_in: float, height_in: float, margins_in: tuple[float, float, float, float] | None = None,
+               gap_in: float = 0.0, n_rows: int = 1) -> Figure:
     """A figure detached from pyplot (the caller's backend and figure manager are untouched).
+
+    ``margins_in`` = (left, right, bottom, top) [in] fixes where the axes go (``gap_in`` between the ``n_rows``
+    rows of a column of axes); without, the layout is constrained (computed at every draw from the extents of every
+    text: a third of the time a figure takes to draw). The paper's figures have fixed margins, measured from their
+    constrained layout with room to spare, as their tick labels do not change width with the data.
 
     Save it with ``fig.savefig(...)``; in a notebook with the inline backend ``display(fig)`` shows it.
     """
-    return Figure(figsize=(width_in, height_in), layout="constrained")
+    if margins_in is None:
+        return Figure(figsize=(width_in, height_in), layout="constrained")
+    left, right, bottom, top = margins_in
+    mean_height = (height_in - bottom - top - (n_rows - 1) * gap_in) / n_rows
+    fig = Figure(figsize=(width_in, height_in))
+    fig.subplots_adjust(left=left / width_in, right=1.0 - right / width_in, bottom=bottom / height_in,
+                        top=1.0 - top / height_in, hspace=gap_in / mean_height)
+    return fig
+
+
+def make_room_below(fig: Figure, height_in: float = 0.12) -> None:
+    """Raise the axes of a figure by ``height_in`` (for a note at its foot), whatever its layout."""
+    engine = fig.get_layout_engine()
+    if engine is not None:
+        engine.set(rect=(0.0, height_in / fig.get_figheight(), 1.0, 1.0 - height_in / fig.get_figheight()))
+        return
+    params = fig.subplotpars
+    fig.subplots_adjust(bottom=params.bottom + height_in / fig.get_figheight())
 
 
 def style_axes(ax, *, grid: bool = True) -> None:
