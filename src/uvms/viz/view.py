@@ -67,6 +67,7 @@ def serve(page: Path, port: int, *, open_browser: bool = True, say=print) -> int
                           "a free port (or 0 for any)") from None
     url = f"http://127.0.0.1:{server.server_address[1]}/{page.name}"
     say(f"uvms view: serving {url} (Ctrl-C to stop)")
+    sys.stdout.flush()
     if open_browser:
         webbrowser.open(url)
     try:

@@ -1,4 +1,4 @@
-// The replay page of a uvms run (uvms.viz.replay): the data of <script id="uvms-data"> drawn with meshcat's
+// The replay page of a uvms run (uvms.viz.replay): the data of the page's "uvms-data" script drawn with meshcat's
 // three.js viewer (3-D, inertial NED shown z up), a 2-D canvas for the image plane and one for each time series,
 // all driven by one timeline. No network: everything is in this file.
 "use strict";
@@ -478,7 +478,9 @@
   window.uvmsReplay = {
     ready: true,
     nFrames: N,
-    setTime(t) { pause(); setFrameAt(t); viewer.render(); return afterFrames(); },
+    setTime(t) { pause(); setFrameAt(t); return this.settle(); },
+    settle() { viewer.render(); return afterFrames(); },  // resolves once the current frame is on the screen
+    frameAt(t) { return frameAt(t); },
     play() { play(); },
     pause() { pause(); },
     state() {
