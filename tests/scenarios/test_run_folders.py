@@ -142,7 +142,7 @@ def test_sigterm_during_the_simulation_leaves_a_complete_failed_folder(tmp_path)
 @pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM], ids=["ctrl-c", "sigterm"])
 def test_an_interrupt_during_the_figures_leaves_a_complete_folder_naming_the_missing_ones(signum, tmp_path):
     out = tmp_path / "run"
-    proc = _dock(tmp_path, out, duration_s=1.0)  # with the animation, the slowest figure, last
+    proc = _dock(tmp_path, out, "--video", duration_s=1.0)  # with the animation, the slowest figure, last
     _wait_until(lambda: (out / "fig3_feature_error.png").exists(), proc, "the first figure")
     proc.send_signal(signum)
     assert proc.wait(timeout=180) == 130, _stderr(proc)
@@ -225,7 +225,7 @@ def test_a_folder_with_other_files_is_refused_unless_forced(content, tmp_path, c
 
 def test_dock_into_an_earlier_run_folder_replaces_that_run_and_nothing_else(tmp_path, one_figure):
     out = tmp_path / "run"
-    assert main(["dock", "--out", str(out), "--quiet", "--set", "simulation.duration_s=0.1"]) == 0
+    assert main(["dock", "--out", str(out), "--quiet", "--video", "--set", "simulation.duration_s=0.1"]) == 0
     assert (out / "animation.gif").is_file()
     (out / "notes.txt").write_text("the user's notes")
     assert main(["dock", "--out", str(out), "--quiet", "--no-animation", "--set", "simulation.duration_s=0.2"]) == 0

@@ -34,7 +34,7 @@ def test_a_long_run_logs_in_bounded_memory_and_reads_back_exactly(tmp_path, monk
     try:
         run = simulate(config, log_dir=tmp_path)
         with prepare_run_folder(tmp_path / "run") as folder:
-            summary = write_run_folder(run, folder, figures=False)
+            summary = write_run_folder(run, folder, figures=False, replay=False)  # (the page is bounded by MAX_FRAMES)
         _, peak_bytes = tracemalloc.get_traced_memory()
     finally:
         tracemalloc.stop()

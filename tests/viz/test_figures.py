@@ -82,7 +82,7 @@ def _line(ax, label: str):
 def test_write_figures_writes_valid_files(run, tmp_path):
     backend = matplotlib.rcParams["backend"]
     pyplot_before = "matplotlib.pyplot" in sys.modules
-    out = write_figures(run, tmp_path, max_frames=60)  # 300 samples → 60 frames (frame_rows tests the default)
+    out = write_figures(run, tmp_path, animation=True, formats=("png", "pdf"), max_frames=60)  # 300 → 60 frames
     assert list(out) == FIGURE_NAMES + ["animation"]
     for name in FIGURE_NAMES:
         assert out[name] == [str(tmp_path / f"{name}.png"), str(tmp_path / f"{name}.pdf")]
@@ -98,8 +98,13 @@ def test_write_figures_writes_valid_files(run, tmp_path):
     assert ("matplotlib.pyplot" in sys.modules) == pyplot_before  # uvms.viz never imports pyplot
 
 
+def test_write_figures_writes_png_only_by_default(run, tmp_path):
+    out = write_figures(run, tmp_path, names=("fig7_joint_angles",))
+    assert out == {"fig7_joint_angles": [str(tmp_path / "fig7_joint_angles.png")]}
+
+
 def test_write_figures_without_obstacle(run_no_obstacle, tmp_path):
-    out = write_figures(run_no_obstacle, tmp_path, animation=True, max_frames=8)
+    out = write_figures(run_no_obstacle, tmp_path, animation=True, formats=("png", "pdf"), max_frames=8)
     for name in FIGURE_NAMES:
         _check_file(out[name][0], "png")
         _check_file(out[name][1], "pdf")
@@ -115,7 +120,7 @@ def test_write_figures_without_obstacle(run_no_obstacle, tmp_path):
 
 
 def test_write_figures_for_a_failed_two_row_run(failed_run, tmp_path):
-    out = write_figures(failed_run, tmp_path, formats=("png",))
+    out = write_figures(failed_run, tmp_path, animation=True)
     for name in FIGURE_NAMES:
         _check_file(out[name][0], "png")
     _check_file(out["animation"][0], "gif")
@@ -128,7 +133,7 @@ def test_write_figures_for_a_failed_two_row_run(failed_run, tmp_path):
 def test_run_folder_gets_figures_and_can_be_redrawn(failed_run, tmp_path):
     summary = write_run_folder(failed_run, tmp_path, animation=False)
     assert "figures_error" not in summary
-    assert set(summary["figures"]) == set(FIGURE_NAMES)
+    assert set(summary["figures"]) == set(FIGURE_NAMES) | {"replay"}
     traj, ctx = load_run_folder(tmp_path)
     assert len(traj) == 2 and ctx.status == "failed"
     assert ctx.d_min_m == pytest.approx(failed_run.scenario.d_min_m)
@@ -143,7 +148,7 @@ def test_write_figures_handles_tiny_logs(run, tmp_path):
         traj = Trajectory(run.trajectory.columns)
         for row in run.trajectory.array()[:n]:
             traj.append(dict(zip(traj.columns, row)))
-        out = write_figures(traj, tmp_path / str(n), ctx=ctx, formats=("png",), max_frames=5)
+        out = write_figures(traj, tmp_path / str(n), ctx=ctx, animation=True, max_frames=5)
         assert set(out) == set(FIGURE_NAMES) | ({"animation"} if n else set())
         for paths in out.values():
             _check_file(paths[0], "gif" if paths[0].endswith(".gif") else "png")

@@ -17,7 +17,7 @@ import pytest
 from uvms.scenarios import load_scenario, run_scenario, simulate
 from uvms.sim.trajectory import Trajectory
 from uvms.viz import load_run_folder
-from uvms.viz.context import FigureContext, Log
+from uvms.viz.context import FigureContext
 from uvms.viz.replay import FPS, REPLAY_NAME, frame_rows, read_replay, replay_data, replay_html
 
 
@@ -69,12 +69,22 @@ def test_frames_round_trip_with_the_trajectory_csv(folder, page):
 
 
 def test_the_frames_are_about_30_a_second_and_capped():
+    t = np.arange(10_001) * 0.01
+    rows = frame_rows(len(t), t[0], t[-1])
+    assert len(rows) == 3001 and np.allclose(np.diff(t[rows]), 1 / 30, atol=0.01)  # (to a 10 ms row)
+    assert len(frame_rows(len(t), t[0], t[-1], max_frames=500)) == 500
+    assert len(frame_rows(1, 0.0, 0.0)) == 1 and len(frame_rows(0, 0.0, 0.0)) == 0
+
+
+def test_a_long_log_is_read_only_at_the_frames(monkeypatch):
+    """A Trajectory gives the page only the rows of its frames (memory bounded by MAX_FRAMES)."""
     traj = Trajectory(["t_s", "base_x_m", "base_y_m", "base_z_m"])
-    traj.extend(np.column_stack([np.arange(10_001) * 0.01, np.zeros((10_001, 3))]))
-    log = Log(traj)
-    rows = frame_rows(log)
-    assert len(rows) == 3001 and np.allclose(np.diff(log.t[rows]), 1 / 30, atol=0.01)  # (to a 10 ms row)
-    assert len(frame_rows(log, max_frames=500)) == 500
+    traj.extend(np.column_stack([np.arange(100_000) * 0.01, np.arange(100_000), np.zeros((100_000, 2))]))
+    monkeypatch.setattr(Trajectory, "array", lambda self: pytest.fail("the whole log was read"))
+    data = read_replay(replay_html(traj, FigureContext(p_star=np.zeros(8))))
+    rows = data["arrays"]["row"]
+    assert len(rows) == 5400 and rows[-1] == 99_999
+    np.testing.assert_array_equal(data["arrays"]["base_m"][:, 0], rows.astype(np.float32))
 
 
 def test_the_page_carries_everything_it_shows(folder):

@@ -93,18 +93,16 @@ def write_run_folder(run: Run, out_dir: str | Path | RunFolder, *, figures: bool
                                     workers=workers)
     scenario = run.scenario
     formats = ("png", "pdf") if pdf else ("png",)
-    # sent before the results are written, so the workers draw while this process writes them
-    drawn = workers.plan(run, names=scenario.figures, animation=animation, formats=formats) \
-        if figures and workers is not None else None
 
-    def figure_plan():
+    def figure_plan():  # (made before the results are written: the workers draw while they are)
         plan = {}
         if replay:
             from uvms.viz.replay import REPLAY_NAME, replay_html
 
             plan["replay"] = lambda: {REPLAY_NAME: replay_html(run)}
-        if drawn is not None:
-            plan.update(drawn)
+        if workers is not None and (figures or animation):
+            plan.update(workers.plan(run, names=scenario.figures if figures else (), animation=animation,
+                                     formats=formats))
         elif figures or animation:
             from uvms.viz.export import figure_files
 

@@ -207,10 +207,11 @@ def write_run(folder: RunFolder, *, files: Mapping[str, Content], summary: dict,
               figures: Callable[[], Mapping[str, Render]] | None = None) -> dict:
     """Write a run's results into ``folder``; return ``summary``, with the figure fields added.
 
-    First, with SIGINT and SIGTERM held (:func:`hold_interrupts`): each of ``files`` ({name: a function giving its
-    text, called here so that building a large text is covered too, or a :class:`TextStream` that writes it piece
-    by piece}), then ``summary.json``, then the plan of the figures, ``figures()`` = {figure name: render}. Then
-    each ``render()`` draws a figure, whose files are written at once. A figure that raises is skipped (the others
+    First, with SIGINT and SIGTERM held (:func:`hold_interrupts`): the plan of the figures, ``figures()`` = {figure
+    name: render} (made first, so that figures drawn elsewhere, :mod:`uvms.viz.workers`, are drawn while the results
+    are written), then each of ``files`` ({name: a function giving its text, called here so that building a large
+    text is covered too, or a :class:`TextStream` that writes it piece by piece}), then ``summary.json``. Then
+    each ``render()`` draws a figure (or waits for it), whose files are written at once. A figure that raises is skipped (the others
     are still drawn); an interrupt (``KeyboardInterrupt``: Ctrl-C, or SIGTERM under
     :func:`terminate_as_interrupt`) stops the figures. With ``figures``, ``summary.json`` is then rewritten with
 
@@ -234,13 +235,13 @@ def write_run(folder: RunFolder, *, files: Mapping[str, Content], summary: dict,
     results_written = interrupted = False
     try:
         with hold_interrupts():  # one that comes meanwhile is raised when the block ends: figures not begun
-            _write_results(folder, files, summary)
-            results_written = True
             if figures is not None:
                 try:
                     plan = dict(figures())
                 except Exception as exc:  # noqa: BLE001 - e.g. matplotlib missing: the results stand without figures
                     errors.append(f"{type(exc).__name__}: {exc}")
+            _write_results(folder, files, summary)
+            results_written = True
         for name, render in plan.items():
             try:
                 contents = render()

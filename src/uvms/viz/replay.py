@@ -44,6 +44,8 @@ import numpy as np
 from uvms.atomic import write_bytes_atomic
 from uvms.sim.runfolder import jsonable
 from uvms.viz import colors as C
+from uvms.sim.engine import Run
+from uvms.sim.trajectory import Trajectory
 from uvms.viz.context import FigureContext, Log, evenly_spaced_rows, resolve
 
 REPLAY_NAME = "replay.html"
@@ -60,26 +62,47 @@ _CONTACT_MAGNITUDE_RE = re.compile(r"^contact_force_(.+)_N$")
 
 
 # --- the data ---------------------------------------------------------------------------------------------------
-def frame_rows(log: Log, fps: float = FPS, max_frames: int = MAX_FRAMES) -> np.ndarray:
-    """The log rows of the page's frames: evenly spaced, first and last included, about ``fps`` a second of
-    simulated time, at most ``max_frames``."""
-    if len(log) == 0:
+def frame_rows(n_rows: int, t_first_s: float, t_last_s: float, fps: float = FPS,
+               max_frames: int = MAX_FRAMES) -> np.ndarray:
+    """The rows of the page's frames among ``n_rows`` rows logged from ``t_first_s`` to ``t_last_s``: evenly
+    spaced, first and last included, about ``fps`` a second of simulated time, at most ``max_frames``."""
+    if n_rows <= 0:
         return np.zeros(0, dtype=int)
-    t = log.t
-    span = float(t[-1] - t[0]) if len(t) > 1 and np.isfinite(t[[0, -1]]).all() else 0.0
-    return evenly_spaced_rows(len(log), min(int(max_frames), int(math.floor(span * fps)) + 1))
+    span = t_last_s - t_first_s if math.isfinite(t_first_s) and math.isfinite(t_last_s) else 0.0
+    return evenly_spaced_rows(n_rows, min(int(max_frames), int(math.floor(max(span, 0.0) * fps)) + 1))
+
+
+def _frames(data, ctx: FigureContext | None, fps: float, max_frames: int) -> tuple[Log, np.ndarray, FigureContext]:
+    """(the frames as a Log of those rows only, their row numbers, the context): from a Run or a Trajectory, only
+    the frames' rows are read (memory bounded by ``max_frames``, whatever the length of the log); their numbers are
+    those of ``trajectory.csv``."""
+    traj = data.trajectory if isinstance(data, Run) else data
+    if not isinstance(traj, Trajectory):
+        log, ctx = resolve(data, ctx)
+        rows = frame_rows(len(log), *(log.t[[0, -1]] if len(log) else (0.0, 0.0)), fps, max_frames)
+        return Log.of_array(log.columns, log.data[rows], log.n_logged), rows, ctx
+    if ctx is None and isinstance(data, Run):
+        ctx = FigureContext.from_run(data)
+    if ctx is None:
+        raise TypeError("a Trajectory needs its FigureContext: pass ctx=FigureContext.from_run(run) "
+                        "or use uvms.viz.load_run_folder(path)")
+    n = len(traj)
+    ends = traj.take(np.array([0, n - 1]))[:, traj.index("t_s")] if n else (0.0, 0.0)
+    rows = frame_rows(n, float(ends[0]), float(ends[-1]), fps, max_frames)
+    frames = traj.take(rows) if n else np.zeros((0, len(traj.columns)))
+    return Log.of_array(traj.columns, frames, n), rows, ctx
 
 
 def replay_data(data, ctx: FigureContext | None = None, *, fps: float = FPS, max_frames: int = MAX_FRAMES) -> dict:
     """The page's data, JSON-ready: the scene, the vehicle, the time series to plot, and ``arrays``, {name:
-    ``{"dtype", "shape", "data"}``} with the frames (base64 of little-endian float32, ``row`` uint32).
+    ``{"dtype", "shape", "data"}``} with the frames (base64 of little-endian float32, ``row`` uint32: the row of
+    ``trajectory.csv``).
 
     ``data``: a :class:`~uvms.sim.engine.Run`, or a Trajectory with ``ctx`` (e.g. from
     :func:`uvms.viz.load_run_folder`).
     """
-    log, ctx = resolve(data, ctx)
-    rows = frame_rows(log, fps, max_frames)
-    frames = log.data[rows] if len(rows) else np.zeros((0, len(log.columns)))
+    log, rows, ctx = _frames(data, ctx, fps, max_frames)
+    frames = log.data
     index = {c: i for i, c in enumerate(log.columns)}
 
     def col(name: str) -> np.ndarray:
