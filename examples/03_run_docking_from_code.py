@@ -5,8 +5,9 @@ the overrides use the CLI's KEY=VALUE syntax (VALUE in TOML), and every key of t
 (src/uvms/scenarios/data/docking.toml) can be changed. Bad keys or values raise a ConfigError naming the field.
 
 The run folder holds config.resolved.toml (every value used), summary.json, trajectory.csv (one row per control
-period, units in the column names) and the figures. A run that fails (markers out of view, divergence, Ctrl-C)
-still writes its folder, with "status": "failed" and the reason.
+period, units in the column names), replay.html (open it in a browser, or run `uvms view DIR`) and the figures as
+PNG. A run that fails (markers out of view, divergence, Ctrl-C) still writes its folder, with "status": "failed"
+and the reason.
 
 Run:  python examples/03_run_docking_from_code.py [--out DIR]   (default: a temporary folder, removed afterwards)
 """
@@ -36,8 +37,8 @@ def main() -> None:
 
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(args.out) if args.out else Path(tmp) / "docking-run"
-        # animation=False skips the (slow) animated replay; the static figures are still written
-        result = run_docking(config, out, animation=False)
+        # the PNG figures and replay.html; pdf=True adds PDF copies, animation=True the (slow) animated GIF
+        result = run_docking(config, out)
         s = result.summary
 
         print(f"status {s['status']} ({s['reason']}), docked: {s['docked']} at t = {s['docking_time_s']:.1f} s")

@@ -18,6 +18,7 @@ import shutil
 import subprocess
 import tempfile
 import time
+from typing import Self
 
 FLAGS = ("--headless", "--no-sandbox", "--use-angle=swiftshader", "--enable-unsafe-swiftshader", "--no-first-run",
          "--no-default-browser-check", "--hide-scrollbars", "--mute-audio", "--force-device-scale-factor=1",
@@ -50,7 +51,8 @@ class Chromium:
         self._process = subprocess.Popen(
             [executable, *FLAGS, "--remote-debugging-pipe", f"--window-size={width},{height}",
              f"--user-data-dir={self._profile.name}", "about:blank"],
-            close_fds=False, preexec_fn=descriptors, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
+            close_fds=False, preexec_fn=descriptors,  # noqa: PLW1509 - no thread runs meanwhile
+            stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
             stderr=subprocess.DEVNULL)
         os.close(to_browser)
         os.close(from_browser)
@@ -162,7 +164,7 @@ class Chromium:
                     pass
             self._profile.cleanup()
 
-    def __enter__(self) -> Chromium:
+    def __enter__(self) -> Self:
         return self
 
     def __exit__(self, *exc_info) -> None:

@@ -60,8 +60,8 @@ def _run_scenario(args, config, command: str) -> int:
 
     out = Path(args.out) if args.out else Path("runs") / f"{config.kind}-{datetime.now():%Y%m%d-%H%M%S}"
     # forked first, before the folder's lock exists (a worker holds no copy of it) and before the run starts, so
-    # they warm up (matplotlib, the vehicle) on the other core while this process simulates
-    workers = FigureWorkers.start(args.figure_workers, vehicle=getattr(getattr(config, "vehicle", None), "name", None))
+    # they warm up (matplotlib) on the other core while this process simulates
+    workers = FigureWorkers.start(args.figure_workers)
     try:
         return _run_into(args, config, command, out, workers)
     finally:

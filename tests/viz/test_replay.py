@@ -120,30 +120,43 @@ def test_a_failed_run_and_a_run_without_obstacle_get_a_page():
     free = simulate(load_scenario(overrides=["simulation.duration_s=1", "obstacle.enabled=false"]))
     data = read_replay(replay_html(free))
     assert data["scene"]["bodies"] == [] and data["set_tasks"] == []
-    assert [s["title"] for s in data["series"]][0] == "feature error ‖p − p*‖"
+    assert data["series"][0]["title"] == "feature error ‖p − p*‖"
 
 
-def test_environment_bodies_and_contact_forces_when_there_are_some(folder):
-    """The hooks of uvms.viz.replay: scene["bodies"] and contact columns (issue 13 adds them)."""
+def test_environment_bodies_and_contact_when_there_are_some(folder):
+    """The hooks of uvms.viz.replay: scene["bodies"] as the scenarios write them (issue 13: the station, the
+    obstacle and a seabed as bodies), contact columns of the log, and a force arrow's columns."""
     traj, ctx = load_run_folder(folder)
-    extra = ["contact_seabed_x_m", "contact_seabed_y_m", "contact_seabed_z_m", "contact_seabed_fx_N",
-             "contact_seabed_fy_N", "contact_seabed_fz_N", "contact_force_seabed_N"]
+    extra = ["seabed_clearance_m", "seabed_contact_force_N", "seabed_contact_x_m", "seabed_contact_y_m",
+             "seabed_contact_z_m", "seabed_contact_fx_N", "seabed_contact_fy_N", "seabed_contact_fz_N"]
     with_contact = Trajectory(list(traj.columns) + extra)
     n = len(traj)
     force = np.linspace(0.0, 10.0, n)
-    with_contact.extend(np.column_stack([traj.array(), np.full((n, 3), 0.5), np.zeros((n, 2)), -force, force]))
+    with_contact.extend(np.column_stack([traj.array(), np.linspace(1.0, 0.0, n), force, np.full((n, 3), 0.5),
+                                         np.zeros((n, 2)), -force]))
     scene = json.loads((folder / "scene.json").read_text())
-    scene["bodies"] = [{"name": "seabed", "shape": "plane", "position_m": [0.0, 0.0, 2.0],
-                        "rotation": [[1, 0, 0], [0, -1, 0], [0, 0, -1]]},
-                       {"name": "funnel", "shape": "cone", "position_m": [-3.0, 1.9, 0.0], "seat_radius_m": 0.05,
-                        "mouth_radius_m": 0.25, "depth_m": 0.3}]
+    scene["bodies"] = [
+        {"name": "station", "shape": "box", "position_m": [-3.1, 1.876, 0.0], "rotation": np.eye(3).tolist(),
+         "half_extents_m": [0.1, 0.5, 0.5]},
+        {"name": "obstacle", "shape": "sphere", "position_m": scene["obstacle"]["center_m"],
+         "rotation": np.eye(3).tolist(), "radius_m": 0.3},
+        {"name": "seabed", "shape": "plane", "position_m": [0.0, 0.0, 2.5],
+         "rotation": [[1, 0, 0], [0, -1, 0], [0, 0, -1]]},
+        {"name": "receptacle", "shape": "cone", "position_m": [-3.0, 1.876, 0.0], "rotation": np.eye(3).tolist(),
+         "seat_radius_m": 0.05, "mouth_radius_m": 0.25, "depth_m": 0.3, "wall_thickness_m": 0.01}]
     ctx = FigureContext.from_scene(scene, plant=ctx.plant)
-    data = replay_data(with_contact, ctx)
-    assert [b["name"] for b in data["scene"]["bodies"]] == ["seabed", "funnel", "obstacle"]
+    data = read_replay(replay_html(with_contact, ctx))
+    bodies = data["scene"]["bodies"]
+    assert [b["name"] for b in bodies] == ["station", "obstacle", "seabed", "receptacle"]  # no second obstacle
+    assert bodies[1]["d_min_m"] == pytest.approx(scene["obstacle"]["d_min_m"])  # its d_min sphere
     assert data["scene"]["contacts"] == ["seabed"]
-    arrows = read_replay(replay_html(with_contact, ctx))["arrays"]["contact_seabed"]
+    arrows = data["arrays"]["contact_seabed"]
     assert arrows.shape == (data["n_frames"], 6) and arrows[-1, 5] == pytest.approx(-10.0)
-    assert data["series"][-1]["title"] == "contact forces" and data["series"][-1]["labels"] == ["seabed"]
+    titles = {s["title"]: s for s in data["series"]}
+    assert titles["hull clearance"]["labels"] == ["seabed"] and titles["contact forces"]["labels"] == ["seabed"]
+    assert titles["contact forces"]["arrays"] != titles["hull clearance"]["arrays"]
+    assert data["arrays"]["series_seabed_contact_force_N"][-1] == pytest.approx(10.0)
     # without such columns and bodies: nothing drawn, nothing fails
-    assert replay_data(traj, FigureContext.from_scene(json.loads((folder / "scene.json").read_text()),
-                                                      plant=ctx.plant))["scene"]["contacts"] == []
+    plain = replay_data(traj, FigureContext.from_scene(json.loads((folder / "scene.json").read_text()),
+                                                       plant=ctx.plant))
+    assert plain["scene"]["contacts"] == [] and [b["name"] for b in plain["scene"]["bodies"]] == ["obstacle"]

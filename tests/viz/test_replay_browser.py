@@ -46,7 +46,7 @@ def browser(page):
     with Chromium(CHROMIUM, width=1280, height=800) as chromium:
         chromium.open(f"{page.as_uri()}?t={T_EARLY_S}", ready="window.uvmsReplay && window.uvmsReplay.ready",
                       timeout_s=60)
-        chromium.evaluate("window.uvmsReplay.setTime(%r)" % T_EARLY_S)  # settles two frames
+        chromium.evaluate(f"window.uvmsReplay.setTime({T_EARLY_S})")  # settles two frames
         yield chromium
 
 
@@ -56,6 +56,10 @@ def _crop(image, box, pad: int = 0):
     x1, y1 = min(int(np.ceil(box["x1"])) + pad, width), min(int(np.ceil(box["y1"])) + pad, height)
     assert x1 > x0 and y1 > y0, f"box {box} is off the page ({width}×{height})"
     return np.asarray(image.crop((x0, y0, x1, y1)), dtype=float)
+
+
+def _centre(box: dict) -> np.ndarray:
+    return np.array([box["x0"] + box["x1"], box["y0"] + box["y1"]]) / 2
 
 
 def test_the_page_loads_alone_without_errors_or_requests(browser, page):
@@ -86,8 +90,7 @@ def test_the_timeline_moves_the_vehicle(browser):
     second = browser.screenshot()
     assert second_state["t"] == pytest.approx(T_LATE_S, abs=0.05)
     a, b = first_state["vehicleBox"], second_state["vehicleBox"]
-    centre = lambda box: np.array([box["x0"] + box["x1"], box["y0"] + box["y1"]]) / 2  # noqa: E731
-    assert np.linalg.norm(centre(a) - centre(b)) > 20.0, f"the vehicle stayed where it was: {a} → {b}"
+    assert np.linalg.norm(_centre(a) - _centre(b)) > 20.0, f"the vehicle stayed where it was: {a} → {b}"
     for name, box in (("was", a), ("is now", b)):  # pixels that changed clearly, where the vehicle was and is
         changed = float((np.abs(_crop(first, box) - _crop(second, box)).max(axis=-1) > 40.0).mean())
         assert changed > 0.05, f"where the vehicle {name}, only {changed:.0%} of the pixels changed"

@@ -29,7 +29,7 @@ def _drawn(plan) -> dict[str, dict[str, bytes]]:
 
 def test_workers_draw_the_same_files(run):
     here = _drawn(figure_files(run, names=NAMES, formats=("png", "pdf")))
-    with FigureWorkers.start(2, vehicle="aiauv") as workers:
+    with FigureWorkers.start(2) as workers:
         plan = workers.plan(run, names=NAMES, formats=("png", "pdf"))
         assert list(plan) == list(NAMES)
         there = _drawn(plan)

@@ -40,4 +40,8 @@ def __dir__():
     return sorted(set(globals()) | set(_LAZY))
 
 
-__all__ = sorted(_LAZY)
+__all__ = [  # noqa: RUF022 - grouped as in _LAZY
+    "animation_gif", "write_animation", "FigureContext", "load_run_folder", "FIGURES", "figure_files",
+    "write_figures", "fig3_feature_error", "fig4_image_features", "fig5_obstacle", "fig6_actuators",
+    "fig7_joint_angles", "REPLAY_NAME", "read_replay", "replay_html", "write_replay", "trajectory_3d",
+]

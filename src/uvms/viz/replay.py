@@ -19,11 +19,14 @@ later parts of the simulator show more without changing the page:
   the shape's parameters as in :mod:`uvms.model.shapes` (``sphere``: ``radius_m``; ``capsule``: ``radius_m``,
   ``half_length_m``; ``box``: ``half_extents_m``; ``plane``: none, solid below its xy plane, e.g. a seabed;
   ``cone``: ``seat_radius_m``, ``mouth_radius_m``, ``depth_m``, a receptacle funnel about its x axis), placed at
-  ``rotation`` = R_world_shape (default identity), ``position_m`` = p_world_shape. Today's ``scene["obstacle"]``
-  is drawn as the sphere of radius d_r with the translucent d_min sphere (unless a body of that name is listed).
-* **Contact forces**: columns ``contact_<body>_fx_N``, ``_fy_N``, ``_fz_N`` (the force of body ``<body>`` on the
-  vehicle, world NED) with ``contact_<body>_x_m``, ``_y_m``, ``_z_m`` (its point of application) are drawn as an
-  arrow; columns ``contact_force_<body>_N`` (the magnitude) as a time series. Without such columns, nothing.
+  ``rotation`` = R_world_shape (default identity), ``position_m`` = p_world_shape, as the scenarios' ``scene()``
+  write them. The body named ``obstacle`` gets the translucent d_min sphere of ``scene["obstacle"]``; a scene
+  without bodies but with ``scene["obstacle"]`` (an older run folder) gets that sphere of radius d_r.
+* **Contact**: columns ``<body>_contact_force_N`` (the magnitude of the body's contact force on the hull) and
+  ``<body>_clearance_m`` (the hull's distance to it) are plotted, and a body whose force is not zero is lit in the
+  view; columns ``<body>_contact_fx_N``, ``_fy_N``, ``_fz_N`` (the force on the vehicle, world NED) with
+  ``<body>_contact_x_m``, ``_y_m``, ``_z_m`` (its point of application) are drawn as an arrow. Without such
+  columns, nothing.
 
 The page answers ``?t=SECONDS`` (start there) and ``?play=1`` (start playing), and exposes ``window.uvmsReplay``
 (``setTime(t)``, ``state()``) for scripted use and the browser test.
@@ -42,10 +45,10 @@ from pathlib import Path
 import numpy as np
 
 from uvms.atomic import write_bytes_atomic
-from uvms.sim.runfolder import jsonable
-from uvms.viz import colors as C
 from uvms.sim.engine import Run
+from uvms.sim.runfolder import jsonable
 from uvms.sim.trajectory import Trajectory
+from uvms.viz import colors as C
 from uvms.viz.context import FigureContext, Log, evenly_spaced_rows, resolve
 
 REPLAY_NAME = "replay.html"
@@ -56,9 +59,10 @@ MAX_FRAMES = 5400
 """Frames at most (3 min at 30 fps, about 2 MB of data): a longer run is stored at a lower rate."""
 
 _DATA_ID = "uvms-data"
-_DATA_RE = re.compile(r'<script type="application/json" id="uvms-data">(.*?)</script>', re.S)
-_CONTACT_FORCE_RE = re.compile(r"^contact_(.+)_fx_N$")
-_CONTACT_MAGNITUDE_RE = re.compile(r"^contact_force_(.+)_N$")
+_DATA_RE = re.compile(r'<script type="application/json" id="uvms-data">(.*?)</script>', re.DOTALL)
+_CONTACT_VECTOR_RE = re.compile(r"^(.+)_contact_fx_N$")
+_CONTACT_MAGNITUDE_RE = re.compile(r"^(.+)_contact_force_N$")
+_CLEARANCE_RE = re.compile(r"^(.+)_clearance_m$")
 
 
 # --- the data ---------------------------------------------------------------------------------------------------
@@ -69,7 +73,7 @@ def frame_rows(n_rows: int, t_first_s: float, t_last_s: float, fps: float = FPS,
     if n_rows <= 0:
         return np.zeros(0, dtype=int)
     span = t_last_s - t_first_s if math.isfinite(t_first_s) and math.isfinite(t_last_s) else 0.0
-    return evenly_spaced_rows(n_rows, min(int(max_frames), int(math.floor(max(span, 0.0) * fps)) + 1))
+    return evenly_spaced_rows(n_rows, min(int(max_frames), math.floor(max(span, 0.0) * fps) + 1))
 
 
 def _frames(data, ctx: FigureContext | None, fps: float, max_frames: int) -> tuple[Log, np.ndarray, FigureContext]:
@@ -132,14 +136,13 @@ def replay_data(data, ctx: FigureContext | None = None, *, fps: float = FPS, max
         arrays[task["value"]] = col(task["value"])
     if "excluded_joint" in index:
         arrays["excluded_joint"] = col("excluded_joint")
-    contacts = []
+    contacts = []  # bodies with a force arrow
     for c in log.columns:
-        match = _CONTACT_FORCE_RE.match(c)
-        point = [f"contact_{match.group(1)}_{a}_m" for a in "xyz"] if match else []
-        if match and all(p in index for p in point + [f"contact_{match.group(1)}_f{a}_N" for a in "yz"]):
-            body = match.group(1)
-            arrays[f"contact_{body}"] = np.column_stack([col(p) for p in point]
-                                                       + [col(f"contact_{body}_f{a}_N") for a in "xyz"])
+        match = _CONTACT_VECTOR_RE.match(c)
+        body = match.group(1) if match else ""
+        vector = [f"{body}_contact_{a}_m" for a in "xyz"] + [f"{body}_contact_f{a}_N" for a in "xyz"]
+        if match and all(v in index for v in vector):
+            arrays[f"contact_{body}"] = np.column_stack([col(v) for v in vector])
             contacts.append(body)
     series = _series(log, ctx, tasks, col, group, arrays)
 
@@ -163,7 +166,7 @@ def replay_data(data, ctx: FigureContext | None = None, *, fps: float = FPS, max
         "vehicle": vehicle,
         "set_tasks": tasks,
         "series": series,
-        "n_frames": int(len(rows)),
+        "n_frames": len(rows),
         "n_rows": int(log.n_logged),
         "colors": {"feature": C.hex_color(C.FEATURE), "desired": C.hex_color(C.DESIRED), "active": C.hex_color(C.ACTIVE),
                    "base_path": C.hex_color(C.BASE_PATH), "camera_path": C.hex_color(C.CAMERA_PATH), "vehicle": C.VEHICLE,
@@ -209,9 +212,12 @@ def _shape_params(shape) -> dict:
 def _bodies(ctx: FigureContext) -> list[dict]:
     """The environment bodies to draw: ``scene["bodies"]`` as given, and the obstacle sphere (d_r, with d_min)."""
     bodies = [dict(b) for b in ctx.bodies]
-    if ctx.obstacle_enabled and not any(b.get("name") == "obstacle" for b in bodies):
+    obstacle = next((b for b in bodies if b.get("name") == "obstacle"), None)
+    if ctx.obstacle_enabled and obstacle is None:
         bodies.append({"name": "obstacle", "shape": "sphere", "position_m": ctx.obstacle_center_m.tolist(),
                        "radius_m": ctx.obstacle_radius_m, "d_min_m": ctx.d_min_m})
+    elif obstacle is not None and ctx.d_min_m is not None:
+        obstacle.setdefault("d_min_m", ctx.d_min_m)
     return bodies
 
 
@@ -273,29 +279,32 @@ def _set_tasks(columns) -> list[dict]:
 
 
 def _series(log: Log, ctx: FigureContext, tasks: list[dict], col, group, arrays: dict) -> list[dict]:
-    """The time series plotted beside the view (each adds its arrays to ``arrays``)."""
+    """The time series plotted beside the view (each adds its arrays, ``series_<column>``, to ``arrays``)."""
     series = []
 
-    def add(title, names, values, *, unit="", scale=1.0, log_scale=False, refs=(), shade=None, colors=None):
+    def add(title, columns, labels, values, *, unit="", scale=1.0, log_scale=False, refs=(), shade=None,
+            colors=None):
         values = np.asarray(values, dtype=float).reshape(len(values), -1)
         keys = []
-        for i, name in enumerate(names):
-            key = f"series_{name}"
-            if key not in arrays and name not in arrays:
-                arrays[key] = values[:, i]
-            keys.append(name if name in arrays else key)
-        series.append({"title": title, "unit": unit, "arrays": keys, "labels": list(names), "scale": scale,
+        for i, column in enumerate(columns):
+            key = column if column in arrays else f"series_{column}"
+            arrays.setdefault(key, values[:, i])
+            keys.append(key)
+        series.append({"title": title, "unit": unit, "arrays": keys, "labels": list(labels), "scale": scale,
                        "log": log_scale, "refs": list(refs), "shade": shade,
-                       "colors": colors or [C.indexed_color(i) for i in range(len(names))]})
+                       "colors": colors or [C.indexed_color(i) for i in range(len(columns))]})
+
+    def limits(value: float | None) -> list[dict]:
+        return [] if value is None else [{"value": v, "label": "limit", "color": "#000000"} for v in (value, -value)]
 
     if "feature_error_norm" in log:
         refs = [] if ctx.docking_feature_error is None else [
             {"value": ctx.docking_feature_error, "label": "docking criterion", "color": "#000000"}]
-        add("feature error ‖p − p*‖", ["feature_error_norm"], col("feature_error_norm"), log_scale=True,
-            refs=refs, colors=[C.hex_color(C.FEATURE)])
+        add("feature error ‖p − p*‖", ["feature_error_norm"], ["‖p − p*‖"], col("feature_error_norm"),
+            log_scale=True, refs=refs, colors=[C.hex_color(C.FEATURE)])
     elif "camera_position_error_m" in log:
-        add("camera position error", ["camera_position_error_m"], col("camera_position_error_m"), unit="m",
-            log_scale=True, colors=[C.hex_color(C.FEATURE)])
+        add("camera position error", ["camera_position_error_m"], ["error"], col("camera_position_error_m"),
+            unit="m", log_scale=True, colors=[C.hex_color(C.FEATURE)])
     for task in tasks:
         refs = []
         if task["name"] == "obstacle" and ctx.obstacle_enabled:
@@ -303,21 +312,26 @@ def _series(log: Log, ctx: FigureContext, tasks: list[dict], col, group, arrays:
             if ctx.d_min_m is not None:
                 refs.append({"value": ctx.d_min_m, "label": "d_min", "color": C.hex_color(C.SET_BOUND)})
         quantity = task["value"][len(task["name"]) + 1:]
-        add(f"{task['name']} {quantity.rsplit('_', 1)[0]}", [task["value"]], col(task["value"]),
+        add(f"{task['name']} {quantity.rsplit('_', 1)[0]}", [task["value"]], [task["name"]], col(task["value"]),
             unit=quantity.rsplit("_", 1)[-1] if "_" in quantity else "", refs=refs, shade=task["active"],
             colors=["#000000"])
+    clearances = [c for c in log.columns if _CLEARANCE_RE.match(c)]
+    if clearances:
+        add("hull clearance", clearances, [_CLEARANCE_RE.match(c).group(1) for c in clearances],
+            np.column_stack([col(c) for c in clearances]), unit="m",
+            refs=[{"value": 0.0, "label": "contact", "color": "#000000"}])
     thrust = log.group_names("thrust")
     if thrust:
         limit = float(np.max(ctx.thrust_limits_N)) if len(ctx.thrust_limits_N) else None
-        refs = [] if limit is None else [{"value": v, "label": "limit", "color": "#000000"} for v in (limit, -limit)]
-        add("thruster forces", [f"T{i + 1}" for i in range(len(thrust))], group("thrust"), unit="N", refs=refs)
+        add("thruster forces", thrust, [f"T{i + 1}" for i in range(len(thrust))], group("thrust"), unit="N",
+            refs=limits(limit))
     theta = log.group_names("theta")
     if theta:
-        add("joint angles", [f"θ{i + 1}" for i in range(len(theta))], group("theta"), unit="deg",
+        add("joint angles", theta, [f"θ{i + 1}" for i in range(len(theta))], group("theta"), unit="deg",
             scale=180.0 / math.pi)
     magnitudes = [c for c in log.columns if _CONTACT_MAGNITUDE_RE.match(c)]
     if magnitudes:
-        add("contact forces", [_CONTACT_MAGNITUDE_RE.match(c).group(1) for c in magnitudes],
+        add("contact forces", magnitudes, [_CONTACT_MAGNITUDE_RE.match(c).group(1) for c in magnitudes],
             np.column_stack([col(c) for c in magnitudes]), unit="N")
     return series
 

@@ -80,5 +80,5 @@ def serve(page: Path, port: int, *, open_browser: bool = True, say=print) -> int
 
 
 class _QuietHandler(http.server.SimpleHTTPRequestHandler):
-    def log_message(self, format, *args):  # noqa: A002 - the base class's name
+    def log_message(self, format, *args):
         pass

@@ -2,9 +2,10 @@
 
 Drawn one after another, the figures of a docking run take about as long as the run itself (matplotlib's text
 and layout, not the pixels), and matplotlib takes a third of a second to import. :meth:`FigureWorkers.start`
-forks the workers before the run starts; each imports matplotlib, loads the vehicle and draws a first small
-figure while the simulation runs on the other core, then waits. When the run is done, :meth:`FigureWorkers.plan`
-sends each worker the log and its share of the figures, and returns the plan of
+forks the workers before the run starts: the first imports matplotlib and draws a small figure while the
+simulation runs on the other core, then forks the others from itself, and they wait. When the run is done,
+:meth:`FigureWorkers.plan` sends each worker the log, the figure context and its share of the figures, and returns
+the plan of
 :func:`uvms.viz.export.figure_files` ({name: render}), whose ``render()`` waits for that figure's files. The main
 process meanwhile writes ``trajectory.csv`` and the replay page. The files are written by the main process, as
 before (:func:`uvms.sim.runfolder.write_run`): a worker only returns bytes.
@@ -24,6 +25,7 @@ import sys
 import time
 from collections.abc import Callable, Mapping
 from functools import partial
+from typing import Self
 
 import numpy as np
 
@@ -41,12 +43,12 @@ class FigureWorkers:
         self._connections = connections
 
     @classmethod
-    def start(cls, n_workers: int = 2, vehicle: str | None = None) -> FigureWorkers | None:
+    def start(cls, n_workers: int = 2) -> FigureWorkers | None:
         """Fork ``n_workers`` workers that wait for figures to draw, None where processes cannot be forked here.
 
-        The first worker warms up once (matplotlib, the vehicle ``vehicle`` by name, a first figure) and then
-        forks the others from itself, so they start warm at the cost of one warm-up. The workers form a process
-        group of their own: Ctrl-C at the terminal reaches only the main process, which ends them."""
+        The first worker warms up once (matplotlib, a first figure) and then forks the others from itself, so they
+        start warm at the cost of one warm-up. The workers form a process group of their own: Ctrl-C at the
+        terminal reaches only the main process, which ends them."""
         if n_workers < 1 or not sys.platform.startswith("linux"):
             return None
         pipes = [multiprocessing.Pipe(duplex=True) for _ in range(n_workers)]
@@ -61,7 +63,7 @@ class FigureWorkers:
             status = 1
             try:
                 os.setpgid(0, 0)
-                _first_worker(pipes, vehicle)
+                _first_worker(pipes)
                 status = 0
             finally:
                 os._exit(status)
@@ -88,7 +90,6 @@ class FigureWorkers:
             wanted.append(ANIMATION_NAME)
         options = {"formats": tuple(formats), "dpi": dpi, "fps": fps, "max_frames": max_frames}
         assigned = {name: i % len(self._connections) for i, name in enumerate(wanted)}
-        scene = getattr(run, "scene", None)
         for i, connection in enumerate(self._connections):
             share = [name for name, w in assigned.items() if w == i]
             if not share:
@@ -96,8 +97,7 @@ class FigureWorkers:
             data = np.ascontiguousarray(log.data, dtype=float)
             try:
                 connection.send({"names": share, "columns": log.columns, "shape": data.shape,
-                                 "n_logged": log.n_logged, "scene": scene, "ctx": None if scene else ctx,
-                                 "status": ctx.status, "reason": ctx.reason, "options": options})
+                                 "n_logged": log.n_logged, "ctx": ctx, "options": options})
                 connection.send_bytes(memoryview(data).cast("B"))
             except OSError:  # a worker that died: its figures are drawn here (see render)
                 pass
@@ -140,7 +140,7 @@ class FigureWorkers:
             os.waitpid(self._pid, 0)
         self._pid = None
 
-    def __enter__(self) -> FigureWorkers:
+    def __enter__(self) -> Self:
         return self
 
     def __exit__(self, *exc_info) -> None:
@@ -156,13 +156,13 @@ def _local_plan(log: Log, ctx: FigureContext, name: str, options: dict) -> Rende
 
 
 # --- in the workers --------------------------------------------------------------------------------------------
-def _first_worker(pipes: list, vehicle: str | None) -> None:
+def _first_worker(pipes: list) -> None:
     """Warm up, fork the other workers, serve the first pipe, then reap the others."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
     for here, _ in pipes:  # the main process's ends: once it has gone, recv sees EOF
         here.close()
-    plant = _warm(vehicle)
+    _warm()
     others = []
     for i in range(1, len(pipes)):
         pid = os.fork()
@@ -172,33 +172,28 @@ def _first_worker(pipes: list, vehicle: str | None) -> None:
                 for j, (_, there) in enumerate(pipes):
                     if j != i:
                         there.close()
-                _serve(pipes[i][1], plant, vehicle)
+                _serve(pipes[i][1])
                 status = 0
             finally:
                 os._exit(status)
         others.append(pid)
     for _, there in pipes[1:]:
         there.close()
-    _serve(pipes[0][1], plant, vehicle)
+    _serve(pipes[0][1])
     for pid in others:
         os.waitpid(pid, 0)
 
 
-def _serve(connection, plant, vehicle: str | None) -> None:
+def _serve(connection) -> None:
     """Draw the figures of each job and send back their files one by one, until the main process goes."""
     try:
         while True:
             job = connection.recv()
             data = np.frombuffer(connection.recv_bytes(), dtype=float).reshape(job["shape"])
             log = Log.of_array(job["columns"], data, job["n_logged"])
-            ctx = job["ctx"]
-            if ctx is None:
-                same = plant is not None and job["scene"].get("vehicle") == vehicle
-                ctx = FigureContext.from_scene(job["scene"], status=job["status"], reason=job["reason"],
-                                               plant=plant if same else None)
             for name in job["names"]:
                 try:
-                    files, error = _local_plan(log, ctx, name, job["options"])(), None
+                    files, error = _local_plan(log, job["ctx"], name, job["options"])(), None
                 except Exception as exc:  # noqa: BLE001 - reported to the main process, which records it
                     files, error = None, f"{type(exc).__name__}: {exc}"
                 connection.send((name, files, error))
@@ -206,8 +201,8 @@ def _serve(connection, plant, vehicle: str | None) -> None:
         return
 
 
-def _warm(vehicle: str | None):
-    """Import matplotlib and the figures, load the vehicle (None if it cannot be), draw one small figure."""
+def _warm() -> None:
+    """Import matplotlib and the figures, and draw one small figure (fonts, mathtext, Agg, PNG)."""
     import io
 
     from matplotlib.figure import Figure
@@ -215,23 +210,10 @@ def _warm(vehicle: str | None):
     import uvms.viz.export  # noqa: F401  (the figures, the 3-D scene, the GIF writer)
     from uvms.viz.style import style
 
-    plant = None
-    if vehicle:
-        try:
-            from uvms.dynamics import link_poses
-            from uvms.model.vehicle import load_vehicle
-
-            plant = load_vehicle(vehicle)
-            q = np.zeros(plant.nq)
-            q[3] = 1.0
-            link_poses(plant, q)
-        except Exception:  # noqa: BLE001 - the job loads it again and reports the error
-            plant = None
     with style():
-        fig = Figure(figsize=(2.0, 1.5), layout="constrained")
+        fig = Figure(figsize=(2.0, 1.5))
         ax = fig.add_subplot()
         ax.plot([0.0, 1.0], [0.0, 1.0], label=r"$\theta_{1}$")
         ax.legend()
         ax.set_xlabel("time $t$ [s]")
         fig.savefig(io.BytesIO(), format="png", dpi=60)
-    return plant

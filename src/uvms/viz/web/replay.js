@@ -83,7 +83,7 @@
   grow(S.target_m);
   if (S.station) grow(S.station.position_m);
   for (const b of S.bodies) if (b.shape !== "plane") {
-    const r = b.radius_m || b.mouth_radius_m || 0.3;
+    const r = b.radius_m || b.mouth_radius_m || (b.half_extents_m ? Math.max(...b.half_extents_m) : 0.3);
     grow(b.position_m.map((x) => x - r)); grow(b.position_m.map((x) => x + r));
   }
   if (box.isEmpty()) box.expandByPoint(new THREE.Vector3(0, 0, 0));
@@ -123,6 +123,7 @@
       const h = S.station.face_half_m;
       const g = new THREE.PlaneGeometry(2 * h, 2 * h);
       g.rotateY(Math.PI / 2);  // the face spans the station's y and z axes, its normal along x
+      g.translate(0.004, 0, 0);  // just in front of a station body's face (no z-fighting with it)
       station.add(place(new THREE.Mesh(g, phong(COLORS.station, 0.45)), S.station.position_m,
                         quatOfRotation(S.station.rotation)));
     }
@@ -138,16 +139,20 @@
     put([S.target_label], place(new THREE.Mesh(new THREE.OctahedronGeometry(0.045), phong(COLORS.camera_path)), S.target_m));
   }
 
-  // environment bodies (the obstacle with its translucent d_min sphere)
+  // environment bodies (the obstacle with its translucent d_min sphere); a body in contact is lit
+  const touched = [];
   for (const b of S.bodies) {
     const g = shapeGeometry(b, 3 * extent);
     if (!g) { console.warn(`uvms replay: body ${b.name} has an unknown shape ${b.shape}`); continue; }
     const group = new THREE.Group();
     const color = b.name === "obstacle" ? COLORS.obstacle : b.shape === "plane" ? "#b9a77c" : "#7d8791";
-    group.add(new THREE.Mesh(g, phong(color, b.shape === "plane" ? 0.55 : 0.7)));
+    const mesh = new THREE.Mesh(g, phong(color, b.shape === "plane" ? 0.55 : 0.7));
+    group.add(mesh);
     if (b.d_min_m) group.add(new THREE.Mesh(new THREE.SphereGeometry(b.d_min_m, 32, 16), phong(COLORS.obstacle, 0.12)));
     place(group, b.position_m, b.rotation ? quatOfRotation(b.rotation) : null);
     put(["bodies", b.name], group);
+    const force = A[`series_${b.name}_contact_force_N`];
+    if (force) touched.push({ mesh, force });
   }
 
   // paths: the whole path faint, the part travelled so far strong
@@ -195,8 +200,9 @@
     arrows.push({ body, arrow, scale: max > 0 ? 0.5 / max : 0, a });
   }
 
-  // grid below the scene, and the view of the whole scene from the north-east, above
+  // grid below the scene (none over a seabed), and the view of the whole scene from the north-east, above
   viewer.set_transform(["Grid"], [1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, 0, 0, -(box.max.z + 0.3), 1]);
+  if (S.bodies.some((b) => b.shape === "plane")) viewer.set_property(["Grid"], "visible", false);
   {
     const c = box.getCenter(new THREE.Vector3()), r = 0.5 * extent;
     const up = (p) => new THREE.Vector3(p.x, -p.y, -p.z);  // NED → z up
@@ -404,6 +410,7 @@
         path.dot.visible = finite(p[0]);
         if (path.dot.visible) path.dot.position.set(p[0], p[1], p[2]);
       }
+      for (const c of touched) c.mesh.material.emissive.setHex(c.force[k] > 0 ? 0x992200 : 0x000000);
       for (const c of arrows) {
         const f = row(`contact_${c.body}`, k), m = Math.hypot(f[3], f[4], f[5]);
         c.arrow.visible = finite(m) && m > 1e-9 && c.scale > 0;
