@@ -28,7 +28,7 @@ from uvms.cli import main
 from uvms.errors import ConfigError, VisibilityError
 from uvms.scenarios import load_scenario, run_docking
 from uvms.scenarios.config import ScenarioConfig, to_toml
-from uvms.scenarios.docking import trajectory_columns
+from uvms.scenarios.docking import DockingScenario, trajectory_columns
 from uvms.scenarios.run import simulate
 from uvms.sim.engine import Simulation
 from uvms.sim.trajectory import Trajectory
@@ -453,6 +453,25 @@ def test_cli_dock_writes_the_run_folder(tmp_path, capsys):
     assert s["sim_time_s"] == pytest.approx(3.0)
     assert s["seed"] == 5
     assert not (out / "animation.gif").exists() and not (out / "animation.mp4").exists()
+
+
+def test_cli_dock_writes_png_figures_and_the_replay_page_and_more_on_request(tmp_path):
+    """By default the PNG figures and replay.html (drawn by the figure workers); --pdf and --video add the PDF
+    copies and the GIF; --figure-workers 0 draws the same files in the command's own process."""
+    figures = {f"{name}.png" for name in DockingScenario.figures}
+    results = {"config.resolved.toml", "summary.json", "trajectory.csv", "scene.json", "replay.html", ".uvms-run"}
+    for args, extra in (((), set()),
+                        (("--pdf", "--video"), {f"{name}.pdf" for name in DockingScenario.figures} | {"animation.gif"}),
+                        (("--figure-workers", "0"), set())):
+        out = tmp_path / "-".join(args or ("default",))
+        assert main(["dock", "--out", str(out), "--quiet", "--set", "simulation.duration_s=2", *args]) == 0
+        assert {p.name for p in out.iterdir()} == results | figures | extra, args
+        summary = json.loads((out / "summary.json").read_text())
+        assert summary["figures_missing"] == [] and "figures_error" not in summary
+        assert set(summary["figures"]) == {"replay", *DockingScenario.figures} | ({"animation"} if extra else set())
+    default, serial = tmp_path / "default", tmp_path / "--figure-workers-0"
+    for name in figures:
+        assert (default / name).read_bytes() == (serial / name).read_bytes(), name
 
 
 @pytest.mark.parametrize("empty", [True, False])
