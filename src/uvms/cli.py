@@ -86,7 +86,7 @@ def _run_into(args, config, command: str, out: Path, workers) -> int:
             _cold_start_notice(command)
         try:
             result = run_scenario(config, folder, progress=not args.quiet, animation=args.video, pdf=args.pdf,
-                                  workers=workers)
+                                  view_3d=args.view_3d, workers=workers)
         except KeyboardInterrupt:  # during the setup: the folder holds the config and a summary that says so
             print(f"{command}: interrupted during the setup; {out} holds the config and summary.json",
                   file=sys.stderr)
@@ -187,6 +187,8 @@ def build_parser() -> argparse.ArgumentParser:
         p.add_argument("--pdf", action="store_true", help="PDF copies of the figures too (TrueType fonts, slower)")
         p.add_argument("--video", action="store_true",
                        help="the animated GIF too (animation.gif, about 1.5 s more; replay.html is always written)")
+        p.add_argument("--3d", dest="view_3d", action="store_true",
+                       help="the static 3-D view too (trajectory_3d.png; replay.html has the interactive one)")
         p.add_argument("--no-animation", action="store_true", help=argparse.SUPPRESS)  # (the default now)
         p.add_argument("--figure-workers", type=int, default=2, metavar="N",
                        help="processes that draw the figures while the run simulates and writes its results "

@@ -456,19 +456,21 @@ def test_cli_dock_writes_the_run_folder(tmp_path, capsys):
 
 
 def test_cli_dock_writes_png_figures_and_the_replay_page_and_more_on_request(tmp_path):
-    """By default the PNG figures and replay.html (drawn by the figure workers); --pdf and --video add the PDF
-    copies and the GIF; --figure-workers 0 draws the same files in the command's own process."""
+    """By default the PNG figures and replay.html (drawn by the figure workers); --pdf, --video and --3d add the PDF
+    copies, the GIF and the static 3-D view; --figure-workers 0 draws the same files in the command's own
+    process."""
     figures = {f"{name}.png" for name in DockingScenario.figures}
     results = {"config.resolved.toml", "summary.json", "trajectory.csv", "scene.json", "replay.html", ".uvms-run"}
-    for args, extra in (((), set()),
-                        (("--pdf", "--video"), {f"{name}.pdf" for name in DockingScenario.figures} | {"animation.gif"}),
-                        (("--figure-workers", "0"), set())):
+    more = {f"{name}.pdf" for name in (*DockingScenario.figures, "trajectory_3d")}
+    more |= {"animation.gif", "trajectory_3d.png"}
+    for args, extra in (((), set()), (("--pdf", "--video", "--3d"), more), (("--figure-workers", "0"), set())):
         out = tmp_path / "-".join(args or ("default",))
         assert main(["dock", "--out", str(out), "--quiet", "--set", "simulation.duration_s=2", *args]) == 0
         assert {p.name for p in out.iterdir()} == results | figures | extra, args
         summary = json.loads((out / "summary.json").read_text())
         assert summary["figures_missing"] == [] and "figures_error" not in summary
-        assert set(summary["figures"]) == {"replay", *DockingScenario.figures} | ({"animation"} if extra else set())
+        assert set(summary["figures"]) == {"replay", *DockingScenario.figures} | (
+            {"animation", "trajectory_3d"} if extra else set())
     default, serial = tmp_path / "default", tmp_path / "--figure-workers-0"
     for name in figures:
         assert (default / name).read_bytes() == (serial / name).read_bytes(), name

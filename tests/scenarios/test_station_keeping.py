@@ -76,12 +76,12 @@ def test_a_wrong_gain_length_names_its_field():
 
 def test_uvms_run_writes_its_run_folder(tmp_path, capsys):
     out = tmp_path / "run"
-    code = main(["run", "station-keeping", "--out", str(out), "--quiet", "--no-animation",
-                 "--set", "simulation.duration_s=2"])
+    code = main(["run", "station-keeping", "--out", str(out), "--quiet", "--3d", "--set", "simulation.duration_s=2"])
     assert code == 0, capsys.readouterr().err
     summary = json.loads((out / "summary.json").read_text())
     assert summary["kind"] == "station_keeping" and summary["status"] == "ok"
-    for name in ("config.resolved.toml", "trajectory.csv", "scene.json", "fig6_actuators.png", "trajectory_3d.png"):
+    for name in ("config.resolved.toml", "trajectory.csv", "scene.json", "fig6_actuators.png", "trajectory_3d.png",
+                 "replay.html"):
         assert (out / name).is_file(), name
     assert not (out / "fig3_feature_error.png").exists()  # no features: not a figure of this scenario
     assert load_scenario(out / "config.resolved.toml").kind == "station_keeping"

@@ -131,7 +131,7 @@ def test_write_figures_for_a_failed_two_row_run(failed_run, tmp_path):
 
 
 def test_run_folder_gets_figures_and_can_be_redrawn(failed_run, tmp_path):
-    summary = write_run_folder(failed_run, tmp_path, animation=False)
+    summary = write_run_folder(failed_run, tmp_path, view_3d=True)
     assert "figures_error" not in summary
     assert set(summary["figures"]) == set(FIGURE_NAMES) | {"replay"}
     traj, ctx = load_run_folder(tmp_path)

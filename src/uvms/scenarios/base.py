@@ -25,7 +25,8 @@ class Scenario(ABC):
     config_class: ClassVar[type]
     summary_line: ClassVar[str]  # one line for ``uvms scenarios``
     packaged_file: ClassVar[str]  # its file in uvms/scenarios/data
-    figures: ClassVar[tuple[str, ...]]  # the figures of uvms.viz.FIGURES its run folder gets
+    figures: ClassVar[tuple[str, ...]]  # the figures of uvms.viz.FIGURES its run folder gets (and, on request,
+    # the static 3-D view trajectory_3d: the replay page is the 3-D view of every run)
     summary_fields: ClassVar[tuple[str, ...]]  # the scalar fields of its summary that a sweep's rows keep
 
     def __init__(self, config):

@@ -106,8 +106,7 @@ class DockingScenario(Scenario):
     config_class = ScenarioConfig
     summary_line = "the paper's case study: IBVS docking past a spherical obstacle (set-based avoidance)"
     packaged_file = "docking.toml"
-    figures = ("fig3_feature_error", "fig4_image_features", "fig5_obstacle", "fig6_actuators", "fig7_joint_angles",
-               "trajectory_3d")
+    figures = ("fig3_feature_error", "fig4_image_features", "fig5_obstacle", "fig6_actuators", "fig7_joint_angles")
     summary_fields = (
         "status", "reason", "docked", "docking_time_s", "final_feature_error", "final_position_error_m",
         "final_attitude_error_deg", "min_obstacle_distance_m", "obstacle_radius_m", "d_min_m", "collision",

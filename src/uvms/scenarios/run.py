@@ -74,7 +74,7 @@ def simulate(config, *, progress: bool = False, fast: bool = True, log_dir: str 
 
 
 def write_run_folder(run: Run, out_dir: str | Path | RunFolder, *, figures: bool = True, replay: bool = True,
-                     animation: bool = False, pdf: bool = False, force: bool = False,
+                     animation: bool = False, pdf: bool = False, view_3d: bool = False, force: bool = False,
                      workers: FigureWorkers | None = None) -> dict:
     """Write config, trajectory, scene and summary, then the replay page and the scenario's figures
     (:func:`uvms.sim.runfolder.write_run`, which lists them in the summary as ``figures``, the page as
@@ -82,17 +82,18 @@ def write_run_folder(run: Run, out_dir: str | Path | RunFolder, *, figures: bool
 
     ``out_dir``: a folder, checked, locked and cleared by :func:`~uvms.sim.runfolder.prepare_run_folder` (new,
     empty or an earlier run folder; any folder with ``force``), or a RunFolder already prepared (left open).
-    ``figures``: the scenario's figures as PNG (with ``pdf``, PDF copies too); ``replay``: ``replay.html``;
-    ``animation``: ``animation.gif``. ``workers`` (:class:`uvms.viz.workers.FigureWorkers`, started before the
+    ``figures``: the scenario's figures as PNG (with ``pdf``, PDF copies too; with ``view_3d``, the static 3-D
+    view ``trajectory_3d`` too); ``replay``: ``replay.html``; ``animation``: ``animation.gif``. ``workers`` (:class:`uvms.viz.workers.FigureWorkers`, started before the
     run) draw the figures while this process writes the trajectory and the replay page; without, they are drawn
     here, one after another.
     """
     if not isinstance(out_dir, RunFolder):
         with prepare_run_folder(out_dir, force=force, field="out_dir") as folder:
             return write_run_folder(run, folder, figures=figures, replay=replay, animation=animation, pdf=pdf,
-                                    workers=workers)
+                                    view_3d=view_3d, workers=workers)
     scenario = run.scenario
     formats = ("png", "pdf") if pdf else ("png",)
+    names = tuple(dict.fromkeys(scenario.figures + (("trajectory_3d",) if view_3d else ()))) if figures else ()
 
     def figure_plan():  # (made before the results are written: the workers draw while they are)
         plan = {}
@@ -101,13 +102,11 @@ def write_run_folder(run: Run, out_dir: str | Path | RunFolder, *, figures: bool
 
             plan["replay"] = lambda: {REPLAY_NAME: replay_html(run)}
         if workers is not None and (figures or animation):
-            plan.update(workers.plan(run, names=scenario.figures if figures else (), animation=animation,
-                                     formats=formats))
+            plan.update(workers.plan(run, names=names, animation=animation, formats=formats))
         elif figures or animation:
             from uvms.viz.export import figure_files
 
-            plan.update(figure_files(run, animation=animation, formats=formats,
-                                     names=scenario.figures if figures else ()))
+            plan.update(figure_files(run, animation=animation, formats=formats, names=names))
         return plan
 
     return write_run(out_dir, files={CONFIG_NAME: lambda: to_toml(scenario.config),
@@ -118,9 +117,9 @@ def write_run_folder(run: Run, out_dir: str | Path | RunFolder, *, figures: bool
 
 def run_scenario(config, out_dir: str | Path | RunFolder | None = None, *, progress: bool = False,
                  figures: bool = True, replay: bool = True, animation: bool = False, pdf: bool = False,
-                 force: bool = False, workers: FigureWorkers | None = None) -> RunResult:
+                 view_3d: bool = False, force: bool = False, workers: FigureWorkers | None = None) -> RunResult:
     """Simulate a scenario and, with ``out_dir``, write its complete run folder (``figures``, ``replay``,
-    ``animation``, ``pdf`` and ``workers`` as in :func:`write_run_folder`).
+    ``animation``, ``pdf``, ``view_3d`` and ``workers`` as in :func:`write_run_folder`).
 
     The folder is checked and locked before the run starts (:func:`~uvms.sim.runfolder.prepare_run_folder`, with
     ``force``), so a folder that cannot be used costs no simulation; a RunFolder already prepared is taken as is
@@ -143,7 +142,7 @@ def run_scenario(config, out_dir: str | Path | RunFolder | None = None, *, progr
                                "control period (nothing was simulated)"})
             raise interrupt from None
         summary = write_run_folder(run, folder, figures=figures, replay=replay, animation=animation, pdf=pdf,
-                                   workers=workers)
+                                   view_3d=view_3d, workers=workers)
     return RunResult(run, summary, folder.root)
 
 

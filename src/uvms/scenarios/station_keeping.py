@@ -80,7 +80,7 @@ class StationKeepingScenario(Scenario):
     config_class = StationKeepingConfig
     summary_line = "hold the camera pose against a 0.2 m/s current the controller does not know"
     packaged_file = "station-keeping.toml"
-    figures = ("fig6_actuators", "fig7_joint_angles", "trajectory_3d")
+    figures = ("fig6_actuators", "fig7_joint_angles")
     summary_fields = (
         "status", "reason", "held", "max_position_error_after_m", "max_attitude_error_after_deg",
         "final_position_error_m", "final_attitude_error_deg", "max_thrust_N", "max_joint_torque_Nm",

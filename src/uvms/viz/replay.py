@@ -168,9 +168,10 @@ def replay_data(data, ctx: FigureContext | None = None, *, fps: float = FPS, max
         "series": series,
         "n_frames": len(rows),
         "n_rows": int(log.n_logged),
-        "colors": {"feature": C.hex_color(C.FEATURE), "desired": C.hex_color(C.DESIRED), "active": C.hex_color(C.ACTIVE),
-                   "base_path": C.hex_color(C.BASE_PATH), "camera_path": C.hex_color(C.CAMERA_PATH), "vehicle": C.VEHICLE,
-                   "module": C.JOINT_DOT, "obstacle": C.hex_color(C.OBSTACLE), "station": C.hex_color(C.STATION)},
+        "colors": {key: C.hex_color(color) for key, color in (
+            ("feature", C.FEATURE), ("desired", C.DESIRED), ("active", C.ACTIVE), ("base_path", C.BASE_PATH),
+            ("camera_path", C.CAMERA_PATH), ("vehicle", C.VEHICLE), ("module", C.JOINT_DOT),
+            ("obstacle", C.OBSTACLE), ("station", C.STATION))},
         "arrays": {name: _encode(a) for name, a in arrays.items()},
     }
 
@@ -187,7 +188,8 @@ def _vehicle(ctx: FigureContext) -> dict | None:
     mount = description.camera
     return {
         "links": [{"name": link.name, "length_m": link.length_m, "radius_m": link.radius_m,
-                   "module": link.length_m < 0.2} for link in description.links],
+                   "module": link.length_m < 0.2}  # (a joint module, as uvms.viz.scene.MODULE_LENGTH_M)
+                  for link in description.links],
         "shapes": [dict(_shape_params(placed.shape), name=placed.name, link=placed.link,
                         quaternion=_quaternions(placed.rotation[None])[0].tolist(),
                         position_m=placed.position_m.tolist()) for placed in shapes if placed.link is not None],
@@ -267,14 +269,14 @@ def _quaternions(R: np.ndarray) -> np.ndarray:
 
 
 def _set_tasks(columns) -> list[dict]:
-    """The set tasks of the log: {"name", "value" (its quantity column, e.g. obstacle_distance_m), "active"}."""
+    """The set tasks of the log: {"name", "value" (its quantity column, e.g. obstacle_distance_m), "active"}, from
+    the columns of a set-task block (:class:`uvms.sim.channels.LogSpec`: quantity, its rate, the prior
+    acceleration, ``<name>_task_active``)."""
+    columns = list(columns)
     tasks = []
-    for c in columns:
-        if c.endswith("_task_active"):
-            name = c[: -len("_task_active")]
-            value = next((v for v in columns if v.startswith(name + "_") and v != c), None)
-            if value is not None:
-                tasks.append({"name": name, "value": value, "active": c})
+    for i, c in enumerate(columns):
+        if c.endswith("_task_active") and i >= 3 and columns[i - 3].startswith(c[: -len("task_active")]):
+            tasks.append({"name": c[: -len("_task_active")], "value": columns[i - 3], "active": c})
     return tasks
 
 

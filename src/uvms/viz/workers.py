@@ -90,11 +90,11 @@ class FigureWorkers:
             wanted.append(ANIMATION_NAME)
         options = {"formats": tuple(formats), "dpi": dpi, "fps": fps, "max_frames": max_frames}
         assigned = {name: i % len(self._connections) for i, name in enumerate(wanted)}
+        data = np.ascontiguousarray(log.data, dtype=float)
         for i, connection in enumerate(self._connections):
             share = [name for name, w in assigned.items() if w == i]
             if not share:
                 continue
-            data = np.ascontiguousarray(log.data, dtype=float)
             try:
                 connection.send({"names": share, "columns": log.columns, "shape": data.shape,
                                  "n_logged": log.n_logged, "ctx": ctx, "options": options})
@@ -126,19 +126,17 @@ class FigureWorkers:
         self._connections = []
         if self._pid is None:
             return
+        pid, self._pid = self._pid, None
         deadline = time.monotonic() + timeout_s
-        while time.monotonic() < deadline:
-            done, _ = os.waitpid(self._pid, os.WNOHANG)
-            if done:
-                break
-            time.sleep(0.005)
-        else:
-            try:
-                os.killpg(self._pid, signal.SIGKILL)
-            except OSError:
-                pass
-            os.waitpid(self._pid, 0)
-        self._pid = None
+        try:
+            while time.monotonic() < deadline:
+                if os.waitpid(pid, os.WNOHANG)[0]:
+                    return
+                time.sleep(0.005)
+            os.killpg(pid, signal.SIGKILL)
+            os.waitpid(pid, 0)
+        except (ChildProcessError, ProcessLookupError):  # reaped, or gone, already
+            pass
 
     def __enter__(self) -> Self:
         return self
