@@ -66,7 +66,8 @@ def main(argv=None) -> int:
     passes = args.passes or (2 if args.quick else 5)
     import numba
 
-    print("# uvms end-to-end benchmark: a warm `uvms dock` (new process, warm numba cache) vs the simulation alone\n")
+    print("# uvms end-to-end benchmark: a warm `uvms dock` (new process, warm numba cache) vs the simulation "
+          "alone\n")
     print(environment(numba=numba.__version__) + f" {os.cpu_count()} cores; load average at the start "
           f"{os.getloadavg()[0]:.2f}.")
     with tempfile.TemporaryDirectory(prefix="uvms-endtoend-") as out:

@@ -63,7 +63,8 @@ class Chromium:
         self.requests: list[str] = []
         try:
             page = next(t for t in self._call("Target.getTargets")["targetInfos"] if t["type"] == "page")
-            self._session = self._call("Target.attachToTarget", targetId=page["targetId"], flatten=True)["sessionId"]
+            attached = self._call("Target.attachToTarget", targetId=page["targetId"], flatten=True)
+            self._session = attached["sessionId"]
             for domain in ("Page", "Runtime", "Log", "Network"):
                 self.call(f"{domain}.enable")
         except BaseException:
@@ -109,7 +110,8 @@ class Chromium:
                                                             for a in params.get("args", [])))
         elif method == "Runtime.exceptionThrown":
             details = params.get("exceptionDetails", {})
-            self.errors.append("uncaught: " + str(details.get("exception", {}).get("description") or details.get("text")))
+            text = details.get("exception", {}).get("description") or details.get("text")
+            self.errors.append(f"uncaught: {text}")
         elif method == "Log.entryAdded" and params.get("entry", {}).get("level") == "error":
             entry = params["entry"]
             self.errors.append(f"log: {entry.get('text')} {entry.get('url', '')}".strip())

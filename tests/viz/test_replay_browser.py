@@ -23,7 +23,8 @@ from uvms.viz.colors import hex_color
 
 CHROMIUM = find_chromium()
 if CHROMIUM is None and os.environ.get("CI"):
-    raise RuntimeError("CI: no chromium for the browser test of the replay page (.ci/run installs Debian's chromium)")
+    raise RuntimeError("CI: no chromium for the browser test of the replay page "
+                       "(.ci/run installs Debian's chromium)")
 pytestmark = pytest.mark.skipif(CHROMIUM is None, reason="no chromium on this machine (apt-get install chromium; "
                                 "or set UVMS_CHROMIUM to a Chromium executable)")
 

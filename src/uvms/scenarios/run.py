@@ -83,9 +83,9 @@ def write_run_folder(run: Run, out_dir: str | Path | RunFolder, *, figures: bool
     ``out_dir``: a folder, checked, locked and cleared by :func:`~uvms.sim.runfolder.prepare_run_folder` (new,
     empty or an earlier run folder; any folder with ``force``), or a RunFolder already prepared (left open).
     ``figures``: the scenario's figures as PNG (with ``pdf``, PDF copies too; with ``view_3d``, the static 3-D
-    view ``trajectory_3d`` too); ``replay``: ``replay.html``; ``animation``: ``animation.gif``. ``workers`` (:class:`uvms.viz.workers.FigureWorkers`, started before the
-    run) draw the figures while this process writes the trajectory and the replay page; without, they are drawn
-    here, one after another.
+    view ``trajectory_3d`` too); ``replay``: ``replay.html``; ``animation``: ``animation.gif``. ``workers``
+    (:class:`uvms.viz.workers.FigureWorkers`, started before the run) draw the figures while this process writes
+    the trajectory and the replay page; without, they are drawn here, one after another.
     """
     if not isinstance(out_dir, RunFolder):
         with prepare_run_folder(out_dir, force=force, field="out_dir") as folder:

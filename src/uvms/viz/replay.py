@@ -297,7 +297,9 @@ def _series(log: Log, ctx: FigureContext, tasks: list[dict], col, group, arrays:
                        "colors": colors or [C.indexed_color(i) for i in range(len(columns))]})
 
     def limits(value: float | None) -> list[dict]:
-        return [] if value is None else [{"value": v, "label": "limit", "color": "#000000"} for v in (value, -value)]
+        if value is None:
+            return []
+        return [{"value": v, "label": "limit", "color": "#000000"} for v in (value, -value)]
 
     if "feature_error_norm" in log:
         refs = [] if ctx.docking_feature_error is None else [
