@@ -236,7 +236,13 @@
       g.fillStyle = COLORS.desired; g.fillText(String(i + 1), u + 8 * dpr, v - 6 * dpr);
     }
     featuresDrawn = 0;
-    if (!nFeatures || k < 0) return;
+    if (!nFeatures) {
+      g.fillStyle = "#59636e"; g.textAlign = "center";
+      g.fillText("no image features in this run", image.width / 2, image.height / 2);
+      g.textAlign = "start";
+      return;
+    }
+    if (k < 0) return;
     g.globalAlpha = 0.35; g.strokeStyle = COLORS.feature; g.lineWidth = 1 * dpr;
     for (let i = 0; i < nFeatures; i++) {  // trails up to now
       g.beginPath();
