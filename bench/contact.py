@@ -107,7 +107,7 @@ def main(argv=None) -> int:
 
     @jit
     def state_loop(body, ints, contact, q, zeta, stats, n):
-        ws = contact_state_workspace(ints[0], zeta.shape[0], contact)
+        ws = contact_state_workspace(ints[0], zeta.shape[0])
         for _ in range(n):
             contact_state(body, ints, contact, q, zeta, stats, ws)
         return stats[0, 0]

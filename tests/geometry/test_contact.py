@@ -228,7 +228,7 @@ def test_the_contact_force_is_the_hunt_crossley_force_at_the_witness(capsule_fil
     tau = np.zeros(model.nv)
     stats = np.empty((1, 5))
     contact_pass(body, ints, contact.vehicle_rows, contact.body_rows, contact.material_rows, True, q, zeta, True,
-                 contact_workspace(model.n_bodies, model.nv, len(contact.vehicle_shapes)), tau, stats)
+                 contact_workspace(model.n_bodies, model.nv), tau, stats)
     depth = 0.01
     n = np.array([0.0, 0.0, -1.0])  # from the ball towards the capsule
     point = np.array([0.4, 0.0, 0.09 + 0.5 * depth])  # midway between the surfaces (0.1 and 0.09 below the axis)

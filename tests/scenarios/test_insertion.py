@@ -70,7 +70,7 @@ def test_strict_priority_holds_under_contact(gains_runs):
     c = plant.contact
     body, _, ints, _ = plant.model.arrays
     contact_pass(body, ints, c.vehicle_rows, c.body_rows, c.material_rows, True, q, zeta, True,
-                 contact_workspace(plant.model.n_bodies, model.nv, len(c.vehicle_shapes)), tau_ext, np.empty_like(plant.stats))
+                 contact_workspace(plant.model.n_bodies, model.nv), tau_ext, np.empty_like(plant.stats))
     assert np.linalg.norm(tau_ext[:3]) > 10.0  # the seat pushes back
     mission = scenario.mission_used
     ctl = sim.controller

@@ -103,10 +103,12 @@ def test_the_page_carries_everything_it_shows(folder):
 def test_the_scene_and_the_series(page):
     scene = page["scene"]
     assert scene["status"] == "ok" and len(scene["markers_world_m"]) == 4 and scene["station"] is not None
-    assert [b["name"] for b in scene["bodies"]] == ["obstacle"] and scene["bodies"][0]["d_min_m"] > 0.3
+    assert [b["name"] for b in scene["bodies"]] == ["obstacle", "station", "seabed"]
+    assert scene["bodies"][0]["d_min_m"] > 0.3
     assert [t["name"] for t in page["set_tasks"]] == ["obstacle"]
     titles = [s["title"] for s in page["series"]]
-    assert titles == ["feature error ‖p − p*‖", "obstacle distance", "thruster forces", "joint angles"]
+    assert titles[:2] == ["feature error ‖p − p*‖", "obstacle distance"]
+    assert {"thruster forces", "joint angles", "hull clearance", "contact forces"} <= set(titles)
     vehicle = page["vehicle"]
     assert len(vehicle["links"]) == 9 and {s["shape"] for s in vehicle["shapes"]} == {"capsule"}
     assert vehicle["camera"]["link"] == 8
@@ -119,7 +121,7 @@ def test_a_failed_run_and_a_run_without_obstacle_get_a_page():
     assert data["n_frames"] == 1 and data["scene"]["status"] == "failed" and data["scene"]["reason"]
     free = simulate(load_scenario(overrides=["simulation.duration_s=1", "obstacle.enabled=false"]))
     data = read_replay(replay_html(free))
-    assert data["scene"]["bodies"] == [] and data["set_tasks"] == []
+    assert [b["name"] for b in data["scene"]["bodies"]] == ["station", "seabed"] and data["set_tasks"] == []
     assert data["series"][0]["title"] == "feature error ‖p − p*‖"
 
 
@@ -127,6 +129,10 @@ def test_environment_bodies_and_contact_when_there_are_some(folder):
     """The hooks of uvms.viz.replay: scene["bodies"] as the scenarios write them (issue 13: the station, the
     obstacle and a seabed as bodies), contact columns of the log, and a force arrow's columns."""
     traj, ctx = load_run_folder(folder)
+    keep = [i for i, c in enumerate(traj.columns) if not c.endswith(("_clearance_m", "_contact_force_N"))]
+    plain_log = Trajectory([traj.columns[i] for i in keep])
+    plain_log.extend(traj.array()[:, keep])
+    traj = plain_log
     extra = ["seabed_clearance_m", "seabed_contact_force_N", "seabed_contact_x_m", "seabed_contact_y_m",
              "seabed_contact_z_m", "seabed_contact_fx_N", "seabed_contact_fy_N", "seabed_contact_fz_N"]
     with_contact = Trajectory(list(traj.columns) + extra)
@@ -159,4 +165,5 @@ def test_environment_bodies_and_contact_when_there_are_some(folder):
     # without such columns and bodies: nothing drawn, nothing fails
     plain = replay_data(traj, FigureContext.from_scene(json.loads((folder / "scene.json").read_text()),
                                                        plant=ctx.plant))
-    assert plain["scene"]["contacts"] == [] and [b["name"] for b in plain["scene"]["bodies"]] == ["obstacle"]
+    assert plain["scene"]["contacts"] == []
+    assert [b["name"] for b in plain["scene"]["bodies"]] == ["obstacle", "station", "seabed"]

@@ -188,10 +188,9 @@ def no_contact(n_bodies: int) -> tuple:
 # kernels
 # --------------------------------------------------------------------------------------------------------------
 @jit
-def contact_workspace(n_bodies, nv, n_shapes):
-    """Scratch of :func:`contact_pass`: the distance workspace, one Jacobian row, and per vehicle shape its
-    origin (3) and a pair bound."""
-    return np.zeros(pair_workspace(n_bodies).shape[0] + nv + 4 * n_shapes)
+def contact_workspace(n_bodies, nv):
+    """Scratch of :func:`contact_pass`: the distance workspace, then one Jacobian row."""
+    return np.zeros(pair_workspace(n_bodies).shape[0] + nv)
 
 
 @jit
@@ -218,56 +217,10 @@ def _point_force(ints, R_w, p_w, motion, b, x, n, depth, material, jrow, tau, st
 
 
 @jit
-def _pair_contact(body, ints, R_w, p_w, motion, moving, vehicle, i, bodies, j, p_e, axes_e, materials, forces,
-                  zeta, c, tmp, jrow, tau, stats):
-    """The pair (vehicle shape i, body j): its clearance into ``stats[j]``, and with ``forces`` the force of each
-    penetrating contact point into τ (the world motion computed once, on the first: returns whether it is)."""
-    b = int(vehicle[i, K.SHAPE_BODY])
-    kind_v = int(vehicle[i, K.SHAPE_KIND])
-    p_v = shape_origin(vehicle, i, R_w, p_w)
-    par_v = shape_params(vehicle, i)
-    axes_v = shape_axes(vehicle, i, R_w)
-    kind_e = int(bodies[j, K.SHAPE_KIND])
-    if kind_e == K.KIND_PLANE:  # the shape's manifold: capsule ends, box vertices, sphere centre
-        count = 2 if kind_v == K.KIND_CAPSULE else (8 if kind_v == K.KIND_BOX else 1)
-        r_v = par_v[0] if kind_v != K.KIND_BOX else 0.0
-        for m in range(count):
-            x = p_v
-            if kind_v == K.KIND_CAPSULE:
-                x = axpy(par_v[1] if m == 1 else -par_v[1], axes_v[0], p_v)
-            elif kind_v == K.KIND_BOX:
-                for a in range(3):
-                    x = axpy(par_v[a] if (m >> a) & 1 else -par_v[a], axes_v[a], x)
-            point_plane(x, p_e, axes_e, c)
-            d = c[RHO] - r_v
-            stats[j, CLEARANCE] = min(stats[j, CLEARANCE], d)
-            if forces and d < 0.0:
-                if not moving:
-                    world_motion_into(body, ints, R_w, p_w, zeta, motion)
-                    moving = True
-                n = (c[NORMAL], c[NORMAL + 1], c[NORMAL + 2])
-                point = axpy(-0.5 * (c[RHO] + r_v), n, x)  # midway between the surface witnesses
-                _point_force(ints, R_w, p_w, motion, b, point, n, -d, materials[j], jrow, tau, stats, j)
-        return moving
-    r_v, r_e = core_contact(kind_v, p_v, axes_v, par_v, kind_e, p_e, axes_e, shape_params(bodies, j), c, tmp)
-    d = c[RHO] - r_v - r_e
-    stats[j, CLEARANCE] = min(stats[j, CLEARANCE], d)
-    if forces and d < 0.0:
-        if not moving:
-            world_motion_into(body, ints, R_w, p_w, zeta, motion)
-            moving = True
-        n = (c[NORMAL], c[NORMAL + 1], c[NORMAL + 2])
-        h = 0.5 * (r_e - r_v)  # (w_v + w_e)/2 = (x_v + x_e)/2 + (r_e − r_v)/2 n
-        point = (0.5 * (c[X_V] + c[X_E]) + h * n[0], 0.5 * (c[X_V + 1] + c[X_E + 1]) + h * n[1],
-                 0.5 * (c[X_V + 2] + c[X_E + 2]) + h * n[2])
-        _point_force(ints, R_w, p_w, motion, b, point, n, -d, materials[j], jrow, tau, stats, j)
-    return moving
-
-
-@jit
 def contact_pass(body, ints, vehicle, bodies, materials, forces, q, zeta, exact, ws, tau, stats):
     """The contact state at (q, ζ): per environment body j, ``stats[j]`` = [clearance, force (3), points]; with
-    ``forces``, τ += τ_c (the generalized contact force).
+    ``forces``, τ += τ_c (the generalized contact force). (The pair's work stays inline here: as a function of its
+    twenty arguments, numba's call made the pass four times slower.)
 
     ``exact``: the clearance of every body is its exact smallest distance to the vehicle's shapes (pairs whose
     bound exceeds the body's best so far are skipped); otherwise only penetrating pairs are examined and a body
@@ -281,8 +234,7 @@ def contact_pass(body, ints, vehicle, bodies, materials, forces, q, zeta, exact,
     at = (21 + MOTION_WIDTH) * nb
     c = ws[at:at + CONTACT_WIDTH]
     tmp = ws[at + CONTACT_WIDTH:at + 2 * CONTACT_WIDTH]
-    at = ws.shape[0] - nv - 4 * vehicle.shape[0]
-    jrow = ws[at:at + nv].reshape((1, 1, nv))
+    jrow = ws[ws.shape[0] - nv:].reshape((1, 1, nv))
     for j in range(bodies.shape[0]):
         stats[j, CLEARANCE] = math.inf
         for a in range(1, STATS_WIDTH):
@@ -413,7 +365,7 @@ def contact_rollout(body, ints, vc, contact, q, zeta, tau, h, n_steps, acc):
     nv = zeta.shape[0]
     bodies = contact[1]
     rk_ws = rk4_workspace(ints[0], nv)
-    c_ws = contact_workspace(ints[0], nv, contact[0].shape[0])
+    c_ws = contact_workspace(ints[0], nv)
     tau_stage = np.empty(nv)
     stats = np.empty((bodies.shape[0], STATS_WIDTH))
     scratch = np.empty((bodies.shape[0], STATS_WIDTH))
@@ -439,9 +391,9 @@ def contact_state(body, ints, contact, q, zeta, stats, ws):
 
 
 @jit
-def contact_state_workspace(n_bodies, nv, contact):
+def contact_state_workspace(n_bodies, nv):
     """The scratch of :func:`contact_state` (allocate it once, outside a loop of periods)."""
-    return contact_workspace(n_bodies, nv, contact[0].shape[0]), np.zeros(nv)
+    return contact_workspace(n_bodies, nv), np.zeros(nv)
 
 
 @jit

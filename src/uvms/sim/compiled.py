@@ -168,7 +168,7 @@ def run_chunk(k0, n_max, period, plant, model, sensor, sensor_state, noise, prog
     zeros_set = np.zeros(n_set)
     sigma_logged = np.empty(sigma_levels.shape[0])
     stats = np.empty((contact[1].shape[0], STATS_WIDTH))
-    contact_ws = contact_state_workspace(p_ints[0], nv, contact)
+    contact_ws = contact_state_workspace(p_ints[0], nv)
     acc = contact_acc.copy()  # committed with the period
     for i in range(n_max):
         t = (k0 + i) * period

@@ -104,7 +104,7 @@ class Plant:
 
     def _workspace(self):
         if getattr(self, "_ws", None) is None:
-            self._ws = contact_state_workspace(self.model.n_bodies, self.model.nv, self.contact_program)
+            self._ws = contact_state_workspace(self.model.n_bodies, self.model.nv)
         return self._ws
 
     def new_accumulators(self) -> np.ndarray:
