@@ -45,7 +45,6 @@ from uvms.dynamics.integrator import delta_dot, rk4_combine, rk4_rollout_path_ke
 from uvms.dynamics.kernels import forward_dynamics_into, kinematics_into
 from uvms.errors import ConfigError
 from uvms.geometry.distance import (
-    MOTION_WIDTH,
     OMEGA,
     P_DOT,
     pair_lower_bound,
@@ -54,9 +53,10 @@ from uvms.geometry.distance import (
     shape_axes,
     shape_origin,
     shape_params,
+    workspace_views,
     world_motion_into,
 )
-from uvms.geometry.narrow import CONTACT_WIDTH, RHO, X_E, X_V, core_contact, point_plane
+from uvms.geometry.narrow import RHO, X_E, X_V, core_contact, point_plane
 from uvms.geometry.narrow import N as NORMAL
 from uvms.geometry.vec3 import add, axpy, cross, dot, norm
 from uvms.model import layout as K
@@ -225,15 +225,8 @@ def contact_pass(body, ints, vehicle, bodies, materials, forces, q, zeta, exact,
     ``exact``: the clearance of every body is its exact smallest distance to the vehicle's shapes (pairs whose
     bound exceeds the body's best so far are skipped); otherwise only penetrating pairs are examined and a body
     that none touches reads +inf. ``ws``: :func:`contact_workspace`."""
-    nb = ints[0]
     nv = zeta.shape[0]
-    R_w = ws[0:9 * nb].reshape((nb, 3, 3))
-    R_rel = ws[9 * nb:18 * nb].reshape((nb, 3, 3))
-    p_w = ws[18 * nb:21 * nb].reshape((nb, 3))
-    motion = ws[21 * nb:(21 + MOTION_WIDTH) * nb].reshape((nb, MOTION_WIDTH))
-    at = (21 + MOTION_WIDTH) * nb
-    c = ws[at:at + CONTACT_WIDTH]
-    tmp = ws[at + CONTACT_WIDTH:at + 2 * CONTACT_WIDTH]
+    R_w, R_rel, p_w, motion, c, tmp, _ = workspace_views(ws, ints[0])
     jrow = ws[ws.shape[0] - nv:].reshape((1, 1, nv))
     for j in range(bodies.shape[0]):
         stats[j, CLEARANCE] = math.inf

@@ -371,14 +371,9 @@ def pair_workspace(n_bodies):
 
 
 @jit
-def pair_distances(body, ints, vehicle, environment, q, zeta, margin_m, out, ws):
-    """Every pair (vehicle shape i, environment shape j) at the configuration q and velocity ζ into
-    ``out[i, j, :]`` (columns PAIR_*: signed distance, witnesses, normal, J̇ζ, Jacobian row; shape (nV, nE,
-    pair_width(nv))); returns the number of pairs with d ≤ margin_m. ``vehicle`` and ``environment`` are packed
-    shape rows (uvms.model.shapes.pack_shapes), the first on vehicle bodies, the second in the world; ``ws`` is
-    :func:`pair_workspace`. A pair with d > margin_m gets d = +inf, NaN witnesses and normal, J̇ζ = 0 and a zero
-    row (margin_m = inf: no broad phase)."""
-    nb = ints[0]
+def workspace_views(ws, nb):
+    """The parts of a :func:`pair_workspace` of ``nb`` bodies: (R_w, R_rel, p_w, world motion, two contact
+    records, the J̇ζ scratch)."""
     R_w = ws[0:9 * nb].reshape((nb, 3, 3))
     R_rel = ws[9 * nb:18 * nb].reshape((nb, 3, 3))
     p_w = ws[18 * nb:21 * nb].reshape((nb, 3))
@@ -386,7 +381,18 @@ def pair_distances(body, ints, vehicle, environment, q, zeta, margin_m, out, ws)
     at = (21 + MOTION_WIDTH) * nb
     c = ws[at:at + CONTACT_WIDTH]
     tmp = ws[at + CONTACT_WIDTH:at + 2 * CONTACT_WIDTH]
-    scratch = ws[at + 2 * CONTACT_WIDTH:at + 2 * CONTACT_WIDTH + SCRATCH_WIDTH]
+    return R_w, R_rel, p_w, motion, c, tmp, ws[at + 2 * CONTACT_WIDTH:at + 2 * CONTACT_WIDTH + SCRATCH_WIDTH]
+
+
+@jit
+def pair_distances(body, ints, vehicle, environment, q, zeta, margin_m, out, ws):
+    """Every pair (vehicle shape i, environment shape j) at the configuration q and velocity ζ into
+    ``out[i, j, :]`` (columns PAIR_*: signed distance, witnesses, normal, J̇ζ, Jacobian row; shape (nV, nE,
+    pair_width(nv))); returns the number of pairs with d ≤ margin_m. ``vehicle`` and ``environment`` are packed
+    shape rows (uvms.model.shapes.pack_shapes), the first on vehicle bodies, the second in the world; ``ws`` is
+    :func:`pair_workspace`. A pair with d > margin_m gets d = +inf, NaN witnesses and normal, J̇ζ = 0 and a zero
+    row (margin_m = inf: no broad phase)."""
+    R_w, R_rel, p_w, motion, c, tmp, scratch = workspace_views(ws, ints[0])
     kinematics_into(body, ints, q, R_w, p_w, R_rel)
     moving = False
     found = 0
