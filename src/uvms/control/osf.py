@@ -1,0 +1,223 @@
+"""Baseline 2: the operational space formulation (OSF), hierarchical, with dynamically consistent projections.
+
+Khatib's operational space formulation (1987) in its hierarchical, dynamically consistent form (Nakanishi et al.
+2008; Dietrich, Ott and Albu-Schäffer 2015), on the same extended Jacobians J̄ and level inertias Λ_i as the
+compliance controller (CONTROLLER.md §2, §5). Each level's inertia is **shaped** to a desired Λ_d,i:
+
+    τ = g + (C + D)ζ + J̄ᵀF,   F_i = Λ_i(v̇_i^d − (J̄̇ζ)_i) − Λ_iΛ_d,i⁻¹(D_iẋ̃_i + K_ix̃_i)
+
+with v̇^d = Tẍ^d + Ṫẋ^d (as in the compliance law). With the model exact, the levels decouple and
+
+    Λ_d,i(v̇_i − v̇_i^d) + D_iẋ̃_i + K_ix̃_i = Λ_d,iΛ_i⁻¹F_i^ext,   F_i^ext = (J̄_i^{M+})ᵀτ_ext
+
+(at level 1, v = ẋ and the left side is Λ_d,1ẍ̃_1 + D_1ẋ̃_1 + K_1x̃_1): the desired inertia-shaped dynamics when
+τ_ext = 0, but an external force enters scaled by Λ_dΛ⁻¹ instead of as itself, unless it is measured and
+compensated. No force is measured here (τ_ext assumed 0): that is the paper's argument for keeping the natural
+inertia, which the compliance controller does (its F_i has no Λ_iΛ_d,i⁻¹ and keeps the natural μ_ii + δ_ii).
+
+Set-based tasks use the compliance controller's layer unchanged (:class:`SetBasedOSF`): Algorithm 1 on the
+acceleration prior of the OSF's own torque, and the joint swap (docs/controller.md §9.2).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+
+import numpy as np
+
+from uvms import dynamics
+from uvms.control.baseline_kernels import OSF, osf_step_kernel
+from uvms.control.controller import ControlOutput, HierarchicalComplianceController, Level, gain_matrix
+from uvms.control.hierarchy import decompose_kernel
+from uvms.control.setbased import SetBasedController, _sub_gain
+from uvms.control.tasks.base import TaskReference
+from uvms.control.tpik import stacked_references
+from uvms.errors import ConfigError
+from uvms.model.vehicle import VehicleModel
+
+
+@dataclass(eq=False)
+class OSFLevel(Level):
+    """A level of the OSF: the task, its K_i and D_i (as :class:`~uvms.control.Level`) and the desired inertia
+    Λ_d,i (scalar, vector or m × m, symmetric positive definite; None: the natural Λ_i, no shaping)."""
+
+    inertia: object = None  # Λ_d,i [kg, kg m², ...]
+
+
+@dataclass(eq=False)
+class OperationalSpaceController:
+    """The hierarchical OSF of one hierarchy (module docstring) on its own model.
+
+    ``levels`` are :class:`OSFLevel` in priority order, their dimensions adding up to nv; either every level
+    has a desired inertia or none has (the natural inertias). The rest is as for
+    :class:`~uvms.control.HierarchicalComplianceController` (the same §5 numerics, singularity check and J̄̇);
+    the step runs in one kernel when every task has a compiled form.
+    """
+
+    model: VehicleModel
+    levels: tuple
+    singular_value_bound: float = 1e-6
+    on_singularity: str = "raise"
+    fd_step: float = 1e-6
+    jbar_dot: str = "exact"
+    use_compiled: bool = True
+
+    def __post_init__(self):
+        self.levels = tuple(self.levels)
+        self._plumbing = HierarchicalComplianceController(
+            self.model, [Level(lv.task, lv.stiffness, lv.damping) for lv in self.levels],
+            singular_value_bound=self.singular_value_bound, on_singularity=self.on_singularity,
+            fd_step=self.fd_step, jbar_dot=self.jbar_dot, use_compiled=self.use_compiled)
+        shaped = [lv.inertia is not None for lv in self.levels]
+        if any(shaped) and not all(shaped):
+            raise ConfigError("levels", "some levels have a desired inertia and some not",
+                              "a desired inertia for every level, or for none (the natural inertias)")
+        n = self.model.nv
+        self._natural = not any(shaped)
+        self._Lam_d_inv = np.zeros((n, n))
+        for i, lv in enumerate(self.levels):
+            if lv.inertia is None:
+                continue
+            a, b = self._plumbing.reference_rows(lv.name)
+            Lam_d = gain_matrix(lv.inertia, lv.task.dim, f"levels[{i}].inertia")
+            if np.linalg.eigvalsh(Lam_d).min() <= 0.0:
+                raise ConfigError(f"levels[{i}].inertia", "not positive definite", "a desired inertia > 0")
+            self._Lam_d_inv[a:b, a:b] = np.linalg.inv(Lam_d)
+
+    # --- what the engine and the set-based layer ask of a hierarchy ------------------------------------------------
+    @property
+    def level_names(self) -> tuple[str, ...]:
+        return self._plumbing.level_names
+
+    @property
+    def offsets(self) -> np.ndarray:
+        return self._plumbing.offsets
+
+    @property
+    def compiled(self) -> bool:
+        return self._plumbing.compiled
+
+    @property
+    def jbar_dot_method(self) -> str:
+        return self._plumbing.jbar_dot_method
+
+    def reference_rows(self, name: str) -> tuple[int, int]:
+        return self._plumbing.reference_rows(name)
+
+    def reference_arrays(self, references):
+        return self._plumbing.reference_arrays(references)
+
+    @property
+    def kernel_program(self) -> tuple:
+        """The task program with K and D (:attr:`HierarchicalComplianceController.kernel_program`)."""
+        return self._plumbing.kernel_program
+
+    @property
+    def step_parameters(self) -> tuple:
+        """(code, mats, scalars) of :func:`~uvms.control.baseline_kernels.baseline_step_kernel`."""
+        return OSF, self._Lam_d_inv[None].copy(), np.array([1.0 if self._natural else 0.0])
+
+    @property
+    def desired_inertia_inverse(self) -> np.ndarray | None:
+        """blkdiag(Λ_d,i)⁻¹ (None: the natural inertias)."""
+        return None if self._natural else self._Lam_d_inv.copy()
+
+    def stacked_jacobian(self, q) -> np.ndarray:
+        return self._plumbing.stacked_jacobian(q)
+
+    def derivatives(self, q, zeta, method: str | None = None):
+        return self._plumbing.derivatives(q, zeta, method)
+
+    # --- one step -------------------------------------------------------------------------------------------------
+    def compute(self, t: float, q, zeta, references: Mapping[str, TaskReference] | None = None) -> ControlOutput:
+        q = np.ascontiguousarray(q, dtype=float)
+        zeta = np.ascontiguousarray(zeta, dtype=float)
+        n, r = self.model.nv, len(self.levels)
+        if not self.compiled:
+            return self._compute_numpy(t, q, zeta, references)
+        kinds, args, joint_list, floats, offsets, K, D_K, fd_step, exact = self._plumbing.kernel_program
+        x_des, pose_des, has_position, xd, xdd = self._plumbing.reference_arrays(references)
+        body, frames, ints, vc = self.model.arrays
+        out = np.empty(5 * n + r + 1)
+        osf_step_kernel(body, frames, ints, vc, q, zeta, kinds, args, joint_list, floats, offsets, x_des, pose_des,
+                        has_position, xd, xdd, K, D_K, self._Lam_d_inv, self._natural, fd_step, exact,
+                        self.singular_value_bound, out)
+        sigma = out[5 * n:5 * n + r]
+        singular = () if out[5 * n + r] < 0.0 else self._plumbing._singular_levels(sigma, t)
+        return ControlOutput(out[0:n], self.level_names, self.offsets, out[2 * n:3 * n], out[3 * n:4 * n],
+                             out[4 * n:5 * n], out[n:2 * n], sigma, singular)
+
+    def _compute_numpy(self, t, q, zeta, references) -> ControlOutput:
+        M, C, D, g = dynamics.dynamics_terms(self.model, q, zeta)
+        A = self.stacked_jacobian(q)
+        Jbar, Lam, _, T, A_inv, sigma = decompose_kernel(M, A, self.offsets)
+        singular = self._plumbing._singular_levels(sigma, t)
+        Jbar_dot, A_dot = self.derivatives(q, zeta)
+        xd, xdd, x_err = stacked_references(self.model, self.levels, self.offsets, q, references)
+        K, D_K = self._gains()
+        tau, F, xd_err, v_err = osf_torque(C + D, g, zeta, A, A_dot, Jbar, Jbar_dot, Lam, T, A_inv, xd, xdd, x_err,
+                                           K, D_K, None if self._natural else self._Lam_d_inv)
+        return ControlOutput(tau, self.level_names, self.offsets, x_err, xd_err, v_err, F, sigma, singular)
+
+    def _gains(self) -> tuple[np.ndarray, np.ndarray]:
+        n = self.model.nv
+        K, D = np.zeros((n, n)), np.zeros((n, n))
+        for i, lv in enumerate(self.levels):
+            a, b = self.offsets[i], self.offsets[i + 1]
+            K[a:b, a:b] = gain_matrix(lv.stiffness, lv.task.dim, f"levels[{i}].stiffness")
+            D[a:b, a:b] = gain_matrix(lv.damping, lv.task.dim, f"levels[{i}].damping")
+        return K, D
+
+
+def osf_torque(CD, g, zeta, A, A_dot, Jbar, Jbar_dot, Lam, T, A_inv, xd_des, xdd_des, x_err, K, D_K,
+               Lam_d_inv=None):
+    """τ of the OSF from matrices (numpy; the reference of the kernel): with ẋ̃ = Aζ − ẋ^d, ṽ = Tẋ̃,
+    ζ^d = A⁻¹ẋ^d and v̇^d − J̄̇ζ = T(ẍ^d − Ȧζ^d) + J̄̇(ζ^d − ζ),
+    F = Λ(v̇^d − J̄̇ζ) − ΛΛ_d⁻¹(D_Kẋ̃ + Kx̃) (Λ_d⁻¹ None: ΛΛ_d⁻¹ = I) and τ = g + (C + D)ζ + J̄ᵀF.
+    Returns (τ, F, ẋ̃, ṽ)."""
+    xd_err = A @ zeta - xd_des
+    zeta_des = A_inv @ xd_des
+    acc = T @ (xdd_des - A_dot @ zeta_des) + Jbar_dot @ (zeta_des - zeta)
+    feedback = D_K @ xd_err + K @ x_err
+    if Lam_d_inv is not None:
+        feedback = Lam @ (Lam_d_inv @ feedback)
+    F = Lam @ acc - feedback
+    return g + CD @ zeta + Jbar.T @ F, F, xd_err, T @ xd_err
+
+
+@dataclass(eq=False)
+class SetBasedOSF(SetBasedController):
+    """The OSF with the set-based layer of the compliance controller: Algorithm 1 (or a robust policy) on the
+    acceleration prior of the OSF's own torque, the joint swap, blending. ``levels`` are :class:`OSFLevel`;
+    ``set_task_inertias`` give Λ_d of each set task while it is active (one per set task, or empty when the
+    levels have no desired inertia)."""
+
+    set_task_inertias: tuple = ()
+
+    def __post_init__(self):
+        super().__post_init__()
+        self.set_task_inertias = tuple(self.set_task_inertias) or (None,) * len(self.set_tasks)
+        if len(self.set_task_inertias) != len(self.set_tasks):
+            raise ConfigError("set_task_inertias", f"{len(self.set_task_inertias)} inertias for "
+                              f"{len(self.set_tasks)} set tasks", "one per set task")
+
+    def controller_for(self, active: tuple[int, ...], excluded: tuple[int, ...]) -> OperationalSpaceController:
+        key = (active, excluded)
+        ctl = self._controllers.get(key)
+        if ctl is None:
+            top = [OSFLevel(self.set_tasks[i].task, self.set_tasks[i].stiffness, self.set_tasks[i].damping,
+                            self.set_task_inertias[i]) for i in active]
+            regular = list(self.levels)
+            jl = regular[self._joint_level]
+            reduced = jl.task
+            for k in excluded:
+                reduced = reduced.without(k)
+            select = [jl.task.joints.index(j) for j in reduced.joints]
+            sub = lambda g: None if g is None else _sub_gain(g, select, jl.task.dim)  # noqa: E731
+            regular[self._joint_level] = OSFLevel(reduced, sub(jl.stiffness), sub(jl.damping), sub(jl.inertia))
+            ctl = OperationalSpaceController(
+                self.model, top + regular, singular_value_bound=self.singular_value_bound,
+                on_singularity=self.on_singularity, fd_step=self.fd_step, jbar_dot=self.jbar_dot)
+            self._controllers[key] = ctl
+        return ctl
