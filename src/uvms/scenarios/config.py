@@ -33,6 +33,7 @@ from uvms.configfile import (
     numbers,
 )
 from uvms.configfile import Section as _Section
+from uvms.scenarios.controllers import ControllerKind, OSFSection, TPIKSection
 from uvms.scenarios.environment import BodySection, ContactSection, MaterialSection, check_body_names
 from uvms.scenarios.insertion import InsertionSection, ProbeSection, ReceptacleSection
 from uvms.errors import ConfigError, VisibilityError
@@ -124,6 +125,9 @@ class ControllerSection(_Section):
     min_dwell_s: NonNegative = 0.5  # robust/smooth
     blend_time_s: NonNegative = 0.5  # smooth
     singular_value_bound: Positive = 1e-6
+    kind: ControllerKind = "compliance"  # or a baseline, gains mapped from these: "tpik", "osf" (scenarios.controllers)
+    tpik: TPIKSection = TPIKSection()
+    osf: OSFSection = OSFSection()
 
 
 class ActuatorSection(_Section):

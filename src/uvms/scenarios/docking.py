@@ -21,12 +21,13 @@ from uvms.actuators import FirstOrderLag, ThrusterAllocator
 from uvms.analysis.safezone import ApproachBounds, DMinEstimate, estimate_d_min
 from uvms.control import CameraTask, JointTask, Level, SphereDistanceTask, TaskReference
 from uvms.control.activation import make_policy
-from uvms.control.setbased import SetBasedController, SetBasedTask
+from uvms.control.setbased import SetBasedTask
 from uvms.errors import ConfigError
 from uvms.model.vehicle import VehicleModel, load_vehicle, with_parameter_errors
 from uvms.scenarios.base import Scenario, register
 from uvms.model.shapes import Box, PlacedShape, Sphere
 from uvms.scenarios.config import ScenarioConfig, check_against_vehicle
+from uvms.scenarios.controllers import make_controller, nominal_configuration
 from uvms.scenarios.environment import body_scene, contact_model
 from uvms.scenarios.insertion import InsertionMission, funnel_pose, latch_summary, probe_shape, receptacle_body
 from uvms.sim import channels as ch
@@ -172,9 +173,8 @@ class DockingScenario(Scenario):
             policy_params = dict(look_ahead_s=cc.look_ahead_s, hysteresis=cc.hysteresis_m, min_dwell_s=cc.min_dwell_s)
             if cc.activation == "smooth":
                 policy_params["blend_time_s"] = cc.blend_time_s
-        self.controller = SetBasedController(
-            control_model, levels, set_tasks, policy=make_policy(cc.activation, **policy_params),
-            theta_delta_rad=math.radians(cc.theta_delta_deg), singular_value_bound=cc.singular_value_bound)
+        self.set_tasks, self.policy = set_tasks, make_policy(cc.activation, **policy_params)
+        self.controller = self.build_controller(levels)
         ib = config.ibvs
         self.ibvs = IBVS(gain=ib.gain, max_linear_m_s=ib.max_linear_m_s, max_angular_rad_s=ib.max_angular_rad_s,
                          depth=ib.depth)
@@ -190,6 +190,15 @@ class DockingScenario(Scenario):
             probe = (probe_shape(plant, config.probe),)
         self.contact = contact_model(plant, config.contact, config.bodies, own, probe)
         self.mission_used: Mission | None = None
+
+    def build_controller(self, levels):
+        """The set-based controller of ``controller.kind`` for ``levels`` (the compliance levels of a phase) over
+        the scenario's set tasks, the baselines' gains mapped at the start with the joints at θ_C."""
+        cc = self.config.controller
+        return make_controller(cc.kind, self.control_model, levels, self.set_tasks,
+                               nominal_configuration(self.q0, self.theta_C), cc.tpik, cc.osf, policy=self.policy,
+                               theta_delta_rad=math.radians(cc.theta_delta_deg),
+                               singular_value_bound=cc.singular_value_bound)
 
     def sensor(self) -> CameraIBVS:
         cfg = self.config
@@ -279,6 +288,7 @@ class DockingScenario(Scenario):
             "excluded_joint_switches": run.excluded_joint_switches,
             **actuator_summary(run, cfg.control_period_s),
             "activation_policy": cfg.controller.activation,
+            "controller": cfg.controller.kind,
             "seed": cfg.simulation.seed,
             "control_rate_hz": cfg.simulation.control_rate_hz,
             "dt_s": cfg.simulation.dt_s,

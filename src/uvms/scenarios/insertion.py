@@ -26,7 +26,6 @@ latch says why: *lost* (the markers left the image before IBVS converged), *jamm
 from __future__ import annotations
 
 import math
-from dataclasses import replace
 
 import numpy as np
 from pydantic import model_validator
@@ -151,13 +150,14 @@ class InsertionMission(Mission):
 
 
 def insertion_controller(scenario) -> SetBasedController:
-    """The docking scenario's hierarchy with the camera task in pose mode (K_c, D_c of ``[insertion]``)."""
+    """The docking scenario's hierarchy with the camera task in pose mode (K_c, D_c of ``[insertion]``), in the
+    scenario's ``controller.kind`` (a baseline maps these gains as the approach's)."""
     cfg = scenario.config
     ins = cfg.insertion
     levels = [Level(CameraTask(), insertion_stiffness(ins), np.array(ins.damping)),
               Level(JointTask(n_joints=scenario.plant.n_joints), cfg.controller.joint_stiffness,
                     cfg.controller.joint_damping)]
-    return replace(scenario.controller, levels=levels)
+    return scenario.build_controller(levels)
 
 
 def latch_summary(scenario, run, mission: InsertionMission) -> dict:

@@ -13,7 +13,7 @@ from typing import Literal
 import numpy as np
 
 from uvms.configfile import Finite, NonNegative, Positive, numbers
-from uvms.control import CameraTask, HierarchicalComplianceController, JointTask, Level, TaskReference
+from uvms.control import CameraTask, JointTask, Level, TaskReference
 from uvms.dynamics import frame_pose
 from uvms.scenarios.base import Scenario, register
 from uvms.scenarios.config import (
@@ -34,6 +34,7 @@ from uvms.scenarios.docking import (
     plant_and_control_models,
     vehicle_scene,
 )
+from uvms.scenarios.controllers import ControllerKind, OSFSection, TPIKSection, make_controller, nominal_configuration
 from uvms.scenarios.environment import body_scene, contact_model
 from uvms.sim import channels as ch
 from uvms.sim.engine import DivergenceLimits, Run, Simulation
@@ -55,6 +56,9 @@ class StationKeepingController(_Section):
     joint_damping: NonNegative = 15.0  # D_θ [N m s/rad]
     joint_reference_deg: PerVehicle = [45.0, 0.0, 45.0, 0.0, 45.0, 0.0, 45.0, 0.0]  # θ_C (the C-shape)
     singular_value_bound: Positive = 1e-6
+    kind: ControllerKind = "compliance"  # or a baseline, gains mapped from these: "tpik", "osf" (scenarios.controllers)
+    tpik: TPIKSection = TPIKSection()
+    osf: OSFSection = OSFSection()
 
 
 class HoldCriteria(_Section):
@@ -106,10 +110,11 @@ class StationKeepingScenario(Scenario):
         if hold.rpy_deg is not None:
             self.T_hold[:3, :3] = quat_to_rotation(rpy_to_quat(*np.radians(hold.rpy_deg)))
         self.theta_C = np.radians(cc.joint_reference_deg)
-        self.controller = HierarchicalComplianceController(
-            self.control_model,
+        self.controller = make_controller(
+            cc.kind, self.control_model,
             [Level(CameraTask(), np.array(cc.camera_stiffness), np.array(cc.camera_damping)),
-             Level(JointTask(n_joints=n), cc.joint_stiffness, cc.joint_damping)],
+             Level(JointTask(n_joints=n), cc.joint_stiffness, cc.joint_damping)], (),
+            nominal_configuration(self.q0, self.theta_C), cc.tpik, cc.osf, set_based=False,
             singular_value_bound=cc.singular_value_bound)
         self.actuation = actuation_of(self.plant, config.actuators, config.control_period_s)
         self.contact = contact_model(self.plant, config.contact, config.bodies)

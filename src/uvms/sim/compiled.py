@@ -15,7 +15,10 @@ arrays (:meth:`uvms.sim.engine.Simulation.compiled_loop` assembles them from the
   standard-normal pixel noise of the chunk's periods;
 * ``ramp`` = a pose ramp of the mission (:data:`RAMP_WIDTH` floats, :func:`apply_ramp`) or empty;
 * ``program`` = the controller's task program (:attr:`~uvms.control.HierarchicalComplianceController.
-  kernel_program` with its constant references, see :func:`uvms.control.compiled.controller_step_kernel`);
+  kernel_program` with its constant references, see :func:`uvms.control.compiled.controller_step_kernel`), then
+  the controller's (code, mats, scalars): the compliance controller, or a baseline that
+  :func:`uvms.control.baseline_kernels.baseline_step_kernel` runs (TPIK's set tasks are tested at velocity level,
+  on σ̇ = J_σζ_ref of the inactive mode);
 * ``sets`` = (table (n_set, 6) = [kind, centre (3), lower, upper], policy parameters, switch times): the set
   tasks, all inactive, checked by the shared activation test :func:`uvms.control.activation.may_be_inactive`;
 * ``actuation`` = (thruster bodies, thruster wrenches, W⁻¹, limits, scale, lag α) and ``lag_state``;
@@ -37,6 +40,7 @@ import numpy as np
 from uvms.actuators.allocation import allocate_kernel, lag_step
 from uvms.actuators.thrusters import actuator_matrix_kernel
 from uvms.control.activation import may_be_inactive
+from uvms.control.baseline_kernels import COMPLIANCE, TPIK, baseline_step_kernel
 from uvms.control.compiled import controller_step_kernel
 from uvms.control.tasks.distance import sphere_distance_kinematics
 from uvms.dynamics.kernels import forward_dynamics_kernel, frame_pose_kernel
@@ -123,7 +127,7 @@ def run_chunk(k0, n_max, period, plant, model, sensor, sensor_state, noise, prog
     s_code, s_frame, intrinsics, markers_world, noise_scale, ibvs_code, ibvs_floats, p_star, Z_star, route = sensor
     filter_state, filter_last, filter_y = sensor_state
     (kinds, args, joint_list, task_floats, offsets, x_des, pose_des, has_position, xd_base, xdd_base, K, D_K,
-     fd_step, exact, sigma_bound) = program
+     fd_step, exact, sigma_bound, ctl_code, ctl_mats, ctl_scalars) = program
     set_table, policy, switch_times = sets
     thruster_body, thruster_wrench, w_inv, limits, scale, lag_alpha = actuation
     log_program, log_frames, log_targets, log_params, sigma_levels = log
@@ -190,9 +194,14 @@ def run_chunk(k0, n_max, period, plant, model, sensor, sensor_state, noise, prog
         if ramp.shape[0] > 0:
             apply_ramp(ramp, t, pose_des, xd_des)
         # control: the inactive hierarchy, then the activation test of every set task on its acceleration prior
-        controller_step_kernel(body, frames, ints, vc, q, zeta, kinds, args, joint_list, task_floats, offsets,
-                               x_des, pose_des, has_position, xd_des, xdd_des, K, D_K, fd_step, exact,
-                               sigma_bound, out)
+        if ctl_code == COMPLIANCE:
+            controller_step_kernel(body, frames, ints, vc, q, zeta, kinds, args, joint_list, task_floats, offsets,
+                                   x_des, pose_des, has_position, xd_des, xdd_des, K, D_K, fd_step, exact,
+                                   sigma_bound, out)
+        else:
+            baseline_step_kernel(ctl_code, ctl_mats, ctl_scalars, body, frames, ints, vc, q, zeta, kinds, args,
+                                 joint_list, task_floats, offsets, x_des, pose_des, has_position, xd_des, xdd_des,
+                                 K, D_K, fd_step, exact, sigma_bound, out)
         if out[5 * nv + r] >= 0.0:
             return i, NEEDS_PYTHON
         tau = out[0:nv].copy()
@@ -202,8 +211,9 @@ def run_chunk(k0, n_max, period, plant, model, sensor, sensor_state, noise, prog
                 sigma, J, jdz = sphere_distance_kinematics(set_table[s, 1:4], q, zeta)
                 sd = dot(J, zeta)
                 sdd = dot(J, zeta_dot) + jdz
-                if not may_be_inactive(int(policy[0]), policy[1], policy[2], policy[3], policy[4], sigma, sd,
-                                       sdd, False, t - switch_times[s], set_table[s, 4], set_table[s, 5]):
+                sd_test, sdd_test = (dot(J, out[nv:2 * nv]), 0.0) if ctl_code == TPIK else (sd, sdd)
+                if not may_be_inactive(int(policy[0]), policy[1], policy[2], policy[3], policy[4], sigma, sd_test,
+                                       sdd_test, False, t - switch_times[s], set_table[s, 4], set_table[s, 5]):
                     return i, NEEDS_PYTHON
                 set_values[s, 0], set_values[s, 1], set_values[s, 2] = sigma, sd, sdd
         # actuate and integrate

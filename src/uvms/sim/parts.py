@@ -17,6 +17,7 @@ import numpy as np
 
 from uvms import dynamics
 from uvms.actuators import FirstOrderLag, ThrusterAllocator, actuator_matrix
+from uvms.control.baseline_kernels import controller_parameters
 from uvms.control.compiled import SPHERE
 from uvms.control.controller import HierarchicalComplianceController
 from uvms.control.setbased import SetBasedController
@@ -346,7 +347,7 @@ class SetBasedPart:
         x_des, pose_des, has_position, xd, xdd = ctl.reference_arrays(references)
         kinds, args, joint_list, floats, offsets, K, D, fd_step, exact = ctl.kernel_program
         program = (kinds, args, joint_list, floats, offsets, x_des, pose_des, has_position, xd, xdd, K, D,
-                   float(fd_step), bool(exact), float(ctl.singular_value_bound))
+                   float(fd_step), bool(exact), float(ctl.singular_value_bound), *controller_parameters(ctl))
         table = np.array([[SPHERE, *st.task.center_m, st.lower, st.upper] for st in tasks], dtype=float)
         policy = self.controller.policy.parameters if self._set_based else (0, 0.0, 0.0, 0.0, 0.0)
         return program, (table.reshape(-1, 6), np.array(policy, dtype=float), self.switch_times())
