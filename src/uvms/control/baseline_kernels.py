@@ -308,6 +308,7 @@ def tpik_step_kernel(body, frames, ints, vc, q, zeta, kinds, args, joint_list, t
 
         r = ẋ^d − G x̃,  ζ_ref = Σ_i N_{i−1} J_i^# r_i  (the kinematic layer, :func:`srmtp_factor`)
         ζ̇_ref = Σ_i N_{i−1} J_i^# ṙ_i + (d/dt of the factors along ζ) r,  ṙ = ẍ^d − G ẋ̃,  ẋ̃ = Aζ − ẋ^d
+        (ẋ̃ only on the levels with a position reference: x̃ ≡ 0 on the others)
         τ = M(ζ̇_ref + K_v(ζ_ref − ζ)) + (C + D)ζ + g   (one recursive Newton–Euler pass)
 
     The factors' derivative is the directional central difference along q ⊕ ±hζ (h‖ζ‖ = ``fd_step``) with r held,
@@ -327,7 +328,12 @@ def tpik_step_kernel(body, frames, ints, vc, q, zeta, kinds, args, joint_list, t
     Az = matvec(A, zeta)
     for i in range(nv):
         xd_err[i] = Az[i] - xd_des[i]
-    G_x, G_xd = matvec(G, x_err), matvec(G, xd_err)
+    held = np.zeros(nv)  # ẋ̃ of the levels with a position reference (the others have x̃ ≡ 0)
+    for lvl in range(r):
+        if has_position[lvl] != 0:
+            for i in range(offsets[lvl], offsets[lvl + 1]):
+                held[i] = xd_err[i]
+    G_x, G_xd = matvec(G, x_err), matvec(G, held)
     ref = np.empty(nv)  # r, then ṙ
     ref_dot = np.empty(nv)
     for i in range(nv):

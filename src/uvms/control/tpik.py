@@ -181,7 +181,12 @@ class TaskPriorityIK:
         A = self.stacked_jacobian(q)
         xd, xdd, x_err = stacked_references(self.model, self.levels, self.offsets, q, references)
         xd_err = A @ zeta - xd
-        ref, ref_dot = xd - self._G @ x_err, xdd - self._G @ xd_err
+        held = np.zeros(len(xd))  # ẋ̃ of the levels with a position reference (x̃ ≡ 0 on the others)
+        for i, lv in enumerate(self.levels):
+            ref = (references or {}).get(lv.name)
+            if ref is not None and ref.position is not None:
+                held[self.offsets[i]:self.offsets[i + 1]] = xd_err[self.offsets[i]:self.offsets[i + 1]]
+        ref, ref_dot = xd - self._G @ x_err, xdd - self._G @ held
         zeta_ref = self.kinematic_layer(A, ref)
         zeta_ref_dot = self.kinematic_layer(A, ref_dot)
         speed = float(np.linalg.norm(zeta))
