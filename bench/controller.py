@@ -9,6 +9,9 @@ inverses for the same step: M, C, D, g from ``uvms.dynamics``; J̄ and Γ at q a
 ``textbook_extended_jacobian``; J̄̇ and Γ̇ by the same central difference; then ``textbook_torque``.
 Both must give the same τ (checked to 1e-6 relative before timing). Figures are medians of single-call
 times (µs), cycling through several random states.
+The baselines of issue 16 are timed in the same run on the same hierarchies and states: TPIK
+(``uvms.control.tpik.TaskPriorityIK.compute``: the kinematic layer, ζ̇_ref, one RNEA) and the OSF
+(``uvms.control.osf.OperationalSpaceController.compute``), each checked against its numpy form first.
 
     /work/venv/bin/python bench/controller.py [--quick]
 """
@@ -66,6 +69,8 @@ def main(argv=None) -> int:
         textbook_extended_jacobian,
         textbook_torque,
     )
+    from uvms.control.osf import OperationalSpaceController, OSFLevel
+    from uvms.control.tpik import TaskPriorityIK, TPIKLevel
     from uvms.dynamics.integrator import integrate_configuration
     from uvms.spatial import rotation_about_axis, transform
     t_import = time.perf_counter() - t0
@@ -104,11 +109,21 @@ def main(argv=None) -> int:
             "joints": TaskReference(position=tasks[2].value(model, q), velocity=np.zeros(7),
                                     acceleration=np.zeros(7)),
         }
+        tpik = [TaskPriorityIK(model, [TPIKLevel(t, g) for t, g in zip(tasks, (0.4, 1.0, 0.8))], velocity_gain=6.0,
+                               use_compiled=flag) for flag in (True, False)]
+        osf = [OperationalSpaceController(model, [OSFLevel(t, K, D, np.diag(M_task)) for t, K, D, M_task in
+                                                 zip(tasks, K_blocks, D_blocks, nominal_inertias(M, tasks, q))],
+                                          use_compiled=flag) for flag in (True, False)]
         ctl_reference = HierarchicalComplianceController(model, levels, use_compiled=False)
         ctl_difference = HierarchicalComplianceController(model, levels, jbar_dot="difference")
         return dict(q=q, zeta=zeta, tasks=tasks, ctl=ctl, ctl_reference=ctl_reference, ctl_difference=ctl_difference,
-                    refs=refs,
+                    refs=refs, tpik=tpik, osf=osf,
                     K_blocks=K_blocks, D_blocks=D_blocks, min_sigma=max(sigma))
+
+    def nominal_inertias(M, tasks, q):
+        """The diagonal of each level's Λ_i at q (a desired inertia for the OSF)."""
+        dec = decompose(M, [t.jacobian(model, q) for t in tasks])
+        return [np.diag(L) for L in dec.Lambdas]
 
     cases = [make_case() for _ in range(N_STATES)]
 
@@ -142,6 +157,9 @@ def main(argv=None) -> int:
     def reference_step(case):
         return case["ctl_reference"].compute(0.0, case["q"], case["zeta"], case["refs"]).tau
 
+    def baseline_step(name, index=0):
+        return lambda case: case[name][index].compute(0.0, case["q"], case["zeta"], case["refs"]).tau
+
     # JIT warm-up (compile, or load numba's cache) and the agreement check
     t = time.perf_counter()
     uvms_step(cases[0])
@@ -151,6 +169,12 @@ def main(argv=None) -> int:
         tau, tau_ref = uvms_step(case), textbook_step(case)
         worst = max(worst, float(np.linalg.norm(tau - tau_ref) / np.linalg.norm(tau_ref)))
     assert worst <= 1e-6, f"compact and textbook τ disagree: relative difference {worst:.2e}"
+    baseline_worst = {}
+    for name in ("tpik", "osf"):
+        baseline_step(name)(cases[0])
+        baseline_worst[name] = max(float(np.linalg.norm(baseline_step(name)(c) - baseline_step(name, 1)(c))
+                                         / np.linalg.norm(baseline_step(name, 1)(c))) for c in cases)
+        assert baseline_worst[name] <= 1e-6, f"{name}: compiled and numpy τ disagree ({baseline_worst[name]:.1e})"
 
     # pieces of ctl.compute, each on its own precomputed inputs
     pieces_args = []
@@ -185,6 +209,8 @@ def main(argv=None) -> int:
     t_difference = median_call_us(difference_step, [(c,) for c in cases], calls)
     t_reference = median_call_us(reference_step, [(c,) for c in cases], calls)
     t_numpy = median_call_us(textbook_step, [(c,) for c in cases], baseline_calls)
+    t_tpik = median_call_us(baseline_step("tpik"), [(c,) for c in cases], calls)
+    t_osf = median_call_us(baseline_step("osf"), [(c,) for c in cases], calls)
     speedup = t_numpy / t_uvms
 
     def verdict(ok):
@@ -198,7 +224,8 @@ def main(argv=None) -> int:
           f"({platform.processor() or 'cpu'}). Model: {model!r}.")
     print("Hierarchy: [obstacle distance (1); camera (6); joints minus one (7)], best-conditioned dropped "
           f"joint (min σ_min over the states {min(c['min_sigma'] for c in cases):.3f}).")
-    print(f"Agreement of the two τ before timing: max relative difference {worst:.1e} (required ≤ 1e-6).")
+    print(f"Agreement of the two τ before timing: max relative difference {worst:.1e} (required ≤ 1e-6); the "
+          f"baselines' compiled against numpy: TPIK {baseline_worst['tpik']:.1e}, OSF {baseline_worst['osf']:.1e}.")
     print()
     print("| step | median [µs] | target |")
     print("|---|---:|---|")
@@ -208,6 +235,10 @@ def main(argv=None) -> int:
     print(f"| uvms reference path (`use_compiled=False`: one kernel per piece) | {t_reference:.1f} | |")
     print(f"| numpy textbook projectors, explicit inverses | {t_numpy:.1f} | |")
     print(f"| ratio numpy / uvms | {speedup:.1f}× | ≥ {TARGET_SPEEDUP:g}× ({speedup_ok}) |")
+    for label, t_b in (("TPIK `TaskPriorityIK.compute` (kinematic layer, ζ̇_ref, RNEA)", t_tpik),
+                       ("OSF `OperationalSpaceController.compute` (exact J̄̇)", t_osf)):
+        print(f"| baseline: {label} | {t_b:.1f} ({t_b / t_uvms:.2f}× the compliance step) | ≤ {TARGET_STEP_US:g} µs "
+              f"({verdict(t_b <= TARGET_STEP_US)}) |")
     print()
     print("Pieces of the reference path, each timed alone on precomputed inputs (the compiled path runs the same")
     print("algorithm in one kernel, sharing one kinematic pass between the model terms and the task Jacobians):")
