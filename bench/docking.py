@@ -5,7 +5,8 @@ station-keeping scenario (60 s in a 0.2 m/s current) are simulated several times
 excluded. The first run carries the JIT compile or the cache load; it is reported apart, as ``setup_time_s`` is
 in every ``summary.json``. The real-time factor is simulated time over the wall time of the loop. The baseline,
 timed in the same process, is the same run with every period stepped in Python (``simulate(..., fast=False)``);
-both must give the same trajectory (checked before timing). A 2 ms plant step is timed too.
+both must give the same trajectory (checked before timing). A 2 ms plant step is timed too, and the docking run
+with each baseline controller of issue 16 (``controller.kind = "tpik"``, ``"osf"``).
 
     /work/venv/bin/python bench/docking.py [--quick]
 """
@@ -49,6 +50,10 @@ def main(argv=None) -> int:
 
     variants = [("docking (compiled chunks)", config, True), ("baseline: docking, Python loop", config, False),
                 ("docking, 2 ms plant step", load_scenario(overrides=["simulation.dt_s=0.002"]), True),
+                ("docking with the TPIK baseline (compiled chunks)",
+                 load_scenario(overrides=['controller.kind="tpik"']), True),
+                ("docking with the OSF baseline (compiled chunks)",
+                 load_scenario(overrides=['controller.kind="osf"']), True),
                 ("station keeping (compiled chunks)", holding, True),
                 ("baseline: station keeping, Python loop", holding, False)]
     rows = []
