@@ -1,5 +1,6 @@
 """The baselines' controller steps in compiled code: kinematic task priority (TPIK) and the operational space
-formulation (OSF), on the task programs of :mod:`uvms.control.compiled` (EXTENSIONS.md §5, docs/controller.md §9).
+formulation (OSF), on the task programs of :mod:`uvms.control.compiled` (EXTENSIONS.md §5, docs/controller.md
+§10).
 
 Both take the arguments of :func:`~uvms.control.compiled.controller_step_kernel` plus their own parameters, and
 write the same ``out`` layout, so the compiled loop (:func:`uvms.sim.compiled.run_chunk`) runs any of the three
@@ -304,7 +305,7 @@ def srmtp_velocity(A, offsets, rhs, eps, lam2_max):
 @jit
 def tpik_step_kernel(body, frames, ints, vc, q, zeta, kinds, args, joint_list, task_floats, offsets, x_des,
                      pose_des, has_position, xd_des, xdd_des, G, K_v, eps, lam2_max, fd_step, out):
-    """τ of TPIK with a computed-torque velocity loop (docs/controller.md §9.1):
+    """τ of TPIK with a computed-torque velocity loop (docs/controller.md §10.1):
 
         r = ẋ^d − G x̃,  ζ_ref = Σ_i N_{i−1} J_i^# r_i  (the kinematic layer, :func:`srmtp_factor`)
         ζ̇_ref = Σ_i N_{i−1} J_i^# ṙ_i + (d/dt of the factors along ζ) r,  ṙ = ẍ^d − G ẋ̃,  ẋ̃ = Aζ − ẋ^d
@@ -414,7 +415,7 @@ def jbar_dot_and_a_dot(body, frames, ints, vc, q, zeta, kinds, args, joint_list,
 def osf_step_kernel(body, frames, ints, vc, q, zeta, kinds, args, joint_list, task_floats, offsets, x_des,
                     pose_des, has_position, xd_des, xdd_des, K, D_K, Lam_d_inv, natural, fd_step, exact,
                     sigma_bound, out):
-    """τ of the hierarchical OSF (docs/controller.md §9.2), with the §5 numerics of the compliance controller:
+    """τ of the hierarchical OSF (docs/controller.md §10.2), with the §5 numerics of the compliance controller:
 
         τ = g + (C + D)ζ + J̄ᵀF,  F = Λ(v̇^d − J̄̇ζ) − Λ Λ_d⁻¹(D_K ẋ̃ + K x̃)
 

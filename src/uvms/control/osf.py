@@ -16,7 +16,7 @@ compensated. No force is measured here (τ_ext assumed 0): that is the paper's a
 inertia, which the compliance controller does (its F_i has no Λ_iΛ_d,i⁻¹ and keeps the natural μ_ii + δ_ii).
 
 Set-based tasks use the compliance controller's layer unchanged (:class:`SetBasedOSF`): Algorithm 1 on the
-acceleration prior of the OSF's own torque, and the joint swap (docs/controller.md §9.2).
+acceleration prior of the OSF's own torque, and the joint swap (docs/controller.md §10.2).
 """
 
 from __future__ import annotations

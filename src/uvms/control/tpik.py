@@ -17,7 +17,7 @@ A set task enters the top of the hierarchy (regulated to its bound, ẋ^d = 0) w
 without it would leave the extended tangent cone **at velocity level**: the activation policies of
 :mod:`uvms.control.activation` get σ̇ = J_σζ_ref of the candidate mode and no acceleration term
 (:class:`SetBasedTPIK`). The joint task gives up a joint per active set task as in the compliance controller, so
-all three controllers run the same tasks (docs/controller.md §9.1; the gain mapping is :mod:`uvms.control.gains`).
+all three controllers run the same tasks (docs/controller.md §10.1; the gain mapping is :mod:`uvms.control.gains`).
 """
 
 from __future__ import annotations
