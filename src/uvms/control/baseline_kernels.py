@@ -13,11 +13,14 @@ controllers with one dispatch (:func:`baseline_step_kernel`; the compliance cont
   derivative ζ̇_ref; σ_min per level is that of J_i N_{i−1} (the unweighted counterpart of σ_min(L_ii)), and no
   level is ever flagged singular: the damped pseudo-inverse copes (the method is singularity-robust).
 
-A controller's parameters are ``(code, mats, scalars)`` (:func:`compliance_parameters` gives the compliance
-controller's, which the dispatch never reads):
+A controller's parameters are ``(code, params)``: ``params = ()`` for the compliance controller
+(:func:`compliance_parameters`), ``(mats, scalars)`` for a baseline:
 
 * TPIK: mats = [G (block-diagonal CLIK gain [1/s]), K_v (velocity-loop gain [1/s])], scalars = [ε, λ²_max];
 * OSF: mats = [blkdiag(Λ_d,i)⁻¹], scalars = [1 if Λ_d = Λ (no shaping), else 0].
+
+:func:`controller_step` dispatches on the **type** of ``params`` when compiled, so a loop of the compliance
+controller (the default run) never compiles the baselines' kernels, and one of a baseline compiles them once.
 """
 
 from __future__ import annotations
@@ -25,6 +28,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from numba.core import types
+from numba.extending import overload
 
 from uvms.control.compiled import (
     FRAME,
@@ -32,6 +37,7 @@ from uvms.control.compiled import (
     SPHERE,
     _frame_pose_error,
     _task_jacobians_at,
+    controller_step_kernel,
     model_and_tasks,
     no_current,
 )
@@ -59,17 +65,17 @@ COMPLIANCE, TPIK, OSF = 0, 1, 2  # controller codes of a compiled loop's program
 GS_TOLERANCE = 1e-10  # a row whose part outside the higher rows' span is below this (relative) adds no direction
 
 
-def compliance_parameters(nv: int) -> tuple:
-    """(code, mats, scalars) of the compliance controller (:func:`~uvms.control.compiled.controller_step_kernel`
-    needs none; the arrays only give the compiled loop's program one type for every controller)."""
-    return COMPLIANCE, np.zeros((0, nv, nv)), np.zeros(0)
+def compliance_parameters() -> tuple:
+    """(code, params) of the compliance controller (:func:`~uvms.control.compiled.controller_step_kernel` needs
+    no parameters)."""
+    return COMPLIANCE, ()
 
 
 def controller_parameters(ctl) -> tuple:
-    """(code, mats, scalars) of a controller for the compiled loop: its ``step_parameters``, or the compliance
-    controller's."""
+    """(code, params) of a controller for the compiled loop: its ``step_parameters`` ``(code, mats, scalars)``, or
+    the compliance controller's."""
     params = getattr(ctl, "step_parameters", None)
-    return params if params is not None else compliance_parameters(ctl.model.nv)
+    return compliance_parameters() if params is None else (params[0], (params[1], params[2]))
 
 
 # ----------------------------------------------------------------------------------------------------------------
@@ -499,3 +505,39 @@ def baseline_step_kernel(code, mats, scalars, body, frames, ints, vc, q, zeta, k
         osf_step_kernel(body, frames, ints, vc, q, zeta, kinds, args, joint_list, task_floats, offsets, x_des,
                         pose_des, has_position, xd_des, xdd_des, K, D_K, mats[0], scalars[0] != 0.0, fd_step,
                         exact, sigma_bound, out)
+
+
+def controller_step(code, params, body, frames, ints, vc, q, zeta, kinds, args, joint_list, task_floats, offsets,
+                    x_des, pose_des, has_position, xd_des, xdd_des, K, D_K, fd_step, exact, sigma_bound, out):
+    """The step of a compiled loop's controller (``code``, ``params`` of :func:`controller_parameters`) into
+    ``out``: :func:`~uvms.control.compiled.controller_step_kernel` for the compliance controller, else
+    :func:`baseline_step_kernel`. Compiled (inside :func:`uvms.sim.compiled.run_chunk`) it is chosen by the type of
+    ``params``, so each loop compiles only its own controller's kernels."""
+    if len(params) == 0:
+        controller_step_kernel(body, frames, ints, vc, q, zeta, kinds, args, joint_list, task_floats, offsets,
+                               x_des, pose_des, has_position, xd_des, xdd_des, K, D_K, fd_step, exact, sigma_bound,
+                               out)
+    else:
+        baseline_step_kernel(code, params[0], params[1], body, frames, ints, vc, q, zeta, kinds, args, joint_list,
+                             task_floats, offsets, x_des, pose_des, has_position, xd_des, xdd_des, K, D_K, fd_step,
+                             exact, sigma_bound, out)
+
+
+@overload(controller_step, jit_options={"fastmath": {"contract"}, "error_model": "numpy"})
+def _controller_step_of_type(code, params, body, frames, ints, vc, q, zeta, kinds, args, joint_list, task_floats,
+                             offsets, x_des, pose_des, has_position, xd_des, xdd_des, K, D_K, fd_step, exact,
+                             sigma_bound, out):
+    if isinstance(params, types.BaseTuple) and len(params) == 0:
+        def compliance(code, params, body, frames, ints, vc, q, zeta, kinds, args, joint_list, task_floats, offsets,
+                       x_des, pose_des, has_position, xd_des, xdd_des, K, D_K, fd_step, exact, sigma_bound, out):
+            controller_step_kernel(body, frames, ints, vc, q, zeta, kinds, args, joint_list, task_floats, offsets,
+                                   x_des, pose_des, has_position, xd_des, xdd_des, K, D_K, fd_step, exact,
+                                   sigma_bound, out)
+        return compliance
+
+    def baseline(code, params, body, frames, ints, vc, q, zeta, kinds, args, joint_list, task_floats, offsets,
+                 x_des, pose_des, has_position, xd_des, xdd_des, K, D_K, fd_step, exact, sigma_bound, out):
+        baseline_step_kernel(code, params[0], params[1], body, frames, ints, vc, q, zeta, kinds, args, joint_list,
+                             task_floats, offsets, x_des, pose_des, has_position, xd_des, xdd_des, K, D_K, fd_step,
+                             exact, sigma_bound, out)
+    return baseline

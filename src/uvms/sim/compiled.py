@@ -16,9 +16,9 @@ arrays (:meth:`uvms.sim.engine.Simulation.compiled_loop` assembles them from the
 * ``ramp`` = a pose ramp of the mission (:data:`RAMP_WIDTH` floats, :func:`apply_ramp`) or empty;
 * ``program`` = the controller's task program (:attr:`~uvms.control.HierarchicalComplianceController.
   kernel_program` with its constant references, see :func:`uvms.control.compiled.controller_step_kernel`), then
-  the controller's (code, mats, scalars): the compliance controller, or a baseline that
-  :func:`uvms.control.baseline_kernels.baseline_step_kernel` runs (TPIK's set tasks are tested at velocity level,
-  on σ̇ = J_σζ_ref of the inactive mode);
+  the controller's (code, params): the compliance controller, or a baseline that
+  :func:`uvms.control.baseline_kernels.controller_step` runs (chosen by the type of params, so each loop compiles
+  only its controller; TPIK's set tasks are tested at velocity level, on σ̇ = J_σζ_ref of the inactive mode);
 * ``sets`` = (table (n_set, 6) = [kind, centre (3), lower, upper], policy parameters, switch times): the set
   tasks, all inactive, checked by the shared activation test :func:`uvms.control.activation.may_be_inactive`;
 * ``actuation`` = (thruster bodies, thruster wrenches, W⁻¹, limits, scale, lag α) and ``lag_state``;
@@ -40,8 +40,7 @@ import numpy as np
 from uvms.actuators.allocation import allocate_kernel, lag_step
 from uvms.actuators.thrusters import actuator_matrix_kernel
 from uvms.control.activation import may_be_inactive
-from uvms.control.baseline_kernels import COMPLIANCE, TPIK, baseline_step_kernel
-from uvms.control.compiled import controller_step_kernel
+from uvms.control.baseline_kernels import TPIK, controller_step
 from uvms.control.tasks.distance import sphere_distance_kinematics
 from uvms.dynamics.kernels import forward_dynamics_kernel, frame_pose_kernel
 from uvms.geometry.contact import STATS_WIDTH, plant_period
@@ -127,7 +126,7 @@ def run_chunk(k0, n_max, period, plant, model, sensor, sensor_state, noise, prog
     s_code, s_frame, intrinsics, markers_world, noise_scale, ibvs_code, ibvs_floats, p_star, Z_star, route = sensor
     filter_state, filter_last, filter_y = sensor_state
     (kinds, args, joint_list, task_floats, offsets, x_des, pose_des, has_position, xd_base, xdd_base, K, D_K,
-     fd_step, exact, sigma_bound, ctl_code, ctl_mats, ctl_scalars) = program
+     fd_step, exact, sigma_bound, ctl_code, ctl_params) = program
     set_table, policy, switch_times = sets
     thruster_body, thruster_wrench, w_inv, limits, scale, lag_alpha = actuation
     log_program, log_frames, log_targets, log_params, sigma_levels = log
@@ -194,14 +193,9 @@ def run_chunk(k0, n_max, period, plant, model, sensor, sensor_state, noise, prog
         if ramp.shape[0] > 0:
             apply_ramp(ramp, t, pose_des, xd_des)
         # control: the inactive hierarchy, then the activation test of every set task on its acceleration prior
-        if ctl_code == COMPLIANCE:
-            controller_step_kernel(body, frames, ints, vc, q, zeta, kinds, args, joint_list, task_floats, offsets,
-                                   x_des, pose_des, has_position, xd_des, xdd_des, K, D_K, fd_step, exact,
-                                   sigma_bound, out)
-        else:
-            baseline_step_kernel(ctl_code, ctl_mats, ctl_scalars, body, frames, ints, vc, q, zeta, kinds, args,
-                                 joint_list, task_floats, offsets, x_des, pose_des, has_position, xd_des, xdd_des,
-                                 K, D_K, fd_step, exact, sigma_bound, out)
+        controller_step(ctl_code, ctl_params, body, frames, ints, vc, q, zeta, kinds, args, joint_list, task_floats,
+                        offsets, x_des, pose_des, has_position, xd_des, xdd_des, K, D_K, fd_step, exact, sigma_bound,
+                        out)
         if out[5 * nv + r] >= 0.0:
             return i, NEEDS_PYTHON
         tau = out[0:nv].copy()
