@@ -153,6 +153,7 @@ class StationKeepingScenario(Scenario):
             "final_position_error_m": last("camera_position_error_m"),
             "final_attitude_error_deg": last("camera_attitude_error_deg"),
             "current_m_s": list(cfg.vehicle.current_m_s),
+            "controller": cfg.controller.kind,
             **contact_summary(run),
             **actuator_summary(run, cfg.control_period_s),
             "seed": cfg.simulation.seed,
