@@ -22,20 +22,26 @@ from uvms.analysis.safezone import ApproachBounds, DMinEstimate, estimate_d_min
 from uvms.control import CameraTask, JointTask, Level, SphereDistanceTask, TaskReference
 from uvms.control.activation import make_policy
 from uvms.control.observer import DisturbanceObserver
-from uvms.control.setbased import SetBasedController, SetBasedTask
+from uvms.control.setbased import SetBasedTask
 from uvms.errors import ConfigError
+from uvms.model.shapes import Box, PlacedShape, Sphere
 from uvms.model.vehicle import VehicleModel, load_vehicle, with_parameter_errors
 from uvms.scenarios.base import Scenario, register
-from uvms.model.shapes import Box, PlacedShape, Sphere
 from uvms.scenarios.config import ScenarioConfig, check_against_vehicle
+from uvms.scenarios.controllers import make_controller, nominal_configuration
 from uvms.scenarios.environment import body_scene, contact_model
-from uvms.scenarios.insertion import InsertionMission, funnel_pose, latch_summary, probe_shape, receptacle_body
+from uvms.scenarios.insertion import (
+    InsertionMission,
+    funnel_pose,
+    latch_summary,
+    probe_shape,
+    receptacle_body,
+)
 from uvms.sim import channels as ch
 from uvms.sim.engine import DivergenceLimits, Run, Simulation
 from uvms.sim.parts import Actuation, CameraIBVS, Mission, Plant, SetBasedPart
 from uvms.spatial import quat_to_rotation, rpy_to_quat
 from uvms.vision import IBVS, DockingStation, PinholeCamera
-
 
 INSERTION_FIGURES = ("fig_contact_forces", "fig_probe_path", "fig_compliance")
 
@@ -204,10 +210,8 @@ class DockingScenario(Scenario):
             if cc.activation == "smooth":
                 policy_params["blend_time_s"] = cc.blend_time_s
         self.observer = disturbance_observer(cc, control_model.nv, config.control_period_s)
-        self.controller = SetBasedController(
-            control_model, levels, set_tasks, policy=make_policy(cc.activation, **policy_params),
-            theta_delta_rad=math.radians(cc.theta_delta_deg), singular_value_bound=cc.singular_value_bound,
-            observer=self.observer)
+        self.set_tasks, self.policy = set_tasks, make_policy(cc.activation, **policy_params)
+        self.controller = self.build_controller(levels)
         self.feature_filter_s = feature_filter_s(config)
         self.feature_column = "feature_error_filtered" if self.feature_filter_s > 0.0 else "feature_error_norm"
         ib = config.ibvs
@@ -227,6 +231,15 @@ class DockingScenario(Scenario):
         self.mission_used: Mission | None = None
         if config.insertion.enabled:
             self.figures = type(self).figures + INSERTION_FIGURES
+
+    def build_controller(self, levels):
+        """The set-based controller of ``controller.kind`` for ``levels`` (the compliance levels of a phase) over
+        the scenario's set tasks, the baselines' gains mapped at the start with the joints at θ_C."""
+        cc = self.config.controller
+        return make_controller(cc.kind, self.control_model, levels, self.set_tasks,
+                               nominal_configuration(self.q0, self.theta_C), cc.tpik, cc.osf, policy=self.policy,
+                               theta_delta_rad=math.radians(cc.theta_delta_deg),
+                               singular_value_bound=cc.singular_value_bound, observer=self.observer)
 
     def sensor(self) -> CameraIBVS:
         cfg = self.config
@@ -323,6 +336,7 @@ class DockingScenario(Scenario):
             "excluded_joint_switches": run.excluded_joint_switches,
             **actuator_summary(run, cfg.control_period_s),
             "activation_policy": cfg.controller.activation,
+            "controller": cfg.controller.kind,
             "disturbance_observer": cfg.controller.disturbance_observer,
             "current_m_s": list(cfg.vehicle.current_m_s),
             "seed": cfg.simulation.seed,
