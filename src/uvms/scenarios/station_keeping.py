@@ -129,7 +129,7 @@ class StationKeepingScenario(Scenario):
                                       "joints": TaskReference(self.theta_C, np.zeros(n), np.zeros(n))})
         blocks = [ch.state_block(), ch.frame_pose_block("camera", self.plant.frame_index("camera"), self.T_hold),
                   ch.Block(ch.ACTUATORS), ch.Block(ch.SATURATED), ch.sigma_block(("camera", "joints"))]
-        if self.controller.observer is not None:
+        if getattr(self.controller, "observer", None) is not None:
             blocks.append(ch.observer_block())
         if self.contact.bodies:
             blocks.append(ch.contact_block(self.contact.body_names))

@@ -348,7 +348,9 @@ class SetBasedPart:
         self.set_task_names = tuple(st.name for st in tasks)
 
     def reset(self) -> None:
-        self.controller.reset()
+        reset = getattr(self.controller, "reset", None)  # (a plain baseline keeps no state)
+        if reset is not None:
+            reset()
 
     @property
     def observer(self) -> DisturbanceObserver | None:
@@ -359,7 +361,9 @@ class SetBasedPart:
         """The generalized force allocated in this period (after saturation) and the one delivered through the
         actuators' lag: the observer's τ is the one its ``applied_force`` names."""
         obs = self.observer
-        if obs is not None and obs.applied_force == "delivered" and tau_delivered is not None:
+        if obs is None:  # nothing to tell a controller without an observer
+            return
+        if obs.applied_force == "delivered" and tau_delivered is not None:
             self.controller.actuated(tau_delivered)
         else:
             self.controller.actuated(tau_allocated)
@@ -385,7 +389,8 @@ class SetBasedPart:
         frozen = obs is not None and obs.frozen
         if not self._set_based:
             return ControlStep(out.tau, np.zeros((0, 3)), np.zeros(0), np.zeros(0), 1.0, False,
-                               dict(zip(out.level_names, out.sigma_min)), out.tau_ext_estimate, frozen)
+                               dict(zip(out.level_names, out.sigma_min)), getattr(out, "tau_ext_estimate", None),
+                               frozen)
         n = len(self.set_task_names)
         values = np.full((n, 3), math.nan)
         active = np.zeros(n)
