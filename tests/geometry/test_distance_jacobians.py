@@ -1,6 +1,7 @@
 """The distance's Jacobian row and J̇ζ on the 14-DOF AIAUV, for each vehicle-shape kind on several links against
-each environment kind: J ζ against the central difference of d(q ⊕ tζ), J̇ζ against that of J(q ⊕ tζ) ζ, and J and
-J̇ζ of two spheres against the body Jacobians of uvms.dynamics (an independent path)."""
+each environment kind: J ζ against the central difference of d(q ⊕ tζ), J̇ζ against that of J(q ⊕ tζ) ζ, J̇ as a
+row against that of J(q ⊕ tζ) (and J̇ ζ = J̇ζ), and J and J̇ζ of two spheres against the body Jacobians of
+uvms.dynamics (an independent path)."""
 
 from __future__ import annotations
 
@@ -146,6 +147,14 @@ def test_jacobian_and_jdot_zeta_against_finite_differences(aiauv, vehicle_kind, 
             where + ": J ζ"
         assert result.jdot_zeta == pytest.approx(fd_richardson(rate_of_change, q, zeta), rel=1e-6, abs=1e-6), \
             where + ": J̇ζ"
+
+        def row(qs, placed=placed, env=env):
+            return shape_distance(aiauv, placed, env, qs).jacobian
+
+        row_fd = fd_richardson(row, q, zeta)
+        scale = np.linalg.norm(row_fd) + 1e-3
+        assert np.linalg.norm(result.jdot_row - row_fd) <= 1e-6 * scale, where + ": J̇ row"
+        assert result.jdot_row @ zeta == pytest.approx(result.jdot_zeta, rel=1e-9, abs=1e-9), where + ": J̇ row · ζ"
         assert np.all(result.jacobian[6 + link:] == 0.0), where + ": columns beyond the link's chain"
         seen[kind] = seen.get(kind, 0) + 1
         if all(seen.get(k, 0) >= PER_CLASS for k in required):

@@ -8,7 +8,10 @@ difference of §4a, when asked for, needs only M and the task Jacobians at q ⊕
 
 * ``FRAME`` — 6-D body Jacobian of frame ``argument`` (the camera task);
 * ``JOINTS`` — the joints ``joint_list[argument : argument + m]`` (the joint task);
-* ``SPHERE`` — distance from the base origin to the point ``task_floats[argument : argument + 3]``.
+* ``SPHERE`` — distance from the base origin to the point ``task_floats[argument : argument + 3]``;
+* ``HULL`` — the hull's smooth-minimum distance to one body, encoded at ``task_floats[argument:]``
+  (:class:`~uvms.control.tasks.hull.HullDistanceTask`); its Ȧ row is the central difference of its Jacobian
+  along q ⊕ ±hζ (h‖ζ‖ = ``HULL_FD_STEP``), the other rows' are analytic.
 
 Everything here is the same mathematics as :mod:`uvms.control.hierarchy` (tests compare the two paths).
 """
@@ -46,15 +49,17 @@ from uvms.linalg import (
     solve_lower_vec,
     solve_upper_vec,
 )
+from uvms.control.tasks.hull import hull_task_floats_kinematics
 from uvms.spatial import jit, rotation_log
 
-FRAME, JOINTS, SPHERE = 0, 1, 2
+FRAME, JOINTS, SPHERE, HULL = 0, 1, 2, 3
+HULL_FD_STEP = 1e-6  # h‖ζ‖ of the hull rows' Ȧ
 
 
 @jit
 def stack_task_jacobians(frames, ints, J, Jd, R_base, p_base, zeta, kinds, args, joint_list, task_floats, offsets):
     """A = [J_1; …; J_r] and Ȧ along ζ, from the body Jacobians J and J̇ (n_bodies, nv, 6) of one configuration
-    (J̇ along the same ζ)."""
+    (J̇ along the same ζ); the rows of HULL levels are left zero (:func:`hull_rows_into` fills them)."""
     nv = J.shape[1]
     nb = ints[0]
     A = np.zeros((nv, nv))
@@ -77,7 +82,7 @@ def stack_task_jacobians(frames, ints, J, Jd, R_base, p_base, zeta, kinds, args,
         elif kind == JOINTS:  # constant rows: J̇ = 0
             for r in range(offsets[lvl + 1] - row0):
                 A[row0 + r, 6 + joint_list[args[lvl] + r]] = 1.0
-        else:  # SPHERE (CONTROLLER.md §7): J = [−uᵀ, 0, 0] with u = R_bᵀn̂; J̇ = [((I − n̂n̂ᵀ)ṗ_b/σ)ᵀR_b + (ω × u)ᵀ, 0, 0]
+        elif kind == SPHERE:  # (CONTROLLER.md §7): J = [−uᵀ, 0, 0] with u = R_bᵀn̂; J̇ = [((I − n̂n̂ᵀ)ṗ_b/σ)ᵀR_b + (ω × u)ᵀ, 0, 0]
             o = args[lvl]
             d = np.empty(3)
             for k in range(3):
@@ -107,15 +112,50 @@ def _task_jacobians_at(body, frames, ints, q, kinds, args, joint_list, task_floa
     kinematics_into(body, ints, q, R_w, p_w, R_rel)
     zeta = np.zeros(q.shape[0] - 1)
     J, Jd = body_jacobians(body, ints, R_rel, zeta, False)
-    return stack_task_jacobians(frames, ints, J, Jd, R_w[0], p_w[0], zeta, kinds, args, joint_list, task_floats,
-                                offsets)[0]
+    A, A_dot = stack_task_jacobians(frames, ints, J, Jd, R_w[0], p_w[0], zeta, kinds, args, joint_list, task_floats,
+                                    offsets)
+    hull_rows_into(body, ints, q, zeta, kinds, args, task_floats, offsets, A, A_dot, False,
+                   np.empty(kinds.shape[0]))
+    return A
 
 
 @jit
-def model_and_tasks(body, frames, ints, vc, q, zeta, kinds, args, joint_list, task_floats, offsets):
+def hull_rows_into(body, ints, q, zeta, kinds, args, task_floats, offsets, A, A_dot, derivative, values):
+    """The rows of the HULL levels in A (and, with ``derivative``, in Ȧ: the central difference of the row along
+    q ⊕ ±hζ, h‖ζ‖ = HULL_FD_STEP); ``values[lvl]`` gets their σ."""
+    nv = zeta.shape[0]
+    J = np.empty(nv)
+    speed = 0.0
+    for c in range(nv):
+        speed += zeta[c] * zeta[c]
+    speed = math.sqrt(speed)
+    still = np.zeros(nv)
+    for lvl in range(kinds.shape[0]):
+        if kinds[lvl] != HULL:
+            continue
+        row = offsets[lvl]
+        values[lvl], _, _ = hull_task_floats_kinematics(body, ints, task_floats, args[lvl], q, still, J)
+        for c in range(nv):
+            A[row, c] = J[c]
+        if not derivative:
+            continue
+        for c in range(nv):
+            A_dot[row, c] = 0.0
+        if speed > 0.0:
+            h = HULL_FD_STEP / speed
+            for sign in (1.0, -1.0):
+                hull_task_floats_kinematics(body, ints, task_floats, args[lvl], retract(q, sign * h * zeta), still, J)
+                w = sign / (2.0 * h)
+                for c in range(nv):
+                    A_dot[row, c] += w * J[c]
+
+
+@jit
+def model_and_tasks(body, frames, ints, vc, q, zeta, kinds, args, joint_list, task_floats, offsets, hull_derivative):
     """One kinematic pass at (q, ζ): M, C, D, g (§6.2; the hydrodynamic terms at the fluid-relative ζ_r), A and
-    Ȧ (§6.1), plus the world poses. Ȧ takes the body J̇ along ζ_r, so it is the exact derivative only for a model
-    without current (callers check)."""
+    Ȧ (§6.1), plus the world poses and σ of the HULL levels (NaN for the others). Ȧ takes the body J̇ along ζ_r,
+    so it is the exact derivative only for a model without current (callers check); the HULL rows of Ȧ only
+    with ``hull_derivative``."""
     nb = ints[0]
     R_w = np.empty((nb, 3, 3))
     p_w = np.empty((nb, 3))
@@ -128,7 +168,9 @@ def model_and_tasks(body, frames, ints, vc, q, zeta, kinds, args, joint_list, ta
     M, C, D, g = assemble_from_jacobians(body, ints, R_w, nu, J, Jd)
     A, A_dot = stack_task_jacobians(frames, ints, J, Jd, R_w[0], p_w[0], zeta, kinds, args, joint_list,
                                     task_floats, offsets)
-    return M, C, D, g, A, A_dot, R_w, p_w
+    values = np.full(kinds.shape[0], np.nan)
+    hull_rows_into(body, ints, q, zeta, kinds, args, task_floats, offsets, A, A_dot, hull_derivative, values)
+    return M, C, D, g, A, A_dot, R_w, p_w, values
 
 
 @jit
@@ -141,8 +183,8 @@ def no_current(vc):
 def exact_derivatives_kernel(body, frames, ints, q, zeta, kinds, args, joint_list, task_floats, offsets):
     """(J̄̇, Ȧ) exactly (:func:`~uvms.control.hierarchy.jbar_dot_from_factors`) for the controller model
     without current."""
-    M, C, _, _, A, A_dot, _, _ = model_and_tasks(body, frames, ints, np.zeros(3), q, zeta, kinds, args,
-                                                 joint_list, task_floats, offsets)
+    M, C, _, _, A, A_dot, _, _, _ = model_and_tasks(body, frames, ints, np.zeros(3), q, zeta, kinds, args,
+                                                    joint_list, task_floats, offsets, True)
     return extended_jacobian_derivative_kernel(M, A, C + C.T, A_dot, offsets), A_dot
 
 
@@ -175,7 +217,7 @@ def controller_step_kernel(body, frames, ints, vc, q, zeta, kinds, args, joint_l
     J̄̇ and Ȧ: with ``exact`` (and a model without current) exactly, from Ṁ = C + Cᵀ and the analytic Ȧ of the
     same kinematic pass (:func:`~uvms.control.hierarchy.jbar_dot_from_factors`); otherwise by the directional
     central difference of §4a along q ⊕ ±hζ, h‖ζ‖ = ``fd_step``.
-    Position references: for levels with ``has_position``, x^d in ``x_des`` (JOINTS, SPHERE) or, for FRAME levels,
+    Position references: for levels with ``has_position``, x^d in ``x_des`` (JOINTS, SPHERE, HULL) or, for FRAME levels,
     the desired 4 × 4 pose ``pose_des[lvl]``; x̃ = x − x^d as the tasks' ``error``.
     Writes [τ, F, x̃, ẋ̃, ṽ (nv each), σ_min per level (r), the first level with σ_min < ``sigma_bound`` or −1]
     into ``out``.
@@ -197,8 +239,8 @@ def controller_step_kernel(body, frames, ints, vc, q, zeta, kinds, args, joint_l
             d0, d1, d2 = task_floats[t] - q[0], task_floats[t + 1] - q[1], task_floats[t + 2] - q[2]
             x_err[o] = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2) - x_des[o]
     # model terms and task Jacobians at q (one kinematic pass)
-    M, C, D, g, A, A_dot, R_w, p_w = model_and_tasks(body, frames, ints, vc, q, zeta, kinds, args, joint_list,
-                                                     task_floats, offsets)
+    M, C, D, g, A, A_dot, R_w, p_w, values = model_and_tasks(body, frames, ints, vc, q, zeta, kinds, args,
+                                                             joint_list, task_floats, offsets, exact)
     CD = np.empty((nv, nv))  # C + D, and Ṁ = C + Cᵀ
     M_dot = np.empty((nv, nv))
     for i in range(nv):
@@ -208,6 +250,8 @@ def controller_step_kernel(body, frames, ints, vc, q, zeta, kinds, args, joint_l
     for lvl in range(r):
         if has_position[lvl] != 0 and kinds[lvl] == FRAME:
             _frame_pose_error(frames, ints, R_w, p_w, args[lvl], pose_des[lvl], x_err, offsets[lvl])
+        elif has_position[lvl] != 0 and kinds[lvl] == HULL:
+            x_err[offsets[lvl]] = values[lvl] - x_des[offsets[lvl]]
     # §5 at q, without forming Q, T, J̄, J̄⁻¹ or A⁻¹ (they are only applied to vectors)
     L, B, Lb = whiten(M, A)
     Ld_inv, Lam = lower_block_inverses(Lb, offsets)

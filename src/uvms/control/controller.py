@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from uvms import dynamics
-from uvms.control.compiled import FRAME, JOINTS, SPHERE, controller_step_kernel, exact_derivatives_kernel
+from uvms.control.compiled import FRAME, HULL, JOINTS, SPHERE, controller_step_kernel, exact_derivatives_kernel
 from uvms.control.hierarchy import (
     compact_torque_kernel,
     decompose_kernel,
@@ -155,7 +155,7 @@ class HierarchicalComplianceController:
             if kind == JOINTS:  # offset into the joint list
                 args.append(len(joint_list))
                 joint_list.extend(ints)
-            elif kind == SPHERE:  # offset into the floats
+            elif kind in (SPHERE, HULL):  # offset into the floats
                 args.append(len(floats))
                 floats.extend(fl)
             else:

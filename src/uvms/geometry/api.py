@@ -33,6 +33,7 @@ class ShapeDistance:
     normal: np.ndarray  # (3,)
     jacobian: np.ndarray  # (nv,) [m per unit of ζ]
     jdot_zeta: float  # [m/s²]
+    jdot_row: np.ndarray | None = None  # (nv,) J̇ along ζ, so that J̇ζ = jdot_row · ζ [m/s per unit of ζ]
 
 
 @dataclass(frozen=True, eq=False)
@@ -49,14 +50,16 @@ class PairDistances:
     jacobian: np.ndarray  # (nV, nE, nv)
     jdot_zeta: np.ndarray  # (nV, nE) [m/s²]
     n_in_range: int
+    jdot_row: np.ndarray | None = None  # (nV, nE, nv): J̇ of each row along ζ
 
     @classmethod
-    def from_output(cls, vehicle_names, environment_names, out: np.ndarray, n_in_range: int) -> PairDistances:
+    def from_output(cls, vehicle_names, environment_names, out: np.ndarray, n_in_range: int,
+                    jdot_rows: np.ndarray | None = None) -> PairDistances:
         """Views of the columns of :func:`uvms.geometry.distance.pair_distances`'s output array ``out``."""
         return cls(vehicle_names, environment_names, out[:, :, D.PAIR_DISTANCE],
                    out[:, :, D.PAIR_WITNESS_V:D.PAIR_WITNESS_V + 3], out[:, :, D.PAIR_WITNESS_E:D.PAIR_WITNESS_E + 3],
                    out[:, :, D.PAIR_NORMAL:D.PAIR_NORMAL + 3], out[:, :, D.PAIR_JACOBIAN:],
-                   out[:, :, D.PAIR_JDOT_ZETA], n_in_range)
+                   out[:, :, D.PAIR_JDOT_ZETA], n_in_range, jdot_rows)
 
     def pair(self, vehicle: str, environment: str) -> ShapeDistance:
         """The pair of two named shapes."""
@@ -64,7 +67,7 @@ class PairDistances:
         j = _index(self.environment_names, environment, "environment shape")
         return ShapeDistance(float(self.distance_m[i, j]), self.witness_vehicle_m[i, j],
                              self.witness_environment_m[i, j], self.normal[i, j], self.jacobian[i, j],
-                             float(self.jdot_zeta[i, j]))
+                             float(self.jdot_zeta[i, j]), None if self.jdot_row is None else self.jdot_row[i, j])
 
 
 def _index(names, name, what):
@@ -130,9 +133,10 @@ class DistanceQuery:
         body, _, ints, _ = self.model.arrays
         q = _vec(q, self.model.nq, "q")
         zeta = self._zero_velocity if zeta is None else _vec(zeta, self.model.nv, "zeta")
-        found = D.pair_distances(body, ints, self.vehicle_rows, self.environment_rows, q, zeta, self.margin_m,
-                                 self.output, self.workspace)
-        return PairDistances.from_output(*self._names, self.output.copy(), int(found))
+        rows = np.empty(self.output.shape[:2] + (self.model.nv,))
+        found = D.pair_distances_and_rates(body, ints, self.vehicle_rows, self.environment_rows, q, zeta,
+                                           self.margin_m, self.output, self.workspace, rows)
+        return PairDistances.from_output(*self._names, self.output.copy(), int(found), rows)
 
     def __repr__(self) -> str:
         return (f"DistanceQuery({self.model.name!r}, vehicle={[s.name for s in self.vehicle_shapes]}, "

@@ -51,6 +51,16 @@ where the witness itself jumps (parallel faces, a capsule across a funnel) J jum
 in the curvature term, as with any task whose active constraint switches; set-based tasks cope because their
 activation looks at σ and σ̇, which stay continuous (EXTENSIONS.md §2 for the switch between links).
 
+**J̇ as a row** (the exact J̄̇ of a hierarchy needs every task's J̇ along ζ as a matrix, not only J̇ζ). With
+G_c(x) the world velocity of the material point at x per unit ζ_c (the columns of J_p: R_0e_c; (R_0e_c) × (x − p_0);
+â_i × (x − p_i)), J_c = nᵀG_c(x_v), so J̇_c = ṅᵀG_c(x_v) + nᵀĠ_c with
+
+    Ġ_c = ω_0 × R_0e_c;   (ω_0 × R_0e_c) × (x_v − p_0) + R_0e_c × (ẋ_v − ṗ_0);   (ω_i × â_i) × (x_v − p_i) + â_i × (ẋ_v − ṗ_i),
+
+where the witnesses slide at ṡ = −M⁻¹(g + ρW) (the implicit function theorem on Eᵀn = 0), so that
+ẋ_v = v + E_vṡ_v (its vehicle directions) and ṅ = (I − nnᵀ)(v + Eṡ)/ρ (:func:`feature_pair_rates`). Contracted with
+ζ this is the J̇ζ above, term by term (docs/controller.md §10).
+
 **Broad phase.** Each pair's bounding spheres (about the shape frames' origins, radius SHAPE_BOUND; a plane's
 signed height instead) give a lower bound of d; a pair whose bound exceeds the margin is skipped. Every pair with
 d > margin reads d = +inf, NaN witnesses and normal, a zero Jacobian row and J̇ζ = 0, whether the broad or the narrow
@@ -284,6 +294,65 @@ def feature_pair_jdot_zeta(c, v, w, n_a, S):
     return out
 
 
+@jit
+def feature_pair_rates(c, v, S):
+    """(ṅ, ẋ_v − v) of a contact record after :func:`feature_pair_jdot_zeta` (c, v, ·, ·, S) has run on it: the
+    rate of the unit normal and the velocity at which the vehicle's core witness slides over its shape, from
+    ṡ = −M⁻¹(g + ρW) (module docstring, "J̇ as a row")."""
+    rho = c[RHO]
+    n = (c[NORMAL], c[NORMAL + 1], c[NORMAL + 2])
+    count_v = int(c[COUNT_V])
+    k = count_v + int(c[COUNT_E])
+    nv = dot(n, v)
+    d0, d1, d2 = v[0] - n[0] * nv, v[1] - n[1] * nv, v[2] - n[2] * nv  # (I − nnᵀ)(v + Eṡ), E ⊥ n
+    s0 = s1 = s2 = 0.0
+    if count_v == 0 and k == 2 and c[KAPPA_E] == 0.0 and c[KAPPA_E + 1] == 0.0:
+        return (0.0, 0.0, 0.0), (0.0, 0.0, 0.0)  # a vehicle point against a flat face: n is fixed
+    if k > 0:
+        turning = False
+        for i in range(k):
+            turning = turning or S[_W + i] != 0.0
+        for i in range(k):
+            rate = -S[_Y + i] - (rho * S[_Z + i] if turning else 0.0)
+            e0, e1, e2 = S[_E + 3 * i], S[_E + 3 * i + 1], S[_E + 3 * i + 2]
+            d0 += e0 * rate
+            d1 += e1 * rate
+            d2 += e2 * rate
+            if i < count_v:
+                s0 += e0 * rate
+                s1 += e1 * rate
+                s2 += e2 * rate
+    if rho == 0.0:
+        return (0.0, 0.0, 0.0), (s0, s1, s2)
+    return (d0 / rho, d1 / rho, d2 / rho), (s0, s1, s2)
+
+
+@jit
+def point_normal_jacobian_rate(ints, R_w, p_w, motion, b, x, x_dot, n, n_dot, rows, i_row, j_row):
+    """rows[i_row, j_row, :] (filled in place) = J̇ of the row J = nᵀG(x) of :func:`point_normal_jacobian` along ζ,
+    for the point x on body b moving at ``x_dot`` (its material velocity plus any sliding) and the normal turning at
+    ``n_dot`` (module docstring, "J̇ as a row")."""
+    for c in range(rows.shape[2]):
+        rows[i_row, j_row, c] = 0.0
+    R0 = R_w[0]
+    w0 = _get(motion, 0, OMEGA)
+    r0 = (x[0] - p_w[0, 0], x[1] - p_w[0, 1], x[2] - p_w[0, 2])
+    v0 = sub(x_dot, _get(motion, 0, P_DOT))
+    for c in range(3):
+        e = (R0[0, c], R0[1, c], R0[2, c])
+        e_dot = cross(w0, e)
+        rows[i_row, j_row, c] = dot(n_dot, e) + dot(n, e_dot)
+        rows[i_row, j_row, 3 + c] = dot(n_dot, cross(e, r0)) + dot(n, add(cross(e_dot, r0), cross(e, v0)))
+    i = b
+    while i > 0:
+        a = _get(motion, i, AXIS_WORLD)
+        a_dot = cross(_get(motion, i, OMEGA), a)
+        r = (x[0] - p_w[i, 0], x[1] - p_w[i, 1], x[2] - p_w[i, 2])
+        v = sub(x_dot, _get(motion, i, P_DOT))
+        rows[i_row, j_row, 5 + i] = dot(n_dot, cross(a, r)) + dot(n, add(cross(a_dot, r), cross(a, v)))
+        i = ints[2 + i]
+
+
 # --------------------------------------------------------------------------------------------------------------
 # all pairs of two shape lists
 # --------------------------------------------------------------------------------------------------------------
@@ -366,6 +435,15 @@ def pair_distances(body, ints, vehicle, environment, q, zeta, margin_m, out, ws)
     shape rows (uvms.model.shapes.pack_shapes), the first on vehicle bodies, the second in the world; ``ws`` is
     :func:`pair_workspace`. A pair with d > margin_m gets d = +inf, NaN witnesses and normal, J̇ζ = 0 and a zero
     row (margin_m = inf: no broad phase)."""
+    return pair_distances_and_rates(body, ints, vehicle, environment, q, zeta, margin_m, out, ws,
+                                    np.empty((0, 0, 0)))
+
+
+@jit
+def pair_distances_and_rates(body, ints, vehicle, environment, q, zeta, margin_m, out, ws, jdot_rows):
+    """:func:`pair_distances`, and with a ``jdot_rows`` of shape (nV, nE, nv) also J̇ of every pair's row along ζ
+    (:func:`point_normal_jacobian_rate`; zero for the pairs beyond the margin); an empty ``jdot_rows`` skips it."""
+    with_rows = jdot_rows.shape[0] > 0
     nb = ints[0]
     R_w = ws[0:9 * nb].reshape((nb, 3, 3))
     R_rel = ws[9 * nb:18 * nb].reshape((nb, 3, 3))
@@ -400,6 +478,9 @@ def pair_distances(body, ints, vehicle, environment, q, zeta, margin_m, out, ws)
                     out[i, j, r] = math.nan
                 for r in range(PAIR_JDOT_ZETA, out.shape[2]):
                     out[i, j, r] = 0.0
+                if with_rows:
+                    for r in range(jdot_rows.shape[2]):
+                        jdot_rows[i, j, r] = 0.0
                 continue
             if not moving:
                 world_motion_into(body, ints, R_w, p_w, zeta, motion)
@@ -413,5 +494,8 @@ def pair_distances(body, ints, vehicle, environment, q, zeta, margin_m, out, ws)
                 out[i, j, PAIR_WITNESS_E + r] = c[X_E + r] + r_e * n[r]
             v, w, n_a = point_normal_jacobian(ints, R_w, p_w, motion, b, x_v, n, out, i, j, PAIR_JACOBIAN)
             out[i, j, PAIR_JDOT_ZETA] = feature_pair_jdot_zeta(c, v, w, n_a, scratch)
+            if with_rows:
+                n_dot, slide = feature_pair_rates(c, v, scratch)
+                point_normal_jacobian_rate(ints, R_w, p_w, motion, b, x_v, add(v, slide), n, n_dot, jdot_rows, i, j)
             found += 1
     return found
