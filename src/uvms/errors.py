@@ -31,18 +31,25 @@ class ConfigError(UVMSError, ValueError):
 class SingularityError(UVMSError):
     """A level of the task hierarchy is (nearly) singular: its smallest singular value fell below the bound."""
 
-    def __init__(self, level: int, level_name: str, sigma_min: float, bound: float, t: float | None = None):
+    def __init__(self, level: int, level_name: str, sigma_min: float, bound: float, t: float | None = None,
+                 note: str = ""):
         self.level = level
         self.level_name = level_name
         self.sigma_min = sigma_min
         self.bound = bound
         self.t = t
+        self.note = note
         when = f"t = {t:.4f} s: " if t is not None else ""
         super().__init__(
             f"{when}hierarchy level {level} ('{level_name}') is singular: smallest singular value "
             f"{sigma_min:.3e} < bound {bound:.3e}. The task is at a kinematic singularity or conflicts with a "
-            f"higher level (algorithmic singularity); change the task set or lower the bound."
+            f"higher level (algorithmic singularity); change the task set or lower the bound." + (f" {note}" if note else "")
         )
+
+    def with_note(self, note: str) -> SingularityError:
+        """The same error with ``note`` appended to its message (where it happened, what was not done)."""
+        return SingularityError(self.level, self.level_name, self.sigma_min, self.bound, self.t,
+                                f"{self.note} {note}".strip())
 
 
 class DivergenceError(UVMSError):

@@ -10,8 +10,7 @@ difference of §4a, when asked for, needs only M and the task Jacobians at q ⊕
 * ``JOINTS`` — the joints ``joint_list[argument : argument + m]`` (the joint task);
 * ``SPHERE`` — distance from the base origin to the point ``task_floats[argument : argument + 3]``;
 * ``HULL`` — the hull's smooth-minimum distance to one body, encoded at ``task_floats[argument:]``
-  (:class:`~uvms.control.tasks.hull.HullDistanceTask`); its Ȧ row is the central difference of its Jacobian
-  along q ⊕ ±hζ (h‖ζ‖ = ``HULL_FD_STEP``), the other rows' are analytic.
+  (:class:`~uvms.control.tasks.hull.HullDistanceTask`; its Ȧ row from the pairs' analytic J̇ rows).
 
 Everything here is the same mathematics as :mod:`uvms.control.hierarchy` (tests compare the two paths).
 """
@@ -49,11 +48,11 @@ from uvms.linalg import (
     solve_lower_vec,
     solve_upper_vec,
 )
+from uvms.control.tasks.distance import sphere_distance_kinematics
 from uvms.control.tasks.hull import hull_task_floats_kinematics
 from uvms.spatial import jit, rotation_log
 
 FRAME, JOINTS, SPHERE, HULL = 0, 1, 2, 3
-HULL_FD_STEP = 1e-6  # h‖ζ‖ of the hull rows' Ȧ
 
 
 @jit
@@ -121,33 +120,21 @@ def _task_jacobians_at(body, frames, ints, q, kinds, args, joint_list, task_floa
 
 @jit
 def hull_rows_into(body, ints, q, zeta, kinds, args, task_floats, offsets, A, A_dot, derivative, values):
-    """The rows of the HULL levels in A (and, with ``derivative``, in Ȧ: the central difference of the row along
-    q ⊕ ±hζ, h‖ζ‖ = HULL_FD_STEP); ``values[lvl]`` gets their σ."""
+    """The rows of the HULL levels in A (and, with ``derivative``, their J̇ along ζ in Ȧ, analytic:
+    :func:`~uvms.control.tasks.hull.smooth_minimum`); ``values[lvl]`` gets their σ."""
     nv = zeta.shape[0]
     J = np.empty(nv)
-    speed = 0.0
-    for c in range(nv):
-        speed += zeta[c] * zeta[c]
-    speed = math.sqrt(speed)
-    still = np.zeros(nv)
+    J_dot = np.empty(nv)
     for lvl in range(kinds.shape[0]):
         if kinds[lvl] != HULL:
             continue
         row = offsets[lvl]
-        values[lvl], _, _ = hull_task_floats_kinematics(body, ints, task_floats, args[lvl], q, still, J)
+        values[lvl], _, _ = hull_task_floats_kinematics(body, ints, task_floats, args[lvl], q, zeta, J, J_dot,
+                                                        derivative)
         for c in range(nv):
             A[row, c] = J[c]
-        if not derivative:
-            continue
-        for c in range(nv):
-            A_dot[row, c] = 0.0
-        if speed > 0.0:
-            h = HULL_FD_STEP / speed
-            for sign in (1.0, -1.0):
-                hull_task_floats_kinematics(body, ints, task_floats, args[lvl], retract(q, sign * h * zeta), still, J)
-                w = sign / (2.0 * h)
-                for c in range(nv):
-                    A_dot[row, c] += w * J[c]
+            if derivative:
+                A_dot[row, c] = J_dot[c]
 
 
 @jit
@@ -342,3 +329,15 @@ def _block_rows_transposed_times(Lb, x, offsets):
             for i in range(k, b):
                 out[k] += Lb[i, k] * x[i]
     return out
+
+
+@jit
+def set_task_kinematics(body, ints, table, floats, s, q, zeta):
+    """(σ, J (nv), J̇ζ) of set task ``s`` of a compiled set-task table: row [SPHERE, centre (3), lower, upper], or
+    [HULL, offset of its encoding in ``floats``, 0, 0, lower, upper] (:meth:`~uvms.sim.parts.SetBasedPart.
+    compiled`)."""
+    if int(table[s, 0]) == HULL:
+        J = np.empty(zeta.shape[0])
+        sigma, jdz, _ = hull_task_floats_kinematics(body, ints, floats, int(table[s, 1]), q, zeta, J, J, False)
+        return sigma, J, jdz
+    return sphere_distance_kinematics(table[s, 1:4], q, zeta)

@@ -9,12 +9,24 @@ set task may stay inactive is applied (Moe et al. 2016).
 Assumption 1 (Σm_i = nv) is kept by the joint task giving up one joint per active set task:
 k = argmin_i |θ_i − θ_C,i| (eq. 26) with the hysteresis θ_δ of eq. 28, chosen only among joints that keep the
 hierarchy non-singular (the s_k test of CONTROLLER.md §7: the higher levels restricted to the base and the
-dropped joints must be invertible).
+dropped joints must be invertible), slot by slot for several active set tasks.
+
+When no joint passes the s_k test for a set task (a hull task whose closest point is on the link that carries the
+camera: that point moves only with the camera, so no joint moves it while the camera holds still), the
+``yielding_task`` level (the camera) gives up the one direction of its value space that the set task needs
+instead: a :class:`ReducedTask` of the rows P orthogonal to that direction a, kept while the task still needs
+about the same direction (|cos(a, a_kept)| ≥ ``yield_cos``), as eq. 28 keeps its joint. Safety goes before the
+camera, as the priorities say.
+
+A hierarchy that turns out singular in an active mode is skipped (logged as a warning; the next mode in order is
+tried). A singular *inactive* hierarchy raises: its torque is Algorithm 1's prior, without which no activation can
+be decided, and activating a set task because of it would hide the singularity.
 """
 
 from __future__ import annotations
 
 import itertools
+import logging
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
@@ -29,6 +41,8 @@ from uvms.control.tasks.joints import JointTask
 from uvms.errors import ConfigError, SingularityError
 from uvms.linalg import dot
 from uvms.model.vehicle import VehicleModel
+
+log = logging.getLogger(__name__)
 
 
 @dataclass(eq=False)
@@ -53,6 +67,48 @@ class SetBasedTask:
         return self.task.name
 
 
+@dataclass(eq=False)
+class ReducedTask(Task):
+    """``task`` without some directions of its value space: x' = P x with the orthonormal rows ``selection`` P
+    (m' × m, constant while a mode holds), so J' = P J and J̇'ζ = P J̇ζ; its error is P x̃ (a position reference
+    stays the full task's)."""
+
+    task: Task = None
+    selection: np.ndarray = None
+
+    def __post_init__(self):
+        self.name = self.task.name
+        self.selection = np.ascontiguousarray(self.selection, dtype=float)
+
+    @property
+    def dim(self) -> int:
+        return self.selection.shape[0]
+
+    def value(self, model, q):
+        return self.selection @ self.task.value(model, q)
+
+    def jacobian(self, model, q):
+        return self.selection @ self.task.jacobian(model, q)
+
+    def jdot_zeta(self, model, q, zeta):
+        return self.selection @ self.task.jdot_zeta(model, q, zeta)
+
+    def kinematics(self, model, q, zeta):
+        x, J, jdz = self.task.kinematics(model, q, zeta)
+        return self.selection @ x, self.selection @ J, self.selection @ jdz
+
+    def error(self, model, q, reference):
+        return self.selection @ self.task.error(model, q, reference)
+
+
+def complement(directions, m: int) -> np.ndarray:
+    """Orthonormal rows spanning the complement of the unit ``directions`` in R^m."""
+    if not directions:
+        return np.eye(m)
+    Q, _ = np.linalg.qr(np.column_stack([np.asarray(d, dtype=float) for d in directions] + [np.eye(m)]))
+    return Q[:, len(directions):m].T.copy()
+
+
 @dataclass(frozen=True)
 class SetBasedOutput:
     """τ applied and what the set-based layer decided."""
@@ -66,6 +122,8 @@ class SetBasedOutput:
     sigma_ddot_prior: dict  # σ̈ under the torque of the mode without the task
     blend: float = 1.0  # α of the torque blend (1: no blend in progress)
     switched: bool = False  # the mode changed at this step
+    yielded: tuple[int, ...] = ()  # the slots (indices into ``active``) the yielding task gave up a direction for
+    skipped_modes: tuple[tuple[str, ...], ...] = ()  # modes whose hierarchy was singular (logged, not chosen)
 
 
 @dataclass(eq=False)
@@ -75,6 +133,8 @@ class SetBasedController:
     ``levels`` are the regular levels in priority order; one of them, named ``joint_task``, is a
     :class:`JointTask` that gives up one joint per active set task. ``set_tasks`` are in priority order.
     The joint task's reference (``references[joint_task].position``, θ_C of its joints) drives eq. 26.
+    ``yielding_task`` (None: none) names the level that gives up a direction instead when no joint passes the
+    s_k test for a set task (module docstring).
     """
 
     model: VehicleModel
@@ -84,10 +144,13 @@ class SetBasedController:
     joint_task: str = "joints"
     theta_delta_rad: float = 0.05  # θ_δ of eq. 28
     swap_tolerance: float = 0.02  # |s_k| [m/rad] below which joint k may not be dropped (§7)
+    swap_relative: float = 0.0  # and below this fraction of the largest |s_k| of the slot (0: the paper's test only)
     singular_value_bound: float = 1e-6
     on_singularity: str = "raise"
     fd_step: float = 1e-6
     jbar_dot: str = "exact"  # how each mode's controller obtains J̄̇ (HierarchicalComplianceController)
+    yielding_task: str | None = None
+    yield_cos: float = 0.9  # keep a yielded direction while |cos(needed, kept)| is at least this
 
     def __post_init__(self):
         self.levels = tuple(self.levels)
@@ -101,6 +164,12 @@ class SetBasedController:
             raise ConfigError("joint_task", f"level {self.joint_task!r} is not a JointTask", "a JointTask level")
         if len(self.set_tasks) > joints.dim:
             raise ConfigError("set_tasks", "more set tasks than joints to give up", f"at most {joints.dim}")
+        self._yield_level = None
+        if self.yielding_task is not None:
+            if self.yielding_task not in names or self.yielding_task == self.joint_task:
+                raise ConfigError("yielding_task", f"no regular level named {self.yielding_task!r}",
+                                  f"one of {[n for n in names if n != self.joint_task]} or None")
+            self._yield_level = names.index(self.yielding_task)
         self._controllers: dict = {}
         n = len(self.set_tasks)
         self._modes = [m for size in range(n + 1) for m in itertools.combinations(range(n), size)]
@@ -111,10 +180,14 @@ class SetBasedController:
     def reset(self):
         """Forget the mode, the excluded joints, switch times and any blend in progress."""
         self._active: tuple[int, ...] = ()
-        self._excluded: tuple[int, ...] = ()
-        self._last_excluded: tuple[int, ...] = ()  # k_p of eq. 28, kept across deactivations
+        self._plan: tuple = ()  # per active slot: a joint index (int) or a yielded direction (tuple of floats)
+        self._kept: dict = {}  # per set task, its last entry: k_p of eq. 28 (or its direction), across deactivations
         self._switch_time = {i: -math.inf for i in range(len(self.set_tasks))}
         self._blend_from: tuple | None = None  # (mode key, start time)
+
+    @property
+    def _excluded(self) -> tuple[int, ...]:
+        return _joints_of(self._plan)
 
     @property
     def idle(self) -> bool:
@@ -126,15 +199,18 @@ class SetBasedController:
         return self._switch_time[i]
 
     # --- hierarchies per mode -----------------------------------------------------------------------------------
-    def controller_for(self, active: tuple[int, ...], excluded: tuple[int, ...]) -> HierarchicalComplianceController:
-        """The hierarchy of one mode: active set tasks on top, the joint task without the excluded joints."""
-        key = (active, excluded)
+    def controller_for(self, active: tuple[int, ...], plan: tuple) -> HierarchicalComplianceController:
+        """The hierarchy of one mode: active set tasks on top, the joint task without the excluded joints of
+        ``plan`` and the yielding task without its yielded directions (``plan``: per active slot a joint index
+        or a direction; a tuple of joint indices alone is the paper's)."""
+        key = (active, plan)
         ctl = self._controllers.get(key)
         if ctl is None:
             top = [Level(self.set_tasks[i].task, self.set_tasks[i].stiffness, self.set_tasks[i].damping)
                    for i in active]
             regular = list(self.levels)
             jl = regular[self._joint_level]
+            excluded = _joints_of(plan)
             reduced = jl.task
             for k in excluded:
                 reduced = reduced.without(k)
@@ -143,13 +219,21 @@ class SetBasedController:
             stiffness, damping = (_sub_gain(g, select, jl.task.dim) for g in (jl.stiffness, jl.damping))
             regular[self._joint_level] = Level(reduced, stiffness, damping)
             assert dims == jl.task.dim - len(excluded)
+            directions = _directions_of(plan)
+            if directions:
+                yl = regular[self._yield_level]
+                P = complement(directions, yl.task.dim)
+                regular[self._yield_level] = Level(ReducedTask(task=yl.task, selection=P),
+                                                   _projected_gain(yl.stiffness, P), _projected_gain(yl.damping, P))
             ctl = HierarchicalComplianceController(
                 self.model, top + regular, singular_value_bound=self.singular_value_bound,
                 on_singularity=self.on_singularity, fd_step=self.fd_step, jbar_dot=self.jbar_dot)
+            if directions and len(self._controllers) > 256:  # (yielded directions are continuous: bound the cache)
+                self._controllers = {k: v for k, v in self._controllers.items() if not _directions_of(k[1])}
             self._controllers[key] = ctl
         return ctl
 
-    def _references(self, active, excluded, sigma, references):
+    def _references(self, active, plan, sigma, references):
         refs = dict(references or {})
         for i in active:
             st = self.set_tasks[i]
@@ -157,18 +241,39 @@ class SetBasedController:
                                           velocity=np.zeros(1), acceleration=np.zeros(1))
         jt = self.levels[self._joint_level].task
         ref = refs.get(self.joint_task)
+        excluded = _joints_of(plan)
         if ref is not None and excluded:
             keep = [jt.joints.index(j) for j in jt.joints if j not in excluded]
             sub = lambda x: None if x is None else np.asarray(x)[keep]  # noqa: E731
             refs[self.joint_task] = TaskReference(sub(ref.position), sub(ref.velocity), sub(ref.acceleration))
+        directions = _directions_of(plan)
+        if directions and refs.get(self.yielding_task) is not None:
+            P = complement(directions, self.levels[self._yield_level].task.dim)
+            ref = refs[self.yielding_task]
+            project = lambda x: None if x is None else P @ np.asarray(x, dtype=float)  # noqa: E731
+            refs[self.yielding_task] = TaskReference(ref.position, project(ref.velocity), project(ref.acceleration))
         return refs
 
-    # --- joint swap (eqs. 26-28) ------------------------------------------------------------------------------
-    def _top_rows(self, q, active) -> np.ndarray:
-        """The Jacobians of every level above the joint task in the mode ``active``."""
+    # --- joint swap (eqs. 26-28) and the yielded directions ----------------------------------------------------
+    def _top_rows(self, q, active, directions=()) -> np.ndarray:
+        """The Jacobians of every level above the joint task in the mode ``active`` (the yielding task without
+        ``directions``)."""
         rows = [self.set_tasks[i].task.jacobian(self.model, q) for i in active]
-        rows += [lv.task.jacobian(self.model, q) for j, lv in enumerate(self.levels) if j != self._joint_level]
+        for j, lv in enumerate(self.levels):
+            if j == self._joint_level:
+                continue
+            J = lv.task.jacobian(self.model, q)
+            if j == self._yield_level and directions:
+                J = complement(directions, lv.task.dim) @ J
+            rows.append(J)
         return np.vstack(rows)
+
+    def _swap_measure(self, top, excluded) -> float:
+        """|det| of the s_k test (below), +inf where the partition is not the paper's."""
+        cols = list(range(6)) + [6 + k for k in excluded]
+        if top.shape[0] != len(cols):
+            return math.inf
+        return abs(float(np.linalg.det(top[:, cols])))
 
     def _swap_valid(self, top, excluded) -> bool:
         """The s_k test of CONTROLLER.md §7: the levels above the joint task (``top``), restricted to the base and
@@ -180,32 +285,69 @@ class SetBasedController:
             return True  # the partition is not the paper's; σ_min of the hierarchy still guards it
         return abs(np.linalg.det(top[:, cols])) > self.swap_tolerance
 
-    def _choose_excluded(self, q, active, theta_C) -> tuple[int, ...]:
+    def _needed_direction(self, q, active, slot, chosen) -> tuple[float, ...] | None:
+        """The direction a (unit, in the yielding task's value space) that set task ``active[slot]`` needs of the
+        yielding task: its row restricted to the base and the joints dropped so far, as a combination of the
+        yielding task's rows there (least squares), without the directions yielded already."""
+        cols = list(range(6)) + [6 + k for k in _joints_of(chosen)]
+        S = self.set_tasks[active[slot]].task.jacobian(self.model, q)[0]
+        Y = self.levels[self._yield_level].task.jacobian(self.model, q)
+        a = np.linalg.lstsq(Y[:, cols].T, S[cols], rcond=None)[0]
+        before = _directions_of(chosen)
+        if before:
+            P = complement(before, Y.shape[0])
+            a = P.T @ (P @ a)
+        norm = float(np.linalg.norm(a))
+        return None if norm == 0.0 else tuple(float(x) for x in a / norm)
+
+    def _choose_plan(self, q, active, theta_C) -> tuple:
+        """Per active slot, the joint the joint task gives up (eqs. 26-28 with the s_k test) or, when no joint
+        passes it and a yielding task is set, a direction that task gives up."""
         jt = self.levels[self._joint_level].task
         theta = np.asarray(q)[7 + np.array(jt.joints)]
         distance = dict(zip(jt.joints, np.abs(theta - theta_C)))
-        chosen: list[int] = []
-        previous = list(self._excluded or self._last_excluded)
+        chosen: list = []
         for slot in range(len(active)):
-            top = self._top_rows(q, active[:slot + 1])
-            candidates = [j for j in sorted(distance, key=distance.get) if j not in chosen]
-            kp = previous[slot] if slot < len(previous) and previous[slot] in candidates else None
+            kept = self._kept.get(active[slot])
+            if isinstance(kept, tuple) and self._yield_level is not None:  # keep the yielded direction (eq. 28's kin)
+                need = self._needed_direction(q, active, slot, tuple(chosen))
+                top = self._top_rows(q, active[:slot + 1], _directions_of(tuple(chosen)) + (kept,))
+                if (need is not None and abs(float(np.dot(need, kept))) >= self.yield_cos
+                        and self._swap_valid(top, _joints_of(tuple(chosen)))):
+                    chosen.append(kept)
+                    continue
+            top = self._top_rows(q, active[:slot + 1], _directions_of(tuple(chosen)))
+            done = _joints_of(tuple(chosen))
+            candidates = [j for j in sorted(distance, key=distance.get) if j not in done]
+            kp = kept if isinstance(kept, int) and kept in candidates else None
+            if self.swap_relative > 0.0:  # valid: |s_k| beyond the tolerance and that fraction of the best
+                measure = {j: self._swap_measure(top, done + (j,)) for j in candidates}
+                best = max(measure.values(), default=0.0)
+                bound = max(self.swap_tolerance, self.swap_relative * best)
+                kept_bound = max(self.swap_tolerance, 0.5 * self.swap_relative * best)  # (hysteresis for k_p)
+                valid = lambda j: measure[j] > (kept_bound if j == kp else bound)  # noqa: E731
+            else:
+                valid = lambda j: self._swap_valid(top, done + (j,))  # noqa: E731
             # nearest first: the nearest valid joint other than k_p, and whether k_p passes the s_k test
             other, kp_valid, kp_tested = None, False, kp is None
             for j in candidates:
                 if j == kp:
-                    kp_valid, kp_tested = self._swap_valid(top, tuple(chosen + [j])), True
-                elif other is None and self._swap_valid(top, tuple(chosen + [j])):
+                    kp_valid, kp_tested = valid(j), True
+                elif other is None and valid(j):
                     other = j
                 if other is not None and kp_tested:
                     break
-            if other is None and not kp_valid:  # no valid joint: choose among all (σ_min guards the hierarchy)
-                other = next((j for j in candidates if j != kp), None)
+            if other is None and not kp_valid:
+                need = self._needed_direction(q, active, slot, tuple(chosen)) if self._yield_level is not None \
+                    else None
+                if need is not None:  # no joint can: the yielding task gives up the direction the set task needs
+                    chosen.append(need)
+                    continue
+                other = next((j for j in candidates if j != kp), None)  # choose among all (σ_min guards it)
                 kp_valid = kp is not None
             # eq. 28: keep k_p unless it is farther than θ_δ beyond the best other joint
             keep = kp_valid and (other is None or distance[kp] <= self.theta_delta_rad + distance[other])
-            pick = kp if keep else other
-            chosen.append(pick)
+            chosen.append(kp if keep else other)
         return tuple(chosen)
 
     # --- one step ----------------------------------------------------------------------------------------------
@@ -219,10 +361,10 @@ class SetBasedController:
         return sig, sd, jd
 
     def _mode(self, t, q, zeta, active, references, sigma, theta_C):
-        excluded = self._choose_excluded(q, active, theta_C) if active else ()
-        ctl = self.controller_for(active, excluded)
-        out = ctl.compute(t, q, zeta, self._references(active, excluded, sigma, references))
-        return excluded, out
+        plan = self._choose_plan(q, active, theta_C) if active else ()
+        ctl = self.controller_for(active, plan)
+        out = ctl.compute(t, q, zeta, self._references(active, plan, sigma, references))
+        return plan, out
 
     def compute(self, t: float, q, zeta, references: Mapping[str, TaskReference] | None = None) -> SetBasedOutput:
         q = np.ascontiguousarray(q, dtype=float)
@@ -237,14 +379,29 @@ class SetBasedController:
         prior = {}
         chosen = None
         cache = {}
+        skipped = []
+        # a set task may be active only on or beyond its boundary, or while it is active (Algorithm 1 activates
+        # nothing inside the set; regulating an inside task to its boundary would pull it out): other modes skipped
+        candidate = [i in self._active or not (self.set_tasks[i].lower < sigma[i] < self.set_tasks[i].upper)
+                     for i in range(n)]
         for mode in modes:
-            try:
-                excluded, out = self._mode(t, q, zeta, mode, references, sigma, theta_C)
-            except SingularityError:
-                if mode == modes[-1]:
-                    raise
+            if not all(candidate[i] for i in mode):
                 continue
-            cache[mode] = (excluded, out)
+            try:
+                plan, out = self._mode(t, q, zeta, mode, references, sigma, theta_C)
+            except SingularityError as exc:
+                if mode == ():  # Algorithm 1's prior is this hierarchy's torque: nothing can be decided without it
+                    log.error("t = %.3f s: the inactive hierarchy is singular (%s); no set task is activated for "
+                              "it", t, exc)
+                    raise exc.with_note("(in the inactive mode: Algorithm 1's prior is this hierarchy's torque, so "
+                                        "no set task is activated for it)") from exc
+                if mode == modes[-1] or not any(all(candidate[i] for i in m) for m in modes[modes.index(mode) + 1:]):
+                    raise
+                log.warning("t = %.3f s: mode %s skipped, its hierarchy is singular: %s", t,
+                            [self._names[i] for i in mode], exc)
+                skipped.append(tuple(self._names[i] for i in mode))
+                continue
+            cache[mode] = (plan, out)
             zeta_dot = dynamics.forward_dynamics(self.model, q, zeta, out.tau)
             ok = True
             for i in range(n):
@@ -262,40 +419,58 @@ class SetBasedController:
             if ok:
                 chosen = mode
                 break
-        if chosen is None:
-            chosen = modes[-1]
-        excluded, out = cache[chosen]
+        if chosen is None:  # no mode keeps every inactive task in its cone: the most active one evaluated
+            chosen = max(cache, key=lambda m: (len(m), [-i for i in m]))
+        plan, out = cache[chosen]
         switched = chosen != self._active
         if switched:
             for i in set(chosen) ^ set(self._active):
                 self._switch_time[i] = t
             if self.policy.blend_time_s > 0.0:
-                self._blend_from = ((self._active, self._excluded), t)
+                self._blend_from = ((self._active, self._plan), t)
         tau = out.tau
         alpha = 1.0
         if self._blend_from is not None:
-            (old_active, old_excluded), t0 = self._blend_from
+            (old_active, old_plan), t0 = self._blend_from
             alpha = smoothstep((t - t0) / self.policy.blend_time_s)
             if alpha >= 1.0:
                 self._blend_from = None
             else:
                 old = cache.get(old_active)
-                if old is None or old[0] != old_excluded:
-                    old_ctl = self.controller_for(old_active, old_excluded)
-                    old_out = old_ctl.compute(t, q, zeta, self._references(old_active, old_excluded, sigma, references))
+                if old is None or old[0] != old_plan:
+                    old_ctl = self.controller_for(old_active, old_plan)
+                    old_out = old_ctl.compute(t, q, zeta, self._references(old_active, old_plan, sigma, references))
                 else:
                     old_out = old[1]
                 tau = (1.0 - alpha) * old_out.tau + alpha * out.tau
         self._active = chosen
-        self._excluded = excluded
-        if excluded:
-            self._last_excluded = excluded
+        self._plan = plan
+        self._kept.update(zip(chosen, plan))
         names = self._names
         return SetBasedOutput(
-            tau=tau, control=out, active=tuple(names[i] for i in chosen), excluded_joints=excluded,
+            tau=tau, control=out, active=tuple(names[i] for i in chosen), excluded_joints=_joints_of(plan),
             sigma=dict(zip(names, sigma)), sigma_dot=dict(zip(names, sigma_dot)), sigma_ddot_prior=prior,
-            blend=alpha, switched=switched,
+            blend=alpha, switched=switched, yielded=tuple(k for k, e in enumerate(plan) if isinstance(e, tuple)),
+            skipped_modes=tuple(skipped),
         )
+
+
+def _joints_of(plan) -> tuple[int, ...]:
+    """The joints a plan gives up (its int entries)."""
+    return tuple(e for e in plan if not isinstance(e, tuple))
+
+
+def _directions_of(plan) -> tuple[tuple[float, ...], ...]:
+    """The directions a plan's yielding task gives up (its tuple entries)."""
+    return tuple(e for e in plan if isinstance(e, tuple))
+
+
+def _projected_gain(gain, P: np.ndarray):
+    """A gain of the yielding task on the rows P: P G Pᵀ."""
+    G = np.asarray(gain, dtype=float)
+    m = P.shape[1]
+    G = G * np.eye(m) if G.ndim == 0 else (np.diag(G) if G.ndim == 1 else G)
+    return P @ G @ P.T
 
 
 def _sub_gain(gain, select: list[int], dim: int):

@@ -89,11 +89,21 @@ class DockSection(_Section):
 
 
 class ObstacleSection(_Section):
+    """The spherical obstacle, and the set-based avoidance of it and of any other body of the environment."""
+
     enabled: bool = True
     center_m: Position = (-1.2, -0.55, 0.25)
     radius_m: Positive = 0.3  # d_r
-    d_min_m: Positive | None = None  # safe-set bound (> radius_m); omitted: computed by uvms.analysis.estimate_d_min
+    d_min_m: Positive | None = None  # safe-set bound (base: > the radius; hull: a clearance); omitted: eq. 25
     material: MaterialSection | None = None  # of its contact with the hull; default: contact.material
+    distance: Literal["base", "hull"] = "base"  # the set task: base origin to a sphere's centre (the paper), or hull
+    avoid: tuple[str, ...] = ("obstacle",)  # the bodies with a set task, in priority order: "obstacle", [[bodies]]
+    hull_softness_m: NonNegative = 0.02  # 1/κ of the smooth minimum over the hull's links (0: the exact minimum)
+    d_min_joint_spread_deg: Annotated[Finite, Field(gt=0.0, le=180.0)] = 30.0  # eq. 25's envelope: |θ − θ_C| ≤ this
+    d_min_attitude_deg: Annotated[Finite, Field(gt=0.0, le=90.0)] = 10.0  # |roll|, |pitch| ≤ this
+    d_min_joint_rate_rad_s: Positive | None = None  # |θ̇| ≤ this in eq. 25's envelope; omitted: ibvs.max_angular_rad_s
+    d_min_evaluated_at: Positive | Literal["d_min"] = "d_min"  # σ [m] where eq. 25's task dynamics are bounded
+    d_min_method: Literal["corners", "energy"] = "energy"  # eq. 25's penetration bound (uvms.analysis.safezone)
 
 
 class CameraSection(_Section):
@@ -118,6 +128,7 @@ class ControllerSection(_Section):
     obstacle_stiffness: Positive = 60.0  # K_obs [N/m]
     obstacle_damping: Positive = 150.0  # D_obs [N s/m]
     theta_delta_deg: NonNegative = 3.0  # θ_δ of eq. 28
+    swap_relative: Annotated[Finite, Field(ge=0.0, lt=1.0)] = 0.0  # drop only joints with |s_k| ≥ this × the best
     look_ahead_s: NonNegative = 0.5  # robust/smooth: σ̇ + t_h σ̈_pri
     hysteresis_m: NonNegative = 0.05  # robust/smooth: Δ_h
     min_dwell_s: NonNegative = 0.5  # robust/smooth
@@ -147,12 +158,32 @@ class DockingCriteria(_Section):
     attitude_error_deg: Positive = 1.0  # camera attitude error
 
 
-def _check_obstacle(obstacle: ObstacleSection) -> None:
-    """A given safe-set bound lies outside the obstacle."""
-    if obstacle.d_min_m is not None and obstacle.d_min_m <= obstacle.radius_m:
-        raise InvalidValue(
-            f"{obstacle.d_min_m:g} m does not exceed obstacle.radius_m = {obstacle.radius_m:g} m",
-            "a bound > obstacle.radius_m, or omit it to estimate it", field="obstacle.d_min_m")
+def _check_obstacle(obstacle: ObstacleSection, bodies) -> None:
+    """A given safe-set bound of a base task lies outside every sphere it avoids; every avoided body exists (the
+    obstacle, or a [[bodies]] entry; not the station, the docking target) once; base tasks avoid spheres only."""
+    named = {b.name: b for b in bodies}
+    seen = set()
+    for i, name in enumerate(obstacle.avoid):
+        where = f"obstacle.avoid[{i}]"
+        if name in seen:
+            raise InvalidValue(f"{name!r} is listed twice", "each body once", field=where)
+        seen.add(name)
+        if name == "station":
+            raise InvalidValue("the station is the docking target", "the obstacle or [[bodies]] names", field=where)
+        if name != "obstacle" and name not in named:
+            raise InvalidValue(f"no body named {name!r}", f"\"obstacle\" or one of {sorted(named)} ([[bodies]])",
+                               field=where)
+        if obstacle.distance == "base" and name != "obstacle" and named[name].shape != "sphere":
+            raise InvalidValue(f"a base-point task needs a sphere; {name!r} is a {named[name].shape}",
+                               'a sphere, or obstacle.distance = "hull"', field=where)
+    if obstacle.d_min_m is not None and obstacle.distance == "base":
+        radii = {"obstacle": obstacle.radius_m} | {n: named[n].radius_m for n in obstacle.avoid if n in named}
+        for name in obstacle.avoid:
+            if name in radii and obstacle.d_min_m <= radii[name]:
+                raise InvalidValue(
+                    f"{obstacle.d_min_m:g} m does not exceed the radius {radii[name]:g} m of {name!r}"
+                    + (" (obstacle.radius_m)" if name == "obstacle" else ""),
+                    "a bound > every avoided sphere's radius, or omit it to estimate it", field="obstacle.d_min_m")
 
 
 def check_timing(sim: SimulationSection) -> None:
@@ -237,7 +268,7 @@ class ScenarioConfig(ScenarioBase):
     docking: DockingCriteria = DockingCriteria()
 
     def check_fields(self) -> None:
-        _check_obstacle(self.obstacle)
+        _check_obstacle(self.obstacle, self.bodies)
 
 
 def check_against_vehicle(config: ScenarioConfig, plant: VehicleModel) -> None:

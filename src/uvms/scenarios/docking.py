@@ -18,10 +18,11 @@ from collections.abc import Callable
 import numpy as np
 
 from uvms.actuators import FirstOrderLag, ThrusterAllocator
-from uvms.analysis.safezone import ApproachBounds, DMinEstimate, estimate_d_min
+from uvms.analysis.safezone import ApproachBounds, DMinEstimate, envelope_check, estimate_d_min, estimate_hull_d_min
 from uvms.control import CameraTask, JointTask, Level, SphereDistanceTask, TaskReference
 from uvms.control.activation import make_policy
 from uvms.control.setbased import SetBasedController, SetBasedTask
+from uvms.control.tasks.hull import HullDistanceTask
 from uvms.errors import ConfigError
 from uvms.model.vehicle import VehicleModel, load_vehicle, with_parameter_errors
 from uvms.scenarios.base import Scenario, register
@@ -72,15 +73,52 @@ def camera_of(plant: VehicleModel) -> PinholeCamera:
     return PinholeCamera(mount.width_px, mount.height_px, mount.fx_px, mount.fy_px, mount.cx_px, mount.cy_px)
 
 
-def d_min_estimate(config: ScenarioConfig, control_model: VehicleModel | None = None, **options) -> DMinEstimate:
-    """The safe-zone bound d_min of the docking scenario's obstacle task (eq. 25, :func:`~uvms.analysis.safezone.
-    estimate_d_min`) over the envelope the scenario can reach: its C-shape, its IBVS speed bounds, its rate."""
+def approach_bounds(config: ScenarioConfig) -> ApproachBounds:
+    """The envelope of eq. 25 the docking scenario can reach: its C-shape and ``obstacle.d_min_joint_spread_deg``
+    about it, ``obstacle.d_min_attitude_deg``, its IBVS speed bounds (and ``obstacle.d_min_joint_rate_rad_s``),
+    its rate."""
+    ob = config.obstacle
+    return ApproachBounds(tuple(np.radians(config.controller.joint_reference_deg)), config.ibvs.max_linear_m_s,
+                          config.ibvs.max_angular_rad_s, config.simulation.control_rate_hz,
+                          joint_spread_deg=ob.d_min_joint_spread_deg, attitude_deg=ob.d_min_attitude_deg,
+                          max_joint_rate_rad_s=ob.d_min_joint_rate_rad_s)
+
+
+_HULL_ESTIMATES: dict = {}  # a process's hull estimates (a sweep's workers build the same fixed bodies often)
+
+
+def d_min_estimate(config: ScenarioConfig, control_model: VehicleModel | None = None, task=None,
+                   **options) -> DMinEstimate:
+    """The safe-zone bound d_min of a set task of the docking scenario (eq. 25) over :func:`approach_bounds`:
+    :func:`~uvms.analysis.safezone.estimate_d_min` for a base-point task (default: the ``[obstacle]`` sphere's),
+    :func:`~uvms.analysis.safezone.estimate_hull_d_min` for a hull task; its task dynamics bounded at
+    ``obstacle.d_min_evaluated_at`` (a distance, or "d_min": at σ = d_min), its penetration by
+    ``obstacle.d_min_method``."""
     model = control_model if control_model is not None else load_vehicle(config.vehicle.name)
     cc = config.controller
-    bounds = ApproachBounds(tuple(np.radians(cc.joint_reference_deg)), config.ibvs.max_linear_m_s,
-                            config.ibvs.max_angular_rad_s, config.simulation.control_rate_hz)
-    obstacle = SphereDistanceTask(center_m=tuple(config.obstacle.center_m), radius_m=config.obstacle.radius_m)
+    bounds = approach_bounds(config)
+    at = config.obstacle.d_min_evaluated_at
+    options.setdefault("evaluated_at_m", None if at == "d_min" else float(at))
+    options.setdefault("method", config.obstacle.d_min_method)
+    if isinstance(task, HullDistanceTask):
+        key = (config.vehicle.model_dump_json(), task.softness_m, task._environment.tobytes(), cc.obstacle_stiffness,
+               cc.obstacle_damping, bounds, tuple(sorted(options.items())))
+        if key not in _HULL_ESTIMATES:
+            _HULL_ESTIMATES[key] = estimate_hull_d_min(model, task, cc.obstacle_stiffness, cc.obstacle_damping,
+                                                       bounds, **options)
+        return _HULL_ESTIMATES[key]
+    obstacle = task if task is not None else SphereDistanceTask(center_m=tuple(config.obstacle.center_m),
+                                                                radius_m=config.obstacle.radius_m)
     return estimate_d_min(model, obstacle, cc.obstacle_stiffness, cc.obstacle_damping, bounds, **options)
+
+
+def set_task_of(config: ScenarioConfig, control_model: VehicleModel, body: PlacedShape):
+    """The set task of one avoided body: the base origin to its centre (``obstacle.distance = "base"``, a sphere),
+    or the hull's smooth-minimum distance to it (``"hull"``)."""
+    if config.obstacle.distance == "hull":
+        return HullDistanceTask.of(control_model, body, softness_m=config.obstacle.hull_softness_m)
+    return SphereDistanceTask(name=body.name, center_m=tuple(float(x) for x in body.position_m),
+                              radius_m=float(body.shape.radius_m))
 
 
 def docking_log(n_joints: int, n_thrusters: int, n_markers: int, camera_frame: int, T_docked,
@@ -129,7 +167,8 @@ class DockingScenario(Scenario):
         "final_attitude_error_deg", "min_obstacle_distance_m", "obstacle_radius_m", "d_min_m",
         "collision_base_origin", "collision", "min_hull_clearance_m", "max_contact_force_N", "contact_time_s",
         "obstacle_activations", "excluded_joint_switches", "max_thrust_N", "max_joint_torque_Nm",
-        "saturated_fraction", "sim_time_s", "wall_time_s", "setup_time_s", "real_time_factor")
+        "saturated_fraction", "sim_time_s", "wall_time_s", "setup_time_s", "real_time_factor", "distance",
+        "d_min_envelope_ok")
 
     def __init__(self, config: ScenarioConfig):
         super().__init__(config)
@@ -150,22 +189,36 @@ class DockingScenario(Scenario):
         self.theta_C = np.radians(cc.joint_reference_deg)
         levels = [Level(CameraTask(), 0.0, np.array(cc.camera_damping)),
                   Level(JointTask(n_joints=n), cc.joint_stiffness, cc.joint_damping)]
-        self.obstacle, self.d_min_m, self.d_min_report, set_tasks = None, None, None, []
+        own = [(station_body(config), config.dock.station_material)]
         if config.obstacle.enabled:
-            self.obstacle = SphereDistanceTask(center_m=tuple(config.obstacle.center_m),
-                                               radius_m=config.obstacle.radius_m)
-            self.d_min_m = config.obstacle.d_min_m
-            if self.d_min_m is None:
-                self.d_min_report = report = d_min_estimate(config, control_model)
-                self.d_min_m = report.d_min_m
-                if not math.isfinite(self.d_min_m):
+            sphere = PlacedShape("obstacle", Sphere(config.obstacle.radius_m), None, np.eye(3),
+                                 config.obstacle.center_m)
+            own.insert(0, (sphere, config.obstacle.material))
+        self.contact = contact_model(plant, config.contact, config.bodies, own)
+        # one set task per avoided body (obstacle.avoid, in priority order), each with its own d_min
+        bodies = {b.name: b for b in self.contact.bodies}
+        self.avoided = tuple(bodies[name] for name in config.obstacle.avoid if name in bodies)
+        self.set_task_list = [set_task_of(config, control_model, body) for body in self.avoided]
+        self.obstacle = next((t for t in self.set_task_list if t.name == "obstacle"), None)
+        self.d_min_by_task, self.d_min_reports, set_tasks = {}, {}, []
+        for task in self.set_task_list:
+            d_min = config.obstacle.d_min_m
+            if d_min is None:
+                report = self.d_min_reports[task.name] = d_min_estimate(config, control_model, task)
+                d_min = report.d_min_m
+                if not math.isfinite(d_min):
                     raise ConfigError(
-                        "obstacle.d_min_m", "the worst-case estimate of eq. 25 is unbounded (the obstacle task's "
-                        f"total damping can be negative at the approach speed {report.approach_speed_m_s:.2f} m/s)",
+                        "obstacle.d_min_m", f"the worst-case estimate of eq. 25 for {task.name!r} is unbounded (the "
+                        "task's total damping can be negative at the approach speed "
+                        f"{report.approach_speed_m_s:.2f} m/s)",
                         "a finite d_min: set obstacle.d_min_m, raise controller.obstacle_damping, or lower "
-                        "ibvs.max_linear_m_s / ibvs.max_angular_rad_s")
-            set_tasks = [SetBasedTask(self.obstacle, lower=self.d_min_m, stiffness=cc.obstacle_stiffness,
-                                      damping=cc.obstacle_damping)]
+                        "ibvs.max_linear_m_s / ibvs.max_angular_rad_s or obstacle.d_min_joint_spread_deg")
+            self.d_min_by_task[task.name] = d_min
+            set_tasks.append(SetBasedTask(task, lower=d_min, stiffness=cc.obstacle_stiffness,
+                                          damping=cc.obstacle_damping))
+        first = self.set_task_list[0].name if self.set_task_list else None
+        self.d_min_m = self.d_min_by_task.get("obstacle", self.d_min_by_task.get(first))
+        self.d_min_report = self.d_min_reports.get("obstacle", self.d_min_reports.get(first))
         policy_params = {}
         if cc.activation != "paper":
             policy_params = dict(look_ahead_s=cc.look_ahead_s, hysteresis=cc.hysteresis_m, min_dwell_s=cc.min_dwell_s)
@@ -173,17 +226,13 @@ class DockingScenario(Scenario):
                 policy_params["blend_time_s"] = cc.blend_time_s
         self.controller = SetBasedController(
             control_model, levels, set_tasks, policy=make_policy(cc.activation, **policy_params),
-            theta_delta_rad=math.radians(cc.theta_delta_deg), singular_value_bound=cc.singular_value_bound)
+            theta_delta_rad=math.radians(cc.theta_delta_deg), singular_value_bound=cc.singular_value_bound,
+            yielding_task="camera" if config.obstacle.distance == "hull" else None,
+            swap_relative=cc.swap_relative)
         ib = config.ibvs
         self.ibvs = IBVS(gain=ib.gain, max_linear_m_s=ib.max_linear_m_s, max_angular_rad_s=ib.max_angular_rad_s,
                          depth=ib.depth)
         self.actuation = actuation_of(plant, config.actuators, config.control_period_s)
-        own = [(station_body(config), config.dock.station_material)]
-        if config.obstacle.enabled:
-            sphere = PlacedShape("obstacle", Sphere(config.obstacle.radius_m), None, np.eye(3),
-                                 config.obstacle.center_m)
-            own.insert(0, (sphere, config.obstacle.material))
-        self.contact = contact_model(plant, config.contact, config.bodies, own)
 
     def sensor(self) -> CameraIBVS:
         cfg = self.config
@@ -206,7 +255,7 @@ class DockingScenario(Scenario):
             event_reason=f"docked; stopped after {cfg.simulation.settle_time_s} s of settling")
 
     def log(self) -> ch.LogSpec:
-        names = (self.obstacle.name,) if self.obstacle is not None else ()
+        names = tuple(t.name for t in self.set_task_list)
         return docking_log(self.plant.n_joints, self.plant.n_thrusters, self.station.n_markers,
                            self.plant.frame_index("camera"), self.T_world_camera_docked, names,
                            self.contact.body_names)
@@ -245,8 +294,8 @@ class DockingScenario(Scenario):
         docking_time = self.docking_time_s(traj)
         docked = not math.isnan(docking_time)
         last = last_values(traj)
-        has_obstacle = self.obstacle is not None
-        closest = run.closest_m.get(self.obstacle.name, math.inf) if has_obstacle else math.nan
+        has_obstacle = self.config.obstacle.enabled
+        closest = run.closest_m.get("obstacle", math.inf) if has_obstacle else math.nan
         summary = {
             "kind": self.kind,
             "status": run.status,
@@ -263,6 +312,8 @@ class DockingScenario(Scenario):
             **contact_summary(run),
             "obstacle_activations": run.set_task_activations,
             "excluded_joint_switches": run.excluded_joint_switches,
+            "distance": cfg.obstacle.distance,
+            "set_tasks": self.set_task_summary(run),
             **actuator_summary(run, cfg.control_period_s),
             "activation_policy": cfg.controller.activation,
             "seed": cfg.simulation.seed,
@@ -273,7 +324,37 @@ class DockingScenario(Scenario):
         if self.d_min_report is not None:
             r = self.d_min_report
             summary["d_min_estimate"] = {k: getattr(r, k) for k in r.__dataclass_fields__}
+        summary.update(self.envelope_summary(run))
         return summary
+
+    def set_task_summary(self, run: Run) -> dict:
+        """Per set task: its d_min, its activations, the smallest σ logged (at the periods' starts)."""
+        out = {}
+        traj = run.trajectory
+        for i, task in enumerate(self.set_task_list):
+            low = min((float(np.nanmin(b, initial=math.inf)) for b in traj.chunks([f"{task.name}_distance_m"])),
+                      default=math.nan)
+            out[task.name] = {"d_min_m": float(self.d_min_by_task[task.name]),
+                              "activations": int(run.activations_by_task[i]) if i < len(run.activations_by_task)
+                              else 0, "min_distance_m": float(low),
+                              "estimated": task.name in self.d_min_reports}
+        return out
+
+    def envelope_summary(self, run: Run) -> dict:
+        """``d_min_envelope_ok``: did the run stay inside the envelope of every estimated d_min (the joint angles,
+        attitude, speeds it assumed, and each task's approach speed)? None when no d_min was estimated;
+        ``d_min_envelope`` holds the run's largest values against the bounds."""
+        if not self.d_min_reports:
+            return {"d_min_envelope_ok": None}
+        first = next(iter(self.d_min_reports.values()))
+        envelope = envelope_check(first, run.trajectory, self.theta_C)
+        ok = envelope["ok"]
+        for name, report in self.d_min_reports.items():
+            rate = envelope_check(report, run.trajectory, self.theta_C, {name: f"{name}_distance_rate_m_s"})
+            envelope[f"{name}_approach_speed_m_s"] = rate[f"{name}_approach_speed_m_s"]
+            envelope["checked"] = list(dict.fromkeys(envelope["checked"] + rate["checked"]))
+            ok = ok and rate["ok"]
+        return {"d_min_envelope_ok": bool(ok), "d_min_envelope": {k: v for k, v in envelope.items() if k != "ok"}}
 
     def scene(self) -> dict:
         return docking_scene(self)
@@ -333,9 +414,9 @@ def docking_scene(s: DockingScenario) -> dict:
         "p_star": [float(x) for x in s.p_star],
         "camera": {"fx_px": cam.fx_px, "fy_px": cam.fy_px, "cx_px": cam.cx_px, "cy_px": cam.cy_px,
                    "width_px": int(cam.width_px), "height_px": int(cam.height_px)},
-        "obstacle": None if s.obstacle is None else {
-            "center_m": [float(x) for x in s.obstacle.center_m], "radius_m": float(s.obstacle.radius_m),
-            "d_min_m": None if s.d_min_m is None else float(s.d_min_m)},
+        "obstacle": None if not cfg.obstacle.enabled else {
+            "center_m": [float(x) for x in cfg.obstacle.center_m], "radius_m": float(cfg.obstacle.radius_m),
+            "d_min_m": s.d_min_by_task.get("obstacle"), "distance": cfg.obstacle.distance},
         "markers_world_m": station.markers_world().tolist(),
         "station_position_m": [float(x) for x in station.position_m],
         "station_rotation": np.asarray(station.rotation).tolist(),

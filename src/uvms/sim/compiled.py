@@ -15,8 +15,9 @@ arrays (:meth:`uvms.sim.engine.Simulation.compiled_loop` assembles them from the
   standard-normal pixel noise of the chunk's periods;
 * ``program`` = the controller's task program (:attr:`~uvms.control.HierarchicalComplianceController.
   kernel_program` with its constant references, see :func:`uvms.control.compiled.controller_step_kernel`);
-* ``sets`` = (table (n_set, 6) = [kind, centre (3), lower, upper], policy parameters, switch times): the set
-  tasks, all inactive, checked by the shared activation test :func:`uvms.control.activation.may_be_inactive`;
+* ``sets`` = (table (n_set, 6) = [kind, centre (3) or the offset of a hull task in the floats, lower, upper],
+  policy parameters, switch times, floats): the set tasks (:func:`uvms.control.compiled.set_task_kinematics`), all
+  inactive, checked by the shared activation test :func:`uvms.control.activation.may_be_inactive`;
 * ``actuation`` = (thruster bodies, thruster wrenches, W⁻¹, limits, scale, lag α) and ``lag_state``;
 * ``log`` = (program, frames, targets, logged levels): :func:`uvms.sim.channels.write_row`;
 * ``checks`` = (divergence limits [m/s, rad/s], watch events, criteria columns, thresholds, settle periods).
@@ -36,8 +37,7 @@ import numpy as np
 from uvms.actuators.allocation import allocate_kernel, lag_step
 from uvms.actuators.thrusters import actuator_matrix_kernel
 from uvms.control.activation import may_be_inactive
-from uvms.control.compiled import controller_step_kernel
-from uvms.control.tasks.distance import sphere_distance_kinematics
+from uvms.control.compiled import SPHERE, controller_step_kernel, set_task_kinematics
 from uvms.dynamics.kernels import forward_dynamics_kernel, frame_pose_kernel
 from uvms.geometry.contact import STATS_WIDTH, plant_period
 from uvms.linalg import dot, matvec
@@ -80,7 +80,7 @@ def run_chunk(k0, n_max, period, plant, model, sensor, sensor_state, noise, prog
     """Up to ``n_max`` control periods from period ``k0``; see the module docstring for the parts.
 
     ``counters`` = [saturated steps, control steps, consecutive periods meeting the criteria], ``closest`` the
-    smallest base distance to each set task's sphere so far, ``contact_acc`` the plant's contact accumulators
+    smallest base distance to each set task's sphere so far (one entry per set task; others are left as they are), ``contact_acc`` the plant's contact accumulators
     (:meth:`uvms.sim.parts.Plant.new_accumulators`). q, ζ, the sensor state, the lag state, the counters,
     ``closest`` and ``contact_acc`` are updated in place for every committed period; the rows go to ``rows``. Returns (committed
     periods, COMPLETED | NEEDS_PYTHON | EVENT).
@@ -91,7 +91,7 @@ def run_chunk(k0, n_max, period, plant, model, sensor, sensor_state, noise, prog
     filter_state, filter_last, filter_y = sensor_state
     (kinds, args, joint_list, task_floats, offsets, x_des, pose_des, has_position, xd_base, xdd_base, K, D_K,
      fd_step, exact, sigma_bound) = program
-    set_table, policy, switch_times = sets
+    set_table, policy, switch_times, set_floats = sets
     thruster_body, thruster_wrench, w_inv, limits, scale, lag_alpha = actuation
     log_program, log_frames, log_targets, sigma_levels = log
     limits_divergence, watch_events, criteria_columns, thresholds, settle = checks
@@ -161,7 +161,7 @@ def run_chunk(k0, n_max, period, plant, model, sensor, sensor_state, noise, prog
         if n_set > 0:
             zeta_dot = forward_dynamics_kernel(body, ints, vc, q, zeta, tau)
             for s in range(n_set):
-                sigma, J, jdz = sphere_distance_kinematics(set_table[s, 1:4], q, zeta)
+                sigma, J, jdz = set_task_kinematics(body, ints, set_table, set_floats, s, q, zeta)
                 sd = dot(J, zeta)
                 sdd = dot(J, zeta_dot) + jdz
                 if not may_be_inactive(int(policy[0]), policy[1], policy[2], policy[3], policy[4], sigma, sd,
@@ -198,7 +198,8 @@ def run_chunk(k0, n_max, period, plant, model, sensor, sensor_state, noise, prog
             for c in range(acc.shape[1]):
                 contact_acc[j, c] = acc[j, c]
         for s in range(n_set):
-            closest[s] = min(closest[s], closest_distance(set_table[s, 1:4], q, path))
+            if set_table[s, 0] == SPHERE:
+                closest[s] = min(closest[s], closest_distance(set_table[s, 1:4], q, path))
         if s_code == CAMERA_IBVS:
             for j in range(6):
                 filter_y[j] = y_new[j]

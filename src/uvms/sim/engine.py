@@ -80,6 +80,7 @@ class Run:
     contact_bodies: tuple[str, ...] = ()
     contact: np.ndarray = field(default_factory=lambda: np.array([[math.inf, 0.0, 0.0]]))
     set_task_activations: int = 0
+    activations_by_task: list = field(default_factory=list)  # per set task, in the controller's order
     excluded_joint_switches: int = 0
     saturated_steps: int = 0
     control_steps: int = 0
@@ -131,7 +132,7 @@ class Simulation:
         self._sigma_names = self.log.sigma_levels
         self._spheres = [(st.name, np.array(st.task.center_m, dtype=float))
                          for st in getattr(self.controller.controller, "set_tasks", ())
-                         if hasattr(st.task, "center_m")]
+                         if getattr(st.task, "center_m", None) is not None]
         self.reset()
 
     # --- state -------------------------------------------------------------------------------------------------
@@ -140,7 +141,8 @@ class Simulation:
         self.trajectory = Trajectory(self.log.columns, spill_dir=self.log_dir)
         self.run = Run(self.trajectory, q=np.array(self.q0, dtype=float), zeta=np.array(self.zeta0, dtype=float),
                        closest_m={name: math.inf for name, _ in self._spheres},
-                       contact_bodies=self.plant.body_names, contact=self.plant.new_accumulators())
+                       contact_bodies=self.plant.body_names, contact=self.plant.new_accumulators(),
+                       activations_by_task=[0] * len(self.controller.set_task_names))
         self.event_count = 0  # consecutive logged periods that met the mission's criteria
         self.k = 0  # the next period
         self._previous_active = np.zeros(len(self.controller.set_task_names))
@@ -209,7 +211,10 @@ class Simulation:
         """Activations of set tasks, and switches of the excluded joint (the first slot: it differs from the last
         one excluded, also across deactivations)."""
         run = self.run
-        run.set_task_activations += int(np.sum((active > 0.0) & (self._previous_active == 0.0)))
+        rising = (active > 0.0) & (self._previous_active == 0.0)
+        run.set_task_activations += int(np.sum(rising))
+        for i in np.flatnonzero(rising):
+            run.activations_by_task[i] += 1
         self._previous_active = np.array(active, dtype=float)
         first = int(excluded[0]) if len(excluded) else 0
         if first:
@@ -244,7 +249,7 @@ class Simulation:
         lim = self.limits
         return dict(
             plant=plant, model=self.controller.base.model.arrays, sensor=sensor, program=program, table=sets[0],
-            policy=sets[1], actuation=self.actuation.compiled(),
+            policy=sets[1], set_floats=sets[3], actuation=self.actuation.compiled(),
             log=(self.log.program, self.log.frames, self.log.targets, sigma_levels),
             checks=(np.array([lim.max_speed_m_s, lim.max_rate_rad_s]), bool(self.mission.watch_events),
                     self._criteria_columns, self._criteria, float(self.mission.settle_periods)),
@@ -267,20 +272,22 @@ class Simulation:
         else:
             sensor_state, noise = no_sensor_state(), np.zeros((n_max, 0, 2))
         counters = np.array([float(run.saturated_steps), float(run.control_steps), float(self.event_count)])
-        closest = np.array([run.closest_m[name] for name, _ in self._spheres])
+        closest = np.array([run.closest_m.get(name, math.inf) for name in self.controller.set_task_names])
         contact = run.contact.copy()
         lag_state = self.actuation.lag_state()
         done, why = compiled.run_chunk(
             k0, n_max, self.period_s, f["plant"], f["model"], f["sensor"], sensor_state, noise, f["program"],
-            (f["table"], f["policy"], self.controller.switch_times()), f["actuation"], lag_state, f["log"],
+            (f["table"], f["policy"], self.controller.switch_times(), f["set_floats"]), f["actuation"], lag_state,
+            f["log"],
             f["checks"], counters, closest, contact, q, zeta, rows)
         if done:
             if self.sensor is not None:
                 self.sensor.commit_compiled_state(sensor_state)
             run.saturated_steps, run.control_steps = int(counters[0]), int(counters[1])
             self.event_count = int(counters[2])
-            for (name, _), value in zip(self._spheres, closest):
-                run.closest_m[name] = float(value)
+            for name, value in zip(self.controller.set_task_names, closest):
+                if name in run.closest_m:
+                    run.closest_m[name] = float(value)
             run.contact = contact
             run.q, run.zeta = q, zeta
             self.k = k0 + done

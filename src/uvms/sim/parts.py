@@ -17,11 +17,12 @@ import numpy as np
 
 from uvms import dynamics
 from uvms.actuators import FirstOrderLag, ThrusterAllocator, actuator_matrix
-from uvms.control.compiled import SPHERE
+from uvms.control.compiled import HULL, SPHERE
 from uvms.control.controller import HierarchicalComplianceController
 from uvms.control.setbased import SetBasedController
 from uvms.control.tasks.base import TaskReference
 from uvms.control.tasks.distance import SphereDistanceTask
+from uvms.control.tasks.hull import HullDistanceTask
 from uvms.dynamics.integrator import rk4_rollout_path_kernel
 from uvms.geometry.contact import (
     ACC_CLEARANCE,
@@ -268,7 +269,7 @@ class ControlStep:
     tau: np.ndarray
     set_values: np.ndarray  # (n_set, 3): σ, σ̇, σ̈_prior per set task
     set_active: np.ndarray  # (n_set,) 1.0 where active
-    excluded: np.ndarray  # (n_set,) excluded joint per slot, 1-based (0: none)
+    excluded: np.ndarray  # (n_set,) excluded joint per slot, 1-based (0: none; n_joints + 1: the yielding task's)
     blend: float
     switched: bool
     sigma_min: dict  # σ_min per level name of the applied hierarchy
@@ -321,8 +322,10 @@ class SetBasedPart:
         for i, name in enumerate(self.set_task_names):
             values[i] = out.sigma[name], out.sigma_dot[name], out.sigma_ddot_prior.get(name, math.nan)
             active[i] = float(name in out.active)
-        for i, joint in enumerate(out.excluded_joints):
-            excluded[i] = joint + 1
+        joints = iter(out.excluded_joints)
+        for slot in range(len(out.active)):  # a slot the yielding task took reads n_joints + 1
+            excluded[slot] = len(self.controller.levels[self.controller._joint_level].task.joints) + 1 \
+                if slot in out.yielded else next(joints) + 1
         return ControlStep(out.tau, values, active, excluded, float(out.blend), bool(out.switched),
                            dict(zip(out.control.level_names, out.control.sigma_min)))
 
@@ -333,15 +336,22 @@ class SetBasedPart:
         if not ctl.compiled:
             return None
         tasks = self.controller.set_tasks if self._set_based else ()
-        if any(not isinstance(st.task, SphereDistanceTask) for st in tasks):
+        if any(not isinstance(st.task, SphereDistanceTask | HullDistanceTask) for st in tasks):
             return None
         x_des, pose_des, has_position, xd, xdd = ctl.reference_arrays(references)
         kinds, args, joint_list, floats, offsets, K, D, fd_step, exact = ctl.kernel_program
         program = (kinds, args, joint_list, floats, offsets, x_des, pose_des, has_position, xd, xdd, K, D,
                    float(fd_step), bool(exact), float(ctl.singular_value_bound))
-        table = np.array([[SPHERE, *st.task.center_m, st.lower, st.upper] for st in tasks], dtype=float)
+        table, set_floats = [], []
+        for st in tasks:
+            if isinstance(st.task, HullDistanceTask):  # [HULL, offset of its encoding, 0, 0, lower, upper]
+                table.append([HULL, len(set_floats), 0.0, 0.0, st.lower, st.upper])
+                set_floats += st.task.compiled(self.controller.model)[2]
+            else:
+                table.append([SPHERE, *st.task.center_m, st.lower, st.upper])
         policy = self.controller.policy.parameters if self._set_based else (0, 0.0, 0.0, 0.0, 0.0)
-        return program, (table.reshape(-1, 6), np.array(policy, dtype=float), self.switch_times())
+        return program, (np.array(table, dtype=float).reshape(-1, 6), np.array(policy, dtype=float),
+                         self.switch_times(), np.array(set_floats + [0.0]))
 
     def switch_times(self) -> np.ndarray:
         if not self._set_based:

@@ -29,7 +29,13 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from uvms.control.tasks.base import Task
-from uvms.geometry.distance import PAIR_DISTANCE, PAIR_JACOBIAN, PAIR_JDOT_ZETA, pair_distances, pair_workspace
+from uvms.geometry.distance import (
+    PAIR_DISTANCE,
+    PAIR_JACOBIAN,
+    PAIR_JDOT_ZETA,
+    pair_distances_and_rates,
+    pair_workspace,
+)
 from uvms.model import layout as K
 from uvms.model.shapes import PlacedShape, Sphere, pack_shapes
 from uvms.spatial import jit
@@ -38,11 +44,13 @@ HULL_HEADER = 3  # the task's floats in a compiled program: [softness, n vehicle
 
 
 @jit
-def smooth_minimum(pairs, zeta, softness, J):
+def smooth_minimum(pairs, rows, zeta, softness, J, J_dot):
     """(σ, J̇ζ, closest pair index) of the smooth minimum over ``pairs`` (the output of ``pair_distances``, shape
-    (nV, nE, width)); J (nv) is filled in place. ``softness`` 0: the exact minimum."""
+    (nV, nE, width)); J (nv) is filled in place, and with the pairs' J̇ rows ``rows`` (nV, nE, nv; empty: skipped)
+    also J̇ = Σ wᵢ J̇ᵢ − κ Σ wᵢ (σ̇ᵢ − σ̇) Jᵢ into ``J_dot``. ``softness`` 0: the exact minimum."""
     nV, nE = pairs.shape[0], pairs.shape[1]
     nv = J.shape[0]
+    with_rows = rows.shape[0] > 0
     m = math.inf
     best = 0
     for i in range(nV):
@@ -53,10 +61,14 @@ def smooth_minimum(pairs, zeta, softness, J):
                 best = i * nE + j
     for c in range(nv):
         J[c] = 0.0
+        if with_rows:
+            J_dot[c] = 0.0
     if not softness > 0.0:
         i, j = best // nE, best % nE
         for c in range(nv):
             J[c] = pairs[i, j, PAIR_JACOBIAN + c]
+            if with_rows:
+                J_dot[c] = rows[i, j, c]
         return m, pairs[i, j, PAIR_JDOT_ZETA], best
     kappa = 1.0 / softness
     total = 0.0
@@ -73,6 +85,8 @@ def smooth_minimum(pairs, zeta, softness, J):
                 x = pairs[i, j, PAIR_JACOBIAN + c]
                 J[c] += w * x
                 sd += x * zeta[c]
+                if with_rows:
+                    J_dot[c] += w * rows[i, j, c]
             rate += w * sd
             jdz += w * pairs[i, j, PAIR_JDOT_ZETA]
     rate /= total
@@ -86,32 +100,41 @@ def smooth_minimum(pairs, zeta, softness, J):
             for c in range(nv):
                 sd += pairs[i, j, PAIR_JACOBIAN + c] * zeta[c]
             spread += w * (sd - rate) ** 2
+            if with_rows:
+                f = kappa * w * (sd - rate)
+                for c in range(nv):
+                    J_dot[c] -= f * pairs[i, j, PAIR_JACOBIAN + c]
     for c in range(nv):
         J[c] /= total
+        if with_rows:
+            J_dot[c] /= total
     return m - softness * math.log(total), jdz / total - kappa * spread / total, best
 
 
 @jit
-def hull_distance_kernel(body, ints, vehicle, environment, softness, q, zeta, pairs, ws, J):
-    """(σ, J̇ζ, closest pair) of the hull task at (q, ζ), J filled in place; ``pairs`` (nV, nE, pair width) and
-    ``ws`` (:func:`~uvms.geometry.distance.pair_workspace`) are scratch."""
-    pair_distances(body, ints, vehicle, environment, q, zeta, math.inf, pairs, ws)
-    return smooth_minimum(pairs, zeta, softness, J)
+def hull_distance_kernel(body, ints, vehicle, environment, softness, q, zeta, pairs, ws, J, rows, J_dot):
+    """(σ, J̇ζ, closest pair) of the hull task at (q, ζ), J (and, with a non-empty ``rows`` (nV, nE, nv), J̇ along
+    ζ into ``J_dot``) filled in place; ``pairs`` (nV, nE, pair width), ``rows`` and ``ws``
+    (:func:`~uvms.geometry.distance.pair_workspace`) are scratch."""
+    pair_distances_and_rates(body, ints, vehicle, environment, q, zeta, math.inf, pairs, ws, rows)
+    return smooth_minimum(pairs, rows, zeta, softness, J, J_dot)
 
 
 @jit
-def hull_task_floats_kinematics(body, ints, floats, o, q, zeta, J):
-    """The hull task encoded at ``floats[o:]`` (:meth:`HullDistanceTask.compiled`): (σ, J̇ζ, closest pair), J
-    filled in place."""
+def hull_task_floats_kinematics(body, ints, floats, o, q, zeta, J, J_dot, with_rate):
+    """The hull task encoded at ``floats[o:]`` (:meth:`HullDistanceTask.compiled`): (σ, J̇ζ, closest pair); J and,
+    ``with_rate``, J̇ along ζ filled in place."""
     softness = floats[o]
     n_v, n_e = int(floats[o + 1]), int(floats[o + 2])
     a = o + HULL_HEADER
     b = a + n_v * K.SHAPE_WIDTH
     vehicle = floats[a:b].reshape((n_v, K.SHAPE_WIDTH))
     environment = floats[b:b + n_e * K.SHAPE_WIDTH].reshape((n_e, K.SHAPE_WIDTH))
-    pairs = np.empty((n_v, n_e, PAIR_JACOBIAN + zeta.shape[0]))
+    nv = zeta.shape[0]
+    pairs = np.empty((n_v, n_e, PAIR_JACOBIAN + nv))
+    rows = np.empty((n_v, n_e, nv)) if with_rate else np.empty((0, 0, 0))
     return hull_distance_kernel(body, ints, vehicle, environment, softness, q, zeta, pairs,
-                                pair_workspace(ints[0]), J)
+                                pair_workspace(ints[0]), J, rows, J_dot)
 
 
 def probe_shapes(vehicle_shapes: Sequence[PlacedShape], body: PlacedShape) -> tuple[PlacedShape, ...]:
@@ -181,8 +204,21 @@ class HullDistanceTask(Task):
         pairs = np.empty((len(self.probes), 1, PAIR_JACOBIAN + model.nv))
         J = np.empty(model.nv)
         sigma, jdz, best = hull_distance_kernel(body, ints, self._vehicle, self._environment, float(self.softness_m),
-                                                q, zeta, pairs, pair_workspace(model.n_bodies), J)
+                                                q, zeta, pairs, pair_workspace(model.n_bodies), J,
+                                                np.empty((0, 0, 0)), J)
         return sigma, J, jdz, int(best)
+
+    def jacobian_rate(self, model, q, zeta) -> np.ndarray:
+        """J̇ along ζ (1 × nv): J̇ζ = J̇ · ζ, and what a hierarchy's exact J̄̇ needs (Ȧ)."""
+        body, _, ints, _ = model.arrays
+        q = np.ascontiguousarray(q, dtype=float)
+        zeta = np.ascontiguousarray(zeta, dtype=float)
+        n = len(self.probes)
+        J, J_dot = np.empty(model.nv), np.empty(model.nv)
+        hull_distance_kernel(body, ints, self._vehicle, self._environment, float(self.softness_m), q, zeta,
+                             np.empty((n, 1, PAIR_JACOBIAN + model.nv)), pair_workspace(model.n_bodies), J,
+                             np.empty((n, 1, model.nv)), J_dot)
+        return J_dot.reshape(1, -1)
 
     def kinematics(self, model, q, zeta):
         sigma, J, jdz, _ = self._evaluate(model, q, zeta)
