@@ -325,3 +325,29 @@ def smallest_singular_value_lower(Lii):
     if not (lam > 0.0 and norm_T < math.inf):  # (L Lᵀ)⁻¹ overflowed: numerically singular
         return 0.0
     return 1.0 / math.sqrt(lam)
+
+
+@jit
+def abs_determinant(A):
+    """|det A| of a small square matrix by Gaussian elimination with partial pivoting (one code for every caller,
+    so that decisions taken on it are the same in Python and in compiled loops)."""
+    n = A.shape[0]
+    U = A.copy()
+    det = 1.0
+    for k in range(n):
+        p = k
+        for i in range(k + 1, n):
+            if abs(U[i, k]) > abs(U[p, k]):
+                p = i
+        pivot = U[p, k]
+        if pivot == 0.0:
+            return 0.0
+        if p != k:
+            for j in range(k, n):
+                U[k, j], U[p, j] = U[p, j], U[k, j]
+        det *= pivot
+        for i in range(k + 1, n):
+            f = U[i, k] / pivot
+            for j in range(k + 1, n):
+                U[i, j] -= f * U[k, j]
+    return abs(det)

@@ -39,7 +39,7 @@ from uvms.control.controller import ControlOutput, HierarchicalComplianceControl
 from uvms.control.tasks.base import Task, TaskReference
 from uvms.control.tasks.joints import JointTask
 from uvms.errors import ConfigError, SingularityError
-from uvms.linalg import dot
+from uvms.linalg import abs_determinant, dot
 from uvms.model.vehicle import VehicleModel
 
 log = logging.getLogger(__name__)
@@ -194,6 +194,36 @@ class SetBasedController:
         """No set task is active and no blend is in progress: the next step starts from the inactive mode."""
         return self._active == () and self._blend_from is None
 
+    @property
+    def compiled_ready(self) -> bool:
+        """The next period's decision can be continued by the compiled kernel (:mod:`uvms.control.setbased_kernel`):
+        no blend in progress and no direction yielded."""
+        return self._blend_from is None and not _directions_of(self._plan)
+
+    def mode_state(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(the active tasks, the joints of their plan (−1 padded to the number of set tasks), the kept entry of
+        every task: its joint, −1 none, −2 a yielded direction) for :func:`~uvms.control.setbased_kernel.
+        set_based_step`."""
+        n = len(self.set_tasks)
+        current = np.full(n, -1, dtype=np.int64)
+        plan = np.full(n, -1, dtype=np.int64)
+        current[:len(self._active)] = self._active
+        plan[:len(self._plan)] = [e if not isinstance(e, tuple) else -2 for e in self._plan]
+        kept = np.array([-1 if self._kept.get(i) is None else (-2 if isinstance(self._kept[i], tuple)
+                                                                else self._kept[i]) for i in range(n)],
+                        dtype=np.int64)
+        return current, plan, kept
+
+    def kernel_options(self) -> np.ndarray:
+        """[θ_δ, s_k tolerance, relative tolerance, yielding] of the compiled decision."""
+        return np.array([self.theta_delta_rad, self.swap_tolerance, self.swap_relative,
+                         1.0 if self._yield_level is not None else 0.0])
+
+    @property
+    def modes(self) -> list[tuple[int, ...]]:
+        """Every mode, in the order they are tried."""
+        return list(self._modes)
+
     def switch_time(self, i: int) -> float:
         """When set task ``i`` last changed state (−inf if never)."""
         return self._switch_time[i]
@@ -273,17 +303,15 @@ class SetBasedController:
         cols = list(range(6)) + [6 + k for k in excluded]
         if top.shape[0] != len(cols):
             return math.inf
-        return abs(float(np.linalg.det(top[:, cols])))
+        return float(abs_determinant(np.ascontiguousarray(top[:, cols])))
 
     def _swap_valid(self, top, excluded) -> bool:
         """The s_k test of CONTROLLER.md §7: the levels above the joint task (``top``), restricted to the base and
         the dropped joints, must be invertible, or the active hierarchy is algorithmically singular. For one set
         task on [camera; joints] this determinant is ±s_k (the camera block restricted to the base is an adjoint,
         of determinant 1): the speed of σ per unit rate of joint k with the camera held still [m/rad]."""
-        cols = list(range(6)) + [6 + k for k in excluded]
-        if top.shape[0] != len(cols):
-            return True  # the partition is not the paper's; σ_min of the hierarchy still guards it
-        return abs(np.linalg.det(top[:, cols])) > self.swap_tolerance
+        return self._swap_measure(top, excluded) > self.swap_tolerance  # (inf: the partition is not the paper's;
+        # σ_min of the hierarchy still guards it)
 
     def _needed_direction(self, q, active, slot, chosen) -> tuple[float, ...] | None:
         """The direction a (unit, in the yielding task's value space) that set task ``active[slot]`` needs of the

@@ -15,15 +15,17 @@ arrays (:meth:`uvms.sim.engine.Simulation.compiled_loop` assembles them from the
   standard-normal pixel noise of the chunk's periods;
 * ``program`` = the controller's task program (:attr:`~uvms.control.HierarchicalComplianceController.
   kernel_program` with its constant references, see :func:`uvms.control.compiled.controller_step_kernel`);
-* ``sets`` = (table (n_set, 6) = [kind, centre (3) or the offset of a hull task in the floats, lower, upper],
-  policy parameters, switch times, floats): the set tasks (:func:`uvms.control.compiled.set_task_kinematics`), all
-  inactive, checked by the shared activation test :func:`uvms.control.activation.may_be_inactive`;
+* ``sets`` = the set-based layer as :func:`uvms.control.setbased_kernel.set_based_step` takes it: the set tasks
+  (table (n_set, 6) = [kind, centre (3) or the offset of a hull task in the floats, lower, upper], the floats),
+  the policy, switch times, gains, the modes in Python's order, and the mode applied now with its joints; the
+  period continues that mode (inactive or active) when the decision keeps it;
 * ``actuation`` = (thruster bodies, thruster wrenches, W⁻¹, limits, scale, lag α) and ``lag_state``;
 * ``log`` = (program, frames, targets, logged levels): :func:`uvms.sim.channels.write_row`;
 * ``checks`` = (divergence limits [m/s, rad/s], watch events, criteria columns, thresholds, settle periods).
 
-The kernel stops *before* any period that needs more: a set task wants in, a marker leaves the image, the
-interaction matrix is rank deficient, a level is singular, or the state diverges. Nothing of that period is
+The kernel stops *before* any period that needs more: the set-based decision changes (a task in or out, a joint
+swapped), a marker leaves the image, the interaction matrix is rank deficient, a level is singular, or the state
+diverges. Nothing of that period is
 committed; the Python step redoes it (and switches the mode, or raises the error with its message), so both
 paths take the same decisions. A new built-in part extends its stage here, in one place.
 """
@@ -36,11 +38,11 @@ import numpy as np
 
 from uvms.actuators.allocation import allocate_kernel, lag_step
 from uvms.actuators.thrusters import actuator_matrix_kernel
-from uvms.control.activation import may_be_inactive
-from uvms.control.compiled import SPHERE, controller_step_kernel, set_task_kinematics
-from uvms.dynamics.kernels import forward_dynamics_kernel, frame_pose_kernel
+from uvms.control.compiled import SPHERE
+from uvms.control.setbased_kernel import CONTINUED, set_based_step
+from uvms.dynamics.kernels import frame_pose_kernel
 from uvms.geometry.contact import STATS_WIDTH, plant_period
-from uvms.linalg import dot, matvec
+from uvms.linalg import matvec
 from uvms.sim.channels import criteria_met, write_row
 from uvms.spatial import jit
 from uvms.vision.camera import _project_and_check
@@ -91,7 +93,7 @@ def run_chunk(k0, n_max, period, plant, model, sensor, sensor_state, noise, prog
     filter_state, filter_last, filter_y = sensor_state
     (kinds, args, joint_list, task_floats, offsets, x_des, pose_des, has_position, xd_base, xdd_base, K, D_K,
      fd_step, exact, sigma_bound) = program
-    set_table, policy, switch_times, set_floats = sets
+    set_table = sets[0]
     thruster_body, thruster_wrench, w_inv, limits, scale, lag_alpha = actuation
     log_program, log_frames, log_targets, sigma_levels = log
     limits_divergence, watch_events, criteria_columns, thresholds, settle = checks
@@ -102,13 +104,15 @@ def run_chunk(k0, n_max, period, plant, model, sensor, sensor_state, noise, prog
     n_markers = markers_world.shape[0]
     xd_des = np.empty(nv)
     xdd_des = np.empty(nv)
-    out = np.empty(5 * nv + r + 1)
+    tau = np.empty(nv)
+    level_sigma = np.empty(r)
+    set_active = np.zeros(set_table.shape[0])
+    excluded = np.zeros(set_table.shape[0])
     twist = np.zeros(6)
     y_new = np.zeros(6)
     last_new = np.empty(6)
     p = np.empty(2 * n_markers)
     set_values = np.full((n_set, 3), np.nan)
-    zeros_set = np.zeros(n_set)
     sigma_logged = np.empty(sigma_levels.shape[0])
     stats = np.empty((contact[1].shape[0], STATS_WIDTH))
     acc = contact_acc.copy()  # committed with the period
@@ -151,23 +155,10 @@ def run_chunk(k0, n_max, period, plant, model, sensor, sensor_state, noise, prog
             for j in range(6):
                 xd_des[route + j] += twist[j]
                 xdd_des[route + j] += y_new[j]
-        # control: the inactive hierarchy, then the activation test of every set task on its acceleration prior
-        controller_step_kernel(body, frames, ints, vc, q, zeta, kinds, args, joint_list, task_floats, offsets,
-                               x_des, pose_des, has_position, xd_des, xdd_des, K, D_K, fd_step, exact,
-                               sigma_bound, out)
-        if out[5 * nv + r] >= 0.0:
+        # control: the set-based decision (the applied mode continues, or the Python step takes the period)
+        if set_based_step(body, frames, ints, vc, q, zeta, t, program, xd_des, xdd_des, sets, tau, set_values,
+                          level_sigma, set_active, excluded) != CONTINUED:
             return i, NEEDS_PYTHON
-        tau = out[0:nv].copy()
-        if n_set > 0:
-            zeta_dot = forward_dynamics_kernel(body, ints, vc, q, zeta, tau)
-            for s in range(n_set):
-                sigma, J, jdz = set_task_kinematics(body, ints, set_table, set_floats, s, q, zeta)
-                sd = dot(J, zeta)
-                sdd = dot(J, zeta_dot) + jdz
-                if not may_be_inactive(int(policy[0]), policy[1], policy[2], policy[3], policy[4], sigma, sd,
-                                       sdd, False, t - switch_times[s], set_table[s, 4], set_table[s, 5]):
-                    return i, NEEDS_PYTHON
-                set_values[s, 0], set_values[s, 1], set_values[s, 2] = sigma, sd, sdd
         # actuate and integrate
         B = actuator_matrix_kernel(p_body, p_ints, q, thruster_body, thruster_wrench)
         _, u, applied, saturated, _ = allocate_kernel(B, tau, w_inv, limits, scale)
@@ -189,10 +180,10 @@ def run_chunk(k0, n_max, period, plant, model, sensor, sensor_state, noise, prog
         for j in range(saturated.shape[0]):
             any_saturated = any_saturated or saturated[j]
         for j in range(sigma_levels.shape[0]):
-            sigma_logged[j] = out[5 * nv + sigma_levels[j]] if sigma_levels[j] >= 0 else np.nan
+            sigma_logged[j] = level_sigma[sigma_levels[j]] if sigma_levels[j] >= 0 else np.nan
         row = rows[i]
         write_row(row, log_program, log_frames, log_targets, p_body, p_frames, p_ints, t, q, zeta, p, p_star,
-                  twist, set_values, zeros_set, zeros_set, 1.0, u, 1.0 if any_saturated else 0.0, sigma_logged,
+                  twist, set_values, set_active, excluded, 1.0, u, 1.0 if any_saturated else 0.0, sigma_logged,
                   stats)
         for j in range(acc.shape[0]):
             for c in range(acc.shape[1]):

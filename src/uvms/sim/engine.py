@@ -248,16 +248,17 @@ class Simulation:
         sigma_levels = np.array([self.controller.level_index(n) for n in self._sigma_names], dtype=np.int64)
         lim = self.limits
         return dict(
-            plant=plant, model=self.controller.base.model.arrays, sensor=sensor, program=program, table=sets[0],
-            policy=sets[1], set_floats=sets[3], actuation=self.actuation.compiled(),
+            plant=plant, model=self.controller.base.model.arrays, sensor=sensor, program=program, sets=sets,
+            actuation=self.actuation.compiled(),
             log=(self.log.program, self.log.frames, self.log.targets, sigma_levels),
             checks=(np.array([lim.max_speed_m_s, lim.max_rate_rad_s]), bool(self.mission.watch_events),
                     self._criteria_columns, self._criteria, float(self.mission.settle_periods)),
         )
 
     def fast_path_ready(self) -> bool:
-        """Whether the next periods may run compiled: nothing for the controller to decide right now."""
-        return (self._fast is not None and self.controller.idle and self.actuation.ready
+        """Whether the next periods may run compiled: the controller's mode can be continued (no blend, no yielded
+        direction), the actuators and the sensor have their state."""
+        return (self._fast is not None and self.controller.compiled_ready and self.actuation.ready
                 and (self.sensor is None or self.sensor.ready))
 
     def advance(self, n_max: int) -> int:
@@ -277,8 +278,7 @@ class Simulation:
         lag_state = self.actuation.lag_state()
         done, why = compiled.run_chunk(
             k0, n_max, self.period_s, f["plant"], f["model"], f["sensor"], sensor_state, noise, f["program"],
-            (f["table"], f["policy"], self.controller.switch_times(), f["set_floats"]), f["actuation"], lag_state,
-            f["log"],
+            self.controller.sets(f["sets"]), f["actuation"], lag_state, f["log"],
             f["checks"], counters, closest, contact, q, zeta, rows)
         if done:
             if self.sensor is not None:

@@ -306,6 +306,11 @@ class SetBasedPart:
         return not self._set_based or self.controller.idle
 
     @property
+    def compiled_ready(self) -> bool:
+        """The compiled chunk can continue the controller's mode (:meth:`SetBasedController.compiled_ready`)."""
+        return not self._set_based or self.controller.compiled_ready
+
+    @property
     def base(self) -> HierarchicalComplianceController:
         """The hierarchy of the inactive mode (what the compiled chunk runs)."""
         return self.controller.controller_for((), ()) if self._set_based else self.controller
@@ -330,8 +335,11 @@ class SetBasedPart:
                            dict(zip(out.control.level_names, out.control.sigma_min)))
 
     def compiled(self, references: Mapping[str, TaskReference]) -> tuple | None:
-        """(program, sets) of the inactive mode for :func:`~uvms.sim.compiled.run_chunk`, with ``references`` as
-        the constant references; None when a task or a set task has no compiled form."""
+        """(program, sets) for :func:`~uvms.sim.compiled.run_chunk`: the inactive mode's program with
+        ``references`` as the constant references, and the constant part of the set-based decision
+        (:func:`~uvms.control.setbased_kernel.set_based_step`: table, policy, floats, gains, options, modes, θ_C
+        and joints of the joint level; :meth:`sets` completes it each chunk); None when a task or a set task has
+        no compiled form."""
         ctl = self.base
         if not ctl.compiled:
             return None
@@ -350,8 +358,38 @@ class SetBasedPart:
             else:
                 table.append([SPHERE, *st.task.center_m, st.lower, st.upper])
         policy = self.controller.policy.parameters if self._set_based else (0, 0.0, 0.0, 0.0, 0.0)
-        return program, (np.array(table, dtype=float).reshape(-1, 6), np.array(policy, dtype=float),
-                         self.switch_times(), np.array(set_floats + [0.0]))
+        n = len(tasks)
+        modes = self.controller.modes if self._set_based else [()]
+        mode_tasks = np.full((len(modes), n), -1, dtype=np.int64)
+        for m, mode in enumerate(modes):
+            mode_tasks[m, :len(mode)] = mode
+        gains = np.array([[st.stiffness, st.damping] for st in tasks], dtype=float).reshape(-1, 2)
+        options = self.controller.kernel_options() if self._set_based else np.zeros(4)
+        theta_C, joints = np.zeros(0), np.zeros(0, dtype=np.int64)
+        if self._set_based:
+            ct = self.controller
+            jt = ct.levels[ct._joint_level].task
+            joints = np.array(jt.joints, dtype=np.int64)
+            ref = (references or {}).get(ct.joint_task)
+            if ref is None or ref.position is None:
+                return None  # θ_C from the state each period: the Python step
+            theta_C = np.asarray(ref.position, dtype=float).copy()
+        static = (np.array(table, dtype=float).reshape(-1, 6), np.array(policy, dtype=float),
+                  np.array(set_floats + [0.0]), gains, options, mode_tasks,
+                  np.array([len(m) for m in modes], dtype=np.int64), theta_C, joints)
+        return program, static
+
+    def sets(self, static: tuple) -> tuple:
+        """The ``sets`` of :func:`~uvms.control.setbased_kernel.set_based_step` for the next chunk: the constant
+        part of :meth:`compiled` with the switch times and the mode applied now."""
+        table, policy, floats, gains, options, mode_tasks, mode_sizes, theta_C, joints = static
+        n = table.shape[0]
+        if self._set_based:
+            current, plan, kept = self.controller.mode_state()
+        else:
+            current = plan = kept = np.zeros(n, dtype=np.int64)
+        return (table, policy, self.switch_times(), floats, gains, options, mode_tasks, mode_sizes, current, plan,
+                kept, theta_C, joints)
 
     def switch_times(self) -> np.ndarray:
         if not self._set_based:
