@@ -167,6 +167,24 @@ def no_current(vc):
 
 
 @jit
+def current_bias(M, CD, vc, q, zeta):
+    """(C + D)ζ_r + M b, b = [ω × R_bᵀv_c; 0]: what the relative-velocity law puts where (C + D)ζ stands without
+    current. The plant is M ζ̇_r + (C + D)ζ_r + g = τ with ζ̇_r = ζ̇ + b (docs/controller.md §3), so with this term
+    the closed loop of every level is the one without current (M, C, D at ζ_r, the tasks on the absolute ζ)."""
+    zr = relative_velocity(vc, q, zeta)
+    c0, c1, c2 = zeta[0] - zr[0], zeta[1] - zr[1], zeta[2] - zr[2]  # R_bᵀ v_c
+    b = np.zeros(zeta.shape[0])
+    b[0] = zeta[4] * c2 - zeta[5] * c1
+    b[1] = zeta[5] * c0 - zeta[3] * c2
+    b[2] = zeta[3] * c1 - zeta[4] * c0
+    out = matvec(CD, zr)
+    Mb = matvec(M, b)
+    for i in range(zeta.shape[0]):
+        out[i] += Mb[i]
+    return out
+
+
+@jit
 def exact_derivatives_kernel(body, frames, ints, q, zeta, kinds, args, joint_list, task_floats, offsets):
     """(J̄̇, Ȧ) exactly (:func:`~uvms.control.hierarchy.jbar_dot_from_factors`) for the controller model
     without current."""
@@ -312,8 +330,8 @@ def controller_step_kernel(body, frames, ints, vc, q, zeta, kinds, args, joint_l
         inertial = matvec(Lam[a:b, a:b].copy(), matvec(Jbar_dot[a:b], z))
         for i in range(b - a):
             F[a + i] = F[a + i] - damping[i] + inertial[i]
-    # τ = g + (C + D)ζ + J̄ᵀF with J̄ᵀ = Aᵀ L_b⁻ᵀ blkdiag(L_ii)ᵀ
-    CD_z = matvec(CD, zeta)
+    # τ = g + (C + D)ζ + J̄ᵀF with J̄ᵀ = Aᵀ L_b⁻ᵀ blkdiag(L_ii)ᵀ; in a current (C + D)ζ_r + M[ω × R_bᵀv_c; 0]
+    CD_z = matvec(CD, zeta) if no_current(vc) else current_bias(M, CD, vc, q, zeta)
     Jt_F = matvec_transposed(A, solve_upper_vec(Lbt, _block_rows_transposed_times(Lb, F, offsets)))
     for i in range(nv):
         out[i] = g[i] + CD_z[i] + Jt_F[i]

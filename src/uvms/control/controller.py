@@ -14,7 +14,15 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from uvms import dynamics
-from uvms.control.compiled import FRAME, HULL, JOINTS, SPHERE, controller_step_kernel, exact_derivatives_kernel
+from uvms.control.compiled import (
+    FRAME,
+    HULL,
+    JOINTS,
+    SPHERE,
+    controller_step_kernel,
+    current_bias,
+    exact_derivatives_kernel,
+)
 from uvms.control.hierarchy import (
     compact_torque_kernel,
     decompose_kernel,
@@ -271,6 +279,8 @@ class HierarchicalComplianceController:
         if self._program is not None:
             return self._compute_compiled(t, q, zeta, references)
         M, C, D, g = dynamics.dynamics_terms(self.model, q, zeta)
+        if np.any(self.model.arrays[3]):  # the relative-velocity law: (C + D)ζ_r + M[ω × R_bᵀv_c; 0] for (C + D)ζ
+            g = g + current_bias(M, C + D, self.model.arrays[3], q, zeta) - (C + D) @ zeta
         A = self.stacked_jacobian(q)
         Jbar, Lam, Jbar_inv, T, A_inv, sigma = decompose_kernel(M, A, self._offsets)
         singular = self._singular_levels(sigma, t)
