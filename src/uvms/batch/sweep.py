@@ -125,6 +125,9 @@ def plan_sweep(spec: SweepSpec) -> SweepPlan:
         _validate(tasks[0])
     identity = _json({"runs": spec.runs, "seed": spec.seed, "variations": list(spec.variations),
                       "overrides": list(spec.overrides), "scenario": base_config.model_dump()})
+    files = {v.source: hashlib.sha256(repr(v.choices).encode()).hexdigest() for v in variations if v.source}
+    if files:  # an @FILE list is its content: an edited file is another sweep
+        identity["variation_files"] = files
     digest = hashlib.sha256(json.dumps(identity, sort_keys=True, separators=(",", ":")).encode()).hexdigest()
     return SweepPlan(spec, identity, digest[:16], tuple(tasks))
 

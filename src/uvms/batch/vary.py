@@ -1,7 +1,8 @@
 """``--vary KEY=DIST``: which scenario key a sweep varies, and how.
 
-DIST is ``uniform(a, b)``, ``normal(mean, std)``, ``loguniform(a, b)`` or a TOML list to pick from
-(``[0.2, 0.3, 0.4]``, ``["paper", "robust"]``, ``[[-1.2, -0.5, 0.2], [-1.0, -0.6, 0.3]]``). KEY is any scenario key,
+DIST is ``uniform(a, b)``, ``normal(mean, std)``, ``loguniform(a, b)``, a TOML list to pick from
+(``[0.2, 0.3, 0.4]``, ``["paper", "robust"]``, ``[[-1.2, -0.5, 0.2], [-1.0, -0.6, 0.3]]``), or ``@FILE``: the list
+``values = [...]`` of a TOML file (long lists: the obstacle placements of a safety study). KEY is any scenario key,
 optionally with an index into a vector key: ``obstacle.center_m[1]=uniform(-0.8, -0.3)``.
 """
 
@@ -30,6 +31,7 @@ class Variation:
     a: float = 0.0
     b: float = 0.0
     choices: tuple = ()
+    source: str = ""  # the file of an @FILE list
 
     @property
     def column(self) -> str:
@@ -48,7 +50,7 @@ class Variation:
 
 def parse_variation(item: str) -> Variation:
     """Parse one ``KEY=DIST``; a ConfigError says what is wrong and what is allowed."""
-    allowed = "KEY=uniform(a,b), KEY=normal(mean,std), KEY=loguniform(a,b) or KEY=[v1, v2, ...]"
+    allowed = "KEY=uniform(a,b), KEY=normal(mean,std), KEY=loguniform(a,b), KEY=[v1, v2, ...] or KEY=@FILE"
     if "=" not in item:
         raise ConfigError("--vary", f"{item!r} is not KEY=DIST", allowed)
     key_text, dist = (s.strip() for s in item.split("=", 1))
@@ -73,6 +75,18 @@ def parse_variation(item: str) -> Variation:
         if kind == "normal" and b < 0.0:
             raise ConfigError(f"--vary {key_text}", f"{dist}: the standard deviation must be >= 0", allowed)
         return Variation(key, index, kind, a, b)
+    if dist.startswith("@"):
+        path = dist[1:].strip()
+        try:
+            with open(path, "rb") as f:
+                values = tomllib.load(f).get("values")
+        except (OSError, tomllib.TOMLDecodeError) as exc:
+            raise ConfigError(f"--vary {key_text}", f"cannot read {path!r}: {exc}",
+                              "a TOML file with values = [v1, v2, ...]") from None
+        if not isinstance(values, list) or not values:
+            raise ConfigError(f"--vary {key_text}", f"{path!r} has no non-empty list 'values'",
+                              "a TOML file with values = [v1, v2, ...]")
+        return Variation(key, index, "choice", choices=tuple(_freeze(v) for v in values), source=path)
     try:
         value = tomllib.loads(f"v = {dist}")["v"]
     except tomllib.TOMLDecodeError:

@@ -351,11 +351,11 @@ def _block_rows_transposed_times(Lb, x, offsets):
 
 @jit
 def set_task_kinematics(body, ints, table, floats, s, q, zeta):
-    """(σ, J (nv), J̇ζ) of set task ``s`` of a compiled set-task table: row [SPHERE, centre (3), lower, upper], or
-    [HULL, offset of its encoding in ``floats``, 0, 0, lower, upper] (:meth:`~uvms.sim.parts.SetBasedPart.
-    compiled`)."""
+    """(σ, J (nv), J̇ζ) of set task ``s`` of a compiled set-task table, rows [kind, centre (3), lower, upper, offset]:
+    a SPHERE task's centre, or a HULL task's encoding at ``floats[offset:]`` (its body's centre when it is a sphere,
+    else NaN: for the base-origin measure) (:meth:`~uvms.sim.parts.SetBasedPart.compiled`)."""
     if int(table[s, 0]) == HULL:
         J = np.empty(zeta.shape[0])
-        sigma, jdz, _ = hull_task_floats_kinematics(body, ints, floats, int(table[s, 1]), q, zeta, J, J, False)
+        sigma, jdz, _ = hull_task_floats_kinematics(body, ints, floats, int(table[s, 6]), q, zeta, J, J, False)
         return sigma, J, jdz
     return sphere_distance_kinematics(table[s, 1:4], q, zeta)

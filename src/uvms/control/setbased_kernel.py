@@ -48,7 +48,7 @@ def _encoding_size(table, set_floats, i):
     """The floats of set task i in a task program: a sphere's centre, or a hull task's encoding."""
     if int(table[i, 0]) == SPHERE:
         return 3
-    o = int(table[i, 1])
+    o = int(table[i, 6])
     return HULL_HEADER + SHAPE_WIDTH * (int(set_floats[o + 1]) + int(set_floats[o + 2]))
 
 
@@ -79,7 +79,7 @@ def mode_program(program, xd, xdd, table, set_floats, gains, mode, k, plan, sigm
             at += 3
         else:
             kinds[s] = HULL
-            o = int(table[i, 1])
+            o = int(table[i, 6])
             size = _encoding_size(table, set_floats, i)
             for c in range(size):
                 floats[at + c] = set_floats[o + c]
@@ -245,7 +245,7 @@ def choose_plan(set_rows, frame_rows, mode, k, kept, theta, theta_C, joints, opt
 def set_based_step(body, frames, ints, vc, q, zeta, t, program, xd, xdd, sets, tau_out, values, sigma_min_out,
                    active_out, excluded_out):
     """The set-based decision of one period (module docstring) for the inactive task ``program`` with the
-    references ``xd``, ``xdd`` of this period. ``sets`` = (table (n_set, 6), policy, switch times, floats,
+    references ``xd``, ``xdd`` of this period. ``sets`` = (table (n_set, 7), policy, switch times, floats,
     gains (n_set, 2) = [K, D], options [θ_δ, s_k tolerance, relative tolerance, yielding], the modes' tasks
     (n_modes, n_set, −1 padded) in Python's order and their sizes, the current mode's tasks (n_set, −1 padded),
     its plan (n_set), the kept joint of every task (−1 none, −2 a direction), θ_C and the joints of the joint

@@ -16,7 +16,7 @@ arrays (:meth:`uvms.sim.engine.Simulation.compiled_loop` assembles them from the
 * ``program`` = the controller's task program (:attr:`~uvms.control.HierarchicalComplianceController.
   kernel_program` with its constant references, see :func:`uvms.control.compiled.controller_step_kernel`);
 * ``sets`` = the set-based layer as :func:`uvms.control.setbased_kernel.set_based_step` takes it: the set tasks
-  (table (n_set, 6) = [kind, centre (3) or the offset of a hull task in the floats, lower, upper], the floats),
+  (table (n_set, 7) = [kind, centre (3) of a sphere, lower, upper, offset of a hull task in the floats], the floats),
   the policy, switch times, gains, the modes in Python's order, and the mode applied now with its joints; the
   period continues that mode (inactive or active) when the decision keeps it;
 * ``actuation`` = (thruster bodies, thruster wrenches, W⁻¹, limits, scale, lag α) and ``lag_state``;
@@ -38,7 +38,6 @@ import numpy as np
 
 from uvms.actuators.allocation import allocate_kernel, lag_step
 from uvms.actuators.thrusters import actuator_matrix_kernel
-from uvms.control.compiled import SPHERE
 from uvms.control.setbased_kernel import CONTINUED, set_based_step
 from uvms.dynamics.kernels import frame_pose_kernel
 from uvms.geometry.contact import STATS_WIDTH, plant_period
@@ -189,7 +188,7 @@ def run_chunk(k0, n_max, period, plant, model, sensor, sensor_state, noise, prog
             for c in range(acc.shape[1]):
                 contact_acc[j, c] = acc[j, c]
         for s in range(n_set):
-            if set_table[s, 0] == SPHERE:
+            if not math.isnan(set_table[s, 1]):  # a sphere: the base origin's distance to its centre
                 closest[s] = min(closest[s], closest_distance(set_table[s, 1:4], q, path))
         if s_code == CAMERA_IBVS:
             for j in range(6):

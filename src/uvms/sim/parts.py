@@ -352,11 +352,12 @@ class SetBasedPart:
                    float(fd_step), bool(exact), float(ctl.singular_value_bound))
         table, set_floats = [], []
         for st in tasks:
-            if isinstance(st.task, HullDistanceTask):  # [HULL, offset of its encoding, 0, 0, lower, upper]
-                table.append([HULL, len(set_floats), 0.0, 0.0, st.lower, st.upper])
+            if isinstance(st.task, HullDistanceTask):  # [HULL, its body's centre or NaN, lower, upper, offset]
+                centre = st.task.center_m if st.task.center_m is not None else (math.nan,) * 3
+                table.append([HULL, *centre, st.lower, st.upper, len(set_floats)])
                 set_floats += st.task.compiled(self.controller.model)[2]
             else:
-                table.append([SPHERE, *st.task.center_m, st.lower, st.upper])
+                table.append([SPHERE, *st.task.center_m, st.lower, st.upper, 0.0])
         policy = self.controller.policy.parameters if self._set_based else (0, 0.0, 0.0, 0.0, 0.0)
         n = len(tasks)
         modes = self.controller.modes if self._set_based else [()]
@@ -374,7 +375,7 @@ class SetBasedPart:
             if ref is None or ref.position is None:
                 return None  # θ_C from the state each period: the Python step
             theta_C = np.asarray(ref.position, dtype=float).copy()
-        static = (np.array(table, dtype=float).reshape(-1, 6), np.array(policy, dtype=float),
+        static = (np.array(table, dtype=float).reshape(-1, 7), np.array(policy, dtype=float),
                   np.array(set_floats + [0.0]), gains, options, mode_tasks,
                   np.array([len(m) for m in modes], dtype=np.int64), theta_C, joints)
         return program, static

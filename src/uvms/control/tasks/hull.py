@@ -233,6 +233,13 @@ class HullDistanceTask(Task):
     def jdot_zeta(self, model, q, zeta):
         return self.kinematics(model, q, zeta)[2]
 
+    @property
+    def center_m(self) -> tuple[float, float, float] | None:
+        """The body's centre when it is a sphere (for the paper's base-origin measure), else None."""
+        if self.body.shape.kind != K.KIND_SPHERE:
+            return None
+        return tuple(float(x) for x in self.body.position_m)
+
     def closest_shape(self, model, q) -> str:
         """The name of the vehicle shape (or end sphere, against a plane) closest to the body at q."""
         return self.probes[self._evaluate(model, q, np.zeros(model.nv))[3]].name
