@@ -4,7 +4,8 @@ packaged scenario kind; the default docking run against today's reference; the p
 The compiled chunks take over the periods in which nothing needs a decision and hand every other period back to
 the Python step, so both loops must log the same trajectory and reach the same summary: with the obstacle task
 switching (paper and smooth policies, with its blend), with pixel noise from the run's seeded stream, with a
-thruster lag, with and without the obstacle, when the run stops once docked, and for station keeping.
+thruster lag, with and without the obstacle, when the run stops once docked, for station keeping, and with hull
+set tasks (several active at once, the active modes continued compiled).
 """
 
 from __future__ import annotations
@@ -33,6 +34,10 @@ CASES = {
     "stop when docked": (None, ["simulation.duration_s=45", "simulation.stop_when_docked=true",
                                 "simulation.settle_time_s=0.5"]),
     "station keeping": ("station-keeping.toml", ["simulation.duration_s=10"]),
+    # hull set tasks on four bodies, active modes continued compiled (several at once, joints swapped)
+    "docking-safety": ("docking-safety.toml", ["simulation.duration_s=20"]),
+    "docking-safety, smooth": ("docking-safety.toml", ["simulation.duration_s=12", 'controller.activation="smooth"']),
+    "hull, paper policy": (None, ["simulation.duration_s=20", 'obstacle.distance="hull"', "obstacle.d_min_m=0.25"]),
 }
 SUMMARY_FIELDS = ("status", "docked", "held", "docking_time_s", "obstacle_activations", "excluded_joint_switches",
                   "saturated_fraction", "sim_time_s")
@@ -84,9 +89,13 @@ def periods_by_path(config) -> tuple[int, int]:
 
 def test_compiled_loop_runs_most_periods_of_both_scenarios():
     """On the default docking scenario the chunks carry the periods without a decision (all but about 800 of
-    6000); station keeping, which never has one, runs compiled from its second period on."""
+    6000); docking-safety, whose four hull set tasks are active for most of its first 30 s, continues the active
+    modes compiled (all but about 30 of 6000, the switches); station keeping, which never has a decision, runs
+    compiled from its second period on."""
     compiled_periods, _ = periods_by_path(load_scenario())
     assert compiled_periods > 0.8 * 6000
+    compiled_periods, _ = periods_by_path(load_scenario(packaged_path("docking-safety.toml")))
+    assert compiled_periods > 0.98 * 6000
     compiled_periods, python_periods = periods_by_path(
         load_scenario(packaged_path("station-keeping.toml"), ["simulation.duration_s=5"]))
     assert (compiled_periods, python_periods) == (499, 1)
