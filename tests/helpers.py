@@ -106,6 +106,47 @@ def nonsingular_dropped_joint(model, q, tasks_above, joint_task, bound: float = 
     return joint_task.joints[best]
 
 
+def _task_accelerations(model, tasks, q, zeta, zeta_dot):
+    return np.concatenate([t.jacobian(model, q) @ zeta_dot + t.jdot_zeta(model, q, zeta) for t in tasks])
+
+
+def assert_hierarchy_properties(model, ctl, q, zeta, tau, rng):
+    """J̄ (QR) = J̄ (projectors), J̄⁻ᵀMJ̄⁻¹ = blkdiag(Λ_i), and a force J̄_jᵀδF moves no level above j (the
+    hierarchy of a HierarchicalComplianceController ``ctl`` at (q, ζ) under its torque τ)."""
+    from uvms import dynamics as dyn
+    from uvms.control import decompose, textbook_extended_jacobian
+
+    tasks = [lv.task for lv in ctl.levels]
+    M = dyn.mass_matrix(model, q)
+    jacobians = [t.jacobian(model, q) for t in tasks]
+    dec = decompose(M, jacobians)
+    o = dec.offsets
+    slices = [slice(o[i], o[i + 1]) for i in range(len(o) - 1)]
+    Jbar_ref, lambdas_ref, _ = textbook_extended_jacobian(M, jacobians)
+    assert_close(dec.Jbar, Jbar_ref, 1e-9, what=f"{ctl.level_names}: J̄ by QR vs projectors")
+    Jinv = np.linalg.inv(dec.Jbar)
+    Mbar = Jinv.T @ M @ Jinv
+    off = Mbar.copy()
+    for s in slices:
+        off[s, s] = 0.0
+    assert np.linalg.norm(off) <= 1e-9 * np.linalg.norm(Mbar), f"{ctl.level_names}: J̄⁻ᵀMJ̄⁻¹ not block diagonal"
+    for i, s in enumerate(slices):
+        assert_close(Mbar[s, s], lambdas_ref[i], 1e-8, what=f"Λ_{i + 1}")
+    xdd = _task_accelerations(model, tasks, q, zeta, dyn.forward_dynamics(model, q, zeta, tau))
+    scale = np.linalg.norm(xdd) + 1.0
+    for j, sj in enumerate(slices):
+        u = rng.normal(size=tasks[j].dim)
+        u /= np.linalg.norm(u)
+        zdd = dyn.forward_dynamics(model, q, zeta, tau + dec.Jbar[sj].T @ (dec.Lambdas[j] @ u))
+        change = _task_accelerations(model, tasks, q, zeta, zdd) - xdd
+        for i in range(j):
+            assert np.linalg.norm(change[slices[i]]) <= 1e-9 * scale, (
+                f"{ctl.level_names}: a force on level {j + 1} ({ctl.level_names[j]}) changed level {i + 1} "
+                f"({ctl.level_names[i]}) by {np.linalg.norm(change[slices[i]]):.2e}")
+        assert_close(change[sj], u, 1e-7, what=f"level {j + 1} response")
+
+
+
 @contextmanager
 def file_size_limit(limit_bytes: int):
     """Within the block, no file of this process may grow past ``limit_bytes``: the kernel refuses the write with

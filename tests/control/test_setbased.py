@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 import pytest
 
-from helpers import assert_close, base_rotation, fd_along
+from helpers import assert_close, assert_hierarchy_properties, base_rotation, fd_along
 from uvms import dynamics as dyn
 from uvms.control import (
     CameraTask,
@@ -24,7 +24,6 @@ from uvms.control import (
     SphereDistanceTask,
     TaskReference,
     decompose,
-    textbook_extended_jacobian,
 )
 from uvms.control.activation import PaperPolicy, RobustPolicy, SmoothPolicy
 from uvms.control.setbased import SetBasedController, SetBasedTask
@@ -98,45 +97,6 @@ def base_motion_of_joints(model, q) -> np.ndarray:
 def s_values(model, q, n_hat) -> np.ndarray:
     """s_k = −n̂ᵀR_b[ν_k]_lin for every joint (det A ∝ s_k)."""
     return -np.asarray(n_hat) @ base_motion_of_joints(model, q)
-
-
-# ------------------------------------------------------------------------------------------------------------
-# strict-priority checks of one hierarchy (CONTROLLER.md §10)
-# ------------------------------------------------------------------------------------------------------------
-def _task_accelerations(model, tasks, q, zeta, zeta_dot):
-    return np.concatenate([t.jacobian(model, q) @ zeta_dot + t.jdot_zeta(model, q, zeta) for t in tasks])
-
-
-def assert_hierarchy_properties(model, ctl: HierarchicalComplianceController, q, zeta, tau, rng):
-    """J̄ (QR) = J̄ (projectors), J̄⁻ᵀMJ̄⁻¹ = blkdiag(Λ_i), and a force J̄_jᵀδF moves no level above j."""
-    tasks = [lv.task for lv in ctl.levels]
-    M = dyn.mass_matrix(model, q)
-    jacobians = [t.jacobian(model, q) for t in tasks]
-    dec = decompose(M, jacobians)
-    o = dec.offsets
-    slices = [slice(o[i], o[i + 1]) for i in range(len(o) - 1)]
-    Jbar_ref, lambdas_ref, _ = textbook_extended_jacobian(M, jacobians)
-    assert_close(dec.Jbar, Jbar_ref, 1e-9, what=f"{ctl.level_names}: J̄ by QR vs projectors")
-    Jinv = np.linalg.inv(dec.Jbar)
-    Mbar = Jinv.T @ M @ Jinv
-    off = Mbar.copy()
-    for s in slices:
-        off[s, s] = 0.0
-    assert np.linalg.norm(off) <= 1e-9 * np.linalg.norm(Mbar), f"{ctl.level_names}: J̄⁻ᵀMJ̄⁻¹ not block diagonal"
-    for i, s in enumerate(slices):
-        assert_close(Mbar[s, s], lambdas_ref[i], 1e-8, what=f"Λ_{i + 1}")
-    xdd = _task_accelerations(model, tasks, q, zeta, dyn.forward_dynamics(model, q, zeta, tau))
-    scale = np.linalg.norm(xdd) + 1.0
-    for j, sj in enumerate(slices):
-        u = rng.normal(size=tasks[j].dim)
-        u /= np.linalg.norm(u)
-        zdd = dyn.forward_dynamics(model, q, zeta, tau + dec.Jbar[sj].T @ (dec.Lambdas[j] @ u))
-        change = _task_accelerations(model, tasks, q, zeta, zdd) - xdd
-        for i in range(j):
-            assert np.linalg.norm(change[slices[i]]) <= 1e-9 * scale, (
-                f"{ctl.level_names}: a force on level {j + 1} ({ctl.level_names[j]}) changed level {i + 1} "
-                f"({ctl.level_names[i]}) by {np.linalg.norm(change[slices[i]]):.2e}")
-        assert_close(change[sj], u, 1e-7, what=f"level {j + 1} response")
 
 
 # ------------------------------------------------------------------------------------------------------------

@@ -16,7 +16,8 @@ import logging
 import numpy as np
 import pytest
 
-from test_setbased import assert_hierarchy_properties, configuration, references, regular_levels
+from helpers import assert_hierarchy_properties
+from test_setbased import configuration, references, regular_levels
 from uvms import dynamics as dyn
 from uvms.control import CameraTask, JointTask, Level
 from uvms.control.activation import RobustPolicy

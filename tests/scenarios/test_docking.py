@@ -144,6 +144,38 @@ def test_default_run_commands_stay_within_the_actuator_limits(default_run):
     assert s["saturated_fraction"] == pytest.approx(traj["saturated"].mean(), abs=1e-12)
 
 
+def test_obstacle_free_commands_are_within_their_limits_before_saturation():
+    """The allocator's command before it is clipped (Allocation.u_req, recorded in the Python loop over the whole
+    obstacle-free run): every thruster and joint command is inside its limit, so nothing was clipped. (The logged u
+    is the clipped one, within the limits whatever the controller asked: a test on it cannot fail.)"""
+    from uvms.scenarios import build
+
+    scenario = build(load_scenario(overrides=["obstacle.enabled=false"]))
+    sim = scenario.simulation()
+    allocator = sim.actuation.allocator
+    requested = []
+    allocate = allocator.allocate
+
+    def recording(q, tau):
+        alloc = allocate(q, tau)
+        requested.append(np.array(alloc.u_req))
+        return alloc
+
+    allocator.allocate = recording
+    sim.use_compiled = False
+    sim.mission_changed()
+    run = sim.run_for(scenario.config.simulation.duration_s, fast=False)
+    assert run.status == "ok", run.reason
+    u = np.array(requested)
+    assert len(u) == round(scenario.config.simulation.duration_s / scenario.config.control_period_s)
+    plant = scenario.plant
+    limits = np.concatenate([plant.thrust_limits_N, plant.joint_torque_limits_Nm])
+    ratio = np.abs(u) / limits
+    worst = np.unravel_index(int(np.argmax(ratio)), ratio.shape)
+    assert ratio.max() < 1.0, (f"the command of actuator {worst[1]} asked {ratio.max():.3f} × its limit at "
+                               f"t = {worst[0] * scenario.config.control_period_s:.2f} s")
+
+
 def test_obstacle_free_run_docks_without_saturating(obstacle_free_run):
     s, traj, plant = obstacle_free_run.summary, obstacle_free_run.trajectory, obstacle_free_run.setup.plant
     assert s["status"] == "ok", s["reason"]

@@ -7,8 +7,14 @@ avoidance the base would pass through the sphere), radius uniform in [0.2, 0.4] 
 plant step) ≥ radius.
 
 Placements are drawn from a fixed seed. A draw is discarded (and the reason logged) when the base would start
-inside the safe zone (σ(0) < d_min: no guarantee applies there) or when the run ends with a VisibilityError (a
-marker left the image, so the docking task itself failed). Any other failure fails the test with its reason.
+inside the safe zone (σ(0) < d_min: no guarantee applies there). A run that ends early because the docking task
+failed (a marker left the image: VisibilityError) or its hierarchy became singular still counts: its clearance up
+to the end is checked like any other. Any other failure fails the test with its reason.
+
+The whole body (issue 14): hull set tasks (``obstacle.distance = "hull"``, the settings of docking-safety.toml),
+obstacles anywhere in the volume the hull sweeps in the obstacle-free run (:mod:`uvms.scenarios.placements`),
+and no hull penetration (``collision`` false, ``min_hull_clearance_m`` ≥ 0) in 20 seeded placements (3 in the
+default run).
 """
 
 from __future__ import annotations
@@ -30,6 +36,13 @@ N_ROBUST = 20  # valid placements for the robust policy (slow test)
 N_PAPER = 5  # the paper policy on the first valid ones (slow test)
 N_FAST = 3  # robust placements of the fast variant
 MAX_DRAWS = 200
+ENDED_EARLY = ("VisibilityError", "SingularityError")  # the docking task failed: the run counts up to its end
+HULL = ['obstacle.distance="hull"', 'obstacle.d_min_method="energy"', 'obstacle.d_min_evaluated_at="d_min"',
+        "obstacle.d_min_joint_spread_deg=90", "obstacle.d_min_attitude_deg=25", "controller.swap_relative=0.9",
+        "controller.obstacle_stiffness=200", "controller.obstacle_damping=400"]
+HULL_DURATION_S = 30.0  # the vehicle has passed every placement of the swept volume by then (x > −1.4 m by t ≈ 16 s)
+N_HULL = 20  # whole-vehicle placements, hull tasks, robust (slow test)
+N_HULL_FAST = 3
 
 _RESULTS: dict = {}  # (policy, placement index) → summary; shared by the fast and the slow tests
 
@@ -98,11 +111,12 @@ def safety_runs(policy: str, n_valid: int, path, d_min_offset, only=None):
         on_path = float(np.linalg.norm(path - np.asarray(center), axis=1).min())
         record = {"index": index, "center": center, "radius": radius, "on_path": on_path, "summary": summary}
         if summary["status"] != "ok":
-            if summary["reason"].startswith("VisibilityError") and only is None:
-                log.append(f"draw {index}: discarded, the docking task failed ({summary['reason']})")
+            if summary["reason"].startswith(ENDED_EARLY):
+                log.append(f"draw {index}: ended early at t = {summary['sim_time_s']:.2f} s, counted up to there "
+                           f"({summary['reason'].split(':')[0]})")
+            else:
+                errors.append(f"draw {index} (center {np.round(center, 3)}, r = {radius:.3f}): {summary['reason']}")
                 continue
-            errors.append(f"draw {index} (center {np.round(center, 3)}, r = {radius:.3f}): {summary['reason']}")
-            continue
         valid.append(record)
         if len(valid) == n_valid:
             break
@@ -160,3 +174,70 @@ def test_obstacle_avoidance_paper_policy_subset(base_path, d_min_offset):
     subset = [(r["index"], r["center"], r["radius"]) for r in robust]
     records, log, errors = safety_runs("paper", N_PAPER, base_path, d_min_offset, only=subset)
     check_safety("paper", records, log, errors, N_PAPER, d_min_offset)
+
+
+# --- the whole body: hull tasks, placements in the swept volume -----------------------------------------------
+_HULL_RESULTS: dict = {}
+
+
+@pytest.fixture(scope="module")
+def swept_centres():
+    """2 N_HULL centres in the volume the hull sweeps in the obstacle-free run (clear of its start and end)."""
+    from uvms import load_vehicle
+    from uvms.scenarios.placements import hull_sweep, swept_placements
+
+    run = run_docking(load_scenario(overrides=["obstacle.enabled=false"]), None).run
+    centres, _ = swept_placements(hull_sweep(load_vehicle("aiauv"), run.trajectory, every=10), 2 * N_HULL, seed=SEED)
+    return centres
+
+
+def hull_runs(centres, n_valid):
+    """Robust hull runs on the swept placements until ``n_valid`` counted ones; (records, log, errors)."""
+    rng = np.random.default_rng(SEED + 1)
+    records, log, errors = [], [], []
+    for index, centre in enumerate(centres):
+        radius = float(rng.uniform(*RADIUS_RANGE_M))
+        if index not in _HULL_RESULTS:
+            config = load_scenario(overrides=[*HULL, f"simulation.duration_s={HULL_DURATION_S}",
+                                              'controller.activation="robust"',
+                                              f"obstacle.center_m=[{centre[0]!r}, {centre[1]!r}, {centre[2]!r}]",
+                                              f"obstacle.radius_m={radius!r}"])
+            _HULL_RESULTS[index] = run_docking(config, None).summary
+        s = _HULL_RESULTS[index]
+        if s["status"] != "ok":
+            if not s["reason"].startswith(ENDED_EARLY):
+                errors.append(f"draw {index}: {s['reason']}")
+                continue
+            log.append(f"draw {index}: ended early at t = {s['sim_time_s']:.2f} s, counted up to there")
+        records.append({"index": index, "center": centre, "radius": radius, "summary": s})
+        if len(records) == n_valid:
+            break
+    return records, log, errors
+
+
+def check_hull_safety(records, log, errors, n_expected):
+    lines = [f"{'draw':>4} {'radius':>7} {'d_min':>6} {'hull clearance':>14} {'activations':>11} {'docked':>6}"]
+    for r in records:
+        s = r["summary"]
+        lines.append(f"{r['index']:>4} {r['radius']:7.3f} {s['d_min_m']:6.3f} {s['min_hull_clearance_m']:14.4f} "
+                     f"{s['obstacle_activations']:>11} {str(s['docked']):>6}")
+    report = "\n".join(lines + log)
+    print("\nhull, robust:\n" + report)
+    assert not errors, "runs failed for another reason:\n" + "\n".join(errors) + "\n" + report
+    assert len(records) == n_expected, report
+    assert sum(r["summary"]["obstacle_activations"] > 0 for r in records) >= 0.5 * n_expected, (
+        "most placements in the swept volume should need the set task\n" + report)
+    unsafe = [r for r in records if r["summary"]["collision"] or not r["summary"]["min_hull_clearance_m"] >= 0.0]
+    assert not unsafe, "the hull penetrated a body:\n" + report
+
+
+def test_hull_tasks_keep_the_whole_vehicle_out_fast(swept_centres):
+    """Three placements in the swept volume, hull tasks, robust policy: the hull never penetrates."""
+    check_hull_safety(*hull_runs(swept_centres, N_HULL_FAST), N_HULL_FAST)
+
+
+@pytest.mark.slow
+def test_hull_tasks_keep_the_whole_vehicle_out_many_placements(swept_centres):
+    records, log, errors = hull_runs(swept_centres, N_HULL)
+    check_hull_safety(records, log, errors, N_HULL)
+    assert sum(r["summary"]["docked"] for r in records) >= 0.8 * N_HULL

@@ -3,7 +3,8 @@
 The paper reports that Algorithm 1 re-activates the obstacle task over and over while the state travels along the
 cone border, and that the switching saturates the actuators (its Figs. 5-6). Here: "paper" chatters, "robust"
 (look-ahead, hysteresis, dwell time) and "smooth" (robust + torque blend) switch at most a few times, and the smooth
-policy never saturates. The runs are deterministic, so the observed counts are pinned exactly.
+policy never saturates. The runs are deterministic, but an activation count is a property of the whole run (it moves
+with any change of the numerics that shifts one decision), so each count is a range, with the reason for it.
 """
 
 from __future__ import annotations
@@ -15,10 +16,15 @@ from uvms.scenarios.run import run_docking
 
 DURATION_S = 45.0
 POLICIES = ("paper", "robust", "smooth")
-# observed on the default scenario (45 s, d_min from estimate_d_min = 0.481 m) at commit 6fff8a1; a change of the
-# controller numerics or of the joint swap can move them (they were 362/2/1 before the |s_k| swap test and the
-# excluded-joint memory): re-pin after checking that "paper" still chatters and the others still do not.
-EXPECTED_ACTIVATIONS = {"paper": 312, "robust": 1, "smooth": 1}
+# (low, high, why) per policy; observed on the default scenario (45 s, d_min = 0.481 m): 312, 1, 1 (362, 2, 1 before
+# the |s_k| swap test and the excluded-joint memory)
+EXPECTED_ACTIVATIONS = {
+    "paper": (100, 1000, "Algorithm 1 chatters along the cone border (the paper's Fig. 5): σ̇ > 0 releases the task "
+                         "at once and the prior brings it back a few periods later, hundreds of times in one pass"),
+    "robust": (1, 3, "one pass by the obstacle: the dwell time (0.5 s) and the release band (Δ_h/2 with an inward "
+                     "prior) keep it in; a second activation at most if the base grazes the boundary again"),
+    "smooth": (1, 3, "the robust decisions with the torque blended: the same one pass"),
+}
 
 
 @pytest.fixture(scope="module")
@@ -55,10 +61,12 @@ def test_robust_and_smooth_policies_switch_only_a_few_times(summaries, policy):
 
 
 @pytest.mark.parametrize("policy", POLICIES)
-def test_activation_counts_are_pinned(summaries, policy):
-    """Deterministic runs: the exact numbers of obstacle-task activations."""
-    assert summaries[policy]["obstacle_activations"] == EXPECTED_ACTIVATIONS[policy], (
-        {p: s["obstacle_activations"] for p, s in summaries.items()})
+def test_activation_counts_are_in_their_ranges(summaries, policy):
+    """The obstacle-task activations of each policy, within the range its behaviour explains."""
+    low, high, why = EXPECTED_ACTIVATIONS[policy]
+    count = summaries[policy]["obstacle_activations"]
+    assert low <= count <= high, (f"{policy}: {count} activations, outside [{low}, {high}] ({why}); all: "
+                                  f"{ {p: s['obstacle_activations'] for p, s in summaries.items()} }")
 
 
 def test_smooth_policy_never_saturates(summaries):
