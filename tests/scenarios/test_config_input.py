@@ -297,3 +297,34 @@ def test_a_vehicle_without_a_camera_is_named(tmp_path, plant):
     path.write_text(text[: text.index("[camera]")])
     err = vehicle_error([f"vehicle.name='{path}'"], load_vehicle(path))
     assert err.field == "vehicle.name" and "has no camera" in str(err)
+
+
+# --- issue 14: the set tasks' keys ---------------------------------------------------------------------------
+ROCK = 'bodies=[{name="rock", shape="sphere", position_m=[0.0, 0.0, 0.0], radius_m=0.2}, {name="floor", ' \
+       'shape="plane", position_m=[0.0, 0.0, 3.0]}]'
+
+
+@pytest.mark.parametrize(("overrides", "field", "fragment"), [
+    (['obstacle.avoid=["nothing"]'], "obstacle.avoid[0]", "no body named 'nothing'"),
+    (['obstacle.avoid=["station"]'], "obstacle.avoid[0]", "the docking target"),
+    (['obstacle.avoid=["obstacle", "obstacle"]'], "obstacle.avoid[1]", "listed twice"),
+    ([ROCK, 'obstacle.avoid=["floor"]'], "obstacle.avoid[0]", "a base-point task needs a sphere"),
+    ([ROCK, 'obstacle.avoid=["obstacle", "rock"]', "obstacle.d_min_m=0.25"], "obstacle.d_min_m", "of 'obstacle'"),
+    (['obstacle.distance="surface"'], "obstacle.distance", "'base' or 'hull'"),
+    (['obstacle.d_min_method="worst"'], "obstacle.d_min_method", "'corners' or 'energy'"),
+    (["obstacle.hull_softness_m=-0.1"], "obstacle.hull_softness_m", ">= 0"),
+    (["controller.swap_relative=1.0"], "controller.swap_relative", "< 1"),
+])
+def test_bad_set_task_keys_name_the_field(overrides, field, fragment):
+    err = config_error(overrides)
+    assert err.field == field, str(err)
+    assert fragment in str(err), str(err)
+
+
+def test_good_set_task_keys_are_read():
+    from uvms.scenarios.config import load_scenario
+
+    config = load_scenario(overrides=[ROCK, 'obstacle.avoid=["obstacle", "rock", "floor"]', 'obstacle.distance="hull"',
+                                      'obstacle.d_min_evaluated_at="d_min"', "obstacle.hull_softness_m=0"])
+    assert config.obstacle.avoid == ("obstacle", "rock", "floor") and config.obstacle.d_min_evaluated_at == "d_min"
+    assert load_scenario(overrides=["obstacle.d_min_evaluated_at=0.8"]).obstacle.d_min_evaluated_at == 0.8
