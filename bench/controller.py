@@ -1,7 +1,8 @@
 """Benchmark of one hierarchical-compliance controller step on the AIAUV (not a test; always exits 0).
 
 The hierarchy is the paper's active mode: [SphereDistanceTask (1); CameraTask (6); JointTask minus one
-joint (7)]. "uvms" is ``HierarchicalComplianceController.compute``: the Cholesky + QR numerics of
+joint (7)]; a second one has three hull set tasks active (issue 14): [HullDistanceTask (1) × 3; CameraTask (6);
+JointTask minus three joints (5)], each a sphere 0.1 m beside a random link. "uvms" is ``HierarchicalComplianceController.compute``: the Cholesky + QR numerics of
 CONTROLLER.md §5, J̄̇ and Ȧ (by default exactly, differentiated through the factorizations; the directional
 central difference of §4a is timed too), the compact torque law of §3.
 The baseline is a straightforward numpy implementation of the textbook projector formulas with explicit
@@ -181,6 +182,43 @@ def main(argv=None) -> int:
     ]
     piece_times = [(name, median_call_us(fn, [(p,) for p in pieces_args], calls)) for name, fn in pieces]
 
+    # three hull set tasks active: [hull (1) × 3; camera (6); joints minus three (5)], spheres beside random links
+    from uvms.control.tasks.hull import HullDistanceTask
+    from uvms.model.shapes import PlacedShape, Sphere
+
+    def make_hull_case():
+        q = model.neutral_configuration()
+        q[0:3] = rng.uniform(-1, 1, 3)
+        q[7:] = np.radians([45.0, 0.0, 45.0, 0.0, 45.0, 0.0, 45.0, 0.0]) + rng.uniform(-0.3, 0.3, model.n_joints)
+        zeta = rng.normal(0, 0.2, model.nv)
+        T = dyn.link_poses(model, q)
+        shapes = model.description.shapes
+        tasks = []
+        for k, link in enumerate(rng.choice(len(shapes), 3, replace=False)):
+            sh = shapes[link]
+            R, p = T[sh.link, :3, :3], T[sh.link, :3, 3]
+            axis = R @ sh.rotation[:, 0]
+            g = rng.normal(size=3)
+            g -= (g @ axis) * axis
+            centre = R @ sh.position_m + p + (sh.shape.radius_m + 0.3 + 0.1) * g / np.linalg.norm(g)
+            tasks.append(HullDistanceTask.of(model, PlacedShape(f"rock{k}", Sphere(0.3), None, np.eye(3), centre)))
+        camera, joints = CameraTask(), JointTask()
+        M = dyn.mass_matrix(model, q)
+        for i in range(3):
+            above = [t.jacobian(model, q) for t in tasks[:i + 1]] + [camera.jacobian(model, q)]
+            sig = {k: decompose(M, above + [joints.without(k).jacobian(model, q)]).sigma_min.min()
+                   for k in joints.joints}
+            joints = joints.without(max(sig, key=sig.get))
+        levels = [Level(t, 200.0, 400.0) for t in tasks] + [Level(camera, 0.0, 300.0), Level(joints, 20.0, 15.0)]
+        refs = {t.name: TaskReference(position=t.value(model, q) + 0.05, velocity=np.zeros(1),
+                                      acceleration=np.zeros(1)) for t in tasks}
+        refs["camera"] = TaskReference(velocity=rng.normal(0, 0.1, 6), acceleration=rng.normal(0, 0.1, 6))
+        refs["joints"] = TaskReference(position=joints.value(model, q), velocity=np.zeros(5), acceleration=np.zeros(5))
+        return dict(q=q, zeta=zeta, ctl=HierarchicalComplianceController(model, levels), refs=refs)
+
+    hull_cases = [make_hull_case() for _ in range(N_STATES)]
+    uvms_step(hull_cases[0])  # (compile or load the hull kernels)
+    t_hull = median_call_us(uvms_step, [(c,) for c in hull_cases], calls)
     t_uvms = median_call_us(uvms_step, [(c,) for c in cases], calls)
     t_difference = median_call_us(difference_step, [(c,) for c in cases], calls)
     t_reference = median_call_us(reference_step, [(c,) for c in cases], calls)
@@ -204,6 +242,9 @@ def main(argv=None) -> int:
     print("|---|---:|---|")
     step_ok, speedup_ok = verdict(t_uvms <= TARGET_STEP_US), verdict(speedup >= TARGET_SPEEDUP)
     print(f"| uvms `ctl.compute` (incl. J̄̇) | {t_uvms:.1f} | ≤ {TARGET_STEP_US:g} µs ({step_ok}) |")
+    hull_ok = verdict(t_hull <= TARGET_STEP_US)
+    print(f"| uvms `ctl.compute`, 3 hull set tasks active [hull ×3; camera; joints − 3] | {t_hull:.1f} "
+          f"({t_hull / t_uvms:.2f}× the above) | ≤ {TARGET_STEP_US:g} µs ({hull_ok}) |")
     print(f"| uvms `ctl.compute` with `jbar_dot=\"difference\"` (§4a) | {t_difference:.1f} | |")
     print(f"| uvms reference path (`use_compiled=False`: one kernel per piece) | {t_reference:.1f} | |")
     print(f"| numpy textbook projectors, explicit inverses | {t_numpy:.1f} | |")

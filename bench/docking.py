@@ -1,8 +1,8 @@
 """Benchmark of whole runs of the packaged scenarios: real-time factor, JIT apart (not a test; always exits 0).
 
-The default docking scenario (60 s, controller at 100 Hz, one 10 ms RK4 step per period, paper policy) and the
-station-keeping scenario (60 s in a 0.2 m/s current) are simulated several times in one process, figures
-excluded. The first run carries the JIT compile or the cache load; it is reported apart, as ``setup_time_s`` is
+The default docking scenario (60 s, controller at 100 Hz, one 10 ms RK4 step per period, paper policy), the
+station-keeping scenario (60 s in a 0.2 m/s current) and docking-safety (60 s, four hull set tasks, two of them
+active at once for a while, robust policy) are simulated several times in one process, figures excluded. The first run carries the JIT compile or the cache load; it is reported apart, as ``setup_time_s`` is
 in every ``summary.json``. The real-time factor is simulated time over the wall time of the loop. The baseline,
 timed in the same process, is the same run with every period stepped in Python (``simulate(..., fast=False)``);
 both must give the same trajectory (checked before timing). A 2 ms plant step is timed too.
@@ -23,7 +23,7 @@ try:
 except ImportError:  # imported as bench.docking
     from bench._common import environment, fmt, print_table, run_main
 
-TARGET_RTF = {"docking": 120.0, "station keeping": 100.0}
+TARGET_RTF = {"docking": 120.0, "station keeping": 100.0, "docking-safety": 50.0}
 
 
 def main(argv=None) -> int:
@@ -41,8 +41,10 @@ def main(argv=None) -> int:
     t_first = time.perf_counter() - t0
     s_first = summarize(first)
     holding = load_scenario(packaged_path("station-keeping.toml"))
+    safety = load_scenario(packaged_path("docking-safety.toml"))
+    simulate(safety)  # (compile or load the hull and set-based kernels)
     worst = 0.0
-    for cfg in (config, holding):
+    for cfg in (config, holding, safety):
         a, b = simulate(cfg).trajectory.array(), simulate(cfg, fast=False).trajectory.array()
         worst = max(worst, float(np.abs(a - b).max()))
     assert worst <= 1e-9, f"the compiled and Python loops disagree by {worst:.2e}"
@@ -50,7 +52,9 @@ def main(argv=None) -> int:
     variants = [("docking (compiled chunks)", config, True), ("baseline: docking, Python loop", config, False),
                 ("docking, 2 ms plant step", load_scenario(overrides=["simulation.dt_s=0.002"]), True),
                 ("station keeping (compiled chunks)", holding, True),
-                ("baseline: station keeping, Python loop", holding, False)]
+                ("baseline: station keeping, Python loop", holding, False),
+                ("docking-safety (compiled chunks)", safety, True),
+                ("baseline: docking-safety, Python loop", safety, False)]
     rows = []
     rtf = {}
     for name, cfg, fast in variants:
@@ -64,7 +68,7 @@ def main(argv=None) -> int:
     print(environment())
     print(f"Docking: {config.simulation.duration_s:g} s, controller {config.simulation.control_rate_hz:g} Hz, "
           f"plant step {config.simulation.dt_s * 1e3:g} ms, policy {config.controller.activation!r}; the two loops "
-          f"agree to {worst:.1e} (station keeping included).")
+          f"agree to {worst:.1e} (station keeping and docking-safety included).")
     print()
     print_table(("run", "real-time factor", "loop [s]", "setup [s]"), rows)
     print()
