@@ -179,6 +179,14 @@ def scenario_base(kind: str = "docking") -> dict:
     data["initial"]["velocity"] = [0.0] * 14
     if "hold" in data:  # station keeping: a held pose given (omitted, the start's is held)
         data["hold"] = {"position_m": [1.0, 1.5, 0.2], "rpy_deg": [0.0, 90.0, 30.0]}
+    material = data["contact"]["material"]  # the optional materials written out
+    for section, key in (("obstacle", "material"), ("dock", "station_material")):
+        if section in data:
+            data[section][key] = dict(material)
+    for body in data["bodies"]:
+        body["material"] = dict(material)
+    if "obstacle" in data:  # an optional number written out (d_min_joint_rate_rad_s omitted: the IBVS bound)
+        data["obstacle"]["d_min_joint_rate_rad_s"] = 0.15
     return data
 
 
@@ -455,4 +463,8 @@ def test_the_fuzzers_starting_points_are_valid(tmp_path):
     data = copy.deepcopy(SCENARIO_BASE)
     assert scenario_from_dict(data).initial.velocity == [0.0] * 14
     data["initial"]["velocity"] = None
+    data["obstacle"]["material"] = data["dock"]["station_material"] = None  # written out by scenario_base
+    data["obstacle"]["d_min_joint_rate_rad_s"] = None
+    for body in data["bodies"]:
+        body["material"] = None
     assert scenario_from_dict(data) == scenario_from_dict(read_toml(default_scenario_path()))

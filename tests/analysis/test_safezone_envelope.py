@@ -24,8 +24,8 @@ from uvms.scenarios.config import load_scenario
 from uvms.scenarios.docking import d_min_estimate
 from uvms.scenarios.run import run_docking
 
-AT_D_MIN = ['obstacle.d_min_evaluated_at="d_min"']
-HULL = ['obstacle.distance="hull"', 'obstacle.d_min_method="energy"', 'obstacle.d_min_evaluated_at="d_min"',
+AT_D_MIN = ["obstacle.d_min_fixed_point=true"]
+HULL = ['obstacle.distance="hull"', 'obstacle.d_min_method="energy"', "obstacle.d_min_fixed_point=true",
         "obstacle.d_min_joint_spread_deg=90", "obstacle.d_min_attitude_deg=25", "controller.obstacle_stiffness=200",
         "controller.obstacle_damping=400"]
 

@@ -325,6 +325,6 @@ def test_good_set_task_keys_are_read():
     from uvms.scenarios.config import load_scenario
 
     config = load_scenario(overrides=[ROCK, 'obstacle.avoid=["obstacle", "rock", "floor"]', 'obstacle.distance="hull"',
-                                      'obstacle.d_min_evaluated_at="d_min"', "obstacle.hull_softness_m=0"])
-    assert config.obstacle.avoid == ("obstacle", "rock", "floor") and config.obstacle.d_min_evaluated_at == "d_min"
-    assert load_scenario(overrides=["obstacle.d_min_evaluated_at=0.8"]).obstacle.d_min_evaluated_at == 0.8
+                                      "obstacle.d_min_fixed_point=true", "obstacle.hull_softness_m=0"])
+    assert config.obstacle.avoid == ["obstacle", "rock", "floor"] and config.obstacle.d_min_fixed_point
+    assert load_scenario(overrides=["obstacle.d_min_evaluated_at_m=0.8"]).obstacle.d_min_evaluated_at_m == 0.8

@@ -37,7 +37,7 @@ N_PAPER = 5  # the paper policy on the first valid ones (slow test)
 N_FAST = 3  # robust placements of the fast variant
 MAX_DRAWS = 200
 ENDED_EARLY = ("VisibilityError", "SingularityError")  # the docking task failed: the run counts up to its end
-HULL = ['obstacle.distance="hull"', 'obstacle.d_min_method="energy"', 'obstacle.d_min_evaluated_at="d_min"',
+HULL = ['obstacle.distance="hull"', 'obstacle.d_min_method="energy"', "obstacle.d_min_fixed_point=true",
         "obstacle.d_min_joint_spread_deg=90", "obstacle.d_min_attitude_deg=25", "controller.swap_relative=0.9",
         "controller.obstacle_stiffness=200", "controller.obstacle_damping=400"]
 HULL_DURATION_S = 30.0  # the vehicle has passed every placement of the swept volume by then (x > −1.4 m by t ≈ 16 s)

@@ -97,12 +97,13 @@ class ObstacleSection(_Section):
     d_min_m: Positive | None = None  # safe-set bound (base: > the radius; hull: a clearance); omitted: eq. 25
     material: MaterialSection | None = None  # of its contact with the hull; default: contact.material
     distance: Literal["base", "hull"] = "base"  # the set task: base origin to a sphere's centre (the paper), or hull
-    avoid: tuple[str, ...] = ("obstacle",)  # the bodies with a set task, in priority order: "obstacle", [[bodies]]
+    avoid: list[str] = ["obstacle"]  # the bodies with a set task, in priority order: "obstacle", [[bodies]]
     hull_softness_m: NonNegative = 0.02  # 1/κ of the smooth minimum over the hull's links (0: the exact minimum)
     d_min_joint_spread_deg: Annotated[Finite, Field(gt=0.0, le=180.0)] = 30.0  # eq. 25's envelope: |θ − θ_C| ≤ this
     d_min_attitude_deg: Annotated[Finite, Field(gt=0.0, le=90.0)] = 10.0  # |roll|, |pitch| ≤ this
     d_min_joint_rate_rad_s: Positive | None = None  # |θ̇| ≤ this in eq. 25's envelope; omitted: ibvs.max_angular_rad_s
-    d_min_evaluated_at: Positive | Literal["d_min"] = "d_min"  # σ [m] where eq. 25's task dynamics are bounded
+    d_min_fixed_point: bool = True  # eq. 25's task dynamics bounded at σ = d_min (false: at d_min_evaluated_at_m)
+    d_min_evaluated_at_m: Positive = 1.0  # the body's distance for them when d_min_fixed_point is false
     d_min_method: Literal["corners", "energy"] = "energy"  # eq. 25's penetration bound (uvms.analysis.safezone)
 
 

@@ -92,13 +92,13 @@ def d_min_estimate(config: ScenarioConfig, control_model: VehicleModel | None = 
     """The safe-zone bound d_min of a set task of the docking scenario (eq. 25) over :func:`approach_bounds`:
     :func:`~uvms.analysis.safezone.estimate_d_min` for a base-point task (default: the ``[obstacle]`` sphere's),
     :func:`~uvms.analysis.safezone.estimate_hull_d_min` for a hull task; its task dynamics bounded at
-    ``obstacle.d_min_evaluated_at`` (a distance, or "d_min": at σ = d_min), its penetration by
+    σ = d_min (``obstacle.d_min_fixed_point``) or at ``obstacle.d_min_evaluated_at_m``, its penetration by
     ``obstacle.d_min_method``."""
     model = control_model if control_model is not None else load_vehicle(config.vehicle.name)
     cc = config.controller
     bounds = approach_bounds(config)
-    at = config.obstacle.d_min_evaluated_at
-    options.setdefault("evaluated_at_m", None if at == "d_min" else float(at))
+    ob = config.obstacle
+    options.setdefault("evaluated_at_m", None if ob.d_min_fixed_point else float(ob.d_min_evaluated_at_m))
     options.setdefault("method", config.obstacle.d_min_method)
     if isinstance(task, HullDistanceTask):
         key = (config.vehicle.model_dump_json(), task.softness_m, task._environment.tobytes(), cc.obstacle_stiffness,
@@ -212,7 +212,9 @@ class DockingScenario(Scenario):
                         "task's total damping can be negative at the approach speed "
                         f"{report.approach_speed_m_s:.2f} m/s)",
                         "a finite d_min: set obstacle.d_min_m, raise controller.obstacle_damping, or lower "
-                        "ibvs.max_linear_m_s / ibvs.max_angular_rad_s or obstacle.d_min_joint_spread_deg")
+                        "ibvs.max_linear_m_s, ibvs.max_angular_rad_s or the envelope (obstacle.d_min_joint_spread_deg, "
+                        "obstacle.d_min_attitude_deg, obstacle.d_min_joint_rate_rad_s; obstacle.d_min_method, "
+                        "obstacle.d_min_evaluated_at_m, obstacle.hull_softness_m)")
             self.d_min_by_task[task.name] = d_min
             set_tasks.append(SetBasedTask(task, lower=d_min, stiffness=cc.obstacle_stiffness,
                                           damping=cc.obstacle_damping))
