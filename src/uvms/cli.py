@@ -123,11 +123,17 @@ def _summary_table(s: dict) -> str:
 
 
 def _dmin(args) -> int:
-    from uvms.scenarios.docking import d_min_estimate
+    from uvms.model.vehicle import load_vehicle
+    from uvms.scenarios.docking import DockingScenario, d_min_estimate, set_task_of
 
     config = _scenario(args, kind="docking")
-    estimate = d_min_estimate(config, n_samples=args.samples)
-    print(estimate.report())
+    model = load_vehicle(config.vehicle.name)
+    bodies = {b.name: b for b in DockingScenario.environment_bodies(config, model)}
+    tasks = [set_task_of(config, model, bodies[name]) for name in config.obstacle.avoid if name in bodies]
+    for i, task in enumerate(tasks or [None]):
+        if len(tasks) > 1:
+            print(("\n" if i else "") + f"set task {task.name!r}:")
+        print(d_min_estimate(config, model, task, n_samples=args.samples).report())
     if config.obstacle.d_min_m is not None:
         print(f"  (the scenario sets obstacle.d_min_m = {config.obstacle.d_min_m:.3f} m explicitly)")
     return 0

@@ -152,6 +152,15 @@ def station_body(config: ScenarioConfig) -> PlacedShape:
     return PlacedShape("station", Box(half), None, R, np.asarray(dock.position_m) - half[0] * R[:, 0])
 
 
+def own_bodies(config: ScenarioConfig) -> list[tuple[PlacedShape, object]]:
+    """The docking scenario's own bodies with their materials: the obstacle (when enabled), the station."""
+    own = [(station_body(config), config.dock.station_material)]
+    if config.obstacle.enabled:
+        sphere = PlacedShape("obstacle", Sphere(config.obstacle.radius_m), None, np.eye(3), config.obstacle.center_m)
+        own.insert(0, (sphere, config.obstacle.material))
+    return own
+
+
 @register
 class DockingScenario(Scenario):
     """The paper's docking case study: IBVS to a station's four markers past a spherical obstacle."""
@@ -189,12 +198,7 @@ class DockingScenario(Scenario):
         self.theta_C = np.radians(cc.joint_reference_deg)
         levels = [Level(CameraTask(), 0.0, np.array(cc.camera_damping)),
                   Level(JointTask(n_joints=n), cc.joint_stiffness, cc.joint_damping)]
-        own = [(station_body(config), config.dock.station_material)]
-        if config.obstacle.enabled:
-            sphere = PlacedShape("obstacle", Sphere(config.obstacle.radius_m), None, np.eye(3),
-                                 config.obstacle.center_m)
-            own.insert(0, (sphere, config.obstacle.material))
-        self.contact = contact_model(plant, config.contact, config.bodies, own)
+        self.contact = contact_model(plant, config.contact, config.bodies, own_bodies(config))
         # one set task per avoided body (obstacle.avoid, in priority order), each with its own d_min
         bodies = {b.name: b for b in self.contact.bodies}
         self.avoided = tuple(bodies[name] for name in config.obstacle.avoid if name in bodies)
@@ -235,6 +239,11 @@ class DockingScenario(Scenario):
         self.ibvs = IBVS(gain=ib.gain, max_linear_m_s=ib.max_linear_m_s, max_angular_rad_s=ib.max_angular_rad_s,
                          depth=ib.depth)
         self.actuation = actuation_of(plant, config.actuators, config.control_period_s)
+
+    @staticmethod
+    def environment_bodies(config: ScenarioConfig, plant: VehicleModel) -> tuple[PlacedShape, ...]:
+        """The bodies of the environment (the obstacle when enabled, the station, then ``[[bodies]]``)."""
+        return contact_model(plant, config.contact, config.bodies, own_bodies(config)).bodies
 
     def sensor(self) -> CameraIBVS:
         cfg = self.config
