@@ -45,6 +45,11 @@ EXPECTED = {
         r"10 runs: the base origin entered the obstacle in 0 \(the paper's measure\), the hull in \d+, at most",
         r"with contact on, the hull touched the obstacle in \d+ runs, at most \d+\.\d N",
     ],
+    "05_safety_placements.py": [
+        r"the hull swept 600 sampled poses over 59\.9 s of the obstacle-free run",
+        r"200 centres from \d+ draws in the box \(rejected: \d+ not swept, \d+ near the start, \d+ near the docked",
+        r"they span x [+-]\d\.\d\d … [+-]\d\.\d\d m, y",
+    ],
 }
 
 

@@ -145,7 +145,7 @@ def test_default_run_commands_stay_within_the_actuator_limits(default_run):
 
 
 def test_obstacle_free_commands_are_within_their_limits_before_saturation():
-    """The allocator's command before it is clipped (Allocation.u_req, recorded in the Python loop over the whole
+    """The allocator's command before it is clipped (Allocation.u_requested, recorded in the Python loop over the whole
     obstacle-free run): every thruster and joint command is inside its limit, so nothing was clipped. (The logged u
     is the clipped one, within the limits whatever the controller asked: a test on it cannot fail.)"""
     from uvms.scenarios import build
@@ -158,7 +158,7 @@ def test_obstacle_free_commands_are_within_their_limits_before_saturation():
 
     def recording(q, tau):
         alloc = allocate(q, tau)
-        requested.append(np.array(alloc.u_req))
+        requested.append(np.array(alloc.u_requested))
         return alloc
 
     allocator.allocate = recording

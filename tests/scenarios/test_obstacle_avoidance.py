@@ -200,7 +200,7 @@ def hull_runs(centres, n_valid):
         if index not in _HULL_RESULTS:
             config = load_scenario(overrides=[*HULL, f"simulation.duration_s={HULL_DURATION_S}",
                                               'controller.activation="robust"',
-                                              f"obstacle.center_m=[{centre[0]!r}, {centre[1]!r}, {centre[2]!r}]",
+                                              "obstacle.center_m=[{!r}, {!r}, {!r}]".format(*map(float, centre)),
                                               f"obstacle.radius_m={radius!r}"])
             _HULL_RESULTS[index] = run_docking(config, None).summary
         s = _HULL_RESULTS[index]
