@@ -282,8 +282,7 @@ def set_based_step(body, frames, ints, vc, q, zeta, t, program, xd, xdd, sets, t
         candidate[i] = active_now or not (table[i, 4] < sigma[i] < table[i, 5])
     structured = r0 == 2 and program[0][0] == FRAME and program[0][1] == JOINTS  # [camera; joints]
     frame_rows = np.zeros((6, nv))
-    if structured and n_set > 0:
-        frame_rows = frame_jacobian_and_derivative_kernel(body, frames, ints, q, np.zeros(nv), program[1][0])[0]
+    have_frame_rows = False  # (computed with the first active mode tried)
     theta = np.empty(joints.shape[0])
     for c in range(joints.shape[0]):
         theta[c] = q[7 + joints[c]]
@@ -305,8 +304,13 @@ def set_based_step(body, frames, ints, vc, q, zeta, t, program, xd, xdd, sets, t
                                    program[4], program[5], program[6], program[7], xd, xdd, program[10],
                                    program[11], fd_step, exact, sigma_bound, out)
         else:
-            if not structured or not choose_plan(set_rows, frame_rows, mode, k, kept, theta, theta_C, joints,
-                                                 options, plan):
+            if not structured:
+                return NEEDS_DECISION
+            if not have_frame_rows:
+                frame_rows = frame_jacobian_and_derivative_kernel(body, frames, ints, q, np.zeros(nv),
+                                                                  program[1][0])[0]
+                have_frame_rows = True
+            if not choose_plan(set_rows, frame_rows, mode, k, kept, theta, theta_C, joints, options, plan):
                 return NEEDS_DECISION
             kinds, args, joint_list, floats, offsets, x_des, pose_des, has_position, xd_m, xdd_m, K, D = \
                 mode_program(program, xd, xdd, table, set_floats, gains, mode, k, plan, sigma, policy)
