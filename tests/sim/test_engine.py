@@ -90,7 +90,7 @@ def periods_by_path(config) -> tuple[int, int]:
 def test_compiled_loop_runs_most_periods_of_both_scenarios():
     """On the default docking scenario the chunks carry the periods without a decision (all but about 800 of
     6000); docking-safety, whose four hull set tasks are active for most of its first 30 s, continues the active
-    modes compiled (all but about 30 of 6000, the switches); station keeping, which never has a decision, runs
+    modes compiled (all but about 50 of 6000, the switches); station keeping, which never has a decision, runs
     compiled from its second period on."""
     compiled_periods, _ = periods_by_path(load_scenario())
     assert compiled_periods > 0.8 * 6000
