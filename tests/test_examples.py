@@ -49,6 +49,11 @@ EXPECTED = {
         r"run  0: offset +\d\.\d cm, current 0\.\d\d m/s, K_c +\d+ N/m: (not )?latched",
         r"8 runs: \d latched; peak force",
     ],
+    "06_safety_placements.py": [
+        r"the hull swept 600 sampled poses over 59\.9 s of the obstacle-free run",
+        r"200 centres from \d+ draws in the box \(rejected: \d+ not swept, \d+ near the start, \d+ near the docked",
+        r"they span x [+-]\d\.\d\d … [+-]\d\.\d\d m, y",
+    ],
 }
 
 

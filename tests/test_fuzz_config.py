@@ -186,6 +186,8 @@ def scenario_base(kind: str = "docking") -> dict:
             data[section][key] = dict(material)
     for body in data["bodies"]:
         body["material"] = dict(material)
+    if "obstacle" in data:  # an optional number written out (d_min_joint_rate_rad_s omitted: the IBVS bound)
+        data["obstacle"]["d_min_joint_rate_rad_s"] = 0.15
     return data
 
 
@@ -463,6 +465,7 @@ def test_the_fuzzers_starting_points_are_valid(tmp_path):
     assert scenario_from_dict(data).initial.velocity == [0.0] * 14
     data["initial"]["velocity"] = None
     data["obstacle"]["material"] = data["dock"]["station_material"] = None  # written out by scenario_base
+    data["obstacle"]["d_min_joint_rate_rad_s"] = None
     for body in data["bodies"]:
         body["material"] = None
     assert scenario_from_dict(data) == scenario_from_dict(read_toml(default_scenario_path()))

@@ -20,7 +20,7 @@ from mpl_toolkits.mplot3d import Axes3D
 from mpl_toolkits.mplot3d.art3d import Line3DCollection
 from PIL import Image
 
-from uvms.scenarios import load_scenario, simulate, write_run_folder
+from uvms.scenarios import load_scenario, packaged_path, simulate, write_run_folder
 from uvms.sim.trajectory import Trajectory
 from uvms.viz import (FIGURES, FigureContext, fig3_feature_error, fig4_image_features, fig5_obstacle,
                       fig6_actuators, fig7_joint_angles, load_run_folder, trajectory_3d, write_animation,
@@ -251,6 +251,30 @@ def test_fig5_obstacle_panels(run):
     np.testing.assert_array_equal(on_line.get_ydata(), traj["obstacle_task_active"])
     assert top.get_shared_x_axes().joined(top, bottom)
     assert "[s]" in bottom.get_xlabel() and "[m]" in top.get_ylabel()
+
+
+def test_fig5_with_hull_tasks_draws_every_task_against_its_own_d_min():
+    """docking-safety: one σ line per hull set task, its d_min dashed in the same colour, contact at 0 m, and the
+    number of set tasks active (the joints given up) below."""
+    run = simulate(load_scenario(packaged_path("docking-safety.toml"), ["simulation.duration_s=12"]))
+    assert run.status == "ok"
+    tasks = run.scenario.set_task_list
+    assert len(tasks) >= 3
+    fig = fig5_obstacle(run)
+    top, middle, bottom = fig.axes
+    traj = run.trajectory
+    for task in tasks:
+        line = _line(top, task.name)
+        np.testing.assert_array_equal(line.get_ydata(), traj[f"{task.name}_distance_m"])
+        bound = [ln for ln in top.get_lines() if ln.get_linestyle() == "--" and ln.get_color() == line.get_color()
+                 and len(ln.get_ydata()) == 2]
+        assert bound and bound[0].get_ydata()[0] == pytest.approx(run.scenario.d_min_by_task[task.name])
+    assert _line(top, "contact (0 m)").get_ydata()[0] == 0.0
+    (n_active,) = bottom.get_lines()
+    expected = sum(traj[f"{task.name}_task_active"] for task in tasks)
+    np.testing.assert_array_equal(n_active.get_ydata(), expected)
+    assert expected.max() >= 2  # two tasks active at once in this run
+    assert "hull clearance" in top.get_ylabel() and "hull clearances" in fig._suptitle.get_text()
 
 
 def test_fig6_actuators_and_limits(run):

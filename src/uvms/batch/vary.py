@@ -1,11 +1,12 @@
 """``--vary KEY=DIST``: which scenario key a sweep varies, and how.
 
-DIST is ``uniform(a, b)``, ``normal(mean, std)``, ``loguniform(a, b)`` or a TOML list to pick from
-(``[0.2, 0.3, 0.4]``, ``["paper", "robust"]``, ``[[-1.2, -0.5, 0.2], [-1.0, -0.6, 0.3]]``), or ``grid(LIST)``: the
-list's values in turn, by run index rather than at random. Several grid variations make their Cartesian product
-(the last one given varies fastest): ``--runs`` equal to the product runs each point once, a multiple of it
-repeats the grid, each repetition with its own seeds. KEY is any scenario key, optionally with an index into a
-vector key: ``obstacle.center_m[1]=uniform(-0.8, -0.3)``.
+DIST is ``uniform(a, b)``, ``normal(mean, std)``, ``loguniform(a, b)``, a TOML list to pick from
+(``[0.2, 0.3, 0.4]``, ``["paper", "robust"]``, ``[[-1.2, -0.5, 0.2], [-1.0, -0.6, 0.3]]``), ``@FILE``: the list
+``values = [...]`` of a TOML file to pick from (long lists: the obstacle placements of a safety study), or
+``grid(LIST)``: the list's values in turn, by run index rather than at random. Several grid variations make their
+Cartesian product (the last one given varies fastest): ``--runs`` equal to the product runs each point once, a
+multiple of it repeats the grid, each repetition with its own seeds. KEY is any scenario key, optionally with an
+index into a vector key: ``obstacle.center_m[1]=uniform(-0.8, -0.3)``.
 """
 
 from __future__ import annotations
@@ -34,6 +35,7 @@ class Variation:
     a: float = 0.0
     b: float = 0.0
     choices: tuple = ()
+    source: str = ""  # the file of an @FILE list
 
     @property
     def column(self) -> str:
@@ -58,7 +60,7 @@ class Variation:
 
 def parse_variation(item: str) -> Variation:
     """Parse one ``KEY=DIST``; a ConfigError says what is wrong and what is allowed."""
-    allowed = ("KEY=uniform(a,b), KEY=normal(mean,std), KEY=loguniform(a,b), KEY=[v1, v2, ...] or "
+    allowed = ("KEY=uniform(a,b), KEY=normal(mean,std), KEY=loguniform(a,b), KEY=[v1, v2, ...], KEY=@FILE or "
                "KEY=grid([v1, ...])")
     if "=" not in item:
         raise ConfigError("--vary", f"{item!r} is not KEY=DIST", allowed)
@@ -93,6 +95,18 @@ def parse_variation(item: str) -> Variation:
         if kind == "normal" and b < 0.0:
             raise ConfigError(f"--vary {key_text}", f"{dist}: the standard deviation must be >= 0", allowed)
         return Variation(key, index, kind, a, b)
+    if dist.startswith("@"):
+        path = dist[1:].strip()
+        try:
+            with open(path, "rb") as f:
+                values = tomllib.load(f).get("values")
+        except (OSError, tomllib.TOMLDecodeError) as exc:
+            raise ConfigError(f"--vary {key_text}", f"cannot read {path!r}: {exc}",
+                              "a TOML file with values = [v1, v2, ...]") from None
+        if not isinstance(values, list) or not values:
+            raise ConfigError(f"--vary {key_text}", f"{path!r} has no non-empty list 'values'",
+                              "a TOML file with values = [v1, v2, ...]")
+        return Variation(key, index, "choice", choices=tuple(_freeze(v) for v in values), source=path)
     try:
         value = tomllib.loads(f"v = {dist}")["v"]
     except tomllib.TOMLDecodeError:

@@ -33,6 +33,7 @@ from numba.extending import overload
 
 from uvms.control.compiled import (
     FRAME,
+    HULL,
     JOINTS,
     SPHERE,
     _frame_pose_error,
@@ -49,6 +50,7 @@ from uvms.control.hierarchy import (
     lower_block_inverses,
     whiten,
 )
+from uvms.control.tasks.hull import hull_task_floats_kinematics
 from uvms.dynamics.integrator import retract
 from uvms.dynamics.kernels import crba_from_rotations, inverse_dynamics_kernel
 from uvms.linalg import (
@@ -83,14 +85,16 @@ def controller_parameters(ctl) -> tuple:
 # ----------------------------------------------------------------------------------------------------------------
 @jit
 def model_pass(body, frames, ints, vc, q, zeta, kinds, args, joint_list, task_floats, offsets):
-    """M, C, D, g, A, Ȧ and the world poses of one kinematic pass (the one place that calls
-    :func:`~uvms.control.compiled.model_and_tasks` here)."""
-    return model_and_tasks(body, frames, ints, vc, q, zeta, kinds, args, joint_list, task_floats, offsets)
+    """M, C, D, g, A, Ȧ (with the HULL levels' analytic rows) and the world poses of one kinematic pass (the one
+    place that calls :func:`~uvms.control.compiled.model_and_tasks` here)."""
+    M, C, D, g, A, A_dot, R_w, p_w, _ = model_and_tasks(body, frames, ints, vc, q, zeta, kinds, args, joint_list,
+                                                        task_floats, offsets, True)
+    return M, C, D, g, A, A_dot, R_w, p_w
 
 
 @jit
-def task_errors_into(frames, ints, R_w, p_w, q, kinds, args, joint_list, task_floats, offsets, x_des, pose_des,
-                     has_position, x_err):
+def task_errors_into(body, frames, ints, R_w, p_w, q, kinds, args, joint_list, task_floats, offsets, x_des,
+                     pose_des, has_position, x_err):
     """x̃ = x − x^d of the levels with a position reference (zero elsewhere), as the tasks' ``error`` and as
     :func:`~uvms.control.compiled.controller_step_kernel` computes it."""
     for i in range(x_err.shape[0]):
@@ -108,6 +112,12 @@ def task_errors_into(frames, ints, R_w, p_w, q, kinds, args, joint_list, task_fl
             x_err[o] = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2) - x_des[o]
         elif kinds[lvl] == FRAME:
             _frame_pose_error(frames, ints, R_w, p_w, args[lvl], pose_des[lvl], x_err, o)
+        elif kinds[lvl] == HULL:
+            nv = q.shape[0] - 1
+            row = np.empty(nv)
+            sigma, _, _ = hull_task_floats_kinematics(body, ints, task_floats, args[lvl], q, np.zeros(nv), row, row,
+                                                      False)
+            x_err[o] = sigma - x_des[o]
 
 
 @jit
@@ -329,8 +339,8 @@ def tpik_step_kernel(body, frames, ints, vc, q, zeta, kinds, args, joint_list, t
     R_rel = np.empty((nb, 3, 3))
     A = _task_jacobians_at(body, frames, ints, q, kinds, args, joint_list, task_floats, offsets, R_w, p_w, R_rel)
     x_err = out[2 * nv:3 * nv]
-    task_errors_into(frames, ints, R_w, p_w, q, kinds, args, joint_list, task_floats, offsets, x_des, pose_des,
-                     has_position, x_err)
+    task_errors_into(body, frames, ints, R_w, p_w, q, kinds, args, joint_list, task_floats, offsets, x_des,
+                     pose_des, has_position, x_err)
     xd_err = out[3 * nv:4 * nv]
     Az = matvec(A, zeta)
     for i in range(nv):
@@ -434,8 +444,8 @@ def osf_step_kernel(body, frames, ints, vc, q, zeta, kinds, args, joint_list, ta
     M, C, D, g, A, A_dot, R_w, p_w = model_pass(body, frames, ints, vc, q, zeta, kinds, args, joint_list,
                                                 task_floats, offsets)
     x_err = out[2 * nv:3 * nv]
-    task_errors_into(frames, ints, R_w, p_w, q, kinds, args, joint_list, task_floats, offsets, x_des, pose_des,
-                     has_position, x_err)
+    task_errors_into(body, frames, ints, R_w, p_w, q, kinds, args, joint_list, task_floats, offsets, x_des,
+                     pose_des, has_position, x_err)
     L, B, Lb = whiten(M, A)
     Ld_inv, Lam = lower_block_inverses(Lb, offsets)
     Y = solve_lower(Lb, A)

@@ -8,7 +8,9 @@ difference of §4a, when asked for, needs only M and the task Jacobians at q ⊕
 
 * ``FRAME`` — 6-D body Jacobian of frame ``argument`` (the camera task);
 * ``JOINTS`` — the joints ``joint_list[argument : argument + m]`` (the joint task);
-* ``SPHERE`` — distance from the base origin to the point ``task_floats[argument : argument + 3]``.
+* ``SPHERE`` — distance from the base origin to the point ``task_floats[argument : argument + 3]``;
+* ``HULL`` — the hull's smooth-minimum distance to one body, encoded at ``task_floats[argument:]``
+  (:class:`~uvms.control.tasks.hull.HullDistanceTask`; its Ȧ row from the pairs' analytic J̇ rows).
 
 Everything here is the same mathematics as :mod:`uvms.control.hierarchy` (tests compare the two paths).
 """
@@ -46,15 +48,17 @@ from uvms.linalg import (
     solve_lower_vec,
     solve_upper_vec,
 )
+from uvms.control.tasks.distance import sphere_distance_kinematics
+from uvms.control.tasks.hull import hull_task_floats_kinematics
 from uvms.spatial import jit, rotation_log
 
-FRAME, JOINTS, SPHERE = 0, 1, 2
+FRAME, JOINTS, SPHERE, HULL = 0, 1, 2, 3
 
 
 @jit
 def stack_task_jacobians(frames, ints, J, Jd, R_base, p_base, zeta, kinds, args, joint_list, task_floats, offsets):
     """A = [J_1; …; J_r] and Ȧ along ζ, from the body Jacobians J and J̇ (n_bodies, nv, 6) of one configuration
-    (J̇ along the same ζ)."""
+    (J̇ along the same ζ); the rows of HULL levels are left zero (:func:`hull_rows_into` fills them)."""
     nv = J.shape[1]
     nb = ints[0]
     A = np.zeros((nv, nv))
@@ -77,7 +81,7 @@ def stack_task_jacobians(frames, ints, J, Jd, R_base, p_base, zeta, kinds, args,
         elif kind == JOINTS:  # constant rows: J̇ = 0
             for r in range(offsets[lvl + 1] - row0):
                 A[row0 + r, 6 + joint_list[args[lvl] + r]] = 1.0
-        else:  # SPHERE (CONTROLLER.md §7): J = [−uᵀ, 0, 0] with u = R_bᵀn̂; J̇ = [((I − n̂n̂ᵀ)ṗ_b/σ)ᵀR_b + (ω × u)ᵀ, 0, 0]
+        elif kind == SPHERE:  # (CONTROLLER.md §7): J = [−uᵀ, 0, 0] with u = R_bᵀn̂; J̇ = [((I − n̂n̂ᵀ)ṗ_b/σ)ᵀR_b + (ω × u)ᵀ, 0, 0]
             o = args[lvl]
             d = np.empty(3)
             for k in range(3):
@@ -107,15 +111,38 @@ def _task_jacobians_at(body, frames, ints, q, kinds, args, joint_list, task_floa
     kinematics_into(body, ints, q, R_w, p_w, R_rel)
     zeta = np.zeros(q.shape[0] - 1)
     J, Jd = body_jacobians(body, ints, R_rel, zeta, False)
-    return stack_task_jacobians(frames, ints, J, Jd, R_w[0], p_w[0], zeta, kinds, args, joint_list, task_floats,
-                                offsets)[0]
+    A, A_dot = stack_task_jacobians(frames, ints, J, Jd, R_w[0], p_w[0], zeta, kinds, args, joint_list, task_floats,
+                                    offsets)
+    hull_rows_into(body, ints, q, zeta, kinds, args, task_floats, offsets, A, A_dot, False,
+                   np.empty(kinds.shape[0]))
+    return A
 
 
 @jit
-def model_and_tasks(body, frames, ints, vc, q, zeta, kinds, args, joint_list, task_floats, offsets):
+def hull_rows_into(body, ints, q, zeta, kinds, args, task_floats, offsets, A, A_dot, derivative, values):
+    """The rows of the HULL levels in A (and, with ``derivative``, their J̇ along ζ in Ȧ, analytic:
+    :func:`~uvms.control.tasks.hull.smooth_minimum`); ``values[lvl]`` gets their σ."""
+    nv = zeta.shape[0]
+    J = np.empty(nv)
+    J_dot = np.empty(nv)
+    for lvl in range(kinds.shape[0]):
+        if kinds[lvl] != HULL:
+            continue
+        row = offsets[lvl]
+        values[lvl], _, _ = hull_task_floats_kinematics(body, ints, task_floats, args[lvl], q, zeta, J, J_dot,
+                                                        derivative)
+        for c in range(nv):
+            A[row, c] = J[c]
+            if derivative:
+                A_dot[row, c] = J_dot[c]
+
+
+@jit
+def model_and_tasks(body, frames, ints, vc, q, zeta, kinds, args, joint_list, task_floats, offsets, hull_derivative):
     """One kinematic pass at (q, ζ): M, C, D, g (§6.2; the hydrodynamic terms at the fluid-relative ζ_r), A and
-    Ȧ (§6.1), plus the world poses. Ȧ takes the body J̇ along ζ_r, so it is the exact derivative only for a model
-    without current (callers check)."""
+    Ȧ (§6.1), plus the world poses and σ of the HULL levels (NaN for the others). Ȧ takes the body J̇ along ζ_r,
+    so it is the exact derivative only for a model without current (callers check); the HULL rows of Ȧ only
+    with ``hull_derivative``."""
     nb = ints[0]
     R_w = np.empty((nb, 3, 3))
     p_w = np.empty((nb, 3))
@@ -128,7 +155,9 @@ def model_and_tasks(body, frames, ints, vc, q, zeta, kinds, args, joint_list, ta
     M, C, D, g = assemble_from_jacobians(body, ints, R_w, nu, J, Jd)
     A, A_dot = stack_task_jacobians(frames, ints, J, Jd, R_w[0], p_w[0], zeta, kinds, args, joint_list,
                                     task_floats, offsets)
-    return M, C, D, g, A, A_dot, R_w, p_w
+    values = np.full(kinds.shape[0], np.nan)
+    hull_rows_into(body, ints, q, zeta, kinds, args, task_floats, offsets, A, A_dot, hull_derivative, values)
+    return M, C, D, g, A, A_dot, R_w, p_w, values
 
 
 @jit
@@ -138,11 +167,29 @@ def no_current(vc):
 
 
 @jit
+def current_bias(M, CD, vc, q, zeta):
+    """(C + D)ζ_r + M b, b = [ω × R_bᵀv_c; 0]: what the relative-velocity law puts where (C + D)ζ stands without
+    current. The plant is M ζ̇_r + (C + D)ζ_r + g = τ with ζ̇_r = ζ̇ + b (docs/controller.md §3), so with this term
+    the closed loop of every level is the one without current (M, C, D at ζ_r, the tasks on the absolute ζ)."""
+    zr = relative_velocity(vc, q, zeta)
+    c0, c1, c2 = zeta[0] - zr[0], zeta[1] - zr[1], zeta[2] - zr[2]  # R_bᵀ v_c
+    b = np.zeros(zeta.shape[0])
+    b[0] = zeta[4] * c2 - zeta[5] * c1
+    b[1] = zeta[5] * c0 - zeta[3] * c2
+    b[2] = zeta[3] * c1 - zeta[4] * c0
+    out = matvec(CD, zr)
+    Mb = matvec(M, b)
+    for i in range(zeta.shape[0]):
+        out[i] += Mb[i]
+    return out
+
+
+@jit
 def exact_derivatives_kernel(body, frames, ints, q, zeta, kinds, args, joint_list, task_floats, offsets):
     """(J̄̇, Ȧ) exactly (:func:`~uvms.control.hierarchy.jbar_dot_from_factors`) for the controller model
     without current."""
-    M, C, _, _, A, A_dot, _, _ = model_and_tasks(body, frames, ints, np.zeros(3), q, zeta, kinds, args,
-                                                 joint_list, task_floats, offsets)
+    M, C, _, _, A, A_dot, _, _, _ = model_and_tasks(body, frames, ints, np.zeros(3), q, zeta, kinds, args,
+                                                    joint_list, task_floats, offsets, True)
     return extended_jacobian_derivative_kernel(M, A, C + C.T, A_dot, offsets), A_dot
 
 
@@ -175,7 +222,7 @@ def controller_step_kernel(body, frames, ints, vc, q, zeta, kinds, args, joint_l
     J̄̇ and Ȧ: with ``exact`` (and a model without current) exactly, from Ṁ = C + Cᵀ and the analytic Ȧ of the
     same kinematic pass (:func:`~uvms.control.hierarchy.jbar_dot_from_factors`); otherwise by the directional
     central difference of §4a along q ⊕ ±hζ, h‖ζ‖ = ``fd_step``.
-    Position references: for levels with ``has_position``, x^d in ``x_des`` (JOINTS, SPHERE) or, for FRAME levels,
+    Position references: for levels with ``has_position``, x^d in ``x_des`` (JOINTS, SPHERE, HULL) or, for FRAME levels,
     the desired 4 × 4 pose ``pose_des[lvl]``; x̃ = x − x^d as the tasks' ``error``.
     Writes [τ, F, x̃, ẋ̃, ṽ (nv each), σ_min per level (r), the first level with σ_min < ``sigma_bound`` or −1,
     then the momentum p = Mζ_r and its bias β = Cᵀζ_r − Dζ_r − g (nv each, for the momentum observer of
@@ -198,8 +245,8 @@ def controller_step_kernel(body, frames, ints, vc, q, zeta, kinds, args, joint_l
             d0, d1, d2 = task_floats[t] - q[0], task_floats[t + 1] - q[1], task_floats[t + 2] - q[2]
             x_err[o] = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2) - x_des[o]
     # model terms and task Jacobians at q (one kinematic pass)
-    M, C, D, g, A, A_dot, R_w, p_w = model_and_tasks(body, frames, ints, vc, q, zeta, kinds, args, joint_list,
-                                                     task_floats, offsets)
+    M, C, D, g, A, A_dot, R_w, p_w, values = model_and_tasks(body, frames, ints, vc, q, zeta, kinds, args,
+                                                             joint_list, task_floats, offsets, exact)
     CD = np.empty((nv, nv))  # C + D, and Ṁ = C + Cᵀ
     M_dot = np.empty((nv, nv))
     for i in range(nv):
@@ -209,6 +256,8 @@ def controller_step_kernel(body, frames, ints, vc, q, zeta, kinds, args, joint_l
     for lvl in range(r):
         if has_position[lvl] != 0 and kinds[lvl] == FRAME:
             _frame_pose_error(frames, ints, R_w, p_w, args[lvl], pose_des[lvl], x_err, offsets[lvl])
+        elif has_position[lvl] != 0 and kinds[lvl] == HULL:
+            x_err[offsets[lvl]] = values[lvl] - x_des[offsets[lvl]]
     # §5 at q, without forming Q, T, J̄, J̄⁻¹ or A⁻¹ (they are only applied to vectors)
     L, B, Lb = whiten(M, A)
     Ld_inv, Lam = lower_block_inverses(Lb, offsets)
@@ -282,8 +331,8 @@ def controller_step_kernel(body, frames, ints, vc, q, zeta, kinds, args, joint_l
         inertial = matvec(Lam[a:b, a:b].copy(), matvec(Jbar_dot[a:b], z))
         for i in range(b - a):
             F[a + i] = F[a + i] - damping[i] + inertial[i]
-    # τ = g + (C + D)ζ + J̄ᵀF with J̄ᵀ = Aᵀ L_b⁻ᵀ blkdiag(L_ii)ᵀ
-    CD_z = matvec(CD, zeta)
+    # τ = g + (C + D)ζ + J̄ᵀF with J̄ᵀ = Aᵀ L_b⁻ᵀ blkdiag(L_ii)ᵀ; in a current (C + D)ζ_r + M[ω × R_bᵀv_c; 0]
+    CD_z = matvec(CD, zeta) if no_current(vc) else current_bias(M, CD, vc, q, zeta)
     Jt_F = matvec_transposed(A, solve_upper_vec(Lbt, _block_rows_transposed_times(Lb, F, offsets)))
     for i in range(nv):
         out[i] = g[i] + CD_z[i] + Jt_F[i]
@@ -291,7 +340,8 @@ def controller_step_kernel(body, frames, ints, vc, q, zeta, kinds, args, joint_l
                         out[6 * nv + r + 1:7 * nv + r + 1])
 
 
-def step_output_size(nv: int, r: int) -> int:
+@jit
+def step_output_size(nv, r):
     """The length of :func:`controller_step_kernel`'s ``out`` for nv DOF and r levels."""
     return 7 * nv + r + 1
 
@@ -321,3 +371,15 @@ def _block_rows_transposed_times(Lb, x, offsets):
             for i in range(k, b):
                 out[k] += Lb[i, k] * x[i]
     return out
+
+
+@jit
+def set_task_kinematics(body, ints, table, floats, s, q, zeta):
+    """(σ, J (nv), J̇ζ) of set task ``s`` of a compiled set-task table, rows [kind, centre (3), lower, upper, offset]:
+    a SPHERE task's centre, or a HULL task's encoding at ``floats[offset:]`` (its body's centre when it is a sphere,
+    else NaN: for the base-origin measure) (:meth:`~uvms.sim.parts.SetBasedPart.compiled`)."""
+    if int(table[s, 0]) == HULL:
+        J = np.empty(zeta.shape[0])
+        sigma, jdz, _ = hull_task_floats_kinematics(body, ints, floats, int(table[s, 6]), q, zeta, J, J, False)
+        return sigma, J, jdz
+    return sphere_distance_kinematics(table[s, 1:4], q, zeta)

@@ -16,9 +16,11 @@ import numpy as np
 from uvms import dynamics
 from uvms.control.compiled import (
     FRAME,
+    HULL,
     JOINTS,
     SPHERE,
     controller_step_kernel,
+    current_bias,
     exact_derivatives_kernel,
     momentum_terms_into,
     step_output_size,
@@ -169,7 +171,7 @@ class HierarchicalComplianceController:
             if kind == JOINTS:  # offset into the joint list
                 args.append(len(joint_list))
                 joint_list.extend(ints)
-            elif kind == SPHERE:  # offset into the floats
+            elif kind in (SPHERE, HULL):  # offset into the floats
                 args.append(len(floats))
                 floats.extend(fl)
             else:
@@ -285,13 +287,16 @@ class HierarchicalComplianceController:
         if self._program is not None:
             return self._compute_compiled(t, q, zeta, references)
         M, C, D, g = dynamics.dynamics_terms(self.model, q, zeta)
+        g_law = g  # the relative-velocity law: (C + D)ζ_r + M[ω × R_bᵀv_c; 0] where (C + D)ζ stands
+        if np.any(self.model.arrays[3]):
+            g_law = g + current_bias(M, C + D, self.model.arrays[3], q, zeta) - (C + D) @ zeta
         A = self.stacked_jacobian(q)
         Jbar, Lam, Jbar_inv, T, A_inv, sigma = decompose_kernel(M, A, self._offsets)
         singular = self._singular_levels(sigma, t)
         Jbar_dot, A_dot = self.derivatives(q, zeta)
         xd, xdd, x_err = self._references(q, references)
         tau, F, xd_err, v_err = compact_torque_kernel(
-            C + D, g, zeta, A, A_dot, Jbar, Jbar_dot, Jbar_inv, Lam, T, A_inv, self._offsets, xd, xdd, x_err,
+            C + D, g_law, zeta, A, A_dot, Jbar, Jbar_dot, Jbar_inv, Lam, T, A_inv, self._offsets, xd, xdd, x_err,
             self._K, self._D,
         )
         p, beta = np.empty(self.model.nv), np.empty(self.model.nv)

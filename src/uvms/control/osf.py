@@ -30,7 +30,7 @@ from uvms import dynamics
 from uvms.control.baseline_kernels import OSF, osf_step_kernel
 from uvms.control.controller import ControlOutput, HierarchicalComplianceController, Level, gain_matrix
 from uvms.control.hierarchy import decompose_kernel
-from uvms.control.setbased import SetBasedController, _sub_gain
+from uvms.control.setbased import SetBasedController
 from uvms.control.tasks.base import TaskReference
 from uvms.control.tpik import stacked_references
 from uvms.errors import ConfigError
@@ -202,22 +202,16 @@ class SetBasedOSF(SetBasedController):
             raise ConfigError("set_task_inertias", f"{len(self.set_task_inertias)} inertias for "
                               f"{len(self.set_tasks)} set tasks", "one per set task")
 
-    def controller_for(self, active: tuple[int, ...], excluded: tuple[int, ...]) -> OperationalSpaceController:
-        key = (active, excluded)
-        ctl = self._controllers.get(key)
-        if ctl is None:
-            top = [OSFLevel(self.set_tasks[i].task, self.set_tasks[i].stiffness, self.set_tasks[i].damping,
-                            self.set_task_inertias[i]) for i in active]
-            regular = list(self.levels)
-            jl = regular[self._joint_level]
-            reduced = jl.task
-            for k in excluded:
-                reduced = reduced.without(k)
-            select = [jl.task.joints.index(j) for j in reduced.joints]
-            sub = lambda g: None if g is None else _sub_gain(g, select, jl.task.dim)  # noqa: E731
-            regular[self._joint_level] = OSFLevel(reduced, sub(jl.stiffness), sub(jl.damping), sub(jl.inertia))
-            ctl = OperationalSpaceController(
-                self.model, top + regular, singular_value_bound=self.singular_value_bound,
-                on_singularity=self.on_singularity, fd_step=self.fd_step, jbar_dot=self.jbar_dot)
-            self._controllers[key] = ctl
-        return ctl
+    def _set_level(self, i: int) -> OSFLevel:
+        st = self.set_tasks[i]
+        return OSFLevel(st.task, st.stiffness, st.damping, self.set_task_inertias[i])
+
+    @staticmethod
+    def _reduced_level(level: OSFLevel, task, reduce) -> OSFLevel:
+        inertia = None if level.inertia is None else reduce(level.inertia)
+        return OSFLevel(task, reduce(level.stiffness), reduce(level.damping), inertia)
+
+    def _hierarchy(self, levels) -> OperationalSpaceController:
+        return OperationalSpaceController(
+            self.model, levels, singular_value_bound=self.singular_value_bound, on_singularity=self.on_singularity,
+            fd_step=self.fd_step, jbar_dot=self.jbar_dot)

@@ -28,10 +28,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from uvms import dynamics
-from uvms.control.activation import SetTaskState, smoothstep
 from uvms.control.baseline_kernels import TPIK, tpik_step_kernel
 from uvms.control.controller import ControlOutput, HierarchicalComplianceController, Level, gain_matrix
-from uvms.control.setbased import SetBasedController, SetBasedOutput, _sub_gain
+from uvms.control.setbased import SetBasedController
 from uvms.control.tasks.base import Task, TaskReference
 from uvms.dynamics.integrator import integrate_configuration
 from uvms.errors import ConfigError
@@ -269,85 +268,19 @@ class SetBasedTPIK(SetBasedController):
                               "one gain per set task")
         self.set_task_gains = gains
 
-    def controller_for(self, active: tuple[int, ...], excluded: tuple[int, ...]) -> TaskPriorityIK:
-        key = (active, excluded)
-        ctl = self._controllers.get(key)
-        if ctl is None:
-            top = [TPIKLevel(self.set_tasks[i].task, self.set_task_gains[i]) for i in active]
-            regular = list(self.levels)
-            jl = regular[self._joint_level]
-            reduced = jl.task
-            for k in excluded:
-                reduced = reduced.without(k)
-            select = [jl.task.joints.index(j) for j in reduced.joints]
-            regular[self._joint_level] = TPIKLevel(reduced, _sub_gain(jl.gain, select, jl.task.dim))
-            ctl = TaskPriorityIK(self.model, top + regular, velocity_gain=self.velocity_gain,
-                                 singular_region=self.singular_region, max_damping=self.max_damping,
-                                 fd_step=self.fd_step, singular_value_bound=self.singular_value_bound)
-            self._controllers[key] = ctl
-        return ctl
+    def _set_level(self, i: int) -> TPIKLevel:
+        return TPIKLevel(self.set_tasks[i].task, self.set_task_gains[i])
 
-    def compute(self, t: float, q, zeta, references: Mapping[str, TaskReference] | None = None) -> SetBasedOutput:
-        q = np.ascontiguousarray(q, dtype=float)
-        zeta = np.ascontiguousarray(zeta, dtype=float)
-        sigma, sigma_dot, jac = self._set_kinematics(q, zeta)
-        jt = self.levels[self._joint_level].task
-        ref = (references or {}).get(self.joint_task)
-        theta_C = (np.asarray(ref.position, dtype=float) if ref is not None and ref.position is not None
-                   else np.asarray(q)[7 + np.array(jt.joints)])
-        n = len(self.set_tasks)
-        prior, cache, chosen = {}, {}, None
-        for mode in self._modes:
-            excluded, out = self._mode(t, q, zeta, mode, references, sigma, theta_C)
-            cache[mode] = (excluded, out)
-            if mode == () and n:  # what the log records as the prior: σ̈ under the inactive mode's torque
-                zeta_dot = dynamics.forward_dynamics(self.model, q, zeta, out.tau)
-                for i in range(n):
-                    J, jdz = jac[i]
-                    prior[self.set_tasks[i].name] = float(dot(J, zeta_dot) + jdz)
-            ok = True
-            for i in range(n):
-                if i in mode:
-                    continue
-                J, _ = jac[i]
-                state = SetTaskState(sigma[i], float(dot(J, out.zeta_ref)), 0.0, i in self._active,
-                                     t - self._switch_time[i])
-                if not self.policy.may_be_inactive(state, self.set_tasks[i].lower, self.set_tasks[i].upper):
-                    ok = False
-                    break
-            if ok:
-                chosen = mode
-                break
-        if chosen is None:
-            chosen = self._modes[-1]
-        excluded, out = cache[chosen]
-        switched = chosen != self._active
-        if switched:
-            for i in set(chosen) ^ set(self._active):
-                self._switch_time[i] = t
-            if self.policy.blend_time_s > 0.0:
-                self._blend_from = ((self._active, self._excluded), t)
-        tau, alpha = out.tau, 1.0
-        if self._blend_from is not None:
-            (old_active, old_excluded), t0 = self._blend_from
-            alpha = smoothstep((t - t0) / self.policy.blend_time_s)
-            if alpha >= 1.0:
-                self._blend_from = None
-            else:
-                old = cache.get(old_active)
-                if old is None or old[0] != old_excluded:
-                    old_out = self.controller_for(old_active, old_excluded).compute(
-                        t, q, zeta, self._references(old_active, old_excluded, sigma, references))
-                else:
-                    old_out = old[1]
-                tau = (1.0 - alpha) * old_out.tau + alpha * out.tau
-        self._active = chosen
-        self._excluded = excluded
-        if excluded:
-            self._last_excluded = excluded
-        names = self._names
-        return SetBasedOutput(
-            tau=tau, control=out, active=tuple(names[i] for i in chosen), excluded_joints=excluded,
-            sigma=dict(zip(names, sigma)), sigma_dot=dict(zip(names, sigma_dot)), sigma_ddot_prior=prior,
-            blend=alpha, switched=switched)
+    @staticmethod
+    def _reduced_level(level: TPIKLevel, task, reduce) -> TPIKLevel:
+        return TPIKLevel(task, reduce(level.gain))
+
+    def _hierarchy(self, levels) -> TaskPriorityIK:
+        return TaskPriorityIK(self.model, levels, velocity_gain=self.velocity_gain,
+                              singular_region=self.singular_region, max_damping=self.max_damping,
+                              fd_step=self.fd_step, singular_value_bound=self.singular_value_bound)
+
+    def _cone_rates(self, out, J, jdz, sigma_dot, zeta_dot) -> tuple[float, float]:
+        """The velocity-level cone: σ̇_pri = J_σζ_ref of the candidate mode, σ̈_pri = 0."""
+        return float(dot(J, out.zeta_ref)), 0.0
 

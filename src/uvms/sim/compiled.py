@@ -19,9 +19,12 @@ arrays (:meth:`uvms.sim.engine.Simulation.compiled_loop` assembles them from the
   kernel_program` with its constant references, see :func:`uvms.control.compiled.controller_step_kernel`), then
   the controller's (code, params): the compliance controller, or a baseline that
   :func:`uvms.control.baseline_kernels.controller_step` runs (chosen by the type of params, so each loop compiles
-  only its controller; TPIK's set tasks are tested at velocity level, on σ̇ = J_σζ_ref of the inactive mode);
-* ``sets`` = (table (n_set, 6) = [kind, centre (3), lower, upper], policy parameters, switch times): the set
-  tasks, all inactive, checked by the shared activation test :func:`uvms.control.activation.may_be_inactive`;
+  only its controller);
+* ``sets`` = the set-based layer as :func:`uvms.control.setbased_kernel.set_based_step` takes it: the set tasks
+  (table (n_set, 7) = [kind, centre (3) of a sphere, lower, upper, offset of a hull task in the floats], the floats),
+  the policy, switch times, gains, the modes in Python's order, and the mode applied now with its joints; the
+  period continues that mode (inactive or active) when the decision keeps it (a baseline: its inactive mode,
+  TPIK's set tasks tested at velocity level, on σ̇ = J_σζ_ref);
 * ``observer`` = (parameters, state, flags) of the controller's momentum observer
   (:func:`uvms.control.observer.observer_step`; its compensation is subtracted from τ, its estimate enters the
   acceleration prior), or disabled;
@@ -29,8 +32,9 @@ arrays (:meth:`uvms.sim.engine.Simulation.compiled_loop` assembles them from the
 * ``log`` = (program, frames, targets, params, logged levels): :func:`uvms.sim.channels.write_row`;
 * ``checks`` = (divergence limits [m/s, rad/s], watch events, criteria columns, thresholds, settle periods).
 
-The kernel stops *before* any period that needs more: a set task wants in, a marker leaves the image, the
-interaction matrix is rank deficient, a level is singular, or the state diverges. Nothing of that period is
+The kernel stops *before* any period that needs more: the set-based decision changes (a task in or out, a joint
+swapped), a marker leaves the image, the interaction matrix is rank deficient, a level is singular, or the state
+diverges. Nothing of that period is
 committed; the Python step redoes it (and switches the mode, or raises the error with its message), so both
 paths take the same decisions. A new built-in part extends its stage here, in one place.
 """
@@ -43,23 +47,11 @@ import numpy as np
 
 from uvms.actuators.allocation import allocate_kernel, lag_step
 from uvms.actuators.thrusters import actuator_matrix_kernel
-from uvms.control.activation import may_be_inactive
-from uvms.control.baseline_kernels import TPIK, controller_step
-from uvms.control.observer import (
-    APPLIED,
-    COMPENSATION,
-    ESTIMATE,
-    FROZEN,
-    P_COMPENSATE,
-    P_DELIVERED,
-    P_ENABLED,
-    P_PRIOR,
-    observer_step,
-)
-from uvms.control.tasks.distance import sphere_distance_kinematics
-from uvms.dynamics.kernels import forward_dynamics_kernel, frame_pose_kernel
+from uvms.control.observer import APPLIED, ESTIMATE, FROZEN, P_DELIVERED, P_ENABLED
+from uvms.control.setbased_kernel import CONTINUED, set_based_step
+from uvms.dynamics.kernels import frame_pose_kernel
 from uvms.geometry.contact import STATS_WIDTH, contact_state_workspace, plant_period
-from uvms.linalg import dot, matvec
+from uvms.linalg import matvec
 from uvms.sim.channels import criteria_met, write_row
 from uvms.spatial import jit
 from uvms.vision.camera import _project_and_check
@@ -131,7 +123,7 @@ def run_chunk(k0, n_max, period, plant, model, sensor, sensor_state, noise, prog
     """Up to ``n_max`` control periods from period ``k0``; see the module docstring for the parts.
 
     ``counters`` = [saturated steps, control steps, consecutive periods meeting the criteria], ``closest`` the
-    smallest base distance to each set task's sphere so far, ``contact_acc`` the plant's contact accumulators
+    smallest base distance to each set task's sphere so far (one entry per set task; others are left as they are), ``contact_acc`` the plant's contact accumulators
     (:meth:`uvms.sim.parts.Plant.new_accumulators`). q, ζ, the sensor state, the lag state, the counters,
     ``closest`` and ``contact_acc`` are updated in place for every committed period; the rows go to ``rows``. Returns (committed
     periods, COMPLETED | NEEDS_PYTHON | EVENT).
@@ -144,7 +136,7 @@ def run_chunk(k0, n_max, period, plant, model, sensor, sensor_state, noise, prog
     obs_params, obs_state, obs_flags = observer
     (kinds, args, joint_list, task_floats, offsets, x_des, pose_des, has_position, xd_base, xdd_base, K, D_K,
      fd_step, exact, sigma_bound, ctl_code, ctl_params) = program
-    set_table, policy, switch_times = sets
+    set_table = sets[0]
     thruster_body, thruster_wrench, w_inv, limits, scale, lag_alpha = actuation
     log_program, log_frames, log_targets, log_params, sigma_levels = log
     limits_divergence, watch_events, criteria_columns, thresholds, settle = checks
@@ -155,7 +147,10 @@ def run_chunk(k0, n_max, period, plant, model, sensor, sensor_state, noise, prog
     n_markers = markers_world.shape[0]
     xd_des = np.empty(nv)
     xdd_des = np.empty(nv)
-    out = np.empty(7 * nv + r + 1)  # control.compiled.step_output_size
+    tau = np.empty(nv)
+    level_sigma = np.empty(r)
+    set_active = np.zeros(n_set)
+    excluded = np.zeros(n_set)
     twist = np.zeros(6)
     y_new = np.zeros(6)
     last_new = np.empty(6)
@@ -166,9 +161,8 @@ def run_chunk(k0, n_max, period, plant, model, sensor, sensor_state, noise, prog
     obs_new = np.empty(obs_state.shape)
     obs_flags_new = np.empty(2)
     obs_row = np.zeros(nv + 1)
-    m_out = 5 * nv + r + 1  # p and β in the controller step's output
+    observer_update = (obs_params, obs_state, obs_flags, obs_new, obs_flags_new)  # obs_new: this period's update
     set_values = np.full((n_set, 3), np.nan)
-    zeros_set = np.zeros(n_set)
     sigma_logged = np.empty(sigma_levels.shape[0])
     stats = np.empty((contact[1].shape[0], STATS_WIDTH))
     contact_ws = contact_state_workspace(p_ints[0], nv)
@@ -233,39 +227,14 @@ def run_chunk(k0, n_max, period, plant, model, sensor, sensor_state, noise, prog
                 p_filtered[j] = np.nan
         if ramp.shape[0] > 0:
             apply_ramp(ramp, t, pose_des, xd_des)
-        # control: the inactive hierarchy, then the activation test of every set task on its acceleration prior
-        controller_step(ctl_code, ctl_params, body, frames, ints, vc, q, zeta, kinds, args, joint_list, task_floats,
-                        offsets, x_des, pose_des, has_position, xd_des, xdd_des, K, D_K, fd_step, exact, sigma_bound,
-                        out)
-        if out[5 * nv + r] >= 0.0:
+        # control: the set-based decision with the observer (the applied mode continues, or Python takes the period)
+        if set_based_step(body, frames, ints, vc, q, zeta, t, program, xd_des, xdd_des, sets, observer_update,
+                          tau, set_values, level_sigma, set_active, excluded) != CONTINUED:
             return i, NEEDS_PYTHON
-        tau = out[0:nv].copy()
-        if observing:  # the momentum observer, once per period, from this period's p and β; then τ − τ_c
-            observer_step(obs_state, obs_flags, obs_params, out[m_out:m_out + nv], out[m_out + nv:m_out + 2 * nv],
-                          obs_new, obs_flags_new)
-            if obs_params[P_COMPENSATE] != 0.0:
-                for j in range(nv):
-                    tau[j] = tau[j] - obs_new[COMPENSATION, j]
+        if observing:
             for j in range(nv):
                 obs_row[j] = obs_new[ESTIMATE, j]
             obs_row[nv] = obs_flags_new[FROZEN]
-        if n_set > 0:
-            if observing and obs_params[P_PRIOR] != 0.0:  # the prior with τ̂_ext = r
-                tau_prior = np.empty(nv)
-                for j in range(nv):
-                    tau_prior[j] = tau[j] + obs_new[ESTIMATE, j]
-                zeta_dot = forward_dynamics_kernel(body, ints, vc, q, zeta, tau_prior)
-            else:
-                zeta_dot = forward_dynamics_kernel(body, ints, vc, q, zeta, tau)
-            for s in range(n_set):
-                sigma, J, jdz = sphere_distance_kinematics(set_table[s, 1:4], q, zeta)
-                sd = dot(J, zeta)
-                sdd = dot(J, zeta_dot) + jdz
-                sd_test, sdd_test = (dot(J, out[nv:2 * nv]), 0.0) if ctl_code == TPIK else (sd, sdd)
-                if not may_be_inactive(int(policy[0]), policy[1], policy[2], policy[3], policy[4], sigma, sd_test,
-                                       sdd_test, False, t - switch_times[s], set_table[s, 4], set_table[s, 5]):
-                    return i, NEEDS_PYTHON
-                set_values[s, 0], set_values[s, 1], set_values[s, 2] = sigma, sd, sdd
         # actuate and integrate
         B = actuator_matrix_kernel(p_body, p_ints, q, thruster_body, thruster_wrench)
         _, u, applied, saturated, _ = allocate_kernel(B, tau, w_inv, limits, scale)
@@ -290,16 +259,17 @@ def run_chunk(k0, n_max, period, plant, model, sensor, sensor_state, noise, prog
         for j in range(saturated.shape[0]):
             any_saturated = any_saturated or saturated[j]
         for j in range(sigma_levels.shape[0]):
-            sigma_logged[j] = out[5 * nv + sigma_levels[j]] if sigma_levels[j] >= 0 else np.nan
+            sigma_logged[j] = level_sigma[sigma_levels[j]] if sigma_levels[j] >= 0 else np.nan
         row = rows[i]
         write_row(row, log_program, log_frames, log_targets, log_params, p_body, p_frames, p_ints, t, q, zeta, p,
-                  p_star, twist, set_values, zeros_set, zeros_set, 1.0, u, 1.0 if any_saturated else 0.0,
+                  p_star, twist, set_values, set_active, excluded, 1.0, u, 1.0 if any_saturated else 0.0,
                   sigma_logged, p_filtered, obs_row, stats)
         for j in range(acc.shape[0]):
             for c in range(acc.shape[1]):
                 contact_acc[j, c] = acc[j, c]
         for s in range(n_set):
-            closest[s] = min(closest[s], closest_distance(set_table[s, 1:4], q, path))
+            if not math.isnan(set_table[s, 1]):  # a sphere: the base origin's distance to its centre
+                closest[s] = min(closest[s], closest_distance(set_table[s, 1:4], q, path))
         if s_code == CAMERA_IBVS:
             for j in range(6):
                 filter_y[j] = y_new[j]

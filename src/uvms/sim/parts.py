@@ -18,12 +18,13 @@ import numpy as np
 from uvms import dynamics
 from uvms.actuators import FirstOrderLag, ThrusterAllocator, actuator_matrix
 from uvms.control.baseline_kernels import controller_parameters
-from uvms.control.compiled import SPHERE
+from uvms.control.compiled import HULL, SPHERE
 from uvms.control.controller import HierarchicalComplianceController
 from uvms.control.observer import DisturbanceObserver, disabled_observer_arrays
 from uvms.control.setbased import SetBasedController
 from uvms.control.tasks.base import TaskReference
 from uvms.control.tasks.distance import SphereDistanceTask
+from uvms.control.tasks.hull import HullDistanceTask
 from uvms.dynamics.integrator import rk4_rollout_path_kernel
 from uvms.geometry.contact import (
     ACC_CLEARANCE,
@@ -314,7 +315,7 @@ class ControlStep:
     tau: np.ndarray
     set_values: np.ndarray  # (n_set, 3): σ, σ̇, σ̈_prior per set task
     set_active: np.ndarray  # (n_set,) 1.0 where active
-    excluded: np.ndarray  # (n_set,) excluded joint per slot, 1-based (0: none)
+    excluded: np.ndarray  # (n_set,) excluded joint per slot, 1-based (0: none; n_joints + 1: the yielding task's)
     blend: float
     switched: bool
     sigma_min: dict  # σ_min per level name of the applied hierarchy
@@ -379,6 +380,11 @@ class SetBasedPart:
         return not self._set_based or self.controller.idle
 
     @property
+    def compiled_ready(self) -> bool:
+        """The compiled chunk can continue the controller's mode (:meth:`SetBasedController.compiled_ready`)."""
+        return not self._set_based or self.controller.compiled_ready
+
+    @property
     def base(self) -> HierarchicalComplianceController:
         """The hierarchy of the inactive mode (what the compiled chunk runs)."""
         return self.controller.controller_for((), ()) if self._set_based else self.controller
@@ -398,27 +404,69 @@ class SetBasedPart:
         for i, name in enumerate(self.set_task_names):
             values[i] = out.sigma[name], out.sigma_dot[name], out.sigma_ddot_prior.get(name, math.nan)
             active[i] = float(name in out.active)
-        for i, joint in enumerate(out.excluded_joints):
-            excluded[i] = joint + 1
+        joints = iter(out.excluded_joints)
+        for slot in range(len(out.active)):  # a slot the yielding task took reads n_joints + 1
+            excluded[slot] = len(self.controller.levels[self.controller._joint_level].task.joints) + 1 \
+                if slot in out.yielded else next(joints) + 1
         return ControlStep(out.tau, values, active, excluded, float(out.blend), bool(out.switched),
                            dict(zip(out.control.level_names, out.control.sigma_min)), out.tau_ext_estimate, frozen)
 
     def compiled(self, references: Mapping[str, TaskReference]) -> tuple | None:
-        """(program, sets) of the inactive mode for :func:`~uvms.sim.compiled.run_chunk`, with ``references`` as
-        the constant references; None when a task or a set task has no compiled form."""
+        """(program, sets) for :func:`~uvms.sim.compiled.run_chunk`: the inactive mode's program with
+        ``references`` as the constant references, and the constant part of the set-based decision
+        (:func:`~uvms.control.setbased_kernel.set_based_step`: table, policy, floats, gains, options, modes, θ_C
+        and joints of the joint level; :meth:`sets` completes it each chunk); None when a task or a set task has
+        no compiled form."""
         ctl = self.base
         if not ctl.compiled:
             return None
         tasks = self.controller.set_tasks if self._set_based else ()
-        if any(not isinstance(st.task, SphereDistanceTask) for st in tasks):
+        if any(not isinstance(st.task, SphereDistanceTask | HullDistanceTask) for st in tasks):
             return None
         x_des, pose_des, has_position, xd, xdd = ctl.reference_arrays(references)
         kinds, args, joint_list, floats, offsets, K, D, fd_step, exact = ctl.kernel_program
         program = (kinds, args, joint_list, floats, offsets, x_des, pose_des, has_position, xd, xdd, K, D,
                    float(fd_step), bool(exact), float(ctl.singular_value_bound), *controller_parameters(ctl))
-        table = np.array([[SPHERE, *st.task.center_m, st.lower, st.upper] for st in tasks], dtype=float)
+        table, set_floats = [], []
+        for st in tasks:
+            if isinstance(st.task, HullDistanceTask):  # [HULL, its body's centre or NaN, lower, upper, offset]
+                centre = st.task.center_m if st.task.center_m is not None else (math.nan,) * 3
+                table.append([HULL, *centre, st.lower, st.upper, len(set_floats)])
+                set_floats += st.task.compiled(self.controller.model)[2]
+            else:
+                table.append([SPHERE, *st.task.center_m, st.lower, st.upper, 0.0])
         policy = self.controller.policy.parameters if self._set_based else (0, 0.0, 0.0, 0.0, 0.0)
-        return program, (table.reshape(-1, 6), np.array(policy, dtype=float), self.switch_times())
+        n = len(tasks)
+        modes = self.controller.modes if self._set_based else [()]
+        mode_tasks = np.full((len(modes), n), -1, dtype=np.int64)
+        for m, mode in enumerate(modes):
+            mode_tasks[m, :len(mode)] = mode
+        gains = np.array([[st.stiffness, st.damping] for st in tasks], dtype=float).reshape(-1, 2)
+        options = self.controller.kernel_options() if self._set_based else np.zeros(4)
+        theta_C, joints = np.zeros(0), np.zeros(0, dtype=np.int64)
+        if self._set_based:
+            ct = self.controller
+            jt = ct.levels[ct._joint_level].task
+            joints = np.array(jt.joints, dtype=np.int64)
+            ref = (references or {}).get(ct.joint_task)
+            if ref is not None and ref.position is not None:  # (else θ_C is the state's: active modes in Python)
+                theta_C = np.asarray(ref.position, dtype=float).copy()
+        static = (np.array(table, dtype=float).reshape(-1, 7), np.array(policy, dtype=float),
+                  np.array(set_floats + [0.0]), gains, options, mode_tasks,
+                  np.array([len(m) for m in modes], dtype=np.int64), theta_C, joints)
+        return program, static
+
+    def sets(self, static: tuple) -> tuple:
+        """The ``sets`` of :func:`~uvms.control.setbased_kernel.set_based_step` for the next chunk: the constant
+        part of :meth:`compiled` with the switch times and the mode applied now."""
+        table, policy, floats, gains, options, mode_tasks, mode_sizes, theta_C, joints = static
+        n = table.shape[0]
+        if self._set_based:
+            current, plan, kept = self.controller.mode_state()
+        else:
+            current = plan = kept = np.zeros(n, dtype=np.int64)
+        return (table, policy, self.switch_times(), floats, gains, options, mode_tasks, mode_sizes, current, plan,
+                kept, theta_C, joints)
 
     def observer_arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(parameters, state, flags) of the observer for :func:`~uvms.sim.compiled.run_chunk`: the state and

@@ -54,7 +54,8 @@ class FigureContext:
     ``station_rotation`` (3, 3) R_world_station; ``marker_side_m``; ``docked_camera_position_m`` (3,);
     ``docking_feature_error`` the docking criterion on ‖p − p*‖; ``status`` and ``reason`` of the run;
     ``name`` of the scenario; ``title`` of the 3-D view and ``camera_target_label`` of its camera target;
-    ``bodies`` the environment bodies of ``scene["bodies"]`` (dicts, see :mod:`uvms.viz.replay`).
+    ``bodies`` the environment bodies of ``scene["bodies"]`` (dicts, see :mod:`uvms.viz.replay`); ``set_tasks``
+    the set tasks of ``scene["set_tasks"]`` (dicts: ``name``, ``d_min_m``, ``distance`` "base" or "hull").
     """
 
     p_star: np.ndarray
@@ -85,6 +86,7 @@ class FigureContext:
     camera_target_label: str = "docked camera"  # what docked_camera_position_m marks
     insertion: dict | None = None  # an insertion's funnel, probe, K_c δ and phase times (uvms.viz.insertion)
     bodies: tuple = ()
+    set_tasks: tuple = ()
 
     def __post_init__(self):
         for key in ("p_star", "obstacle_center_m", "thrust_limits_N", "joint_torque_limits_Nm", "theta_C_rad",
@@ -104,6 +106,11 @@ class FigureContext:
     @property
     def obstacle_enabled(self) -> bool:
         return self.obstacle_radius_m is not None and self.obstacle_center_m is not None
+
+    @property
+    def hull_tasks(self) -> tuple:
+        """The set tasks on hull distances (``obstacle.distance = "hull"``), empty for the paper's base task."""
+        return tuple(t for t in self.set_tasks if t.get("distance") == "hull")
 
     @property
     def n_markers(self) -> int:
@@ -139,6 +146,7 @@ class FigureContext:
             obstacle_center_m=obstacle.get("center_m"),
             plant=plant if plant is not None else load_vehicle(vehicle) if vehicle else None,
             bodies=tuple(dict(b) for b in scene.get("bodies") or ()),
+            set_tasks=tuple(dict(t) for t in scene.get("set_tasks") or ()),
             **{k: scene[k] for k in keys if scene.get(k) is not None},
             status=status, reason=reason, name=scene.get("name", ""),
         )

@@ -8,6 +8,7 @@ Each function takes a :class:`~uvms.sim.engine.Run`, or a
 
 from __future__ import annotations
 
+import matplotlib
 import numpy as np
 from matplotlib.figure import Figure
 from matplotlib.patches import Rectangle
@@ -137,11 +138,14 @@ def fig5_obstacle(data, ctx: FigureContext | None = None, *, title: bool = True)
     Top: σ_obs, the distance between the base and the obstacle centre, with d_r (green, the actual safety
     limit) and d_min (red, the set-based constraint). Middle: the index k of the excluded (inactive) joint
     task (eqs. 26-28, 0 = none). Bottom: the obstacle-avoidance task activation. With the obstacle disabled
-    the top axes says so.
+    the top axes says so. With set tasks on hull distances (``ctx.hull_tasks``) the top axes draws each task's σ
+    (the hull's smooth-minimum clearance to its body) with its own d_min, against contact (0 m), and the bottom
+    one the number of set tasks active, which is the number of joints the joint task gives up.
     """
     log, ctx = resolve(data, ctx)
     with style():
-        top = (0.25 if title else 0.03) + (0.27 if ctx.obstacle_enabled else 0.05)
+        legend_rows = -(-(len(ctx.hull_tasks) + 2) // 3) if ctx.hull_tasks else 1
+        top = (0.25 if title else 0.03) + (0.27 * legend_rows if ctx.obstacle_enabled or ctx.hull_tasks else 0.05)
         fig = new_figure(6.4, 5.6, (0.72, 0.06, 0.42, top), gap_in=0.15, n_rows=3)
         axes = fig.subplots(3, 1, sharex=True, gridspec_kw={"height_ratios": [2.0, 1.2, 0.8]})
         for ax in axes:
@@ -149,9 +153,12 @@ def fig5_obstacle(data, ctx: FigureContext | None = None, *, title: bool = True)
         t = log.t
         ax = axes[0]
         sigma = log.get("obstacle_distance_m")
-        if ctx.obstacle_enabled and np.isfinite(sigma).any():
-            ax.plot(t, sigma, color=S.DISTANCE, label=r"$\sigma_\mathrm{obs}$")
-        if ctx.obstacle_enabled:
+        hull = ctx.hull_tasks
+        if hull:
+            _hull_distances(ax, log, hull)
+        elif ctx.obstacle_enabled:
+            if np.isfinite(sigma).any():
+                ax.plot(t, sigma, color=S.DISTANCE, label=r"$\sigma_\mathrm{obs}$")
             ax.axhline(ctx.obstacle_radius_m, color=S.SAFETY_LIMIT, linewidth=1.4,
                        label=f"$d_r$ = {ctx.obstacle_radius_m:.2f} m (actual safety limit)")
             if ctx.d_min_m is not None:
@@ -165,7 +172,7 @@ def fig5_obstacle(data, ctx: FigureContext | None = None, *, title: bool = True)
         else:
             no_data(ax, "obstacle disabled")
             ax.set_yticks([])
-        ax.set_ylabel(r"$\sigma_\mathrm{obs}$ [m]")
+        ax.set_ylabel(r"hull clearance $\sigma_i$ [m]" if hull else r"$\sigma_\mathrm{obs}$ [m]")
 
         ax = axes[1]
         k = log.get("excluded_joint")
@@ -177,19 +184,44 @@ def fig5_obstacle(data, ctx: FigureContext | None = None, *, title: bool = True)
         ax.set_ylabel("excluded\njoint $k$ (0: none)")
 
         ax = axes[2]
-        active = log.get("obstacle_task_active")
-        ax.step(t, active, where="post", color=S.ACTIVE, linewidth=1.0)
-        ax.set_ylim(-0.15, 1.15)
-        ax.set_yticks([0, 1], ["off", "on"])
-        ax.set_ylabel("obstacle\ntask")
+        if hull:
+            active = sum(np.nan_to_num(log.get(f"{task['name']}_task_active")) for task in hull)
+            ax.step(t, active, where="post", color=S.ACTIVE, linewidth=1.0)
+            ax.set_ylim(-0.15, len(hull) + 0.15)
+            ax.set_yticks(range(len(hull) + 1))
+            ax.set_ylabel("set tasks\nactive")
+        else:
+            active = log.get("obstacle_task_active")
+            ax.step(t, active, where="post", color=S.ACTIVE, linewidth=1.0)
+            ax.set_ylim(-0.15, 1.15)
+            ax.set_yticks([0, 1], ["off", "on"])
+            ax.set_ylabel("obstacle\ntask")
         ax.set_xlabel(TIME_LABEL)
         _time_limits(ax, t)
         if len(log) == 0:
             for a in axes[1:]:
                 no_data(a)
         fig.align_ylabels(axes)
-        _title(fig, "Fig. 5: base-obstacle distance, excluded joint task and obstacle-task activation", title)
+        _title(fig, "Fig. 5: hull clearances, excluded joint task and set-task activation" if hull else
+               "Fig. 5: base-obstacle distance, excluded joint task and obstacle-task activation", title)
         return _finish(fig, ctx)
+
+
+def _hull_distances(ax, log, tasks) -> None:
+    """Each hull set task's σ (one colour per task) with its d_min (dashed, same colour) and contact (0 m)."""
+    contact = matplotlib.colors.to_hex(S.SAFETY_LIMIT)
+    colors = [c for c in matplotlib.rcParams["axes.prop_cycle"].by_key()["color"]
+              if matplotlib.colors.to_hex(c) != contact]  # (the contact line keeps the safety limit's green)
+    for i, task in enumerate(tasks):
+        color = colors[i % len(colors)]
+        ax.plot(log.t, log.get(f"{task['name']}_distance_m"), color=color, linewidth=1.0,
+                label=f"{task['name']}")
+        ax.axhline(task["d_min_m"], color=color, linestyle="--", linewidth=1.0)
+    ax.axhline(0.0, color=S.SAFETY_LIMIT, linewidth=1.4, label="contact (0 m)")
+    ax.plot([], [], color="gray", linestyle="--", linewidth=1.0, label="$d_\\min$ of each")
+    ax.set_ylim(bottom=-0.02)
+    ax.legend(loc="lower center", bbox_to_anchor=(0.5, 1.0), ncol=3, frameon=False, borderaxespad=0.2,
+              handlelength=1.5, columnspacing=1.2)
 
 
 def _limit_lines(ax, limits: np.ndarray, unit: str) -> None:

@@ -66,3 +66,26 @@ class Task(ABC):
     def __repr__(self) -> str:
         params = ", ".join(f"{k}={v!r}" for k, v in vars(self).items() if not k.startswith("_"))
         return f"{type(self).__name__}({params})"
+
+
+class ScalarDistanceTask(Task):
+    """A one-dimensional task whose one pass :meth:`kinematics` gives (σ, J, J̇ζ) together (a distance); the
+    value, the Jacobian and J̇ζ are read from it."""
+
+    @property
+    def dim(self) -> int:
+        return 1
+
+    @abstractmethod
+    def kinematics(self, model: VehicleModel, q: np.ndarray, zeta: np.ndarray):
+        """(x (1,), J (1 × nv), J̇ζ (1,)) in one pass."""
+
+    def value(self, model, q):
+        return self.kinematics(model, q, np.zeros(model.nv))[0]
+
+    def jacobian(self, model, q):
+        return self.kinematics(model, q, np.zeros(model.nv))[1]
+
+    def jdot_zeta(self, model, q, zeta):
+        return self.kinematics(model, q, zeta)[2]
+

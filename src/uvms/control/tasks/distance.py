@@ -6,7 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from uvms.control.tasks.base import Task
+from uvms.control.tasks.base import ScalarDistanceTask
 from uvms.spatial import jit, quat_to_rotation
 
 
@@ -36,7 +36,7 @@ def sphere_distance_kinematics(center, q, zeta):
 
 
 @dataclass(eq=False)
-class SphereDistanceTask(Task):
+class SphereDistanceTask(ScalarDistanceTask):
     """σ = ‖p_o − p_b‖, the distance from the base origin p_b to the centre p_o of a sphere (eq. 23).
 
     With n̂ = (p_o − p_b)/σ: J = [−n̂ᵀR_b, 0_{1×3}, 0] and J̇ζ = ‖(I − n̂n̂ᵀ)ṗ_b‖²/σ − n̂ᵀR_b(ω × v), ṗ_b = R_b v.
@@ -50,23 +50,10 @@ class SphereDistanceTask(Task):
     def __post_init__(self):
         self._center = np.asarray(self.center_m, dtype=float)
 
-    @property
-    def dim(self) -> int:
-        return 1
-
     def kinematics(self, model, q, zeta):
         sigma, J, jdz = sphere_distance_kinematics(self._center, np.asarray(q, dtype=float),
                                                    np.asarray(zeta, dtype=float))
         return np.array([sigma]), J.reshape(1, -1), np.array([jdz])
-
-    def value(self, model, q):
-        return self.kinematics(model, q, np.zeros(model.nv))[0]
-
-    def jacobian(self, model, q):
-        return self.kinematics(model, q, np.zeros(model.nv))[1]
-
-    def jdot_zeta(self, model, q, zeta):
-        return self.kinematics(model, q, zeta)[2]
 
     def compiled(self, model):
         from uvms.control.compiled import SPHERE
