@@ -1,10 +1,10 @@
 """The baselines study of issue 16: the hierarchical compliance controller against kinematic set-based task
 priority (TPIK) and the operational space formulation (OSF), on the same model, tasks, references and allocation.
 
-Every scenario of ``SCENARIOS`` that is packaged (docking-safety.toml comes with the whole-body safety issue; it is
-skipped, and says so, until then) runs under every condition of ``CONDITIONS`` with every controller; the nominal
-runs are repeated with the lower task (the joint task) switched off, ``controller.joint_stiffness = 0`` and
-``controller.joint_damping = 0``, for the priority check: the top task's error with the lower one and without it.
+Every scenario of ``SCENARIOS`` (one that is not packaged is skipped, and the table says so) runs under every
+condition of ``CONDITIONS`` with every controller; the nominal runs are repeated with the lower task (the joint
+task) switched off, ``controller.joint_stiffness = 0`` and ``controller.joint_damping = 0``, for the priority
+check: the top task's error with the lower one and without it.
 The baselines' gains are mapped from the compliance gains (uvms.control.gains; README "Baselines").
 
     python studies/baselines/study.py [--out studies/baselines/results] [--images docs/images] [--workers 2]
