@@ -13,11 +13,10 @@ import numpy as np
 import pytest
 
 from helpers import assert_close, random_state
-from test_hierarchy import _stacked_references, level_slices, make_case
+from test_hierarchy import assert_closed_loop, closed_loop_levels, make_case
 from uvms import dynamics as dyn
 from uvms import load_vehicle
 from uvms.control import CameraTask, HierarchicalComplianceController, JointTask, Level, TaskReference
-from uvms.control.hierarchy import level_offsets, textbook_extended_jacobian
 
 CURRENT = (0.3, -0.1, 0.05)  # [m/s], inertial
 
@@ -47,33 +46,8 @@ def test_closed_loop_residual_in_a_current(drifting, cases, compiled):
         if not compiled:
             ctl = HierarchicalComplianceController(drifting, ctl.levels, use_compiled=False)
         assert ctl.jbar_dot_method == "difference"  # (the exact J̄̇ needs a model without current)
-        tau = ctl.compute(0.0, q, zeta, refs).tau
-        zeta_dot = dyn.forward_dynamics(drifting, q, zeta, tau)
-        M, C, D, _ = dyn.dynamics_terms(drifting, q, zeta)
-        Minv = np.linalg.inv(M)
-        jacobians = [t.jacobian(drifting, q) for t in tasks]
-        A = np.vstack(jacobians)
-        Jbar, lambdas, _ = textbook_extended_jacobian(M, jacobians)
-        Jbar_dot, A_dot = ctl.derivatives(q, zeta)
-        T = Jbar @ np.linalg.inv(A)
-        T_dot = (Jbar_dot - T @ A_dot) @ np.linalg.inv(A)
-        xd, xdd = _stacked_references(tasks, refs)
-        x_err = np.concatenate([t.error(drifting, q, refs[t.name]) for t in tasks])
-        xd_err = A @ zeta - xd
-        v_dot = Jbar @ zeta_dot + Jbar_dot @ zeta
-        v_dot_des = T @ xdd + T_dot @ xd
-        v_err = Jbar @ zeta - T @ xd
-        for i, s in enumerate(level_slices(level_offsets([t.dim for t in tasks]))):
-            Lam = lambdas[i]
-            Jp = Minv @ Jbar[s].T @ Lam
-            mu_ii = Lam @ (Jbar[s] @ Minv @ C - Jbar_dot[s]) @ Jp
-            delta_ii = Jp.T @ D @ Jp
-            terms = [Lam @ (v_dot[s] - v_dot_des[s]), (mu_ii + delta_ii) @ v_err[s], D_blocks[i] @ xd_err[s],
-                     K_blocks[i] @ x_err[s]]
-            scale = sum(np.linalg.norm(x) for x in terms) + np.linalg.norm(Lam @ v_dot[s])
-            residual = np.linalg.norm(sum(terms))
-            assert residual <= 1e-7 * scale, (
-                f"{ctl.level_names} level {i + 1}: residual {residual:.2e}, scale {scale:.2e}")
+        levels, _ = closed_loop_levels(drifting, q, zeta, ctl, tasks, refs, K_blocks, D_blocks)
+        assert_closed_loop(levels, ctl.level_names, 1e-7)
 
 
 def test_at_rest_in_a_current_the_camera_holds(drifting):

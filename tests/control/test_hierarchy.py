@@ -456,45 +456,58 @@ def _mu_delta(M, C, D, Jbar, Jbar_dot):
     return Jinv.T @ (C - M @ Jinv @ Jbar_dot) @ Jinv, Jinv.T @ D @ Jinv
 
 
+def closed_loop_levels(model, q, zeta, ctl, tasks, refs, K_blocks, D_blocks):
+    """The closed loop of every level with the plant = ``model`` (§3/§10), from the textbook quantities: per level
+    (its rows, μ_ii + δ_ii, Λ_i, the terms [Λ_i(v̇_i − v̇_i^d), (μ_ii+δ_ii)ṽ_i, D_iẋ̃_i, K_ix̃_i] that sum to zero,
+    and Λ_i v̇_i for the scale); then the stack's (ζ̇, Jacobians, x̃, ẋ̃, ẍ^d)."""
+    tau = ctl.compute(0.0, q, zeta, refs).tau
+    zeta_dot = dyn.forward_dynamics(model, q, zeta, tau)
+    M, C, D, _ = dyn.dynamics_terms(model, q, zeta)
+    Minv = np.linalg.inv(M)
+    jacobians = [t.jacobian(model, q) for t in tasks]
+    A = np.vstack(jacobians)
+    Jbar, lambdas, _ = textbook_extended_jacobian(M, jacobians)
+    Jbar_dot, A_dot = ctl.derivatives(q, zeta)
+    T = Jbar @ np.linalg.inv(A)
+    T_dot = (Jbar_dot - T @ A_dot) @ np.linalg.inv(A)
+    xd, xdd = _stacked_references(tasks, refs)
+    x_err = np.concatenate([t.error(model, q, refs[t.name]) for t in tasks])
+    xd_err = A @ zeta - xd
+    v_dot = Jbar @ zeta_dot + Jbar_dot @ zeta
+    v_dot_des = T @ xdd + T_dot @ xd
+    v_err = Jbar @ zeta - T @ xd
+    levels = []
+    for i, s in enumerate(level_slices(level_offsets([t.dim for t in tasks]))):
+        Lam = lambdas[i]
+        Jp = Minv @ Jbar[s].T @ Lam  # J̄_i^{M+}
+        mu_delta = Lam @ (Jbar[s] @ Minv @ C - Jbar_dot[s]) @ Jp + Jp.T @ D @ Jp
+        terms = [Lam @ (v_dot[s] - v_dot_des[s]), mu_delta @ v_err[s], D_blocks[i] @ xd_err[s], K_blocks[i] @ x_err[s]]
+        levels.append((s, mu_delta, Lam, terms, Lam @ v_dot[s]))
+    return levels, (zeta_dot, jacobians, x_err, xd_err, xdd)
+
+
+def assert_closed_loop(levels, names, rtol: float) -> None:
+    """Every level's closed-loop terms sum to zero, relative to their size."""
+    for i, (_, _, _, terms, inertial) in enumerate(levels):
+        scale = sum(np.linalg.norm(x) for x in terms) + np.linalg.norm(inertial)
+        residual = np.linalg.norm(sum(terms))
+        assert residual <= rtol * scale, f"{names} level {i + 1}: residual {residual:.2e}, scale {scale:.2e}"
+
+
 def test_instantaneous_closed_loop_residual(aiauv, vehicle_cases):
     """§3/§10: with the plant = the controller's model,
     Λ_i(v̇_i − v̇_i^d) + (μ_ii+δ_ii)ṽ_i + D_iẋ̃_i + K_ix̃_i = 0 for every level, and at level 1 also eq. 17
     without γ: Λ_1ẍ̃_1 + (μ_11+δ_11+D_1)ẋ̃_1 + K_1x̃_1 = 0 (in ẍ̃ from the analytic J̇_1ζ)."""
     for q, zeta, ctl, tasks, refs, K_blocks, D_blocks in vehicle_cases:
-        tau = ctl.compute(0.0, q, zeta, refs).tau
-        zeta_dot = dyn.forward_dynamics(aiauv, q, zeta, tau)
-        M, C, D, _ = dyn.dynamics_terms(aiauv, q, zeta)
-        Minv = np.linalg.inv(M)
-        jacobians = [t.jacobian(aiauv, q) for t in tasks]
-        A = np.vstack(jacobians)
-        Jbar, lambdas, _ = textbook_extended_jacobian(M, jacobians)
-        Jbar_dot, A_dot = ctl.derivatives(q, zeta)
-        T = Jbar @ np.linalg.inv(A)
-        T_dot = (Jbar_dot - T @ A_dot) @ np.linalg.inv(A)
-        xd, xdd = _stacked_references(tasks, refs)
-        x_err = np.concatenate([t.error(aiauv, q, refs[t.name]) for t in tasks])
-        xd_err = A @ zeta - xd
-        v_dot = Jbar @ zeta_dot + Jbar_dot @ zeta
-        v_dot_des = T @ xdd + T_dot @ xd
-        v_err = Jbar @ zeta - T @ xd
-        for i, s in enumerate(level_slices(level_offsets([t.dim for t in tasks]))):
-            Lam = lambdas[i]
-            Jp = Minv @ Jbar[s].T @ Lam  # J̄_i^{M+}
-            mu_ii = Lam @ (Jbar[s] @ Minv @ C - Jbar_dot[s]) @ Jp
-            delta_ii = Jp.T @ D @ Jp
-            terms = [Lam @ (v_dot[s] - v_dot_des[s]), (mu_ii + delta_ii) @ v_err[s], D_blocks[i] @ xd_err[s],
-                     K_blocks[i] @ x_err[s]]
-            scale = sum(np.linalg.norm(x) for x in terms) + np.linalg.norm(Lam @ v_dot[s])
-            residual = np.linalg.norm(sum(terms))
-            assert residual <= 1e-8 * scale, (
-                f"{ctl.level_names} level {i + 1}: residual {residual:.2e}, scale {scale:.2e}")
-            if i == 0:  # eq. 17 at level 1, in ẍ̃ from the analytic J̇ζ
-                xdd_err = jacobians[0] @ zeta_dot + tasks[0].jdot_zeta(aiauv, q, zeta) - xdd[s]
-                terms = [Lam @ xdd_err, (mu_ii + delta_ii + D_blocks[0]) @ xd_err[s], K_blocks[0] @ x_err[s]]
-                scale = sum(np.linalg.norm(x) for x in terms)
-                residual = np.linalg.norm(sum(terms))
-                assert residual <= 1e-8 * scale, (
-                    f"{ctl.level_names}: eq. 17 residual {residual:.2e}, scale {scale:.2e}")
+        levels, (zeta_dot, jacobians, x_err, xd_err, xdd) = closed_loop_levels(aiauv, q, zeta, ctl, tasks, refs,
+                                                                               K_blocks, D_blocks)
+        assert_closed_loop(levels, ctl.level_names, 1e-8)
+        s, mu_delta, Lam, _, _ = levels[0]  # eq. 17 at level 1, in ẍ̃ from the analytic J̇ζ
+        xdd_err = jacobians[0] @ zeta_dot + tasks[0].jdot_zeta(aiauv, q, zeta) - xdd[s]
+        terms = [Lam @ xdd_err, (mu_delta + D_blocks[0]) @ xd_err[s], K_blocks[0] @ x_err[s]]
+        scale = sum(np.linalg.norm(x) for x in terms)
+        residual = np.linalg.norm(sum(terms))
+        assert residual <= 1e-8 * scale, f"{ctl.level_names}: eq. 17 residual {residual:.2e}, scale {scale:.2e}"
 
 
 def test_coriolis_structure_in_the_level_coordinates(aiauv, vehicle_cases):
