@@ -9,6 +9,7 @@ import subprocess
 import sys
 
 import numpy as np
+import pytest
 
 PROBE = """
 import json
@@ -54,6 +55,22 @@ np.save(sys.argv[1], run.trajectory.array())
 """
 
 
+def test_a_run_gives_the_same_bits_here_and_in_a_process_that_loads_the_cache(tmp_path):
+    """Determinism across processes: this process's kernels and those a new process loads from the cache give
+    bit-identical trajectories. On a session that starts on an empty cache, as CI's does, this process compiled
+    them (the slow test below forces that anywhere, at the price of a whole cold compile)."""
+    from uvms.scenarios.config import load_scenario
+    from uvms.scenarios.run import simulate
+
+    here = simulate(load_scenario(overrides=["simulation.duration_s=2"])).trajectory.array()
+    out = tmp_path / "loaded.npy"
+    subprocess.run([sys.executable, "-c", RUN, str(out)], env=dict(os.environ), check=True, capture_output=True)
+    loaded = np.load(out)
+    assert here.shape == loaded.shape and here.shape[0] == 200
+    assert np.array_equal(here, loaded, equal_nan=True)
+
+
+@pytest.mark.slow
 def test_a_run_gives_the_same_bits_whether_its_kernels_were_compiled_or_loaded(tmp_path):
     """Determinism across processes: the first run on an empty cache (compiling every kernel) and the next one
     (loading them) give bit-identical trajectories. With numba's fastmath reassociation on, the compiled chunk
