@@ -32,7 +32,7 @@ from uvms.control.controller import ControlOutput, HierarchicalComplianceControl
 from uvms.control.hierarchy import decompose_kernel
 from uvms.control.setbased import SetBasedController
 from uvms.control.tasks.base import TaskReference
-from uvms.control.tpik import stacked_references
+from uvms.control.tpik import HierarchyPlumbing, stacked_references
 from uvms.errors import ConfigError
 from uvms.model.vehicle import VehicleModel
 
@@ -46,7 +46,7 @@ class OSFLevel(Level):
 
 
 @dataclass(eq=False)
-class OperationalSpaceController:
+class OperationalSpaceController(HierarchyPlumbing):
     """The hierarchical OSF of one hierarchy (module docstring) on its own model.
 
     ``levels`` are :class:`OSFLevel` in priority order, their dimensions adding up to nv; either every level
@@ -85,33 +85,10 @@ class OperationalSpaceController:
                 raise ConfigError(f"levels[{i}].inertia", "not positive definite", "a desired inertia > 0")
             self._Lam_d_inv[a:b, a:b] = np.linalg.inv(Lam_d)
 
-    # --- what the engine and the set-based layer ask of a hierarchy ------------------------------------------------
-    @property
-    def level_names(self) -> tuple[str, ...]:
-        return self._plumbing.level_names
-
-    @property
-    def offsets(self) -> np.ndarray:
-        return self._plumbing.offsets
-
-    @property
-    def compiled(self) -> bool:
-        return self._plumbing.compiled
-
+    # --- what the engine and the set-based layer ask of a hierarchy (the rest: HierarchyPlumbing) ------------------
     @property
     def jbar_dot_method(self) -> str:
         return self._plumbing.jbar_dot_method
-
-    def reference_rows(self, name: str) -> tuple[int, int]:
-        return self._plumbing.reference_rows(name)
-
-    def reference_arrays(self, references):
-        return self._plumbing.reference_arrays(references)
-
-    @property
-    def kernel_program(self) -> tuple:
-        """The task program with K and D (:attr:`HierarchicalComplianceController.kernel_program`)."""
-        return self._plumbing.kernel_program
 
     @property
     def step_parameters(self) -> tuple:

@@ -71,8 +71,38 @@ def velocity_gain_matrix(value, nv: int) -> np.ndarray:
     raise ConfigError("velocity_gain", f"shape {a.shape}", f"a scalar, a vector of {nv} or a {nv}x{nv} matrix")
 
 
+class HierarchyPlumbing:
+    """What the engine and the set-based layer ask of a hierarchy (level names, offsets, the compiled task program,
+    the reference rows), answered by ``_plumbing``: the compliance controller of the same tasks, which a baseline
+    keeps for them."""
+
+    @property
+    def level_names(self) -> tuple[str, ...]:
+        return self._plumbing.level_names
+
+    @property
+    def offsets(self) -> np.ndarray:
+        return self._plumbing.offsets
+
+    @property
+    def compiled(self) -> bool:
+        return self._plumbing.compiled
+
+    def reference_rows(self, name: str) -> tuple[int, int]:
+        return self._plumbing.reference_rows(name)
+
+    def reference_arrays(self, references):
+        return self._plumbing.reference_arrays(references)
+
+    @property
+    def kernel_program(self) -> tuple:
+        """The task program with K and D (:attr:`HierarchicalComplianceController.kernel_program`; TPIK leaves
+        K and D unused)."""
+        return self._plumbing.kernel_program
+
+
 @dataclass(eq=False)
-class TaskPriorityIK:
+class TaskPriorityIK(HierarchyPlumbing):
     """TPIK of one hierarchy (module docstring) on its own model.
 
     ``levels`` in priority order; their dimensions add up to nv, as for the compliance controller (the same
@@ -109,30 +139,6 @@ class TaskPriorityIK:
             self._G[a:b, a:b] = gain_matrix(lv.gain, lv.task.dim, f"levels[{i}].gain")
         self._K_v = velocity_gain_matrix(self.velocity_gain, n)
         self._scalars = np.array([float(self.singular_region), float(self.max_damping) ** 2])
-
-    # --- what the engine and the set-based layer ask of a hierarchy ------------------------------------------------
-    @property
-    def level_names(self) -> tuple[str, ...]:
-        return self._plumbing.level_names
-
-    @property
-    def offsets(self) -> np.ndarray:
-        return self._plumbing.offsets
-
-    @property
-    def compiled(self) -> bool:
-        return self._plumbing.compiled
-
-    def reference_rows(self, name: str) -> tuple[int, int]:
-        return self._plumbing.reference_rows(name)
-
-    def reference_arrays(self, references):
-        return self._plumbing.reference_arrays(references)
-
-    @property
-    def kernel_program(self) -> tuple:
-        """The task program (:attr:`HierarchicalComplianceController.kernel_program`; K and D unused)."""
-        return self._plumbing.kernel_program
 
     @property
     def step_parameters(self) -> tuple:
