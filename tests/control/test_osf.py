@@ -15,37 +15,16 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from helpers import assert_close, nonsingular_dropped_joint, random_state
+from helpers import assert_close
+from test_tpik import case  # a random state, [obstacle; camera; joints − k], references with positions
 from uvms import dynamics as dyn
-from uvms.control import CameraTask, HierarchicalComplianceController, JointTask, Level, SphereDistanceTask
-from uvms.control import TaskReference
+from uvms.control import HierarchicalComplianceController, Level
 from uvms.control.hierarchy import decompose_kernel
 from uvms.control.osf import OperationalSpaceController, OSFLevel
-from uvms.spatial import rotation_about_axis, transform
 
 K = (60.0, np.array([200.0, 200.0, 200.0, 20.0, 20.0, 20.0]), 20.0)
 D = (150.0, np.array([300.0, 300.0, 300.0, 60.0, 60.0, 60.0]), 15.0)
 INERTIA = (40.0, np.array([50.0, 30.0, 45.0, 2.5, 8.0, 1.5]), np.array([4.0, 4.0, 30.0, 16.0, 100.0, 40.0, 30.0]))
-
-
-def case(model, rng):
-    q, zeta = random_state(model, rng)
-    direction = rng.normal(size=3)
-    obstacle = SphereDistanceTask(center_m=tuple(q[0:3] + 1.5 * direction / np.linalg.norm(direction)))
-    camera = CameraTask()
-    joints = JointTask().without(nonsingular_dropped_joint(model, q, [obstacle, camera], JointTask()))
-    tasks = [obstacle, camera, joints]
-    T_cam = dyn.frame_pose(model, q, "camera")
-    refs = {
-        "obstacle": TaskReference(position=obstacle.value(model, q) + 0.05, velocity=np.array([0.02]),
-                                  acceleration=np.array([0.01])),
-        "camera": TaskReference(
-            position=T_cam @ transform(rotation_about_axis(np.array([0.0, 0.0, 1.0]), 0.05), [0.03, 0.0, 0.04]),
-            velocity=rng.normal(0, 0.1, 6), acceleration=rng.normal(0, 0.1, 6)),
-        "joints": TaskReference(position=joints.value(model, q) + rng.normal(0, 0.1, 7), velocity=np.zeros(7),
-                                acceleration=np.zeros(7)),
-    }
-    return q, zeta, tasks, refs
 
 
 def osf(model, tasks, inertias=INERTIA, stiffness=K, **options):
