@@ -1,4 +1,5 @@
-"""Shared fixtures: the default vehicle (full and rigid), a seeded generator, ``random_state``.
+"""Shared fixtures: the default vehicle (full and rigid), a seeded generator, ``random_state``; Ctrl-C raising
+``KeyboardInterrupt`` in the test process however the run was started.
 
 The helpers that several test modules use live in ``tests/helpers.py`` (pytest puts this folder on
 ``sys.path``, so test modules import them with ``from helpers import ...``).
@@ -6,11 +7,26 @@ The helpers that several test modules use live in ``tests/helpers.py`` (pytest p
 
 from __future__ import annotations
 
+import signal
+
 import numpy as np
 import pytest
 from helpers import random_state  # noqa: F401  (re-exported for tests that take it from here)
 
 from uvms import load_vehicle
+
+
+@pytest.fixture(scope="session", autouse=True)
+def sigint_raises_keyboardinterrupt():
+    """The tests that send this process SIGINT expect Python's ``KeyboardInterrupt`` handler. A run started in the
+    background by a non-interactive shell (``nohup pytest … &``, a CI runner) inherits SIGINT ignored, and Python
+    installs no handler then: set it for the session, and put back what was there."""
+    previous = signal.getsignal(signal.SIGINT)
+    if previous == signal.SIG_IGN:
+        signal.signal(signal.SIGINT, signal.default_int_handler)
+    yield
+    if previous == signal.SIG_IGN:
+        signal.signal(signal.SIGINT, previous)
 
 
 @pytest.fixture(scope="session")

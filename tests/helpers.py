@@ -1,9 +1,10 @@
 """Helpers shared by several test modules: random states, SE(3) log, finite differences, tolerances, a file size
-limit (a disk that refuses writes)."""
+limit (a disk that refuses writes), the SIGINT disposition of a child that a test interrupts."""
 
 from __future__ import annotations
 
 import math
+import signal
 from contextlib import contextmanager
 
 import numpy as np
@@ -161,3 +162,20 @@ def file_size_limit(limit_bytes: int):
         yield
     finally:
         resource.setrlimit(resource.RLIMIT_FSIZE, (soft, hard))
+
+
+def interruptible_child(then=None):
+    """A ``preexec_fn`` for a child process that a test sends SIGINT (Ctrl-C): the child starts with the default
+    disposition of SIGINT, as under a terminal, and then runs ``then`` (another ``preexec_fn``) if given.
+
+    A non-interactive shell starts a background job (``nohup pytest … &``, a CI runner, a batch job) with SIGINT
+    ignored, and children inherit an ignored signal across ``exec``; Python then installs no ``KeyboardInterrupt``
+    handler, and the test's Ctrl-C would never arrive. The test sets the disposition it needs in the process it
+    signals, whatever the disposition of the test run itself."""
+
+    def preexec():
+        signal.signal(signal.SIGINT, signal.SIG_DFL)
+        if then is not None:
+            then()
+
+    return preexec

@@ -21,6 +21,7 @@ from pathlib import Path
 
 import pytest
 from dask_processes import DaskProcesses, wait_for, wait_until
+from helpers import interruptible_child
 
 from uvms.batch import ClusterError, SweepSpec, run_sweep
 from uvms.cli import main
@@ -257,7 +258,7 @@ def test_ctrl_c_keeps_the_rows_says_how_to_resume_and_exits_130(tmp_path):
     argv = [sys.executable, "-m", "uvms.cli", *_cli_args(spec, out), "--workers", "1"]
     env = DaskProcesses(tmp_path).env
     proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env,
-                            start_new_session=True)
+                            start_new_session=True, preexec_fn=interruptible_child())
     try:
         wait_until(lambda: _row_files(out) or proc.poll() is not None, 90, "the first row")
         os.killpg(proc.pid, signal.SIGINT)

@@ -19,6 +19,7 @@ import time
 from pathlib import Path
 
 import pytest
+from helpers import interruptible_child
 
 from uvms.cli import main
 from uvms.scenarios import load_scenario, packaged_path
@@ -56,13 +57,14 @@ def _dock(tmp_path: Path, out: Path, *args: str, duration_s: float = 1.0, quiet:
                                  f"simulation.duration_s={duration_s}", *args] + (["--quiet"] if quiet else []))
 
 
-def _uvms(tmp_path: Path, out: Path, python_args: list[str], **popen) -> subprocess.Popen:
-    """``python *python_args`` in a process of its own, as :func:`_dock` (``popen``: more Popen arguments)."""
+def _uvms(tmp_path: Path, out: Path, python_args: list[str], *, preexec_fn=None, **popen) -> subprocess.Popen:
+    """``python *python_args`` in a process of its own, as :func:`_dock` (``popen``: more Popen arguments), with
+    Ctrl-C's default disposition whatever this process has (:func:`helpers.interruptible_child`)."""
     env = dict(os.environ, MPLBACKEND="Agg", PYTHONIOENCODING="utf-8")
     err_path = tmp_path / f"{out.name}-{time.monotonic_ns()}.err"
     with open(err_path, "w") as err:
         proc = subprocess.Popen([sys.executable, *python_args], env=env, stdout=subprocess.DEVNULL, stderr=err,
-                                **popen)
+                                preexec_fn=interruptible_child(preexec_fn), **popen)
     proc.err_path = err_path
     return proc
 

@@ -12,6 +12,7 @@ import urllib.request
 from pathlib import Path
 
 import pytest
+from helpers import interruptible_child
 
 from uvms.cli import main
 from uvms.scenarios import load_scenario, run_scenario
@@ -52,7 +53,7 @@ def test_a_folder_that_is_no_run_folder_is_an_input_error(tmp_path, capsys):
 def test_view_serves_the_page_on_localhost(folder):
     env = dict(os.environ, PYTHONPATH=str(SRC) + os.pathsep + os.environ.get("PYTHONPATH", ""))
     proc = subprocess.Popen([sys.executable, "-m", "uvms.cli", "view", str(folder), "--no-open", "--port", "0"],
-                            stdout=subprocess.PIPE, text=True, env=env)
+                            stdout=subprocess.PIPE, text=True, env=env, preexec_fn=interruptible_child())
     try:
         line = proc.stdout.readline()
         assert line.startswith("uvms view: serving http://127.0.0.1:"), line
