@@ -7,6 +7,7 @@ The helpers that several test modules use live in ``tests/helpers.py`` (pytest p
 
 from __future__ import annotations
 
+import os
 import signal
 
 import numpy as np
@@ -14,6 +15,27 @@ import pytest
 from helpers import random_state  # noqa: F401  (re-exported for tests that take it from here)
 
 from uvms import load_vehicle
+
+
+def pytest_report_header(config):
+    """The BLAS kernel in use: results that pass through LAPACK differ in their last bits between kernels, which is
+    why the suite compares them within tolerances (tests/README.md)."""
+    return f"OpenBLAS kernel: {openblas_core()} (OPENBLAS_CORETYPE={os.environ.get('OPENBLAS_CORETYPE', 'unset')})"
+
+
+def openblas_core() -> str:
+    """The name of the kernel numpy's bundled OpenBLAS chose ("Haswell", "Zen", …), or "unknown"."""
+    import ctypes
+    import glob
+
+    for path in glob.glob(os.path.join(os.path.dirname(np.__file__) + ".libs", "libscipy_openblas*")):
+        try:
+            corename = ctypes.CDLL(path).scipy_openblas_get_corename64_
+        except (OSError, AttributeError):
+            continue
+        corename.restype = ctypes.c_char_p
+        return corename().decode()
+    return "unknown"
 
 
 @pytest.fixture(scope="session", autouse=True)

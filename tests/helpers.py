@@ -45,6 +45,18 @@ def assert_close(actual, expected, rtol: float, atol: float = 1e-12, what: str =
     assert err <= bound, f"{what}: ‖a − b‖ = {err:.3e} > {bound:.3e} (‖b‖ = {np.linalg.norm(expected):.3e})"
 
 
+def central_difference_rounding(n: int, condition: float, speed: float, fd_step: float) -> float:
+    """The relative error that rounding alone leaves in a directional central difference (§4a of
+    docs/controller.md), for comparing two implementations of it whose rounding differs (numba loops against
+    LAPACK, or one BLAS kernel against another): each of the two evaluations carries a forward error of at most
+    about n ε κ relative (a backward-stable factorization of an n × n problem of condition κ), and the quotient
+    divides their difference by 2h, h = ``fd_step``/‖ζ‖ (``speed`` = ‖ζ‖): 2 n ε κ ‖ζ‖ / ``fd_step``.
+
+    The truncation error (of order h²) is the same in both and cancels; a larger ``fd_step`` makes the bound
+    tighter, which is how a test keeps it small enough to tell a real difference from rounding."""
+    return 2.0 * n * float(np.finfo(float).eps) * condition * speed / fd_step
+
+
 def se3_log(T: np.ndarray) -> np.ndarray:
     """Twist ξ = (ρ, φ) (linear first) with exp(ξ^) = T, for a 4×4 homogeneous transform."""
     phi = np.asarray(rotation_log(np.ascontiguousarray(T[:3, :3])))

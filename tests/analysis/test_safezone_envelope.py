@@ -1,6 +1,6 @@
 """d_min of eq. 25 at σ = d_min, for hull tasks, and the envelope check after a run (issue 14, item 2).
 
-* The reproduction's estimate (the obstacle 1 m away, ±20°) is kept to the last bit; bounded at σ = d_min the same
+* The reproduction's estimate (the obstacle 1 m away, ±20°) is kept (to 1e-9 m: its last bits are LAPACK's); bounded at σ = d_min the same
   method gives a slightly larger d_min (the curvature term of J̇ grows like 1/σ), and the d_min found is the
   smallest σ (to the tolerance) whose bound does not exceed σ.
 * The "energy" bound: for a scalar task at the top μ = Λ̇/2 does no work, so the penetration of
@@ -30,8 +30,11 @@ HULL = ['obstacle.distance="hull"', 'obstacle.d_min_method="energy"', "obstacle.
         "controller.obstacle_damping=400"]
 
 
-def test_the_reproductions_estimate_keeps_its_bits():
-    assert d_min_estimate(load_scenario()).d_min_m == 0.4811430239450719
+def test_the_reproductions_estimate_is_unchanged():
+    """0.48114302394 m (the README's 0.481 m). The estimate solves and inverts small matrices through LAPACK, whose
+    kernels (chosen by processor) move its last bits: 3e-13 m between OpenBLAS's Zen, Sandybridge and Prescott
+    kernels. 1e-9 m is far above that and far below any change of the method or the bounds (1e-4 m and more)."""
+    assert d_min_estimate(load_scenario()).d_min_m == pytest.approx(0.4811430239452, abs=1e-9)
 
 
 def test_at_sigma_d_min_the_base_estimate_is_slightly_larger_and_minimal():

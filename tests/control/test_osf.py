@@ -6,7 +6,8 @@
 * Under an external force they differ by the term the theory predicts, Λ_d,iΛ_i⁻¹F_i^ext with
   F_i^ext = (J̄_i^{M+})ᵀτ_ext (the compliance controller: F_i^ext itself).
 * Strict priority: a lower level's gains change no higher level's acceleration.
-* The compiled step equals the numpy form; with the natural inertia the OSF is the compliance law without its
+* The compiled step equals the numpy form (by the same central difference: within the bound that rounding sets, from
+  κ(J̄) and the step); with the natural inertia the OSF is the compliance law without its
   natural μ_ii + δ_ii.
 """
 
@@ -15,7 +16,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from helpers import assert_close
+from helpers import assert_close, central_difference_rounding
 from test_tpik import case  # a random state, [obstacle; camera; joints − k], references with positions
 from uvms import dynamics as dyn
 from uvms.control import HierarchicalComplianceController, Level
@@ -118,8 +119,15 @@ def test_compiled_step_equals_numpy_and_the_natural_inertia_is_the_compliance_la
     assert fast.compiled and not slow.compiled
     a, b = fast.compute(0.0, q, zeta, refs), slow.compute(0.0, q, zeta, refs)
     assert_close(a.tau, b.tau, rtol=1e-6, what="τ (exact J̄̇ against the §4a difference)")
-    difference = osf(aiauv, tasks, jbar_dot="difference").compute(0.0, q, zeta, refs)
-    assert_close(difference.tau, b.tau, rtol=1e-9, what="τ, both by the §4a difference")
+    # both by the §4a difference, at a step where rounding (which differs between the kernel and LAPACK, and
+    # between BLAS kernels) stays far below a real difference: within its bound, set by κ(J̄) and the step
+    fd_step = 1e-3
+    compiled_fd = osf(aiauv, tasks, jbar_dot="difference", fd_step=fd_step).compute(0.0, q, zeta, refs)
+    numpy_fd = osf(aiauv, tasks, use_compiled=False, fd_step=fd_step).compute(0.0, q, zeta, refs)
+    Jbar = decompose_kernel(dyn.mass_matrix(aiauv, q), fast.stacked_jacobian(q), fast.offsets)[0]
+    bound = central_difference_rounding(aiauv.nv, np.linalg.cond(Jbar), np.linalg.norm(zeta), fd_step)
+    assert bound < 1e-8
+    assert_close(compiled_fd.tau, numpy_fd.tau, rtol=bound, what="τ, both by the §4a difference")
     # Λ_d = Λ: F_osf = F_compliance + bd(μ + δ)ṽ, i.e. τ_osf − τ_compliance = J̄ᵀ bd(μ + δ) ṽ
     natural = osf(aiauv, tasks, inertias=(None, None, None)).compute(0.0, q, zeta, refs)
     compliance = HierarchicalComplianceController(aiauv, [Level(t, k, d) for t, k, d in zip(tasks, K, D)])

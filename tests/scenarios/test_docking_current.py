@@ -7,15 +7,13 @@ still reproduced.
   the noise keeps above the criterion, stays in the summary).
 * ``docking-current.toml`` (0.3 m/s across the docking axis, observer, pixel noise) docks without the hull
   touching the obstacle.
-* With the observer off (the default), the default run has the same bits as before the observer existed.
+* With the observer off (the default), the default run keeps its reference decisions and numbers
+  (tests/sim/test_engine.py).
 """
 
 from __future__ import annotations
 
-import gzip
-import json
 import math
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -23,7 +21,6 @@ import pytest
 from uvms.scenarios import load_scenario, packaged_path
 from uvms.scenarios.run import simulate, summarize
 
-REFERENCE = Path(__file__).resolve().parents[1] / "sim" / "data" / "docking_default_reference.json.gz"
 STOP = "simulation.stop_when_docked=true"
 
 
@@ -83,15 +80,3 @@ def test_with_a_thruster_lag_the_delivered_force_serves_the_observer_better():
     allocated = summarize(simulate(load_scenario(overrides=base)))
     delivered = summarize(simulate(load_scenario(overrides=[*base, 'controller.observer_force="delivered"'])))
     assert delivered["docked"] and delivered["docking_time_s"] < allocated["docking_time_s"] - 5.0
-
-
-def test_with_the_observer_off_the_default_run_has_the_same_bits_as_before():
-    """The packaged default (observer off) against the log of the code before the observer (and before the
-    engine): every sampled row bit for bit (on this FMA-capable machine; tests/sim/test_engine.py allows 1e-9
-    for others)."""
-    with gzip.open(REFERENCE, "rt") as f:
-        ref = json.load(f)
-    run = simulate(load_scenario(overrides=["controller.disturbance_observer=false"]))
-    n = len(ref["columns"])  # the contact columns follow (tests/sim/test_engine.py checks them)
-    assert list(run.trajectory.columns)[:n] == ref["columns"]
-    np.testing.assert_array_equal(run.trajectory.array()[ref["row_index"], :n], np.array(ref["rows"], dtype=float))
