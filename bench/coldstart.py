@@ -28,7 +28,7 @@ except ImportError:  # imported as bench.coldstart
     from bench._common import environment, fmt, print_table, run_main
 
 TARGET_S = 15.0
-TOP = 8
+TOP = int(os.environ.get("UVMS_COLDSTART_TOP", "8"))
 
 
 def probe() -> dict:

@@ -16,7 +16,7 @@ SRC = Path(__file__).resolve().parents[1] / "src" / "uvms"
 
 # lowest first; a module belongs to the first entry that is a prefix of its dotted name (below "uvms.")
 LAYERS = (
-    ("conventions", "errors", "spatial", "configfile", "atomic", "interrupts", "_numba_cache"),
+    ("conventions", "errors", "spatial", "records", "configfile", "atomic", "interrupts", "_numba_cache"),
     ("linalg",),
     ("model",),
     ("dynamics",),

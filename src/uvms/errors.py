@@ -73,3 +73,8 @@ class LogStorageError(UVMSError):
 class RunFolderError(UVMSError):
     """A run's results could not be written into its folder (a full disk, a quota, an I/O error), not even the
     summary that would say so."""
+
+
+class PluginError(UVMSError):
+    """A part of the user's (a controller or a sensor given as ``module:Class``) raised, or returned what the loop
+    cannot use (NaN, inf, the wrong shape, the wrong type). The message names the part and what it did."""

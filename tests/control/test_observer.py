@@ -18,7 +18,7 @@ from uvms import dynamics, load_vehicle
 from uvms.control import CameraTask, HierarchicalComplianceController, JointTask, Level, TaskReference
 from uvms.control.observer import DisturbanceObserver
 from uvms.errors import ConfigError
-from uvms.sim.parts import Plant
+from uvms.sim.plant import Plant
 from uvms.spatial import quat_to_rotation, rpy_to_quat
 
 PERIOD_S = 0.01
@@ -77,7 +77,7 @@ def simulate(control_model, plant_model, observer, q, zeta, duration_s, *, force
         taus.append(tau)
         states.append((q, zeta))
         ctl.actuated(tau)
-        q, zeta, _ = plant.step(q, zeta, tau, k * PERIOD_S)
+        q, zeta = plant.period(q, zeta, tau, k * PERIOD_S)
     return np.array(times), np.array(estimates), np.array(taus), states
 
 

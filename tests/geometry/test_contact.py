@@ -3,7 +3,7 @@ the contact force against its definition.
 
 The vehicle of most tests is one capsule (a single-link vehicle file, 1 m long, radius 0.1 m, 32 kg, added mass
 and all), so that its motions against a plane are the textbook ones; the wall test pushes it with a constant
-surge force. Each test integrates the plant alone (no controller) through :class:`uvms.sim.parts.Plant`, the
+surge force. Each test integrates the plant alone (no controller) through :meth:`uvms.sim.plant.Plant.period`, the
 path the engine takes."""
 
 from __future__ import annotations
@@ -29,7 +29,7 @@ from uvms.model.loader import load_description
 from uvms.model.shapes import PlacedShape, Plane, Sphere, seabed
 from uvms.model.vehicle import VehicleModel, load_vehicle
 from uvms.scenarios.environment import frame_with_z
-from uvms.sim.parts import Plant
+from uvms.sim.plant import Plant
 
 RADIUS, LENGTH = 0.1, 1.0
 CAPSULE = f"""\
@@ -65,12 +65,12 @@ def plant_with(model, bodies, material, substeps=1, contact_dt_s=0.001) -> Plant
 
 def run_plant(plant, q, zeta, seconds, tau=None, each=None):
     tau = np.zeros(plant.model.nv) if tau is None else np.asarray(tau, dtype=float)
-    acc = plant.new_accumulators()
+    plant.state = plant.new_state()  # (kept on the plant: the tests read its contact state after the run)
     for k in range(round(seconds / PERIOD)):
-        q, zeta, _ = plant.step(q, zeta, tau, k * PERIOD, acc)
+        q, zeta = plant.period(q, zeta, tau, k * PERIOD, plant.state)
         if each is not None:
             each(q, zeta)
-    return q, zeta, acc
+    return q, zeta, plant.state.acc
 
 
 def level_pose(model, z_m):
@@ -81,8 +81,9 @@ def level_pose(model, z_m):
 
 def total_force(plant, q, zeta):
     """The total contact force on the vehicle at (q, ζ) (world), from the exact contact state."""
-    plant.step(q, zeta, np.zeros(plant.model.nv), 0.0)  # stats: the state at the period's start
-    return plant.stats[:, FORCE:FORCE + 3].sum(axis=0)
+    plant.state = plant.new_state()
+    plant.period(q, zeta, np.zeros(plant.model.nv), 0.0, plant.state)  # stats: the state at the period's start
+    return plant.state.stats[:, FORCE:FORCE + 3].sum(axis=0)
 
 
 def test_a_capsule_resting_on_a_plane_carries_its_weight(capsule_file):
@@ -96,8 +97,8 @@ def test_a_capsule_resting_on_a_plane_carries_its_weight(capsule_file):
     F = total_force(plant, q, zeta)
     assert F[2] == pytest.approx(-weight, rel=1e-4)
     assert np.hypot(F[0], F[1]) < 1e-6 * weight
-    assert plant.stats[0, POINTS] == 2
-    depth = -plant.stats[0, CLEARANCE]
+    assert plant.state.stats[0, POINTS] == 2
+    depth = -plant.state.stats[0, CLEARANCE]
     assert depth == pytest.approx(weight / 2 / 5e4, rel=1e-3)  # each end: k δ = m g / 2
     assert acc[0, 2] > 5.0  # in contact for (almost) all of the run
 
@@ -264,4 +265,4 @@ def test_the_aiauv_hull_rests_on_the_seabed():
     q, zeta, _ = run_plant(plant, level_pose(model, 1.0 - 0.09 - 0.005), np.zeros(model.nv), 8.0)
     F = total_force(plant, q, zeta)
     assert F[2] == pytest.approx(-net, rel=2e-3)
-    assert plant.stats[0, POINTS] >= 9
+    assert plant.state.stats[0, POINTS] >= 9

@@ -15,7 +15,8 @@ import pytest
 from uvms import dynamics
 from uvms.scenarios import build, load_scenario, packaged_path
 from uvms.scenarios.run import simulate
-from uvms.sim.parts import Mission, Plant
+from uvms.sim.mission import Mission
+from uvms.sim.plant import Plant
 
 CONTACT_N = 20.0  # pushes the camera back along its optical axis
 CONTACT_AT_S = 8.0
@@ -54,7 +55,7 @@ def run_with_contact(config, *, freeze_by=None):
     if freeze_by == "mission":
         m = sim.mission
         sim.mission = ContactPhase(references=m.references, criteria={"t_s": 1e9},
-                                   settle_periods=contact_period - 1, watch_events=True)
+                                   settle_periods=contact_period - 1, watch_events=True, targets=m.targets)
     sim.reset()
     n = round(config.simulation.duration_s / sim.period_s)
     if freeze_by == "call":

@@ -17,9 +17,13 @@ import numpy as np
 import pytest
 
 from uvms.scenarios import build, load_scenario, packaged_path
+from uvms.scenarios.common import base_origin_distance
 from uvms.scenarios.run import simulate, summarize
-from uvms.sim import compiled
-from uvms.sim.channels import LogSpec, expand, state_block
+from uvms.sim import loop
+from uvms.sim.channels import expand, state_columns
+from uvms.sim.engine import Simulation
+from uvms.sim.plant import Plant, plant_stage
+from uvms.sim.trajectory import Trajectory
 
 DATA = Path(__file__).resolve().parent / "data"
 sys.path.insert(0, str(DATA))
@@ -82,26 +86,10 @@ def test_compiled_loop_gives_the_python_loop_run(case):
 
 
 def periods_by_path(config) -> tuple[int, int]:
-    """(compiled, Python) control periods of a whole run, counted through the engine's own stepping."""
-    sim = build(config).simulation()
-    n = int(round(config.simulation.duration_s / config.control_period_s))
-    counts = {"compiled": 0, "python": 0}
-    advance, step = sim.advance, sim.step
-
-    def counted_advance(n_max):
-        k = sim.k
-        why = advance(n_max)
-        counts["compiled"] += sim.k - k
-        return why
-
-    def counted_step():
-        counts["python"] += 1
-        step()
-
-    sim.advance, sim.step = counted_advance, counted_step
-    sim.run_periods(n)
-    assert len(sim.trajectory) == n == counts["compiled"] + counts["python"]
-    return counts["compiled"], counts["python"]
+    """(compiled, Python) control periods of a whole run, as the run counts them."""
+    run = simulate(config)
+    assert len(run.trajectory) == run.periods_compiled + run.periods_python == run.control_steps
+    return run.periods_compiled, run.periods_python
 
 
 def test_compiled_loop_runs_most_periods_of_both_scenarios():
@@ -118,30 +106,31 @@ def test_compiled_loop_runs_most_periods_of_both_scenarios():
     assert (compiled_periods, python_periods) == (499, 1)
 
 
-def test_a_python_part_runs_the_whole_loop_in_python_with_the_same_run():
-    """A part without a compiled form (here a controller wrapped by the user) makes the loop run in Python."""
+def test_a_controller_of_the_users_runs_in_python_around_the_compiled_stages():
+    """A controller of the user's (here one that asks the built-in controller's Python decision every period)
+    runs every period in Python, between the compiled sensing and the compiled actuation and plant: the same run,
+    column for column, as the built-in controller's."""
     config = load_scenario(overrides=["simulation.duration_s=3"])
     reference = simulate(config)
-    sim = build(config).simulation()
+    builtin = build(config).simulation().controller
 
-    class UserController:  # the same controller, seen as a Python part (no ``compiled``)
-        def __init__(self, inner):
-            self.inner = inner
-            self.set_task_names = inner.set_task_names
-            self.controller = inner.controller
-            self.idle = True
+    class UserController:
+        set_task_names = builtin.set_task_names
 
         def reset(self):
-            self.inner.reset()
+            builtin.reset()
 
         def compute(self, t, q, zeta, refs):
-            return self.inner.compute(t, q, zeta, refs)
+            return builtin.decide(t, q, zeta, refs)
 
-    sim.controller = UserController(sim.controller)
-    sim.reset()
-    assert sim.compiled_loop() is None and not sim.fast_path_ready()
+    sim = Simulation.from_scenario(config, controller=UserController())
+    assert not sim.fast_path_ready()
     run = sim.run_for(config.simulation.duration_s)
-    np.testing.assert_array_equal(run.trajectory.array(), reference.trajectory.array())
+    assert run.status == "ok" and run.periods_python == len(run.trajectory) == 300 and run.periods_compiled == 0
+    shared = [c for c in run.trajectory.columns if c in reference.trajectory.columns]
+    assert len(shared) > 60 and not any(c.startswith("sigma_min") for c in run.trajectory.columns)
+    np.testing.assert_allclose(run.trajectory.take_columns(shared), reference.trajectory.take_columns(shared),
+                               rtol=1e-9, atol=1e-10)
 
 
 def _decisions(run, reference) -> dict:
@@ -165,7 +154,7 @@ def test_the_default_docking_run_keeps_the_reference_decisions_and_numbers():
     assert config.contact.enabled and not config.controller.disturbance_observer
     run = simulate(config)
     s = summarize(run)
-    assert list(run.trajectory.columns) == ref["columns"] and len(run.trajectory) == ref["n_rows"]
+    assert sorted(run.trajectory.columns) == sorted(ref["columns"]) and len(run.trajectory) == ref["n_rows"]
     decisions = _decisions(run, ref)
     first_differing = len(run.trajectory)
     for column, expected in ref["decisions"].items():
@@ -185,7 +174,7 @@ def test_the_default_docking_run_keeps_the_reference_decisions_and_numbers():
     assert abs(len(got_rising) - len(rising)) <= 0.02 * len(rising), (len(got_rising), len(rising))
     assert s["obstacle_activations"] == len(got_rising)
     assert s["docking_time_s"] == pytest.approx(ref["summary"]["docking_time_s"], abs=0.05)
-    a = run.trajectory.array()
+    a = run.trajectory.take_columns(ref["columns"])
     rows = np.array(ref["rows"], dtype=float)
     scale = np.maximum(np.abs(rows).max(axis=0), 1e-3)
     compared = [i for i, k in enumerate(ref["row_index"]) if k < first_differing]
@@ -199,28 +188,28 @@ def test_the_default_docking_run_keeps_the_reference_decisions_and_numbers():
             assert s[key] == pytest.approx(value, rel=1e-8, abs=1e-10), key
 
 
-def test_state_speeds_and_closest_distance():
-    finite, speed, rate = compiled.state_speeds(np.array([0.0, 0, 0, 1, 0, 0, 0]), np.array([3.0, 4, 0, 0, 2, 0]))
+def test_state_speeds_and_the_base_origin_distance_of_a_log():
+    finite, speed, rate = loop.state_speeds(np.array([0.0, 0, 0, 1, 0, 0, 0]), np.array([3.0, 4, 0, 0, 2, 0]))
     assert finite and speed == 5.0 and rate == 2.0
-    assert not compiled.state_speeds(np.array([np.nan, 0, 0, 1, 0, 0, 0]), np.zeros(6))[0]
-    path = np.array([[0.0, 0.0, 1.0], [0.0, 0.0, 0.5]])
-    assert compiled.closest_distance(np.zeros(3), np.array([0.0, 0, 2, 1, 0, 0, 0]), path) == 0.5
+    assert not loop.state_speeds(np.array([np.nan, 0, 0, 1, 0, 0, 0]), np.zeros(6))[0]
+    traj = Trajectory(["t_s", "base_x_m", "base_y_m", "base_z_m"])
+    traj.extend(np.array([[0.0, 0.0, 0.0, 2.0], [0.01, 0.0, 0.0, 0.5], [0.02, 0.0, 0.0, 1.0]]))
+    assert base_origin_distance(traj, np.zeros(3)) == 0.5
 
 
-def test_log_spec_names_its_columns_with_units():
-    spec = LogSpec((state_block(),), n_joints=2, n_thrusters=1)
-    assert spec.columns[:4] == ("t_s", "base_x_m", "base_y_m", "base_z_m")
-    assert list(spec.columns[-2:]) == expand("theta_dot", 2, "rad_s")
-    assert spec.program.tolist() == [[0, 0]]
+def test_the_log_names_its_columns_with_units():
+    columns = state_columns(2)
+    assert columns[:4] == ["t_s", "base_x_m", "base_y_m", "base_z_m"]
+    assert columns[-2:] == expand("theta_dot", 2, "rad_s")
+    sim = build(load_scenario(overrides=["simulation.duration_s=1"])).simulation()
+    assert len(set(sim.columns)) == len(sim.columns)
     with pytest.raises(ValueError, match="duplicate"):
-        LogSpec((state_block(), state_block()), n_joints=2, n_thrusters=1)
+        Trajectory(["t_s", "t_s"])
 
 
-def test_an_external_force_acts_on_the_plant_and_keeps_the_loop_in_python():
+def test_an_external_force_acts_on_the_plant_and_keeps_the_plant_in_python():
     """A source of τ_ext (here a constant surge force on the base) enters every RK4 substep; a plant with one
-    has no compiled form, so the loop runs in Python."""
-    from uvms.sim.parts import Plant
-
+    runs in Python, the rest of the loop around it compiled: the same as the compiled plant under τ + τ_ext."""
     config = load_scenario(packaged_path("station-keeping.toml"), ["simulation.duration_s=2"])
     scenario = build(config)
     push = np.zeros(scenario.plant.nv)
@@ -230,18 +219,22 @@ def test_an_external_force_acts_on_the_plant_and_keeps_the_loop_in_python():
         def generalized_force(self, model, q, zeta, t):
             return push
 
-    plain = Plant(scenario.plant, 0.01, 2)
-    pushed = Plant(scenario.plant, 0.01, 2, forces=(Push(),))
-    q, zeta = scenario.q0, scenario.zeta0
-    tau = np.zeros(scenario.plant.nv)
-    expected = plain.step(q, zeta, tau + push, 0.0)
-    np.testing.assert_array_equal(pushed.step(q, zeta, tau, 0.0)[1], expected[1])
-    assert pushed.compiled is None
     sim = scenario.simulation()
-    sim.plant = pushed
-    sim.reset()
-    assert not sim.fast_path_ready()
-    run = sim.run_for(2.0)
+    pushed_plant = Plant(scenario.plant, sim.plant.dt_s, sim.plant.substeps, forces=(Push(),),
+                         contact=sim.plant.contact)
+    assert not pushed_plant.compiled and sim.plant.compiled
+    pushed = Simulation(pushed_plant, sim.controller, sim.actuation, sim.mission, sim.q0, sim.zeta0, sim.period_s,
+                        sim.sensors, sim.limits)
+    assert not pushed.fast_path_ready()
+    # one period, either plant: the Python plant with the source is the compiled plant under τ + τ_ext
+    io = pushed._io
+    io.applied[:] = 1.0
+    pushed_plant.step(pushed.params.plant, pushed.state.plant, pushed.state.q, pushed.state.zeta, 0.0, io)
+    with_source = io.zeta_next.copy()
+    io.applied[:] = 1.0 + push
+    plant_stage(sim.params.plant, sim.state.plant, sim.state.q, sim.state.zeta, io)
+    np.testing.assert_array_equal(with_source, io.zeta_next)
+    run = pushed.run_for(2.0)
     free = simulate(config)
-    assert run.status == "ok" and run.trajectory["camera_position_error_m"][-1] > 1.5 * free.trajectory[
-        "camera_position_error_m"][-1]
+    assert run.status == "ok" and run.periods_compiled == 0
+    assert run.trajectory["camera_position_error_m"][-1] > 1.5 * free.trajectory["camera_position_error_m"][-1]

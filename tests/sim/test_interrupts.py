@@ -21,7 +21,7 @@ from uvms import load_vehicle
 from uvms.dynamics.integrator import rk4_rollout_path_kernel
 from uvms.interrupts import hold_interrupts, interrupt_of, safe_point, terminate_as_interrupt
 from uvms.scenarios import build, load_scenario, packaged_path
-from uvms.sim.parts import CHUNK_SUBSTEPS, Plant
+from uvms.sim.plant import CHUNK_SUBSTEPS, Plant
 
 
 class SignalLater:
@@ -64,13 +64,14 @@ def test_a_long_plant_step_is_interrupted_between_slices_of_substeps():
     plant = Plant(plant_model, dt_s=1e-7, substeps=400_000)
     q, zeta = plant_model.neutral_configuration(), np.zeros(plant_model.nv)
     short = Plant(plant_model, dt_s=1e-7, substeps=2 * CHUNK_SUBSTEPS + 7)  # sliced and whole give one result
-    q_sliced, zeta_sliced, path = short.step(q, zeta, np.ones(plant_model.nv), 0.0)
+    assert not short.compiled  # (more substeps than a compiled call takes: the period runs in Python, sliced)
+    q_sliced, zeta_sliced = short.period(q, zeta, np.ones(plant_model.nv), 0.0)
     body, _, ints, vc = plant_model.arrays
     whole = rk4_rollout_path_kernel(body, ints, vc, q, zeta, np.ones(plant_model.nv), 1e-7, 2 * CHUNK_SUBSTEPS + 7)
-    for a, b in zip((q_sliced, zeta_sliced, path), whole, strict=True):
+    for a, b in zip((q_sliced, zeta_sliced), whole[:2], strict=True):
         np.testing.assert_array_equal(a, b)
     with pytest.raises(KeyboardInterrupt), hold_interrupts(at_safe_points=True), SignalLater(signal.SIGINT, 0.3) as later:
-        plant.step(q, zeta, np.zeros(plant_model.nv), 0.0)
+        plant.period(q, zeta, np.zeros(plant_model.nv), 0.0)
     assert later.sent_at is not None and time.monotonic() - later.sent_at < 0.5
 
 

@@ -34,6 +34,7 @@ from uvms.batch.vary import Variation, parse_variation, toml_value
 from uvms.configfile import read_toml
 from uvms.errors import ConfigError, UVMSError
 from uvms.scenarios import DockingScenario, build, kind_of, scenario_class
+from uvms.scenarios.base import resolve_plugins
 from uvms.scenarios.config import ScenarioConfig, apply_overrides, default_scenario_path, scenario_from_dict
 
 CONNECT_TIMEOUT_S = 10.0  # default bound on connecting to a scheduler
@@ -97,8 +98,10 @@ def plan_sweep(spec: SweepSpec) -> SweepPlan:
     """The runs of a sweep, validated up front: a bad --vary or --set, or a scenario that cannot be built (an
     unknown vehicle, an unbounded d_min), fails here, before anything runs."""
     variations = [parse_variation(v) for v in spec.variations]
-    base = read_toml(spec.config_path if spec.config_path else default_scenario_path())
-    base = apply_overrides(base, list(spec.overrides))
+    path = Path(spec.config_path if spec.config_path else default_scenario_path())
+    # (the user's parts' files found relative to the scenario file, else to the working directory, and kept
+    # with absolute paths: every worker imports the same file)
+    base = resolve_plugins(apply_overrides(read_toml(path), list(spec.overrides)), path.resolve().parent)
     base_config = scenario_from_dict(base)  # raises ConfigError on a bad base scenario
     _check_builds(base_config)
     children = np.random.SeedSequence(spec.seed).spawn(spec.runs)

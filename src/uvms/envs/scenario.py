@@ -96,7 +96,7 @@ class ScenarioEnv(gym.Env):
     def last_row(self) -> dict:
         """The last logged period by column name (empty before the first step)."""
         row = self.sim.trajectory.last()
-        return {} if row is None else dict(zip(self.sim.log.columns, row))
+        return {} if row is None else dict(zip(self.sim.columns, row))
 
 
 class DockingEnv(ScenarioEnv):
@@ -115,9 +115,12 @@ class DockingEnv(ScenarioEnv):
     def __init__(self, config=None, *, overrides: list[str] | None = None, control_periods: int = 10,
                  max_offset=(0.05, 0.05, 0.05, 0.05, 0.05, 0.05), action_cost: float = 0.01,
                  start_spread_m: float = 0.05):
+        if config is None:  # an episode ends once docked (the mission watches its event)
+            overrides = ["simulation.stop_when_docked=true", *(overrides or [])]
+        elif not config.simulation.stop_when_docked:
+            config = config.model_copy(update={"simulation": config.simulation.model_copy(
+                update={"stop_when_docked": True})})
         super().__init__(config, overrides=overrides, control_periods=control_periods)
-        self.sim.mission.watch_events = True
-        self.sim.mission_changed()
         self.max_offset = np.asarray(max_offset, dtype=float)
         if self.max_offset.shape != (6,) or not np.all(self.max_offset > 0.0):
             raise ValueError(f"max_offset must be 6 positive bounds, got {max_offset!r}")
@@ -140,14 +143,14 @@ class DockingEnv(ScenarioEnv):
 
     def observe(self) -> np.ndarray:
         s, sim = self.scenario, self.sim
-        q, zeta = sim.run.q, sim.run.zeta
+        q, zeta = sim.state.q, sim.state.zeta
         row = self.last_row()
         n_markers = len(s.p_star) // 2
         if row:
             p = np.array([row[f"feature_{a}_{i + 1}"] for i in range(n_markers) for a in "uv"])
             rpy = [row["base_roll_rad"], row["base_pitch_rad"], row["base_yaw_rad"]]
         else:  # before the first period: what the camera sees now (noise-free)
-            p = sim.sensor.features_at(q)
+            p = sim.camera.features_at(q)
             rpy = rotation_to_rpy(quat_to_rotation(q[3:7]))
         sets = []
         for st in s.controller.set_tasks:
@@ -157,9 +160,11 @@ class DockingEnv(ScenarioEnv):
         return np.concatenate([p - s.p_star, q[0:3], rpy, q[7:], zeta, sets]).astype(np.float64)
 
     def collided(self) -> bool:
-        """The base origin came closer to a sphere's centre than its radius (the paper's collision measure)."""
-        return any(self.sim.run.closest_m.get(st.name, math.inf) < st.task.radius_m
-                   for st in self.scenario.controller.set_tasks)
+        """The hull touched an environment body other than those the mission means to touch (the station and
+        its receptacle in an insertion): some vehicle shape's clearance to it fell below zero."""
+        intended = ("station", "receptacle") if self.scenario.config.insertion.enabled else ()
+        acc = self.sim.state.plant.acc
+        return any(acc[j, 0] < 0.0 for j, name in enumerate(self.sim.plant.body_names) if name not in intended)
 
     def reward(self, action) -> float:
         row = self.last_row()

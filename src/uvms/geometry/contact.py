@@ -61,6 +61,7 @@ from uvms.geometry.narrow import N as NORMAL
 from uvms.geometry.vec3 import add, axpy, cross, dot, norm
 from uvms.model import layout as K
 from uvms.model.shapes import PlacedShape, pack_shapes
+from uvms.records import record
 from uvms.spatial import jit
 
 # a material row: one per environment body
@@ -75,6 +76,12 @@ STATS_WIDTH = 5
 ACC_CLEARANCE, ACC_MAX_FORCE, ACC_TIME = 0, 1, 2
 ACC_WIDTH = 3
 GUARD_M = 0.005  # the contact-mode margin beyond the distance the hull's points can travel in two periods
+
+ContactProgram = record("ContactProgram", "vehicle bodies materials enabled substeps reach_m", """The contact of a
+plant as the kernels take it: the vehicle's shape rows and the environment bodies' (:func:`uvms.model.shapes.
+pack_shapes`), one material row per body, whether contact forces act (off: the clearances are still measured),
+the RK4 substeps of a control period in contact mode, and ``reach_m``, a bound on the distance of any vehicle
+shape point from the base origin along the chain (it turns rates into point speeds for :func:`near_contact`).""")
 
 
 @dataclass(frozen=True)
@@ -172,21 +179,19 @@ class ContactModel:
         """RK4 substeps of a control period in contact mode (h ≤ h_c)."""
         return max(1, math.ceil(period_s / self.dt_s - 1e-9))
 
-    def compiled(self, period_s: float) -> tuple:
-        """(vehicle rows, body rows, materials, [enabled, contact substeps, reach]) for the kernels."""
-        settings = np.array([1.0 if self.enabled else 0.0, float(self.substeps(period_s)), self.reach_m])
-        return self.vehicle_rows, self.body_rows, self.material_rows, settings
-
-
-def no_contact(n_bodies: int) -> tuple:
-    """The compiled tuple of a plant without environment bodies (same types as :meth:`ContactModel.compiled`)."""
-    return (np.zeros((0, K.SHAPE_WIDTH)), np.zeros((0, K.SHAPE_WIDTH)), np.zeros((0, MATERIAL_WIDTH)),
-            np.array([0.0, 1.0, 0.0]))
+    def program(self, period_s: float) -> ContactProgram:
+        """The record the kernels take, for control periods of ``period_s``."""
+        return ContactProgram(self.vehicle_rows, self.body_rows, self.material_rows, bool(self.enabled),
+                              int(self.substeps(period_s)), float(self.reach_m))
 
 
 # --------------------------------------------------------------------------------------------------------------
 # kernels
 # --------------------------------------------------------------------------------------------------------------
+TRUE = np.array([True])[0]  # a boolean value, not a literal: a literal True passed from jitted code is a type of its
+FALSE = np.array([False])[0]  # own, and the callee would compile once per literal (contact_pass is large)
+
+
 @jit
 def contact_workspace(n_bodies, nv):
     """Scratch of :func:`contact_pass`: the distance workspace, then one Jacobian row."""
@@ -296,15 +301,14 @@ def near_contact(contact, zeta, period, stats):
     """Whether a control period must run in contact mode: contact forces act and some body's clearance (the
     exact ``stats`` at the period's start) is below the distance a vehicle point can travel in two periods,
     ‖v‖ + (‖ω‖ + Σ|θ̇|)·reach per unit time, plus GUARD_M."""
-    _, bodies, _, settings = contact
-    if settings[0] == 0.0 or bodies.shape[0] == 0:
+    if not contact.enabled or contact.bodies.shape[0] == 0:
         return False
     turn = math.sqrt(zeta[3] ** 2 + zeta[4] ** 2 + zeta[5] ** 2)
     for j in range(6, zeta.shape[0]):
         turn += abs(zeta[j])
-    speed = math.sqrt(zeta[0] ** 2 + zeta[1] ** 2 + zeta[2] ** 2) + turn * settings[2]
+    speed = math.sqrt(zeta[0] ** 2 + zeta[1] ** 2 + zeta[2] ** 2) + turn * contact.reach_m
     guard = 2.0 * period * speed + GUARD_M
-    for j in range(bodies.shape[0]):
+    for j in range(contact.bodies.shape[0]):
         if stats[j, CLEARANCE] < guard:
             return True
     return False
@@ -314,7 +318,6 @@ def near_contact(contact, zeta, period, stats):
 def rk4_contact_into(body, ints, vc, rk_ws, contact, c_ws, q, zeta, tau, dt, tau_stage, stats, scratch):
     """One RK4 step of (q, ζ) under the held τ plus the contact force of each stage's own state; ``stats`` gets
     the contact state at the step's start (:func:`contact_pass`, penetrating pairs only)."""
-    vehicle, bodies, materials, _ = contact
     aba_ws, acc, vel, delta, z_stage, zr = rk_ws
     for r in range(zeta.shape[0]):
         delta[r] = 0.0
@@ -323,8 +326,8 @@ def rk4_contact_into(body, ints, vc, rk_ws, contact, c_ws, q, zeta, tau, dt, tau
     for k in range(4):
         for r in range(zeta.shape[0]):
             tau_stage[r] = tau[r]
-        contact_pass(body, ints, vehicle, bodies, materials, True, q_stage, z_stage, False, c_ws, tau_stage,
-                     stats if k == 0 else scratch)
+        contact_pass(body, ints, contact.vehicle, contact.bodies, contact.materials, TRUE, q_stage, z_stage, FALSE,
+                     c_ws, tau_stage, stats if k == 0 else scratch)
         forward_dynamics_into(body, ints, vc, q_stage, z_stage, tau_stage, aba_ws, zr, acc[k])
         delta_dot(delta, z_stage, vel[k])
         if k < 3:
@@ -356,7 +359,7 @@ def contact_rollout(body, ints, vc, contact, q, zeta, tau, h, n_steps, acc):
     """``n_steps`` RK4 steps of ``h`` with contact (:func:`rk4_contact_into`), folding each step's contact state
     into ``acc``; returns (q, ζ, base positions after each step)."""
     nv = zeta.shape[0]
-    bodies = contact[1]
+    bodies = contact.bodies
     rk_ws = rk4_workspace(ints[0], nv)
     c_ws = contact_workspace(ints[0], nv)
     tau_stage = np.empty(nv)
@@ -376,11 +379,11 @@ def contact_state(body, ints, contact, q, zeta, stats, ws):
     """The exact contact state at (q, ζ) (:func:`contact_pass` with every body's clearance; the forces only when
     contact is enabled) into ``stats``; ``ws`` = (:func:`contact_workspace`, a vector of nv) from
     :func:`contact_state_workspace`."""
-    vehicle, bodies, materials, settings = contact
     c_ws, tau = ws
     for r in range(tau.shape[0]):
         tau[r] = 0.0
-    contact_pass(body, ints, vehicle, bodies, materials, settings[0] != 0.0, q, zeta, True, c_ws, tau, stats)
+    contact_pass(body, ints, contact.vehicle, contact.bodies, contact.materials, contact.enabled, q, zeta, TRUE,
+                 c_ws, tau, stats)
 
 
 @jit
@@ -400,6 +403,6 @@ def plant_period(body, ints, vc, dt, substeps, contact, period, q, zeta, tau, st
     contact_state(body, ints, contact, q, zeta, stats, ws)
     accumulate(acc, stats, 0.0)
     if near_contact(contact, zeta, period, stats):
-        n_c = max(substeps, int(contact[3][1]))
+        n_c = max(substeps, contact.substeps)
         return contact_rollout(body, ints, vc, contact, q, zeta, tau, period / n_c, n_c, acc)
     return rk4_rollout_path_kernel(body, ints, vc, q, zeta, tau, dt, substeps)

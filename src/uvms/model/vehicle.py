@@ -4,8 +4,8 @@ The model is built once and never changes (Pinocchio's model/data split): the dy
 ``(model, q, zeta)``. Switching an effect off (added mass, damping, restoring) or on (quadratic drag, a uniform
 current) gives a new model of the same vehicle, so the plant and the controller can each hold their own.
 
-For the numba kernels the model is packed into a few flat arrays (:attr:`VehicleModel.arrays`); the layout is
-defined in :mod:`uvms.dynamics.kernels`.
+For the numba kernels the model is packed into a few flat arrays (:attr:`VehicleModel.arrays`, a
+:data:`ModelArrays` record); the layout is defined in :mod:`uvms.model.layout`.
 """
 
 from __future__ import annotations
@@ -19,6 +19,12 @@ from uvms.errors import ConfigError
 from uvms.model import layout as K
 from uvms.model.description import VehicleDescription
 from uvms.model.loader import load_description
+from uvms.records import record
+
+ModelArrays = record("ModelArrays", "body frames ints current", """A vehicle model packed for the kernels
+(:mod:`uvms.model.layout`): ``body`` one row per link, ``frames`` one row per named frame, ``ints`` [number of
+bodies, drag strips, parent of each body, body of each frame], ``current`` the uniform current (world) [m/s].
+The arrays are read-only.""")
 
 
 @dataclass(frozen=True, eq=False)
@@ -35,7 +41,7 @@ class VehicleModel:
     quadratic_drag: bool = False
     restoring: bool = True
     current_m_s: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    arrays: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] = field(init=False, repr=False)
+    arrays: ModelArrays = field(init=False, repr=False)
     nq: int = field(init=False)  # 7 + n
     nv: int = field(init=False)  # 6 + n
 
@@ -143,8 +149,8 @@ def load_vehicle(
     )
 
 
-def _pack(model: VehicleModel) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """(body, frames, ints, current) in the layout of :mod:`uvms.dynamics.kernels`."""
+def _pack(model: VehicleModel) -> ModelArrays:
+    """The model's arrays in the layout of :mod:`uvms.model.layout`."""
     d = model.description
     nb = len(d.links)
     rho, g = d.fluid_density_kg_m3, d.gravity_m_s2
@@ -173,7 +179,8 @@ def _pack(model: VehicleModel) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.n
         frames.append(np.concatenate([d.camera.rotation.ravel(), d.camera.position_m]))
         frame_body.append(d.camera.link)
     ints = np.concatenate([[nb, d.drag_strips], parent, frame_body]).astype(np.int64)
-    arrays = (body, np.array(frames).reshape(-1, K.FRAME_WIDTH), ints, np.asarray(model.current_m_s, dtype=float))
+    arrays = ModelArrays(body, np.array(frames).reshape(-1, K.FRAME_WIDTH), ints,
+                         np.asarray(model.current_m_s, dtype=float))
     for a in arrays:
         a.setflags(write=False)
     return arrays

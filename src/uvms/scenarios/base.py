@@ -76,16 +76,55 @@ def kind_of(data: dict) -> str:
     return kind
 
 
-def config_from_dict(data: dict, overrides: list[str] | None = None):
+def config_from_dict(data: dict, overrides: list[str] | None = None, base_dir: str | Path | None = None):
     """The validated config of a scenario file's data, with ``KEY=VALUE`` overrides applied (``kind`` may be
-    overridden too)."""
-    data = apply_overrides(data, overrides)
+    overridden too). The files of the user's parts (``controller.plugin``, ``sensors[i].plugin``) are found
+    relative to ``base_dir`` (the scenario file's folder), else to the working directory, and recorded with their
+    absolute paths (a sweep's workers import the same file)."""
+    data = resolve_plugins(apply_overrides(data, overrides), base_dir)
     return validate(scenario_class(kind_of(data)).config_class, data)
 
 
+def resolve_plugins(data: dict, base_dir: str | Path | None) -> dict:
+    """``data`` with the file paths of its plug-in specs made absolute (:func:`uvms.sim.plugins.resolve_spec`)."""
+    from uvms.sim.plugins import resolve_spec
+
+    controller = data.get("controller")
+    if isinstance(controller, dict) and isinstance(controller.get("plugin"), str):
+        controller = dict(controller, plugin=resolve_spec(controller["plugin"], base_dir, "controller.plugin"))
+        data = dict(data, controller=controller)
+    sensors = data.get("sensors")
+    if isinstance(sensors, list):
+        resolved = []
+        for i, sensor in enumerate(sensors):
+            if isinstance(sensor, dict) and isinstance(sensor.get("plugin"), str):
+                sensor = dict(sensor, plugin=resolve_spec(sensor["plugin"], base_dir, f"sensors[{i}].plugin"))
+            resolved.append(sensor)
+        data = dict(data, sensors=resolved)
+    return data
+
+
+def scenario_path(name_or_path: str | Path) -> Path:
+    """A packaged scenario by name (``"station-keeping"``, with or without ``.toml``) or a scenario file."""
+    text = str(name_or_path)
+    packaged = packaged_path(text if text.endswith(".toml") else f"{text}.toml")
+    if "/" not in text and packaged.is_file() and not Path(text).is_file():
+        return packaged
+    return Path(text)
+
+
+def read_scenario(path: str | Path | None = None) -> dict:
+    """The data of a scenario file (default: the packaged docking scenario), its plug-ins' files found relative
+    to its folder."""
+    path = scenario_path(path) if path is not None else packaged_path("docking.toml")
+    return resolve_plugins(read_toml(path), Path(path).resolve().parent)
+
+
 def load_config(path: str | Path | None = None, overrides: list[str] | None = None):
-    """The config of a scenario file (default: the packaged docking scenario), of whatever kind it names."""
-    return config_from_dict(read_toml(path if path is not None else packaged_path("docking.toml")), overrides)
+    """The config of a scenario file or a packaged scenario's name (default: the packaged docking scenario), of
+    whatever kind it names."""
+    path = scenario_path(path) if path is not None else packaged_path("docking.toml")
+    return config_from_dict(read_toml(path), overrides, Path(path).resolve().parent)
 
 
 def build(config) -> Scenario:

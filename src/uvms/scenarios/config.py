@@ -124,7 +124,39 @@ class IBVSSection(_Section):
     integral_gain: NonNegative = 0.0  # k_I [1/s²]: ν_c += k_I E⁺∫(p* − p)dt, integrated while not capped (0: off)
 
 
-class DisturbanceObserverKeys(_Section):
+class PluginKeys(_Section):
+    """A controller of the user's in place of the built-in one (:mod:`uvms.sim.plugins`), keys of a
+    ``[controller]`` section."""
+
+    plugin: str | None = None  # "package.module:Class" or "path/to/file.py:Class"; None: the built-in controller
+    options: dict[str, Any] = {}  # [controller.options]: given to Class(model, options) as a dict
+
+
+class RouteSection(_Section):
+    """Where a sensor's outputs go: added to the velocity (and acceleration) reference of a task."""
+
+    task: str
+    velocity: str | None = None  # the output added to the task's velocity reference
+    acceleration: str | None = None  # the output added to its acceleration reference
+
+
+class SensorSection(_Section):
+    """A sensor of the user's (``[[sensors]]``): its name prefixes its log columns."""
+
+    name: str
+    plugin: str  # "package.module:Class" or "path/to/file.py:Class"
+    options: dict[str, Any] = {}
+    route: RouteSection | None = None
+
+    @field_validator("name")
+    @classmethod
+    def _identifier(cls, value: str) -> str:
+        if not value.isidentifier():
+            raise InvalidValue(f"{value!r}", "an identifier (it prefixes the sensor's columns)")
+        return value
+
+
+class DisturbanceObserverKeys(PluginKeys):
     """The momentum observer of τ_ext on the controller's model and its uses (docs/controller.md §9), keys of a
     ``[controller]`` section."""
 
@@ -256,6 +288,7 @@ class ScenarioBase(_Section):
     simulation: SimulationSection = SimulationSection()
     contact: ContactSection = ContactSection()
     bodies: tuple[BodySection, ...] = ()  # static bodies of the environment ([[bodies]], uvms.scenarios.environment)
+    sensors: tuple[SensorSection, ...] = ()  # the user's sensors ([[sensors]], uvms.sim.plugins)
 
     own_bodies: ClassVar[tuple[str, ...]] = ()  # names of the bodies a kind adds itself
 
@@ -450,6 +483,10 @@ def _toml_string(text: str) -> str:
     return '"' + "".join(out) + '"'
 
 
+def _toml_key(key: str) -> str:
+    return key if key.replace("_", "").replace("-", "").isalnum() and key.isascii() else _toml_string(key)
+
+
 def _toml_value(value) -> str:
     if isinstance(value, bool):
         return "true" if value else "false"
@@ -465,4 +502,6 @@ def _toml_value(value) -> str:
         return "[" + ", ".join(_toml_value(v) for v in value) + "]"
     if isinstance(value, BaseModel):  # an inline table (a material, a body)
         return "{ " + ", ".join(f"{k} = {_toml_value(v)}" for k, v in value if v is not None) + " }"
+    if isinstance(value, dict):  # an inline table of the user's (a plug-in's options)
+        return "{ " + ", ".join(f"{_toml_key(k)} = {_toml_value(v)}" for k, v in value.items() if v is not None) + " }"
     raise TypeError(f"cannot write {value!r} as TOML")

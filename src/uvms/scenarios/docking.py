@@ -17,17 +17,30 @@ from collections.abc import Callable
 
 import numpy as np
 
-from uvms.actuators import FirstOrderLag, ThrusterAllocator
 from uvms.analysis.safezone import ApproachBounds, DMinEstimate, envelope_check, estimate_d_min, estimate_hull_d_min
 from uvms.control import CameraTask, JointTask, Level, SphereDistanceTask, TaskReference
 from uvms.control.activation import make_policy
-from uvms.control.observer import DisturbanceObserver
 from uvms.control.setbased import SetBasedTask
 from uvms.control.tasks.hull import HullDistanceTask
 from uvms.errors import ConfigError
 from uvms.model.shapes import Box, PlacedShape, Sphere
-from uvms.model.vehicle import VehicleModel, load_vehicle, with_parameter_errors
+from uvms.model.vehicle import VehicleModel, load_vehicle
 from uvms.scenarios.base import Scenario, register
+from uvms.scenarios.common import (
+    actuation_of,
+    base_origin_distance,
+    camera_of,
+    contact_summary,
+    controller_part,
+    disturbance_observer,
+    initial_state,
+    last_values,
+    loop_summary,
+    plant_and_control_models,
+    sensor_parts,
+    set_task_activity,
+    vehicle_scene,
+)
 from uvms.scenarios.config import ScenarioConfig, check_against_vehicle
 from uvms.scenarios.controllers import make_controller, nominal_configuration
 from uvms.scenarios.environment import body_scene, contact_model
@@ -38,50 +51,14 @@ from uvms.scenarios.insertion import (
     probe_shape,
     receptacle_body,
 )
-from uvms.sim import channels as ch
+from uvms.sim.camera import CameraIBVS
 from uvms.sim.engine import DivergenceLimits, Run, Simulation
-from uvms.sim.parts import Actuation, CameraIBVS, Mission, Plant, SetBasedPart
+from uvms.sim.mission import FrameTarget, Mission, Probe
+from uvms.sim.plant import Plant
 from uvms.spatial import quat_to_rotation, rpy_to_quat
 from uvms.vision import IBVS, DockingStation, PinholeCamera
 
 INSERTION_FIGURES = ("fig_contact_forces", "fig_probe_path", "fig_compliance")
-
-
-def plant_and_control_models(vc) -> tuple[VehicleModel, VehicleModel]:
-    """The plant (drag and current as configured) and the controller's model (linear damping, no current, the
-    relative parameter errors of ``[vehicle]``)."""
-    plant = load_vehicle(vc.name, quadratic_drag=vc.quadratic_drag, current_m_s=vc.current_m_s)
-    control_model = with_parameter_errors(
-        load_vehicle(vc.name), added_mass=vc.added_mass_error, damping=vc.damping_error, mass=vc.mass_error)
-    return plant, control_model
-
-
-def initial_state(plant: VehicleModel, initial) -> tuple[np.ndarray, np.ndarray]:
-    """(q0, ζ0) of an ``[initial]`` section (checked against the vehicle: :func:`~uvms.scenarios.config.
-    check_joint_angles`, :func:`~uvms.scenarios.config.check_initial_velocity`)."""
-    q0 = plant.neutral_configuration()
-    q0[0:3] = initial.position_m
-    q0[3:7] = rpy_to_quat(*np.radians(initial.rpy_deg))
-    q0[7:] = np.radians(initial.joint_angles_deg)
-    zeta0 = np.zeros(plant.nv)
-    if initial.velocity is not None:
-        zeta0[:] = initial.velocity
-    return q0, zeta0
-
-
-def actuation_of(plant: VehicleModel, actuators, period_s: float) -> Actuation:
-    """Allocation with the configured saturation, and the thruster lag: the scenario's time constant if set,
-    else each thruster's own from the vehicle file."""
-    T = np.zeros(plant.n_thrusters + plant.n_joints)
-    T[: plant.n_thrusters] = (actuators.thruster_time_constant_s or
-                              [t.time_constant_s for t in plant.description.thrusters])
-    return Actuation(ThrusterAllocator(plant, actuators.saturation), FirstOrderLag(T) if T.any() else None, period_s)
-
-
-def camera_of(plant: VehicleModel) -> PinholeCamera:
-    """The pinhole camera of the vehicle's camera mount (checked to exist by check_against_vehicle)."""
-    mount = plant.description.camera
-    return PinholeCamera(mount.width_px, mount.height_px, mount.fx_px, mount.fy_px, mount.cx_px, mount.cy_px)
 
 
 def approach_bounds(config: ScenarioConfig) -> ApproachBounds:
@@ -132,27 +109,6 @@ def set_task_of(config: ScenarioConfig, control_model: VehicleModel, body: Place
                               radius_m=float(body.shape.radius_m))
 
 
-def docking_log(n_joints: int, n_thrusters: int, n_markers: int, camera_frame: int, T_docked,
-                set_tasks: tuple[str, ...] = ("obstacle",), bodies: tuple[str, ...] = (), *,
-                filtered_features: bool = False, observer: bool = False) -> ch.LogSpec:
-    """The channels of a docking run's ``trajectory.csv``: state, camera pose error against the docked pose,
-    features, IBVS twist, the set tasks, actuators, saturation, σ_min of the camera and joint levels; with
-    ``filtered_features`` the error of the filtered features, with ``observer`` the estimate τ̂_ext; then the
-    hull's clearance and contact force per environment body."""
-    blocks = [ch.state_block(), ch.frame_pose_block("camera", camera_frame, T_docked), ch.features_block(n_markers),
-              ch.twist_block("ibvs")]
-    if set_tasks:
-        blocks.append(ch.set_tasks_block(set_tasks, [SphereDistanceTask.quantity] * len(set_tasks)))
-    blocks += [ch.Block(ch.ACTUATORS), ch.Block(ch.SATURATED), ch.sigma_block(("camera", "joints"))]
-    if filtered_features:
-        blocks.append(ch.filtered_features_block(n_markers))
-    if observer:
-        blocks.append(ch.observer_block())
-    if bodies:
-        blocks.append(ch.contact_block(bodies))
-    return ch.LogSpec(tuple(blocks), n_joints, n_thrusters)
-
-
 def feature_filter_s(config: ScenarioConfig) -> float:
     """T_f of the features the docking criterion reads: ``docking.feature_filter_s``, or when omitted 0 without
     pixel noise (the paper's criterion on the raw features) and 1 s with it."""
@@ -162,22 +118,12 @@ def feature_filter_s(config: ScenarioConfig) -> float:
     return float(value)
 
 
-def disturbance_observer(cc, nv: int, period_s: float) -> DisturbanceObserver | None:
-    """The controller's momentum observer of a ``[controller]`` section (None when ``disturbance_observer`` is
-    off)."""
-    if not cc.disturbance_observer:
-        return None
-    return DisturbanceObserver(nv, cc.observer_gain_per_s, period_s, compensate=cc.compensate_disturbance,
-                               compensation_time_constant_s=cc.compensation_time_constant_s,
-                               freeze_threshold=cc.compensation_freeze_threshold, in_prior=cc.observer_in_prior,
-                               applied_force=cc.observer_force)
+def trajectory_columns(config: ScenarioConfig | None = None) -> list[str]:
+    """The columns of a docking run's ``trajectory.csv`` (units in the names), of the packaged scenario by
+    default."""
+    from uvms.scenarios.config import load_scenario
 
-
-def trajectory_columns(n_joints: int, n_thrusters: int, n_markers: int,
-                       bodies: tuple[str, ...] = ("obstacle", "station", "seabed")) -> list[str]:
-    """The columns of a docking run's ``trajectory.csv`` (units in the names) with the environment ``bodies``
-    (default: the packaged scenario's)."""
-    return list(docking_log(n_joints, n_thrusters, n_markers, 0, np.eye(4), bodies=bodies).columns)
+    return list(DockingScenario(config or load_scenario()).simulation().columns)
 
 
 def station_body(config: ScenarioConfig) -> PlacedShape:
@@ -309,6 +255,7 @@ class DockingScenario(Scenario):
         return contact_model(plant, config.contact, config.bodies, own_bodies(config)).bodies
 
     def sensor(self) -> CameraIBVS:
+        """The camera and IBVS, routed to the camera task."""
         cfg = self.config
         return CameraIBVS(self.plant, self.camera, self.station.markers_world(), self.ibvs, self.p_star,
                           self.Z_star, cfg.ibvs.derivative_tau_s, cfg.camera.pixel_noise_px, cfg.camera.margin_px,
@@ -324,34 +271,32 @@ class DockingScenario(Scenario):
         criteria = {self.feature_column: cfg.docking.feature_error,
                     "camera_position_error_m": cfg.docking.position_error_m,
                     "camera_attitude_error_deg": cfg.docking.attitude_error_deg}
+        camera = self.plant.frame_index("camera")
+        ins = cfg.insertion
+        probe = None
+        if ins.enabled:  # the insertion's metrics from the start: the probe in its funnel
+            probe = Probe(camera, cfg.probe.length_m, funnel_pose(self.station),
+                          self.contact.body_names.index("station"), ins.axial_stiffness_N_m * ins.preload_m)
         mission = Mission(
             references={"joints": TaskReference(self.theta_C, np.zeros(n), np.zeros(n))}, criteria=criteria,
             settle_periods=int(round(cfg.simulation.settle_time_s / cfg.control_period_s)),
             watch_events=cfg.simulation.stop_when_docked,
-            event_reason=f"docked; stopped after {cfg.simulation.settle_time_s} s of settling")
-        self.mission_used = InsertionMission(self, mission) if cfg.insertion.enabled else mission
+            event_reason=f"docked; stopped after {cfg.simulation.settle_time_s} s of settling",
+            targets=(FrameTarget("camera", camera, self.T_world_camera_docked),), probe=probe)
+        self.mission_used = InsertionMission(self, mission) if ins.enabled else mission
         return self.mission_used
 
-    def log(self) -> ch.LogSpec:
-        names = tuple(t.name for t in self.set_task_list)
-        log = docking_log(self.plant.n_joints, self.plant.n_thrusters, self.station.n_markers,
-                          self.plant.frame_index("camera"), self.T_world_camera_docked, names,
-                          self.contact.body_names, filtered_features=self.feature_filter_s > 0.0,
-                          observer=self.observer is not None)
-        ins = self.config.insertion
-        if not ins.enabled:
-            return log
-        probe = ch.probe_block(self.plant.frame_index("camera"), self.config.probe.length_m, funnel_pose(self.station),
-                               self.contact.body_names.index("station"), ins.axial_stiffness_N_m * ins.preload_m)
-        return ch.LogSpec(log.blocks + (probe,), log.n_joints, log.n_thrusters)
-
-    def simulation(self) -> Simulation:
+    def simulation(self, controller=None, sensors=()) -> Simulation:
+        """The closed loop (``controller``, ``sensors``: objects of the plug-in protocols of
+        :mod:`uvms.sim.plugins`, in place of the scenario's controller and beside its camera)."""
         cfg = self.config
         sim = cfg.simulation
+        part = controller_part(cfg.controller, self.control_model, lambda: self.controller, controller)
         return Simulation(
-            plant=Plant(self.plant, sim.dt_s, cfg.substeps, contact=self.contact), controller=SetBasedPart(self.controller),
-            actuation=self.actuation, mission=self.mission(), log=self.log(), q0=self.q0, zeta0=self.zeta0,
-            period_s=cfg.control_period_s, sensor=self.sensor(),
+            plant=Plant(self.plant, sim.dt_s, cfg.substeps, contact=self.contact), controller=part,
+            actuation=self.actuation, mission=self.mission(), q0=self.q0, zeta0=self.zeta0,
+            period_s=cfg.control_period_s,
+            sensors=(self.sensor(),) + sensor_parts(cfg, self.plant, sensors),
             limits=DivergenceLimits(sim.max_speed_m_s, sim.max_rate_rad_s))
 
     # --- what a run means ------------------------------------------------------------------------------------
@@ -381,7 +326,8 @@ class DockingScenario(Scenario):
         docked = not math.isnan(docking_time)
         last = last_values(traj)
         has_obstacle = self.config.obstacle.enabled
-        closest = run.closest_m.get("obstacle", math.inf) if has_obstacle else math.nan
+        closest = base_origin_distance(traj, cfg.obstacle.center_m) if has_obstacle else math.nan
+        activations, switches = set_task_activity(traj, [t.name for t in self.set_task_list])
         summary = {
             "kind": self.kind,
             "status": run.status,
@@ -399,13 +345,13 @@ class DockingScenario(Scenario):
             "d_min_m": self.d_min_m if self.d_min_m is not None else math.nan,
             "collision_base_origin": bool(has_obstacle and closest < cfg.obstacle.radius_m),
             **contact_summary(run, ("station", "receptacle") if cfg.insertion.enabled else ()),
-            "obstacle_activations": run.set_task_activations,
-            "excluded_joint_switches": run.excluded_joint_switches,
+            "obstacle_activations": sum(activations),
+            "excluded_joint_switches": switches,
             "distance": cfg.obstacle.distance,
-            "set_tasks": self.set_task_summary(run),
-            **actuator_summary(run, cfg.control_period_s),
+            "set_tasks": self.set_task_summary(run, activations),
+            **loop_summary(run, cfg.control_period_s),
             "activation_policy": cfg.controller.activation,
-            "controller": cfg.controller.kind,
+            "controller": cfg.controller.plugin or cfg.controller.kind,
             "disturbance_observer": cfg.controller.disturbance_observer,
             "current_m_s": list(cfg.vehicle.current_m_s),
             "seed": cfg.simulation.seed,
@@ -423,7 +369,7 @@ class DockingScenario(Scenario):
         summary.update(self.envelope_summary(run))
         return summary
 
-    def set_task_summary(self, run: Run) -> dict:
+    def set_task_summary(self, run: Run, activations) -> dict:
         """Per set task: its d_min, its activations, the smallest σ logged (at the periods' starts)."""
         out = {}
         traj = run.trajectory
@@ -431,8 +377,7 @@ class DockingScenario(Scenario):
             low = min((float(np.nanmin(b, initial=math.inf)) for b in traj.chunks([f"{task.name}_distance_m"])),
                       default=math.nan)
             out[task.name] = {"d_min_m": float(self.d_min_by_task[task.name]),
-                              "activations": int(run.activations_by_task[i]) if i < len(run.activations_by_task)
-                              else 0, "min_distance_m": float(low),
+                              "activations": int(activations[i]), "min_distance_m": float(low),
                               "estimated": task.name in self.d_min_reports}
         return out
 
@@ -454,54 +399,6 @@ class DockingScenario(Scenario):
 
     def scene(self) -> dict:
         return docking_scene(self)
-
-
-def last_values(traj) -> Callable[[str], float]:
-    """A function of a column name giving its value in the last row of ``traj`` (NaN for an empty log)."""
-    row = traj.last()
-    return lambda column: float(row[traj.index(column)]) if row is not None else math.nan
-
-
-def actuator_summary(run: Run, period_s: float) -> dict:
-    """The summary fields every scenario shares: actuator peaks, saturation, times (read block by block)."""
-    traj = run.trajectory
-    thrust, torque = traj.group_columns("thrust"), traj.group_columns("joint_torque")
-    peaks = traj.maxima(thrust + torque, absolute=True)  # one pass over the log
-
-    def peak(values: np.ndarray) -> float:
-        return float(values.max()) if len(values) and len(traj) else 0.0
-
-    return {
-        "max_thrust_N": peak(peaks[:len(thrust)]),
-        "max_joint_torque_Nm": peak(peaks[len(thrust):]),
-        "saturated_fraction": run.saturated_steps / run.control_steps if run.control_steps else 0.0,
-        "sim_time_s": run.t_end_s,
-        "wall_time_s": run.wall_time_s,
-        "setup_time_s": run.setup_time_s,
-        "real_time_factor": run.real_time_factor(period_s),
-    }
-
-
-def contact_summary(run: Run, intended: tuple[str, ...] = ()) -> dict:
-    """The summary fields of the hull's contact (every scenario): ``collision`` (the vehicle's shapes penetrated a
-    body other than the ``intended`` ones, which the mission means to touch: the station in an insertion), the
-    smallest clearance, the largest contact force and the time in contact with any body, and the same per body
-    under ``bodies``."""
-    overall, per_body = run.contact_summary()
-    hit = any(b["min_hull_clearance_m"] < 0.0 for name, b in per_body.items() if name not in intended)
-    return {"collision": bool(hit), **overall, "bodies": per_body}
-
-
-def vehicle_scene(plant: VehicleModel, vehicle_name: str, name: str, theta_C) -> dict:
-    """The scene entries of the vehicle (what the 3-D view and the actuator figures need)."""
-    return {
-        "name": name,
-        "vehicle": vehicle_name,
-        "thrust_limits_N": [float(x) for x in plant.thrust_limits_N],
-        "joint_torque_limits_Nm": [float(x) for x in plant.joint_torque_limits_Nm],
-        "theta_C_rad": [float(x) for x in theta_C],
-        "link_lengths_m": [float(link.length_m) for link in plant.description.links],
-    }
 
 
 def docking_scene(s: DockingScenario) -> dict:

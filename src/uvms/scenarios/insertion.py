@@ -38,7 +38,8 @@ from uvms.control import CameraTask, JointTask, Level
 from uvms.control.setbased import SetBasedController
 from uvms.dynamics import frame_pose
 from uvms.model.shapes import Capsule, Cone, PlacedShape
-from uvms.sim.parts import Mission, PoseRamp, SetBasedPart
+from uvms.sim.control import BuiltinController
+from uvms.sim.mission import Mission, PoseRamp
 
 CameraGains = numbers(6, NonNegative, as_list=True)
 
@@ -120,21 +121,23 @@ class InsertionMission(Mission):
     """The approach of the docking scenario, then the insertion (module docstring). ``scenario`` is the docking
     scenario that built it (its plant, controller settings, station, probe)."""
 
+    state_fields = ("phase", "insertion_start_s", "latched_at_s")
+
     def __init__(self, scenario, approach: Mission):
-        super().__init__(references=dict(approach.references), criteria=dict(approach.criteria),
-                         settle_periods=approach.settle_periods, watch_events=True,
-                         event_reason=approach.event_reason)
         self.scenario = scenario
         self.phase = "approach"
         self.insertion_start_s = math.nan
         self.latched_at_s = math.nan
+        super().__init__(references=dict(approach.references), criteria=dict(approach.criteria),
+                         settle_periods=approach.settle_periods, watch_events=True,
+                         event_reason=approach.event_reason, targets=approach.targets, probe=approach.probe)
 
     def on_event(self, t: float, sim=None) -> bool:
         if self.phase == "insertion":
             self.latched_at_s = t
             return True
         s, ins = self.scenario, self.scenario.config.insertion
-        T_c = frame_pose(s.plant, sim.run.q, "camera")  # the converged pose: the reference from here on
+        T_c = frame_pose(s.plant, sim.state.q, "camera")  # the converged pose: the reference from here on
         T_c[:3, 3] += ins.lateral_offset_m * s.station.rotation[:, 1]
         normal = s.station.rotation[:, 0]
         tip = T_c[:3, 3] + s.config.probe.length_m * T_c[:3, 2]
@@ -147,8 +150,9 @@ class InsertionMission(Mission):
         self.settle_periods = int(round(ins.hold_time_s / s.config.control_period_s))
         self.event_reason = f"latched: seated and pushing {target:g} N ± {100 * ins.force_tolerance:g} % for " \
                             f"{ins.hold_time_s:g} s"
-        sim.controller = SetBasedPart(insertion_controller(s))
-        sim.sensor.active = False
+        if isinstance(sim.controller, BuiltinController):  # (a controller of the user's takes the ramp's pose)
+            sim.controller.use(insertion_controller(s))
+        sim.state.camera.active[0] = 0.0  # near the station the markers leave the view: the camera is off
         self.freeze_compensation = True  # an observer's compensation holds the current's drag, not the contact
         return False
 

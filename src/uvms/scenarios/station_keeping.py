@@ -26,21 +26,23 @@ from uvms.scenarios.config import (
     check_initial_velocity,
     check_joint_angles,
 )
-from uvms.scenarios.docking import (
+from uvms.scenarios.common import (
     actuation_of,
-    actuator_summary,
     contact_summary,
+    controller_part,
     disturbance_observer,
     initial_state,
     last_values,
+    loop_summary,
     plant_and_control_models,
+    sensor_parts,
     vehicle_scene,
 )
 from uvms.scenarios.controllers import ControllerKind, OSFSection, TPIKSection, make_controller, nominal_configuration
 from uvms.scenarios.environment import body_scene, contact_model
-from uvms.sim import channels as ch
 from uvms.sim.engine import DivergenceLimits, Run, Simulation
-from uvms.sim.parts import Mission, Plant, SetBasedPart
+from uvms.sim.mission import FrameTarget, Mission
+from uvms.sim.plant import Plant
 from uvms.spatial import quat_to_rotation, rpy_to_quat
 
 CameraGains = numbers(6, NonNegative, as_list=True)  # [linear ×3, angular ×3]
@@ -122,23 +124,21 @@ class StationKeepingScenario(Scenario):
         self.actuation = actuation_of(self.plant, config.actuators, config.control_period_s)
         self.contact = contact_model(self.plant, config.contact, config.bodies)
 
-    def simulation(self) -> Simulation:
+    def simulation(self, controller=None, sensors=()) -> Simulation:
+        """The closed loop (``controller``, ``sensors``: objects of the plug-in protocols of
+        :mod:`uvms.sim.plugins`, in place of the scenario's controller and as sensors of its own)."""
         cfg = self.config
         n = len(self.theta_C)
         mission = Mission(references={"camera": TaskReference(self.T_hold, np.zeros(6), np.zeros(6)),
-                                      "joints": TaskReference(self.theta_C, np.zeros(n), np.zeros(n))})
-        blocks = [ch.state_block(), ch.frame_pose_block("camera", self.plant.frame_index("camera"), self.T_hold),
-                  ch.Block(ch.ACTUATORS), ch.Block(ch.SATURATED), ch.sigma_block(("camera", "joints"))]
-        if getattr(self.controller, "observer", None) is not None:
-            blocks.append(ch.observer_block())
-        if self.contact.bodies:
-            blocks.append(ch.contact_block(self.contact.body_names))
-        log = ch.LogSpec(tuple(blocks), self.plant.n_joints, self.plant.n_thrusters)
+                                      "joints": TaskReference(self.theta_C, np.zeros(n), np.zeros(n))},
+                          targets=(FrameTarget("camera", self.plant.frame_index("camera"), self.T_hold),))
         sim = cfg.simulation
+        part = controller_part(cfg.controller, self.control_model, lambda: self.controller, controller)
         return Simulation(
-            plant=Plant(self.plant, sim.dt_s, cfg.substeps, contact=self.contact), controller=SetBasedPart(self.controller),
-            actuation=self.actuation, mission=mission, log=log, q0=self.q0, zeta0=self.zeta0,
-            period_s=cfg.control_period_s, limits=DivergenceLimits(sim.max_speed_m_s, sim.max_rate_rad_s))
+            plant=Plant(self.plant, sim.dt_s, cfg.substeps, contact=self.contact), controller=part,
+            actuation=self.actuation, mission=mission, q0=self.q0, zeta0=self.zeta0, period_s=cfg.control_period_s,
+            sensors=sensor_parts(cfg, self.plant, sensors),
+            limits=DivergenceLimits(sim.max_speed_m_s, sim.max_rate_rad_s))
 
     def summarize(self, run: Run) -> dict:
         cfg, traj = self.config, run.trajectory
@@ -158,10 +158,10 @@ class StationKeepingScenario(Scenario):
             "final_position_error_m": last("camera_position_error_m"),
             "final_attitude_error_deg": last("camera_attitude_error_deg"),
             "current_m_s": list(cfg.vehicle.current_m_s),
-            "controller": cfg.controller.kind,
+            "controller": cfg.controller.plugin or cfg.controller.kind,
             **contact_summary(run),
             "disturbance_observer": cfg.controller.disturbance_observer,
-            **actuator_summary(run, cfg.control_period_s),
+            **loop_summary(run, cfg.control_period_s),
             "seed": cfg.simulation.seed,
             "control_rate_hz": cfg.simulation.control_rate_hz,
             "dt_s": cfg.simulation.dt_s,

@@ -1,15 +1,19 @@
-"""The closed-loop engine: one loop for every scenario, in Python and compiled.
+"""The closed-loop engine: one loop for every scenario, compiled wherever the parts allow it.
 
-One control period (zero-order hold, ARCHITECTURE.md "data flow"): sensors measure the plant → the mission
-gives the task references of its phase (plus the routed sensor twist) → the controller computes τ → actuation
-allocates, saturates and lags it → the plant integrates ``substeps`` RK4 steps of ``dt_s`` under the held force
-→ the period is logged through the scenario's :class:`~uvms.sim.channels.LogSpec`, checked for divergence and for
-the mission's event.
+A :class:`Simulation` is a set of parts — the plant, the sensors (the camera, and any of the user's), the
+controller (a built-in one, or the user's), the actuation, the mission — and one loop state (:data:`~uvms.sim.
+loop.LoopState`), stepped a control period at a time by the stages of :mod:`uvms.sim.loop`:
 
-:meth:`Simulation.step` is that period in Python (the reference loop). :meth:`Simulation.advance` runs chunks of
-periods through :func:`uvms.sim.compiled.run_chunk` while nothing needs a decision, whenever every part has a
-compiled form; both take the same decisions with the same kernels. :meth:`Simulation.run_for` drives either and
-never raises on a failed run: the :class:`Run` says why it ended.
+* :meth:`Simulation.advance` runs chunks of periods in one compiled call (:func:`~uvms.sim.loop.run_chunk`)
+  while nothing needs Python;
+* :meth:`Simulation.step` runs one period in Python: the same compiled stages, around the parts that are
+  Python's (a controller or a sensor of the user's, a decision that changes the hierarchy, an error to raise with
+  its message). The user's parts' results are checked before any kernel reads them (:mod:`uvms.sim.plugins`).
+
+Everything that changes during a run is the loop state and the parts' Python state (the mission's phase, the
+random streams, the user's parts' own state): :meth:`Simulation.reset` restores all of it, :meth:`snapshot` and
+:meth:`restore` copy it. :meth:`Simulation.run_for` drives a run and never raises on a failed one: the
+:class:`Run` says why it ended.
 
 Interrupts (Ctrl-C, SIGTERM) are held while periods run (:meth:`Simulation.run_periods`) and delivered between
 them, and between slices of at most ``CHUNK_SUBSTEPS`` RK4 substeps within a period, so a run ends within a few
@@ -19,35 +23,31 @@ interrupt must not land inside a compiled kernel).
 
 from __future__ import annotations
 
+import copy
 import math
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from uvms.control.tasks.base import TaskReference
-from uvms.errors import DivergenceError, UVMSError
+from uvms.errors import DivergenceError, SingularityError, UVMSError, VisibilityError
+from uvms.geometry.contact import ACC_WIDTH, STATS_WIDTH
 from uvms.interrupts import hold_interrupts, interrupt_of, safe_point
-from uvms.sim import compiled
-from uvms.sim.channels import LogSpec, criteria_met, write_row
-from uvms.sim.parts import (
-    CHUNK_SUBSTEPS,
-    Actuation,
-    CameraIBVS,
-    Measurement,
-    Mission,
-    Plant,
-    SetBasedPart,
-    no_sensor_program,
-    no_sensor_state,
-)
+from uvms.control.tasks.base import TaskReference
+from uvms.records import copy_record, restore_record
+from uvms.sim import channels as ch
+from uvms.sim import loop as L
+from uvms.sim.actuation import Actuation
+from uvms.sim.camera import CameraIBVS
+from uvms.sim.control import BuiltinController, ControlLog, ControlStep
+from uvms.sim.mission import Mission, MissionParams, ProbeParams
+from uvms.sim.plant import CHUNK_SUBSTEPS, Plant
+from uvms.sim.plugins import PluginController, PluginSensor
 from uvms.sim.trajectory import Trajectory
 
 CHUNK = 100  # control periods per compiled call at most (Ctrl-C and the progress bar act between calls)
-# CHUNK_SUBSTEPS (uvms.sim.parts): RK4 substeps per compiled call at most, so that a tiny dt_s still returns often;
-# a period of more substeps runs in Python, whose plant step is interruptible between slices of that many
 
 
 @dataclass(frozen=True)
@@ -62,13 +62,11 @@ class DivergenceLimits:
 class Run:
     """The outcome of a run: the log, the final state, why it ended, and the counts the summary reports.
 
-    ``closest_m`` is the smallest distance of the base origin to each sphere set task's centre over every RK4
-    substep (the paper's collision measure). ``contact`` holds, per environment body of the plant
-    (``contact_bodies``) and then for all of them, the hull's smallest clearance [m] (at every period's start and
-    every contact substep), the largest total contact force [N] and the time in contact [s]
-    (:meth:`contact_summary`).
-    ``setup_time_s`` is the wall time of building and of the first period (any JIT compile or cache load),
-    ``wall_time_s`` of the whole run.
+    ``contact`` holds, per environment body of the plant (``contact_bodies``) and then for all of them, the
+    hull's smallest clearance [m] (at every period's start and every contact substep), the largest total contact
+    force [N] and the time in contact [s] (:meth:`contact_summary`). ``periods_compiled`` and ``periods_python``
+    count the control periods each loop ran. ``setup_time_s`` is the wall time of building and of the first
+    period (any JIT compile or cache load), ``wall_time_s`` of the whole run.
     """
 
     trajectory: Trajectory
@@ -77,14 +75,12 @@ class Run:
     t_end_s: float = 0.0
     q: np.ndarray | None = None
     zeta: np.ndarray | None = None
-    closest_m: dict = field(default_factory=dict)
     contact_bodies: tuple[str, ...] = ()
     contact: np.ndarray = field(default_factory=lambda: np.array([[math.inf, 0.0, 0.0]]))
-    set_task_activations: int = 0
-    activations_by_task: list = field(default_factory=list)  # per set task, in the controller's order
-    excluded_joint_switches: int = 0
     saturated_steps: int = 0
     control_steps: int = 0
+    periods_compiled: int = 0
+    periods_python: int = 0
     event: bool = False
     wall_time_s: float = 0.0
     setup_time_s: float = 0.0
@@ -108,214 +104,341 @@ class Run:
 
 @dataclass(eq=False)
 class Simulation:
-    """A closed loop assembled from parts; steps it one control period at a time.
+    """A closed loop assembled from parts (module docstring).
 
-    ``sensor`` is a :class:`~uvms.sim.parts.CameraIBVS` or None; ``controller`` a
-    :class:`~uvms.sim.parts.SetBasedPart` (or any part with its interface and no ``compiled``: Python only);
-    ``log`` the scenario's log; ``q0``, ``zeta0`` the initial state; ``log_dir`` where the log spills the rows
+    ``sensors``: at most one :class:`~uvms.sim.camera.CameraIBVS` (compiled) and any :class:`~uvms.sim.plugins.
+    PluginSensor` s; ``controller`` a :class:`~uvms.sim.control.BuiltinController` or a :class:`~uvms.sim.
+    plugins.PluginController`; ``q0``, ``zeta0`` the initial state; ``log_dir`` where the log spills the rows
     beyond its in-memory bound (:class:`~uvms.sim.trajectory.Trajectory`; None: the temp dir).
     """
 
     plant: Plant
-    controller: SetBasedPart
+    controller: BuiltinController | PluginController
     actuation: Actuation
     mission: Mission
-    log: LogSpec
     q0: np.ndarray
     zeta0: np.ndarray
     period_s: float
-    sensor: CameraIBVS | None = None
+    sensors: Sequence = ()
     limits: DivergenceLimits = field(default_factory=DivergenceLimits)
     use_compiled: bool = True
     log_dir: str | Path | None = None
 
     def __post_init__(self):
-        self._sigma_names = self.log.sigma_levels
-        self._spheres = [(st.name, np.array(st.task.center_m, dtype=float))
-                         for st in getattr(self.controller.controller, "set_tasks", ())
-                         if getattr(st.task, "center_m", None) is not None]
+        self.sensors = tuple(self.sensors)
+        cameras = [s for s in self.sensors if isinstance(s, CameraIBVS)]
+        if len(cameras) > 1:
+            raise ValueError("at most one camera sensor of the built-in kind (others may be the user's)")
+        self.camera: CameraIBVS | None = cameras[0] if cameras else None
+        self.python_sensors = tuple(s for s in self.sensors if not isinstance(s, CameraIBVS))
+        self.reference_loop = False  # every period's control in Python (run_for(fast=False))
+        self.q0 = np.array(self.q0, dtype=float)
+        self.zeta0 = np.array(self.zeta0, dtype=float)
+        for sensor in self.python_sensors:
+            sensor.discover(self.q0, self.zeta0)
         self.reset()
 
-    # --- state -------------------------------------------------------------------------------------------------
+    @classmethod
+    def from_scenario(cls, scenario, *, controller=None, sensors=(), overrides: Sequence[str] | None = None
+                      ) -> Simulation:
+        """The loop of a scenario (a packaged name such as ``"station-keeping"``, a scenario file, or a config),
+        with ``controller`` (an object of the controller protocol of :mod:`uvms.sim.plugins`) in place of the
+        scenario's, and ``sensors`` (objects of the sensor protocol) added to its own."""
+        from uvms.scenarios import build, load_scenario
+
+        config = scenario
+        if isinstance(scenario, str | Path):
+            config = load_scenario(scenario, list(overrides or ()))
+        elif overrides:
+            raise ValueError("pass overrides with a scenario name or file; apply them to a config yourself")
+        return build(config).simulation(controller=controller, sensors=sensors)
+
+    # --- what the loop logs ----------------------------------------------------------------------------------
+    @property
+    def columns(self) -> tuple[str, ...]:
+        """The log's columns: the state, the mission's metrics, the camera, the controller, the actuators, the
+        plant's contact, then the Python sensors'."""
+        out = ch.state_columns(self.plant.model.n_joints) + list(self.mission.columns)
+        if self.camera is not None:
+            out += list(self.camera.columns)
+        out += list(self.controller.columns) + list(self.actuation.columns) + list(self.plant.columns)
+        for sensor in self.python_sensors:
+            out += list(sensor.columns)
+        return tuple(out)
+
+    @property
+    def set_task_names(self) -> tuple[str, ...]:
+        return self.controller.set_task_names
+
+    # --- state --------------------------------------------------------------------------------------------------
     def reset(self) -> None:
-        """Back to the initial state with an empty log (the parts forget their state)."""
-        self.trajectory = Trajectory(self.log.columns, spill_dir=self.log_dir)
-        self.run = Run(self.trajectory, q=np.array(self.q0, dtype=float), zeta=np.array(self.zeta0, dtype=float),
-                       closest_m={name: math.inf for name, _ in self._spheres},
-                       contact_bodies=self.plant.body_names, contact=self.plant.new_accumulators(),
-                       activations_by_task=[0] * len(self.controller.set_task_names))
-        self.event_count = 0  # consecutive logged periods that met the mission's criteria
-        self.k = 0  # the next period
-        self._previous_active = np.zeros(len(self.controller.set_task_names))
-        self._previous_excluded = 0
-        self.controller.reset()
-        self.actuation.reset()
-        if self.sensor is not None:
-            self.sensor.reset()
+        """Back to the initial state with an empty log: the mission's first phase, the parts' initial state, the
+        random streams from their seeds, the user's parts reset."""
+        self.mission.reset()
+        self.controller.reset()  # (a built-in one goes back to its first hierarchy)
+        for sensor in self.python_sensors:
+            sensor.reset()
+        self.state = self._new_state()
+        self.k = 0
+        self.periods = {"compiled": 0, "python": 0}
+        self.trajectory = Trajectory(self.columns, spill_dir=self.log_dir)
+        self.run = Run(self.trajectory, q=self.state.q, zeta=self.state.zeta, contact_bodies=self.plant.body_names,
+                       contact=self.state.plant.acc)
+        self.mission_changed()
+
+    def _new_state(self) -> L.LoopState:
+        n_python = sum(len(s.columns) for s in self.python_sensors)
+        control = self.controller.new_state() if isinstance(self.controller, BuiltinController) else None
+        camera = self.camera.new_state() if self.camera is not None else None
+        state = L.LoopState(self.q0.copy(), self.zeta0.copy(), np.zeros(3, dtype=np.int64), camera, control,
+                            self.actuation.new_state(), self.plant.new_state(), np.zeros(n_python))
+        self._io = self._new_io()
+        self._row = np.empty(len(self.columns))
+        return state
+
+    def _new_io(self) -> L.PeriodIO:
+        nv, nq = self.plant.model.nv, self.plant.model.nq
+        m = 2 * (self.camera.n_markers if self.camera is not None else 0)
+        n_set = len(self.set_task_names)
+        levels = len(self.controller.base.level_names) if isinstance(self.controller, BuiltinController) else 0
+        n_bodies = len(self.plant.body_names)
+        return L.PeriodIO(np.zeros(m), np.zeros(m), np.zeros(6), np.zeros(6), np.zeros(nv),
+                          np.zeros((max(levels, 1), 4, 4)), np.zeros(max(levels, 1), dtype=np.int64), np.zeros(nv),
+                          np.zeros(nv), np.zeros(nv), np.full((n_set, 3), np.nan), np.zeros(n_set), np.zeros(n_set),
+                          np.ones(1), np.zeros(1), np.full(max(levels, 1), np.nan), np.zeros(nv + 1), np.zeros(1),
+                          np.zeros(self.actuation.n_actuators), np.zeros(nv), np.zeros(nv), np.zeros(1), np.zeros(nq),
+                          np.zeros(nv), np.full((n_bodies, STATS_WIDTH), np.nan), np.zeros((n_bodies + 1, ACC_WIDTH)))
+
+    def snapshot(self) -> dict:
+        """A copy of everything that changes during a run (the loop state, the period, the mission's phase, the
+        controller's and the sensors' Python state, the random streams); :meth:`restore` puts it back."""
+        return {"state": copy_record(self.state), "k": self.k, "mission": self.mission.phase_state(),
+                "controller": self.controller.python_state(),
+                "camera_rng": None if self.camera is None else copy.deepcopy(self.camera.rng.bit_generator.state),
+                "periods": dict(self.periods)}
+
+    def restore(self, snap: dict) -> None:
+        """Go on from a :meth:`snapshot`, with an empty log."""
+        restore_record(self.state, snap["state"])
+        if self.camera is not None:
+            self.state = self.state._replace(camera=self.state.camera._replace(noise=snap["state"].camera.noise.copy()))
+            self.camera.rng.bit_generator.state = copy.deepcopy(snap["camera_rng"])
+        self.k = snap["k"]
+        self.mission.restore_phase_state(snap["mission"])
+        self.controller.restore_python_state(snap["controller"])
+        self.periods = dict(snap["periods"])
+        self.trajectory = Trajectory(self.columns, spill_dir=self.log_dir)
+        self.run = Run(self.trajectory, q=self.state.q, zeta=self.state.zeta, contact_bodies=self.plant.body_names,
+                       contact=self.state.plant.acc, t_end_s=self.k * self.period_s)
         self.mission_changed()
 
     def mission_changed(self) -> None:
-        """Read the mission's criteria and references again: at the start, after a phase change, and whenever a
-        caller changed them (an agent's action)."""
-        columns = self.log.columns
-        self._criteria_columns = np.array([columns.index(c) for c in self.mission.criteria], dtype=np.int64)
-        self._criteria = np.array(list(self.mission.criteria.values()), dtype=float)
-        freeze = getattr(self.mission, "freeze_compensation", None)
-        if freeze is not None and hasattr(self.controller, "freeze_compensation"):
+        """Read the mission's references, criteria and ramp again: at the start, after a phase change, and
+        whenever a caller changed them (an agent's action)."""
+        columns = self.columns
+        mission = self.mission
+        missing = [c for c in mission.criteria if c not in columns]
+        if missing:
+            raise ValueError(f"the mission's criteria name columns the log does not have: {missing}")
+        freeze = mission.freeze_compensation
+        if freeze is not None:
             self.controller.freeze_compensation(bool(freeze))
-        self._fast = self.compiled_loop() if self.use_compiled else None
+        ctl = self.controller
+        refs, route_row, ramp, control = None, -1, None, None
+        if isinstance(ctl, BuiltinController):
+            base_refs = dict(mission.references)
+            if mission.ramp is not None:  # its pose (the stage moves the position), no velocity of its own
+                zero = np.zeros(6)
+                base_refs[mission.ramp.task] = TaskReference(np.array(mission.ramp.T0, dtype=float), zero, zero)
+                level = ctl.level_index(mission.ramp.task)
+                ramp = mission.ramp.params(level, ctl.route_row(mission.ramp.task))
+            if ctl.compiled:
+                refs = ctl.references(base_refs)
+                control = ctl.with_theta_C(ctl.params(), base_refs)
+            route_row = ctl.route_row(self.camera.route) if self.camera is not None else -1
+        targets = mission.targets
+        probe = mission.probe
+        mission_params = MissionParams(
+            refs, int(route_row), ramp, np.array([t.frame for t in targets], dtype=np.int64),
+            np.array([t.T_world_target for t in targets], dtype=float).reshape(-1, 4, 4),
+            None if probe is None else ProbeParams(int(probe.frame), np.array(probe.T_world_funnel, dtype=float),
+                                                   float(probe.length_m), float(probe.target_force_N),
+                                                   int(probe.seat_body)),
+            np.array([columns.index(c) for c in mission.criteria], dtype=np.int64),
+            np.array(list(mission.criteria.values()), dtype=float), int(mission.settle_periods),
+            bool(mission.watch_events))
+        lim = self.limits
+        python_start = len(columns) - len(self.state.python_columns)
+        control_log = ctl.control_log() if isinstance(ctl, BuiltinController) else _plugin_log(ctl)
+        self.params = L.LoopParams(float(self.period_s), self.plant.params(),
+                                   None if self.camera is None else self.camera.params(), mission_params, control,
+                                   control_log, self.actuation.params(),
+                                   np.array([lim.max_speed_m_s, lim.max_rate_rad_s]), int(python_start))
 
-    # --- the Python loop body ----------------------------------------------------------------------------------
+    # --- the Python loop body ---------------------------------------------------------------------------------
     def step(self) -> None:
-        """Control period k: sense, reference, control, actuate, integrate, log, check.
+        """Control period k in Python: the compiled stages around the Python parts (module docstring).
 
-        The period's row and counts are committed after the plant step, which delivers held interrupts between
-        its slices: an interrupted period leaves no trace in the run's log and counts (the parts may have moved
-        on; the run ends there). A diverged period is logged, then raises."""
-        run, k = self.run, self.k
-        t = k * self.period_s
-        q, zeta = run.q, run.zeta
-        measurement = self.sensor.measure(t, k, q) if self.sensor is not None else Measurement()
-        refs = self.mission.references_for(measurement, self.sensor.route if self.sensor is not None else None, t)
-        out = self.controller.compute(t, q, zeta, refs)
-        if out.switched and self.sensor is not None:
-            self.sensor.on_switch()
-        u, applied, saturated, allocated = self.actuation.apply(q, out.tau)
-        actuated = getattr(self.controller, "actuated", None)
-        if actuated is not None:
-            actuated(allocated, applied)
-        contact = run.contact.copy()
-        q_next, zeta_next, path = self.plant.step(q, zeta, applied, t, contact)
-        row = np.empty(len(self.log.columns))
-        twist = measurement.twist if measurement.twist is not None else np.zeros(6)
-        filtered = measurement.features if measurement.features_filtered is None else measurement.features_filtered
-        observer = np.zeros(len(zeta) + 1)
-        estimate = getattr(out, "tau_ext_estimate", None)
-        if estimate is not None:
-            observer[:-1] = estimate
-            observer[-1] = float(out.compensation_frozen)
-        p_star = self.sensor.p_star if self.sensor is not None else np.zeros(0)
-        body, frames, ints, _ = self.plant.model.arrays
-        write_row(row, self.log.program, self.log.frames, self.log.targets, self.log.params, body, frames, ints, t,
-                  q, zeta,
-                  np.ascontiguousarray(measurement.features, dtype=float), p_star,
-                  np.ascontiguousarray(twist, dtype=float), np.ascontiguousarray(out.set_values, dtype=float),
-                  np.ascontiguousarray(out.set_active, dtype=float), np.ascontiguousarray(out.excluded, dtype=float),
-                  float(out.blend), np.ascontiguousarray(u, dtype=float), float(saturated),
-                  np.array([out.sigma_min.get(name, math.nan) for name in self._sigma_names], dtype=float),
-                  np.ascontiguousarray(filtered, dtype=float), observer, self.plant.stats)
-        run.contact = contact
-        self._count_switches(out.set_active, out.excluded)
-        run.saturated_steps += int(saturated)
-        run.control_steps += 1
+        The period's row and counts are committed at its end, after the plant step, which delivers held
+        interrupts between its slices: an interrupted period leaves no trace in the run's log and counts. A
+        diverged period is logged, then raises."""
+        k, t = self.k, self.k * self.period_s
+        p, io, row = self.params, self._io, self._row
+        st = self._camera_noise(k, 1) if self.camera is not None else self.state
+        io.control_in_python[0] = 0.0
+        # as few calls as the Python parts allow (each call of a compiled stage from Python costs some 30 µs)
+        routed = []
+        # the controller's compiled stage continues its mode unless it is Python's to decide (a blend in
+        # progress, a yielded direction, the reference loop, a controller in Python)
+        compiled_control = p.control is not None and not self.reference_loop and self.controller.compiled_ready
+        after_sensing = L.CONTROL if compiled_control else L.REFERENCES
+        last = L.SENSE if self.python_sensors else after_sensing
+        status = L.period(p, st, io, k, row, L.SENSE, last)
+        if status in (L.LOST, L.RANK_DEFICIENT):
+            if status == L.LOST:
+                self.camera.explain(st.q, t)
+            self.camera.minimum_norm_twist(p.camera, st.camera, st.q, k, t, io)
+            status = L.period(p, st, io, k, row, L.REFERENCES, L.REFERENCES if self.python_sensors else after_sensing)
+        if self.python_sensors:
+            routed = self._python_sensors(t, st)
+            L.period(p, st, io, k, row, L.REFERENCES, L.REFERENCES)
+            for task, velocity, acceleration in routed:
+                self._route_into_arrays(task, velocity, acceleration, io)
+            status = L.period(p, st, io, k, row, L.CONTROL, L.CONTROL) if compiled_control else L.COMPLETED
+        if status != L.COMPLETED or not compiled_control:
+            self._control_in_python(t, st, io, routed)
+        if self.plant.compiled:
+            status = L.period(p, st, io, k, row, L.ACTUATE, L.KEEP_DIVERGED)
+        else:
+            L.period(p, st, io, k, row, L.ACTUATE, L.ACTUATE)
+            self.plant.step_python(p.plant, st.plant, st.q, st.zeta, t, io)
+            status = L.period(p, st, io, k, row, L.COMMIT, L.KEEP_DIVERGED)
+        if io.control_in_python[0] != 0.0 and isinstance(self.controller, BuiltinController):
+            self.controller.actuated(io.allocated.copy(), io.applied.copy())
         self.trajectory.append_array(row)
-        for name, center in self._spheres:
-            run.closest_m[name] = min(run.closest_m[name], compiled.closest_distance(center, q, path))
-        self._check_divergence(t + self.period_s, q_next, zeta_next)
-        run.q, run.zeta = q_next, zeta_next
         self.k = k + 1
+        self.periods["python"] += 1
+        self._sync_run()
+        if status == L.DIVERGED:
+            self._raise_divergence(t + self.period_s, io.q_next, io.zeta_next)
+
+    def _camera_noise(self, k: int, n: int) -> L.LoopState:
+        camera = self.camera.with_noise(self.state.camera, k, n)
+        if camera is not self.state.camera:
+            self.state = self.state._replace(camera=camera)
+        return self.state
+
+    def _python_sensors(self, t: float, st) -> list:
+        """Measure with the user's sensors; their values into the log's Python columns; what they route."""
+        routed = []
+        o = 0
+        for sensor in self.python_sensors:
+            outputs = sensor.measure(t, st.q, st.zeta)
+            values = sensor.row_values(outputs)
+            st.python_columns[o:o + len(values)] = values
+            o += len(values)
+            route = sensor.routed(outputs)
+            if route is not None:
+                routed.append(route)
+        return routed
+
+    def _route_into_arrays(self, task: str, velocity, acceleration, io) -> None:
+        ctl = self.controller
+        if not isinstance(ctl, BuiltinController):
+            return
+        row = ctl.route_row(task)
+        if row < 0:
+            raise UVMSError(f"a sensor routes its outputs to task {task!r}, which the controller does not have "
+                            f"(its levels: {list(ctl.base.level_names)})")
+        for values, target in ((velocity, io.xd), (acceleration, io.xdd)):
+            if values is not None:
+                target[row:row + len(values)] += values
+
+    def _references(self, t: float, io, routed) -> dict:
+        """The period's references by task name, for a controller's step in Python: the mission's, with the
+        camera's twist and the user's sensors' routed outputs added."""
+        extra: dict[str, list] = {}
+        if self.camera is not None and self.state.camera.active[0] != 0.0:
+            extra[self.camera.route] = [io.twist.copy(), io.twist_rate.copy()]
+        for task, velocity, acceleration in routed:
+            sums = extra.setdefault(task, [None, None])
+            for i, value in enumerate((velocity, acceleration)):
+                if value is not None:
+                    sums[i] = value.copy() if sums[i] is None else sums[i] + value
+        for sums in extra.values():  # a velocity without an acceleration (or the converse) adds zeros there
+            size = len(sums[0] if sums[0] is not None else sums[1])
+            sums[:] = [np.zeros(size) if v is None else v for v in sums]
+        return self.mission.references_at(t, {task: tuple(sums) for task, sums in extra.items()})
+
+    def _control_in_python(self, t: float, st, io, routed) -> None:
+        """The period's control in Python: a built-in controller's decision, or the user's controller."""
+        refs = self._references(t, io, routed)
+        ctl = self.controller
+        if isinstance(ctl, BuiltinController):
+            out = ctl.decide(t, st.q, st.zeta, refs)
+        else:
+            out = ctl.compute(t, st.q, st.zeta, refs)
+        io.control_in_python[0] = 1.0
+        io.tau[:] = out.tau
+        self._write_control_step(out, io)
+
+    def _write_control_step(self, out: ControlStep, io) -> None:
+        io.set_values[:] = np.nan if out.set_values is None else out.set_values
+        io.set_active[:] = 0.0 if out.set_active is None else out.set_active
+        io.excluded[:] = 0.0 if out.excluded is None else out.excluded
+        io.blend[0] = out.blend
+        io.switched[0] = 1.0 if out.switched else 0.0
+        if isinstance(self.controller, BuiltinController):
+            names = self.controller.base.level_names
+            sigma = out.sigma_min or {}
+            for j, name in enumerate(names):
+                io.level_sigma[j] = sigma.get(name, math.nan)
+        if out.tau_ext_estimate is not None:
+            io.observer[:-1] = out.tau_ext_estimate
+            io.observer[-1] = float(out.compensation_frozen)
+
+    def _sync_run(self) -> None:
+        run, st = self.run, self.state
         run.t_end_s = self.k * self.period_s
-        if self.mission.watch_events:  # (the compiled chunk counts only then, too)
-            self.event_count = self.event_count + 1 if self._criteria_met(row) else 0
+        run.saturated_steps = int(st.counters[L.SATURATED])
+        run.control_steps = int(st.counters[L.CONTROL_STEPS])
+        run.periods_compiled, run.periods_python = self.periods["compiled"], self.periods["python"]
 
-    def _criteria_met(self, row) -> bool:
-        return len(self._criteria) > 0 and bool(criteria_met(row, self._criteria_columns, self._criteria))
-
-    def _count_switches(self, active, excluded) -> None:
-        """Activations of set tasks, and switches of the excluded joint (the first slot: it differs from the last
-        one excluded, also across deactivations)."""
-        run = self.run
-        rising = (active > 0.0) & (self._previous_active == 0.0)
-        run.set_task_activations += int(np.sum(rising))
-        for i in np.flatnonzero(rising):
-            run.activations_by_task[i] += 1
-        self._previous_active = np.array(active, dtype=float)
-        first = int(excluded[0]) if len(excluded) else 0
-        if first:
-            run.excluded_joint_switches += int(self._previous_excluded != 0 and first != self._previous_excluded)
-            self._previous_excluded = first
-
-    def _check_divergence(self, t, q, zeta):
-        finite, speed, rate = compiled.state_speeds(q, zeta)
+    def _raise_divergence(self, t, q, zeta):
+        finite, speed, rate = L.state_speeds(q, zeta)
         lim = self.limits
         if not finite:
             raise DivergenceError(f"t = {t:.3f} s: the state is not finite; lower simulation.dt_s")
-        if speed > lim.max_speed_m_s or rate > lim.max_rate_rad_s:
-            raise DivergenceError(
-                f"t = {t:.3f} s: the simulation diverged (base speed {speed:.3g} m/s, largest rate {rate:.3g} rad/s; "
-                f"limits simulation.max_speed_m_s = {lim.max_speed_m_s}, simulation.max_rate_rad_s = "
-                f"{lim.max_rate_rad_s})")
+        raise DivergenceError(
+            f"t = {t:.3f} s: the simulation diverged (base speed {speed:.3g} m/s, largest rate {rate:.3g} rad/s; "
+            f"limits simulation.max_speed_m_s = {lim.max_speed_m_s}, simulation.max_rate_rad_s = "
+            f"{lim.max_rate_rad_s})")
 
-    # --- the compiled loop -------------------------------------------------------------------------------------
-    def compiled_loop(self) -> dict | None:
-        """The constant tuples of :func:`~uvms.sim.compiled.run_chunk` for this loop, or None when a part has no
-        compiled form (the loop then runs in Python)."""
-        plant = self.plant.compiled
-        refs = dict(self.mission.references)
-        if self.mission.ramp is not None:  # its pose (the kernel moves the position) and no velocity of its own
-            T0, zero = self.mission.ramp.T0, np.zeros(6)
-            refs[self.mission.ramp.task] = TaskReference(np.array(T0, dtype=float), zero, zero)
-        ctl = self.controller.compiled(refs) if hasattr(self.controller, "compiled") else None
-        if plant is None or ctl is None:
-            return None
-        program, sets = ctl
-        if self.sensor is not None:
-            sensor = self.sensor.compiled(self.controller.base.reference_rows(self.sensor.route)[0])
-        else:
-            sensor = no_sensor_program()
-        sigma_levels = np.array([self.controller.level_index(n) for n in self._sigma_names], dtype=np.int64)
-        ramp = self.mission.ramp
-        if ramp is not None:
-            level = self.controller.level_index(ramp.task)
-            ramp = ramp.program(level, self.controller.base.reference_rows(ramp.task)[0])
-        lim = self.limits
-        return dict(
-            plant=plant, model=self.controller.base.model.arrays, sensor=sensor, program=program,
-            ramp=np.zeros(0) if ramp is None else ramp, sets=sets,
-            observer=self.controller.observer_arrays(), actuation=self.actuation.compiled(),
-            log=(self.log.program, self.log.frames, self.log.targets, self.log.params, sigma_levels),
-            checks=(np.array([lim.max_speed_m_s, lim.max_rate_rad_s]), bool(self.mission.watch_events),
-                    self._criteria_columns, self._criteria, float(self.mission.settle_periods)),
-        )
+    @property
+    def event_count(self) -> int:
+        return int(self.state.counters[L.EVENT_COUNT])
 
+    # --- the compiled loop ------------------------------------------------------------------------------------
     def fast_path_ready(self) -> bool:
-        """Whether the next periods may run compiled: the controller's mode can be continued (no blend, no yielded
-        direction), the actuators and the sensor have their state."""
-        return (self._fast is not None and self.controller.compiled_ready and self.actuation.ready
-                and (self.sensor is None or self.sensor.ready))
+        """Whether the next periods may run compiled: every part has its compiled stage, and the controller's
+        mode can be continued there (no blend in progress, no yielded direction)."""
+        return (self.use_compiled and not self.reference_loop and self.params.control is not None
+                and not self.python_sensors and self.plant.compiled and self.controller.compiled_ready)
 
     def advance(self, n_max: int) -> int:
-        """Run up to ``n_max`` periods compiled; returns why it stopped (``compiled.COMPLETED``,
-        ``NEEDS_PYTHON``: call :meth:`step` next, or ``EVENT``)."""
-        run, f = self.run, self._fast
+        """Run up to ``n_max`` periods compiled; returns why it stopped (``COMPLETED``, ``EVENT``, or another
+        code: the next period needs :meth:`step`)."""
         k0 = self.k
-        q, zeta = run.q.copy(), run.zeta.copy()
-        rows = np.empty((n_max, len(self.log.columns)))
-        if self.sensor is not None:
-            sensor_state, noise = self.sensor.compiled_state(), self.sensor.noise_rows(k0, n_max)
-        else:
-            sensor_state, noise = no_sensor_state(), np.zeros((n_max, 0, 2))
-        counters = np.array([float(run.saturated_steps), float(run.control_steps), float(self.event_count)])
-        closest = np.array([run.closest_m.get(name, math.inf) for name in self.controller.set_task_names])
-        contact = run.contact.copy()
-        lag_state = self.actuation.lag_state()
-        done, why = compiled.run_chunk(
-            k0, n_max, self.period_s, f["plant"], f["model"], f["sensor"], sensor_state, noise, f["program"], f["ramp"],
-            self.controller.sets(f["sets"]), f["observer"], f["actuation"], lag_state, f["log"], f["checks"],
-            counters, closest, contact, q, zeta, rows)
+        if self.camera is not None:
+            self._camera_noise(k0, max(n_max, 1))
+        self.controller.sync_mode(self.state.control)
+        rows = np.empty((n_max, len(self.columns)))
+        done, why = L.run_chunk(self.params, self.state, self._io, k0, n_max, rows)
         if done:
-            if self.sensor is not None:
-                self.sensor.commit_compiled_state(sensor_state)
-            run.saturated_steps, run.control_steps = int(counters[0]), int(counters[1])
-            self.event_count = int(counters[2])
-            for name, value in zip(self.controller.set_task_names, closest):
-                if name in run.closest_m:
-                    run.closest_m[name] = float(value)
-            run.contact = contact
-            run.q, run.zeta = q, zeta
-            self.k = k0 + done
-            run.t_end_s = self.k * self.period_s
             self.trajectory.extend(rows[:done])
+            self.k = k0 + done
+            self.periods["compiled"] += done
+            self._sync_run()
         return why
 
     # --- driving a run -----------------------------------------------------------------------------------------
@@ -324,8 +447,8 @@ class Simulation:
 
         SIGINT and SIGTERM are held meanwhile and delivered at the end of a period or of a compiled chunk (and
         between slices of a long plant step): Ctrl-C raises ``KeyboardInterrupt`` there, with the state and the
-        log in step. Raises what the Python step raises (a singular level, divergence, a lost marker);
-        :meth:`run_for` turns it into the run's status.
+        log in step. Raises what the Python step raises (a singular level, divergence, a lost marker, a part of
+        the user's); :meth:`run_for` turns it into the run's status.
         """
         with hold_interrupts(at_safe_points=True):
             return self._periods(n, fast=fast, on_periods=on_periods)
@@ -348,23 +471,24 @@ class Simulation:
                 if on_periods is not None:
                     on_periods(self.k - k_before)
                 safe_point()
-                if why == compiled.EVENT:
+                if why == L.EVENT:
                     if self._event():
                         return True
                     continue
-                if why == compiled.COMPLETED or self.k == end:
+                if why == L.COMPLETED or self.k == end:
                     continue
             self.step()
             if on_periods is not None:
                 on_periods(1)
             safe_point()
-            if self.mission.watch_events and self.event_count > self.mission.settle_periods and self._event():
+            mission = self.mission
+            if mission.watch_events and self.event_count > mission.settle_periods and self._event():
                 return True
         return False
 
     def _event(self) -> bool:
         """The mission's criteria held: ask the mission (True: the run ends), and count afresh."""
-        self.event_count = 0
+        self.state.counters[L.EVENT_COUNT] = 0
         if self.mission.on_event(self.k * self.period_s, self):
             self.run.event = True
             return True
@@ -378,6 +502,7 @@ class Simulation:
         start = time.perf_counter() if start is None else start
         run = self.run
         n_steps = int(round(duration_s / self.period_s))
+        self.reference_loop = not fast
         try:
             if n_steps > 0 and self.k == 0:  # the setup: interrupts are not held while the kernels compile
                 ended = self._periods(1, fast=False, on_periods=None)
@@ -403,6 +528,14 @@ class Simulation:
             by = str(interrupt) or "the user (Ctrl-C)"
             run.status, run.reason = "failed", f"interrupted by {by} at t = {run.t_end_s:.3f} s"
         finally:
+            self.reference_loop = False
             run.wall_time_s = time.perf_counter() - start
+            self._sync_run()
         return run
 
+
+def _plugin_log(ctl: PluginController) -> ControlLog:
+    return ControlLog(len(ctl.set_task_names), np.zeros(0, dtype=np.int64), False, False)
+
+
+__all__ = ["DivergenceError", "DivergenceLimits", "Run", "Simulation", "SingularityError", "VisibilityError"]

@@ -182,6 +182,11 @@ class Trajectory:
             block = self._read(start, min(start + rows, len(self)))
             yield block if picks is None else block[:, picks]
 
+    def take_columns(self, columns: Sequence[str]) -> np.ndarray:
+        """Every row of the named columns, in that order (rows × len(columns)), read block by block."""
+        blocks = list(self.chunks(list(columns)))
+        return np.vstack(blocks) if blocks else np.empty((0, len(columns)))
+
     def take(self, rows: np.ndarray) -> np.ndarray:
         """The rows at the sorted indices ``rows``, as one (len(rows), n_columns) array, read block by block."""
         rows = np.asarray(rows, dtype=np.int64)

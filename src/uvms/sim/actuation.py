@@ -1,0 +1,97 @@
+"""The actuation part: τ → thruster forces and joint torques (weighted pseudo-inverse, saturation), then an
+optional first-order lag of each actuator: the generalized force B(q)u that reaches the plant.
+
+:func:`actuation_stage` writes the period's command ``u`` (after the lag), the generalized force the plant gets
+(``applied``), the one allocated before the lag (``allocated``: what the controller knows it asked for, its
+observer's τ) and whether any actuator saturated.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from uvms.actuators import FirstOrderLag, ThrusterAllocator
+from uvms.actuators.allocation import allocate_kernel, lag_step
+from uvms.actuators.thrusters import actuator_matrix_kernel
+from uvms.linalg import matvec
+from uvms.records import record
+from uvms.sim import channels as ch
+from uvms.spatial import jit
+
+ActuationParams = record("ActuationParams", "thruster_body thruster_wrench w_inv limits scale lag_alpha", """The
+allocation's constants: each thruster's body and unit wrench (body frame), the weights W⁻¹ and the limits of
+every actuator (thrusters [N], then joint servos [N m]), whether saturation scales the whole command (else it
+clips each actuator), and the lag's exact ZOH weights 1 − exp(−h/T_k) (None: no lag).""")
+
+ActuationState = record("ActuationState", "lagged", """The actuators' outputs through the lag (n_actuators,
+zeros at the start; unused without a lag).""")
+
+
+@jit
+def actuation_stage(act, state, model, q, io):
+    """``io.tau`` allocated to the actuators at q: ``io.u``, ``io.applied``, ``io.allocated``, ``io.saturated``."""
+    B = actuator_matrix_kernel(model.body, model.ints, q, act.thruster_body, act.thruster_wrench)
+    _, u, applied, saturated, _ = allocate_kernel(B, io.tau, act.w_inv, act.limits, act.scale)
+    io.allocated[:] = applied
+    any_saturated = False
+    for j in range(saturated.shape[0]):
+        any_saturated = any_saturated or saturated[j]
+    io.saturated[0] = 1.0 if any_saturated else 0.0
+    _lag(act.lag_alpha, state, B, u, applied, io)
+
+
+@jit
+def _lag(alpha, state, B, u, applied, io):
+    """The command through the lag (none: as allocated) into ``io.u`` and the force B(q)u it gives."""
+    if alpha is None:
+        io.u[:] = u
+        io.applied[:] = applied
+        return
+    io.u[:] = state.lagged
+    lag_step(io.u, u, alpha)
+    io.applied[:] = matvec(B, io.u)
+
+
+@jit
+def actuation_commit(act, state, io):
+    _commit_lag(act.lag_alpha, state, io)
+
+
+@jit
+def _commit_lag(alpha, state, io):
+    if alpha is not None:
+        state.lagged[:] = io.u
+
+
+@jit
+def actuation_log(io, row, o):
+    """The command of every actuator (after the lag), then the saturation flag."""
+    o = ch.copy_into(row, o, io.u)
+    row[o] = io.saturated[0]
+    return o + 1
+
+
+@dataclass(eq=False)
+class Actuation:
+    """Allocation with saturation (:class:`~uvms.actuators.ThrusterAllocator`) and an optional lag
+    (:class:`~uvms.actuators.FirstOrderLag`) at the control period ``period_s``."""
+
+    allocator: ThrusterAllocator
+    lag: FirstOrderLag | None = None
+    period_s: float = 0.01
+    name: str = "actuators"
+
+    def __post_init__(self):
+        m = self.allocator.model
+        self.n_actuators = m.n_thrusters + m.n_joints
+        self.columns = tuple(ch.actuator_columns(m.n_thrusters, m.n_joints))
+
+    def params(self) -> ActuationParams:
+        bodies, wrenches, w_inv, limits, scale = self.allocator.kernel_parameters
+        alpha = None if self.lag is None else np.ascontiguousarray(self.lag.alpha(self.period_s), dtype=float)
+        return ActuationParams(bodies, wrenches, w_inv, limits, bool(scale), alpha)
+
+    def new_state(self) -> ActuationState:
+        return ActuationState(np.zeros(self.n_actuators))

@@ -1,0 +1,255 @@
+"""The camera sensor part: the end-effector camera seeing the station's markers, and IBVS of eq. 22 on them.
+
+Each period (:func:`camera_stage`): the camera pose of the plant, the markers projected (ideal pinhole), white
+pixel noise from the run's seeded stream, the twist ν_c = λE⁺(p* − p) (with integral action when k_I > 0) and
+its filtered derivative (docs/controller.md §8). The mission routes ν_c and ν̇_c into the velocity and
+acceleration references of a task. The features are also low-passed (time constant T_f) for the mission's
+criteria: p_f ← a p_f + (1 − a) p, a = exp(−h/T_f), p_f = p at the first sample (T_f = 0: p_f = p).
+
+What the stage cannot do it reports, and the period then runs in Python: a marker leaving the image or coming too
+close (:meth:`CameraIBVS.explain` raises the :class:`~uvms.errors.VisibilityError` with its marker and time), and
+an interaction matrix of deficient rank (the period's twist is then the minimum-norm solution of
+:meth:`~uvms.vision.IBVS.velocity`, by the SVD).
+
+The pixel noise is drawn from a generator seeded by ``seed`` in blocks of :data:`NOISE_BLOCK` periods, so period
+k always gets the same normals, whichever loop runs it and however the run is cut into chunks.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from uvms import dynamics
+from uvms.dynamics.kernels import frame_pose_kernel
+from uvms.model.vehicle import VehicleModel
+from uvms.records import record
+from uvms.sim import channels as ch
+from uvms.spatial import jit
+from uvms.vision import IBVS, PinholeCamera
+from uvms.vision.camera import MIN_DEPTH_M, _project_and_check
+from uvms.vision.ibvs import _ibvs_twist, filtered_derivative_step, ibvs_integral_twist, low_pass_step
+
+NOISE_BLOCK = 256  # control periods of pixel noise drawn at a time (the stream does not depend on it)
+OK, LOST, RANK_DEFICIENT = 0, 1, 2  # what the stage reports
+
+CameraParams = record("CameraParams", "frame intrinsics markers noise_scale ibvs p_star Z_star derivative_tau_s "
+                      "filter_s", """The camera sensor's constants: the plant frame it sits on, the projection
+[f_x, f_y, c_x, c_y, width, height, margin, min depth] (pixels, metres), the markers (N × 3, world), the pixel
+noise in normalized coordinates (σ/f_x, σ/f_y), the :data:`IBVSParams`, the desired features p* (2N) and depths
+Z* (N, m), the derivative filter's τ [s] and the feature filter's T_f [s] (0: none).""")
+
+IBVSParams = record("IBVSParams", "depth_code gain adaptive lambda0 lambda_inf slope0 v_max w_max kappa", """IBVS of
+eq. 22 as the kernels take it: the depth mode of E, the gain λ or the adaptive gain (λ_0, λ_∞, λ'_0), the caps
+on ‖v_c‖ and ‖ω_c‖, and κ = k_I/λ of the integral action (0: none).""")
+
+CameraState = record("CameraState", "active t_meas t_sample last estimate filtered integral noise noise_start "
+                     "next_last next_estimate next_filtered next_integral", """What the camera carries from
+period to period: on or off (1, 0), the time of the last measurement and of the derivative's last sample (NaN:
+none yet), the derivative's last sample and its estimate (6), the filtered features and the integral ∫(p* − p) dt
+(2N), the pixel noise of the periods from ``noise_start`` on (standard normals, rows × N × 2), and the period's
+new values of the four (committed with the period).""")
+
+
+@jit
+def camera_stage(cam, state, model, q, k, t, io):
+    """The camera's measurement and IBVS twist of period k (time t) into ``io.features``, ``io.filtered``,
+    ``io.twist``, ``io.twist_rate``; returns OK, LOST or RANK_DEFICIENT (nothing of the period is kept then)."""
+    if cam is None:
+        return OK
+    n = cam.markers.shape[0]
+    if state.active[0] == 0.0:  # off: no features, no twist
+        for j in range(2 * n):
+            io.features[j] = np.nan
+            io.filtered[j] = np.nan
+        io.twist[:] = 0.0
+        io.twist_rate[:] = 0.0
+        return OK
+    R_wc, p_wc = frame_pose_kernel(model.body, model.frames, model.ints, q, cam.frame)
+    T_wc = np.eye(4)
+    for a in range(3):
+        for c in range(3):
+            T_wc[a, c] = R_wc[a, c]
+        T_wc[a, 3] = p_wc[a]
+    x = cam.intrinsics
+    _, xy, _, depth, kind, _ = _project_and_check(T_wc, cam.markers, x[0], x[1], x[2], x[3], x[4], x[5], x[6], x[7])
+    if kind != 0:
+        return LOST
+    p = io.features
+    noise = state.noise[k - state.noise_start[0]]
+    for m in range(n):
+        p[2 * m] = xy[m, 0] + cam.noise_scale[0] * noise[m, 0]
+        p[2 * m + 1] = xy[m, 1] + cam.noise_scale[1] * noise[m, 1]
+    first = math.isnan(state.t_meas[0])
+    h = 0.0 if first else t - state.t_meas[0]
+    state.next_filtered[:] = state.filtered
+    state.next_integral[:] = state.integral
+    if first or not cam.filter_s > 0.0:
+        state.next_filtered[:] = p
+    else:
+        low_pass_step(state.next_filtered, p, math.exp(-h / cam.filter_s))
+    io.filtered[:] = state.next_filtered
+    b = cam.ibvs
+    if b.kappa > 0.0:
+        solved, _ = ibvs_integral_twist(b.depth_code, p, depth, cam.p_star, cam.Z_star, state.next_integral, h,
+                                        b.kappa, b.gain, b.adaptive, b.lambda0, b.lambda_inf, b.slope0, b.v_max,
+                                        b.w_max, io.twist)
+    else:
+        solved, _ = _ibvs_twist(b.depth_code, p, depth, cam.p_star, cam.Z_star, b.gain, b.adaptive, b.lambda0,
+                                b.lambda_inf, b.slope0, b.v_max, b.w_max, io.twist)
+    if not solved:
+        return RANK_DEFICIENT
+    derivative_step(cam, state, t, io)
+    return OK
+
+
+@jit
+def derivative_step(cam, state, t, io):
+    """ν̇_c: the filtered derivative of the twist (:class:`~uvms.vision.FilteredDerivative`) into
+    ``io.twist_rate`` and the state's new values; the first sample after a reset gives zero."""
+    state.next_last[:] = state.last
+    state.next_estimate[:] = state.estimate
+    if math.isnan(state.t_sample[0]):
+        state.next_last[:] = io.twist
+        state.next_estimate[:] = 0.0
+    elif t - state.t_sample[0] > 0.0:
+        filtered_derivative_step(state.next_estimate, state.next_last, t - state.t_sample[0], cam.derivative_tau_s,
+                                 io.twist)
+    io.twist_rate[:] = state.next_estimate
+
+
+@jit
+def camera_commit(cam, state, t, restart_derivative):
+    """Keep the period's measurement; ``restart_derivative``: the controller changed its mode in this period,
+    so the derivative restarts at the next sample (no kick from the switch)."""
+    if cam is None:
+        return
+    if state.active[0] == 0.0:
+        return
+    state.filtered[:] = state.next_filtered
+    state.integral[:] = state.next_integral
+    state.last[:] = state.next_last
+    state.estimate[:] = state.next_estimate
+    state.t_meas[0] = t
+    state.t_sample[0] = np.nan if restart_derivative else t
+
+
+@jit
+def camera_log(cam, io, row, o):
+    """‖p − p*‖ and p, the IBVS twist, and with a feature filter ‖p_f − p*‖."""
+    if cam is None:
+        return o
+    o = ch.features_into(row, o, io.features, cam.p_star)
+    o = ch.copy_into(row, o, io.twist)
+    if cam.filter_s > 0.0:
+        e = 0.0
+        for j in range(io.filtered.shape[0]):
+            e += (io.filtered[j] - cam.p_star[j]) ** 2
+        row[o] = math.sqrt(e)
+        o += 1
+    return o
+
+
+@dataclass(eq=False)
+class CameraIBVS:
+    """The end-effector camera and IBVS (module docstring) as a loop part.
+
+    ``route`` names the task whose velocity and acceleration references receive ν_c and ν̇_c; ``seed`` seeds
+    the pixel noise stream; ``feature_filter_s`` is T_f; ``integral_gain_per_s2`` is k_I of the integral action
+    ν_c = λE⁺(p* − p) + k_I E⁺∫(p* − p) dt (integrating only while the twist is not capped); ``active`` False:
+    the camera starts off (no features, no twist)."""
+
+    plant_model: VehicleModel
+    camera: PinholeCamera
+    markers_world: np.ndarray
+    ibvs: IBVS
+    p_star: np.ndarray
+    Z_star: np.ndarray
+    derivative_tau_s: float
+    pixel_noise_px: float = 0.0
+    margin_px: float = 0.0
+    frame: str = "camera"
+    route: str = "camera"
+    seed: int = 0
+    feature_filter_s: float = 0.0
+    integral_gain_per_s2: float = 0.0
+    active: bool = True
+    name: str = "camera"
+
+    def __post_init__(self):
+        self.markers_world = np.ascontiguousarray(self.markers_world, dtype=float)
+        self.p_star = np.ascontiguousarray(self.p_star, dtype=float)
+        self.Z_star = np.ascontiguousarray(self.Z_star, dtype=float)
+        self.n_markers = len(self.markers_world)
+        self.columns = tuple(ch.feature_columns(self.n_markers) + ch.twist_columns("ibvs")
+                             + (["feature_error_filtered"] if self.feature_filter_s > 0.0 else []))
+        self._noise_scale = self.camera.noise_scale(self.pixel_noise_px)
+
+    def params(self) -> CameraParams:
+        code, floats = self.ibvs.kernel_parameters
+        kappa = self.integral_gain_per_s2 / self.ibvs.integral_ratio if self.integral_gain_per_s2 > 0.0 else 0.0
+        ibvs = IBVSParams(int(code), float(floats[0]), bool(floats[1] != 0.0), float(floats[2]), float(floats[3]),
+                          float(floats[4]), float(floats[5]), float(floats[6]), float(kappa))
+        return CameraParams(int(self.plant_model.frame_index(self.frame)),
+                            np.array(self.camera.projection_parameters(self.margin_px, MIN_DEPTH_M), dtype=float),
+                            self.markers_world, np.asarray(self._noise_scale, dtype=float), ibvs, self.p_star,
+                            self.Z_star, float(self.derivative_tau_s), float(self.feature_filter_s))
+
+    def new_state(self) -> CameraState:
+        """The state at a run's start: on or off as configured, no sample yet, the noise stream from its seed."""
+        m = 2 * self.n_markers
+        self.rng = np.random.default_rng(self.seed)
+        noise = np.zeros((0, self.n_markers, 2))
+        return CameraState(np.array([1.0 if self.active else 0.0]), np.array([np.nan]), np.array([np.nan]),
+                           np.zeros(6), np.zeros(6), np.zeros(m), np.zeros(m), noise, np.zeros(1, dtype=np.int64),
+                           np.zeros(6), np.zeros(6), np.zeros(m), np.zeros(m))
+
+    def with_noise(self, state: CameraState, k: int, n: int) -> CameraState:
+        """``state`` whose noise rows cover periods k … k + n − 1 (drawn in blocks of :data:`NOISE_BLOCK` from the
+        run's generator, in period order: the stream does not depend on how the run is cut)."""
+        start, rows = int(state.noise_start[0]), state.noise
+        if k < start:
+            raise ValueError(f"pixel noise of period {k} was dropped already (the buffer starts at {start})")
+        if k + n <= start + len(rows):
+            return state
+        keep = rows[k - start:]
+        blocks = [keep]
+        have = len(keep)
+        while have < n:
+            blocks.append(self._draw(keep.shape[1:]))
+            have += NOISE_BLOCK
+        state.noise_start[0] = k
+        return state._replace(noise=np.ascontiguousarray(np.concatenate(blocks)))
+
+    def _draw(self, shape) -> np.ndarray:
+        if not self.pixel_noise_px > 0.0:
+            return np.zeros((NOISE_BLOCK,) + tuple(shape))
+        return self.rng.standard_normal((NOISE_BLOCK,) + tuple(shape))
+
+    def explain(self, q, t: float) -> None:
+        """Raise the :class:`~uvms.errors.VisibilityError` of a period whose markers the stage reported lost."""
+        T_wc = dynamics.frame_pose(self.plant_model, q, self.frame)
+        self.camera.observe(T_wc, self.markers_world, t=t, margin_px=self.margin_px)
+        raise AssertionError("the camera stage reported a lost marker that the Python projection sees")
+
+    def minimum_norm_twist(self, params: CameraParams, state: CameraState, q, k: int, t: float, io) -> None:
+        """A period whose interaction matrix is rank deficient: ν_c by the SVD (:meth:`~uvms.vision.IBVS.
+        velocity`), the rest of the stage as usual (the features, the filter and the derivative)."""
+        T_wc = dynamics.frame_pose(self.plant_model, q, self.frame)
+        obs = self.camera.observe(T_wc, self.markers_world, t=t, margin_px=self.margin_px)
+        p = np.array(io.features)
+        h = 0.0 if math.isnan(state.t_meas[0]) else t - state.t_meas[0]
+        if params.ibvs.kappa > 0.0:
+            nu = self.ibvs.velocity_with_integral(p, self.p_star, obs.depth_m, self.Z_star, state.next_integral, h,
+                                                  self.integral_gain_per_s2)
+        else:
+            nu = self.ibvs.velocity(p, self.p_star, obs.depth_m, self.Z_star)
+        io.twist[:] = nu
+        derivative_step(params, state, t, io)
+
+    def features_at(self, q) -> np.ndarray:
+        """The noise-free features p (2N) the camera sees at q (no state changes; raises VisibilityError)."""
+        T_wc = dynamics.frame_pose(self.plant_model, q, self.frame)
+        return np.array(self.camera.observe(T_wc, self.markers_world, margin_px=self.margin_px).features)

@@ -1,0 +1,171 @@
+"""One control period of the closed loop in compiled code, and chunks of periods.
+
+A period (zero-order hold) is a fixed sequence of stages, each a part's jitted stage over its named records:
+
+    SENSE       the camera measures the plant and computes its IBVS twist          (:mod:`uvms.sim.camera`)
+    REFERENCES  the mission's references of the period, the routed twist added      (:mod:`uvms.sim.mission`)
+    CONTROL     the controller's step: the set-based decision continued, τ          (:mod:`uvms.sim.control`)
+    ACTUATE     allocation, saturation and the lag: the force the plant gets      (:mod:`uvms.sim.actuation`)
+    PLANT       the plant's RK4 substeps under the held force, with contact         (:mod:`uvms.sim.plant`)
+    COMMIT      the divergence check, the log row, the event's count, and the period kept
+
+:func:`period` runs the stages ``first`` … ``last`` of one period; :func:`run_chunk` runs whole periods until
+one needs Python. Both loops of :class:`~uvms.sim.engine.Simulation` go through :func:`period`: the compiled chunk
+for the periods in which nothing needs Python, the Python step for the others, which runs the stages around the
+parts that are Python's (a controller or a sensor of the user's, a decision that changes the hierarchy, an
+error to raise with its message). A stage that cannot finish its period says so, and nothing of the period is
+kept: the stages write into the period's :data:`PeriodIO` and the parts' ``next_`` buffers, and only COMMIT
+keeps them.
+
+A part that is absent is ``None`` in :data:`LoopParams` (no camera, a controller in Python, no contact, no ramp,
+no observer, no lag); numba compiles the loop for the kinds of parts present, so a run compiles only the code of
+the parts it has.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from uvms.records import record
+from uvms.sim.actuation import actuation_commit, actuation_log, actuation_stage
+from uvms.sim.camera import OK, camera_commit, camera_log, camera_stage
+from uvms.sim.channels import copy_into, criteria_met, state_into
+from uvms.sim.control import control_commit, control_log, control_stage
+from uvms.sim.mission import mission_log, references_stage
+from uvms.sim.plant import plant_commit, plant_log, plant_stage
+from uvms.spatial import jit
+
+SENSE, REFERENCES, CONTROL, ACTUATE, PLANT, COMMIT = range(6)
+KEEP_DIVERGED = COMMIT + 1  # as the last stage: COMMIT keeps a diverged period (the Python step, which then raises)
+# what a period or a chunk reports (the stages' own codes are mapped to these)
+COMPLETED, NEEDS_PYTHON, EVENT, DIVERGED, LOST, RANK_DEFICIENT, NEEDS_DECISION = range(7)
+SATURATED, CONTROL_STEPS, EVENT_COUNT = range(3)  # entries of the loop's counters
+# the stages as numbers, not literals: a literal passed from jitted code is a type of its own, and the chunk would
+# compile a second copy of the period beside the one the Python step calls
+_FIRST, _LAST = np.int64(SENSE), np.int64(COMMIT)
+
+LoopParams = record("LoopParams", "period_s plant camera mission control control_log actuation limits "
+                    "python_columns", """The constants of a loop: the control period [s], the parts' parameters
+(:data:`~uvms.sim.plant.PlantParams`, :data:`~uvms.sim.camera.CameraParams` or None, :data:`~uvms.sim.mission.
+MissionParams`, :data:`~uvms.sim.control.ControlParams` or None when the controller's step is Python's, what the
+controller logs (:data:`~uvms.sim.control.ControlLog`), :data:`~uvms.sim.actuation.ActuationParams`), the
+divergence limits [m/s, rad/s] and where the columns of the Python parts start in the row (their values are
+copied from the state's ``python_columns``).""")
+
+LoopState = record("LoopState", "q zeta counters camera control actuation plant python_columns", """Everything
+that changes during a run: the state (q, ζ), the counters [saturated periods, control periods, consecutive periods
+meeting the mission's criteria], the parts' states (:data:`~uvms.sim.camera.CameraState` or None, :data:`~uvms.
+sim.control.ControlState` or None, :data:`~uvms.sim.actuation.ActuationState`, :data:`~uvms.sim.plant.
+PlantState`) and the latest values of the Python parts' log columns.""")
+
+PeriodIO = record("PeriodIO", "features filtered twist twist_rate x_des pose_des has_position xd xdd tau set_values "
+                  "set_active excluded blend switched level_sigma observer control_in_python u applied allocated "
+                  "saturated q_next zeta_next stats acc", """What the stages of one period hand each other: the camera's features,
+filtered features, twist and its derivative; the references (x^d, the levels' poses, which have a position, ẋ^d,
+ẍ^d); the controller's τ and its bookkeeping (σ, σ̇, σ̈_prior and activity per set task, the excluded joints,
+the blend, whether the mode switched, σ_min per level, τ̂_ext and the freeze flag, whether the step was
+Python's); the actuators' command, the
+applied and the allocated force, the saturation flag; the plant's next state, its contact state at the period's
+start and the accumulators.""")
+
+
+@jit
+def period(loop, state, io, k, row, first, last):
+    """Stages ``first`` … ``last`` of period k (time k·h), the row into ``row``; returns COMPLETED, or why the
+    period stopped (nothing kept): LOST, RANK_DEFICIENT (the camera), NEEDS_DECISION (the controller), DIVERGED
+    (the plant's next state; COMMIT keeps it then all the same when ``last`` is KEEP_DIVERGED: the Python step,
+    which raises), or EVENT after a kept period whose criteria held long enough."""
+    t = k * loop.period_s
+    m = loop.plant.model
+    if first <= SENSE <= last:
+        status = camera_stage(loop.camera, state.camera, m, state.q, k, t, io)
+        if status != OK:
+            return LOST if status == 1 else RANK_DEFICIENT
+    if first <= REFERENCES <= last:
+        references_stage(loop.mission, loop.camera, t, io)
+    if first <= CONTROL <= last:
+        if control_stage(loop.control, state.control, state.q, state.zeta, t, io) != 0:
+            return NEEDS_DECISION
+    if first <= ACTUATE <= last:
+        actuation_stage(loop.actuation, state.actuation, m, state.q, io)
+    if first <= PLANT <= last:
+        plant_stage(loop.plant, state.plant, state.q, state.zeta, io)
+    if first <= COMMIT <= last:
+        diverged = _diverged(loop.limits, io.q_next, io.zeta_next)
+        if diverged and last < KEEP_DIVERGED:  # (the compiled chunk: Python redoes the period and raises)
+            return DIVERGED
+        write_row(loop, state, io, t, row)
+        commit(loop, state, io, t)
+        if diverged:
+            return DIVERGED
+        mission = loop.mission
+        if mission.watch_events:
+            met = mission.criteria_columns.shape[0] > 0 and criteria_met(row, mission.criteria_columns,
+                                                                          mission.thresholds)
+            state.counters[EVENT_COUNT] = state.counters[EVENT_COUNT] + 1 if met else 0
+            if state.counters[EVENT_COUNT] > mission.settle_periods:
+                return EVENT
+    return COMPLETED
+
+
+@jit
+def run_chunk(loop, state, io, k0, n, rows):
+    """Periods k0 … k0 + n − 1 while each completes (the rows into ``rows``); returns (periods kept, COMPLETED
+    or why the next one stopped, EVENT after the period whose criteria held long enough)."""
+    for i in range(n):
+        why = period(loop, state, io, k0 + i, rows[i], _FIRST, _LAST)
+        if why == EVENT:
+            return i + 1, EVENT
+        if why != COMPLETED:
+            return i, why
+    return n, COMPLETED
+
+
+@jit
+def _diverged(limits, q, zeta):
+    """Not finite, or the base speed or any angular or joint rate beyond the limits."""
+    finite, speed, rate = state_speeds(q, zeta)
+    return not finite or speed > limits[0] or rate > limits[1]
+
+
+@jit
+def state_speeds(q, zeta):
+    """(finite, base speed ‖v‖ [m/s], largest rate max|ζ_{3:}|): what the divergence check compares."""
+    finite = True
+    for j in range(q.shape[0]):
+        finite = finite and math.isfinite(q[j])
+    rate = 0.0
+    for j in range(zeta.shape[0]):
+        finite = finite and math.isfinite(zeta[j])
+        if j >= 3:
+            rate = max(rate, abs(zeta[j]))
+    return finite, math.sqrt(zeta[0] ** 2 + zeta[1] ** 2 + zeta[2] ** 2), rate
+
+
+@jit
+def write_row(loop, state, io, t, row):
+    """The period's row: the state at its start, then each part's columns in the loop's order (the mission's
+    metrics, the camera, the controller, the actuators, the plant's contact), then the Python parts'."""
+    m = loop.plant.model
+    o = state_into(row, 0, t, state.q, state.zeta)
+    o = mission_log(loop.mission, m, state.q, io, row, o)
+    o = camera_log(loop.camera, io, row, o)
+    o = control_log(loop.control_log, io, row, o)
+    o = actuation_log(io, row, o)
+    o = plant_log(loop.plant, io, row, o)
+    copy_into(row, loop.python_columns, state.python_columns)
+
+
+@jit
+def commit(loop, state, io, t):
+    """Keep the period: the parts' new states, the counters, the next (q, ζ)."""
+    camera_commit(loop.camera, state.camera, t, io.switched[0] != 0.0)
+    control_commit(loop.control_log, state.control, io)
+    actuation_commit(loop.actuation, state.actuation, io)
+    plant_commit(loop.plant, state.plant, io)
+    state.counters[SATURATED] += 1 if io.saturated[0] != 0.0 else 0
+    state.counters[CONTROL_STEPS] += 1
+    state.q[:] = io.q_next
+    state.zeta[:] = io.zeta_next

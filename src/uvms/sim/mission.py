@@ -1,0 +1,259 @@
+"""The mission part: a scenario's task references, its phases and events, and the metrics it logs.
+
+A :class:`Mission` holds the references of its current phase that do not come from a sensor (a pose to hold, θ_C
+of the joint task, a velocity offset): each period (:func:`references_stage`) they are copied into the period's
+references, the routed sensor outputs are added to them (the camera's ν_c and ν̇_c to its task's velocity and
+acceleration references), and a moving pose reference (:class:`PoseRamp`) moves its task's position.
+
+An *event* is the mission's ``criteria`` (logged columns below their thresholds) held for more than
+``settle_periods``, watched when ``watch_events``; :meth:`Mission.on_event` says what it means: True ends the run,
+False goes on in a new phase. A phase changes the mission's parameters and the parts' state through the
+simulation (:meth:`~uvms.sim.engine.Simulation.configure`), never the simulation's parts themselves, so that
+:meth:`~uvms.sim.engine.Simulation.reset` brings back the first phase whole.
+
+The mission also logs its metrics: frames' poses against targets (the camera against its docked pose), and an
+insertion's probe in its funnel.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import ClassVar
+
+import numpy as np
+
+from uvms.control.tasks.base import TaskReference
+from uvms.dynamics.kernels import frame_pose_kernel
+from uvms.geometry.contact import FORCE
+from uvms.records import record
+from uvms.sim import channels as ch
+from uvms.spatial import jit
+
+References = record("References", "x_des pose_des has_position xd xdd", """Task references as the controller's
+kernels take them (:meth:`~uvms.control.HierarchicalComplianceController.reference_arrays`): the position
+references x^d (stacked rows; FRAME levels use ``pose_des``), the 4 × 4 desired pose of each level, whether a
+level has a position reference, and the stacked ẋ^d and ẍ^d.""")
+
+RampParams = record("RampParams", "level row p0 direction speed_m_s t0_s length_m velocity_per_speed", """A pose
+reference that moves (:class:`PoseRamp`): its level and first reference row, the start position p0 and the unit
+direction (world), the speed [m/s], the start time [s] and the length [m] of the motion, and the velocity of the
+reference in the task's frame per unit speed.""")
+
+ProbeParams = record("ProbeParams", "frame T_world_funnel length_m target_force_N seat_body", """An insertion's
+probe for the log: ``length_m`` ahead of ``frame`` along its z axis, in a funnel whose pose is ``T_world_funnel``
+(x its axis, out of the station); the contact force of body ``seat_body`` against the target force.""")
+
+MissionParams = record("MissionParams", "refs route_row ramp target_frames targets probe criteria_columns "
+                       "thresholds settle_periods watch_events", """The mission's constants in the current phase:
+its :data:`References` (None: the controller takes no compiled references, a controller in Python), the first
+reference row of the task the camera's twist is routed to (−1: none), a :data:`RampParams` (None: none), the
+frames whose pose the log compares with ``targets`` (4 × 4 each), a :data:`ProbeParams` (None: none), and the
+event: the logged columns, their thresholds, the periods they must hold, and whether events are watched.""")
+
+
+@jit
+def ramp_state(ramp, t):
+    """(position (3), velocity in the task frame (3)) of a pose ramp at time t: p0 + s·dir with
+    s = clip(speed·(t − t0), 0, length), moving (velocity ≠ 0) while 0 ≤ s < length."""
+    s = min(max(ramp.speed_m_s * (t - ramp.t0_s), 0.0), ramp.length_m)
+    moving = t >= ramp.t0_s and s < ramp.length_m
+    p = np.empty(3)
+    v = np.zeros(3)
+    for r in range(3):
+        p[r] = ramp.p0[r] + s * ramp.direction[r]
+        if moving:
+            v[r] = ramp.speed_m_s * ramp.velocity_per_speed[r]
+    return p, v
+
+
+@jit
+def references_stage(mission, cam, t, io):
+    """The period's references into ``io.xd``, ``io.xdd``, ``io.pose_des``: the phase's, plus the camera's
+    twist and its derivative on the routed task's rows, the ramp's position and velocity on its task's (none
+    without compiled references: a controller in Python takes them by task name)."""
+    _references(mission.refs, mission, cam, t, io)
+
+
+@jit
+def _references(refs, mission, cam, t, io):
+    if refs is None:
+        return
+    io.x_des[:] = refs.x_des
+    io.has_position[:] = refs.has_position
+    io.xd[:] = refs.xd
+    io.xdd[:] = refs.xdd
+    io.pose_des[:, :, :] = refs.pose_des
+    route_twist(cam, mission.route_row, io)
+    apply_ramp(mission.ramp, t, io)
+
+
+@jit
+def route_twist(cam, row, io):
+    """The camera's twist and its derivative added to the routed task's velocity and acceleration references."""
+    if cam is None or row < 0:
+        return
+    for j in range(6):
+        io.xd[row + j] += io.twist[j]
+        io.xdd[row + j] += io.twist_rate[j]
+
+
+@jit
+def apply_ramp(ramp, t, io):
+    """The ramp's position into its level's pose, its velocity added to the level's rows."""
+    if ramp is None:
+        return
+    p, v = ramp_state(ramp, t)
+    for r in range(3):
+        io.pose_des[ramp.level, r, 3] = p[r]
+        io.xd[ramp.row + r] += v[r]
+
+
+@jit
+def mission_log(mission, model, q, io, row, o):
+    """The frames' poses against their targets, then the probe: its tip in the funnel frame (axial, across,
+    radial) and |the seat's contact force − the target force|."""
+    for i in range(mission.target_frames.shape[0]):
+        o = ch.frame_pose_into(row, o, model.body, model.frames, model.ints, q, mission.target_frames[i],
+                               mission.targets[i])
+    return probe_log(mission.probe, model, q, io, row, o)
+
+
+@jit
+def probe_log(probe, model, q, io, row, o):
+    """The probe's tip in the funnel frame (axial, across, radial) and |the seat's force − the target force|."""
+    if probe is None:
+        return o
+    R, pf = frame_pose_kernel(model.body, model.frames, model.ints, q, probe.frame)
+    T = probe.T_world_funnel
+    d = np.empty(3)
+    for c in range(3):
+        d[c] = 0.0
+        for r in range(3):
+            d[c] += T[r, c] * (pf[r] + probe.length_m * R[r, 2] - T[r, 3])
+    row[o], row[o + 1], row[o + 2] = d[0], d[1], d[2]
+    row[o + 3] = math.sqrt(d[1] ** 2 + d[2] ** 2)
+    s = probe.seat_body
+    force = math.sqrt(io.stats[s, FORCE] ** 2 + io.stats[s, FORCE + 1] ** 2 + io.stats[s, FORCE + 2] ** 2)
+    row[o + 4] = abs(force - probe.target_force_N)
+    return o + 5
+
+
+@dataclass(frozen=True, eq=False)
+class PoseRamp:
+    """A pose reference that moves: the pose ``T0`` (4×4, world) translated by s·``direction`` (world, unit) with
+    s = clip(``speed_m_s``·(t − ``t0_s``), 0, ``length_m``), and the velocity of that motion as the velocity
+    reference (in the frame of ``T0``'s rotation, the task's frame at x̃ = 0) while it moves."""
+
+    task: str
+    T0: np.ndarray
+    direction: np.ndarray
+    speed_m_s: float
+    t0_s: float
+    length_m: float
+
+    def params(self, level: int, row: int) -> RampParams:
+        d = np.asarray(self.direction, dtype=float)
+        R = np.asarray(self.T0, dtype=float)[:3, :3]
+        return RampParams(int(level), int(row), np.array(self.T0, dtype=float)[:3, 3].copy(), d.copy(),
+                          float(self.speed_m_s), float(self.t0_s), float(self.length_m), R.T @ d)
+
+    def reference(self, t: float) -> TaskReference:
+        p, v = ramp_state(self.params(0, 0), float(t))
+        T = np.array(self.T0, dtype=float)
+        T[:3, 3] = p
+        return TaskReference(T, np.concatenate([v, np.zeros(3)]), np.zeros(6))
+
+
+@dataclass(frozen=True)
+class FrameTarget:
+    """A frame whose pose the mission logs against a target pose (columns ``<name>_x_m`` …
+    ``<name>_attitude_error_deg``)."""
+
+    name: str
+    frame: int
+    T_world_target: np.ndarray
+
+
+@dataclass(frozen=True)
+class Probe:
+    """The probe of an insertion, for the log (:data:`ProbeParams`)."""
+
+    frame: int
+    length_m: float
+    T_world_funnel: np.ndarray
+    seat_body: int
+    target_force_N: float
+
+
+@dataclass(eq=False)
+class Mission:
+    """A scenario's references, phases, events and metrics (module docstring).
+
+    ``references`` map task names to the :class:`~uvms.control.tasks.base.TaskReference` of the current phase;
+    the camera's twist is added to its routed task's. ``criteria`` map logged columns to thresholds; the event
+    holds once they all stay below for more than ``settle_periods`` periods (watched when ``watch_events``).
+    ``ramp``: a moving pose reference. ``targets``: frames logged against target poses; ``probe``: an
+    insertion's probe. ``freeze_compensation``: when the phase starts, True freezes the controller's
+    compensation of τ̂_ext where it is, False lets it follow the estimate again, None leaves it.
+
+    Subclasses with phases override :meth:`on_event`, and name in :attr:`state_fields` the attributes of their
+    own that change with the phase (:meth:`reset` brings back their first values, :meth:`phase_state` copies
+    them)."""
+
+    state_fields: ClassVar[tuple[str, ...]] = ()
+
+    references: dict = field(default_factory=dict)
+    criteria: Mapping[str, float] = field(default_factory=dict)
+    settle_periods: int = 0
+    watch_events: bool = False
+    event_reason: str = "the mission's criteria held"
+    ramp: PoseRamp | None = None
+    freeze_compensation: bool | None = None
+    targets: tuple[FrameTarget, ...] = ()
+    probe: Probe | None = None
+
+    def __post_init__(self):
+        self._first_phase = self.phase_state()
+
+    def phase_state(self) -> dict:
+        """A copy of what changes with the phase: the references, the criteria, the ramp, … and the subclass's
+        :attr:`state_fields`."""
+        names = ("references", "criteria", "settle_periods", "watch_events", "event_reason", "ramp",
+                 "freeze_compensation") + tuple(self.state_fields)
+        return {name: copy.copy(getattr(self, name)) for name in names}
+
+    def restore_phase_state(self, state: dict) -> None:
+        for name, value in state.items():
+            setattr(self, name, copy.copy(value))
+
+    @property
+    def columns(self) -> tuple[str, ...]:
+        out = []
+        for target in self.targets:
+            out += ch.frame_pose_columns(target.name)
+        return tuple(out + (ch.probe_columns() if self.probe is not None else []))
+
+    def reset(self) -> None:
+        """Back to the first phase (its references, criteria, ramp, … as the mission was built)."""
+        self.restore_phase_state(self._first_phase)
+
+    def references_at(self, t: float, routed: Mapping[str, tuple] | None = None) -> dict:
+        """The references of period t as a mapping of task names (for a controller in Python): the phase's, the
+        ramp's, plus the routed sensor outputs ``routed`` (task → (velocity, acceleration)) added to their
+        tasks' velocity and acceleration references."""
+        refs = dict(self.references)
+        if self.ramp is not None:
+            refs[self.ramp.task] = self.ramp.reference(t)
+        for task, (velocity, acceleration) in (routed or {}).items():
+            base = refs.get(task)
+            v = velocity if base is None or base.velocity is None else velocity + base.velocity
+            a = acceleration if base is None or base.acceleration is None else acceleration + base.acceleration
+            refs[task] = TaskReference(None if base is None else base.position, v, a)
+        return refs
+
+    def on_event(self, t: float, sim=None) -> bool:
+        """The criteria held at time t: True ends the run; False goes on (a new phase, set through ``sim``)."""
+        return True
