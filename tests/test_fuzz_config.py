@@ -95,7 +95,8 @@ ITEM = "[]"  # in a path: one entry of a list of tables (links, joints, thruster
 
 @dataclass(frozen=True)
 class Shape:
-    """What a field holds: ``number``, ``integer``, ``bool``, ``string``, ``choice`` (a Literal), ``vector``
+    """What a field holds: ``number``, ``integer``, ``bool``, ``string``, ``choice`` (a Literal), ``mapping`` (a
+    free-form table), ``vector``
     (``length`` entries of ``element``, any number when ``length`` is None) or ``table`` (a section, or a list
     of tables when ``length`` is None)."""
 
@@ -129,6 +130,8 @@ def shape_of(annotation) -> Shape:
             return Shape(kind)
     if origin is Literal:
         return Shape("choice")
+    if origin is dict:  # a free-form table of the user's (a plug-in's options)
+        return Shape("mapping")
     if origin is tuple:
         args = get_args(a)
         return Shape("vector", len(args), shape_of(args[0]))
@@ -274,6 +277,7 @@ BAD_BY_KIND = {
     "string": [1, 1.5, True, [], {}, None],
     "choice": ["bogus", "", 1, None],
     "table": ["abc", 1, [], {}, None],
+    "mapping": ["abc", 1, [], True],
 }
 
 
