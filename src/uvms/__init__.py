@@ -14,7 +14,8 @@ from uvms.model.vehicle import VehicleModel, load_vehicle
 
 __version__ = "0.1.0"
 
-_LAZY = {"load_scenario": "uvms.scenarios", "run_docking": "uvms.scenarios", "ScenarioConfig": "uvms.scenarios"}
+_LAZY = {"load_scenario": "uvms.scenarios", "run_docking": "uvms.scenarios", "ScenarioConfig": "uvms.scenarios",
+         "Simulation": "uvms.scenarios"}
 
 
 def __getattr__(name):
@@ -29,6 +30,7 @@ __all__ = [
     "ConfigError",
     "DivergenceError",
     "ScenarioConfig",
+    "Simulation",
     "SingularityError",
     "UVMSError",
     "VehicleModel",

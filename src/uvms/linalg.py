@@ -351,3 +351,57 @@ def abs_determinant(A):
             for j in range(k + 1, n):
                 U[i, j] -= f * U[k, j]
     return abs(det)
+
+
+RANK_TOLERANCE = 1e-10
+"""A counts as rank deficient when min |R_kk| < RANK_TOLERANCE · max |R_kk| in its QR factorization."""
+
+
+@jit
+def least_squares_qr(A, b, x):
+    """Least-squares solution x of A x ≈ b (A m×n, m ≥ n) by Householder QR; A and b are overwritten.
+
+    Returns False, leaving x undefined, when A is (numerically) rank deficient (min |R_kk| below
+    RANK_TOLERANCE · max |R_kk|): then a minimum-norm solution needs the SVD.
+    For full column rank the least-squares solution is unique and equals pinv(A) b.
+    """
+    m, n = A.shape
+    for k in range(n):
+        norm = 0.0
+        for i in range(k, m):
+            norm += A[i, k] * A[i, k]
+        norm = math.sqrt(norm)
+        if norm == 0.0:
+            return False
+        alpha = -norm if A[k, k] >= 0.0 else norm
+        # Householder vector v = a_k − α e_k stored in place of column k (rows k..m−1)
+        A[k, k] -= alpha
+        v_norm2 = 0.0
+        for i in range(k, m):
+            v_norm2 += A[i, k] * A[i, k]
+        if v_norm2 > 0.0:
+            for j in range(k + 1, n):
+                dot = 0.0
+                for i in range(k, m):
+                    dot += A[i, k] * A[i, j]
+                factor = 2.0 * dot / v_norm2
+                for i in range(k, m):
+                    A[i, j] -= factor * A[i, k]
+            dot = 0.0
+            for i in range(k, m):
+                dot += A[i, k] * b[i]
+            factor = 2.0 * dot / v_norm2
+            for i in range(k, m):
+                b[i] -= factor * A[i, k]
+        A[k, k] = alpha  # R_kk; the rest of column k is no longer needed
+    r_max = 0.0
+    r_min = math.inf
+    for k in range(n):
+        r_max = max(r_max, abs(A[k, k]))
+        r_min = min(r_min, abs(A[k, k]))
+    if r_min < RANK_TOLERANCE * r_max:
+        return False
+    solution = solve_upper_vec(A, b[:n])  # R x = (Qᵀb)[:n], R in A's upper triangle
+    for k in range(n):
+        x[k] = solution[k]
+    return True

@@ -22,6 +22,11 @@ configure_cache()  # before the first kernel is defined: every module's kernels 
 # a later one (loading the cache) differed in the last bits (tests/test_numba_cache.py checks a run bit for bit).
 jit = nb.njit(cache=True, fastmath={"contract"}, error_model="numpy")
 
+# Booleans to pass between kernels as values: a literal True or False passed from jitted code is a type of its own,
+# so the callee would compile once per literal (and a large callee costs seconds each time)
+TRUE = np.array([True])[0]
+FALSE = np.array([False])[0]
+
 
 @jit
 def skew(a):

@@ -17,10 +17,11 @@ import numpy as np
 import pytest
 
 from helpers import assert_hierarchy_properties
-from test_setbased import configuration, references, regular_levels
+from test_setbased import D_MIN as D_MIN_OBSTACLE
+from test_setbased import approaching, configuration, references, regular_levels
 from uvms import dynamics as dyn
-from uvms.control import CameraTask, JointTask, Level
-from uvms.control.activation import RobustPolicy
+from uvms.control import CameraTask, JointTask, Level, SphereDistanceTask
+from uvms.control.activation import PaperPolicy, RobustPolicy
 from uvms.control.setbased import SetBasedController, SetBasedTask
 from uvms.control.tasks.base import Task
 from uvms.control.tasks.hull import HullDistanceTask
@@ -76,7 +77,7 @@ def test_several_hull_tasks_activate_together_and_as_many_joints_drop(aiauv, lin
     joints_level = out.control.level_names.index("joints")
     assert np.diff(out.control.offsets)[joints_level] == 8 - len(out.excluded_joints)
     assert min(out.control.sigma_min) > 1e-4
-    assert_hierarchy_properties(aiauv, ctl.controller_for(ctl._active, ctl._plan), q, zeta, out.tau,
+    assert_hierarchy_properties(aiauv, ctl.controller_for(*ctl.active_mode), q, zeta, out.tau,
                                 np.random.default_rng(3))
 
 
@@ -94,14 +95,14 @@ def test_a_task_on_the_camera_link_makes_the_camera_yield_a_direction(aiauv):
     dims = dict(zip(out.control.level_names, np.diff(out.control.offsets)))
     assert dims == {"at_the_camera": 1, "camera": 5, "joints": 8}
     assert min(out.control.sigma_min) > 1e-3
-    assert_hierarchy_properties(aiauv, ctl.controller_for(ctl._active, ctl._plan), q, zeta, out.tau,
+    assert_hierarchy_properties(aiauv, ctl.controller_for(*ctl.active_mode), q, zeta, out.tau,
                                 np.random.default_rng(4))
     # the yielded direction is kept while the task needs about the same one (eq. 28's kin)
-    first = ctl._plan[0]
+    first = ctl.active_mode[1][0]
     q_moved = q.copy()
     q_moved[7:] += 0.01
     again = ctl.compute(0.01, q_moved, zeta, following(aiauv, q_moved, zeta))
-    assert again.yielded == (0,) and ctl._plan[0] == first
+    assert again.yielded == (0,) and ctl.active_mode[1][0] == pytest.approx(first)
     without = SetBasedController(aiauv, regular_levels(), ctl.set_tasks, policy=RobustPolicy())
     with pytest.raises(SingularityError):  # no yielding task: every joint is singular (what the paper would do)
         without.compute(0.0, q, zeta, following(aiauv, q, zeta))
@@ -143,28 +144,28 @@ def test_a_singular_inactive_hierarchy_raises_instead_of_activating(aiauv, caplo
         with pytest.raises(SingularityError, match="inactive mode"):
             ctl.compute(0.0, q, moving_up(aiauv, q), references())
     assert any("inactive hierarchy is singular" in r.message for r in caplog.records)
-    assert ctl._active == ()
+    assert ctl.active_mode[0] == ()
 
 
-def test_a_singular_active_mode_is_skipped_and_logged(aiauv, caplog, monkeypatch):
-    """Two violated set tasks; the mode with only the first is singular (made so here): it is skipped with a
-    warning, and the next mode in order is applied."""
+def test_a_singular_active_mode_is_skipped_and_logged(aiauv, caplog):
+    """Two set tasks on or beyond their bounds: a joint-limit task on joint 3, moving back inside, and an obstacle
+    approached. With an s_k tolerance that no joint passes, the chooser gives up the joint nearest its reference
+    whatever it is (joint 6 here): the mode of the limit task alone is then singular (joint 3 in two levels),
+    skipped with a warning, and the obstacle's mode is applied."""
     q = configuration(aiauv)
-    bodies = [sphere_beside(aiauv, q, 2, 0.1, 0.2, name="first"), sphere_beside(aiauv, q, 6, 0.1, 0.2, name="second")]
-    ctl = hull_set_based(aiauv, bodies)
-    original = ctl._mode
-
-    def mode(t, q_, zeta_, active, *args):
-        if active == (0,):
-            raise SingularityError(1, "first", 0.0, 1e-6, t)
-        return original(t, q_, zeta_, active, *args)
-
-    monkeypatch.setattr(ctl, "_mode", mode)
+    theta_C = q[7:] - 0.3
+    theta_C[6] = q[7 + 6] - 0.01  # joint 6 nearest its reference
+    refs = references(theta_C)
+    limit = SetBasedTask(JointTask(name="limit", joints=(3,)), lower=float(q[7 + 3]) + 0.01)
+    center, zeta = approaching(aiauv, q, (0.3, -0.5, 0.2))
+    zeta[6 + 3] = 0.05  # θ̇_3 > 0: the limit task may stay inactive, heading back into its set
+    obstacle = SetBasedTask(SphereDistanceTask(name="obstacle", center_m=tuple(center)), lower=D_MIN_OBSTACLE)
+    ctl = SetBasedController(aiauv, regular_levels(), [limit, obstacle], policy=PaperPolicy(), swap_tolerance=1e9)
     with caplog.at_level(logging.WARNING, logger="uvms.control.setbased"):
-        out = ctl.compute(0.0, q, moving_up(aiauv, q), references())
-    assert out.skipped_modes == (("first",),)
+        out = ctl.compute(0.0, q, zeta, refs)
+    assert out.skipped_modes == 1
     assert any("skipped" in r.message for r in caplog.records)
-    assert out.active in (("second",), ("first", "second"))
+    assert out.active == ("obstacle",) and out.excluded_joints == (6,)
 
 
 def test_reduced_task_references_and_gains(aiauv):
@@ -175,14 +176,14 @@ def test_reduced_task_references_and_gains(aiauv):
     zeta = moving_up(aiauv, q)
     refs = following(aiauv, q, zeta)
     ctl.compute(0.0, q, zeta, refs)
-    assert ctl._active == (0,)
-    mode_ctl = ctl.controller_for(ctl._active, ctl._plan)
+    assert ctl.active_mode[0] == (0,)
+    mode_ctl = ctl.controller_for(*ctl.active_mode)
     level = mode_ctl.levels[1]
     P = level.task.selection
     assert P.shape == (5, 6) and np.allclose(P @ P.T, np.eye(5))
-    reduced = ctl._references(ctl._active, ctl._plan, [0.0], refs)["camera"]
+    reduced = ctl._references(*ctl.active_mode, [0.0], refs)["camera"]
     np.testing.assert_allclose(reduced.velocity, P @ refs["camera"].velocity)
     np.testing.assert_allclose(level.damping, P @ (300.0 * np.eye(6)) @ P.T)
-    direction = np.asarray(ctl._plan[0])
+    direction = np.asarray(ctl.active_mode[1][0])
     np.testing.assert_allclose(P @ direction, np.zeros(5), atol=1e-12)
     assert isinstance(level.task, Task)

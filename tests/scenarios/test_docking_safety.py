@@ -64,7 +64,7 @@ def test_three_set_tasks_at_once_keep_priority_and_nothing_penetrates():
     def recording(t, q, zeta, references=None):  # what each period applied, for the checks after the run
         out = compute(t, q, zeta, references)
         if len(out.active) == 3:
-            seen.append((q.copy(), zeta.copy(), out.tau.copy(), ctl._active, ctl._plan))
+            seen.append((q.copy(), zeta.copy(), out.tau.copy(), *ctl.active_mode))
         return out
 
     ctl.compute = recording

@@ -1,26 +1,20 @@
 """The baselines' controller steps in compiled code: kinematic task priority (TPIK) and the operational space
-formulation (OSF), on the task programs of :mod:`uvms.control.compiled` (EXTENSIONS.md §5, docs/controller.md
-§10).
+formulation (OSF), on the task programs of :mod:`uvms.control.program` (docs/controller.md §10).
 
 Both take the arguments of :func:`~uvms.control.compiled.controller_step_kernel` plus their own parameters, and
-write the same ``out`` layout, so the compiled loop (:func:`uvms.sim.compiled.run_chunk`) runs any of the three
-controllers with one dispatch (:func:`baseline_step_kernel`; the compliance controller keeps its own call):
+write the same ``out`` layout (but the momentum terms), so the compiled loop runs any of the three controllers
+through :func:`controller_step`:
 
     out = [τ, F, x̃, ẋ̃, ṽ (nv each), σ_min per level (r), the first singular level or −1]
 
-* **OSF** (``OSF``): F are the level forces and ṽ = Tẋ̃ as for the compliance controller.
-* **TPIK** (``TPIK``): the F slot holds the reference velocity ζ_ref of the kinematic layer and the ṽ slot its
+* **OSF**: F are the level forces and ṽ = Tẋ̃ as for the compliance controller.
+* **TPIK**: the F slot holds the reference velocity ζ_ref of the kinematic layer and the ṽ slot its
   derivative ζ̇_ref; σ_min per level is that of J_i N_{i−1} (the unweighted counterpart of σ_min(L_ii)), and no
   level is ever flagged singular: the damped pseudo-inverse copes (the method is singularity-robust).
 
-A controller's parameters are ``(code, params)``: ``params = ()`` for the compliance controller
-(:func:`compliance_parameters`), ``(mats, scalars)`` for a baseline:
-
-* TPIK: mats = [G (block-diagonal CLIK gain [1/s]), K_v (velocity-loop gain [1/s])], scalars = [ε, λ²_max];
-* OSF: mats = [blkdiag(Λ_d,i)⁻¹], scalars = [1 if Λ_d = Λ (no shaping), else 0].
-
-:func:`controller_step` dispatches on the **type** of ``params`` when compiled, so a loop of the compliance
-controller (the default run) never compiles the baselines' kernels, and one of a baseline compiles them once.
+:func:`controller_step` chooses the step by the program's :data:`~uvms.control.program.Baseline` (None: the
+compliance controller) when it is compiled, so a loop of the compliance controller (the default run) never
+compiles the baselines' kernels, and one of a baseline compiles only its own.
 """
 
 from __future__ import annotations
@@ -28,31 +22,27 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba.core import types
-from numba.extending import overload
 
 from uvms.control.compiled import (
-    FRAME,
-    HULL,
-    JOINTS,
-    SPHERE,
-    _frame_pose_error,
-    _task_jacobians_at,
+    AT_MINUS,
+    AT_Q,
+    AT_PLUS,
     controller_step_kernel,
+    difference_derivatives,
     model_and_tasks,
     no_current,
+    task_errors_into,
+    task_jacobians_at,
 )
 from uvms.control.hierarchy import (
     apply_T,
-    extended_jacobian_kernel,
     jbar_dot_from_factors,
     level_sigma_min,
     lower_block_inverses,
     whiten,
 )
-from uvms.control.tasks.hull import hull_task_floats_kinematics
 from uvms.dynamics.integrator import retract
-from uvms.dynamics.kernels import crba_from_rotations, inverse_dynamics_kernel
+from uvms.dynamics.kernels import inverse_dynamics_kernel
 from uvms.linalg import (
     matvec,
     matvec_transposed,
@@ -61,65 +51,32 @@ from uvms.linalg import (
     solve_lower_vec,
     solve_upper_vec,
 )
-from uvms.spatial import jit
+from uvms.spatial import TRUE, jit
 
-COMPLIANCE, TPIK, OSF = 0, 1, 2  # controller codes of a compiled loop's program
 GS_TOLERANCE = 1e-10  # a row whose part outside the higher rows' span is below this (relative) adds no direction
 
 
-def compliance_parameters() -> tuple:
-    """(code, params) of the compliance controller (:func:`~uvms.control.compiled.controller_step_kernel` needs
-    no parameters)."""
-    return COMPLIANCE, ()
+@jit
+def controller_step(model, program, refs, baseline, q, zeta, out):
+    """The step of a program's controller into ``out``: the compliance law (``baseline`` None), TPIK or the OSF
+    (:data:`~uvms.control.program.Baseline`)."""
+    if baseline is None:
+        controller_step_kernel(model, program, refs, q, zeta, out)
+    else:
+        _baseline_step(baseline.tpik, baseline.osf, model, program, refs, q, zeta, out)
 
 
-def controller_parameters(ctl) -> tuple:
-    """(code, params) of a controller for the compiled loop: its ``step_parameters`` ``(code, mats, scalars)``, or
-    the compliance controller's."""
-    params = getattr(ctl, "step_parameters", None)
-    return compliance_parameters() if params is None else (params[0], (params[1], params[2]))
+@jit
+def _baseline_step(tpik, osf, model, program, refs, q, zeta, out):
+    if tpik is not None:
+        tpik_step_kernel(model, program, refs, tpik, q, zeta, out)
+    if osf is not None:
+        osf_step_kernel(model, program, refs, osf, q, zeta, out)
 
 
 # ----------------------------------------------------------------------------------------------------------------
 # shared pieces
 # ----------------------------------------------------------------------------------------------------------------
-@jit
-def model_pass(body, frames, ints, vc, q, zeta, kinds, args, joint_list, task_floats, offsets):
-    """M, C, D, g, A, Ȧ (with the HULL levels' analytic rows) and the world poses of one kinematic pass (the one
-    place that calls :func:`~uvms.control.compiled.model_and_tasks` here)."""
-    M, C, D, g, A, A_dot, R_w, p_w, _ = model_and_tasks(body, frames, ints, vc, q, zeta, kinds, args, joint_list,
-                                                        task_floats, offsets, True)
-    return M, C, D, g, A, A_dot, R_w, p_w
-
-
-@jit
-def task_errors_into(body, frames, ints, R_w, p_w, q, kinds, args, joint_list, task_floats, offsets, x_des,
-                     pose_des, has_position, x_err):
-    """x̃ = x − x^d of the levels with a position reference (zero elsewhere), as the tasks' ``error`` and as
-    :func:`~uvms.control.compiled.controller_step_kernel` computes it."""
-    for i in range(x_err.shape[0]):
-        x_err[i] = 0.0
-    for lvl in range(kinds.shape[0]):
-        if has_position[lvl] == 0:
-            continue
-        o = offsets[lvl]
-        if kinds[lvl] == JOINTS:
-            for k in range(offsets[lvl + 1] - o):
-                x_err[o + k] = q[7 + joint_list[args[lvl] + k]] - x_des[o + k]
-        elif kinds[lvl] == SPHERE:
-            t = args[lvl]
-            d0, d1, d2 = task_floats[t] - q[0], task_floats[t + 1] - q[1], task_floats[t + 2] - q[2]
-            x_err[o] = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2) - x_des[o]
-        elif kinds[lvl] == FRAME:
-            _frame_pose_error(frames, ints, R_w, p_w, args[lvl], pose_des[lvl], x_err, o)
-        elif kinds[lvl] == HULL:
-            nv = q.shape[0] - 1
-            row = np.empty(nv)
-            sigma, _, _ = hull_task_floats_kinematics(body, ints, task_floats, args[lvl], q, np.zeros(nv), row, row,
-                                                      False)
-            x_err[o] = sigma - x_des[o]
-
-
 @jit
 def _cholesky_checked(G, L):
     """L with G = LLᵀ into ``L``; False (and L undefined) when G is not numerically positive definite."""
@@ -319,8 +276,7 @@ def srmtp_velocity(A, offsets, rhs, eps, lam2_max):
 
 
 @jit
-def tpik_step_kernel(body, frames, ints, vc, q, zeta, kinds, args, joint_list, task_floats, offsets, x_des,
-                     pose_des, has_position, xd_des, xdd_des, G, K_v, eps, lam2_max, fd_step, out):
+def tpik_step_kernel(model, program, refs, tpik, q, zeta, out):
     """τ of TPIK with a computed-torque velocity loop (docs/controller.md §10.1):
 
         r = ẋ^d − G x̃,  ζ_ref = Σ_i N_{i−1} J_i^# r_i  (the kinematic layer, :func:`srmtp_factor`)
@@ -332,15 +288,17 @@ def tpik_step_kernel(body, frames, ints, vc, q, zeta, kinds, args, joint_list, t
     as §4a does for J̄. Writes the layout of the module docstring into ``out``.
     """
     nv = zeta.shape[0]
+    offsets, has_position = program.offsets, refs.has_position
+    xd_des, xdd_des, G, K_v, eps, lam2_max = refs.xd, refs.xdd, tpik.G, tpik.K_v, tpik.eps, tpik.lam2_max
     r = offsets.shape[0] - 1
-    nb = ints[0]
+    nb = model.ints[0]
     R_w = np.empty((nb, 3, 3))
     p_w = np.empty((nb, 3))
     R_rel = np.empty((nb, 3, 3))
-    A = _task_jacobians_at(body, frames, ints, q, kinds, args, joint_list, task_floats, offsets, R_w, p_w, R_rel)
+    values = np.full(program.kinds.shape[0], np.nan)
+    A = task_jacobians_at(model, program, q, R_w, p_w, R_rel, AT_Q, values)
     x_err = out[2 * nv:3 * nv]
-    task_errors_into(body, frames, ints, R_w, p_w, q, kinds, args, joint_list, task_floats, offsets, x_des,
-                     pose_des, has_position, x_err)
+    task_errors_into(model, program, refs, q, R_w, p_w, values, x_err)
     xd_err = out[3 * nv:4 * nv]
     Az = matvec(A, zeta)
     for i in range(nv):
@@ -365,11 +323,11 @@ def tpik_step_kernel(body, frames, ints, vc, q, zeta, kinds, args, joint_list, t
         speed += zeta[k] * zeta[k]
     speed = math.sqrt(speed)
     if speed > 0.0:
-        h = fd_step / speed
+        h = program.fd_step / speed
         for sign in (1.0, -1.0):
             qs = retract(q, sign * h * zeta)
-            As = _task_jacobians_at(body, frames, ints, qs, kinds, args, joint_list, task_floats, offsets, R_w,
-                                    p_w, R_rel)
+            As = task_jacobians_at(model, program, qs, R_w, p_w, R_rel, AT_PLUS if sign > 0.0 else AT_MINUS,
+                                   values)
             zs = srmtp_velocity(As, offsets, ref, eps, lam2_max)
             w = sign / (2.0 * h)
             for i in range(nv):
@@ -380,7 +338,7 @@ def tpik_step_kernel(body, frames, ints, vc, q, zeta, kinds, args, joint_list, t
     acc = matvec(K_v, e)
     for i in range(nv):
         acc[i] += zeta_ref_dot[i]
-    tau = inverse_dynamics_kernel(body, ints, vc, q, zeta, acc)  # M ζ̇_cmd + (C + D)ζ + g in one RNEA pass
+    tau = inverse_dynamics_kernel(model.body, model.ints, model.current, q, zeta, acc)  # M ζ̇_cmd + (C + D)ζ + g
     for i in range(nv):
         out[i] = tau[i]
         out[nv + i] = zeta_ref[i]
@@ -391,46 +349,7 @@ def tpik_step_kernel(body, frames, ints, vc, q, zeta, kinds, args, joint_list, t
 # OSF: the hierarchical operational space formulation with dynamically consistent projections
 # ----------------------------------------------------------------------------------------------------------------
 @jit
-def jbar_dot_and_a_dot(body, frames, ints, vc, q, zeta, kinds, args, joint_list, task_floats, offsets, L, B, Lb,
-                       Qt, Y, C, A_dot, fd_step, exact):
-    """(J̄̇, Ȧ) as :func:`~uvms.control.compiled.controller_step_kernel` obtains them: exactly through the factors
-    (``exact`` and no current), else by the directional central difference of §4a along q ⊕ ±hζ."""
-    nv = zeta.shape[0]
-    if exact and no_current(vc):
-        M_dot = np.empty((nv, nv))
-        for i in range(nv):
-            for j in range(nv):
-                M_dot[i, j] = C[i, j] + C[j, i]
-        return jbar_dot_from_factors(L, B, Lb, Qt, Y, M_dot, A_dot, offsets), A_dot
-    Jbar_dot = np.zeros((nv, nv))
-    A_dot_fd = np.zeros((nv, nv))
-    speed = 0.0
-    for k in range(nv):
-        speed += zeta[k] * zeta[k]
-    speed = math.sqrt(speed)
-    if speed > 0.0:
-        nb = ints[0]
-        R_ws = np.empty((nb, 3, 3))
-        p_ws = np.empty((nb, 3))
-        R_rel = np.empty((nb, 3, 3))
-        h = fd_step / speed
-        for sign in (1.0, -1.0):
-            qs = retract(q, sign * h * zeta)
-            As = _task_jacobians_at(body, frames, ints, qs, kinds, args, joint_list, task_floats, offsets, R_ws,
-                                    p_ws, R_rel)
-            Js = extended_jacobian_kernel(crba_from_rotations(body, ints, R_rel), As, offsets)
-            w = sign / (2.0 * h)
-            for i in range(nv):
-                for j in range(nv):
-                    Jbar_dot[i, j] += w * Js[i, j]
-                    A_dot_fd[i, j] += w * As[i, j]
-    return Jbar_dot, A_dot_fd
-
-
-@jit
-def osf_step_kernel(body, frames, ints, vc, q, zeta, kinds, args, joint_list, task_floats, offsets, x_des,
-                    pose_des, has_position, xd_des, xdd_des, K, D_K, Lam_d_inv, natural, fd_step, exact,
-                    sigma_bound, out):
+def osf_step_kernel(model, program, refs, osf, q, zeta, out):
     """τ of the hierarchical OSF (docs/controller.md §10.2), with the §5 numerics of the compliance controller:
 
         τ = g + (C + D)ζ + J̄ᵀF,  F = Λ(v̇^d − J̄̇ζ) − Λ Λ_d⁻¹(D_K ẋ̃ + K x̃)
@@ -440,12 +359,12 @@ def osf_step_kernel(body, frames, ints, vc, q, zeta, kinds, args, joint_list, ta
     docstring into ``out``.
     """
     nv = zeta.shape[0]
+    offsets = program.offsets
+    xd_des, xdd_des, K, D_K = refs.xd, refs.xdd, program.K, program.D
     r = offsets.shape[0] - 1
-    M, C, D, g, A, A_dot, R_w, p_w = model_pass(body, frames, ints, vc, q, zeta, kinds, args, joint_list,
-                                                task_floats, offsets)
+    M, C, D, g, A, A_dot, R_w, p_w, values = model_and_tasks(model, program, q, zeta, TRUE)
     x_err = out[2 * nv:3 * nv]
-    task_errors_into(body, frames, ints, R_w, p_w, q, kinds, args, joint_list, task_floats, offsets, x_des,
-                     pose_des, has_position, x_err)
+    task_errors_into(model, program, refs, q, R_w, p_w, values, x_err)
     L, B, Lb = whiten(M, A)
     Ld_inv, Lam = lower_block_inverses(Lb, offsets)
     Y = solve_lower(Lb, A)
@@ -455,10 +374,16 @@ def osf_step_kernel(body, frames, ints, vc, q, zeta, kinds, args, joint_list, ta
     level_sigma_min(Lb, offsets, out[5 * nv:5 * nv + r])
     out[5 * nv + r] = -1.0
     for lvl in range(r - 1, -1, -1):
-        if not out[5 * nv + lvl] >= sigma_bound:
+        if not out[5 * nv + lvl] >= program.sigma_bound:
             out[5 * nv + r] = lvl
-    Jbar_dot, A_dot = jbar_dot_and_a_dot(body, frames, ints, vc, q, zeta, kinds, args, joint_list, task_floats,
-                                         offsets, L, B, Lb, Qt, Y, C, A_dot, fd_step, exact)
+    if program.exact and no_current(model.current):  # (J̄̇, Ȧ) as the compliance controller obtains them
+        M_dot = np.empty((nv, nv))
+        for i in range(nv):
+            for j in range(nv):
+                M_dot[i, j] = C[i, j] + C[j, i]
+        Jbar_dot = jbar_dot_from_factors(L, B, Lb, Qt, Y, M_dot, A_dot, offsets)
+    else:
+        Jbar_dot, A_dot = difference_derivatives(model, program, q, zeta)
     xd_err = out[3 * nv:4 * nv]
     Az = matvec(A, zeta)
     for i in range(nv):
@@ -481,8 +406,8 @@ def osf_step_kernel(body, frames, ints, vc, q, zeta, kinds, args, joint_list, ta
     feedback = np.empty(nv)
     for i in range(nv):
         feedback[i] = DK_xd[i] + K_x[i]
-    if not natural:
-        feedback = matvec(Lam, matvec(Lam_d_inv, feedback))
+    if not osf.natural:
+        feedback = matvec(Lam, matvec(osf.Lam_d_inv, feedback))
     F = out[nv:2 * nv]
     Lam_acc = matvec(Lam, acc)
     for i in range(nv):
@@ -501,53 +426,3 @@ def osf_step_kernel(body, frames, ints, vc, q, zeta, kinds, args, joint_list, ta
             s += (C[i, j] + D[i, j]) * zeta[j]
         out[i] = g[i] + s + Jt_F[i]
 
-
-@jit
-def baseline_step_kernel(code, mats, scalars, body, frames, ints, vc, q, zeta, kinds, args, joint_list,
-                         task_floats, offsets, x_des, pose_des, has_position, xd_des, xdd_des, K, D_K, fd_step,
-                         exact, sigma_bound, out):
-    """The step of the baseline ``code`` (TPIK or OSF) with its parameters (module docstring) into ``out``."""
-    if code == TPIK:
-        tpik_step_kernel(body, frames, ints, vc, q, zeta, kinds, args, joint_list, task_floats, offsets, x_des,
-                         pose_des, has_position, xd_des, xdd_des, mats[0], mats[1], scalars[0], scalars[1],
-                         fd_step, out)
-    else:
-        osf_step_kernel(body, frames, ints, vc, q, zeta, kinds, args, joint_list, task_floats, offsets, x_des,
-                        pose_des, has_position, xd_des, xdd_des, K, D_K, mats[0], scalars[0] != 0.0, fd_step,
-                        exact, sigma_bound, out)
-
-
-def controller_step(code, params, body, frames, ints, vc, q, zeta, kinds, args, joint_list, task_floats, offsets,
-                    x_des, pose_des, has_position, xd_des, xdd_des, K, D_K, fd_step, exact, sigma_bound, out):
-    """The step of a compiled loop's controller (``code``, ``params`` of :func:`controller_parameters`) into
-    ``out``: :func:`~uvms.control.compiled.controller_step_kernel` for the compliance controller, else
-    :func:`baseline_step_kernel`. Compiled (inside :func:`uvms.sim.compiled.run_chunk`) it is chosen by the type of
-    ``params``, so each loop compiles only its own controller's kernels."""
-    if len(params) == 0:
-        controller_step_kernel(body, frames, ints, vc, q, zeta, kinds, args, joint_list, task_floats, offsets,
-                               x_des, pose_des, has_position, xd_des, xdd_des, K, D_K, fd_step, exact, sigma_bound,
-                               out)
-    else:
-        baseline_step_kernel(code, params[0], params[1], body, frames, ints, vc, q, zeta, kinds, args, joint_list,
-                             task_floats, offsets, x_des, pose_des, has_position, xd_des, xdd_des, K, D_K, fd_step,
-                             exact, sigma_bound, out)
-
-
-@overload(controller_step, jit_options={"fastmath": {"contract"}, "error_model": "numpy"})
-def _controller_step_of_type(code, params, body, frames, ints, vc, q, zeta, kinds, args, joint_list, task_floats,
-                             offsets, x_des, pose_des, has_position, xd_des, xdd_des, K, D_K, fd_step, exact,
-                             sigma_bound, out):
-    if isinstance(params, types.BaseTuple) and len(params) == 0:
-        def compliance(code, params, body, frames, ints, vc, q, zeta, kinds, args, joint_list, task_floats, offsets,
-                       x_des, pose_des, has_position, xd_des, xdd_des, K, D_K, fd_step, exact, sigma_bound, out):
-            controller_step_kernel(body, frames, ints, vc, q, zeta, kinds, args, joint_list, task_floats, offsets,
-                                   x_des, pose_des, has_position, xd_des, xdd_des, K, D_K, fd_step, exact,
-                                   sigma_bound, out)
-        return compliance
-
-    def baseline(code, params, body, frames, ints, vc, q, zeta, kinds, args, joint_list, task_floats, offsets,
-                 x_des, pose_des, has_position, xd_des, xdd_des, K, D_K, fd_step, exact, sigma_bound, out):
-        baseline_step_kernel(code, params[0], params[1], body, frames, ints, vc, q, zeta, kinds, args, joint_list,
-                             task_floats, offsets, x_des, pose_des, has_position, xd_des, xdd_des, K, D_K, fd_step,
-                             exact, sigma_bound, out)
-    return baseline

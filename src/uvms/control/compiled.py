@@ -1,18 +1,14 @@
-"""One whole controller step in compiled code, for hierarchies of the built-in tasks.
+"""One whole controller step in compiled code, on a hierarchy's :data:`~uvms.control.program.TaskProgram`.
 
-The Python path of :class:`~uvms.control.controller.HierarchicalComplianceController` calls the model and every
-task separately; this kernel does the same §6 algorithm in one call: the body Jacobians and their derivatives of
-one kinematic pass give M, C, D, g, every task Jacobian and Ȧ at q, hence the exact J̄̇; the directional
-difference of §4a, when asked for, needs only M and the task Jacobians at q ⊕ ±hζ. Tasks are encoded per level as
-(kind, argument):
+The Python path of :class:`~uvms.control.controller.HierarchicalComplianceController` (the textbook forms of
+:mod:`uvms.control.hierarchy`) calls the model and every task separately; these kernels do the same §6
+algorithm in one call: the body Jacobians and their derivatives of one kinematic pass give M, C, D, g, every task
+Jacobian and Ȧ at q, hence the exact J̄̇; the directional difference of §4a, when asked for, needs only M and the
+task Jacobians at q ⊕ ±hζ. The task kinds are those of :mod:`uvms.control.program` (tests compare both paths).
 
-* ``FRAME`` — 6-D body Jacobian of frame ``argument`` (the camera task);
-* ``JOINTS`` — the joints ``joint_list[argument : argument + m]`` (the joint task);
-* ``SPHERE`` — distance from the base origin to the point ``task_floats[argument : argument + 3]``;
-* ``HULL`` — the hull's smooth-minimum distance to one body, encoded at ``task_floats[argument:]``
-  (:class:`~uvms.control.tasks.hull.HullDistanceTask`; its Ȧ row from the pairs' analytic J̇ rows).
-
-Everything here is the same mathematics as :mod:`uvms.control.hierarchy` (tests compare the two paths).
+``out`` of a controller step, for nv DOF and r levels (:func:`step_output_size`):
+[τ, F, x̃, ẋ̃, ṽ (nv each), σ_min per level (r), the first level with σ_min below the bound or −1, the momentum
+p = Mζ_r and its bias β = Cᵀζ_r − Dζ_r − g (nv each, for the momentum observer of :mod:`uvms.control.observer`)].
 """
 
 from __future__ import annotations
@@ -30,6 +26,8 @@ from uvms.control.hierarchy import (
     lower_block_inverses,
     whiten,
 )
+from uvms.control.program import EXTERNAL, FRAME, HULL, JOINTS, PROJECTED, ROLL_PITCH, SPHERE
+from uvms.control.tasks.hull import hull_task_floats_kinematics
 from uvms.dynamics.integrator import retract
 from uvms.dynamics.kernels import (
     _frame_offset,
@@ -41,24 +39,19 @@ from uvms.dynamics.kernels import (
     kinematics_into,
     relative_velocity,
 )
-from uvms.linalg import (
-    matvec,
-    matvec_transposed,
-    solve_lower,
-    solve_lower_vec,
-    solve_upper_vec,
-)
-from uvms.control.tasks.distance import sphere_distance_kinematics
-from uvms.control.tasks.hull import hull_task_floats_kinematics
-from uvms.spatial import jit, rotation_log
+from uvms.linalg import matvec, matvec_transposed, solve_lower, solve_lower_vec, solve_upper_vec
+from uvms.spatial import FALSE, TRUE, jit, rotation_log, rotation_to_rpy
 
-FRAME, JOINTS, SPHERE, HULL = 0, 1, 2, 3
+# where EXTERNAL rows are taken (q, or q ⊕ ±hζ): values, not literals (one compiled signature, see uvms.spatial.TRUE)
+AT_Q, AT_PLUS, AT_MINUS = np.int64(0), np.int64(1), np.int64(-1)
 
 
 @jit
-def stack_task_jacobians(frames, ints, J, Jd, R_base, p_base, zeta, kinds, args, joint_list, task_floats, offsets):
+def stack_task_jacobians(model, program, J, Jd, R_base, p_base, zeta):
     """A = [J_1; …; J_r] and Ȧ along ζ, from the body Jacobians J and J̇ (n_bodies, nv, 6) of one configuration
-    (J̇ along the same ζ); the rows of HULL levels are left zero (:func:`hull_rows_into` fills them)."""
+    (J̇ along the same ζ); the rows of HULL and EXTERNAL levels are left zero (:func:`special_rows`)."""
+    frames, ints = model.frames, model.ints
+    kinds, args, offsets, floats = program.kinds, program.args, program.offsets, program.floats
     nv = J.shape[1]
     nb = ints[0]
     A = np.zeros((nv, nv))
@@ -67,25 +60,44 @@ def stack_task_jacobians(frames, ints, J, Jd, R_base, p_base, zeta, kinds, args,
     for lvl in range(kinds.shape[0]):
         row0 = offsets[lvl]
         kind = kinds[lvl]
-        if kind == FRAME:  # a frame fixed on body b: the same adjoint maps J_b and J̇_b
-            f = args[lvl]
+        if kind == FRAME or kind == PROJECTED:  # a frame fixed on body b: the same adjoint maps J_b and J̇_b
+            f = args[lvl] if kind == FRAME else int(floats[args[lvl]])
             b = ints[2 + nb + f]
             Rf, pf = _frame_offset(frames, f)
+            rows = np.zeros((6, nv))
+            rows_dot = np.zeros((6, nv))
             for c in range(6 + b):
                 _twist_to_child(Rf, pf, J[b, c], col)
                 for r in range(6):
-                    A[row0 + r, c] = col[r]
+                    rows[r, c] = col[r]
                 _twist_to_child(Rf, pf, Jd[b, c], col)
                 for r in range(6):
-                    A_dot[row0 + r, c] = col[r]
+                    rows_dot[r, c] = col[r]
+            if kind == FRAME:
+                for r in range(6):
+                    for c in range(nv):
+                        A[row0 + r, c] = rows[r, c]
+                        A_dot[row0 + r, c] = rows_dot[r, c]
+            else:  # P J and P J̇ with the m' × 6 rows P
+                o = args[lvl]
+                m = int(floats[o + 1])
+                for a in range(m):
+                    for c in range(nv):
+                        s = 0.0
+                        sd = 0.0
+                        for r in range(6):
+                            s += floats[o + 2 + 6 * a + r] * rows[r, c]
+                            sd += floats[o + 2 + 6 * a + r] * rows_dot[r, c]
+                        A[row0 + a, c] = s
+                        A_dot[row0 + a, c] = sd
         elif kind == JOINTS:  # constant rows: J̇ = 0
             for r in range(offsets[lvl + 1] - row0):
-                A[row0 + r, 6 + joint_list[args[lvl] + r]] = 1.0
-        elif kind == SPHERE:  # (CONTROLLER.md §7): J = [−uᵀ, 0, 0] with u = R_bᵀn̂; J̇ = [((I − n̂n̂ᵀ)ṗ_b/σ)ᵀR_b + (ω × u)ᵀ, 0, 0]
+                A[row0 + r, 6 + program.joint_list[args[lvl] + r]] = 1.0
+        elif kind == SPHERE:  # J = [−uᵀ, 0, 0] with u = R_bᵀn̂; J̇ = [((I − n̂n̂ᵀ)ṗ_b/σ)ᵀR_b + (ω × u)ᵀ, 0, 0]
             o = args[lvl]
             d = np.empty(3)
             for k in range(3):
-                d[k] = task_floats[o + k] - p_base[k]
+                d[k] = floats[o + k] - p_base[k]
             sigma = math.sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2])
             u = np.empty(3)
             for c in range(3):
@@ -102,35 +114,51 @@ def stack_task_jacobians(frames, ints, J, Jd, R_base, p_base, zeta, kinds, args,
                 for k in range(3):
                     s += (pd[k] - d[k] / sigma * npd) * R_base[k, c]
                 A_dot[row0, c] = s / sigma + cross[c]
+        elif kind == ROLL_PITCH:
+            roll_pitch_rows(R_base, zeta, A, A_dot, row0)
     return A, A_dot
 
 
 @jit
-def _task_jacobians_at(body, frames, ints, q, kinds, args, joint_list, task_floats, offsets, R_w, p_w, R_rel):
-    """A at q; R_w, p_w, R_rel are filled with the kinematics of q (callers reuse them)."""
-    kinematics_into(body, ints, q, R_w, p_w, R_rel)
-    zeta = np.zeros(q.shape[0] - 1)
-    J, Jd = body_jacobians(body, ints, R_rel, zeta, False)
-    A, A_dot = stack_task_jacobians(frames, ints, J, Jd, R_w[0], p_w[0], zeta, kinds, args, joint_list, task_floats,
-                                    offsets)
-    hull_rows_into(body, ints, q, zeta, kinds, args, task_floats, offsets, A, A_dot, False,
-                   np.empty(kinds.shape[0]))
-    return A
+def roll_pitch_rows(R_base, zeta, A, A_dot, row0):
+    """The rows of the base's roll φ and pitch θ (ZYX Euler angles): φ̇ = ω_x + sφ tθ ω_y + cφ tθ ω_z,
+    θ̇ = cφ ω_y − sφ ω_z, and their derivatives along ζ (singular at θ = ±90°)."""
+    rpy = rotation_to_rpy(R_base)
+    sf, cf = math.sin(rpy[0]), math.cos(rpy[0])
+    tt, ct = math.tan(rpy[1]), math.cos(rpy[1])
+    w0, w1, w2 = zeta[3], zeta[4], zeta[5]
+    roll_rate = w0 + sf * tt * w1 + cf * tt * w2
+    pitch_rate = cf * w1 - sf * w2
+    sec2 = 1.0 / (ct * ct)
+    A[row0, 3], A[row0, 4], A[row0, 5] = 1.0, sf * tt, cf * tt
+    A[row0 + 1, 4], A[row0 + 1, 5] = cf, -sf
+    A_dot[row0, 4] = cf * tt * roll_rate + sf * sec2 * pitch_rate
+    A_dot[row0, 5] = -sf * tt * roll_rate + cf * sec2 * pitch_rate
+    A_dot[row0 + 1, 4] = -sf * roll_rate
+    A_dot[row0 + 1, 5] = -cf * roll_rate
 
 
 @jit
-def hull_rows_into(body, ints, q, zeta, kinds, args, task_floats, offsets, A, A_dot, derivative, values):
-    """The rows of the HULL levels in A (and, with ``derivative``, their J̇ along ζ in Ȧ, analytic:
-    :func:`~uvms.control.tasks.hull.smooth_minimum`); ``values[lvl]`` gets their σ."""
+def special_rows(model, program, q, zeta, A, A_dot, derivative, values, where):
+    """The rows of the HULL levels (their σ into ``values``; with ``derivative`` their analytic J̇ into Ȧ) and of
+    the EXTERNAL levels (the rows evaluated in Python at q, or at q ⊕ ±hζ: ``where``)."""
+    _hull_rows(program.hull, model, program, q, zeta, A, A_dot, derivative, values)
+    _external_rows(program.external, program, A, values, where)
+
+
+@jit
+def _hull_rows(hull, model, program, q, zeta, A, A_dot, derivative, values):
+    if hull is None:
+        return
     nv = zeta.shape[0]
     J = np.empty(nv)
     J_dot = np.empty(nv)
-    for lvl in range(kinds.shape[0]):
-        if kinds[lvl] != HULL:
+    for lvl in range(program.kinds.shape[0]):
+        if program.kinds[lvl] != HULL:
             continue
-        row = offsets[lvl]
-        values[lvl], _, _ = hull_task_floats_kinematics(body, ints, task_floats, args[lvl], q, zeta, J, J_dot,
-                                                        derivative)
+        row = program.offsets[lvl]
+        values[lvl], _, _ = hull_task_floats_kinematics(model.body, model.ints, program.floats, program.args[lvl],
+                                                        q, zeta, J, J_dot, derivative)
         for c in range(nv):
             A[row, c] = J[c]
             if derivative:
@@ -138,26 +166,106 @@ def hull_rows_into(body, ints, q, zeta, kinds, args, task_floats, offsets, A, A_
 
 
 @jit
-def model_and_tasks(body, frames, ints, vc, q, zeta, kinds, args, joint_list, task_floats, offsets, hull_derivative):
+def _external_rows(external, program, A, values, where):
+    """(Ȧ of the EXTERNAL rows is the §4a difference: such a program has no exact J̄̇.)"""
+    if external is None:
+        return
+    rows = external.rows if where == AT_Q else (external.rows_plus if where == AT_PLUS else external.rows_minus)
+    for lvl in range(program.kinds.shape[0]):
+        if program.kinds[lvl] != EXTERNAL:
+            continue
+        a, b = program.offsets[lvl], program.offsets[lvl + 1]
+        first = program.args[lvl]
+        for i in range(b - a):
+            for c in range(A.shape[1]):
+                A[a + i, c] = rows[first + i, c]
+        values[lvl] = external.values[first]
+
+
+@jit
+def task_jacobians_at(model, program, q, R_w, p_w, R_rel, where, values):
+    """A at q (``where``: which EXTERNAL rows), σ of the HULL levels into ``values``; R_w, p_w, R_rel are filled
+    with the kinematics of q."""
+    kinematics_into(model.body, model.ints, q, R_w, p_w, R_rel)
+    zeta = np.zeros(q.shape[0] - 1)
+    J, Jd = body_jacobians(model.body, model.ints, R_rel, zeta, FALSE)
+    A, A_dot = stack_task_jacobians(model, program, J, Jd, R_w[0], p_w[0], zeta)
+    special_rows(model, program, q, zeta, A, A_dot, FALSE, values, where)
+    return A
+
+
+@jit
+def model_and_tasks(model, program, q, zeta, derivative):
     """One kinematic pass at (q, ζ): M, C, D, g (§6.2; the hydrodynamic terms at the fluid-relative ζ_r), A and
-    Ȧ (§6.1), plus the world poses and σ of the HULL levels (NaN for the others). Ȧ takes the body J̇ along ζ_r,
-    so it is the exact derivative only for a model without current (callers check); the HULL rows of Ȧ only
-    with ``hull_derivative``."""
+    Ȧ (§6.1), the world poses, and σ of the HULL (and EXTERNAL) levels (NaN for the others). Ȧ takes the body J̇
+    along ζ_r, so it is the exact derivative only for a model without current (callers check); the HULL rows of Ȧ
+    only with ``derivative``."""
+    body, ints = model.body, model.ints
     nb = ints[0]
     R_w = np.empty((nb, 3, 3))
     p_w = np.empty((nb, 3))
     R_rel = np.empty((nb, 3, 3))
     kinematics_into(body, ints, q, R_w, p_w, R_rel)
-    zr = relative_velocity(vc, q, zeta)
+    zr = relative_velocity(model.current, q, zeta)
     nu = np.empty((nb, 6))
     body_velocities_into(body, ints, R_rel, zr, nu)
-    J, Jd = body_jacobians(body, ints, R_rel, zr, True)
+    J, Jd = body_jacobians(body, ints, R_rel, zr, TRUE)
     M, C, D, g = assemble_from_jacobians(body, ints, R_w, nu, J, Jd)
-    A, A_dot = stack_task_jacobians(frames, ints, J, Jd, R_w[0], p_w[0], zeta, kinds, args, joint_list,
-                                    task_floats, offsets)
-    values = np.full(kinds.shape[0], np.nan)
-    hull_rows_into(body, ints, q, zeta, kinds, args, task_floats, offsets, A, A_dot, hull_derivative, values)
+    A, A_dot = stack_task_jacobians(model, program, J, Jd, R_w[0], p_w[0], zeta)
+    values = np.full(program.kinds.shape[0], np.nan)
+    special_rows(model, program, q, zeta, A, A_dot, derivative, values, AT_Q)
     return M, C, D, g, A, A_dot, R_w, p_w, values
+
+
+@jit
+def task_errors_into(model, program, refs, q, R_w, p_w, values, x_err):
+    """x̃ = x − x^d of the levels with a position reference (zero elsewhere), as the tasks' ``error``: JOINTS,
+    SPHERE, ROLL_PITCH and HULL against x^d, FRAME against the desired pose (body-frame pose error), PROJECTED
+    its frame's error on its rows, EXTERNAL the error evaluated in Python (or x − x^d where that is NaN)."""
+    kinds, args, offsets, floats = program.kinds, program.args, program.offsets, program.floats
+    x_des, has_position = refs.x_des, refs.has_position
+    for i in range(x_err.shape[0]):
+        x_err[i] = 0.0
+    for lvl in range(kinds.shape[0]):
+        if has_position[lvl] == 0:
+            continue
+        o = offsets[lvl]
+        kind = kinds[lvl]
+        if kind == JOINTS:
+            for k in range(offsets[lvl + 1] - o):
+                x_err[o + k] = q[7 + program.joint_list[args[lvl] + k]] - x_des[o + k]
+        elif kind == SPHERE:
+            t = args[lvl]
+            d0, d1, d2 = floats[t] - q[0], floats[t + 1] - q[1], floats[t + 2] - q[2]
+            x_err[o] = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2) - x_des[o]
+        elif kind == FRAME:
+            _frame_pose_error(model.frames, model.ints, R_w, p_w, args[lvl], refs.pose_des[lvl], x_err, o)
+        elif kind == PROJECTED:
+            e = np.empty(6)
+            _frame_pose_error(model.frames, model.ints, R_w, p_w, int(floats[args[lvl]]), refs.pose_des[lvl], e, 0)
+            m = int(floats[args[lvl] + 1])
+            for a in range(m):
+                s = 0.0
+                for r in range(6):
+                    s += floats[args[lvl] + 2 + 6 * a + r] * e[r]
+                x_err[o + a] = s
+        elif kind == HULL:
+            x_err[o] = values[lvl] - x_des[o]
+        elif kind == ROLL_PITCH:
+            rpy = rotation_to_rpy(R_w[0])
+            x_err[o] = rpy[0] - x_des[o]
+            x_err[o + 1] = rpy[1] - x_des[o + 1]
+        elif kind == EXTERNAL:
+            _external_errors(program.external, args[lvl], offsets[lvl + 1] - o, x_des, o, x_err)
+
+
+@jit
+def _external_errors(external, first, m, x_des, o, x_err):
+    if external is None:
+        return
+    for i in range(m):
+        e = external.errors[first + i]
+        x_err[o + i] = external.values[first + i] - x_des[o + i] if math.isnan(e) else e
 
 
 @jit
@@ -185,12 +293,41 @@ def current_bias(M, CD, vc, q, zeta):
 
 
 @jit
-def exact_derivatives_kernel(body, frames, ints, q, zeta, kinds, args, joint_list, task_floats, offsets):
-    """(J̄̇, Ȧ) exactly (:func:`~uvms.control.hierarchy.jbar_dot_from_factors`) for the controller model
-    without current."""
-    M, C, _, _, A, A_dot, _, _, _ = model_and_tasks(body, frames, ints, np.zeros(3), q, zeta, kinds, args,
-                                                    joint_list, task_floats, offsets, True)
-    return extended_jacobian_derivative_kernel(M, A, C + C.T, A_dot, offsets), A_dot
+def exact_derivatives_kernel(model, program, q, zeta):
+    """(J̄̇, Ȧ) exactly (:func:`~uvms.control.hierarchy.jbar_dot_from_factors`) for a model without current."""
+    M, C, _, _, A, A_dot, _, _, _ = model_and_tasks(model, program, q, zeta, TRUE)
+    return extended_jacobian_derivative_kernel(M, A, C + C.T, A_dot, program.offsets), A_dot
+
+
+@jit
+def difference_derivatives(model, program, q, zeta):
+    """(J̄̇, Ȧ) by the directional central difference of §4a along q ⊕ ±hζ, h‖ζ‖ = ``program.fd_step`` (zero at
+    rest)."""
+    nv = zeta.shape[0]
+    Jbar_dot = np.zeros((nv, nv))
+    A_dot = np.zeros((nv, nv))
+    speed = 0.0
+    for k in range(nv):
+        speed += zeta[k] * zeta[k]
+    speed = math.sqrt(speed)
+    if speed > 0.0:
+        nb = model.ints[0]
+        R_ws = np.empty((nb, 3, 3))
+        p_ws = np.empty((nb, 3))
+        R_rel = np.empty((nb, 3, 3))
+        h = program.fd_step / speed
+        values = np.empty(program.kinds.shape[0])
+        for sign in (1.0, -1.0):
+            qs = retract(q, sign * h * zeta)
+            As = task_jacobians_at(model, program, qs, R_ws, p_ws, R_rel, AT_PLUS if sign > 0.0 else AT_MINUS,
+                                   values)
+            Js = extended_jacobian_kernel(crba_from_rotations(model.body, model.ints, R_rel), As, program.offsets)
+            w = sign / (2.0 * h)
+            for i in range(nv):
+                for j in range(nv):
+                    Jbar_dot[i, j] += w * Js[i, j]
+                    A_dot[i, j] += w * As[i, j]
+    return Jbar_dot, A_dot
 
 
 @jit
@@ -215,49 +352,30 @@ def _frame_pose_error(frames, ints, R_w, p_w, f, pose_des, out, o):
 
 
 @jit
-def controller_step_kernel(body, frames, ints, vc, q, zeta, kinds, args, joint_list, task_floats, offsets,
-                           x_des, pose_des, has_position, xd_des, xdd_des, K, D_K, fd_step, exact, sigma_bound, out):
-    """τ of the compact law (CONTROLLER.md §3) with §5 numerics, in one call.
+def controller_step_kernel(model, program, refs, q, zeta, out):
+    """τ of the compact law (docs/controller.md §3) with §5 numerics, in one call, into ``out`` (module docstring).
 
-    J̄̇ and Ȧ: with ``exact`` (and a model without current) exactly, from Ṁ = C + Cᵀ and the analytic Ȧ of the
-    same kinematic pass (:func:`~uvms.control.hierarchy.jbar_dot_from_factors`); otherwise by the directional
-    central difference of §4a along q ⊕ ±hζ, h‖ζ‖ = ``fd_step``.
-    Position references: for levels with ``has_position``, x^d in ``x_des`` (JOINTS, SPHERE, HULL) or, for FRAME levels,
-    the desired 4 × 4 pose ``pose_des[lvl]``; x̃ = x − x^d as the tasks' ``error``.
-    Writes [τ, F, x̃, ẋ̃, ṽ (nv each), σ_min per level (r), the first level with σ_min < ``sigma_bound`` or −1,
-    then the momentum p = Mζ_r and its bias β = Cᵀζ_r − Dζ_r − g (nv each, for the momentum observer of
-    :mod:`uvms.control.observer`)] into ``out`` (7 nv + r + 1 entries; :func:`step_output_size`).
+    J̄̇ and Ȧ: with ``program.exact`` (and a model without current) exactly, from Ṁ = C + Cᵀ and the analytic Ȧ
+    of the same kinematic pass (:func:`~uvms.control.hierarchy.jbar_dot_from_factors`); otherwise by the
+    directional central difference of §4a (:func:`difference_derivatives`). Position references: for levels with
+    ``refs.has_position``, x^d in ``refs.x_des`` or, for FRAME levels, the desired 4 × 4 pose ``refs.pose_des``;
+    x̃ = x − x^d as the tasks' ``error``.
     """
     nv = zeta.shape[0]
+    offsets = program.offsets
     r = offsets.shape[0] - 1
-    exact = exact and no_current(vc)
-    x_err = out[2 * nv:3 * nv]
-    x_err[:] = 0.0
-    for lvl in range(r):
-        if has_position[lvl] == 0:
-            continue
-        o = offsets[lvl]
-        if kinds[lvl] == JOINTS:
-            for k in range(offsets[lvl + 1] - o):
-                x_err[o + k] = q[7 + joint_list[args[lvl] + k]] - x_des[o + k]
-        elif kinds[lvl] == SPHERE:
-            t = args[lvl]
-            d0, d1, d2 = task_floats[t] - q[0], task_floats[t + 1] - q[1], task_floats[t + 2] - q[2]
-            x_err[o] = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2) - x_des[o]
+    vc = model.current
+    exact = program.exact and no_current(vc)
     # model terms and task Jacobians at q (one kinematic pass)
-    M, C, D, g, A, A_dot, R_w, p_w, values = model_and_tasks(body, frames, ints, vc, q, zeta, kinds, args,
-                                                             joint_list, task_floats, offsets, exact)
+    M, C, D, g, A, A_dot, R_w, p_w, values = model_and_tasks(model, program, q, zeta, exact)
+    x_err = out[2 * nv:3 * nv]
+    task_errors_into(model, program, refs, q, R_w, p_w, values, x_err)
     CD = np.empty((nv, nv))  # C + D, and Ṁ = C + Cᵀ
     M_dot = np.empty((nv, nv))
     for i in range(nv):
         for j in range(nv):
             CD[i, j] = C[i, j] + D[i, j]
             M_dot[i, j] = C[i, j] + C[j, i]
-    for lvl in range(r):
-        if has_position[lvl] != 0 and kinds[lvl] == FRAME:
-            _frame_pose_error(frames, ints, R_w, p_w, args[lvl], pose_des[lvl], x_err, offsets[lvl])
-        elif has_position[lvl] != 0 and kinds[lvl] == HULL:
-            x_err[offsets[lvl]] = values[lvl] - x_des[offsets[lvl]]
     # §5 at q, without forming Q, T, J̄, J̄⁻¹ or A⁻¹ (they are only applied to vectors)
     L, B, Lb = whiten(M, A)
     Ld_inv, Lam = lower_block_inverses(Lb, offsets)
@@ -268,35 +386,15 @@ def controller_step_kernel(body, frames, ints, vc, q, zeta, kinds, args, joint_l
     level_sigma_min(Lb, offsets, out[5 * nv:5 * nv + r])
     out[5 * nv + r] = -1.0
     for lvl in range(r - 1, -1, -1):
-        if not out[5 * nv + lvl] >= sigma_bound:
+        if not out[5 * nv + lvl] >= program.sigma_bound:
             out[5 * nv + r] = lvl
     # J̄̇ and Ȧ: exact, or §4a along q ⊕ ±hζ
     if exact:
         Jbar_dot = jbar_dot_from_factors(L, B, Lb, Qt, Y, M_dot, A_dot, offsets)
     else:
-        Jbar_dot = np.zeros((nv, nv))
-        A_dot = np.zeros((nv, nv))
-        speed = 0.0
-        for k in range(nv):
-            speed += zeta[k] * zeta[k]
-        speed = math.sqrt(speed)
-        if speed > 0.0:
-            nb = ints[0]
-            R_ws = np.empty((nb, 3, 3))
-            p_ws = np.empty((nb, 3))
-            R_rel = np.empty((nb, 3, 3))
-            h = fd_step / speed
-            for sign in (1.0, -1.0):
-                qs = retract(q, sign * h * zeta)
-                As = _task_jacobians_at(body, frames, ints, qs, kinds, args, joint_list, task_floats, offsets,
-                                        R_ws, p_ws, R_rel)
-                Js = extended_jacobian_kernel(crba_from_rotations(body, ints, R_rel), As, offsets)
-                w = sign / (2.0 * h)
-                for i in range(nv):
-                    for j in range(nv):
-                        Jbar_dot[i, j] += w * Js[i, j]
-                        A_dot[i, j] += w * As[i, j]
+        Jbar_dot, A_dot = difference_derivatives(model, program, q, zeta)
     # compact torque law: τ = g + (C + D)ζ + J̄ᵀF (loops, no array expressions: they compile slowly)
+    xd_des, xdd_des = refs.xd, refs.xdd
     xd_err = out[3 * nv:4 * nv]
     Az = matvec(A, zeta)
     for i in range(nv):
@@ -317,7 +415,7 @@ def controller_step_kernel(body, frames, ints, vc, q, zeta, kinds, args, joint_l
     for i in range(nv):
         acc[i] += Jd_dz[i]
     F = out[nv:2 * nv]
-    Lam_acc, DK_xd, K_x = matvec(Lam, acc), matvec(D_K, xd_err), matvec(K, x_err)
+    Lam_acc, DK_xd, K_x = matvec(Lam, acc), matvec(program.D, xd_err), matvec(program.K, x_err)
     for i in range(nv):
         F[i] = Lam_acc[i] - DK_xd[i] - K_x[i]
     # (μ_ii + δ_ii) ṽ_i = Z_iᵀ(C + D)z_i − Λ_i (J̄̇ z_i)_i with Z = J̄⁻¹ = L⁻ᵀQᵀ blkdiag(L_ii)⁻¹ and z_i = Z_i ṽ_i
@@ -342,7 +440,7 @@ def controller_step_kernel(body, frames, ints, vc, q, zeta, kinds, args, joint_l
 
 @jit
 def step_output_size(nv, r):
-    """The length of :func:`controller_step_kernel`'s ``out`` for nv DOF and r levels."""
+    """The length of a controller step's ``out`` for nv DOF and r levels."""
     return 7 * nv + r + 1
 
 
@@ -371,15 +469,3 @@ def _block_rows_transposed_times(Lb, x, offsets):
             for i in range(k, b):
                 out[k] += Lb[i, k] * x[i]
     return out
-
-
-@jit
-def set_task_kinematics(body, ints, table, floats, s, q, zeta):
-    """(σ, J (nv), J̇ζ) of set task ``s`` of a compiled set-task table, rows [kind, centre (3), lower, upper, offset]:
-    a SPHERE task's centre, or a HULL task's encoding at ``floats[offset:]`` (its body's centre when it is a sphere,
-    else NaN: for the base-origin measure) (:meth:`~uvms.sim.parts.SetBasedPart.compiled`)."""
-    if int(table[s, 0]) == HULL:
-        J = np.empty(zeta.shape[0])
-        sigma, jdz, _ = hull_task_floats_kinematics(body, ints, floats, int(table[s, 6]), q, zeta, J, J, False)
-        return sigma, J, jdz
-    return sphere_distance_kinematics(table[s, 1:4], q, zeta)

@@ -15,22 +15,15 @@ import numpy as np
 
 from uvms import dynamics
 from uvms.control.compiled import (
-    FRAME,
-    HULL,
-    JOINTS,
-    SPHERE,
     controller_step_kernel,
     current_bias,
     exact_derivatives_kernel,
     momentum_terms_into,
     step_output_size,
 )
-from uvms.control.hierarchy import (
-    compact_torque_kernel,
-    decompose_kernel,
-    extended_jacobian_kernel,
-    level_offsets,
-)
+from uvms.control.hierarchy import compact_torque_kernel, decompose_kernel, extended_jacobian_kernel
+from uvms.control.program import EXTERNAL, FRAME, HAS, HULL, PROJECTED, References, TaskProgram, encode_tasks, \
+    level_offsets
 from uvms.control.observer import DisturbanceObserver
 from uvms.control.tasks.base import Task, TaskReference
 from uvms.dynamics.integrator import integrate_configuration
@@ -153,31 +146,22 @@ class HierarchicalComplianceController:
             a, b = int(self._offsets[i]), int(self._offsets[i + 1])
             position = None
             if self._program is not None:
-                position = self._pose_des[i] if self._program[0][i] == FRAME else self._ref_buffer[0, a:b]
+                kind = self._program.kinds[i]
+                position = self._pose_des[i] if kind in (FRAME, PROJECTED) else self._ref_buffer[0, a:b]
             self._ref_views.append((lv.name, position, self._ref_buffer[1, a:b], self._ref_buffer[2, a:b]))
         # the exact J̄̇ needs every task's J̇ as a matrix (the compiled forms) and J̇ along ζ itself (no current)
-        self._exact_possible = self._program is not None and not np.any(self.model.arrays[3])
+        self._exact_possible = self._program is not None and not self.model.has_current
         self._exact = self.jbar_dot == "exact" and self._exact_possible
 
-    def _compile(self):
-        """The task encoding of :mod:`uvms.control.compiled`, or None if some task has no compiled form."""
-        kinds, args, joint_list, floats = [], [], [], []
-        for lv in self.levels:
-            spec = lv.task.compiled(self.model)
-            if spec is None:
-                return None
-            kind, ints, fl = spec
-            kinds.append(kind)
-            if kind == JOINTS:  # offset into the joint list
-                args.append(len(joint_list))
-                joint_list.extend(ints)
-            elif kind in (SPHERE, HULL):  # offset into the floats
-                args.append(len(floats))
-                floats.extend(fl)
-            else:
-                args.append(ints[0])
-        as_int = lambda x: np.asarray(x, dtype=np.int64)  # noqa: E731
-        return (as_int(kinds), as_int(args), as_int(joint_list + [0]), np.asarray(floats + [0.0], dtype=float))
+    def _compile(self) -> TaskProgram | None:
+        """The :data:`~uvms.control.program.TaskProgram` of the levels, or None if some task has no compiled form
+        (the controller then runs its Python path)."""
+        kinds, args, joint_list, floats, external = encode_tasks(self.model, [lv.task for lv in self.levels])
+        if external:
+            return None
+        exact = self.jbar_dot == "exact" and not self.model.has_current
+        return TaskProgram(kinds, args, joint_list, floats, self._offsets, self._K, self._D, float(self.fd_step),
+                           bool(exact), float(self.singular_value_bound), HAS if HULL in kinds else None, None)
 
     @property
     def compiled(self) -> bool:
@@ -185,12 +169,12 @@ class HierarchicalComplianceController:
         return self._program is not None
 
     @property
-    def kernel_program(self) -> tuple:
-        """(kinds, args, joint list, task floats, offsets, K, D, fd_step, exact) of the compiled step, for callers
-        that run :func:`~uvms.control.compiled.controller_step_kernel` inside their own kernels."""
+    def kernel_program(self) -> TaskProgram:
+        """The :data:`~uvms.control.program.TaskProgram` of the compiled step, for callers that run the
+        controller kernels inside their own."""
         if self._program is None:
             raise ConfigError("levels", "a task has no compiled form", "the built-in tasks")
-        return (*self._program, self._offsets, self._K, self._D, self.fd_step, self._exact)
+        return self._program
 
     def reference_rows(self, name: str) -> tuple[int, int]:
         """(first, end) rows of the level ``name`` in the stacked task vectors."""
@@ -236,14 +220,15 @@ class HierarchicalComplianceController:
                         position[...] = ref.position  # a 4×4 desired pose for FRAME tasks
         return positions
 
-    def reference_arrays(self, references: Mapping[str, TaskReference] | None) -> tuple:
-        """(x^d, the 4×4 poses, has-position flags, ẋ^d, ẍ^d) as :func:`~uvms.control.compiled.
-        controller_step_kernel` takes them (copies), for callers that run it inside their own kernels."""
+    def reference_arrays(self, references: Mapping[str, TaskReference] | None) -> References:
+        """The :data:`~uvms.control.program.References` of a mapping of task names (copies), as the controller
+        kernels take them."""
         if self._program is None:
             raise ConfigError("levels", "a task has no compiled form", "the built-in tasks")
         self._fill_references(references)
         refs = self._ref_buffer
-        return refs[0].copy(), self._pose_des.copy(), self._has_position.copy(), refs[1].copy(), refs[2].copy()
+        return References(refs[0].copy(), self._pose_des.copy(), self._has_position.copy(), refs[1].copy(),
+                          refs[2].copy())
 
     def _references(self, q, references: Mapping[str, TaskReference] | None):
         """(ẋ^d, ẍ^d, x̃) of the reference path, x̃ from each task's ``error``."""
@@ -262,10 +247,7 @@ class HierarchicalComplianceController:
             if not self._exact_possible:
                 raise ConfigError("jbar_dot", "the exact J̄̇ needs compiled tasks and a model without current",
                                   "'difference'")
-            body, frames, ints, _ = self.model.arrays
-            kinds, args, joint_list, floats = self._program
-            return exact_derivatives_kernel(body, frames, ints, q, zeta, kinds, args, joint_list, floats,
-                                            self._offsets)
+            return exact_derivatives_kernel(self.model.arrays, self._program, q, zeta)
         n = self.model.nv
         speed = float(np.linalg.norm(zeta))
         if speed == 0.0:
@@ -328,14 +310,11 @@ class HierarchicalComplianceController:
     def _compute_compiled(self, t, q, zeta, references):
         n = self.model.nv
         self._fill_references(references)
-        refs = self._ref_buffer
-        body, frames, ints, vc = self.model.arrays
-        kinds, args, joint_list, floats = self._program
+        buf = self._ref_buffer
+        refs = References(buf[0], self._pose_des, self._has_position, buf[1], buf[2])
         r = len(self.levels)
         out = np.empty(step_output_size(n, r))
-        controller_step_kernel(body, frames, ints, vc, q, zeta, kinds, args, joint_list, floats, self._offsets,
-                               refs[0], self._pose_des, self._has_position, refs[1], refs[2], self._K, self._D,
-                               self.fd_step, self._exact, self.singular_value_bound, out)
+        controller_step_kernel(self.model.arrays, self._program, refs, q, zeta, out)
         sigma = out[5 * n:5 * n + r]
         singular = () if out[5 * n + r] < 0.0 else self._singular_levels(sigma, t)
         m = 5 * n + r + 1

@@ -43,17 +43,23 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from uvms.errors import ConfigError
+from uvms.records import record
 from uvms.spatial import jit
 
-# rows of the observer state (5, nv) and entries of its flags and parameters
+# rows of the observer state (5, nv) and entries of its flags
 ESTIMATE, COMPENSATION, MOMENTUM, BIAS, APPLIED = range(5)
 HAS_PREVIOUS, FROZEN = range(2)
-P_A, P_H, P_B, P_THRESHOLD, P_COMPENSATE, P_PRIOR, P_ENABLED, P_DELIVERED = range(8)
 APPLIED_FORCES = ("allocated", "delivered")
+
+ObserverParams = record("ObserverParams", "a h b threshold compensate in_prior delivered", """The observer as the
+kernels take it: a = exp(−K_O h), the control period h [s], b = exp(−h/T_c) of the compensation's low-pass (0:
+none), the freeze threshold [N, N m] (inf: none), whether τ_c is subtracted from the torque, whether τ̂_ext
+enters the acceleration prior, and whether the momentum balance takes the force delivered through the
+actuators' lag (else the allocated one).""")
 
 
 @jit
-def observer_step(state, flags, params, p, beta, new_state, new_flags):
+def observer_step(params, state, flags, p, beta, new_state, new_flags):
     """One update of the observer from this period's momentum p = Mζ and bias β = Cᵀζ − Dζ − g, written into
     ``new_state``, ``new_flags`` (``state`` and ``flags`` are left as they are: a caller commits the new ones once
     its period is committed). The applied force row is carried over (:meth:`DisturbanceObserver.actuated`).
@@ -61,7 +67,7 @@ def observer_step(state, flags, params, p, beta, new_state, new_flags):
     The first update only stores p and β (no period to balance yet): r and τ_c keep their initial values.
     """
     nv = p.shape[0]
-    a, h, b, threshold = params[P_A], params[P_H], params[P_B], params[P_THRESHOLD]
+    a, h, b, threshold = params.a, params.h, params.b, params.threshold
     for j in range(5):
         for i in range(nv):
             new_state[j, i] = state[j, i]
@@ -130,14 +136,13 @@ class DisturbanceObserver:
         self.reset()
 
     @property
-    def parameters(self) -> np.ndarray:
-        """[a = exp(−K_O h), h, b = exp(−h/T_c), threshold, compensate, in prior, enabled, delivered] for the
-        kernels."""
+    def parameters(self) -> ObserverParams:
+        """The :data:`ObserverParams` of the kernels."""
         T_c = self.compensation_time_constant_s
         b = math.exp(-self.period_s / T_c) if T_c > 0.0 else 0.0
-        return np.array([math.exp(-self.gain_per_s * self.period_s), self.period_s, b, self.freeze_threshold,
-                         float(self.compensate), float(self.in_prior), 1.0,
-                         float(self.applied_force == "delivered")])
+        return ObserverParams(math.exp(-self.gain_per_s * self.period_s), float(self.period_s), b,
+                              float(self.freeze_threshold), bool(self.compensate), bool(self.in_prior),
+                              self.applied_force == "delivered")
 
     def reset(self) -> None:
         """Back to r = r(0), τ_c = r(0), nothing stored, not frozen."""
@@ -153,7 +158,7 @@ class DisturbanceObserver:
 
     def update(self, p, beta) -> None:
         """One control period: this period's p = Mζ and β = Cᵀζ − Dζ − g of the controller's model."""
-        observer_step(self.state, self.flags, self._params, np.ascontiguousarray(p, dtype=float),
+        observer_step(self._params, self.state, self.flags, np.ascontiguousarray(p, dtype=float),
                       np.ascontiguousarray(beta, dtype=float), self._new_state, self._new_flags)
         self.state[:] = self._new_state
         self.flags[:] = self._new_flags
@@ -189,9 +194,3 @@ class DisturbanceObserver:
         """Let τ_c follow the estimate again."""
         self.freeze(False)
 
-
-def disabled_observer_arrays(nv: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(parameters, state, flags) of "no observer" for the compiled loop (same types as an observer's)."""
-    params = np.zeros(8)
-    params[P_H] = 1.0
-    return params, np.zeros((5, nv)), np.zeros(2)

@@ -21,13 +21,17 @@ acceleration prior of the OSF's own torque, and the joint swap (docs/controller.
 
 from __future__ import annotations
 
+import math
+
 from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
 
 from uvms import dynamics
-from uvms.control.baseline_kernels import OSF, osf_step_kernel
+from uvms.control.baseline_kernels import controller_step
+from uvms.control.compiled import step_output_size
+from uvms.control.program import Baseline, OSFParams
 from uvms.control.controller import ControlOutput, HierarchicalComplianceController, Level, gain_matrix
 from uvms.control.hierarchy import decompose_kernel
 from uvms.control.setbased import SetBasedController
@@ -75,6 +79,7 @@ class OperationalSpaceController(HierarchyPlumbing):
                               "a desired inertia for every level, or for none (the natural inertias)")
         n = self.model.nv
         self._natural = not any(shaped)
+        self._Lam_d = np.zeros((n, n))
         self._Lam_d_inv = np.zeros((n, n))
         for i, lv in enumerate(self.levels):
             if lv.inertia is None:
@@ -83,6 +88,7 @@ class OperationalSpaceController(HierarchyPlumbing):
             Lam_d = gain_matrix(lv.inertia, lv.task.dim, f"levels[{i}].inertia")
             if np.linalg.eigvalsh(Lam_d).min() <= 0.0:
                 raise ConfigError(f"levels[{i}].inertia", "not positive definite", "a desired inertia > 0")
+            self._Lam_d[a:b, a:b] = Lam_d
             self._Lam_d_inv[a:b, a:b] = np.linalg.inv(Lam_d)
 
     # --- what the engine and the set-based layer ask of a hierarchy (the rest: HierarchyPlumbing) ------------------
@@ -91,9 +97,9 @@ class OperationalSpaceController(HierarchyPlumbing):
         return self._plumbing.jbar_dot_method
 
     @property
-    def step_parameters(self) -> tuple:
-        """(code, mats, scalars) of :func:`~uvms.control.baseline_kernels.baseline_step_kernel`."""
-        return OSF, self._Lam_d_inv[None].copy(), np.array([1.0 if self._natural else 0.0])
+    def baseline(self) -> Baseline:
+        """Its :data:`~uvms.control.program.Baseline` for the compiled step."""
+        return Baseline(None, OSFParams(self._Lam_d.copy(), self._Lam_d_inv.copy(), bool(self._natural)))
 
     @property
     def desired_inertia_inverse(self) -> np.ndarray | None:
@@ -113,13 +119,9 @@ class OperationalSpaceController(HierarchyPlumbing):
         n, r = self.model.nv, len(self.levels)
         if not self.compiled:
             return self._compute_numpy(t, q, zeta, references)
-        kinds, args, joint_list, floats, offsets, K, D_K, fd_step, exact = self._plumbing.kernel_program
-        x_des, pose_des, has_position, xd, xdd = self._plumbing.reference_arrays(references)
-        body, frames, ints, vc = self.model.arrays
-        out = np.empty(5 * n + r + 1)
-        osf_step_kernel(body, frames, ints, vc, q, zeta, kinds, args, joint_list, floats, offsets, x_des, pose_des,
-                        has_position, xd, xdd, K, D_K, self._Lam_d_inv, self._natural, fd_step, exact,
-                        self.singular_value_bound, out)
+        out = np.empty(step_output_size(n, r))
+        controller_step(self.model.arrays, self._plumbing.kernel_program, self._plumbing.reference_arrays(references),
+                        self.baseline, q, zeta, out)
         sigma = out[5 * n:5 * n + r]
         singular = () if out[5 * n + r] < 0.0 else self._plumbing._singular_levels(sigma, t)
         return ControlOutput(out[0:n], self.level_names, self.offsets, out[2 * n:3 * n], out[3 * n:4 * n],
@@ -174,10 +176,26 @@ class SetBasedOSF(SetBasedController):
 
     def __post_init__(self):
         super().__post_init__()
-        self.set_task_inertias = tuple(self.set_task_inertias) or (None,) * len(self.set_tasks)
-        if len(self.set_task_inertias) != len(self.set_tasks):
-            raise ConfigError("set_task_inertias", f"{len(self.set_task_inertias)} inertias for "
-                              f"{len(self.set_tasks)} set tasks", "one per set task")
+        self.set_task_inertias = self._inertias()
+
+    def _inertias(self) -> tuple:
+        inertias = tuple(self.set_task_inertias) or (None,) * len(self.set_tasks)
+        if len(inertias) != len(self.set_tasks):
+            raise ConfigError("set_task_inertias", f"{len(inertias)} inertias for {len(self.set_tasks)} set tasks",
+                              "one per set task")
+        shaped = any(lv.inertia is not None for lv in self.levels)
+        if shaped and any(x is None for x in inertias):
+            raise ConfigError("set_task_inertias", "the levels have desired inertias and some set tasks not",
+                              "a desired inertia for every set task, or none anywhere (the natural inertias)")
+        return inertias
+
+    def _set_gains(self):
+        stiffness, damping, gains, _ = super()._set_gains()
+        return stiffness, damping, gains, np.array([math.nan if x is None else float(x) for x in self._inertias()],
+                                                   dtype=float).reshape(-1)
+
+    def _baseline(self):
+        return self._hierarchy(self.levels).baseline
 
     def _set_level(self, i: int) -> OSFLevel:
         st = self.set_tasks[i]

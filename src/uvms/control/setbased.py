@@ -21,6 +21,12 @@ camera, as the priorities say.
 A hierarchy that turns out singular in an active mode is skipped (logged as a warning; the next mode in order is
 tried). A singular *inactive* hierarchy raises: its torque is Algorithm 1's prior, without which no activation can
 be decided, and activating a set task because of it would hide the singularity.
+
+The decision itself is compiled (:func:`uvms.control.decision.decide`), one implementation for this class and
+for the engine's compiled loop; this class holds the configuration, builds the records the decision takes
+(:meth:`SetBasedController.params`), keeps its state (:attr:`SetBasedController.state`) and turns a decision
+into a :class:`SetBasedOutput`. A task without a compiled form (one of the user's, in Python) is evaluated here
+each period and given to the decision as rows (the §4a difference then gives its J̄̇).
 """
 
 from __future__ import annotations
@@ -34,14 +40,31 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from uvms import dynamics
-from uvms.control.activation import PaperPolicy, SetTaskState, smoothstep
-from uvms.control.compiled import momentum_terms_into
-from uvms.control.controller import ControlOutput, HierarchicalComplianceController, Level
+from uvms.control.activation import PaperPolicy
+from uvms.control.compiled import momentum_terms_into, step_output_size
+from uvms.control.controller import ControlOutput, HierarchicalComplianceController, Level, gain_matrix
+from uvms.control.decision import (
+    NO_JOINT,
+    OK,
+    SINGULAR_INACTIVE,
+    YIELDED,
+    Controller,
+    ControllerState,
+    Decision,
+    Mode,
+    Options,
+    Policy,
+    SetTasks,
+    commit,
+    decide,
+)
 from uvms.control.observer import DisturbanceObserver
+from uvms.control.program import EXTERNAL, HAS, HULL, JOINTS, ExternalRows, TaskProgram, encode_references, \
+    encode_tasks, level_offsets
 from uvms.control.tasks.base import Task, TaskReference
 from uvms.control.tasks.joints import JointTask
+from uvms.dynamics.integrator import integrate_configuration
 from uvms.errors import ConfigError, SingularityError
-from uvms.linalg import abs_determinant, dot
 from uvms.model.vehicle import VehicleModel
 
 log = logging.getLogger(__name__)
@@ -128,7 +151,7 @@ class SetBasedOutput:
     compensation: np.ndarray | None = None  # τ_c subtracted from τ (zeros when the observer does not compensate)
     compensation_frozen: bool = False
     yielded: tuple[int, ...] = ()  # the slots (indices into ``active``) the yielding task gave up a direction for
-    skipped_modes: tuple[tuple[str, ...], ...] = ()  # modes whose hierarchy was singular (logged, not chosen)
+    skipped_modes: int = 0  # modes whose hierarchy was singular this period (logged, not chosen)
 
 
 @dataclass(eq=False)
@@ -187,18 +210,144 @@ class SetBasedController:
         n = len(self.set_tasks)
         self._modes = [m for size in range(n + 1) for m in itertools.combinations(range(n), size)]
         self._names = tuple(st.name for st in self.set_tasks)
+        self._build_records()
         self.reset()
 
-    # --- state ------------------------------------------------------------------------------------------------
+    # --- the records of the compiled decision ---------------------------------------------------------------------
+    def _build_records(self) -> None:
+        """The :data:`~uvms.control.decision.Controller` record, the state and the decision's output buffers."""
+        model, nv = self.model, self.model.nv
+        regular = [lv.task for lv in self.levels]
+        set_tasks = [st.task for st in self.set_tasks]
+        kinds, args, joint_list, floats, external = encode_tasks(model, regular)
+        set_kinds, set_args, set_joints, set_floats, set_external = encode_tasks(model, set_tasks)
+        self._external_tasks = [("level", i) for i in external] + [("set", i) for i in set_external]
+        dims = [t.dim for t in regular]
+        offsets = level_offsets(dims)
+        K = np.zeros((nv, nv))
+        D = np.zeros((nv, nv))
+        for i, lv in enumerate(self.levels):
+            a, b = offsets[i], offsets[i + 1]
+            K[a:b, a:b] = gain_matrix(lv.stiffness, lv.task.dim, f"levels[{i}].stiffness") if hasattr(
+                lv, "stiffness") else 0.0
+            D[a:b, a:b] = gain_matrix(lv.damping, lv.task.dim, f"levels[{i}].damping") if hasattr(
+                lv, "damping") else 0.0
+        n_external = sum(t.dim for t in regular if t.compiled(model) is None) + len(set_external)
+        self._external = None
+        if n_external:
+            self._external = ExternalRows(np.zeros((n_external, nv)), np.zeros((n_external, nv)),
+                                          np.zeros((n_external, nv)), np.zeros(n_external), np.zeros(n_external),
+                                          np.full(n_external, np.nan))
+        hull = HAS if HULL in kinds or HULL in set_kinds else None
+        exact = self.jbar_dot == "exact" and not model.has_current and self._external is None
+        self.program = TaskProgram(kinds, args, joint_list, floats, offsets, K, D, float(self.fd_step), bool(exact),
+                                   float(self.singular_value_bound), hull, self._external)
+        self._level_kinds = kinds
+        # the set tasks: a hull task's floats after the regular ones' offsets are its own; EXTERNAL rows follow
+        # the regular levels' EXTERNAL rows
+        n_regular_external = n_external - len(set_external)
+        table = np.full((n, 5), np.nan) if (n := len(self.set_tasks)) else np.zeros((0, 5))
+        task_args = np.array(set_args, dtype=np.int64)
+        for i, st in enumerate(self.set_tasks):
+            centre = getattr(st.task, "center_m", None)
+            if centre is not None:
+                table[i, 0:3] = centre
+            table[i, 3], table[i, 4] = st.lower, st.upper
+            if set_kinds[i] == JOINTS:
+                task_args[i] = set_joints[set_args[i]]
+            elif set_kinds[i] == EXTERNAL:
+                task_args[i] += n_regular_external
+        p = self.policy
+        family, look_ahead, tolerance, hysteresis, dwell = p.parameters
+        modes = np.full((len(self._modes), max(n, 1)), -1, dtype=np.int64)
+        for m, mode in enumerate(self._modes):
+            modes[m, :len(mode)] = mode
+        self.sets = SetTasks(
+            set_kinds, task_args, table, set_floats, *self._set_gains(), Policy(int(family), float(look_ahead),
+                                                                                float(tolerance), float(hysteresis),
+                                                                                float(dwell), float(p.blend_time_s)),
+            Options(float(self.theta_delta_rad), float(self.swap_tolerance), float(self.swap_relative),
+                    float(self.yield_cos)),
+            modes, np.array([len(m) for m in self._modes], dtype=np.int64), int(self._joint_level),
+            -1 if self._yield_level is None else int(self._yield_level))
+        obs = self.observer
+        self._params = Controller(model.arrays, self.program, self._baseline(), self.sets,
+                                  None if obs is None else obs.parameters)
+        if obs is not None:
+            observer, flags = obs.state, obs.flags
+        else:
+            observer, flags = np.zeros((5, nv)), np.zeros(2)
+        self.state = ControllerState(_new_mode(n), _new_mode(n), observer, flags, np.zeros_like(observer),
+                                     np.zeros_like(flags))
+        r_max = n + len(self.levels)
+        self._decision = Decision(np.zeros(nv), np.full((n, 3), np.nan), np.zeros(n), np.zeros(n), np.ones(1),
+                                  np.zeros(1), np.zeros(len(self.levels)), np.zeros(nv), np.zeros(1), np.zeros(2),
+                                  np.zeros(step_output_size(nv, r_max)), np.zeros(r_max + 1, dtype=np.int64),
+                                  np.zeros(1, dtype=np.int64))
+
+    def _set_gains(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """(stiffness, damping, TPIK's CLIK gains, the OSF's desired inertias) of the set tasks (a baseline's
+        subclass gives its own)."""
+        n = len(self.set_tasks)
+        return (np.array([st.stiffness for st in self.set_tasks], dtype=float).reshape(n),
+                np.array([st.damping for st in self.set_tasks], dtype=float).reshape(n), np.ones(n),
+                np.full(n, np.nan))
+
+    def _baseline(self):
+        """The :data:`~uvms.control.program.Baseline` of the hierarchy (None: the compliance law)."""
+        return None
+
+    def params(self) -> Controller:
+        """The :data:`~uvms.control.decision.Controller` record of the compiled decision."""
+        return self._params
+
+    @property
+    def external(self) -> ExternalRows | None:
+        """The rows of the tasks in Python (None: every task is compiled); :meth:`evaluate_python_tasks` fills
+        them each period."""
+        return self._external
+
+    def reference_arrays(self, references: Mapping[str, TaskReference] | None):
+        """The :data:`~uvms.control.program.References` of the regular hierarchy for a mapping of task names."""
+        return encode_references([lv.name for lv in self.levels], self._level_kinds, self.program.offsets,
+                                 references)
+
+    def evaluate_python_tasks(self, q, zeta, references) -> None:
+        """The rows, values, errors and J̇ζ of the tasks without a compiled form at q (and at q ⊕ ±hζ, for the
+        difference of J̄̇), into :attr:`external`."""
+        ext = self._external
+        if ext is None:
+            return
+        speed = float(np.linalg.norm(zeta))
+        h = self.fd_step / speed if speed > 0.0 else 0.0
+        q_plus = integrate_configuration(q, h * zeta) if h else q
+        q_minus = integrate_configuration(q, -h * zeta) if h else q
+        row = 0
+        for kind, i in self._external_tasks:
+            task = self.levels[i].task if kind == "level" else self.set_tasks[i].task
+            x, J, jdz = task.kinematics(self.model, q, zeta)
+            m = task.dim
+            ext.rows[row:row + m] = J
+            ext.rows_plus[row:row + m] = task.jacobian(self.model, q_plus)
+            ext.rows_minus[row:row + m] = task.jacobian(self.model, q_minus)
+            ext.jdz[row:row + m] = jdz
+            ext.values[row:row + m] = x
+            if kind == "level":
+                ref = (references or {}).get(task.name)
+                ext.errors[row:row + m] = task.error(self.model, q, ref)
+            row += m
+
+    # --- state ----------------------------------------------------------------------------------------------------
     def reset(self):
-        """Forget the mode, the excluded joints, switch times and any blend in progress."""
-        self._active: tuple[int, ...] = ()
-        self._plan: tuple = ()  # per active slot: a joint index (int) or a yielded direction (tuple of floats)
-        self._kept: dict = {}  # per set task, its last entry: k_p of eq. 28 (or its direction), across deactivations
-        self._switch_time = {i: -math.inf for i in range(len(self.set_tasks))}
-        self._blend_from: tuple | None = None  # (mode key, start time)
+        """Forget the mode, the excluded joints, switch times and any blend in progress (the state's arrays are
+        kept: the engine's loop state holds them)."""
+        for mode in (self.state.mode, self.state.next):
+            _reset_mode(mode)
         if self.observer is not None:
             self.observer.reset()
+        else:
+            self.state.observer[:] = 0.0
+            self.state.observer_flags[:] = 0.0
 
     def actuated(self, tau_applied) -> None:
         """The generalized force allocated from this period's τ (after saturation), for the observer."""
@@ -206,38 +355,13 @@ class SetBasedController:
             self.observer.actuated(tau_applied)
 
     @property
-    def _excluded(self) -> tuple[int, ...]:
-        return _joints_of(self._plan)
-
-    @property
-    def idle(self) -> bool:
-        """No set task is active and no blend is in progress: the next step starts from the inactive mode."""
-        return self._active == () and self._blend_from is None
-
-    @property
-    def compiled_ready(self) -> bool:
-        """The next period's decision can be continued by the compiled kernel (:mod:`uvms.control.setbased_kernel`):
-        no blend in progress and no direction yielded."""
-        return self._blend_from is None and not _directions_of(self._plan)
-
-    def mode_state(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(the active tasks, the joints of their plan (−1 padded to the number of set tasks), the kept entry of
-        every task: its joint, −1 none, −2 a yielded direction) for :func:`~uvms.control.setbased_kernel.
-        set_based_step`."""
-        n = len(self.set_tasks)
-        current = np.full(n, -1, dtype=np.int64)
-        plan = np.full(n, -1, dtype=np.int64)
-        current[:len(self._active)] = self._active
-        plan[:len(self._plan)] = [e if not isinstance(e, tuple) else -2 for e in self._plan]
-        kept = np.array([-1 if self._kept.get(i) is None else (-2 if isinstance(self._kept[i], tuple)
-                                                                else self._kept[i]) for i in range(n)],
-                        dtype=np.int64)
-        return current, plan, kept
-
-    def kernel_options(self) -> np.ndarray:
-        """[θ_δ, s_k tolerance, relative tolerance, yielding] of the compiled decision."""
-        return np.array([self.theta_delta_rad, self.swap_tolerance, self.swap_relative,
-                         1.0 if self._yield_level is not None else 0.0])
+    def active_mode(self) -> tuple[tuple[int, ...], tuple]:
+        """(the active set tasks, the plan: per slot the joint given up or the yielded direction as a tuple)."""
+        mode = self.state.mode
+        k = int(mode.n_active[0])
+        plan = tuple(tuple(float(x) for x in mode.directions[s]) if mode.plan[s] == YIELDED else int(mode.plan[s])
+                     for s in range(k))
+        return tuple(int(i) for i in mode.active[:k]), plan
 
     @property
     def modes(self) -> list[tuple[int, ...]]:
@@ -246,7 +370,62 @@ class SetBasedController:
 
     def switch_time(self, i: int) -> float:
         """When set task ``i`` last changed state (−inf if never)."""
-        return self._switch_time[i]
+        return float(self.state.mode.switch_times[i])
+
+    # --- one step ---------------------------------------------------------------------------------------------
+    def compute(self, t: float, q, zeta, references: Mapping[str, TaskReference] | None = None) -> SetBasedOutput:
+        """The decision of this period (module docstring), kept: τ and what was decided."""
+        q = np.ascontiguousarray(q, dtype=float)
+        zeta = np.ascontiguousarray(zeta, dtype=float)
+        self.evaluate_python_tasks(q, zeta, references)
+        out = self._decision
+        skipped = int(self.state.mode.skipped[0])
+        status = decide(self._params, self.state, self.reference_arrays(references), q, zeta, float(t), out)
+        if status != OK:
+            raise self.singularity(status, t)
+        commit(self._params, self.state)
+        n_skipped = int(self.state.mode.skipped[0]) - skipped
+        if n_skipped:
+            log.warning("t = %.3f s: %d mode(s) skipped, their hierarchy is singular", t, n_skipped)
+        return self.output(out, n_skipped)
+
+    def singularity(self, status: int, t: float) -> SingularityError:
+        """The error of a decision that found the inactive hierarchy (or every mode left) singular."""
+        level, sigma = int(self._decision.problem[0]), float(self._decision.problem[1])
+        names = [lv.name for lv in self.levels]
+        if status == SINGULAR_INACTIVE:
+            error = SingularityError(level, names[level - 1] if level <= len(names) else "?", sigma,
+                                     self.singular_value_bound, t)
+            log.error("t = %.3f s: the inactive hierarchy is singular (%s); no set task is activated for it", t,
+                      error)
+            return error.with_note("(in the inactive mode: Algorithm 1's prior is this hierarchy's torque, so no "
+                                   "set task is activated for it)")
+        return SingularityError(level, "a level of the last mode left", sigma, self.singular_value_bound, t)
+
+    def output(self, out: Decision, skipped: int = 0) -> SetBasedOutput:
+        """A decision as a :class:`SetBasedOutput`."""
+        nv = self.model.nv
+        active, plan = self.active_mode
+        k = len(active)
+        r = int(out.n_levels[0])
+        step = out.step
+        names = tuple(self._names[i] for i in active) + tuple(lv.name for lv in self.levels)
+        m = 5 * nv + r + 1
+        control = ControlOutput(step[0:nv].copy(), names, out.offsets[:r + 1].copy(), step[2 * nv:3 * nv].copy(),
+                                step[3 * nv:4 * nv].copy(), step[4 * nv:5 * nv].copy(), step[nv:2 * nv].copy(),
+                                step[5 * nv:5 * nv + r].copy(), (), step[m:m + nv].copy(), step[m + nv:m + 2 * nv].copy())
+        values = out.set_values
+        obs = self.observer
+        return SetBasedOutput(
+            tau=out.tau.copy(), control=control, active=tuple(self._names[i] for i in active),
+            excluded_joints=tuple(e for e in plan if not isinstance(e, tuple)),
+            sigma={n: float(values[i, 0]) for i, n in enumerate(self._names)},
+            sigma_dot={n: float(values[i, 1]) for i, n in enumerate(self._names)},
+            sigma_ddot_prior={n: float(values[i, 2]) for i, n in enumerate(self._names) if i not in active},
+            blend=float(out.blend[0]), switched=bool(out.switched[0]),
+            yielded=tuple(s for s in range(k) if isinstance(plan[s], tuple)), skipped_modes=skipped,
+            tau_ext_estimate=None if obs is None else obs.estimate,
+            compensation=None if obs is None else obs.compensation, compensation_frozen=obs is not None and obs.frozen)
 
     # --- hierarchies per mode -----------------------------------------------------------------------------------
     def controller_for(self, active: tuple[int, ...], plan: tuple) -> HierarchicalComplianceController:
@@ -295,11 +474,6 @@ class SetBasedController:
             self.model, levels, singular_value_bound=self.singular_value_bound, on_singularity=self.on_singularity,
             fd_step=self.fd_step, jbar_dot=self.jbar_dot)
 
-    def _cone_rates(self, out, J, jdz: float, sigma_dot: float, zeta_dot) -> tuple[float, float]:
-        """(σ̇, σ̈) that the activation test of an inactive set task takes in a candidate mode whose output is
-        ``out``: the measured σ̇ and the acceleration prior σ̈_pri = Jζ̇_pri + J̇ζ (Algorithm 1)."""
-        return sigma_dot, float(dot(J, zeta_dot) + jdz)
-
     def _references(self, active, plan, sigma, references):
         refs = dict(references or {})
         for i in active:
@@ -321,219 +495,21 @@ class SetBasedController:
             refs[self.yielding_task] = TaskReference(ref.position, project(ref.velocity), project(ref.acceleration))
         return refs
 
-    # --- joint swap (eqs. 26-28) and the yielded directions ----------------------------------------------------
-    def _top_rows(self, q, active, directions=()) -> np.ndarray:
-        """The Jacobians of every level above the joint task in the mode ``active`` (the yielding task without
-        ``directions``)."""
-        rows = [self.set_tasks[i].task.jacobian(self.model, q) for i in active]
-        for j, lv in enumerate(self.levels):
-            if j == self._joint_level:
-                continue
-            J = lv.task.jacobian(self.model, q)
-            if j == self._yield_level and directions:
-                J = complement(directions, lv.task.dim) @ J
-            rows.append(J)
-        return np.vstack(rows)
 
-    def _swap_measure(self, top, excluded) -> float:
-        """|det| of the s_k test (below), +inf where the partition is not the paper's."""
-        cols = list(range(6)) + [6 + k for k in excluded]
-        if top.shape[0] != len(cols):
-            return math.inf
-        return float(abs_determinant(np.ascontiguousarray(top[:, cols])))
 
-    def _swap_valid(self, top, excluded) -> bool:
-        """The s_k test of CONTROLLER.md §7: the levels above the joint task (``top``), restricted to the base and
-        the dropped joints, must be invertible, or the active hierarchy is algorithmically singular. For one set
-        task on [camera; joints] this determinant is ±s_k (the camera block restricted to the base is an adjoint,
-        of determinant 1): the speed of σ per unit rate of joint k with the camera held still [m/rad]."""
-        return self._swap_measure(top, excluded) > self.swap_tolerance  # (inf: the partition is not the paper's;
-        # σ_min of the hierarchy still guards it)
+def _new_mode(n: int) -> Mode:
+    mode = Mode(np.full(max(n, 1), -1, dtype=np.int64), np.zeros(1, dtype=np.int64),
+                np.full(max(n, 1), NO_JOINT, dtype=np.int64), np.zeros((max(n, 1), 6)),
+                np.full(max(n, 1), NO_JOINT, dtype=np.int64), np.zeros((max(n, 1), 6)), np.full(max(n, 1), -math.inf),
+                np.full(1, np.nan), np.full(max(n, 1), -1, dtype=np.int64), np.zeros(1, dtype=np.int64),
+                np.full(max(n, 1), NO_JOINT, dtype=np.int64), np.zeros((max(n, 1), 6)), np.zeros(1, dtype=np.int64))
+    return mode
 
-    def _needed_direction(self, q, active, slot, chosen) -> tuple[float, ...] | None:
-        """The direction a (unit, in the yielding task's value space) that set task ``active[slot]`` needs of the
-        yielding task: its row restricted to the base and the joints dropped so far, as a combination of the
-        yielding task's rows there (least squares), without the directions yielded already."""
-        cols = list(range(6)) + [6 + k for k in _joints_of(chosen)]
-        S = self.set_tasks[active[slot]].task.jacobian(self.model, q)[0]
-        Y = self.levels[self._yield_level].task.jacobian(self.model, q)
-        a = np.linalg.lstsq(Y[:, cols].T, S[cols], rcond=None)[0]
-        before = _directions_of(chosen)
-        if before:
-            P = complement(before, Y.shape[0])
-            a = P.T @ (P @ a)
-        norm = float(np.linalg.norm(a))
-        return None if norm == 0.0 else tuple(float(x) for x in a / norm)
 
-    def _choose_plan(self, q, active, theta_C) -> tuple:
-        """Per active slot, the joint the joint task gives up (eqs. 26-28 with the s_k test) or, when no joint
-        passes it and a yielding task is set, a direction that task gives up."""
-        jt = self.levels[self._joint_level].task
-        theta = np.asarray(q)[7 + np.array(jt.joints)]
-        distance = dict(zip(jt.joints, np.abs(theta - theta_C)))
-        chosen: list = []
-        for slot in range(len(active)):
-            kept = self._kept.get(active[slot])
-            if isinstance(kept, tuple) and self._yield_level is not None:  # keep the yielded direction (eq. 28's kin)
-                need = self._needed_direction(q, active, slot, tuple(chosen))
-                top = self._top_rows(q, active[:slot + 1], _directions_of(tuple(chosen)) + (kept,))
-                if (need is not None and abs(float(np.dot(need, kept))) >= self.yield_cos
-                        and self._swap_valid(top, _joints_of(tuple(chosen)))):
-                    chosen.append(kept)
-                    continue
-            top = self._top_rows(q, active[:slot + 1], _directions_of(tuple(chosen)))
-            done = _joints_of(tuple(chosen))
-            candidates = [j for j in sorted(distance, key=distance.get) if j not in done]
-            kp = kept if isinstance(kept, int) and kept in candidates else None
-            if self.swap_relative > 0.0:  # valid: |s_k| beyond the tolerance and that fraction of the best
-                measure = {j: self._swap_measure(top, done + (j,)) for j in candidates}
-                best = max(measure.values(), default=0.0)
-                bound = max(self.swap_tolerance, self.swap_relative * best)
-                kept_bound = max(self.swap_tolerance, 0.5 * self.swap_relative * best)  # (hysteresis for k_p)
-                valid = lambda j: measure[j] > (kept_bound if j == kp else bound)  # noqa: E731
-            else:
-                valid = lambda j: self._swap_valid(top, done + (j,))  # noqa: E731
-            # nearest first: the nearest valid joint other than k_p, and whether k_p passes the s_k test
-            other, kp_valid, kp_tested = None, False, kp is None
-            for j in candidates:
-                if j == kp:
-                    kp_valid, kp_tested = valid(j), True
-                elif other is None and valid(j):
-                    other = j
-                if other is not None and kp_tested:
-                    break
-            if other is None and not kp_valid:
-                need = self._needed_direction(q, active, slot, tuple(chosen)) if self._yield_level is not None \
-                    else None
-                if need is not None:  # no joint can: the yielding task gives up the direction the set task needs
-                    chosen.append(need)
-                    continue
-                other = next((j for j in candidates if j != kp), None)  # choose among all (σ_min guards it)
-                kp_valid = kp is not None
-            # eq. 28: keep k_p unless it is farther than θ_δ beyond the best other joint
-            keep = kp_valid and (other is None or distance[kp] <= self.theta_delta_rad + distance[other])
-            chosen.append(kp if keep else other)
-        return tuple(chosen)
-
-    # --- one step ----------------------------------------------------------------------------------------------
-    def _set_kinematics(self, q, zeta):
-        sig, sd, jd = [], [], []
-        for st in self.set_tasks:
-            x, J, jdz = st.task.kinematics(self.model, q, zeta)
-            sig.append(float(x[0]))
-            sd.append(float(dot(J[0], zeta)))
-            jd.append((J[0], float(jdz[0])))
-        return sig, sd, jd
-
-    def _mode(self, t, q, zeta, active, references, sigma, theta_C):
-        plan = self._choose_plan(q, active, theta_C) if active else ()
-        ctl = self.controller_for(active, plan)
-        out = ctl.compute(t, q, zeta, self._references(active, plan, sigma, references))
-        return plan, out
-
-    def compute(self, t: float, q, zeta, references: Mapping[str, TaskReference] | None = None) -> SetBasedOutput:
-        q = np.ascontiguousarray(q, dtype=float)
-        zeta = np.ascontiguousarray(zeta, dtype=float)
-        sigma, sigma_dot, jac = self._set_kinematics(q, zeta)
-        jt = self.levels[self._joint_level].task
-        ref = (references or {}).get(self.joint_task)
-        theta_C = (np.asarray(ref.position, dtype=float) if ref is not None and ref.position is not None
-                   else np.asarray(q)[7 + np.array(jt.joints)])
-        n = len(self.set_tasks)
-        modes = self._modes
-        prior = {}
-        chosen = None
-        cache = {}
-        obs = self.observer
-        observed = obs is None
-        compensation = prior_force = None
-        skipped = []
-        # a set task may be active only on or beyond its boundary, or while it is active (Algorithm 1 activates
-        # nothing inside the set; regulating an inside task to its boundary would pull it out): other modes skipped
-        candidate = [i in self._active or not (self.set_tasks[i].lower < sigma[i] < self.set_tasks[i].upper)
-                     for i in range(n)]
-        for mode in modes:
-            if not all(candidate[i] for i in mode):
-                continue
-            try:
-                plan, out = self._mode(t, q, zeta, mode, references, sigma, theta_C)
-            except SingularityError as exc:
-                if mode == ():  # Algorithm 1's prior is this hierarchy's torque: nothing can be decided without it
-                    log.error("t = %.3f s: the inactive hierarchy is singular (%s); no set task is activated for "
-                              "it", t, exc)
-                    raise exc.with_note("(in the inactive mode: Algorithm 1's prior is this hierarchy's torque, so "
-                                        "no set task is activated for it)") from exc
-                if mode == modes[-1] or not any(all(candidate[i] for i in m) for m in modes[modes.index(mode) + 1:]):
-                    raise
-                log.warning("t = %.3f s: mode %s skipped, its hierarchy is singular: %s", t,
-                            [self._names[i] for i in mode], exc)
-                skipped.append(tuple(self._names[i] for i in mode))
-                continue
-            cache[mode] = (plan, out)
-            if not observed:  # once per period, from the first hierarchy computed (p and β are the model's)
-                obs.update(out.momentum, out.momentum_bias)
-                observed = True
-                compensation, prior_force = obs.compensation, obs.prior_force
-            if obs is None:
-                zeta_dot = dynamics.forward_dynamics(self.model, q, zeta, out.tau)
-            else:
-                zeta_dot = dynamics.forward_dynamics(self.model, q, zeta, out.tau - compensation, prior_force)
-            ok = True
-            for i in range(n):
-                if i in mode:
-                    continue
-                J, jdz = jac[i]
-                if mode == ():
-                    prior[self.set_tasks[i].name] = float(dot(J, zeta_dot) + jdz)
-                sd, sdd = self._cone_rates(out, J, jdz, sigma_dot[i], zeta_dot)
-                state = SetTaskState(sigma[i], sd, sdd, i in self._active, t - self._switch_time[i])
-                if not self.policy.may_be_inactive(state, self.set_tasks[i].lower, self.set_tasks[i].upper):
-                    ok = False
-                    break
-            if ok:
-                chosen = mode
-                break
-        if chosen is None:  # no mode keeps every inactive task in its cone: the most active one evaluated
-            chosen = max(cache, key=lambda m: (len(m), [-i for i in m]))
-        plan, out = cache[chosen]
-        switched = chosen != self._active
-        if switched:
-            for i in set(chosen) ^ set(self._active):
-                self._switch_time[i] = t
-            if self.policy.blend_time_s > 0.0:
-                self._blend_from = ((self._active, self._plan), t)
-        tau = out.tau
-        alpha = 1.0
-        if self._blend_from is not None:
-            (old_active, old_plan), t0 = self._blend_from
-            alpha = smoothstep((t - t0) / self.policy.blend_time_s)
-            if alpha >= 1.0:
-                self._blend_from = None
-            else:
-                old = cache.get(old_active)
-                if old is None or old[0] != old_plan:
-                    old_ctl = self.controller_for(old_active, old_plan)
-                    old_out = old_ctl.compute(t, q, zeta, self._references(old_active, old_plan, sigma, references))
-                else:
-                    old_out = old[1]
-                tau = (1.0 - alpha) * old_out.tau + alpha * out.tau
-        if obs is not None:
-            if not observed:  # (no hierarchy of this period was computed: cannot happen, every mode raised)
-                obs.update(*momentum_terms(self.model, q, zeta))
-                compensation = obs.compensation
-            tau = tau - compensation
-        self._active = chosen
-        self._plan = plan
-        self._kept.update(zip(chosen, plan))
-        names = self._names
-        return SetBasedOutput(
-            tau=tau, control=out, active=tuple(names[i] for i in chosen), excluded_joints=_joints_of(plan),
-            sigma=dict(zip(names, sigma)), sigma_dot=dict(zip(names, sigma_dot)), sigma_ddot_prior=prior,
-            blend=alpha, switched=switched, yielded=tuple(k for k, e in enumerate(plan) if isinstance(e, tuple)),
-            skipped_modes=tuple(skipped),
-            tau_ext_estimate=None if obs is None else obs.estimate, compensation=compensation,
-            compensation_frozen=obs is not None and obs.frozen,
-        )
+def _reset_mode(mode: Mode) -> None:
+    fresh = _new_mode(mode.active.shape[0])
+    for a, b in zip(mode, fresh):
+        a[...] = b
 
 
 def momentum_terms(model: VehicleModel, q, zeta) -> tuple[np.ndarray, np.ndarray]:

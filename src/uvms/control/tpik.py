@@ -28,7 +28,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from uvms import dynamics
-from uvms.control.baseline_kernels import TPIK, tpik_step_kernel
+from uvms.control.baseline_kernels import controller_step
+from uvms.control.compiled import step_output_size
+from uvms.control.program import Baseline, TPIKParams
 from uvms.control.controller import ControlOutput, HierarchicalComplianceController, Level, gain_matrix
 from uvms.control.setbased import SetBasedController
 from uvms.control.tasks.base import Task, TaskReference
@@ -141,9 +143,10 @@ class TaskPriorityIK(HierarchyPlumbing):
         self._scalars = np.array([float(self.singular_region), float(self.max_damping) ** 2])
 
     @property
-    def step_parameters(self) -> tuple:
-        """(code, mats, scalars) of :func:`~uvms.control.baseline_kernels.baseline_step_kernel`."""
-        return TPIK, np.stack([self._G, self._K_v]), self._scalars.copy()
+    def baseline(self) -> Baseline:
+        """Its :data:`~uvms.control.program.Baseline` for the compiled step."""
+        return Baseline(TPIKParams(self._G.copy(), self._K_v.copy(), float(self._scalars[0]), float(self._scalars[1])),
+                        None)
 
     @property
     def gain(self) -> np.ndarray:
@@ -163,13 +166,9 @@ class TaskPriorityIK(HierarchyPlumbing):
         zeta = np.ascontiguousarray(zeta, dtype=float)
         n, r = self.model.nv, len(self.levels)
         if self.compiled:
-            x_des, pose_des, has_position, xd, xdd = self._plumbing.reference_arrays(references)
-            kinds, args, joint_list, floats, offsets, *_ = self._plumbing.kernel_program
-            body, frames, ints, vc = self.model.arrays
-            out = np.empty(5 * n + r + 1)
-            tpik_step_kernel(body, frames, ints, vc, q, zeta, kinds, args, joint_list, floats, offsets, x_des,
-                             pose_des, has_position, xd, xdd, self._G, self._K_v, self._scalars[0],
-                             self._scalars[1], self.fd_step, out)
+            out = np.empty(step_output_size(n, r))
+            controller_step(self.model.arrays, self._plumbing.kernel_program,
+                            self._plumbing.reference_arrays(references), self.baseline, q, zeta, out)
             tau, x_err, xd_err = out[0:n], out[2 * n:3 * n], out[3 * n:4 * n]
             zeta_ref, zeta_ref_dot, sigma = out[n:2 * n], out[4 * n:5 * n], out[5 * n:5 * n + r]
         else:
@@ -268,11 +267,21 @@ class SetBasedTPIK(SetBasedController):
 
     def __post_init__(self):
         super().__post_init__()
+        self.set_task_gains = self._gains()
+
+    def _gains(self) -> tuple[float, ...]:
         gains = tuple(float(g) for g in self.set_task_gains) or (1.0,) * len(self.set_tasks)
         if len(gains) != len(self.set_tasks):
             raise ConfigError("set_task_gains", f"{len(gains)} gains for {len(self.set_tasks)} set tasks",
                               "one gain per set task")
-        self.set_task_gains = gains
+        return gains
+
+    def _set_gains(self):
+        stiffness, damping, _, inertias = super()._set_gains()
+        return stiffness, damping, np.array(self._gains(), dtype=float).reshape(-1), inertias
+
+    def _baseline(self):
+        return self._hierarchy(self.levels).baseline
 
     def _set_level(self, i: int) -> TPIKLevel:
         return TPIKLevel(self.set_tasks[i].task, self.set_task_gains[i])
@@ -285,8 +294,4 @@ class SetBasedTPIK(SetBasedController):
         return TaskPriorityIK(self.model, levels, velocity_gain=self.velocity_gain,
                               singular_region=self.singular_region, max_damping=self.max_damping,
                               fd_step=self.fd_step, singular_value_bound=self.singular_value_bound)
-
-    def _cone_rates(self, out, J, jdz, sigma_dot, zeta_dot) -> tuple[float, float]:
-        """The velocity-level cone: σ̇_pri = J_σζ_ref of the candidate mode, σ̈_pri = 0."""
-        return float(dot(J, out.zeta_ref)), 0.0
 

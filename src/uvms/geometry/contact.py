@@ -62,7 +62,7 @@ from uvms.geometry.vec3 import add, axpy, cross, dot, norm
 from uvms.model import layout as K
 from uvms.model.shapes import PlacedShape, pack_shapes
 from uvms.records import record
-from uvms.spatial import jit
+from uvms.spatial import FALSE, TRUE, jit
 
 # a material row: one per environment body
 MAT_K, MAT_EXPONENT, MAT_DISSIPATION, MAT_FRICTION, MAT_STICTION = range(5)
@@ -188,10 +188,6 @@ class ContactModel:
 # --------------------------------------------------------------------------------------------------------------
 # kernels
 # --------------------------------------------------------------------------------------------------------------
-TRUE = np.array([True])[0]  # a boolean value, not a literal: a literal True passed from jitted code is a type of its
-FALSE = np.array([False])[0]  # own, and the callee would compile once per literal (contact_pass is large)
-
-
 @jit
 def contact_workspace(n_bodies, nv):
     """Scratch of :func:`contact_pass`: the distance workspace, then one Jacobian row."""

@@ -19,6 +19,7 @@ from uvms.scenarios.config import ScenarioConfig, load_scenario, scenario_from_d
 from uvms.scenarios.docking import DockingScenario, build_docking
 from uvms.scenarios.run import RunResult, run_docking, run_scenario, simulate, summarize, write_run_folder
 from uvms.scenarios.station_keeping import StationKeepingConfig, StationKeepingScenario
+from uvms.sim.engine import Simulation
 
 __all__ = [
     "SCENARIOS",
@@ -26,6 +27,7 @@ __all__ = [
     "RunResult",
     "Scenario",
     "ScenarioConfig",
+    "Simulation",
     "StationKeepingConfig",
     "StationKeepingScenario",
     "build",

@@ -15,6 +15,7 @@ from typing import ClassVar
 from uvms.configfile import read_toml, validate
 from uvms.errors import ConfigError
 from uvms.scenarios.config import apply_overrides
+from uvms.sim import engine
 from uvms.sim.engine import Run, Simulation
 
 
@@ -33,8 +34,10 @@ class Scenario(ABC):
         self.config = config
 
     @abstractmethod
-    def simulation(self) -> Simulation:
-        """The closed loop of this scenario, ready to run from its initial state."""
+    def simulation(self, controller=None, sensors=()) -> Simulation:
+        """The closed loop of this scenario, ready to run from its initial state; ``controller`` and ``sensors``
+        (objects of the plug-in protocols of :mod:`uvms.sim.plugins`) in place of its controller and beside its
+        sensors."""
 
     @abstractmethod
     def summarize(self, run: Run) -> dict:
@@ -130,3 +133,18 @@ def load_config(path: str | Path | None = None, overrides: list[str] | None = No
 def build(config) -> Scenario:
     """The scenario object of a validated config (its parts built; ConfigError on what only building finds)."""
     return scenario_class(config.kind)(config)
+
+
+def scenario_loop(scenario, *, controller=None, sensors=(), overrides=None) -> Simulation:
+    """The closed loop of a scenario: a packaged name (``"station-keeping"``), a scenario file, or a config, with
+    ``controller`` and ``sensors`` (objects of the plug-in protocols of :mod:`uvms.sim.plugins`) in place of the
+    scenario's controller and beside its sensors (:meth:`uvms.sim.engine.Simulation.from_scenario`)."""
+    config = scenario
+    if isinstance(scenario, str | Path):
+        config = load_config(scenario, list(overrides or ()))
+    elif overrides:
+        raise ValueError("pass overrides with a scenario name or file; apply them to a config yourself")
+    return build(config).simulation(controller=controller, sensors=sensors)
+
+
+engine.SCENARIO_LOOP = scenario_loop

@@ -31,9 +31,10 @@ zeros at the start; unused without a lag).""")
 
 @jit
 def actuation_stage(act, state, model, q, io):
-    """``io.tau`` allocated to the actuators at q: ``io.u``, ``io.applied``, ``io.allocated``, ``io.saturated``."""
+    """The controller's τ allocated to the actuators at q: ``io.u``, ``io.applied``, ``io.allocated``,
+    ``io.saturated``."""
     B = actuator_matrix_kernel(model.body, model.ints, q, act.thruster_body, act.thruster_wrench)
-    _, u, applied, saturated, _ = allocate_kernel(B, io.tau, act.w_inv, act.limits, act.scale)
+    _, u, applied, saturated, _ = allocate_kernel(B, io.decision.tau, act.w_inv, act.limits, act.scale)
     io.allocated[:] = applied
     any_saturated = False
     for j in range(saturated.shape[0]):

@@ -41,13 +41,15 @@ from uvms.sim import channels as ch
 from uvms.sim import loop as L
 from uvms.sim.actuation import Actuation
 from uvms.sim.camera import CameraIBVS
-from uvms.sim.control import BuiltinController, ControlLog, ControlStep
+from uvms.control.program import References
+from uvms.sim.control import BuiltinController, ControlLog, ControlStep, new_decision
 from uvms.sim.mission import Mission, MissionParams, ProbeParams
 from uvms.sim.plant import CHUNK_SUBSTEPS, Plant
 from uvms.sim.plugins import PluginController, PluginSensor
 from uvms.sim.trajectory import Trajectory
 
 CHUNK = 100  # control periods per compiled call at most (Ctrl-C and the progress bar act between calls)
+SCENARIO_LOOP = None  # the scenario layer's builder of a scenario's loop (uvms.scenarios.base.scenario_loop)
 
 
 @dataclass(frozen=True)
@@ -143,15 +145,12 @@ class Simulation:
                       ) -> Simulation:
         """The loop of a scenario (a packaged name such as ``"station-keeping"``, a scenario file, or a config),
         with ``controller`` (an object of the controller protocol of :mod:`uvms.sim.plugins`) in place of the
-        scenario's, and ``sensors`` (objects of the sensor protocol) added to its own."""
-        from uvms.scenarios import build, load_scenario
-
-        config = scenario
-        if isinstance(scenario, str | Path):
-            config = load_scenario(scenario, list(overrides or ()))
-        elif overrides:
-            raise ValueError("pass overrides with a scenario name or file; apply them to a config yourself")
-        return build(config).simulation(controller=controller, sensors=sensors)
+        scenario's, and ``sensors`` (objects of the sensor protocol) added to its own. The scenario layer, above
+        this one, provides it (importing :mod:`uvms.scenarios`, as ``uvms.Simulation`` does, registers it)."""
+        if SCENARIO_LOOP is None:
+            raise RuntimeError("Simulation.from_scenario needs the scenarios: use uvms.Simulation, or import "
+                               "uvms.scenarios first")
+        return SCENARIO_LOOP(scenario, controller=controller, sensors=sensors, overrides=overrides)
 
     # --- what the loop logs ----------------------------------------------------------------------------------
     @property
@@ -199,13 +198,13 @@ class Simulation:
     def _new_io(self) -> L.PeriodIO:
         nv, nq = self.plant.model.nv, self.plant.model.nq
         m = 2 * (self.camera.n_markers if self.camera is not None else 0)
-        n_set = len(self.set_task_names)
-        levels = len(self.controller.base.level_names) if isinstance(self.controller, BuiltinController) else 0
+        builtin = isinstance(self.controller, BuiltinController)
+        levels = max(len(self.controller.level_names) if builtin else 0, 1)
+        decision = self.controller.new_decision() if builtin else new_decision(nv, len(self.set_task_names), 0)
+        refs = References(np.zeros(nv), np.zeros((levels, 4, 4)), np.zeros(levels, dtype=np.int64), np.zeros(nv),
+                          np.zeros(nv))
         n_bodies = len(self.plant.body_names)
-        return L.PeriodIO(np.zeros(m), np.zeros(m), np.zeros(6), np.zeros(6), np.zeros(nv),
-                          np.zeros((max(levels, 1), 4, 4)), np.zeros(max(levels, 1), dtype=np.int64), np.zeros(nv),
-                          np.zeros(nv), np.zeros(nv), np.full((n_set, 3), np.nan), np.zeros(n_set), np.zeros(n_set),
-                          np.ones(1), np.zeros(1), np.full(max(levels, 1), np.nan), np.zeros(nv + 1), np.zeros(1),
+        return L.PeriodIO(np.zeros(m), np.zeros(m), np.zeros(6), np.zeros(6), refs, decision, np.zeros(1),
                           np.zeros(self.actuation.n_actuators), np.zeros(nv), np.zeros(nv), np.zeros(1), np.zeros(nq),
                           np.zeros(nv), np.full((n_bodies, STATS_WIDTH), np.nan), np.zeros((n_bodies + 1, ACC_WIDTH)))
 
@@ -254,7 +253,7 @@ class Simulation:
                 ramp = mission.ramp.params(level, ctl.route_row(mission.ramp.task))
             if ctl.compiled:
                 refs = ctl.references(base_refs)
-                control = ctl.with_theta_C(ctl.params(), base_refs)
+                control = ctl.params()
             route_row = ctl.route_row(self.camera.route) if self.camera is not None else -1
         targets = mission.targets
         probe = mission.probe
@@ -288,10 +287,10 @@ class Simulation:
         io.control_in_python[0] = 0.0
         # as few calls as the Python parts allow (each call of a compiled stage from Python costs some 30 µs)
         routed = []
-        # the controller's compiled stage continues its mode unless it is Python's to decide (a blend in
-        # progress, a yielded direction, the reference loop, a controller in Python)
-        compiled_control = p.control is not None and not self.reference_loop and self.controller.compiled_ready
-        after_sensing = L.CONTROL if compiled_control else L.REFERENCES
+        ctl = self.controller
+        compiled_control = p.control is not None and not self.reference_loop
+        python_first = isinstance(ctl, BuiltinController) and ctl.needs_python  # tasks of the user's in Python
+        after_sensing = L.CONTROL if compiled_control and not python_first else L.REFERENCES
         last = L.SENSE if self.python_sensors else after_sensing
         status = L.period(p, st, io, k, row, L.SENSE, last)
         if status in (L.LOST, L.RANK_DEFICIENT):
@@ -304,8 +303,11 @@ class Simulation:
             L.period(p, st, io, k, row, L.REFERENCES, L.REFERENCES)
             for task, velocity, acceleration in routed:
                 self._route_into_arrays(task, velocity, acceleration, io)
-            status = L.period(p, st, io, k, row, L.CONTROL, L.CONTROL) if compiled_control else L.COMPLETED
-        if status != L.COMPLETED or not compiled_control:
+        if compiled_control and (self.python_sensors or python_first):
+            if python_first:
+                ctl.before_control(st.q, st.zeta, self._references(t, io, routed))
+            status = L.period(p, st, io, k, row, L.CONTROL, L.CONTROL)
+        if status != L.COMPLETED or not compiled_control:  # (a singular hierarchy raises there, with its message)
             self._control_in_python(t, st, io, routed)
         if self.plant.compiled:
             status = L.period(p, st, io, k, row, L.ACTUATE, L.KEEP_DIVERGED)
@@ -349,8 +351,8 @@ class Simulation:
         row = ctl.route_row(task)
         if row < 0:
             raise UVMSError(f"a sensor routes its outputs to task {task!r}, which the controller does not have "
-                            f"(its levels: {list(ctl.base.level_names)})")
-        for values, target in ((velocity, io.xd), (acceleration, io.xdd)):
+                            f"(its levels: {list(ctl.level_names)})")
+        for values, target in ((velocity, io.refs.xd), (acceleration, io.refs.xdd)):
             if values is not None:
                 target[row:row + len(values)] += values
 
@@ -379,23 +381,22 @@ class Simulation:
         else:
             out = ctl.compute(t, st.q, st.zeta, refs)
         io.control_in_python[0] = 1.0
-        io.tau[:] = out.tau
-        self._write_control_step(out, io)
+        self._write_control_step(out, io.decision)
 
-    def _write_control_step(self, out: ControlStep, io) -> None:
-        io.set_values[:] = np.nan if out.set_values is None else out.set_values
-        io.set_active[:] = 0.0 if out.set_active is None else out.set_active
-        io.excluded[:] = 0.0 if out.excluded is None else out.excluded
-        io.blend[0] = out.blend
-        io.switched[0] = 1.0 if out.switched else 0.0
+    def _write_control_step(self, out: ControlStep, d) -> None:
+        d.tau[:] = out.tau
+        d.set_values[:] = np.nan if out.set_values is None else out.set_values
+        d.active[:] = 0.0 if out.set_active is None else out.set_active
+        d.excluded[:] = 0.0 if out.excluded is None else out.excluded
+        d.blend[0] = out.blend
+        d.switched[0] = 1.0 if out.switched else 0.0
         if isinstance(self.controller, BuiltinController):
-            names = self.controller.base.level_names
             sigma = out.sigma_min or {}
-            for j, name in enumerate(names):
-                io.level_sigma[j] = sigma.get(name, math.nan)
+            for j, name in enumerate(self.controller.level_names):
+                d.level_sigma[j] = sigma.get(name, math.nan)
         if out.tau_ext_estimate is not None:
-            io.observer[:-1] = out.tau_ext_estimate
-            io.observer[-1] = float(out.compensation_frozen)
+            d.estimate[:] = out.tau_ext_estimate
+            d.frozen[0] = float(out.compensation_frozen)
 
     def _sync_run(self) -> None:
         run, st = self.run, self.state
@@ -420,10 +421,10 @@ class Simulation:
 
     # --- the compiled loop ------------------------------------------------------------------------------------
     def fast_path_ready(self) -> bool:
-        """Whether the next periods may run compiled: every part has its compiled stage, and the controller's
-        mode can be continued there (no blend in progress, no yielded direction)."""
+        """Whether the next periods may run compiled: every part has its compiled stage, and none needs Python
+        each period (a sensor of the user's, a task of the user's in Python)."""
         return (self.use_compiled and not self.reference_loop and self.params.control is not None
-                and not self.python_sensors and self.plant.compiled and self.controller.compiled_ready)
+                and not self.python_sensors and self.plant.compiled and not self.controller.needs_python)
 
     def advance(self, n_max: int) -> int:
         """Run up to ``n_max`` periods compiled; returns why it stopped (``COMPLETED``, ``EVENT``, or another
@@ -431,7 +432,6 @@ class Simulation:
         k0 = self.k
         if self.camera is not None:
             self._camera_noise(k0, max(n_max, 1))
-        self.controller.sync_mode(self.state.control)
         rows = np.empty((n_max, len(self.columns)))
         done, why = L.run_chunk(self.params, self.state, self._io, k0, n_max, rows)
         if done:

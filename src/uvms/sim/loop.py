@@ -40,7 +40,7 @@ from uvms.spatial import jit
 SENSE, REFERENCES, CONTROL, ACTUATE, PLANT, COMMIT = range(6)
 KEEP_DIVERGED = COMMIT + 1  # as the last stage: COMMIT keeps a diverged period (the Python step, which then raises)
 # what a period or a chunk reports (the stages' own codes are mapped to these)
-COMPLETED, NEEDS_PYTHON, EVENT, DIVERGED, LOST, RANK_DEFICIENT, NEEDS_DECISION = range(7)
+COMPLETED, NEEDS_PYTHON, EVENT, DIVERGED, LOST, RANK_DEFICIENT, CONTROL_PROBLEM = range(7)
 SATURATED, CONTROL_STEPS, EVENT_COUNT = range(3)  # entries of the loop's counters
 # the stages as numbers, not literals: a literal passed from jitted code is a type of its own, and the chunk would
 # compile a second copy of the period beside the one the Python step calls
@@ -60,21 +60,19 @@ meeting the mission's criteria], the parts' states (:data:`~uvms.sim.camera.Came
 sim.control.ControlState` or None, :data:`~uvms.sim.actuation.ActuationState`, :data:`~uvms.sim.plant.
 PlantState`) and the latest values of the Python parts' log columns.""")
 
-PeriodIO = record("PeriodIO", "features filtered twist twist_rate x_des pose_des has_position xd xdd tau set_values "
-                  "set_active excluded blend switched level_sigma observer control_in_python u applied allocated "
-                  "saturated q_next zeta_next stats acc", """What the stages of one period hand each other: the camera's features,
-filtered features, twist and its derivative; the references (x^d, the levels' poses, which have a position, ẋ^d,
-ẍ^d); the controller's τ and its bookkeeping (σ, σ̇, σ̈_prior and activity per set task, the excluded joints,
-the blend, whether the mode switched, σ_min per level, τ̂_ext and the freeze flag, whether the step was
-Python's); the actuators' command, the
-applied and the allocated force, the saturation flag; the plant's next state, its contact state at the period's
-start and the accumulators.""")
+PeriodIO = record("PeriodIO", "features filtered twist twist_rate refs decision control_in_python u applied allocated "
+                  "saturated q_next zeta_next stats acc", """What the stages of one period hand each other: the
+camera's features, filtered features, twist and its derivative; the period's :data:`~uvms.control.program.
+References`; the controller's :data:`~uvms.control.decision.Decision` (τ and its bookkeeping) and whether its step
+was Python's; the actuators' command, the applied and the allocated force, the saturation flag; the plant's next
+state, its contact state at the period's start and the accumulators.""")
 
 
 @jit
 def period(loop, state, io, k, row, first, last):
     """Stages ``first`` … ``last`` of period k (time k·h), the row into ``row``; returns COMPLETED, or why the
-    period stopped (nothing kept): LOST, RANK_DEFICIENT (the camera), NEEDS_DECISION (the controller), DIVERGED
+    period stopped (nothing kept): LOST, RANK_DEFICIENT (the camera), CONTROL_PROBLEM (a singular hierarchy, or
+    a controller whose step is Python's), DIVERGED
     (the plant's next state; COMMIT keeps it then all the same when ``last`` is KEEP_DIVERGED: the Python step,
     which raises), or EVENT after a kept period whose criteria held long enough."""
     t = k * loop.period_s
@@ -87,7 +85,7 @@ def period(loop, state, io, k, row, first, last):
         references_stage(loop.mission, loop.camera, t, io)
     if first <= CONTROL <= last:
         if control_stage(loop.control, state.control, state.q, state.zeta, t, io) != 0:
-            return NEEDS_DECISION
+            return CONTROL_PROBLEM
     if first <= ACTUATE <= last:
         actuation_stage(loop.actuation, state.actuation, m, state.q, io)
     if first <= PLANT <= last:
@@ -161,8 +159,8 @@ def write_row(loop, state, io, t, row):
 @jit
 def commit(loop, state, io, t):
     """Keep the period: the parts' new states, the counters, the next (q, ζ)."""
-    camera_commit(loop.camera, state.camera, t, io.switched[0] != 0.0)
-    control_commit(loop.control_log, state.control, io)
+    camera_commit(loop.camera, state.camera, t, io.decision.switched[0] != 0.0)
+    control_commit(loop.control, state.control, io)
     actuation_commit(loop.actuation, state.actuation, io)
     plant_commit(loop.plant, state.plant, io)
     state.counters[SATURATED] += 1 if io.saturated[0] != 0.0 else 0

@@ -32,11 +32,6 @@ from uvms.records import record
 from uvms.sim import channels as ch
 from uvms.spatial import jit
 
-References = record("References", "x_des pose_des has_position xd xdd", """Task references as the controller's
-kernels take them (:meth:`~uvms.control.HierarchicalComplianceController.reference_arrays`): the position
-references x^d (stacked rows; FRAME levels use ``pose_des``), the 4 × 4 desired pose of each level, whether a
-level has a position reference, and the stacked ẋ^d and ẍ^d.""")
-
 RampParams = record("RampParams", "level row p0 direction speed_m_s t0_s length_m velocity_per_speed", """A pose
 reference that moves (:class:`PoseRamp`): its level and first reference row, the start position p0 and the unit
 direction (world), the speed [m/s], the start time [s] and the length [m] of the motion, and the velocity of the
@@ -48,7 +43,7 @@ probe for the log: ``length_m`` ahead of ``frame`` along its z axis, in a funnel
 
 MissionParams = record("MissionParams", "refs route_row ramp target_frames targets probe criteria_columns "
                        "thresholds settle_periods watch_events", """The mission's constants in the current phase:
-its :data:`References` (None: the controller takes no compiled references, a controller in Python), the first
+its :data:`~uvms.control.program.References` (None: the controller takes no compiled references, a controller in Python), the first
 reference row of the task the camera's twist is routed to (−1: none), a :data:`RampParams` (None: none), the
 frames whose pose the log compares with ``targets`` (4 × 4 each), a :data:`ProbeParams` (None: none), and the
 event: the logged columns, their thresholds, the periods they must hold, and whether events are watched.""")
@@ -71,7 +66,7 @@ def ramp_state(ramp, t):
 
 @jit
 def references_stage(mission, cam, t, io):
-    """The period's references into ``io.xd``, ``io.xdd``, ``io.pose_des``: the phase's, plus the camera's
+    """The period's references into ``io.refs``: the phase's, plus the camera's
     twist and its derivative on the routed task's rows, the ramp's position and velocity on its task's (none
     without compiled references: a controller in Python takes them by task name)."""
     _references(mission.refs, mission, cam, t, io)
@@ -81,11 +76,12 @@ def references_stage(mission, cam, t, io):
 def _references(refs, mission, cam, t, io):
     if refs is None:
         return
-    io.x_des[:] = refs.x_des
-    io.has_position[:] = refs.has_position
-    io.xd[:] = refs.xd
-    io.xdd[:] = refs.xdd
-    io.pose_des[:, :, :] = refs.pose_des
+    out = io.refs
+    out.x_des[:] = refs.x_des
+    out.has_position[:] = refs.has_position
+    out.xd[:] = refs.xd
+    out.xdd[:] = refs.xdd
+    out.pose_des[:, :, :] = refs.pose_des
     route_twist(cam, mission.route_row, io)
     apply_ramp(mission.ramp, t, io)
 
@@ -96,8 +92,8 @@ def route_twist(cam, row, io):
     if cam is None or row < 0:
         return
     for j in range(6):
-        io.xd[row + j] += io.twist[j]
-        io.xdd[row + j] += io.twist_rate[j]
+        io.refs.xd[row + j] += io.twist[j]
+        io.refs.xdd[row + j] += io.twist_rate[j]
 
 
 @jit
@@ -107,8 +103,8 @@ def apply_ramp(ramp, t, io):
         return
     p, v = ramp_state(ramp, t)
     for r in range(3):
-        io.pose_des[ramp.level, r, 3] = p[r]
-        io.xd[ramp.row + r] += v[r]
+        io.refs.pose_des[ramp.level, r, 3] = p[r]
+        io.refs.xd[ramp.row + r] += v[r]
 
 
 @jit

@@ -15,7 +15,7 @@ first call at the initial state while the loop is built, after which ``reset()``
 route an output into a task's references (``route``).
 
 Both are named by a *spec*, ``"package.module:Class"`` or ``"path/to/file.py:Class"`` (a file relative to the
-scenario file, else to the working directory), in a scenario file (``controller.plugin``, ``[[sensors]]``), on
+scenario file, else to the working directory; while it loads, its folder is on the import path), in a scenario file (``controller.plugin``, ``[[sensors]]``), on
 the command line (``--set controller.plugin=...``), in a sweep (every worker imports the same spec) or from
 Python (``Simulation.from_scenario(..., controller=obj)``).
 
@@ -109,11 +109,14 @@ def _module_of_file(path: Path, field_name: str):
     spec = importlib.util.spec_from_file_location(name, path)
     module = importlib.util.module_from_spec(spec)
     sys.modules[name] = module
+    sys.path.insert(0, str(path.parent))  # (while it loads: a plug-in may import the files beside it)
     try:
         spec.loader.exec_module(module)
     except BaseException:
         del sys.modules[name]
         raise
+    finally:
+        sys.path.remove(str(path.parent))
     return module
 
 
@@ -204,7 +207,7 @@ class PluginController:
         self.observer = None
 
     compiled = False
-    compiled_ready = False
+    needs_python = True
 
     def reset(self) -> None:
         try:

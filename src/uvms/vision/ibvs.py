@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from uvms.errors import ConfigError
-from uvms.linalg import solve_upper_vec
+from uvms.linalg import least_squares_qr as _least_squares_qr
 from uvms.spatial import jit
 from uvms.vision.interaction import _as_depths, _as_features, _fill_interaction_for_mode, depth_mode_code
 
@@ -27,57 +27,6 @@ def _adaptive_gain(error_inf, lambda0, lambda_inf, slope0):
     return a * math.exp(-slope0 * error_inf / a) + lambda_inf
 
 
-_RANK_TOLERANCE = 1e-10
-"""E counts as rank deficient when min |R_kk| < _RANK_TOLERANCE · max |R_kk| in its QR factorisation."""
-
-
-@jit
-def _least_squares_qr(A, b, x):
-    """Least-squares solution x of A x ≈ b (A m×n, m ≥ n) by Householder QR; A and b are overwritten.
-
-    Returns False, leaving x undefined, when A is (numerically) rank deficient: then E⁺ needs the SVD.
-    For full column rank the least-squares solution is unique and equals pinv(A) b.
-    """
-    m, n = A.shape
-    for k in range(n):
-        norm = 0.0
-        for i in range(k, m):
-            norm += A[i, k] * A[i, k]
-        norm = math.sqrt(norm)
-        if norm == 0.0:
-            return False
-        alpha = -norm if A[k, k] >= 0.0 else norm
-        # Householder vector v = a_k − α e_k stored in place of column k (rows k..m−1)
-        A[k, k] -= alpha
-        v_norm2 = 0.0
-        for i in range(k, m):
-            v_norm2 += A[i, k] * A[i, k]
-        if v_norm2 > 0.0:
-            for j in range(k + 1, n):
-                dot = 0.0
-                for i in range(k, m):
-                    dot += A[i, k] * A[i, j]
-                factor = 2.0 * dot / v_norm2
-                for i in range(k, m):
-                    A[i, j] -= factor * A[i, k]
-            dot = 0.0
-            for i in range(k, m):
-                dot += A[i, k] * b[i]
-            factor = 2.0 * dot / v_norm2
-            for i in range(k, m):
-                b[i] -= factor * A[i, k]
-        A[k, k] = alpha  # R_kk; the rest of column k is no longer needed
-    r_max = 0.0
-    r_min = math.inf
-    for k in range(n):
-        r_max = max(r_max, abs(A[k, k]))
-        r_min = min(r_min, abs(A[k, k]))
-    if r_min < _RANK_TOLERANCE * r_max:
-        return False
-    solution = solve_upper_vec(A, b[:n])  # R x = (Qᵀb)[:n], R in A's upper triangle
-    for k in range(n):
-        x[k] = solution[k]
-    return True
 
 
 @jit
