@@ -62,13 +62,14 @@ Options = record("Options", "theta_delta swap_tolerance swap_relative yield_cos"
 [rad], the s_k tolerance [m/rad] and the relative one, and the |cos| above which a yielded direction is kept.""")
 
 SetTasks = record("SetTasks", "kinds args table floats stiffness damping tpik_gains inertias policy options modes "
-                  "mode_sizes joint_level yield_level", """The set tasks of a set-based controller in priority
+                  "mode_sizes joint_level yield_level hull", """The set tasks of a set-based controller in priority
 order: their kinds (SPHERE, HULL, JOINTS of one joint, EXTERNAL) and arguments (an offset into ``floats``, the
 joint, the EXTERNAL row), one row each [centre (3) of a sphere, or of a hull task's sphere body, else NaN; lower;
 upper], the hull tasks' floats, their stiffness [N/m] and damping [N s/m] while active (TPIK: their CLIK gains
 [1/s]; the OSF: their desired inertias, NaN for the natural one), the :data:`Policy` and :data:`Options`, the
 modes in the order they are tried (n_modes × n, −1 padded) and their sizes, and the levels of the regular
-hierarchy that give up a joint and (−1: none) a direction.""")
+hierarchy that give up a joint and (−1: none) a direction, and the marker of HULL set tasks (None: none, and
+numba compiles no hull kernel for them).""")
 
 Mode = record("Mode", "active n_active plan directions kept kept_directions switch_times blend_t0 blend_active "
               "blend_n blend_plan blend_directions skipped", """The set-based mode: the active tasks in order and
@@ -114,9 +115,7 @@ def set_task_kinematics(model, sets, external, i, q, zeta, J):
     """(σ, J̇ζ) of set task i, its Jacobian row into J."""
     kind = sets.kinds[i]
     if kind == HULL:
-        sigma, jdz, _ = hull_task_floats_kinematics(model.body, model.ints, sets.floats, sets.args[i], q, zeta, J, J,
-                                                    FALSE)
-        return sigma, jdz
+        return _hull_set_task(sets.hull, model, sets, i, q, zeta, J)
     if kind == JOINTS:
         for c in range(J.shape[0]):
             J[c] = 0.0
@@ -127,6 +126,14 @@ def set_task_kinematics(model, sets, external, i, q, zeta, J):
     sigma, row, jdz = sphere_distance_kinematics(sets.table[i, 0:3], q, zeta)
     for c in range(J.shape[0]):
         J[c] = row[c]
+    return sigma, jdz
+
+
+@jit
+def _hull_set_task(hull, model, sets, i, q, zeta, J):
+    if hull is None:
+        return math.nan, math.nan
+    sigma, jdz, _ = hull_task_floats_kinematics(model.body, model.ints, sets.floats, sets.args[i], q, zeta, J, J, FALSE)
     return sigma, jdz
 
 

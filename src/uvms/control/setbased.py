@@ -269,7 +269,7 @@ class SetBasedController:
             Options(float(self.theta_delta_rad), float(self.swap_tolerance), float(self.swap_relative),
                     float(self.yield_cos)),
             modes, np.array([len(m) for m in self._modes], dtype=np.int64), int(self._joint_level),
-            -1 if self._yield_level is None else int(self._yield_level))
+            -1 if self._yield_level is None else int(self._yield_level), HAS if HULL in set_kinds else None)
         obs = self.observer
         self._params = Controller(model.arrays, self.program, self._baseline(), self.sets,
                                   None if obs is None else obs.parameters)

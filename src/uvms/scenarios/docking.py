@@ -170,7 +170,7 @@ class DockingScenario(Scenario):
         "obstacle_activations", "excluded_joint_switches", "max_thrust_N", "max_joint_torque_Nm",
         "saturated_fraction", "sim_time_s", "wall_time_s", "setup_time_s", "real_time_factor", "distance",
         "d_min_envelope_ok", "latched", "latch_time_s", "peak_contact_force_N", "preload_force_N",
-        "insertion_failure")
+        "insertion_failure", "periods_compiled", "periods_python")
 
     def __init__(self, config: ScenarioConfig):
         super().__init__(config)

@@ -95,7 +95,8 @@ class StationKeepingScenario(Scenario):
         "status", "reason", "held", "max_position_error_after_m", "max_attitude_error_after_deg",
         "final_position_error_m", "final_attitude_error_deg", "collision", "min_hull_clearance_m",
         "max_contact_force_N", "max_thrust_N", "max_joint_torque_Nm",
-        "saturated_fraction", "sim_time_s", "wall_time_s", "setup_time_s", "real_time_factor")
+        "saturated_fraction", "sim_time_s", "wall_time_s", "setup_time_s", "real_time_factor", "periods_compiled",
+        "periods_python")
 
     def __init__(self, config: StationKeepingConfig):
         super().__init__(config)
