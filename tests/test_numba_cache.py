@@ -133,3 +133,57 @@ def test_an_existing_cache_folder_is_not_marked(tmp_path):
     mine.mkdir()
     assert _import_uvms(tmp_path) == str(mine)
     assert not (mine / MARKER).exists()
+
+
+def _kernel_closure():
+    """The uvms modules that define a kernel (``@jit``, ``njit``, an ``overload`` or a structref) and every uvms
+    module they import, transitively, by their parsed import statements (parent packages included)."""
+    import ast
+    import re
+    from pathlib import Path
+
+    import uvms
+
+    root = Path(uvms.__file__).resolve().parent
+    modules = {}
+    for path in root.rglob("*.py"):
+        name = ".".join(("uvms",) + path.relative_to(root).with_suffix("").parts).removesuffix(".__init__")
+        modules[name] = path
+
+    def imported(path):
+        out = set()
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.ImportFrom) and node.level == 0 and (node.module or "").startswith("uvms"):
+                out.add(node.module)
+                out.update(f"{node.module}.{a.name}" for a in node.names if f"{node.module}.{a.name}" in modules)
+            elif isinstance(node, ast.Import):
+                out.update(a.name for a in node.names if a.name.startswith("uvms"))
+        return out
+
+    kernel = re.compile(r"@jit\b|njit|@overload|structref")
+    stack = [m for m, p in modules.items() if kernel.search(p.read_text())]
+    closure: set[str] = set()
+    while stack:
+        name = stack.pop()
+        if name in closure or name not in modules:
+            continue
+        closure.add(name)
+        parts = name.split(".")
+        stack.extend(".".join(parts[:i]) for i in range(1, len(parts)))
+        stack.extend(imported(modules[name]))
+    return closure, {name: path.relative_to(root).as_posix() for name, path in modules.items()}
+
+
+def test_no_kernel_depends_on_a_module_whose_edits_keep_the_cache():
+    """The cache key leaves out the Python-only modules; that is safe only while no kernel's module imports
+    one of them (an edit there could otherwise change a compiled kernel and keep its stale cache)."""
+    from uvms import _numba_cache
+
+    closure, files = _kernel_closure()
+    root = _numba_cache.kernel_sources()[0].parents[0]
+    while root.name != "uvms":
+        root = root.parent
+    kept = {path.relative_to(root).as_posix() for path in _numba_cache.kernel_sources()}
+    for name in closure:
+        assert files[name] in kept, f"{name} ({files[name]}) is a kernel's source: take it out of PYTHON_ONLY"
+    assert len(kept) < len(files)  # (the list leaves real modules out)

@@ -2,7 +2,10 @@
 
 numba invalidates a cached function only when its own source file changes, not when a function it calls (and
 inlines) in another module does, so a cache can silently run old code after an edit. Keying the cache directory
-by a hash of every uvms source file makes any edit start a fresh cache. The root is ``$NUMBA_CACHE_DIR`` if set,
+by a hash of the kernels' sources makes any edit of them start a fresh cache. The kernels' sources are every
+module except the Python-only ones of :data:`PYTHON_ONLY` (the command line, the scenarios, the engine's Python
+loop, the figures, the sweeps): no kernel imports them, so their edits cannot change a compiled kernel, and they
+keep the cache (``tests/test_numba_cache.py`` checks that no module of the kernels imports one of them). The root is ``$NUMBA_CACHE_DIR`` if set,
 else the user's cache directory (``$XDG_CACHE_HOME`` or ``~/.cache``).
 
 The root may be shared with other folders (``$NUMBA_CACHE_DIR`` often is), so uvms marks each cache folder it
@@ -23,13 +26,25 @@ import numba
 from uvms.atomic import write_text_atomic
 
 MARKER = ".uvms-numba-cache"  # in every cache folder that uvms created: only such folders are ever pruned
+PYTHON_ONLY = ("analysis/", "batch/", "envs/", "scenarios/", "viz/", "cli.py", "conventions.py",
+               "model/describe.py", "model/pinocchio.py", "sim/engine.py", "sim/plugins.py", "sim/runfolder.py",
+               "sim/trajectory.py")
+"""The modules (paths under ``src/uvms``; a trailing ``/``: the whole package) that define no kernel and that no
+kernel's module imports: their edits leave the cache as it is."""
+
+
+def kernel_sources() -> list[Path]:
+    """The source files whose edits start a fresh cache: every uvms module outside :data:`PYTHON_ONLY`."""
+    root = Path(__file__).resolve().parent
+    return [path for path in sorted(root.rglob("*.py"))
+            if not path.relative_to(root).as_posix().startswith(PYTHON_ONLY)]
 
 
 def source_hash() -> str:
-    """SHA-1 of the uvms source files (their relative paths and contents)."""
+    """SHA-1 of the kernels' source files (their relative paths and contents)."""
     root = Path(__file__).resolve().parent
     digest = hashlib.sha1()
-    for path in sorted(root.rglob("*.py")):
+    for path in kernel_sources():
         digest.update(str(path.relative_to(root)).encode())
         digest.update(path.read_bytes())
     return digest.hexdigest()[:16]

@@ -10,6 +10,7 @@ missing) and exits with status 130. A folder that cannot take even the summary i
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from datetime import datetime
 from pathlib import Path
@@ -246,13 +247,25 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
-        return args.func(args)
+        code = args.func(args)
+        sys.stdout.flush()  # (here, so that a reader gone away is caught below and not at the interpreter's exit)
+        return code
+    except BrokenPipeError:  # the reader went away (``uvms describe | head``): stop quietly, as Unix tools do
+        _silence_stdout()
+        return 0
     except ConfigError as exc:
         print(f"uvms {args.command}: configuration error: {exc}", file=sys.stderr)
         return 2
     except RunFolderError as exc:
         print(f"uvms {args.command}: {exc}", file=sys.stderr)
         return 1
+
+
+def _silence_stdout() -> None:
+    """Point stdout at /dev/null, so that the interpreter's final flush of a closed pipe raises nothing."""
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    os.dup2(devnull, sys.stdout.fileno())
+    os.close(devnull)
 
 
 if __name__ == "__main__":

@@ -537,6 +537,24 @@ def test_cli_describe_lists_links_and_thrusters(capsys):
     assert "9 bodies, 8 joints" in text and "7 thrusters" in text
 
 
+@pytest.mark.parametrize("args", [["describe"], ["scenarios"]])
+def test_cli_output_into_a_closed_pipe_ends_quietly(args):
+    """``uvms describe | head``: a reader that goes away before the output is written ends the command with
+    status 0 and nothing on stderr (no BrokenPipeError traceback)."""
+    import os
+    import subprocess
+    import sys
+
+    read, write = os.pipe()
+    os.close(read)  # the reader is gone before the command writes
+    try:
+        done = subprocess.run([sys.executable, "-m", "uvms.cli", *args], stdout=write, stderr=subprocess.PIPE,
+                              text=True, timeout=120)
+    finally:
+        os.close(write)
+    assert done.returncode == 0 and done.stderr == ""
+
+
 def test_cli_dmin_prints_the_estimate(default_run, capsys):
     assert main(["dmin"]) == 0
     text = capsys.readouterr().out
