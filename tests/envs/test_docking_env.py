@@ -66,3 +66,29 @@ def test_bad_environment_parameters_are_errors():
         DockingEnv(control_periods=0)
     with pytest.raises(ValueError, match="max_offset"):
         DockingEnv(max_offset=(0.1,))
+
+
+def episode(env, seed: int, max_steps: int = 10_000) -> tuple[np.ndarray, np.ndarray, dict]:
+    """A zero-action episode from ``env.reset(seed)`` to its end: the log, the rewards and the last info."""
+    env.reset(seed=seed)
+    rewards, info = [], {}
+    for _ in range(max_steps):
+        _, reward, terminated, truncated, info = env.step(np.zeros(6))
+        rewards.append(reward)
+        if terminated or truncated:
+            break
+    return env.sim.trajectory.array(), np.array(rewards), info
+
+
+@pytest.mark.parametrize("name", ["docking", "docking-current", "docking-insertion", "docking-safety"])
+def test_episodes_with_the_same_seed_repeat_bit_for_bit_on_every_docking_scenario(name):
+    """The whole loop state is reset between episodes: the mission's phase (the insertion's after the latch),
+    the parts a mission swapped, the filters, the set-based mode, the counters and the random streams. The
+    first episode runs to the mission's event (through the insertion where the scenario has one), so the second
+    starts from an engine that has been through every phase."""
+    env = DockingEnv(load_scenario(name, ["simulation.duration_s=60"]))
+    first, rewards, info = episode(env, seed=5)
+    assert info["failure"] is None and len(rewards) > 100, info
+    again, rewards_again, _ = episode(env, seed=5)
+    assert first.shape == again.shape and np.array_equal(first, again)
+    assert np.array_equal(rewards, rewards_again)
