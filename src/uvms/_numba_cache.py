@@ -19,16 +19,18 @@ from __future__ import annotations
 import hashlib
 import os
 import shutil
+import time
 from pathlib import Path
 
 import numba
+from numba.core import event
 
 from uvms.atomic import write_text_atomic
 
 MARKER = ".uvms-numba-cache"  # in every cache folder that uvms created: only such folders are ever pruned
 PYTHON_ONLY = ("analysis/", "batch/", "envs/", "scenarios/", "viz/", "cli.py", "conventions.py",
                "model/describe.py", "model/pinocchio.py", "sim/engine.py", "sim/plugins.py", "sim/runfolder.py",
-               "sim/trajectory.py")
+               "sim/trajectory.py", "warmup.py")
 """The modules (paths under ``src/uvms``; a trailing ``/``: the whole package) that define no kernel and that no
 kernel's module imports: their edits leave the cache as it is."""
 
@@ -77,6 +79,33 @@ def _create(path: Path) -> None:
 def cache_dir() -> Path:
     """The cache directory in use (set by :func:`configure_cache` when uvms is imported)."""
     return Path(numba.config.CACHE_DIR)
+
+
+class CompileClock(event.Listener):
+    """numba's compiles while it is open (a context manager): ``signatures`` compiled (every kernel and
+    specialization, the ones compiled inside others included) and ``seconds`` spent compiling (the outermost
+    compiles' wall time, so nested ones are not counted twice)."""
+
+    def __init__(self):
+        self.signatures, self.seconds, self._depth, self._t0 = 0, 0.0, 0, 0.0
+
+    def on_start(self, ev) -> None:
+        if self._depth == 0:
+            self._t0 = time.perf_counter()
+        self._depth += 1
+
+    def on_end(self, ev) -> None:
+        self._depth -= 1
+        self.signatures += 1
+        if self._depth == 0:
+            self.seconds += time.perf_counter() - self._t0
+
+    def __enter__(self) -> CompileClock:
+        event.register("numba:compile", self)
+        return self
+
+    def __exit__(self, *exc) -> None:
+        event.unregister("numba:compile", self)
 
 
 def cache_is_empty() -> bool:

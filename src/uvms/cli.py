@@ -12,6 +12,7 @@ from __future__ import annotations
 import argparse
 import os
 import sys
+import time
 from datetime import datetime
 from pathlib import Path
 
@@ -71,6 +72,7 @@ def _run_scenario(args, config, command: str) -> int:
 
 
 def _run_into(args, config, command: str, out: Path, workers) -> int:
+    from uvms import _numba_cache
     from uvms.scenarios.run import run_scenario
     from uvms.sim.runfolder import prepare_run_folder, terminate_as_interrupt
 
@@ -84,15 +86,18 @@ def _run_into(args, config, command: str, out: Path, workers) -> int:
             kind = "" if config.name == config.kind else f" ({config.kind})"
             print(f"{command}: {config.name}{kind}, {config.simulation.duration_s:g} s simulated{extra}, "
                   f"writing {out}", flush=True)
-            _cold_start_notice(command)
+        cold = not args.quiet and _cold_start_notice(command)
         try:
-            result = run_scenario(config, folder, progress=not args.quiet, animation=args.video, pdf=args.pdf,
-                                  view_3d=args.view_3d, workers=workers)
+            with _numba_cache.CompileClock() as clock:
+                result = run_scenario(config, folder, progress=not args.quiet, animation=args.video, pdf=args.pdf,
+                                      view_3d=args.view_3d, workers=workers)
         except KeyboardInterrupt:  # during the setup: the folder holds the config and a summary that says so
             print(f"{command}: interrupted during the setup; {out} holds the config and summary.json",
                   file=sys.stderr)
             return 130
     s = result.summary
+    if cold:
+        print(f"{command}: compiled {clock.signatures} kernel signatures in {clock.seconds:.0f} s (now cached)")
     if not args.quiet:
         print(_summary_table(s))
         print(f"run folder: {out}")
@@ -128,13 +133,32 @@ def _scenarios(args) -> int:
     return 0
 
 
-def _cold_start_notice(command: str) -> None:
-    """Say so when the kernels of this version are not cached yet (the run starts by compiling them)."""
+def _warmup(args) -> int:
+    from uvms import _numba_cache
+    from uvms.warmup import warm
+
+    if args.jobs < 1:
+        raise ConfigError("--jobs", f"got {args.jobs}", "a number of processes >= 1")
+    print(f"uvms warmup: {', '.join(args.scenarios)} into {_numba_cache.cache_dir()}", flush=True)
+    start = time.perf_counter()
+    for w in warm(args.scenarios, jobs=args.jobs):
+        what = (f"compiled {w.signatures} kernel signatures in {w.compile_s:.1f} s" if w.signatures
+                else "cached already")
+        print(f"  {w.scenario:<24} {what} ({w.wall_s:.1f} s)")
+    print(f"uvms warmup: done in {time.perf_counter() - start:.1f} s")
+    return 0
+
+
+def _cold_start_notice(command: str) -> bool:
+    """Say so when the kernels of this version are not cached yet (the run starts by compiling them); True then."""
     from uvms import _numba_cache
 
-    if _numba_cache.cache_is_empty():
-        print(f"{command}: first run of this version: compiling the numba kernels into {_numba_cache.cache_dir()} "
-              "(about two minutes on a 2-core machine; later runs load them in about a second)", flush=True)
+    if not _numba_cache.cache_is_empty():
+        return False
+    print(f"{command}: first run of this version: compiling the kernels this run uses (its loop's parts, its "
+          f"setup and its summary) into {_numba_cache.cache_dir()}; later runs load them (uvms warmup compiles "
+          "them ahead)", flush=True)
+    return True
 
 
 def _summary_table(s: dict) -> str:
@@ -226,6 +250,12 @@ def build_parser() -> argparse.ArgumentParser:
                    help="serve the page on http://127.0.0.1:N/ until Ctrl-C (0: any free port), for a browser that "
                    "cannot open files (e.g. on another machine, through an SSH tunnel)")
     p.set_defaults(func=_view)
+
+    p = sub.add_parser("warmup", help="compile the kernels of scenarios into numba's cache, ahead of a first run")
+    p.add_argument("scenarios", nargs="*", default=["docking"], metavar="SCENARIO",
+                   help="packaged scenario names or files (default: docking)")
+    p.add_argument("--jobs", type=int, default=1, metavar="N", help="scenarios compiled at once, in processes")
+    p.set_defaults(func=_warmup)
 
     p = sub.add_parser("scenarios", help="list the packaged scenarios")
     p.set_defaults(func=_scenarios)

@@ -13,10 +13,13 @@ state and :func:`restore_record` puts one back without changing which arrays the
 
 from __future__ import annotations
 
+import inspect
 import sys
 from collections import namedtuple
 
 import numpy as np
+from numba.core import types
+from numba.extending import overload
 
 
 def record(name: str, fields: str, doc: str) -> type:
@@ -26,6 +29,32 @@ def record(name: str, fields: str, doc: str) -> type:
     cls = namedtuple(name, fields.split(), module=sys._getframe(1).f_globals["__name__"])
     cls.__doc__ = doc
     return cls
+
+
+def by_part(argument: str, absent):
+    """A kernel that is the decorated function when ``argument`` is a record and ``absent`` (a function of the
+    same arguments) when it is None, chosen by the argument's type when its jitted caller is compiled.
+
+    numba prunes ``if part is None:`` only when the part *is* None: for a part that is present it compiles both
+    branches, so a kernel that tests for an absent part compiles the absent case's code as well. This compiles
+    the one case the types call for. Such a kernel is called from compiled code only."""
+
+    def decorate(func):
+        index = list(inspect.signature(func).parameters).index(argument)
+
+        def kernel(*args):
+            raise TypeError(f"{func.__qualname__} is called from compiled code only")
+
+        kernel.__name__, kernel.__qualname__, kernel.__module__ = func.__name__, func.__qualname__, func.__module__
+        kernel.__doc__ = func.__doc__
+
+        def choose(*arg_types):
+            return absent if isinstance(arg_types[index], types.NoneType) else func
+
+        overload(kernel, strict=False, jit_options={"fastmath": {"contract"}, "error_model": "numpy"})(choose)
+        return kernel
+
+    return decorate
 
 
 def is_record(value) -> bool:

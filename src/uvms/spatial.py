@@ -21,6 +21,11 @@ configure_cache()  # before the first kernel is defined: every module's kernels 
 # strict: they made a kernel round differently in each module it was optimized in, so a first run (compiling) and
 # a later one (loading the cache) differed in the last bits (tests/test_numba_cache.py checks a run bit for bit).
 jit = nb.njit(cache=True, fastmath={"contract"}, error_model="numpy")
+# A kernel that numba inlines into each jitted caller (its IR, before typing) instead of compiling it on its own:
+# for the loop's orchestration (a period, its stages' sequence), which would otherwise be one more library that
+# links, optimizes and generates machine code for the whole tree below it (numba does that at every level, so the
+# compile time of a tree grows with its depth). Still callable from Python, where it compiles as a kernel.
+inlined = nb.njit(cache=True, fastmath={"contract"}, error_model="numpy", inline="always")
 
 # Booleans to pass between kernels as values: a literal True or False passed from jitted code is a type of its own,
 # so the callee would compile once per literal (and a large callee costs seconds each time)

@@ -48,8 +48,8 @@ from uvms.control.tasks.hull import HULL_HEADER, hull_task_floats_kinematics
 from uvms.dynamics.kernels import forward_dynamics_kernel
 from uvms.linalg import abs_determinant, cholesky_lower, cholesky_solve, dot, least_squares_qr
 from uvms.model.layout import SHAPE_WIDTH
-from uvms.records import record
-from uvms.spatial import FALSE, jit
+from uvms.records import by_part, record
+from uvms.spatial import FALSE, inlined, jit
 
 OK, SINGULAR_INACTIVE, SINGULAR = 0, 1, 2  # what a decision reports
 NO_JOINT, YIELDED = -1, -2  # entries of a plan and of the kept joints: none, a yielded direction
@@ -638,17 +638,19 @@ def choose_plan(ctx, sets, mode, choice, yield_in_top):
 
 
 # --- the decision ---------------------------------------------------------------------------------------------------
-@jit
+@inlined
 def decide(ctl, state, refs, q, zeta, t, out):
     """The period's control (module docstring) into ``out`` (:data:`Decision`) and ``state.next``; returns OK,
     SINGULAR_INACTIVE or SINGULAR (``out.problem`` = [level, σ_min])."""
     return _decide(ctl.sets, ctl, state, refs, q, zeta, t, out)
 
 
-@jit
+def _plain_hierarchy(sets, ctl, state, refs, q, zeta, t, out):
+    return _plain(ctl, state, refs, q, zeta, out)
+
+
+@by_part("sets", absent=_plain_hierarchy)  # (a hierarchy with set tasks compiles no code of a plain one)
 def _decide(sets, ctl, state, refs, q, zeta, t, out):
-    if sets is None:  # (a plain hierarchy: numba compiles this branch alone for it)
-        return _plain(ctl, state, refs, q, zeta, out)
     return _set_based(ctl, sets, state, refs, q, zeta, t, out)
 
 
@@ -691,7 +693,7 @@ def _observe(observer, state, step, nv, r, out):
     out.frozen[0] = state.observer_flags_next[FROZEN]
 
 
-@jit
+@inlined
 def _set_based(ctl, sets, state, refs, q, zeta, t, out):
     model, base = ctl.model, ctl.program
     nv = zeta.shape[0]

@@ -33,7 +33,7 @@ from uvms.control.tasks.base import TaskReference
 from uvms.control.tasks.distance import SphereDistanceTask
 from uvms.records import record
 from uvms.sim import channels as ch
-from uvms.spatial import jit
+from uvms.spatial import inlined, jit
 
 ControlLog = record("ControlLog", "n_set logged_levels observing", """What the controller logs (whichever runs its
 step): its number of set tasks, the levels of its regular hierarchy whose σ_min is logged (−1: not a level), and
@@ -62,7 +62,7 @@ def control_commit(ctl, state, io):
     actuated(ctl, state, io.allocated, io.applied)
 
 
-@jit
+@inlined
 def control_log(log, io, row, o):
     """The set tasks [σ, σ̇, σ̈_prior, active] each, the excluded joint of each slot and the blend; σ_min of the
     logged levels; the observer's τ̂_ext and its freeze flag."""

@@ -192,7 +192,8 @@ class Simulation:
         state = L.LoopState(self.q0.copy(), self.zeta0.copy(), np.zeros(3, dtype=np.int64), camera, control,
                             self.actuation.new_state(), self.plant.new_state(), np.zeros(n_python))
         self._io = self._new_io()
-        self._row = np.empty(len(self.columns))
+        self._rows = np.empty((1, len(self.columns)))  # the Python step's period, as a chunk of one
+        self._row = self._rows[0]
         return state
 
     def _new_io(self) -> L.PeriodIO:
@@ -292,29 +293,29 @@ class Simulation:
         python_first = isinstance(ctl, BuiltinController) and ctl.needs_python  # tasks of the user's in Python
         after_sensing = L.CONTROL if compiled_control and not python_first else L.REFERENCES
         last = L.SENSE if self.python_sensors else after_sensing
-        status = L.period(p, st, io, k, row, L.SENSE, last)
+        status = self._stages(L.SENSE, last)
         if status in (L.LOST, L.RANK_DEFICIENT):
             if status == L.LOST:
                 self.camera.explain(st.q, t)
             self.camera.minimum_norm_twist(p.camera, st.camera, st.q, k, t, io)
-            status = L.period(p, st, io, k, row, L.REFERENCES, L.REFERENCES if self.python_sensors else after_sensing)
+            status = self._stages(L.REFERENCES, L.REFERENCES if self.python_sensors else after_sensing)
         if self.python_sensors:
             routed = self._python_sensors(t, st)
-            L.period(p, st, io, k, row, L.REFERENCES, L.REFERENCES)
+            self._stages(L.REFERENCES, L.REFERENCES)
             for task, velocity, acceleration in routed:
                 self._route_into_arrays(task, velocity, acceleration, io)
         if compiled_control and (self.python_sensors or python_first):
             if python_first:
                 ctl.before_control(st.q, st.zeta, self._references(t, io, routed))
-            status = L.period(p, st, io, k, row, L.CONTROL, L.CONTROL)
+            status = self._stages(L.CONTROL, L.CONTROL)
         if status != L.COMPLETED or not compiled_control:  # (a singular hierarchy raises there, with its message)
             self._control_in_python(t, st, io, routed)
         if self.plant.compiled:
-            status = L.period(p, st, io, k, row, L.ACTUATE, L.KEEP_DIVERGED)
+            status = self._stages(L.ACTUATE, L.KEEP_DIVERGED)
         else:
-            L.period(p, st, io, k, row, L.ACTUATE, L.ACTUATE)
+            self._stages(L.ACTUATE, L.ACTUATE)
             self.plant.step_python(p.plant, st.plant, st.q, st.zeta, t, io)
-            status = L.period(p, st, io, k, row, L.COMMIT, L.KEEP_DIVERGED)
+            status = self._stages(L.COMMIT, L.KEEP_DIVERGED)
         if io.control_in_python[0] != 0.0 and isinstance(self.controller, BuiltinController):
             self.controller.actuated(io.allocated.copy(), io.applied.copy())
         self.trajectory.append_array(row)
@@ -323,6 +324,11 @@ class Simulation:
         self._sync_run()
         if status == L.DIVERGED:
             self._raise_divergence(t + self.period_s, io.q_next, io.zeta_next)
+
+    def _stages(self, first: int, last: int) -> int:
+        """Stages ``first`` … ``last`` of the current period, through the compiled chunk's own entry point;
+        returns the period's status (COMPLETED, EVENT, or why it stopped)."""
+        return L.run_chunk(self.params, self.state, self._io, self.k, 1, self._rows, first, last)[1]
 
     def _camera_noise(self, k: int, n: int) -> L.LoopState:
         camera = self.camera.with_noise(self.state.camera, k, n)
@@ -433,7 +439,7 @@ class Simulation:
         if self.camera is not None:
             self._camera_noise(k0, max(n_max, 1))
         rows = np.empty((n_max, len(self.columns)))
-        done, why = L.run_chunk(self.params, self.state, self._io, k0, n_max, rows)
+        done, why = L.run_chunk(self.params, self.state, self._io, k0, n_max, rows, L.SENSE, L.COMMIT)
         if done:
             self.trajectory.extend(rows[:done])
             self.k = k0 + done

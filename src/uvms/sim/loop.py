@@ -9,9 +9,9 @@ A period (zero-order hold) is a fixed sequence of stages, each a part's jitted s
     PLANT       the plant's RK4 substeps under the held force, with contact         (:mod:`uvms.sim.plant`)
     COMMIT      the divergence check, the log row, the event's count, and the period kept
 
-:func:`period` runs the stages ``first`` … ``last`` of one period; :func:`run_chunk` runs whole periods until
-one needs Python. Both loops of :class:`~uvms.sim.engine.Simulation` go through :func:`period`: the compiled chunk
-for the periods in which nothing needs Python, the Python step for the others, which runs the stages around the
+:func:`period` runs the stages ``first`` … ``last`` of one period; :func:`run_chunk` runs periods until one
+needs Python. Both loops of :class:`~uvms.sim.engine.Simulation` go through :func:`run_chunk`: the compiled chunk
+for the periods in which nothing needs Python (whole periods), the Python step for the others (one period), which runs the stages around the
 parts that are Python's (a controller or a sensor of the user's, a decision that changes the hierarchy, an
 error to raise with its message). A stage that cannot finish its period says so, and nothing of the period is
 kept: the stages write into the period's :data:`PeriodIO` and the parts' ``next_`` buffers, and only COMMIT
@@ -35,16 +35,13 @@ from uvms.sim.channels import copy_into, criteria_met, state_into
 from uvms.sim.control import control_commit, control_log, control_stage
 from uvms.sim.mission import mission_log, references_stage
 from uvms.sim.plant import plant_commit, plant_log, plant_stage
-from uvms.spatial import jit
+from uvms.spatial import inlined, jit
 
 SENSE, REFERENCES, CONTROL, ACTUATE, PLANT, COMMIT = range(6)
 KEEP_DIVERGED = COMMIT + 1  # as the last stage: COMMIT keeps a diverged period (the Python step, which then raises)
 # what a period or a chunk reports (the stages' own codes are mapped to these)
 COMPLETED, NEEDS_PYTHON, EVENT, DIVERGED, LOST, RANK_DEFICIENT, CONTROL_PROBLEM = range(7)
 SATURATED, CONTROL_STEPS, EVENT_COUNT = range(3)  # entries of the loop's counters
-# the stages as numbers, not literals: a literal passed from jitted code is a type of its own, and the chunk would
-# compile a second copy of the period beside the one the Python step calls
-_FIRST, _LAST = np.int64(SENSE), np.int64(COMMIT)
 
 LoopParams = record("LoopParams", "period_s plant camera mission control control_log actuation limits "
                     "python_columns", """The constants of a loop: the control period [s], the parts' parameters
@@ -68,7 +65,7 @@ was Python's; the actuators' command, the applied and the allocated force, the s
 state, its contact state at the period's start and the accumulators.""")
 
 
-@jit
+@inlined
 def period(loop, state, io, k, row, first, last):
     """Stages ``first`` … ``last`` of period k (time k·h), the row into ``row``; returns COMPLETED, or why the
     period stopped (nothing kept): LOST, RANK_DEFICIENT (the camera), CONTROL_PROBLEM (a singular hierarchy, or
@@ -109,11 +106,14 @@ def period(loop, state, io, k, row, first, last):
 
 
 @jit
-def run_chunk(loop, state, io, k0, n, rows):
-    """Periods k0 … k0 + n − 1 while each completes (the rows into ``rows``); returns (periods kept, COMPLETED
-    or why the next one stopped, EVENT after the period whose criteria held long enough)."""
+def run_chunk(loop, state, io, k0, n, rows, first, last):
+    """Periods k0 … k0 + n − 1, stages ``first`` … ``last`` of each, while each completes (the rows into
+    ``rows``); returns (periods kept, COMPLETED or why the next one stopped, EVENT after the period whose
+    criteria held long enough). The compiled chunk runs whole periods (SENSE … COMMIT); the Python step runs
+    one period's stages around its Python parts (n = 1). One entry point for both: numba compiles the loop's
+    tree of kernels once."""
     for i in range(n):
-        why = period(loop, state, io, k0 + i, rows[i], _FIRST, _LAST)
+        why = period(loop, state, io, k0 + i, rows[i], first, last)
         if why == EVENT:
             return i + 1, EVENT
         if why != COMPLETED:
@@ -142,7 +142,7 @@ def state_speeds(q, zeta):
     return finite, math.sqrt(zeta[0] ** 2 + zeta[1] ** 2 + zeta[2] ** 2), rate
 
 
-@jit
+@inlined
 def write_row(loop, state, io, t, row):
     """The period's row: the state at its start, then each part's columns in the loop's order (the mission's
     metrics, the camera, the controller, the actuators, the plant's contact), then the Python parts'."""
@@ -156,7 +156,7 @@ def write_row(loop, state, io, t, row):
     copy_into(row, loop.python_columns, state.python_columns)
 
 
-@jit
+@inlined
 def commit(loop, state, io, t):
     """Keep the period: the parts' new states, the counters, the next (q, ζ)."""
     camera_commit(loop.camera, state.camera, t, io.decision.switched[0] != 0.0)
