@@ -8,6 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from uvms.actuators.thrusters import (
+    actuator_bounds,
     actuator_limits,
     actuator_matrix,
     actuator_matrix_kernel,
@@ -20,9 +21,14 @@ from uvms.spatial import jit
 
 
 @jit
-def allocate_kernel(B, tau, w_inv, limits, scale):
+def allocate_kernel(B, tau, w_inv, bounds, scale):
     """u_req = W⁻¹Bᵀ(BW⁻¹Bᵀ)⁻¹τ (by the Cholesky factor of BW⁻¹Bᵀ), then the limits (clip, or one common scale
-    when ``scale``). Returns (u_req, u, B u, saturated, residual)."""
+    when ``scale``). Returns (u_req, u, B u, saturated, residual).
+
+    ``bounds`` (2, n) holds each actuator's limit per direction, −bounds[1, k] ≤ u_k ≤ bounds[0, k] (a thruster's
+    forward and reverse thrust; :func:`uvms.actuators.thrusters.actuator_bounds`). ``clip`` clips each actuator to
+    the bound of the direction it is asked for; ``scale`` divides the whole command by its largest ratio of a
+    request to the bound of its direction."""
     nv, n = B.shape
     G = np.empty((nv, nv))  # B W⁻¹ Bᵀ
     for i in range(nv):
@@ -37,7 +43,7 @@ def allocate_kernel(B, tau, w_inv, limits, scale):
     worst = 0.0
     for k in range(n):
         u_req[k] *= w_inv[k]
-        ratio = abs(u_req[k]) / limits[k]
+        ratio = u_req[k] / bounds[0, k] if u_req[k] >= 0.0 else -u_req[k] / bounds[1, k]
         saturated[k] = ratio > 1.0
         worst = max(worst, ratio)
     u = u_req.copy()
@@ -46,7 +52,7 @@ def allocate_kernel(B, tau, w_inv, limits, scale):
             if scale:
                 u[k] = u_req[k] / worst
             else:
-                u[k] = min(limits[k], max(-limits[k], u_req[k]))
+                u[k] = min(bounds[0, k], max(-bounds[1, k], u_req[k]))
     applied = matvec(B, u)
     achieved = matvec(B, u_req)
     res2 = 0.0
@@ -75,10 +81,13 @@ class Allocation:
 @dataclass(eq=False)
 class ThrusterAllocator:
     """u = W⁻¹Bᵀ(BW⁻¹Bᵀ)⁻¹τ, the weighted pseudo-inverse with W = diag(1/u_max²) (each actuator's effort relative
-    to its limit), then saturation at the limits of the vehicle file.
+    to its limit; u_max the smaller of a thruster's forward and reverse limits), then saturation at the limits of
+    the vehicle file, per direction (a thruster pushes harder forward than in reverse).
 
     ``saturation="clip"`` clips each actuator independently; ``"scale"`` scales the whole command by one factor
     so that it keeps its direction (the generalized force keeps its direction, only its size shrinks).
+
+    ``limits`` (n,) is u_max; ``bounds`` (2, n) the limits per direction, as :func:`allocate_kernel` takes them.
     """
 
     model: VehicleModel
@@ -88,6 +97,7 @@ class ThrusterAllocator:
         if self.saturation not in ("clip", "scale"):
             raise ConfigError("actuators.saturation", f"got {self.saturation!r}", "'clip' or 'scale'")
         self.limits = actuator_limits(self.model)
+        self.bounds = actuator_bounds(self.model)
         self._w_inv = self.limits**2
         self._thrusters = thruster_wrenches(self.model)
         self._check_full_actuation()
@@ -105,14 +115,14 @@ class ThrusterAllocator:
 
     @property
     def kernel_parameters(self) -> tuple:
-        """(thruster bodies, thruster wrenches, W⁻¹, limits, scale) as the allocation kernels take them."""
-        return (*self._thrusters, self._w_inv, self.limits, self.saturation == "scale")
+        """(thruster bodies, thruster wrenches, W⁻¹, bounds (2, n), scale) as the allocation kernels take them."""
+        return (*self._thrusters, self._w_inv, self.bounds, self.saturation == "scale")
 
     def allocate(self, q, tau) -> Allocation:
         body, _, ints, _ = self.model.arrays
         B = actuator_matrix_kernel(body, ints, np.ascontiguousarray(q, dtype=float), *self._thrusters)
         u_req, u, applied, saturated, residual = allocate_kernel(
-            B, np.ascontiguousarray(tau, dtype=float), self._w_inv, self.limits, self.saturation == "scale")
+            B, np.ascontiguousarray(tau, dtype=float), self._w_inv, self.bounds, self.saturation == "scale")
         return Allocation(u_req, u, applied, saturated, float(residual))
 
 

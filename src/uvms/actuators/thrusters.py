@@ -50,6 +50,16 @@ def actuator_matrix(model: VehicleModel, q) -> np.ndarray:
     return actuator_matrix_kernel(body, ints, np.ascontiguousarray(q, dtype=float), bodies, wrenches)
 
 
+def actuator_bounds(model: VehicleModel) -> np.ndarray:
+    """(2, n_actuators): row 0 the largest positive command, row 1 the magnitude of the most negative one, so that
+    −bounds[1] ≤ u ≤ bounds[0]: a thruster's forward and reverse thrust limits [N] (equal when symmetric), then
+    the joint torque limits [N m] (symmetric)."""
+    torque = model.joint_torque_limits_Nm
+    return np.vstack([np.concatenate([model.thrust_limits_N, torque]),
+                      np.concatenate([model.reverse_thrust_limits_N, torque])])
+
+
 def actuator_limits(model: VehicleModel) -> np.ndarray:
-    """|u| bounds: thrust limits [N] then joint torque limits [N m]."""
-    return np.concatenate([model.thrust_limits_N, model.joint_torque_limits_Nm])
+    """One bound per actuator, the smaller of its two directions: |u| ≤ this is feasible in both (the scale of
+    the allocation's weights W = diag(1/u_max²)); thrust limits [N] then joint torque limits [N m]."""
+    return actuator_bounds(model).min(axis=0)

@@ -3,8 +3,9 @@
 The model arrives packed as :attr:`uvms.model.vehicle.VehicleModel.arrays` = ``(body, frames, ints, current)``:
 
 * ``body`` (n_bodies, BODY_WIDTH): one row per body with its fixed parent-to-joint rotation and offset, joint
-  axis, 6×6 generalized inertia (M_RB + M_A about the body origin), 6×6 linear damping, quadratic-drag gains and
-  restoring terms, at the column offsets below;
+  axis, 6×6 generalized inertia (M_RB + M_A about the body origin), 6×6 linear damping, the strip-drag gain of a
+  cylinder, the per-DOF quadratic damping gains and restoring terms, at the column offsets of
+  :mod:`uvms.model.layout`;
 * ``frames`` (n_frames, 12): rotation and position of each named frame in its body;
 * ``ints``: [n_bodies, n_strips, parent of each body, body of each frame];
 * ``current`` (3,): uniform current in the inertial frame.
@@ -27,7 +28,7 @@ import math
 
 import numpy as np
 
-from uvms.model.layout import AXIS, DAMPING, DRAG, INERTIA, P_TREE, R_TREE, RESTORING
+from uvms.model.layout import AXIS, DAMPING, INERTIA, P_TREE, QUADRATIC_DAMPING, R_TREE, RESTORING, STRIP_DRAG
 from uvms.spatial import jit, quat_to_rotation
 
 
@@ -156,7 +157,7 @@ def _axis_dot_ang(body, i, f):
 def _strip_flow(body, i, n_strips, nu, s):
     """Strip s of link i's cross-flow drag (trapezoid rule over x ∈ [0, L]): its position x_s, its coefficient
     k_s = w_s k_cross |v⊥(x_s)| and v⊥ = B_s ν = (v + x r, w − x q)."""
-    L, k_cross = body[i, DRAG], body[i, DRAG + 1]
+    L, k_cross = body[i, STRIP_DRAG], body[i, STRIP_DRAG + 1]
     h = L / (n_strips - 1)
     x = s * h
     w = h * (0.5 if (s == 0 or s == n_strips - 1) else 1.0)
@@ -170,13 +171,14 @@ def link_damping_matrix(body, i, n_strips, nu, out):
     """D_i(ν) of one link (body frame, about its origin): linear damping plus quadratic drag written as a
     symmetric positive semi-definite matrix, D_i(ν) ν = damping force.
 
-    Quadratic part (VEHICLE.md rows 9-11): cross flow Σ_s w_s k_cross |v⊥(x_s)| B_sᵀ B_s over trapezoid strips
-    x_s ∈ [0, L] with v⊥(x) = B_s ν = (v + x r, w − x q); surge k_surge |u|; roll k_roll |p|.
+    Quadratic part: a cylinder's cross flow Σ_s w_s k_cross |v⊥(x_s)| B_sᵀ B_s over trapezoid strips
+    x_s ∈ [0, L] with v⊥(x) = B_s ν = (v + x r, w − x q) (strip theory); then the per-DOF terms d_k |ν_k| on the
+    diagonal (Fossen 2021, ch. 6, D_n(ν) = diag(d_k |ν_k|): a cylinder's surge and roll drag, a general body's X_u|u| … N_r|r|).
     """
     for r in range(6):
         for c in range(6):
             out[r, c] = body[i, DAMPING + 6 * r + c]
-    if body[i, DRAG + 1] != 0.0:
+    if body[i, STRIP_DRAG + 1] != 0.0:
         for s in range(n_strips):
             x, k, vy, vz = _strip_flow(body, i, n_strips, nu, s)
             # B_y = e1 + x e5, B_z = e2 − x e4
@@ -188,8 +190,10 @@ def link_damping_matrix(body, i, n_strips, nu, out):
             out[2, 4] -= k * x
             out[4, 2] -= k * x
             out[4, 4] += k * x * x
-    out[0, 0] += body[i, DRAG + 2] * abs(nu[0])
-    out[3, 3] += body[i, DRAG + 3] * abs(nu[3])
+    for r in range(6):
+        d = body[i, QUADRATIC_DAMPING + r]
+        if d != 0.0:
+            out[r, r] += d * abs(nu[r])
 
 
 @jit
@@ -211,21 +215,23 @@ def restoring_wrench(body, i, R_world_body, out):
 @jit
 def damping_force(body, i, n_strips, nu, out):
     """out = D_i(ν) ν, the damping force of one link, without forming D_i (same terms as
-    :func:`link_damping_matrix`)."""
+    :func:`link_damping_matrix`; the per-DOF part is d_k |ν_k| ν_k, Fossen 2021 ch. 6)."""
     for r in range(6):
         s = 0.0
         for c in range(6):
             s += body[i, DAMPING + 6 * r + c] * nu[c]
         out[r] = s
-    if body[i, DRAG + 1] != 0.0:
+    if body[i, STRIP_DRAG + 1] != 0.0:
         for s in range(n_strips):
             x, k, vy, vz = _strip_flow(body, i, n_strips, nu, s)
             out[1] += k * vy
             out[5] += k * x * vy
             out[2] += k * vz
             out[4] -= k * x * vz
-    out[0] += body[i, DRAG + 2] * abs(nu[0]) * nu[0]
-    out[3] += body[i, DRAG + 3] * abs(nu[3]) * nu[3]
+    for r in range(6):
+        d = body[i, QUADRATIC_DAMPING + r]
+        if d != 0.0:
+            out[r] += d * abs(nu[r]) * nu[r]
 
 
 @jit

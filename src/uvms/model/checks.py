@@ -104,3 +104,12 @@ def check_mount(point, link: LinkSpec, field: str, what: str) -> np.ndarray:
     point = np.array(point, dtype=float)
     check_on_link(point, link, field, what, reach_m=link.length_m)
     return point
+
+
+def check_on_body(point: np.ndarray, extent_m: float, field: str, what: str) -> None:
+    """``point`` (in the frame of a general body) lies within one extent of the sphere of radius ``extent_m``
+    about the body's origin that holds its collision shapes (no check for a body without shapes)."""
+    if extent_m > 0.0 and float(np.linalg.norm(point)) > 2.0 * extent_m * (1.0 + 1e-9):
+        raise ConfigError(field, f"{what} at {np.array2string(np.asarray(point), precision=4)} m lies farther than "
+                          f"{2.0 * extent_m:.4g} m from the body's origin", "a point within twice the radius of the "
+                          "sphere about the origin that holds the body's collision shapes")

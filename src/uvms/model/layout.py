@@ -8,9 +8,11 @@ the offset p). Collision shapes are packed one row per placed shape, at the colu
 """
 
 # column offsets of a body row: R and p of the tree (parent to child at zero angle), the joint axis, the 6×6
-# inertia (rigid + added), the 6×6 linear damping, the drag (length, cross-flow, surge, roll gains), restoring
-R_TREE, P_TREE, AXIS, INERTIA, DAMPING, DRAG, RESTORING = 0, 9, 12, 15, 51, 87, 91
-BODY_WIDTH = 95
+# inertia (rigid + added), the 6×6 linear damping, the strip drag of a cylinder (its length, the cross-flow gain;
+# 0 for a general body), the per-DOF quadratic damping (6 gains d_k of −d_k |ν_k| ν_k in the body frame: a
+# cylinder's surge and roll drag, a general body's Fossen terms), restoring
+R_TREE, P_TREE, AXIS, INERTIA, DAMPING, STRIP_DRAG, QUADRATIC_DAMPING, RESTORING = 0, 9, 12, 15, 51, 87, 89, 95
+BODY_WIDTH = 99
 FRAME_WIDTH = 12
 
 # ---------------------------------------------------------------------------------------------------------------

@@ -1,9 +1,11 @@
-"""The vehicle file format: a floating-base tree of cylindrical links, as pydantic models.
+"""The vehicle file format: a floating-base tree of rigid links, as pydantic models.
 
-Unknown keys are rejected; every number is finite (the number types of :mod:`uvms.configfile`), every length and
-mass positive. Values that are omitted are computed from the geometry by strip theory (:mod:`uvms.model.hydro`).
-The physical checks that need more than one field (tree structure, unit thruster directions, positive-definite
-inertias, points that lie on their link) live in :mod:`uvms.model.loader`.
+A link is a cylinder (``kind = "cylinder"``, the default: its hydrodynamics follow from its geometry by strip
+theory, :mod:`uvms.model.hydro`) or a general rigid body (``kind = "body"``: mass, inertia, displaced volume and
+the hydrodynamic matrices given, as UUV Simulator and gz-sim describe a body). Unknown keys are rejected; every
+number is finite (the number types of :mod:`uvms.configfile`), every length and mass positive. Which keys a kind
+takes, and the physical checks that need more than one field (tree structure, unit thruster directions,
+positive-definite inertias, points that lie on their link) live in :mod:`uvms.model.loader`.
 """
 
 from __future__ import annotations
@@ -34,15 +36,18 @@ class HydroCoefficients(_Strict):
 
 class LinkSpec(_Strict):
     name: str
-    length_m: Positive
-    radius_m: Positive
-    mass_kg: Positive | None = None  # default: neutrally buoyant, rho * pi r^2 L
-    cog_m: Vec3 | None = None  # centre of gravity in the link frame; default (L/2, 0, 0)
-    cob_m: Vec3 | None = None  # centre of buoyancy in the link frame; default (L/2, 0, 0)
-    inertia_cog_kg_m2: Mat3 | None = None  # rotational inertia about the CoG; default: solid cylinder
-    added_mass: Mat6 | None = None  # 6x6 about the link origin, (linear, angular); default: strip theory
-    linear_damping: Mat6 | None = None  # 6x6 about the link origin; default: VEHICLE.md row 12
-    hydrodynamics: HydroCoefficients = HydroCoefficients()
+    kind: Literal["cylinder", "body"] = "cylinder"
+    length_m: Positive | None = None  # cylinder: required
+    radius_m: Positive | None = None  # cylinder: required
+    mass_kg: Positive | None = None  # cylinder default: neutrally buoyant, rho * pi r^2 L; body: required
+    cog_m: Vec3 | None = None  # centre of gravity in the link frame; default (L/2, 0, 0), a body's (0, 0, 0)
+    cob_m: Vec3 | None = None  # centre of buoyancy in the link frame; default (L/2, 0, 0), a body's cog_m
+    inertia_cog_kg_m2: Mat3 | None = None  # rotational inertia about the CoG; default: solid cylinder; body: required
+    displaced_volume_m3: NonNegative | None = None  # default: pi r^2 L; body: required
+    added_mass: Mat6 | None = None  # 6x6 about the link origin, (linear, angular); default: strip theory (body: 0)
+    linear_damping: Mat6 | None = None  # 6x6 about the link origin; default: strip theory (body: 0)
+    quadratic_damping: numbers(6, NonNegative) | None = None  # body: d_k of -d_k |nu_k| nu_k; default 0
+    hydrodynamics: HydroCoefficients | None = None  # cylinder: per-link strip-theory coefficients
 
 
 class JointSpec(_Strict):
@@ -51,6 +56,7 @@ class JointSpec(_Strict):
     child: str
     axis: Vec3  # revolute axis in the child frame (unit)
     offset_m: Vec3 | None = None  # joint position in the parent frame; default (L_parent, 0, 0)
+    rotation: Mat3 | None = None  # R_parent_child at zero angle; default identity (the frames parallel)
     torque_limit_Nm: Positive = 20.0
     angle_limits_deg: Range = (-90.0, 90.0)
 
@@ -60,8 +66,18 @@ class ThrusterSpec(_Strict):
     link: str
     position_m: Vec3  # in the link frame
     direction: Vec3  # unit vector of positive thrust, in the link frame
-    max_thrust_N: Positive = 60.0
+    max_thrust_N: Positive = 60.0  # the largest forward thrust (along direction)
+    max_reverse_thrust_N: Positive | None = None  # the largest reverse thrust, a magnitude; default max_thrust_N
     time_constant_s: NonNegative = 0.0  # first-order lag; 0 = none
+
+
+class FrameSpec(_Strict):
+    """A named frame fixed on a link (a tool frame, a sensor mount)."""
+
+    name: str
+    link: str
+    position_m: Vec3 = (0.0, 0.0, 0.0)  # frame origin in the link frame
+    rotation: Mat3 | None = None  # R_link_frame; default identity
 
 
 class CameraSpec(_Strict):
@@ -111,5 +127,6 @@ class VehicleSpec(_Strict):
     joints: list[JointSpec] = []
     thrusters: list[ThrusterSpec] = []
     camera: CameraSpec | None = None
-    hull: Literal["capsules", "none"] = "capsules"  # the default hull: one capsule per link (model.shapes)
+    frames: list[FrameSpec] = []
+    hull: Literal["capsules", "none"] = "capsules"  # the default hull: one capsule per cylinder link (model.shapes)
     shapes: list[ShapeSpec] = []

@@ -218,7 +218,7 @@ def seabed(depth_m: float, name: str = "seabed") -> PlacedShape:
 
 
 def default_hull(model) -> tuple[PlacedShape, ...]:
-    """One capsule per link (named after it): the link's radius about a segment of its x axis.
+    """One capsule per cylinder link (named after it): the link's radius about a segment of its x axis.
 
     The segment runs from x0 to x1 of the link frame. Where a neighbour joins (a link's origin, at its parent's
     joint; a link's tip, where a child joint sits) the segment ends at the joint itself, so two neighbours share
@@ -235,6 +235,8 @@ def default_hull(model) -> tuple[PlacedShape, ...]:
     links, joints = description.links, description.joints
     shapes = []
     for i, link in enumerate(links):
+        if link.kind != "cylinder":  # a general body's shapes come with its description
+            continue
         L, r = link.length_m, link.radius_m
         joined_at_origin = any(j.child == i for j in joints) or any(
             j.parent == i and np.allclose(j.offset_m, 0.0, atol=1e-9) for j in joints)

@@ -23,7 +23,7 @@ from uvms.model.loader import load_description
 
 @dataclass(frozen=True, eq=False)
 class VehicleModel:
-    """A floating-base tree of rigid cylinders in a fluid, ready for the dynamics kernels.
+    """A floating-base tree of rigid links (cylinders and general bodies) in a fluid, ready for the dynamics kernels.
 
     Attributes: ``description`` (the resolved vehicle file), the effect switches, the uniform ocean current
     ``current_m_s`` (inertial frame), and the sizes ``nq = 7 + n``, ``nv = 6 + n``.
@@ -69,9 +69,11 @@ class VehicleModel:
 
     @property
     def frame_names(self) -> tuple[str, ...]:
-        """Frames that :func:`uvms.dynamics.frame_pose` accepts: ``"base"``, the links, ``"camera"``."""
+        """Frames that :func:`uvms.dynamics.frame_pose` accepts: ``"base"``, the links, ``"camera"``, then the
+        description's named frames (a tool frame, ...)."""
         names = ("base",) + self.link_names
-        return names + (("camera",) if self.description.camera is not None else ())
+        names += ("camera",) if self.description.camera is not None else ()
+        return names + tuple(f.name for f in self.description.frames)
 
     @property
     def has_current(self) -> bool:
@@ -81,12 +83,15 @@ class VehicleModel:
         """Kernel index of a named frame: bodies first (the base is body 0), then the camera."""
         if frame == "base":
             return 0
-        if frame == "camera" and self.description.camera is not None:
+        has_camera = self.description.camera is not None
+        if frame == "camera" and has_camera:
             return self.n_bodies
-        try:
+        if frame in self.link_names:
             return self.link_names.index(frame)
-        except ValueError:
-            raise ConfigError("frame", f"unknown frame {frame!r}", f"one of {list(self.frame_names)}") from None
+        for k, named in enumerate(self.description.frames):
+            if named.name == frame:
+                return self.n_bodies + int(has_camera) + k
+        raise ConfigError("frame", f"unknown frame {frame!r}", f"one of {list(self.frame_names)}")
 
     # --- limits ----------------------------------------------------------------------------------------------
     @property
@@ -100,7 +105,13 @@ class VehicleModel:
 
     @property
     def thrust_limits_N(self) -> np.ndarray:
+        """The largest forward thrust of each thruster [N]."""
         return np.array([t.max_thrust_N for t in self.description.thrusters])
+
+    @property
+    def reverse_thrust_limits_N(self) -> np.ndarray:
+        """The magnitude of the largest reverse thrust of each thruster [N] (the forward limit if symmetric)."""
+        return np.array([t.reverse_limit_N for t in self.description.thrusters])
 
     # --- construction ----------------------------------------------------------------------------------------
     def with_options(self, **changes) -> VehicleModel:
@@ -131,11 +142,16 @@ def load_vehicle(
     quadratic_drag: bool = False,
     current_m_s: tuple[float, float, float] = (0.0, 0.0, 0.0),
 ) -> VehicleModel:
-    """Load a built-in vehicle (``"aiauv"``) or a vehicle TOML file.
+    """Load a built-in vehicle (``"aiauv"``) or a vehicle file.
 
     ``added_mass``, ``damping`` (linear) and ``restoring`` (gravity and buoyancy) switch effects off for tests and
-    studies; ``quadratic_drag`` adds the cross-flow, surge and roll drag of VEHICLE.md (the plant uses it, the
-    controller model need not); ``current_m_s`` is a uniform, constant ocean current in the inertial frame.
+    studies; ``quadratic_drag`` adds the quadratic drag (a cylinder's cross-flow, surge and roll drag, a general
+    body's per-DOF quadratic damping; the plant uses it, the controller model need not); ``current_m_s`` is a
+    uniform, constant ocean current in the inertial frame.
+
+    ``name_or_path`` is a packaged vehicle's name (``uvms describe`` lists them), a vehicle TOML file, a URDF or
+    xacro file, or a TOML file that names a URDF (``urdf = "file.urdf"``) and overrides what the URDF does not
+    carry (:mod:`uvms.model.urdf`).
     """
     return VehicleModel(
         load_description(name_or_path), added_mass=added_mass, damping=damping, restoring=restoring,
@@ -153,6 +169,7 @@ def _pack(model: VehicleModel) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.n
     body[:, K.R_TREE:K.R_TREE + 9] = np.eye(3).ravel()
     for joint in d.joints:
         i = joint.child
+        body[i, K.R_TREE:K.R_TREE + 9] = joint.rotation.ravel()
         body[i, K.P_TREE:K.P_TREE + 3] = joint.offset_m
         body[i, K.AXIS:K.AXIS + 3] = joint.axis
         parent[i] = joint.parent
@@ -160,9 +177,10 @@ def _pack(model: VehicleModel) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.n
         body[i, K.INERTIA:K.INERTIA + 36] = (link.rigid_inertia + (link.added_mass if model.added_mass else 0.0)).ravel()
         if model.damping:
             body[i, K.DAMPING:K.DAMPING + 36] = link.linear_damping.ravel()
-        body[i, K.DRAG] = link.length_m
+        body[i, K.STRIP_DRAG] = link.length_m
         if model.quadratic_drag:
-            body[i, K.DRAG + 1:K.DRAG + 4] = (link.cross_flow_drag_gain, link.surge_drag_gain, link.roll_drag_gain)
+            body[i, K.STRIP_DRAG + 1] = link.cross_flow_drag_gain
+            body[i, K.QUADRATIC_DAMPING:K.QUADRATIC_DAMPING + 6] = link.quadratic_damping
         if model.restoring:
             buoyancy_mass = rho * link.displaced_volume_m3
             body[i, K.RESTORING] = (link.mass_kg - buoyancy_mass) * g
@@ -172,6 +190,9 @@ def _pack(model: VehicleModel) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.n
     if d.camera is not None:
         frames.append(np.concatenate([d.camera.rotation.ravel(), d.camera.position_m]))
         frame_body.append(d.camera.link)
+    for named in d.frames:
+        frames.append(np.concatenate([named.rotation.ravel(), named.position_m]))
+        frame_body.append(named.link)
     ints = np.concatenate([[nb, d.drag_strips], parent, frame_body]).astype(np.int64)
     arrays = (body, np.array(frames).reshape(-1, K.FRAME_WIDTH), ints, np.asarray(model.current_m_s, dtype=float))
     for a in arrays:
