@@ -43,20 +43,34 @@ def builtin_vehicles() -> list[str]:
 
 
 def resolve_vehicle_path(name_or_path: str | Path) -> Path:
-    """A built-in vehicle name (``"aiauv"``) or a path to a TOML file."""
+    """A built-in vehicle name (``"aiauv"``) or a path to a TOML, URDF or xacro file."""
     text = str(name_or_path)
     if text in builtin_vehicles():
         return Path(str(resources.files("uvms.model") / "data" / f"{text}.toml"))
     path = Path(text)
-    if path.suffix == ".toml" or path.exists():
+    if path.suffix in (".toml", ".urdf", ".xacro") or path.exists():
         return path
-    raise ConfigError("vehicle", f"unknown vehicle {text!r}", f"a TOML file or one of {builtin_vehicles()}")
+    raise ConfigError("vehicle", f"unknown vehicle {text!r}", f"a TOML, URDF or xacro file, or one of "
+                      f"{builtin_vehicles()}")
+
+
+def load_spec(name_or_path: str | Path) -> tuple[VehicleSpec, Path]:
+    """The validated spec of a vehicle and the file it came from: a vehicle TOML file, a URDF or xacro file, or a
+    TOML file naming a URDF (``urdf = ...``) with overrides (:mod:`uvms.model.urdf`)."""
+    from uvms.model import urdf
+
+    path = resolve_vehicle_path(name_or_path)
+    if urdf.is_urdf(path):
+        return urdf.urdf_spec(path), path
+    data = read_toml(path)
+    if "urdf" in data:
+        return urdf.urdf_spec(*urdf.read_override_file(path, data)), path
+    return validate(VehicleSpec, data), path
 
 
 def load_description(name_or_path: str | Path) -> VehicleDescription:
     """Parse, validate and resolve a vehicle file."""
-    path = resolve_vehicle_path(name_or_path)
-    spec = validate(VehicleSpec, read_toml(path))
+    spec, path = load_spec(name_or_path)
     return describe(spec, source=str(path))
 
 
