@@ -1,4 +1,4 @@
-"""The ``uvms`` command: ``run``, ``dock``, ``view``, ``scenarios``, ``describe``, ``dmin``, ``sweep``.
+"""The ``uvms`` command: ``run``, ``dock``, ``view``, ``scenarios``, ``describe``, ``convert``, ``dmin``, ``sweep``.
 
 Errors in the input (a bad config value, an unknown key, a missing file, an ``--out`` folder that cannot be used)
 print one clear line naming the field and exit with status 2, before anything is simulated; a run that fails
@@ -18,9 +18,21 @@ from uvms.errors import ConfigError, RunFolderError
 
 
 def _describe(args) -> int:
-    from uvms.model.describe import describe_vehicle
+    from uvms.model.describe import describe_vehicle, vehicle_summary
 
-    print(describe_vehicle(args.vehicle))
+    if args.json:
+        import json
+
+        print(json.dumps(vehicle_summary(args.vehicle), indent=2))
+    else:
+        print(describe_vehicle(args.vehicle))
+    return 0
+
+
+def _convert(args) -> int:
+    from uvms.model.convert import convert
+
+    print(f"uvms convert: wrote {convert(args.source, args.dest, args.hydro)}")
     return 0
 
 
@@ -180,8 +192,17 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True)
 
     p = sub.add_parser("describe", help="print a vehicle: links, masses, volumes, added masses, thrusters, limits")
-    p.add_argument("vehicle", nargs="?", default="aiauv", help="built-in vehicle name or vehicle TOML (default aiauv)")
+    p.add_argument("vehicle", nargs="?", default="aiauv",
+                   help="packaged vehicle name, vehicle TOML, URDF or xacro file (default aiauv)")
+    p.add_argument("--json", action="store_true", help="print the resolved vehicle as JSON")
     p.set_defaults(func=_describe)
+
+    p = sub.add_parser("convert", help="write a vehicle as a URDF or a vehicle TOML file (DEST's extension)")
+    p.add_argument("source", help="packaged vehicle name, vehicle TOML, URDF or xacro file")
+    p.add_argument("dest", help="the file to write: NAME.urdf or NAME.toml")
+    p.add_argument("--hydro", choices=("uuv", "gz"), default="uuv",
+                   help="the URDF's hydrodynamics dialect: UUV Simulator (default) or gz-sim")
+    p.set_defaults(func=_convert)
 
     def scenario_args(p, config=True):
         if config:
