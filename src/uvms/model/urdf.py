@@ -296,9 +296,10 @@ def _number_list(a) -> list:
     return np.asarray(a, dtype=float).tolist()
 
 
-def parse_urdf(text: str, source: str, base: Path) -> tuple[dict, dict[str, _Placement]]:
-    """A vehicle spec (a dict for :class:`~uvms.model.schema.VehicleSpec`) of a URDF, and where every URDF link
-    ended up (for overrides that name a merged link)."""
+def parse_urdf(text: str, source: str, base: Path, overrides: UrdfOverrides | None = None
+               ) -> tuple[dict, dict[str, _Placement]]:
+    """A vehicle spec (a dict for :class:`~uvms.model.schema.VehicleSpec`) of a URDF, its links changed by the
+    overrides' ``[links.NAME]``, and where every URDF link ended up (for overrides that name a merged link)."""
     try:
         root = ET.fromstring(text)
     except ET.ParseError as exc:
@@ -317,6 +318,8 @@ def parse_urdf(text: str, source: str, base: Path) -> tuple[dict, dict[str, _Pla
     dialects = read_dialects(root, {n: lk.lump.com_m for n, lk in links.items()},
                              {n: lk.lump.mass_kg for n, lk in links.items()})
     _apply_hydrodynamics(links, dialects)
+    if overrides is not None:
+        _override_links(links, overrides)
     thrusters = _thruster_joints(dialects, joints)
 
     # walk the tree: bodies (the root and revolute children), merged links with their placement
@@ -351,24 +354,27 @@ def parse_urdf(text: str, source: str, base: Path) -> tuple[dict, dict[str, _Pla
     lumps = {name: links[name].lump for name in bodies}
     shapes = {name: [] for name in bodies}
     strips = {name: links[name].strip for name in bodies}
+    projected: dict[str, list[str]] = {name: [] for name in bodies}
     for name in placement:
         at = placement[name]
         if name not in bodies:
             if links[name].strip is not None:
                 raise ConfigError(f"link {name!r}", "a strip-theory cylinder on a fixed joint",
                                   "uvms:strip_drag on a link that moves (or the drag as per-DOF damping)")
-            lumps[at.body] = combined(lumps[at.body], moved(links[name].lump, at.rotation, at.position_m))
+            lump = moved(links[name].lump, at.rotation, at.position_m)
+            if not lump.quadratic_exact:
+                projected[at.body].append(name)
+            lumps[at.body] = combined(lumps[at.body], lump)
         shapes[at.body] += [replace(s, rotation=at.rotation @ s.rotation, position_m=at.rotation @ s.position_m
                                     + at.position_m) for s in links[name].shapes]
     for name in bodies:
-        own = [links[n] for n in placement if placement[n].body == name]
         if lumps[name].mass_kg <= 0.0:
             raise ConfigError(f"link {name!r}", "has no <inertial> (nor do the links fixed to it)",
                               "an <inertial> with a mass and inertia on every link that moves")
-        if not lumps[name].quadratic_exact:
+        if projected[name]:
             warnings.warn(f"link {name!r}: the quadratic damping of the links fixed to it ("
-                          f"{', '.join(lk.name for lk in own if lk.name != name)}) was projected on its axes; the "
-                          "coupling through their offsets is dropped", stacklevel=2)
+                          f"{', '.join(projected[name])}) was projected on its axes; the coupling through their "
+                          "offsets is dropped", stacklevel=2)
 
     vehicle = root.find(uvms_tag("vehicle"))
     spec: dict = {"name": root.get("name", "robot"), "hull": "none"}
@@ -385,9 +391,8 @@ def parse_urdf(text: str, source: str, base: Path) -> tuple[dict, dict[str, _Pla
     spec["links"] = [_link_spec(name, lumps[name], strips[name]) for name in bodies]
     spec["joints"] = [_joint_spec(joint, outer) for joint, outer in revolute]
     spec["thrusters"] = [_thruster_spec(joint, outer, thrusters[joint.name]) for joint, outer in thruster_joints]
-    camera_link = _camera(root, spec)
-    spec["frames"] = [_frame_spec(name, placement[name]) for name, named in merged
-                      if named and name != camera_link]
+    _camera(root, spec)
+    spec["frames"] = [_frame_spec(name, placement[name]) for name, named in merged if named]
     spec["shapes"] = [_shape_spec(s, body) for body in bodies for s in shapes[body]]
     return spec, placement
 
@@ -420,6 +425,30 @@ def _apply_hydrodynamics(links: dict[str, UrdfLink], dialects: Dialects) -> None
                 changes[key] = getattr(hydro, key)
         link.lump = replace(lump, **changes)
         link.strip = hydro.strip
+
+
+_LUMP_FIELDS = {  # override key: (lump field, FRD -> FLU)
+    "mass_kg": ("mass_kg", float), "cog_m": ("com_m", frd.point), "inertia_cog_kg_m2": ("inertia_com_kg_m2", frd.inertia),
+    "displaced_volume_m3": ("volume_m3", float), "cob_m": ("cob_m", frd.point), "added_mass": ("added_mass", frd.matrix6),
+    "linear_damping": ("linear_damping", frd.matrix6), "quadratic_damping": ("quadratic_damping", np.asarray),
+}
+
+
+def _override_links(links: dict[str, UrdfLink], overrides: UrdfOverrides) -> None:
+    """``[links.NAME]``: the link's own values replaced (given in uvms's FRD frame of the link)."""
+    for name, changes in overrides.links.items():
+        if name not in links:
+            raise ConfigError(f"links.{name}", f"the URDF has no link {name!r}", f"one of {sorted(links)}")
+        values = changes.model_dump(exclude_none=True)
+        if "quadratic_damping" in values and links[name].strip is not None:
+            raise ConfigError(f"links.{name}.quadratic_damping", "the link is a strip-theory cylinder",
+                              "per-DOF quadratic damping on a general body")
+        lump = links[name].lump
+        updates = {_LUMP_FIELDS[k][0]: _LUMP_FIELDS[k][1](np.asarray(v, dtype=float) if not isinstance(v, float) else v)
+                   for k, v in values.items()}
+        links[name].lump = replace(lump, **updates)
+        if "mass_kg" in values:
+            links[name].has_inertial = True
 
 
 def _link_spec(name: str, lump: Lump, strip: dict | None) -> dict:
@@ -472,11 +501,11 @@ def _shape_spec(shape: UrdfShape, body: str) -> dict:
     return out | {k: (_number_list(v) if isinstance(v, np.ndarray) else v) for k, v in shape.params.items()}
 
 
-def _camera(root: ET.Element, spec: dict) -> str | None:
-    """``<uvms:camera>``'s table into the spec (its link resolved later, with the overrides); its link's name."""
+def _camera(root: ET.Element, spec: dict) -> None:
+    """``<uvms:camera>``'s table into the spec (its link resolved later, with the overrides)."""
     element = root.find(uvms_tag("camera"))
     if element is None:
-        return None
+        return
     camera = {"link": element.get("link", "")}
     for key in ("position_m", "rotation"):
         if element.get(key) is not None:
@@ -489,7 +518,6 @@ def _camera(root: ET.Element, spec: dict) -> str | None:
         if element.get(key) is not None:
             camera[key] = float(element.get(key))
     spec["camera"] = camera
-    return camera["link"]
 
 
 # --- overrides and resolution -------------------------------------------------------------------------------------
@@ -523,8 +551,7 @@ def apply_overrides(spec: dict, placement: dict[str, _Placement], overrides: Urd
     for key in ("name", "description", "fluid_density_kg_m3", "gravity_m_s2", "drag_strips", "hull"):
         if getattr(o, key) is not None:
             spec[key] = getattr(o, key)
-    names = {"thrusters": [t["name"] for t in spec["thrusters"]], "joints": [j["name"] for j in spec["joints"]],
-             "links": [lk["name"] for lk in spec["links"]]}
+    names = {"thrusters": [t["name"] for t in spec["thrusters"]], "joints": [j["name"] for j in spec["joints"]]}
     for section in names:
         for name in getattr(o, section):
             if name not in names[section]:
@@ -551,17 +578,11 @@ def apply_overrides(spec: dict, placement: dict[str, _Placement], overrides: Urd
             if joint[key] is None:
                 raise ConfigError(f"joints.{joint['name']}.{key}", f"{where} has no {what} (<limit>)",
                                   f"[joints.{joint['name']}] {key} in the file beside the URDF")
-    for link in spec["links"]:
-        if link["name"] in o.links:
-            changes = o.links[link["name"]].model_dump(exclude_none=True)
-            if "quadratic_damping" in changes and link["kind"] == "cylinder":
-                raise ConfigError(f"links.{link['name']}.quadratic_damping", "the link is a strip-theory cylinder",
-                                  "per-DOF quadratic damping on a general body")
-            link.update({k: np.asarray(v, dtype=float).tolist() if not isinstance(v, float) else v
-                         for k, v in changes.items()})
     if o.camera is not None:
         spec["camera"] = o.camera.model_dump()
     if spec.get("camera") is not None:
+        # a fixed link that carries the camera is the camera frame, not another named frame
+        spec["frames"] = [f for f in spec["frames"] if f["name"] != spec["camera"]["link"]]
         spec["camera"] = _resolve_mount(spec["camera"], placement, "camera")
     spec["frames"] = spec["frames"] + [_resolve_mount(f.model_dump(), placement, f"frames[{k}]")
                                        for k, f in enumerate(o.frames)]
@@ -580,7 +601,7 @@ def urdf_spec(path: Path, overrides: UrdfOverrides | None = None):
     """The validated :class:`~uvms.model.schema.VehicleSpec` of a URDF or xacro file and its overrides."""
     from uvms.model.schema import VehicleSpec
 
-    spec, placement = parse_urdf(urdf_text(path), str(path), path.parent)
+    spec, placement = parse_urdf(urdf_text(path), str(path), path.parent, overrides)
     return validate(VehicleSpec, apply_overrides(spec, placement, overrides), prefix="")
 
 

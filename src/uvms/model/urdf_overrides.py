@@ -8,9 +8,11 @@ then changed by the other keys of that file (every key optional, unknown keys re
 * ``[thruster_defaults]`` (every thruster) and ``[thrusters.NAME]`` (one thruster, by its joint's name; wins over
   the defaults): ``max_thrust_N``, ``max_reverse_thrust_N``, ``time_constant_s``;
 * ``[joints.NAME]``: ``torque_limit_Nm``, ``angle_limits_deg``;
-* ``[links.NAME]`` (a link that moves, by its URDF name): ``displaced_volume_m3``, ``cob_m``, ``added_mass``,
-  ``linear_damping``, ``quadratic_damping``, in uvms's frame of that link (FRD, about its origin, positive
-  convention), replacing what the hydrodynamic block gives;
+* ``[links.NAME]`` (any URDF link, by its name): ``mass_kg``, ``cog_m``, ``inertia_cog_kg_m2`` (replacing its
+  ``<inertial>``), ``displaced_volume_m3``, ``cob_m``, ``added_mass``, ``linear_damping``, ``quadratic_damping``
+  (replacing what its hydrodynamic block gives), in uvms's frame of that link (FRD, about its origin, positive
+  convention); they apply to the link itself, before the links fixed to it are merged in (so a preset can
+  replace a vehicle's own parameters and keep the arm mounted on it);
 * ``[camera]``, ``[[frames]]``, ``[[shapes]]``: as in a vehicle file; their ``link`` may be any URDF link,
   including one that a fixed joint merges into its parent (the pose is then composed). Poses are in uvms's frame
   of the named link (the URDF link frame turned to FRD, :mod:`uvms.model.urdf_frames`).
@@ -22,7 +24,7 @@ from typing import Literal
 
 from pydantic import Field
 
-from uvms.configfile import Integer, Mat6, NonNegative, Positive, Vec3, numbers
+from uvms.configfile import Integer, Mat3, Mat6, NonNegative, Positive, Vec3, numbers
 from uvms.model.schema import CameraSpec, FrameSpec, ShapeSpec, _Strict
 
 
@@ -38,6 +40,9 @@ class JointOverride(_Strict):
 
 
 class LinkOverride(_Strict):
+    mass_kg: Positive | None = None
+    cog_m: Vec3 | None = None
+    inertia_cog_kg_m2: Mat3 | None = None
     displaced_volume_m3: NonNegative | None = None
     cob_m: Vec3 | None = None
     added_mass: Mat6 | None = None
