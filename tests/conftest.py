@@ -1,4 +1,5 @@
-"""Shared fixtures: the default vehicle (full and rigid), a seeded generator, ``random_state``.
+"""Shared fixtures: the default vehicle (full and rigid), every packaged vehicle (``vehicle``, parametrized), a
+seeded generator, ``random_state``.
 
 The helpers that several test modules use live in ``tests/helpers.py`` (pytest puts this folder on
 ``sys.path``, so test modules import them with ``from helpers import ...``).
@@ -28,3 +29,19 @@ def rigid_aiauv():
 @pytest.fixture
 def rng():
     return np.random.default_rng(1234)
+
+
+PACKAGED_VEHICLES = ("aiauv", "bluerov2-heavy-alpha5")
+"""The packaged vehicles that the general property tests run on: the snake and the vehicle with an arm."""
+
+
+@pytest.fixture(scope="session", params=PACKAGED_VEHICLES)
+def vehicle(request):
+    """Each packaged vehicle with every default effect (a test taking it runs once per vehicle)."""
+    return load_vehicle(request.param)
+
+
+@pytest.fixture(scope="session")
+def rigid_vehicle(vehicle):
+    """``vehicle`` as a plain rigid multibody: no added mass, no damping, no gravity or buoyancy."""
+    return vehicle.with_options(added_mass=False, damping=False, restoring=False)

@@ -1,6 +1,10 @@
 """Physical and algorithmic properties of the full model (added mass on): symmetry and definiteness of M and
 D, skew symmetry of Ṁ − 2C, ABA against CRBA + RNEA, inverse ∘ forward = identity, Jacobians against finite
 differences of the poses, energy conservation and dissipation, drift with a current.
+
+The general properties run on every packaged vehicle (the ``vehicle`` fixture: the AIAUV's cylinders and the
+BlueROV2 Heavy + Alpha 5's general bodies, whose per-DOF quadratic damping the ``quadratic_drag`` variants
+exercise); the straight-body checks are the AIAUV's.
 """
 
 from __future__ import annotations
@@ -9,6 +13,7 @@ import math
 
 import numpy as np
 import pytest
+from conftest import PACKAGED_VEHICLES
 from helpers import assert_close, base_rotation, fd_along, fd_body_twist, random_state
 from hypothesis import given, settings
 from hypothesis import strategies as st
@@ -23,53 +28,55 @@ CURRENT = (0.3, -0.2, 0.1)
 
 
 @pytest.fixture(scope="module")
-def states(aiauv):
+def states(vehicle):
     rng = np.random.default_rng(99)
-    return [random_state(aiauv, rng) for _ in range(N_STATES)]
+    return [random_state(vehicle, rng) for _ in range(N_STATES)]
 
 
-def _variants(aiauv):
+def _variants(vehicle):
     return {
-        "linear": aiauv,
-        "quadratic_drag": aiauv.with_options(quadratic_drag=True),
-        "current": aiauv.with_options(current_m_s=CURRENT),
-        "quadratic_drag+current": aiauv.with_options(quadratic_drag=True, current_m_s=CURRENT),
+        "linear": vehicle,
+        "quadratic_drag": vehicle.with_options(quadratic_drag=True),
+        "current": vehicle.with_options(current_m_s=CURRENT),
+        "quadratic_drag+current": vehicle.with_options(quadratic_drag=True, current_m_s=CURRENT),
     }
 
 
 # --- mass matrix --------------------------------------------------------------------------------------------
-def test_mass_matrix_symmetric_positive_definite(aiauv, states):
+def test_mass_matrix_symmetric_positive_definite(vehicle, states):
     for q, _ in states:
-        M = dyn.mass_matrix(aiauv, q)
+        M = dyn.mass_matrix(vehicle, q)
         assert np.abs(M - M.T).max() <= 1e-13 * np.abs(M).max()
         eig = np.linalg.eigvalsh(M)
         assert eig.min() > 1e-6 * eig.max()
 
 
-def test_added_mass_makes_the_mass_matrix_heavier(aiauv, rigid_aiauv, states):
+def test_added_mass_makes_the_mass_matrix_heavier(vehicle, rigid_vehicle, states):
     """M − M_RB = Σ J_iᵀ M_A,i J_i is positive semi-definite and not zero."""
     for q, _ in states[:5]:
-        extra = dyn.mass_matrix(aiauv, q) - dyn.mass_matrix(rigid_aiauv, q)
+        extra = dyn.mass_matrix(vehicle, q) - dyn.mass_matrix(rigid_vehicle, q)
         eig = np.linalg.eigvalsh(0.5 * (extra + extra.T))
         assert eig.min() > -1e-10 * eig.max()
         assert eig.max() > 10.0
 
 
-def test_mass_matrix_is_the_sum_of_link_inertias_through_the_jacobians(aiauv, states):
+def test_mass_matrix_is_the_sum_of_link_inertias_through_the_jacobians(vehicle, states):
     for q, _ in states[:5]:
-        expected = np.zeros((aiauv.nv, aiauv.nv))
-        for link in aiauv.description.links:
-            J = dyn.frame_jacobian(aiauv, q, link.name)
+        expected = np.zeros((vehicle.nv, vehicle.nv))
+        for link in vehicle.description.links:
+            J = dyn.frame_jacobian(vehicle, q, link.name)
             expected += J.T @ (link.rigid_inertia + link.added_mass) @ J
-        assert_close(dyn.mass_matrix(aiauv, q), expected, 1e-12, what="M = Σ Jᵀ M_i J")
+        assert_close(dyn.mass_matrix(vehicle, q), expected, 1e-12, what="M = Σ Jᵀ M_i J")
 
 
 @settings(max_examples=15, deadline=None)
-@given(theta=st.lists(st.floats(-math.pi, math.pi, allow_nan=False), min_size=8, max_size=8))
-def test_mass_matrix_spd_for_any_joint_angles(aiauv, theta):
-    q = aiauv.neutral_configuration()
+@given(data=st.data())
+def test_mass_matrix_spd_for_any_joint_angles(vehicle, data):
+    theta = data.draw(st.lists(st.floats(-math.pi, math.pi, allow_nan=False), min_size=vehicle.n_joints,
+                               max_size=vehicle.n_joints))
+    q = vehicle.neutral_configuration()
     q[7:] = theta
-    M = dyn.mass_matrix(aiauv, q)
+    M = dyn.mass_matrix(vehicle, q)
     np.testing.assert_allclose(M, M.T, rtol=0, atol=1e-12 * np.abs(M).max())
     assert np.linalg.eigvalsh(M).min() > 0.0
     np.linalg.cholesky(M)
@@ -96,56 +103,57 @@ def test_straight_vehicle_base_block_is_the_composite_inertia(aiauv):
     assert M[1, 1] == pytest.approx(m_total + a22, rel=1e-12)
 
 
-def test_locked_joints_base_block_at_any_angles(aiauv, states):
+def test_locked_joints_base_block_at_any_angles(vehicle, states):
     """The base block is the composite inertia of the locked vehicle at any joint angles (link poses)."""
     for q, _ in states[:5]:
-        T = dyn.link_poses(aiauv, q)
+        T = dyn.link_poses(vehicle, q)
         T_base_inv = np.linalg.inv(T[0])
         expected = np.zeros((6, 6))
-        for b, link in enumerate(aiauv.description.links):
+        for b, link in enumerate(vehicle.description.links):
             T_base_link = T_base_inv @ T[b]
             X = Ad_inv(np.ascontiguousarray(T_base_link[:3, :3]), np.ascontiguousarray(T_base_link[:3, 3]))
             expected += X.T @ (link.rigid_inertia + link.added_mass) @ X
-        assert_close(dyn.mass_matrix(aiauv, q)[:6, :6], expected, 1e-11, what="locked base block")
+        assert_close(dyn.mass_matrix(vehicle, q)[:6, :6], expected, 1e-11, what="locked base block")
 
 
 # --- Coriolis -----------------------------------------------------------------------------------------------
-def test_mdot_minus_2c_is_skew_symmetric(aiauv, states):
+def test_mdot_minus_2c_is_skew_symmetric(vehicle, states):
     for q, zeta in states:
-        M_dot = fd_along(lambda qq: dyn.mass_matrix(aiauv, qq), q, zeta, h=1e-5)
-        C = dyn.coriolis_matrix(aiauv, q, zeta)
+        M_dot = fd_along(lambda qq: dyn.mass_matrix(vehicle, qq), q, zeta, h=1e-5)
+        C = dyn.coriolis_matrix(vehicle, q, zeta)
         N = M_dot - 2.0 * C
         scale = np.linalg.norm(M_dot) + 2.0 * np.linalg.norm(C)
         assert np.linalg.norm(N + N.T) <= 1e-6 * scale, "Ṁ − 2C not skew-symmetric"
         assert abs(zeta @ N @ zeta) <= 1e-6 * scale * (zeta @ zeta)
-        assert np.linalg.norm(M_dot) > 1.0  # the joint rates make Ṁ non-trivial
+        # the joint rates make Ṁ non-trivial (relative to M: the BlueROV2's arm is light against its vehicle)
+        assert np.linalg.norm(M_dot) > 1e-3 * np.linalg.norm(dyn.mass_matrix(vehicle, q))
 
 
-def test_coriolis_power_is_half_mdot(aiauv, states):
+def test_coriolis_power_is_half_mdot(vehicle, states):
     """ζᵀCζ = ½ ζᵀṀζ: the Coriolis forces exchange energy only as M changes; with θ̇ = 0 (a rigid vehicle)
     they do no work at all, since each link's C_i(ν) = m2c(M_i, ν) is skew."""
     for q, zeta in states:
-        C = dyn.coriolis_matrix(aiauv, q, zeta)
-        M_dot = fd_along(lambda qq: dyn.mass_matrix(aiauv, qq), q, zeta, h=1e-5)
+        C = dyn.coriolis_matrix(vehicle, q, zeta)
+        M_dot = fd_along(lambda qq: dyn.mass_matrix(vehicle, qq), q, zeta, h=1e-5)
         assert zeta @ C @ zeta == pytest.approx(0.5 * zeta @ M_dot @ zeta, rel=1e-6, abs=1e-9)
         rigid_motion = zeta.copy()
         rigid_motion[6:] = 0.0
-        C_rigid = dyn.coriolis_matrix(aiauv, q, rigid_motion)
+        C_rigid = dyn.coriolis_matrix(vehicle, q, rigid_motion)
         power = rigid_motion @ C_rigid @ rigid_motion
         assert abs(power) <= 1e-10 * np.linalg.norm(C_rigid) * (rigid_motion @ rigid_motion)
 
 
-def test_coriolis_is_linear_in_the_velocity_for_the_rigid_part(rigid_aiauv, states):
+def test_coriolis_is_linear_in_the_velocity_for_the_rigid_part(rigid_vehicle, states):
     """C(ζ)ζ is quadratic in ζ: h(2ζ) = 4 h(ζ) with damping and restoring off."""
     for q, zeta in states[:5]:
-        h1 = dyn.nonlinear_effects(rigid_aiauv, q, zeta)
-        assert_close(dyn.nonlinear_effects(rigid_aiauv, q, 2.0 * zeta), 4.0 * h1, 1e-12, what="h(2ζ)")
+        h1 = dyn.nonlinear_effects(rigid_vehicle, q, zeta)
+        assert_close(dyn.nonlinear_effects(rigid_vehicle, q, 2.0 * zeta), 4.0 * h1, 1e-12, what="h(2ζ)")
 
 
 # --- damping ------------------------------------------------------------------------------------------------
 @pytest.mark.parametrize("quadratic", [False, True])
-def test_damping_symmetric_positive_definite_and_dissipative(aiauv, states, quadratic):
-    model = aiauv.with_options(quadratic_drag=quadratic)
+def test_damping_symmetric_positive_definite_and_dissipative(vehicle, states, quadratic):
+    model = vehicle.with_options(quadratic_drag=quadratic)
     rng = np.random.default_rng(5)
     for q, zeta in states:
         D = dyn.damping_matrix(model, q, zeta)
@@ -157,14 +165,14 @@ def test_damping_symmetric_positive_definite_and_dissipative(aiauv, states, quad
         assert other @ D @ other > 0.0
 
 
-def test_quadratic_drag_adds_to_linear_damping(aiauv, states):
-    quad = aiauv.with_options(quadratic_drag=True)
+def test_quadratic_drag_adds_to_linear_damping(vehicle, states):
+    quad = vehicle.with_options(quadratic_drag=True)
     for q, zeta in states[:5]:
-        extra = dyn.damping_matrix(quad, q, zeta) - dyn.damping_matrix(aiauv, q, zeta)
+        extra = dyn.damping_matrix(quad, q, zeta) - dyn.damping_matrix(vehicle, q, zeta)
         eig = np.linalg.eigvalsh(extra)
         assert eig.min() >= -1e-10 * eig.max() and eig.max() > 1.0
         # quadratic drag grows with the speed: D(2ζ) − D_linear = 2 (D(ζ) − D_linear)
-        extra2 = dyn.damping_matrix(quad, q, 2 * zeta) - dyn.damping_matrix(aiauv, q, 2 * zeta)
+        extra2 = dyn.damping_matrix(quad, q, 2 * zeta) - dyn.damping_matrix(vehicle, q, 2 * zeta)
         assert_close(extra2, 2.0 * extra, 1e-10, what="quadratic part scales with |ζ|")
 
 
@@ -176,9 +184,9 @@ def _relative(model, q, zeta):
 
 
 @pytest.mark.parametrize("variant", ["linear", "quadratic_drag", "current", "quadratic_drag+current"])
-def test_aba_equals_crba_plus_rnea(aiauv, states, variant):
+def test_aba_equals_crba_plus_rnea(vehicle, states, variant):
     """ζ̇ (ABA) = M⁻¹(τ − Cζ_r − Dζ_r − g) − [ω × R_bᵀv_c; 0] from the assembled matrices (ζ_r relative)."""
-    model = _variants(aiauv)[variant]
+    model = _variants(vehicle)[variant]
     rng = np.random.default_rng(17)
     for q, zeta in states:
         tau = rng.normal(0.0, 20.0, model.nv)
@@ -201,8 +209,8 @@ def test_aba_equals_crba_plus_rnea(aiauv, states, variant):
 
 
 @pytest.mark.parametrize("variant", ["linear", "quadratic_drag", "current", "quadratic_drag+current"])
-def test_inverse_of_forward_dynamics_is_identity(aiauv, states, variant):
-    model = _variants(aiauv)[variant]
+def test_inverse_of_forward_dynamics_is_identity(vehicle, states, variant):
+    model = _variants(vehicle)[variant]
     rng = np.random.default_rng(23)
     for q, zeta in states:
         tau = rng.normal(0.0, 20.0, model.nv)
@@ -210,38 +218,38 @@ def test_inverse_of_forward_dynamics_is_identity(aiauv, states, variant):
         assert_close(dyn.inverse_dynamics(model, q, zeta, zeta_dot), tau, 1e-9, what=f"ID(FD(τ)) ({variant})")
 
 
-def test_external_force_adds_to_tau(aiauv, states):
+def test_external_force_adds_to_tau(vehicle, states):
     rng = np.random.default_rng(3)
     for q, zeta in states[:5]:
-        tau, ext = rng.normal(0, 10, aiauv.nv), rng.normal(0, 10, aiauv.nv)
+        tau, ext = rng.normal(0, 10, vehicle.nv), rng.normal(0, 10, vehicle.nv)
         assert_close(
-            dyn.forward_dynamics(aiauv, q, zeta, tau, ext),
-            dyn.forward_dynamics(aiauv, q, zeta, tau + ext),
+            dyn.forward_dynamics(vehicle, q, zeta, tau, ext),
+            dyn.forward_dynamics(vehicle, q, zeta, tau + ext),
             1e-14,
             what="τ_ext",
         )
 
 
 # --- Jacobians against finite differences of the poses ------------------------------------------------------
-def test_frame_jacobians_match_pose_finite_differences(aiauv, states):
-    frames = ("base", "camera") + aiauv.link_names
+def test_frame_jacobians_match_pose_finite_differences(vehicle, states):
+    frames = vehicle.frame_names
     for q, zeta in states[:10]:
         for frame in frames:
-            J = dyn.frame_jacobian(aiauv, q, frame)
+            J = dyn.frame_jacobian(vehicle, q, frame)
             twist_fd = fd_body_twist(
-                lambda qq, frame=frame: dyn.frame_pose(aiauv, qq, frame), q, zeta, h=1e-5
+                lambda qq, frame=frame: dyn.frame_pose(vehicle, qq, frame), q, zeta, h=1e-5
             )
             assert_close(J @ zeta, twist_fd, 1e-6, atol=1e-9, what=f"J ζ of {frame}")
 
 
-def test_body_velocities_are_link_jacobians_times_zeta(aiauv, states):
+def test_body_velocities_are_link_jacobians_times_zeta(vehicle, states):
     for q, zeta in states[:5]:
-        nu = dyn.body_velocities(aiauv, q, zeta)
-        for b, name in enumerate(aiauv.link_names):
-            assert_close(nu[b], dyn.frame_jacobian(aiauv, q, name) @ zeta, 1e-12, what=name)
+        nu = dyn.body_velocities(vehicle, q, zeta)
+        for b, name in enumerate(vehicle.link_names):
+            assert_close(nu[b], dyn.frame_jacobian(vehicle, q, name) @ zeta, 1e-12, what=name)
 
 
-def test_integrate_configuration_moves_along_the_base_twist(aiauv, states):
+def test_integrate_configuration_moves_along_the_base_twist(vehicle, states):
     """The perturbation used above: q ⊕ δ has p = p + R δ_p, R = R exp(S(δ_φ)), θ = θ + δ_θ, unit norm."""
     for q, zeta in states[:3]:
         q2 = integrate_configuration(q, 1e-3 * zeta)
@@ -253,12 +261,13 @@ def test_integrate_configuration_moves_along_the_base_twist(aiauv, states):
 
 
 # --- energy -------------------------------------------------------------------------------------------------
-def test_kinetic_energy_is_conserved_without_damping_and_restoring(rng):
+@pytest.mark.parametrize("name", PACKAGED_VEHICLES)
+def test_kinetic_energy_is_conserved_without_damping_and_restoring(rng, name):
     """Added mass on, damping and restoring off, τ = 0: 20 s of RK4 at 1 ms keep ½ζᵀMζ within 1e-6.
 
     The initial velocity is random_state's scaled by 1/2 (σ = 0.25): at σ = 0.5 this seed's free chain whips
     its short joint links up to 30 rad/s, where RK4 at 1 ms alone loses about 1e-6 of the energy."""
-    model = load_vehicle("aiauv", damping=False, restoring=False)
+    model = load_vehicle(name, damping=False, restoring=False)
     q, zeta = random_state(model, rng)
     zeta *= 0.5
     E0 = dyn.kinetic_energy(model, q, zeta)
@@ -267,10 +276,11 @@ def test_kinetic_energy_is_conserved_without_damping_and_restoring(rng):
     assert dyn.kinetic_energy(model, q1, zeta1) == pytest.approx(E0, rel=1e-6)
 
 
-def test_energy_error_converges_at_fourth_order(rng):
+@pytest.mark.parametrize("name", PACKAGED_VEHICLES)
+def test_energy_error_converges_at_fourth_order(rng, name):
     """Over 1 s the RK4 energy error falls by about 2⁴ per halving of the step: the vector field is exactly
     conservative, so what is left is the integrator's error."""
-    model = load_vehicle("aiauv", damping=False, restoring=False)
+    model = load_vehicle(name, damping=False, restoring=False)
     q, zeta = random_state(model, rng)
     E0 = dyn.kinetic_energy(model, q, zeta)
     errors = []
@@ -281,9 +291,10 @@ def test_energy_error_converges_at_fourth_order(rng):
     assert errors[0] / errors[1] > 8.0 and errors[1] / errors[2] > 8.0, errors
 
 
+@pytest.mark.parametrize("name", PACKAGED_VEHICLES)
 @pytest.mark.parametrize("quadratic", [False, True])
-def test_damping_never_increases_kinetic_energy(rng, quadratic):
-    model = load_vehicle("aiauv", restoring=False, quadratic_drag=quadratic)
+def test_damping_never_increases_kinetic_energy(rng, quadratic, name):
+    model = load_vehicle(name, restoring=False, quadratic_drag=quadratic)
     q, zeta = random_state(model, rng)
     tau = np.zeros(model.nv)
     energies = [dyn.kinetic_energy(model, q, zeta)]

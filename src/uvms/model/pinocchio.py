@@ -27,7 +27,8 @@ def pinocchio_model(description: VehicleDescription, gravity_m_s2=(0.0, 0.0, 0.0
             joint = next(j for j in description.joints if j.child == b)
             jid = model.addJoint(joint_ids[joint.parent],
                                  pin.JointModelRevoluteUnaligned(np.asarray(joint.axis, dtype=float)),
-                                 pin.SE3(np.eye(3), np.asarray(joint.offset_m, dtype=float)), joint.name)
+                                 pin.SE3(np.asarray(joint.rotation, dtype=float), np.asarray(joint.offset_m, dtype=float)),
+                                 joint.name)
         model.appendBodyToJoint(jid, pin.Inertia(link.mass_kg, np.asarray(link.cog_m, dtype=float),
                                                  np.asarray(link.inertia_cog_kg_m2, dtype=float)),
                                 pin.SE3.Identity())
