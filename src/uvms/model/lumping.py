@@ -56,9 +56,10 @@ def moved(lump: Lump, R, p) -> Lump:
     projection = R * R  # R_ji²: how much of axis i lies along axis j
     quadratic = np.concatenate([projection @ d[:3], projection @ d[3:]])
     exact = lump.quadratic_exact and (not d.any() or (_signed_permutation(R) and not p.any()))
+    added = X.T @ lump.added_mass @ X
     return Lump(
         mass_kg=lump.mass_kg, com_m=R @ lump.com_m + p, inertia_com_kg_m2=R @ lump.inertia_com_kg_m2 @ R.T,
-        volume_m3=lump.volume_m3, cob_m=R @ lump.cob_m + p, added_mass=X.T @ lump.added_mass @ X,
+        volume_m3=lump.volume_m3, cob_m=R @ lump.cob_m + p, added_mass=0.5 * (added + added.T),  # round-off
         linear_damping=X.T @ lump.linear_damping @ X, quadratic_damping=quadratic, quadratic_exact=exact,
     )
 

@@ -48,6 +48,7 @@ FORCES = "xyzkmn"
 STATES = "UVWPQR"
 UUV_DEFAULT_DENSITY = 1028.0  # UUV Simulator's default fluid_density
 SYMMETRY_TOLERANCE = 1e-3  # relative: added mass this close to symmetric is symmetrized
+ROUND_OFF = 1e-12  # relative: an asymmetry this small is the round-off of a printed matrix, symmetrized silently
 
 
 def uvms_tag(name: str) -> str:
@@ -134,9 +135,9 @@ def symmetric_added_mass(A: np.ndarray, element: str, entry_names) -> np.ndarray
                           f"{entry_names(j, i)} = {A[j, i]:g} ({gap[i, j]:.2g} of the largest entry)",
                           f"a symmetric matrix (within {SYMMETRY_TOLERANCE:g} of its largest entry, which uvms "
                           "symmetrizes)")
-    if gap.max() > 0.0:
+    if gap.max() > ROUND_OFF:
         pairs = [f"{entry_names(i, j)}/{entry_names(j, i)}" for i in range(6) for j in range(i + 1, 6)
-                 if gap[i, j] > 0.0]
+                 if gap[i, j] > ROUND_OFF]
         warnings.warn(f"{element}: the added mass is not exactly symmetric ({', '.join(pairs)}); uvms uses "
                       "(A + A^T)/2", stacklevel=4)
     return 0.5 * (A + A.T)
