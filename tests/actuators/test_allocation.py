@@ -1,5 +1,6 @@
 """The actuator layer: the thruster matrix B(q) against independently computed generalized forces, the
-weighted pseudo-inverse allocation, saturation ("clip" and "scale") and the first-order thruster lag.
+weighted pseudo-inverse allocation, saturation ("clip" and "scale", per direction for thrusters whose reverse
+limit differs from the forward one) and the first-order thruster lag.
 """
 
 from __future__ import annotations
@@ -9,7 +10,9 @@ import pytest
 
 from helpers import assert_close, fd_body_twist, random_state
 from uvms import dynamics as dyn
-from uvms.actuators import FirstOrderLag, ThrusterAllocator, actuator_limits, actuator_matrix
+from uvms import load_vehicle
+from uvms.actuators import FirstOrderLag, ThrusterAllocator, actuator_bounds, actuator_limits, actuator_matrix
+from uvms.actuators.allocation import allocate_kernel
 from uvms.errors import ConfigError
 
 C_SHAPE_RAD = np.array([np.pi / 4, 0.0] * 4)  # VEHICLE.md row 17: four yaw joints at 45°
@@ -120,6 +123,76 @@ def test_unknown_saturation_mode_is_rejected(aiauv):
     with pytest.raises(ConfigError) as info:
         ThrusterAllocator(aiauv, saturation="wrap")
     assert info.value.field == "actuators.saturation"
+
+
+# --- limits per direction (a T200 pushes 51.4 N forward, 39.9 N in reverse) -------------------------------------
+@pytest.fixture(scope="module")
+def bluerov():
+    return load_vehicle("bluerov2-heavy-alpha5")
+
+
+def test_bounds_per_direction(aiauv, bluerov):
+    np.testing.assert_array_equal(actuator_bounds(aiauv)[0], actuator_bounds(aiauv)[1])  # symmetric: one limit
+    bounds = actuator_bounds(bluerov)
+    np.testing.assert_array_equal(bounds[0, :8], np.full(8, 51.44))
+    np.testing.assert_array_equal(bounds[1, :8], np.full(8, 39.90))
+    np.testing.assert_array_equal(bounds[:, 8:], np.full((2, 4), 9.0))  # joint torques: symmetric
+    np.testing.assert_array_equal(actuator_limits(bluerov)[:8], np.full(8, 39.90))  # the weights' scale
+
+
+def test_kernel_clips_and_scales_each_actuator_to_the_bound_of_its_direction():
+    """Two actuators that each move one coordinate: u_req = τ; bounds +5/−2 and +3/−4."""
+    B = np.eye(2)
+    bounds = np.array([[5.0, 3.0], [2.0, 4.0]])
+    w_inv = np.ones(2)
+    for tau, clipped in (((6.0, -5.0), (5.0, -4.0)), ((-3.0, 3.5), (-2.0, 3.0)), ((4.0, -3.0), (4.0, -3.0))):
+        tau = np.array(tau)
+        _, u, _, saturated, _ = allocate_kernel(B, tau, w_inv, bounds, False)
+        np.testing.assert_array_equal(u, clipped)
+        np.testing.assert_array_equal(saturated, np.asarray(clipped) != tau)
+        _, u, _, _, _ = allocate_kernel(B, tau, w_inv, bounds, True)
+        ratios = np.where(tau >= 0, tau / bounds[0], -tau / bounds[1])
+        np.testing.assert_allclose(u, tau / max(1.0, ratios.max()), rtol=1e-15)
+        assert np.all(u <= bounds[0]) and np.all(u >= -bounds[1])
+
+
+@pytest.mark.parametrize("mode", ["clip", "scale"])
+def test_heave_saturates_the_vertical_thrusters_per_direction(bluerov, mode):
+    """A large downward and a large upward heave force: the four vertical thrusters (FRD +z) saturate at +51.44 N
+    pushing down and at −39.90 N pushing up; the horizontal ones are not asked for anything."""
+    allocator = ThrusterAllocator(bluerov, saturation=mode)
+    q = bluerov.neutral_configuration()
+    vertical = [k for k, t in enumerate(bluerov.description.thrusters) if t.direction[2] > 0.99]
+    assert len(vertical) == 4
+    for force, bound in ((400.0, 51.44), (-400.0, -39.90)):
+        tau = np.zeros(bluerov.nv)
+        tau[2] = force
+        alloc = allocator.allocate(q, tau)
+        np.testing.assert_allclose(alloc.u_requested[vertical], force / 4.0, rtol=1e-9)
+        np.testing.assert_allclose(alloc.u[vertical], bound, rtol=1e-12)
+        assert alloc.saturated[vertical].all() and alloc.saturated.sum() == 4
+        assert alloc.tau_applied[2] == pytest.approx(4.0 * bound, rel=1e-9)
+
+
+@pytest.mark.parametrize("mode", ["clip", "scale"])
+def test_allocation_stays_within_the_bounds_of_each_direction(bluerov, mode):
+    rng = np.random.default_rng(8)
+    allocator = ThrusterAllocator(bluerov, saturation=mode)
+    bounds = actuator_bounds(bluerov)
+    forward_only = reverse_over = False  # asked for a thrust only the forward direction gives; past the reverse
+    for _ in range(40):
+        q, _ = random_state(bluerov, rng)
+        tau = actuator_matrix(bluerov, q) @ (bounds[0] * rng.uniform(-2.0, 2.0, bounds.shape[1]))
+        alloc = allocator.allocate(q, tau)
+        u_req = alloc.u_requested
+        over = np.where(u_req >= 0, u_req > bounds[0], -u_req > bounds[1])
+        np.testing.assert_array_equal(alloc.saturated, over)
+        assert np.all(alloc.u <= bounds[0] * (1 + 1e-12)) and np.all(alloc.u >= -bounds[1] * (1 + 1e-12))
+        forward_only |= bool(np.any((u_req[:8] > 39.90) & (u_req[:8] <= 51.44)))
+        reverse_over |= bool(np.any(u_req[:8] < -39.90))
+        if mode == "clip":
+            np.testing.assert_array_equal(alloc.u, np.clip(u_req, -bounds[1], bounds[0]))
+    assert forward_only and reverse_over, "the cases must ask thrusts between the two limits"
 
 
 # --- thruster lag -------------------------------------------------------------------------------------------
