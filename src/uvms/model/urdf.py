@@ -52,7 +52,7 @@ def urdf_text(path: Path) -> str:
             from xacrodoc import XacroDoc
         except ImportError:  # pragma: no cover - xacrodoc is a dependency
             raise ConfigError("vehicle", f"{path} is a xacro file and xacrodoc is not installed",
-                              "pip install xacrodoc, or a URDF file") from None
+                              "pip install 'uvms[urdf]' (xacrodoc), or a URDF file") from None
         try:
             return XacroDoc.from_file(str(path)).to_urdf_string()
         except Exception as exc:  # xacro reports its own errors
