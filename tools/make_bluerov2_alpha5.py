@@ -155,7 +155,7 @@ CAMERA_XYZ = (0.03, 0.0, 0.06)  # on arm_link4, beside the forearm, looking alon
 def build() -> str:
     v = VEHICLE
     out = ['<?xml version="1.0"?>\n',
-           "<!-- BlueROV2 Heavy with a Reach Alpha 5 arm: a uvms description written from published numbers\n"
+           ("<!-- BlueROV2 Heavy with a Reach Alpha 5 arm: a uvms description written from published numbers\n"
            "     (this file is the output of tools/make_bluerov2_alpha5.py; edit that script, not this file).\n"
            "     Frames: URDF (FLU: x forward, y left, z up); uvms turns them to FRD when it loads the file.\n"
            "     Sources:\n"
@@ -172,7 +172,7 @@ def build() -> str:
            "          height, 20 mm offsets, 150.7 mm upper arm); effort 9 N m.\n"
            "     [est] uvms estimates (tools/make_bluerov2_alpha5.py): the arm links' centres and hydrodynamics\n"
            "          (slender cylinders of the datasheet volume along each link: C_A = 1 across, 0.1 along;\n"
-           "          C_D = 1.1 across, 1.0 along), the jaw, the mount, the camera. -->\n",
+           "          C_D = 1.1 across, 1.0 along), the jaw, the mount, the camera. -->\n"),
            '<robot name="bluerov2-heavy-alpha5">\n']
     # vehicle body
     out.append('  <!-- the BlueROV2 Heavy: m = 13.5 kg, I = diag(0.26, 0.23, 0.37) kg m^2 about the CG, r_G = 0\n'

@@ -7,8 +7,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
 from helpers import assert_close, fd_body_twist, random_state
+
 from uvms import dynamics as dyn
 from uvms import load_vehicle
 from uvms.actuators import FirstOrderLag, ThrusterAllocator, actuator_bounds, actuator_limits, actuator_matrix

@@ -109,7 +109,7 @@ def test_wu_2018_preset_changes_only_the_vehicle_body(rov):
 
 
 def test_packaged_urdf_is_the_generator_output():
-    result = subprocess.run([sys.executable, str(ROOT / "tools" / "make_bluerov2_alpha5.py"), "--check"])
+    result = subprocess.run([sys.executable, str(ROOT / "tools" / "make_bluerov2_alpha5.py"), "--check"], check=False)
     assert result.returncode == 0, "run python tools/make_bluerov2_alpha5.py (the URDF is out of date)"
 
 

@@ -10,7 +10,6 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-
 LINK_KINDS = ("cylinder", "body")
 
 

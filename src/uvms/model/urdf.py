@@ -38,7 +38,14 @@ from uvms.configfile import read_toml, validate
 from uvms.errors import ConfigError
 from uvms.model import urdf_frames as frd
 from uvms.model.lumping import Lump, combined, moved
-from uvms.model.urdf_dialects import Dialects, LinkHydro, fluid_added_mass, numbers_of, read_dialects, uvms_tag
+from uvms.model.urdf_dialects import (
+    Dialects,
+    LinkHydro,
+    fluid_added_mass,
+    numbers_of,
+    read_dialects,
+    uvms_tag,
+)
 from uvms.model.urdf_overrides import UrdfOverrides
 
 URDF_SUFFIXES = (".urdf", ".xacro")
@@ -55,7 +62,7 @@ def urdf_text(path: Path) -> str:
                               "pip install 'uvms[urdf]' (xacrodoc), or a URDF file") from None
         try:
             return XacroDoc.from_file(str(path)).to_urdf_string()
-        except Exception as exc:  # xacro reports its own errors
+        except Exception as exc:  # noqa: BLE001 (xacro raises many kinds; it says what went wrong)
             raise ConfigError("vehicle", f"xacro could not expand {path}: {exc}", "a valid xacro file") from None
     try:
         return path.read_text()
@@ -355,8 +362,7 @@ def parse_urdf(text: str, source: str, base: Path, overrides: UrdfOverrides | No
     shapes = {name: [] for name in bodies}
     strips = {name: links[name].strip for name in bodies}
     projected: dict[str, list[str]] = {name: [] for name in bodies}
-    for name in placement:
-        at = placement[name]
+    for name, at in placement.items():
         if name not in bodies:
             if links[name].strip is not None:
                 raise ConfigError(f"link {name!r}", "a strip-theory cylinder on a fixed joint",
@@ -552,11 +558,10 @@ def apply_overrides(spec: dict, placement: dict[str, _Placement], overrides: Urd
         if getattr(o, key) is not None:
             spec[key] = getattr(o, key)
     names = {"thrusters": [t["name"] for t in spec["thrusters"]], "joints": [j["name"] for j in spec["joints"]]}
-    for section in names:
+    for section, known in names.items():
         for name in getattr(o, section):
-            if name not in names[section]:
-                raise ConfigError(f"{section}.{name}", f"the URDF has no {section[:-1]} {name!r}",
-                                  f"one of {names[section]}")
+            if name not in known:
+                raise ConfigError(f"{section}.{name}", f"the URDF has no {section[:-1]} {name!r}", f"one of {known}")
     for thruster in spec["thrusters"]:
         for source in (o.thruster_defaults, o.thrusters.get(thruster["name"])):
             for key, value in (source.model_dump(exclude_none=True) if source else {}).items():

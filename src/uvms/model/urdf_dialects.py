@@ -233,7 +233,7 @@ def read_gz_plugin(plugin: ET.Element, where: str) -> LinkHydro:
     if (plugin.findtext("disable_added_mass") or "").strip().lower() in ("1", "true"):
         A = np.zeros((6, 6))
     if A.any():
-        names = lambda i, j: f"{FORCES[i]}Dot{STATES[j]}"  # noqa: E731
+        names = lambda i, j: f"{FORCES[i]}Dot{STATES[j]}"
         hydro.added_mass = -symmetric_added_mass(A, where, names)
     lin = np.array([[_gz_value(plugin, (f"{f}{s}",), where) for s in STATES] for f in FORCES])
     if lin.any():
