@@ -19,6 +19,8 @@ from uvms.model import layout as K
 from uvms.model.hydro import rigid_body_inertia
 from uvms.model.shapes import Box, Capsule, Sphere
 
+pytestmark = pytest.mark.filterwarnings("ignore:.*zWW. a legacy name:UserWarning")  # gz_rov's (tested below)
+
 DATA = Path(__file__).resolve().parent / "data"
 UUV = DATA / "uuv_rov.urdf"
 GZ = DATA / "gz_rov.toml"
