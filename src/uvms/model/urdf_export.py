@@ -114,7 +114,8 @@ def _massless(robot: ET.Element, name: str) -> None:
     _sub(robot, "link", name=name)
 
 
-def _fixed(robot: ET.Element, name: str, parent: str, child: str, R, p, kind: str = "fixed", axis=None) -> None:
+def _joint_element(robot: ET.Element, name: str, parent: str, child: str, R, p, kind: str = "fixed",
+                   axis=None) -> None:
     joint = _sub(robot, "joint", name=name, type=kind)
     _sub(joint, "parent", link=parent)
     _sub(joint, "child", link=child)
@@ -228,16 +229,16 @@ def to_urdf(source, hydro: str = "uuv") -> str:
         _sub(element, "limit", effort=_num(joint.torque_limit_Nm), lower=_num(lo), upper=_num(hi), velocity="0")
     for thruster in d.thrusters:
         _massless(robot, f"{thruster.name}_propeller")
-        _fixed(robot, thruster.name, names[thruster.link], f"{thruster.name}_propeller", np.eye(3),
+        _joint_element(robot, thruster.name, names[thruster.link], f"{thruster.name}_propeller", np.eye(3),
                frd.point(thruster.position_m), kind="continuous", axis=frd.point(thruster.direction))
     for frame in d.frames:
         _massless(robot, frame.name)
-        _fixed(robot, f"{frame.name}_joint", names[frame.link], frame.name, frd.rotation(frame.rotation),
+        _joint_element(robot, f"{frame.name}_joint", names[frame.link], frame.name, frd.rotation(frame.rotation),
                frd.point(frame.position_m))
     if d.camera is not None:
         c = d.camera
         _massless(robot, CAMERA_LINK)
-        _fixed(robot, CAMERA_JOINT, names[c.link], CAMERA_LINK, frd.F @ c.rotation, frd.point(c.position_m))
+        _joint_element(robot, CAMERA_JOINT, names[c.link], CAMERA_LINK, frd.F @ c.rotation, frd.point(c.position_m))
         _sub(robot, _uvms("camera"), link=CAMERA_LINK, position_m="0.0 0.0 0.0", rotation=_text(frd.F),
              width_px=c.width_px, height_px=c.height_px, fx_px=_num(c.fx_px), fy_px=_num(c.fy_px),
              cx_px=_num(c.cx_px), cy_px=_num(c.cy_px))
