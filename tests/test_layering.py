@@ -26,7 +26,7 @@ LAYERS = (
     ("vision",),
     ("analysis",),
     ("sim",),
-    ("viz",),
+    ("viz", "export"),
     ("scenarios",),
     ("envs",),
     ("batch",),

@@ -1,4 +1,5 @@
-"""The ``uvms`` command: ``run``, ``dock``, ``view``, ``scenarios``, ``describe``, ``convert``, ``dmin``, ``sweep``.
+"""The ``uvms`` command: ``run``, ``dock``, ``view``, ``export``, ``scenarios``, ``describe``, ``convert``, ``dmin``,
+``sweep``.
 
 Errors in the input (a bad config value, an unknown key, a missing file, an ``--out`` folder that cannot be used)
 print one clear line naming the field and exit with status 2, before anything is simulated; a run that fails
@@ -124,6 +125,15 @@ def _view(args) -> int:
     return view_run(args.run_dir, open_browser=not args.no_open, port=args.port)
 
 
+def _export(args) -> int:
+    from uvms.export import write_ros2_bag
+
+    report = write_ros2_bag(args.run_dir, args.ros2_bag, decimate=args.decimate, force=args.force)
+    print(f"uvms export: wrote {report.path} ({report.messages} messages on {len(report.counts)} topics, "
+          f"{report.rows} rows)" + (f" and {report.layout}" if report.layout else ""))
+    return 0
+
+
 def _scenarios(args) -> int:
     from uvms.configfile import read_toml
     from uvms.scenarios import SCENARIOS, kind_of, packaged_path
@@ -246,6 +256,15 @@ def build_parser() -> argparse.ArgumentParser:
                    help="serve the page on http://127.0.0.1:N/ until Ctrl-C (0: any free port), for a browser that "
                    "cannot open files (e.g. on another machine, through an SSH tunnel)")
     p.set_defaults(func=_view)
+
+    p = sub.add_parser("export", help="write a run folder as a ROS 2 bag (MCAP) for ros2 bag play, RViz and Foxglove")
+    p.add_argument("run_dir", metavar="RUN_DIR", help="a run folder (written by uvms run or uvms dock)")
+    p.add_argument("--ros2-bag", required=True, metavar="OUT",
+                   help="the bag folder to write (new; a Foxglove layout goes into RUN_DIR); needs the extra 'ros'")
+    p.add_argument("--decimate", type=int, default=1, metavar="N",
+                   help="keep every N-th row of the log, and the last (default 1: every row)")
+    p.add_argument("--force", action="store_true", help="replace an earlier bag folder at OUT")
+    p.set_defaults(func=_export)
 
     p = sub.add_parser("scenarios", help="list the packaged scenarios")
     p.set_defaults(func=_scenarios)

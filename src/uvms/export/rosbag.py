@@ -89,16 +89,25 @@ def write_ros2_bag(run_dir: str | Path, out: str | Path, decimate: int = 1, *, l
     return BagReport(out, mcap, layout_path, {t.name: t.count for t in topics}, len(rows))
 
 
-def _check_out(out: Path, force: bool) -> None:
+def check_bag_target(out: str | Path, *, force: bool = False) -> None:
+    """Raise the :class:`~uvms.errors.ConfigError` that :func:`write_ros2_bag` would for ``out`` and for a
+    missing rosbags, without reading anything: for a command that writes the bag at the end of a run, to say so
+    before it simulates."""
+    rosbags()
+    _check_out(Path(out), force, replace=False)
+
+
+def _check_out(out: Path, force: bool, replace: bool = True) -> None:
     if not out.exists():
         if not out.parent.is_dir():
             raise ConfigError("--ros2-bag", f"{out.parent} is not a folder", "a new folder in an existing one")
         return
     if force and (out / "metadata.yaml").is_file():
-        shutil.rmtree(out)
+        if replace:
+            shutil.rmtree(out)
         return
-    raise ConfigError("--ros2-bag", f"{out} exists", "a new folder (rosbag2 writes the bag folder itself)"
-                      + ("" if force else "; or replace an earlier bag with force"))
+    raise ConfigError("--ros2-bag", f"{out} exists" + (" and is no bag folder" if force else ""),
+                      "a new folder (rosbag2 writes the bag folder itself), or --force to replace an earlier bag")
 
 
 def _write(out: Path, x: Export, topics: list[Topic]) -> Path:
