@@ -44,7 +44,7 @@ def main() -> None:
     parser.add_argument("--passes", type=int, default=3, help="rounds of the three candidates (default 3)")
     args = parser.parse_args()
 
-    import rosbags
+    from importlib.metadata import version
 
     from uvms.export import write_ros2_bag
     from uvms.export.runfolder import RunFolder
@@ -84,7 +84,7 @@ def main() -> None:
     verdict = "meets" if export_s <= TARGET_S else "misses"
     print(f"\nA warm export takes {export_s:.2f} s: {verdict} the target of ≤ {TARGET_S:g} s "
           f"({export_s / report.rows * 1e6:.0f} µs a row).")
-    print(environment(rosbags=getattr(rosbags, "__version__", None)))
+    print(environment(rosbags=version("rosbags")))
 
 
 if __name__ == "__main__":

@@ -72,3 +72,78 @@ def test_quaternions_round_trip_with_w_last_and_non_negative(rng):
     assert np.all(q[:, 3] >= 0.0) and np.allclose(np.linalg.norm(q, axis=1), 1.0)
     back = np.stack([quat_to_rotation(np.array([w, x, y, z])) for x, y, z, w in q])  # uvms: w first
     assert np.allclose(back, R, atol=1e-14)
+
+
+def test_the_tree_of_every_packaged_vehicle_composes_to_its_link_poses(vehicle, rng):
+    """world → base_link → root → ... from the URDF's static joints and the moving transforms gives every link's
+    pose (NED/FRD back from ENU/FLU), the camera's and every propeller's position."""
+    from uvms.dynamics import frame_pose, link_poses
+    from uvms.export.robot import BASE_FRAME, WORLD_FRAME, RobotTree, camera_poses, link_poses_of
+    from uvms.model.urdf_export import to_urdf
+
+    d = vehicle.description
+    tree = RobotTree(vehicle, to_urdf(vehicle))
+    q = vehicle.neutral_configuration()
+    q[:3] = rng.normal(size=3)
+    quat = rng.normal(size=4)
+    q[3:7] = quat / np.linalg.norm(quat)
+    q[7:] = rng.uniform(-1.0, 1.0, size=vehicle.n_joints)
+    T_links = link_poses_of(vehicle, q[None])
+    edges = {e.child: e for e in tree.static_transforms() + tree.moving_transforms(T_links)}
+    assert len(edges) == len(tree.static_transforms()) + len(tree.moving_transforms(T_links))  # one parent each
+
+    def pose(frame):
+        if frame == WORLD_FRAME:
+            return np.eye(4)
+        e = edges[frame]
+        T = np.eye(4)
+        T[:3, :3], T[:3, 3] = e.R[0], e.p[0]
+        return pose(e.parent) @ T
+
+    def ned(T, body=True):
+        out = np.eye(4)
+        out[:3, :3] = R_ENU_NED @ T[:3, :3] @ (R_FRD_FLU if body else np.eye(3))
+        out[:3, 3] = R_ENU_NED @ T[:3, 3]
+        return out
+
+    expected = link_poses(vehicle, q)
+    for b, link in enumerate(d.links):
+        assert np.abs(ned(pose(link.name)) - expected[b]).max() < 1e-12
+    assert np.abs(ned(pose(BASE_FRAME)) - frame_pose(vehicle, q, "base")).max() < 1e-12
+    camera = frame_pose(vehicle, q, "camera")
+    assert np.abs(ned(pose("camera_optical"), body=False) - camera).max() < 1e-12
+    assert np.abs(camera_poses(vehicle, T_links)[0] - camera).max() < 1e-12
+    for th in d.thrusters:
+        p = expected[th.link][:3, :3] @ th.position_m + expected[th.link][:3, 3]
+        assert np.abs(ned(pose(f"{th.name}_propeller"))[:3, 3] - p).max() < 1e-12
+
+
+def test_every_shape_of_a_scene_becomes_markers_in_enu():
+    from uvms.export.markers import CONE_SEGMENTS, environment_markers
+
+    T = rosbags().T
+    scene = {"bodies": [
+        {"name": "ball", "shape": "sphere", "position_m": [1.0, 2.0, 3.0], "radius_m": 0.5},
+        {"name": "crate", "shape": "box", "position_m": [0.0, 0.0, 1.0], "half_extents_m": [0.1, 0.2, 0.3]},
+        {"name": "pipe", "shape": "capsule", "position_m": [0.0, 0.0, 0.0], "radius_m": 0.1, "half_length_m": 1.0},
+        {"name": "seabed", "shape": "plane", "position_m": [0.0, 0.0, 10.0],
+         "rotation": [[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]]},
+        {"name": "funnel", "shape": "cone", "position_m": [-3.0, 0.0, 0.0], "seat_radius_m": 0.04,
+         "mouth_radius_m": 0.15, "depth_m": 0.12}],
+        "markers_world_m": [[-3.0, 0.1, 0.1], [-3.0, -0.1, 0.1]], "docked_camera_position_m": [-2.5, 0.0, 0.0],
+        "obstacle": {"center_m": [1.0, 2.0, 3.0], "radius_m": 0.5, "d_min_m": 0.8}}
+    markers = environment_markers(T, scene, 5, "world", around_ned=np.array([[0.0, 0.0, 0.0], [4.0, 2.0, 1.0]]))
+    kinds = [(m.ns, m.type) for m in markers.markers]
+    M = T.Marker
+    assert kinds == [("bodies", M.SPHERE), ("bodies", M.CUBE), ("bodies", M.CYLINDER), ("bodies", M.SPHERE),
+                     ("bodies", M.SPHERE), ("bodies", M.CUBE), ("bodies", M.TRIANGLE_LIST),
+                     ("station", M.SPHERE_LIST), ("targets", M.SPHERE), ("targets", M.SPHERE)]
+    ball, seabed, funnel = markers.markers[0], markers.markers[5], markers.markers[6]
+    assert [ball.pose.position.x, ball.pose.position.y, ball.pose.position.z] == [2.0, 1.0, -3.0]
+    assert seabed.pose.position.z == pytest.approx(-10.0 - 0.01) and seabed.scale.x >= 10.0
+    top = seabed.pose.orientation  # the seabed's solid side is below: its +z is ENU's up
+    R_top = quat_to_rotation(np.array([top.w, top.x, top.y, top.z]))
+    assert np.allclose(R_top[:, 2], [0.0, 0.0, 1.0])
+    assert len(funnel.points) == 6 * CONE_SEGMENTS
+    assert [m.id for m in markers.markers if m.ns == "bodies"] == list(range(7))
+    assert all(m.header.stamp.nanosec == 5 and m.header.frame_id == "world" for m in markers.markers)
