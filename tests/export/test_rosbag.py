@@ -356,6 +356,14 @@ def test_a_rendered_camera_gives_compressed_images_with_camera_info(synthetic):
         cam = scene["camera"]
         assert np.array_equal(info.k, [cam["fx_px"], 0, cam["cx_px"], 0, cam["fy_px"], cam["cy_px"], 0, 0, 1])
         assert (info.width, info.height) == (cam["width_px"], cam["height_px"])
+    overlays = msgs["/camera/features/image_markers"]
+    assert [(m.ns, t) for t, m in overlays] == [(ns, t) for t, _ in images for ns in ("ideal", "detected")]
+    columns, table = _csv(folder)
+    cam = scene["camera"]
+    _, ideal = overlays[2]  # the frame in mid-run: the features of the row at or before it
+    row = int(np.searchsorted(table[:, 0], frames[1][0], side="right")) - 1
+    u = table[row, [columns.index(f"feature_u_{k}") for k in range(1, 5)]]
+    assert np.allclose([p.x for p in ideal.points], cam["fx_px"] * u + cam["cx_px"])
     from mcap.reader import make_reader
 
     with open(report.mcap, "rb") as f:

@@ -5,8 +5,8 @@ A topic of a run has one message per logged row, and all of them have the same s
 same number of transforms or joints, only the numbers differ. In CDR (the OMG's Common Data Representation,
 ROS 2's wire format) such messages have the same length and every number sits at the same byte offset, so
 :class:`FixedLayout` serializes the message once with rosbags (the template), finds where each named number
-goes, and fills (n_rows, length) bytes from columns: about a hundred times faster than building and serializing
-each message, and exactly the bytes rosbags writes.
+goes, and fills (n_rows, length) bytes from columns: a TFMessage of nine transforms takes 2 µs a row instead of
+the 130 µs of building and serializing it, and the bytes are exactly those rosbags writes.
 
 A *builder* is a function ``build(v) -> message`` that makes the message from ``v.f8(name)``, ``v.i4(name)``,
 ``v.u4(name)`` and ``v.u1(name)`` (float64, int32, uint32, uint8/bool fields); it is called a few times with

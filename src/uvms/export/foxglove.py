@@ -73,7 +73,9 @@ def layout(topic_names: set[str], thruster_names: list[str]) -> dict:
         plots.append("Plot!contact")
     left = ["3D!scene"]
     if "/camera/image/compressed" in topic_names:
-        config["Image!camera"] = {"imageMode": {"imageTopic": "/camera/image/compressed"}}
+        config["Image!camera"] = {"imageMode": {
+            "imageTopic": "/camera/image/compressed", "calibrationTopic": "/camera/camera_info",
+            "annotations": {"/camera/features/image_markers": {"visible": True}}}}
         left.append("Image!camera")
     tree = _split(left, "column")
     if plots:

@@ -348,7 +348,9 @@ def camera(x: Export) -> list[Topic]:
     """The rendered camera's frames, when the run folder has them (``camera/frames.csv``):
     ``/camera/image/compressed`` (sensor_msgs/CompressedImage, the PNG as written) and ``/camera/camera_info``
     (sensor_msgs/CameraInfo: the pinhole intrinsics of ``scene["camera"]``, no distortion), in ``camera_optical``
-    at each frame's time."""
+    at each frame's time; and ``/camera/features/image_markers`` (visualization_msgs/ImageMarker, POINTS in
+    pixels, ``ns`` "ideal" and "detected"): the features of the log's row at or before the frame, drawn over the
+    image by Foxglove's Image panel."""
     frames = x.run.camera_frames
     if not frames:
         return []
@@ -356,9 +358,27 @@ def camera(x: Export) -> list[Topic]:
     cam = x.run.scene.get("camera") or {}
     fx, fy = float(cam.get("fx_px", 500.0)), float(cam.get("fy_px", 500.0))
     cx, cy = float(cam.get("cx_px", 320.0)), float(cam.get("cy_px", 240.0))
-    images, infos = [], []
+    images, infos, overlays = [], [], []
+    t_rows = x.col("t_s")
+    feature_sets = [(ns_, x.run.numbered(f"{prefix}_u"), x.run.numbered(f"{prefix}_v"), rgba)
+                    for ns_, prefix, rgba in (("ideal", "feature", (0.2, 0.9, 0.2, 1.0)),
+                                              ("detected", "detected", (1.0, 0.3, 0.1, 1.0)))]
     for frame in frames:
         ns = int(stamps_ns(np.array([frame.t_s]))[0])
+        row = int(x.rows[max(0, np.searchsorted(t_rows, frame.t_s, side="right") - 1)])
+        for k, (name, u, v, rgba) in enumerate(feature_sets):
+            if not u or len(u) != len(v):
+                continue
+            xy = np.column_stack([x.run.data[row, [x.run.columns.index(c) for c in u]],
+                                  x.run.data[row, [x.run.columns.index(c) for c in v]]])
+            xy = xy[np.all(np.isfinite(xy), axis=1)]
+            marker = T.ImageMarker(
+                header=R.header(T, ns, CAMERA_LINK), ns=name, id=k, type=T.ImageMarker.POINTS,
+                action=T.ImageMarker.ADD, position=R.point(T, (0.0, 0.0, 0.0)), scale=6.0,
+                outline_color=R.color(T, rgba), filled=1, fill_color=R.color(T, rgba),
+                lifetime=T.Duration(sec=0, nanosec=0),
+                points=[R.point(T, (fx * a + cx, fy * b + cy, 0.0)) for a, b in xy], outline_colors=[])
+            overlays.append((ns, x.serialize(marker)))
         data = np.frombuffer(frame.path.read_bytes(), dtype=np.uint8)
         fmt = "png" if frame.path.suffix.lower() == ".png" else frame.path.suffix.lower().lstrip(".")
         image = T.CompressedImage(header=R.header(T, ns, CAMERA_LINK), format=fmt, data=data)
@@ -371,7 +391,8 @@ def camera(x: Export) -> list[Topic]:
         images.append((ns, x.serialize(image)))
         infos.append((ns, x.serialize(info)))
     return [Topic("/camera/image/compressed", T.CompressedImage.__msgtype__, sparse=images),
-            Topic("/camera/camera_info", T.CameraInfo.__msgtype__, sparse=infos)]
+            Topic("/camera/camera_info", T.CameraInfo.__msgtype__, sparse=infos),
+            Topic("/camera/features/image_markers", T.ImageMarker.__msgtype__, sparse=overlays)]
 
 
 EPOCH_NS = 946_684_800 * _NS
