@@ -420,3 +420,18 @@ def test_the_foxglove_layout_plots_topics_of_the_bag(bag, synthetic, run_dir):
 
         assert sorted(ids(layout["layout"])) == sorted(config)
     assert "Image!camera" in json.loads(synthetic.report.layout.read_text())["configById"]
+
+
+def test_every_type_of_the_bag_is_the_same_in_humble_and_jazzy(synthetic):
+    """One bag for both distros: each type's definition hash (RIHS01) is Humble's and Jazzy's alike, and is the one
+    the metadata records."""
+    import yaml
+    from rosbags.typesys import Stores, get_typestore
+
+    humble, jazzy = get_typestore(Stores.ROS2_HUMBLE), get_typestore(Stores.ROS2_JAZZY)
+    info = yaml.safe_load((synthetic.out / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    types = {e["topic_metadata"]["type"]: e["topic_metadata"]["type_description_hash"]
+             for e in info["topics_with_message_count"]}
+    assert len(types) >= 14
+    for msgtype, recorded in types.items():
+        assert humble.hash_rihs01(msgtype) == jazzy.hash_rihs01(msgtype) == recorded, msgtype

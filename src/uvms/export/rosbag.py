@@ -72,7 +72,7 @@ def write_ros2_bag(run_dir: str | Path, out: str | Path, decimate: int = 1, *, l
     rb = rosbags()  # first: a missing extra is said before anything is read
     run = RunFolder.read(run_dir)
     out = Path(out)
-    _check_out(out, force)
+    _check_out(out, force, replace=False)
     if run.n_rows == 0:
         raise ConfigError("RUN_DIR", f"{run.path / 'trajectory.csv'} has no rows", "a run that logged a period")
     model = run.vehicle()
@@ -80,6 +80,7 @@ def write_ros2_bag(run_dir: str | Path, out: str | Path, decimate: int = 1, *, l
     rows = exported_rows(run.n_rows, int(decimate))
     x = Export(run, rows, stamps_ns(run.column("t_s")[rows]), model, urdf, RobotTree(model, urdf), rb)
     topics = [t for build in topic_builders.BUILDERS for t in build(x)]
+    _check_out(out, force)  # (an earlier bag is replaced only now that the new one is ready to be written)
     mcap = _write(out, x, topics)
     layout_path = None
     if layout:
