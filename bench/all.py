@@ -4,8 +4,8 @@
 
 Each prints its own tables: dynamics vs Pinocchio, the controller step vs the numpy textbook implementation, one
 plant step vs MuJoCo, the hull's distance queries vs one plant step, the whole default docking run vs its Python
-loop, the cost growth with vehicle size, a cold start (empty numba cache) vs a warm one, and a whole warm
-``uvms dock`` vs the simulation alone.
+loop, the cost growth with vehicle size, a cold start (empty numba cache) vs a warm one, a whole warm
+``uvms dock`` vs the simulation alone, and the default run's ROS 2 bag vs reading its folder.
 """
 
 from __future__ import annotations
@@ -18,7 +18,8 @@ try:
 except ImportError:  # imported as bench.all
     from bench._common import run_main
 
-BENCHMARKS = ("dynamics", "controller", "integration", "contact", "docking", "scaling", "coldstart", "endtoend")
+BENCHMARKS = ("dynamics", "controller", "integration", "contact", "docking", "scaling", "coldstart", "endtoend",
+              "rosbag")
 
 
 def main(argv=None) -> int:

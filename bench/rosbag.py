@@ -10,7 +10,7 @@ warm export of the default run in ≤ 3 s.
 * **write trajectory.csv**: the log written again, as every run writes it;
 * **export the ROS 2 bag**: :func:`uvms.export.write_ros2_bag`, the Foxglove layout included.
 
-    /work/venv/bin/python bench/rosbag.py [--run DIR] [--passes N]
+    /work/venv/bin/python bench/rosbag.py [--run DIR] [--passes N] [--quick]
 """
 
 from __future__ import annotations
@@ -38,11 +38,14 @@ def _default_run(folder: Path) -> Path:
     return out
 
 
-def main() -> None:
+def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--run", type=Path, help="a run folder (default: the default docking run, simulated once)")
     parser.add_argument("--passes", type=int, default=3, help="rounds of the three candidates (default 3)")
-    args = parser.parse_args()
+    parser.add_argument("--quick", action="store_true", help="one pass")
+    args = parser.parse_args(argv)
+    if args.quick:
+        args.passes = 1
 
     from importlib.metadata import version
 

@@ -17,12 +17,7 @@ import numpy as np
 
 from uvms.export import ros as R
 from uvms.export.cdr import FixedLayout
-from uvms.export.frames import (
-    R_FRD_FLU,
-    body_pose_enu_flu,
-    frame_pose_enu,
-    quaternions_xyzw,
-)
+from uvms.export.frames import R_FRD_FLU, body_pose_enu_flu, frame_pose_enu, quaternions_xyzw
 from uvms.export.markers import environment_markers
 from uvms.export.robot import (
     BASE_FRAME,
