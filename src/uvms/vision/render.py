@@ -9,8 +9,10 @@ finer OpenCV grid, whose s × s block means (``cv2.INTER_AREA``) are exactly the
 The board is a plane, so one homography maps it into the image (Hartley & Zisserman 2004, §8.1):
 (u, v, 1)ᵀ ∝ K [r₁ r₂ t] (x_b, y_b, 1)ᵀ, with K the intrinsics, r₁, r₂ the board's x and y axes and t its origin
 in the camera frame. ``cv2.warpPerspective`` samples the texture bilinearly, which aliases when a screen pixel
-spans many texels; so the texture level is the mip level (Williams 1983) at which a supersampled pixel spans
-1 to 2 texels along its most compressed direction, measured at the middle of the visible board.
+spans many texels. So, when the board is minified (a pixel spans more than one texel of the full-resolution
+texture), it is drawn supersampled, from the mip level (Williams 1983) at which a supersampled pixel spans 1 to 2
+texels along its most compressed direction, measured at the middle of the visible board; when it is magnified,
+bilinear interpolation alone is the right filter, and it is drawn once per pixel from the full texture.
 """
 
 from __future__ import annotations
@@ -36,7 +38,8 @@ class BoardView:
     ``R_camera_board``, ``p_camera_board``: the board's pose in the camera frame. ``board_to_pixels`` (3×3) maps
     (x_b, y_b, 1) to continuous pixels (u, v, 1) up to scale. ``outline_px`` (M, 2): the board's outline clipped to
     Z ≥ NEAR_M, in continuous pixels (M = 0: the board is behind the camera or seen from its back).
-    ``mip_level``: the texture level to draw with. The board's plane is n·X = ``plane_offset_m`` in the camera
+    ``mip_level``: the texture level to draw with, ``supersample`` the samples per pixel and direction (1 when the
+    board is magnified). The board's plane is n·X = ``plane_offset_m`` in the camera
     frame, with n = ``normal_camera`` the board's z axis (into the face); ``plane_offset_m`` > 0 when the camera
     faces the printed side.
     """
@@ -46,6 +49,7 @@ class BoardView:
     board_to_pixels: np.ndarray
     outline_px: np.ndarray
     mip_level: int
+    supersample: int
     center_board_m: np.ndarray
 
     @property
@@ -84,12 +88,13 @@ def view_board(board: MarkerBoard, camera: PinholeCamera, T_world_camera: np.nda
         depths = outline_board @ R[2, :2] + p[2]
         clipped = _clip_polygon(outline_board, depths, NEAR_M)
     if clipped.shape[0] < 3:
-        return BoardView(R, p, board_to_pixels, np.empty((0, 2)), 0, np.zeros(2))
+        return BoardView(R, p, board_to_pixels, np.empty((0, 2)), 0, 1, np.zeros(2))
     projected = np.column_stack([clipped, np.ones(len(clipped))]) @ board_to_pixels.T
     outline_px = projected[:, :2] / projected[:, 2:3]
     center = clipped.mean(axis=0)
-    level = _mip_level(board, board_to_pixels, center, supersample)
-    return BoardView(R, p, board_to_pixels, outline_px, level, center)
+    rho = texels_per_pixel(board, board_to_pixels, center)
+    s = check_supersample(supersample) if rho > 1.0 else 1
+    return BoardView(R, p, board_to_pixels, outline_px, mip_level(rho / s), s, center)
 
 
 def intrinsic_matrix(camera: PinholeCamera) -> np.ndarray:
@@ -114,23 +119,28 @@ def _clip_polygon(polygon: np.ndarray, depths: np.ndarray, near: float) -> np.nd
     return np.array(out).reshape(-1, 2)
 
 
-def _mip_level(board: MarkerBoard, board_to_pixels: np.ndarray, center_board: np.ndarray, supersample: int) -> int:
-    """floor(log₂ ρ), clamped to the levels there are, with ρ the texels (level 0) per supersampled pixel along the
-    most compressed screen direction at ``center_board`` (the larger column norm of the inverse Jacobian)."""
-    H = supersample * board_to_pixels @ board.texel_to_board(0)  # texels → supersampled continuous pixels
+def mip_level(texels_per_sample: float) -> int:
+    """floor(log₂ ρ) clamped to the levels there are: the level at which a sample spans 1 to 2 texels."""
+    if not np.isfinite(texels_per_sample):
+        return MAX_MIP_LEVEL
+    if texels_per_sample <= 1.0:
+        return 0
+    return min(math.floor(math.log2(texels_per_sample)), MAX_MIP_LEVEL)
+
+
+def texels_per_pixel(board: MarkerBoard, board_to_pixels: np.ndarray, center_board: np.ndarray) -> float:
+    """ρ: the full-resolution texels that one pixel spans along the most compressed screen direction at the board
+    point ``center_board`` (the larger column norm of the inverse Jacobian of texels → pixels; ∞ when singular)."""
     S0 = board.texel_to_board(0)
+    H = board_to_pixels @ S0  # texels → continuous pixels
     q = np.linalg.solve(S0, np.array([center_board[0], center_board[1], 1.0]))
     w = H[2] @ q
     uv = (H[:2] @ q) / w
     J = (H[:2, :2] - np.outer(uv, H[2, :2])) / w  # ∂(u, v)/∂(i, j)
-    try:
-        J_inverse = np.linalg.inv(J)
-    except np.linalg.LinAlgError:
-        return MAX_MIP_LEVEL
-    rho = max(np.linalg.norm(J_inverse[:, 0]), np.linalg.norm(J_inverse[:, 1]))
-    if not np.isfinite(rho) or rho <= 1.0:
-        return 0 if np.isfinite(rho) else MAX_MIP_LEVEL
-    return int(min(math.floor(math.log2(rho)), MAX_MIP_LEVEL))
+    if abs(np.linalg.det(J)) < 1e-300:
+        return math.inf
+    J_inverse = np.linalg.inv(J)
+    return float(max(np.linalg.norm(J_inverse[:, 0]), np.linalg.norm(J_inverse[:, 1])))
 
 
 @dataclass(frozen=True, eq=False)
@@ -145,17 +155,18 @@ class BoardRaster:
     reflectance: np.ndarray
 
 
-def rasterize_board(board: MarkerBoard, camera: PinholeCamera, view: BoardView, *, supersample: int = 2,
+def rasterize_board(board: MarkerBoard, camera: PinholeCamera, view: BoardView, *,
                     pad_px: int = 0) -> BoardRaster | None:
     """The board's raster over its bounding box in the image, widened by ``pad_px`` (room for a blur), or None
     when no part of it is in the image.
 
-    Drawn at ``supersample`` times the resolution and block-averaged (``cv2.INTER_AREA``): the texture by
+    Drawn at the view's supersampling and block-averaged (``cv2.INTER_AREA``): the texture by
     ``cv2.warpPerspective`` at the view's mip level (bilinear; the texture's edge replicated), the coverage by
-    filling the clipped outline (``cv2.fillConvexPoly``, 8 bits of sub-pixel precision).
+    filling the clipped outline (``cv2.fillConvexPoly``, 8 bits of sub-pixel precision; with anti-aliased edges
+    when not supersampled).
     """
     cv2 = require_cv2()
-    s = check_supersample(supersample)
+    s = view.supersample
     if not view.in_front:
         return None
     lo = np.floor(view.outline_px.min(axis=0)).astype(int) - pad_px - 1
@@ -172,7 +183,8 @@ def rasterize_board(board: MarkerBoard, camera: PinholeCamera, view: BoardView, 
                               borderMode=cv2.BORDER_REPLICATE)
     mask = np.zeros((h * s, w * s), np.uint8)
     vertices = np.column_stack([view.outline_px, np.ones(len(view.outline_px))]) @ to_window[:2].T
-    cv2.fillConvexPoly(mask, np.round(vertices * 256.0).astype(np.int32), 255, lineType=cv2.LINE_8, shift=8)
+    cv2.fillConvexPoly(mask, np.round(vertices * 256.0).astype(np.int32), 255,
+                       lineType=cv2.LINE_8 if s > 1 else cv2.LINE_AA, shift=8)
     if s > 1:
         ink = cv2.resize(ink, (w, h), interpolation=cv2.INTER_AREA)
         mask = cv2.resize(mask, (w, h), interpolation=cv2.INTER_AREA)

@@ -33,8 +33,9 @@ from uvms.vision.render import (
 )
 from uvms.vision.sensor import Sensor
 
-GRID_STEP_PX = 8
-"""Spacing of the coarse grid on which the image model's smooth terms are evaluated."""
+GRID_STEP_PX = 16
+"""Default spacing of the coarse grid on which the image model's smooth terms are evaluated (tests/vision compare
+it with a 4 px grid)."""
 
 _MIN_BLUR_PX = 0.25
 """A forward-scatter blur narrower than this (σ, px) is skipped: it would change no 8-bit value."""
@@ -45,12 +46,14 @@ class RenderedCamera:
 
     ``camera`` the intrinsics; ``lamps`` fixed to the camera; ``daylight`` the ambient light; ``sensor`` colour,
     noise, exposure; ``supersample`` s (s × s samples per pixel); ``refinement`` the detector's corner refinement;
-    ``detector_parameters`` overrides of ``cv2.aruco.DetectorParameters``.
+    ``detector_parameters`` overrides of ``cv2.aruco.DetectorParameters``; ``grid_step_px`` the spacing of the
+    grid of the image model's smooth terms.
     """
 
     def __init__(self, camera: PinholeCamera, board: MarkerBoard, water: Water | None = None,
                  lamps: Sequence[Lamp] = (), daylight: Daylight | None = None, sensor: Sensor | None = None, *,
-                 supersample: int = 2, refinement: str = "contour", detector_parameters: dict | None = None):
+                 supersample: int = 2, refinement: str = "contour", detector_parameters: dict | None = None,
+                 grid_step_px: int = GRID_STEP_PX):
         require_cv2()
         self.camera = camera
         self.board = board
@@ -60,7 +63,7 @@ class RenderedCamera:
         self.sensor = Sensor() if sensor is None else sensor
         self.supersample = check_supersample(supersample)
         self.detector = MarkerDetector(board, camera, refinement, detector_parameters)
-        u, v = pixel_grid(camera, GRID_STEP_PX)
+        u, v = pixel_grid(camera, grid_step_px)
         self._grid_rays = ray_directions(camera, u, v)
         self.formation = ImageFormation(self._grid_rays, self.water, self.daylight, self.lamps,
                                         self.sensor.channel_weights, float(np.sqrt(camera.fx_px * camera.fy_px)))
@@ -116,7 +119,7 @@ class RenderedCamera:
         maps = self.formation.maps(ranges, points, view.normal_camera, view.center_camera_m())
         blur = [float(s) if s >= _MIN_BLUR_PX else 0.0 for s in maps.blur_px]
         pad = int(np.ceil(3.0 * max(blur))) if blur else 0
-        raster = rasterize_board(self.board, self.camera, view, supersample=self.supersample, pad_px=pad)
+        raster = rasterize_board(self.board, self.camera, view, pad_px=pad)
         if raster is None:
             return self._squeeze(image)
         rows, cols = raster.rows, raster.cols

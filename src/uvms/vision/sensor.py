@@ -26,6 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from uvms.errors import ConfigError
+from uvms.vision._cv import require_cv2
 
 COLOR_MODES = ("mono", "rgb")
 
@@ -45,9 +46,8 @@ def _normal_quantiles() -> np.ndarray:
 
 def standard_normals(rng: np.random.Generator, shape: tuple[int, ...]) -> np.ndarray:
     """Standard normals (float32) of ``shape`` from ``rng`` (the 16-bit quantile method of the module docstring)."""
-    n = int(np.prod(shape))
-    codes = np.frombuffer(rng.bytes(2 * n), dtype="<u2")
-    return _normal_quantiles()[codes].reshape(shape)
+    codes = rng.integers(0, 65536, size=shape, dtype=np.uint16)
+    return np.take(_normal_quantiles(), codes)
 
 
 @dataclass(frozen=True)
@@ -106,15 +106,20 @@ class Sensor:
     def capture(self, radiance: np.ndarray, rng: np.random.Generator | None, gain: float | None = None) -> np.ndarray:
         """The 8-bit image (uint8, the shape of ``radiance``) of a radiance image (float32); ``gain`` defaults to
         :meth:`exposure_for`. ``rng`` may be None only without noise."""
+        cv2 = require_cv2()
         k = self.exposure_for(radiance) if gain is None else float(gain)
-        signal = radiance * np.float32(k)
         if self.noise:
             if rng is None:
                 raise ValueError("a noisy sensor needs a numpy.random.Generator (rng)")
-            variance = np.maximum(signal, 0.0) * np.float32(1.0 / self.full_well_e)
-            variance += np.float32((self.read_noise_e / self.full_well_e) ** 2)
-            signal += np.sqrt(variance) * standard_normals(rng, signal.shape)
-        signal *= np.float32(FULL_SCALE_DN)
-        signal += np.float32(0.5)
-        np.clip(signal, 0.0, FULL_SCALE_DN, out=signal)
-        return signal.astype(np.uint8)
+            # in radiance units: σ_L² = (σ_r²/N² + k L/N) / k²
+            sd = np.maximum(radiance, 0.0) * np.float32(1.0 / (k * self.full_well_e))
+            sd += np.float32((self.read_noise_e / (k * self.full_well_e)) ** 2)
+            sd = cv2.sqrt(sd)
+            sd *= standard_normals(rng, radiance.shape)
+            sd += radiance
+            np.maximum(sd, 0.0, out=sd)
+            radiance = sd
+        else:
+            radiance = np.maximum(radiance, 0.0)
+        # round(255 k L), saturated to 0 … 255 (the argument is ≥ 0 here, so the absolute value is a no-op)
+        return cv2.convertScaleAbs(radiance, alpha=FULL_SCALE_DN * k)
