@@ -8,11 +8,13 @@ import pytest
 
 cv2 = pytest.importorskip("cv2")
 
-from camera_views import default_station  # noqa: E402
+import itertools
 
-from uvms.errors import ConfigError  # noqa: E402
-from uvms.vision import DockingStation  # noqa: E402
-from uvms.vision.board import (  # noqa: E402
+from camera_views import default_station
+
+from uvms.errors import ConfigError
+from uvms.vision import DockingStation
+from uvms.vision.board import (
     DEFAULT_MARKER_SIZE_M,
     MAX_MIP_LEVEL,
     MarkerBoard,
@@ -63,7 +65,7 @@ def test_the_mip_levels_halve_and_the_texture_is_a_whole_number_of_granules(boar
     shapes = [level.shape for level in board.mip_levels]
     assert len(shapes) == MAX_MIP_LEVEL + 1
     assert all(s % 2 ** MAX_MIP_LEVEL == 0 for s in shapes[0])
-    assert all(b == (a[0] // 2, a[1] // 2) for a, b in zip(shapes, shapes[1:]))
+    assert all(b == (a[0] // 2, a[1] // 2) for a, b in itertools.pairwise(shapes))
     assert board.mip_levels[0].dtype == np.uint8 and not board.mip_levels[0].flags.writeable
 
 

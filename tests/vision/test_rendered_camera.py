@@ -14,15 +14,17 @@ import pytest
 
 cv2 = pytest.importorskip("cv2")
 
-from camera_views import default_station, facing_pose, random_view  # noqa: E402
+import itertools
 
-from uvms.vision import PinholeCamera  # noqa: E402
-from uvms.vision._cv import require_cv2  # noqa: E402
-from uvms.vision.board import MarkerBoard  # noqa: E402
-from uvms.vision.optics import Daylight, Lamp, Water, water_preset  # noqa: E402
-from uvms.vision.render import view_board  # noqa: E402
-from uvms.vision.rendered import RenderedCamera  # noqa: E402
-from uvms.vision.sensor import MONO_WEIGHTS, Sensor  # noqa: E402
+from camera_views import default_station, facing_pose, random_view
+
+from uvms.vision import PinholeCamera
+from uvms.vision._cv import require_cv2
+from uvms.vision.board import MarkerBoard
+from uvms.vision.optics import Daylight, Lamp, Water, water_preset
+from uvms.vision.render import view_board
+from uvms.vision.rendered import RenderedCamera
+from uvms.vision.sensor import MONO_WEIGHTS, Sensor
 
 STATION = default_station()
 CAMERA = PinholeCamera()
@@ -112,7 +114,7 @@ def test_detection_falls_with_turbidity_consistently_with_the_visibility_anchor(
         assert detection_rate(camera, 1.2 * visibility, rng) == 0.0
     rates = [detection_rate(camera_at(c), 2.0, rng) for c in (0.5, 1.5, 2.0, 3.0)]
     assert rates[0] == 1.0 and rates[-1] == 0.0
-    assert all(a >= b for a, b in zip(rates, rates[1:]))
+    assert all(a >= b for a, b in itertools.pairwise(rates))
 
 
 def test_same_seed_same_image_and_features(clear):
@@ -173,13 +175,13 @@ def test_far_away_the_board_vanishes_into_the_veiling_light(board):
     for d in (1.0, 4.0, 10.0, 20.0 / 0.398):
         centre = board_centre_value(camera.radiance(facing_pose(STATION, d)), half=1)
         contrasts.append(np.abs(centre - veil).max() / veil.max())
-    assert all(a > b for a, b in zip(contrasts, contrasts[1:]))
+    assert all(a > b for a, b in itertools.pairwise(contrasts))
     assert contrasts[-1] < 1e-6
 
 
 def test_mono_is_the_luma_of_rgb(board):
     lamps = [Lamp((0.2, 0.0, 0.0), intensity=(1.0, 0.6, 0.3))]
-    kw = dict(water=water_preset("none"), lamps=lamps, daylight=Daylight(surface_irradiance=(0.2, 0.3, 0.4)))
+    kw = {"water": water_preset("none"), "lamps": lamps, "daylight": Daylight(surface_irradiance=(0.2, 0.3, 0.4))}
     mono = RenderedCamera(CAMERA, board, sensor=Sensor(noise=False), **kw)
     rgb = RenderedCamera(CAMERA, board, sensor=Sensor(color="rgb", noise=False), **kw)
     T = facing_pose(STATION, 1.2, 15.0, (1.0, 0.5, 0.0))
@@ -193,7 +195,7 @@ def test_the_coarse_grid_is_fine_enough(board):
     two narrow lamps (24° to half power) lighting a board 1 m away: within 2.5 % of the image's peak (against a
     4 px grid: 1.8 % for 16 px, 0.6 % for 8 px)."""
     lamps = [Lamp((0.25, 0.0, 0.0), beam_exponent=8.0), Lamp((-0.25, 0.0, 0.0), beam_exponent=8.0)]
-    kw = dict(water=water_preset("coastal"), lamps=lamps, daylight=DARK, sensor=Sensor(noise=False))
+    kw = {"water": water_preset("coastal"), "lamps": lamps, "daylight": DARK, "sensor": Sensor(noise=False)}
     coarse = RenderedCamera(CAMERA, board, **kw)
     fine = RenderedCamera(CAMERA, board, grid_step_px=8, **kw)
     T = facing_pose(STATION, 1.0, 20.0)
