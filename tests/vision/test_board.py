@@ -1,15 +1,12 @@
-"""The marker board: its markers are at the station's feature points, its texture decodes, its configuration errs
-clearly."""
+"""The marker board: its markers are at the station's feature points, its texture decodes, its configuration
+errs clearly."""
 
 from __future__ import annotations
 
-import numpy as np
-import pytest
-
-cv2 = pytest.importorskip("cv2")
-
 import itertools
 
+import numpy as np
+import pytest
 from camera_views import default_station
 
 from uvms.errors import ConfigError
@@ -21,6 +18,8 @@ from uvms.vision.board import (
     dictionary_names,
     marker_dictionary,
 )
+
+cv2 = pytest.importorskip("cv2")
 
 
 @pytest.fixture(scope="module")
@@ -55,7 +54,8 @@ def test_the_texture_decodes_to_the_ids_at_their_centres(board):
     assert sorted(ids.ravel().tolist()) == [0, 1, 2, 3]
     S = board.texel_to_board(0)
     for quad, marker_id in zip(corners, ids.ravel()):
-        # OpenCV's corners lie on the black square's outer pixels; their mean is the centre in either convention
+        # OpenCV's corners lie on the black square's outer pixels; their mean is the centre in either
+        # convention
         ij = quad.reshape(4, 2).mean(axis=0) - 32
         xy = S[:2, :2] @ ij + S[:2, 2]
         np.testing.assert_allclose(xy, board.centers_board_m[marker_id], atol=0.5 / board.texels_per_m)
@@ -64,14 +64,15 @@ def test_the_texture_decodes_to_the_ids_at_their_centres(board):
 def test_the_mip_levels_halve_and_the_texture_is_a_whole_number_of_granules(board):
     shapes = [level.shape for level in board.mip_levels]
     assert len(shapes) == MAX_MIP_LEVEL + 1
-    assert all(s % 2 ** MAX_MIP_LEVEL == 0 for s in shapes[0])
+    assert all(s % 2**MAX_MIP_LEVEL == 0 for s in shapes[0])
     assert all(b == (a[0] // 2, a[1] // 2) for a, b in itertools.pairwise(shapes))
     assert board.mip_levels[0].dtype == np.uint8 and not board.mip_levels[0].flags.writeable
 
 
 def test_another_dictionary_size_and_ids():
-    board = MarkerBoard.for_station(default_station(), dictionary="DICT_4X4_50", marker_size_m=0.1,
-                                    marker_ids=(7, 3, 12, 40))
+    board = MarkerBoard.for_station(
+        default_station(), dictionary="DICT_4X4_50", marker_size_m=0.1, marker_ids=(7, 3, 12, 40)
+    )
     assert board.dictionary == "DICT_4X4_50" and board.marker_size_m == 0.1
     texture = cv2.copyMakeBorder(board.mip_levels[0], 32, 32, 32, 32, cv2.BORDER_CONSTANT, value=255)
     detector = cv2.aruco.ArucoDetector(marker_dictionary("4x4_50"), cv2.aruco.DetectorParameters())
@@ -81,38 +82,47 @@ def test_another_dictionary_size_and_ids():
 
 
 def test_a_board_off_the_default_square():
-    """Five markers, the fifth off the texel grid: it is drawn with a sub-texel shift, its black square centred on
-    its centre to within a texel."""
-    offsets = np.array([[0.0, 0.2, -0.2], [0.0, -0.2, -0.2], [0.0, -0.2, 0.2], [0.0, 0.2, 0.2], [0.0, 0.0123, 0.0]])
+    """Five markers, the fifth off the texel grid: it is drawn with a sub-texel shift, its black square
+    centred on its centre to within a texel."""
+    offsets = np.array(
+        [[0.0, 0.2, -0.2], [0.0, -0.2, -0.2], [0.0, -0.2, 0.2], [0.0, 0.2, 0.2], [0.0, 0.0123, 0.0]]
+    )
     station = DockingStation(np.zeros(3), np.eye(3), offsets)
     board = MarkerBoard.for_station(station, marker_size_m=0.12)
     np.testing.assert_allclose(board.centers_world(), station.markers_world(), atol=1e-15)
     ink = board.mip_levels[0].astype(float)
     S = board.texel_to_board(0)
-    j, i = np.mgrid[:ink.shape[0], :ink.shape[1]]
+    j, i = np.mgrid[: ink.shape[0], : ink.shape[1]]
     x = S[0, 0] * i + S[0, 2]
     y = S[1, 1] * j + S[1, 2]
     centre = board.centers_board_m[4]
     near = (np.abs(x - centre[0]) < 0.09) & (np.abs(y - centre[1]) < 0.09)
     black = (255.0 - ink) * near
-    # the black square's border is symmetric about the centre, its bits are not: compare the border's outer edge
+    # the black square's border is symmetric about the centre, its bits are not: compare the border's outer
+    # edge
     cols = np.flatnonzero(black.sum(axis=0) > 0)
     rows = np.flatnonzero(black.sum(axis=1) > 0)
     width = 0.12 * board.texels_per_m
     assert abs(len(cols) - width) <= 2 and abs(len(rows) - width) <= 2
     edge_x = np.average(x[0, cols[[0, -1]]])
     edge_y = np.average(y[rows[[0, -1]], 0])
-    assert abs(edge_x - centre[0]) < 1.0 / board.texels_per_m and abs(edge_y - centre[1]) < 1.0 / board.texels_per_m
+    assert (
+        abs(edge_x - centre[0]) < 1.0 / board.texels_per_m
+        and abs(edge_y - centre[1]) < 1.0 / board.texels_per_m
+    )
 
 
-@pytest.mark.parametrize("kwargs, field", [
-    ({"dictionary": "apriltag_99h99"}, "dock.marker_dictionary"),
-    ({"marker_size_m": 0.29}, "dock.marker_size_m"),
-    ({"marker_size_m": -1.0}, "dock.marker_size_m"),
-    ({"marker_ids": (0, 1, 1, 2)}, "dock.marker_ids"),
-    ({"marker_ids": (0, 1, 2, 600)}, "dock.marker_ids"),
-    ({"margin_m": 0.001}, "dock.board_margin_m"),
-])
+@pytest.mark.parametrize(
+    "kwargs, field",
+    [
+        ({"dictionary": "apriltag_99h99"}, "dock.marker_dictionary"),
+        ({"marker_size_m": 0.29}, "dock.marker_size_m"),
+        ({"marker_size_m": -1.0}, "dock.marker_size_m"),
+        ({"marker_ids": (0, 1, 1, 2)}, "dock.marker_ids"),
+        ({"marker_ids": (0, 1, 2, 600)}, "dock.marker_ids"),
+        ({"margin_m": 0.001}, "dock.board_margin_m"),
+    ],
+)
 def test_configuration_errors_name_the_field(kwargs, field):
     with pytest.raises(ConfigError) as info:
         MarkerBoard.for_station(default_station(), **kwargs)

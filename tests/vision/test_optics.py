@@ -1,4 +1,5 @@
-"""The underwater image model's terms: attenuation, backscatter, lamps, phase function, presets; and the sensor."""
+"""The underwater image model's terms: attenuation, backscatter, lamps, phase function, presets; and the
+sensor."""
 
 from __future__ import annotations
 
@@ -22,12 +23,18 @@ from uvms.vision.sensor import Sensor, standard_normals
 
 def test_the_presets_are_petzolds_waters_in_green():
     """G is Petzold's clear ocean, coastal and turbid harbour; the visibility anchor 4.6/c follows."""
-    c = {name: WATER_PRESETS[name].beam_attenuation_per_m[1] for name in ("clear_ocean", "coastal", "turbid_harbor")}
+    c = {
+        name: WATER_PRESETS[name].beam_attenuation_per_m[1]
+        for name in ("clear_ocean", "coastal", "turbid_harbor")
+    }
     assert c == pytest.approx({"clear_ocean": 0.151, "coastal": 0.398, "turbid_harbor": 2.190})
     assert WATER_PRESETS["coastal"].visibility_m() == pytest.approx(4.6 / 0.398)
     assert WATER_PRESETS["none"].visibility_m() == math.inf
     # the colour casts: in clear water red goes first, in harbour water blue does
-    clear, harbour = WATER_PRESETS["clear_ocean"].beam_attenuation_per_m, WATER_PRESETS["turbid_harbor"].beam_attenuation_per_m
+    clear, harbour = (
+        WATER_PRESETS["clear_ocean"].beam_attenuation_per_m,
+        WATER_PRESETS["turbid_harbor"].beam_attenuation_per_m,
+    )
     assert clear[0] > clear[1] > clear[2] and harbour[2] > harbour[1] > harbour[0]
 
 
@@ -45,7 +52,8 @@ def test_preset_overrides_and_their_errors():
         Water((0.1, 0.1), (0.1, 0.1, 0.1), (0.1, 0.1, 0.1))
     assert info.value.field == "water.absorption_per_m"
     assert water_preset("coastal").scaled(2.0).beam_attenuation_per_m == pytest.approx(
-        2.0 * WATER_PRESETS["coastal"].beam_attenuation_per_m)
+        2.0 * WATER_PRESETS["coastal"].beam_attenuation_per_m
+    )
 
 
 def test_direct_signal_decays_as_exp_minus_beta_d_z():
@@ -64,7 +72,9 @@ def test_backscatter_saturates_to_the_veiling_light():
     np.testing.assert_allclose(veil, 0.3 * np.array(w.scattering_per_m) / w.beam_attenuation_per_m * E_d)
     np.testing.assert_allclose(w.backscatter(0.0, daylight), 0.0, atol=1e-18)
     np.testing.assert_allclose(w.backscatter(200.0, daylight), veil, rtol=1e-12)
-    np.testing.assert_allclose(w.backscatter(2.0, daylight), veil * (1 - np.exp(-2.0 * np.array([0.3, 0.25, 0.35]))))
+    np.testing.assert_allclose(
+        w.backscatter(2.0, daylight), veil * (1 - np.exp(-2.0 * np.array([0.3, 0.25, 0.35])))
+    )
     assert np.all(WATER_PRESETS["none"].veiling_light(daylight) == 0.0)
 
 
@@ -90,8 +100,11 @@ def test_lamp_inverse_square_and_attenuation_along_the_light_path():
     # off the axis: cos^m θ, times the incidence cos θ_i on the board; nothing from behind the board
     off = np.array([[0.1 + 1.0, 0.0, 1.0]])
     cos = 1 / math.sqrt(2)
-    np.testing.assert_allclose(lamp_irradiance([lamp], WATER_PRESETS["none"], off, normal),
-                               [[2.0 * cos**7 / 2.0, cos**7 / 2.0, 0.5 * cos**7 / 2.0]], rtol=1e-14)
+    np.testing.assert_allclose(
+        lamp_irradiance([lamp], WATER_PRESETS["none"], off, normal),
+        [[2.0 * cos**7 / 2.0, cos**7 / 2.0, 0.5 * cos**7 / 2.0]],
+        rtol=1e-14,
+    )
     assert lamp_irradiance([lamp], w, on_axis, -normal).max() == 0.0
     assert lamp.half_power_angle_deg == pytest.approx(math.degrees(math.acos(0.5 ** (1 / 6))))
 
@@ -116,14 +129,18 @@ def test_lamp_backscatter_grows_with_range_and_saturates():
     np.testing.assert_allclose(B[-1], table.total()[0, 0], rtol=1e-6)
     assert np.all(B[3] > 0.5 * B[-1])  # most of it comes from the first metres, where the beams are strong
     # doubling the lamps' intensity doubles it; no scattering, no backscatter
-    brighter = LampBackscatter([Lamp((0.3, 0, 0), intensity=(2, 2, 2)), Lamp((-0.3, 0, 0), intensity=(2, 2, 2))],
-                               WATER_PRESETS["coastal"], rays)
+    brighter = LampBackscatter(
+        [Lamp((0.3, 0, 0), intensity=(2, 2, 2)), Lamp((-0.3, 0, 0), intensity=(2, 2, 2))],
+        WATER_PRESETS["coastal"],
+        rays,
+    )
     np.testing.assert_allclose(brighter.total(), 2.0 * table.total(), rtol=1e-6)
     assert np.all(LampBackscatter(lamps, WATER_PRESETS["none"], rays).total() == 0.0)
 
 
 def test_sensor_noise_is_poisson_gaussian():
-    """The variance of the 8-bit signal is σ_r² + s/N_fw (in full-scale units), plus quantization's 1/12 DN²."""
+    """The variance of the 8-bit signal is σ_r² + s/N_fw (in full-scale units), plus quantization's 1/12
+    DN²."""
     sensor = Sensor(auto_exposure=False, exposure_gain=1.0, full_well_e=1000.0, read_noise_e=10.0)
     rng = np.random.default_rng(3)
     for s in (0.05, 0.3, 0.7):

@@ -1,9 +1,10 @@
-"""The rendered camera: detection accuracy in clear water, detection against turbidity and the 4.6/c visibility
-anchor, determinism, lamps, the image model's limits, and the edge cases of drawing."""
+"""The rendered camera: detection accuracy in clear water, detection against turbidity and the 4.6/c
+visibility anchor, determinism, lamps, the image model's limits, and the edge cases of drawing."""
 
 from __future__ import annotations
 
 import ast
+import itertools
 import math
 import pickle
 import sys
@@ -11,11 +12,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
-cv2 = pytest.importorskip("cv2")
-
-import itertools
-
 from camera_views import default_station, facing_pose, random_view
 
 from uvms.vision import PinholeCamera
@@ -25,6 +21,8 @@ from uvms.vision.optics import Daylight, Lamp, Water, water_preset
 from uvms.vision.render import view_board
 from uvms.vision.rendered import RenderedCamera
 from uvms.vision.sensor import MONO_WEIGHTS, Sensor
+
+cv2 = pytest.importorskip("cv2")
 
 STATION = default_station()
 CAMERA = PinholeCamera()
@@ -73,7 +71,9 @@ def test_the_detection_reports_corners_and_the_found_mask(clear):
     assert detection.all_found and detection.n_found == 4 and detection.rejected_ids == ()
     P = (clear.board.corners_world() - T[:3, 3]) @ T[:3, :3]
     ideal_corners = CAMERA.to_pixels(CAMERA.project(P))
-    assert np.abs(detection.corners_px - ideal_corners).max() < 1.5  # corners are biased inwards, centres are not
+    assert (
+        np.abs(detection.corners_px - ideal_corners).max() < 1.5
+    )  # corners are biased inwards, centres are not
     np.testing.assert_allclose(detection.features, CAMERA.to_normalized(detection.centers_px).reshape(-1))
     # the camera moved right: the left markers (1 and 4) leave the image, NaN features, found False
     T_side = facing_pose(STATION, 1.0, 0.0, offset_camera_m=(0.42, 0.0))
@@ -90,21 +90,25 @@ def test_all_markers_are_found_at_the_docked_pose(clear):
 
 
 def detection_rate(camera: RenderedCamera, distance_m: float, rng, n_views: int = 3) -> float:
-    found = sum(camera.observe(facing_pose(STATION, distance_m, 8.0, rng.normal(size=3)), rng).n_found
-                for _ in range(n_views))
+    found = sum(
+        camera.observe(facing_pose(STATION, distance_m, 8.0, rng.normal(size=3)), rng).n_found
+        for _ in range(n_views)
+    )
     return found / (4 * n_views)
 
 
 def test_detection_falls_with_turbidity_consistently_with_the_visibility_anchor(board):
-    """Coastal water scaled to a beam attenuation c (green), in ample daylight: markers are found at 0.4 × 4.6/c
-    and lost at 1.2 × 4.6/c (the transition, measured by bench/camera.py, lies at 0.5–0.8 × 4.6/c); at a fixed
-    range the detection rate falls as c grows."""
+    """Coastal water scaled to a beam attenuation c (green), in ample daylight: markers are found at 0.4 ×
+    4.6/c and lost at 1.2 × 4.6/c (the transition, measured by bench/camera.py, lies at 0.5–0.8 × 4.6/c); at a
+    fixed range the detection rate falls as c grows."""
     rng = np.random.default_rng(5)
     base = water_preset("coastal")
     daylight = Daylight(depth_m=1.0)
 
     def camera_at(c):
-        return RenderedCamera(CAMERA, board, base.scaled(c / base.beam_attenuation_per_m[1]), daylight=daylight)
+        return RenderedCamera(
+            CAMERA, board, base.scaled(c / base.beam_attenuation_per_m[1]), daylight=daylight
+        )
 
     for c in (0.9, 1.8):
         camera = camera_at(c)
@@ -135,7 +139,7 @@ def test_same_seed_same_image_and_features(clear):
 def board_centre_value(image: np.ndarray, half: int = 6) -> np.ndarray:
     """The mean over a small window at the image centre (the white middle of the board when facing it)."""
     h, w = image.shape[:2]
-    return image[h // 2 - half:h // 2 + half, w // 2 - half:w // 2 + half].astype(float).mean(axis=(0, 1))
+    return image[h // 2 - half : h // 2 + half, w // 2 - half : w // 2 + half].astype(float).mean(axis=(0, 1))
 
 
 def test_lamp_light_falls_as_the_inverse_square_of_distance(board):
@@ -155,19 +159,23 @@ def test_lamp_light_falls_as_the_inverse_square_of_distance(board):
 
 
 def test_the_direct_signal_decays_as_exp_minus_beta_d_z(board):
-    """Daylit board, absorbing water without scattering (no veil, no blur): per channel, the white board's radiance
-    is ρ E_d e^{−β_D z}, whatever the range's inverse square (an extended surface keeps its radiance)."""
-    camera = RenderedCamera(CAMERA, board, NO_SCATTER, (), Daylight(depth_m=3.0), Sensor(color="rgb", noise=False))
+    """Daylit board, absorbing water without scattering (no veil, no blur): per channel, the white board's
+    radiance is ρ E_d e^{−β_D z}, whatever the range's inverse square (an extended surface keeps its
+    radiance)."""
+    camera = RenderedCamera(
+        CAMERA, board, NO_SCATTER, (), Daylight(depth_m=3.0), Sensor(color="rgb", noise=False)
+    )
     for d in (1.0, 2.0, 4.0):
         value = board_centre_value(camera.radiance(facing_pose(STATION, d)), half=3)
         np.testing.assert_allclose(value, 0.85 * np.exp(-d * NO_SCATTER.beta_direct_per_m), rtol=5e-4)
 
 
 def test_far_away_the_board_vanishes_into_the_veiling_light(board):
-    """Backscatter saturates at B∞: the board's contrast against open water falls towards 0 with range, and at 20
-    attenuation lengths the board is the background."""
-    camera = RenderedCamera(CAMERA, board, water_preset("coastal"), (), Daylight(depth_m=5.0),
-                            Sensor(color="rgb", noise=False))
+    """Backscatter saturates at B∞: the board's contrast against open water falls towards 0 with range, and at
+    20 attenuation lengths the board is the background."""
+    camera = RenderedCamera(
+        CAMERA, board, water_preset("coastal"), (), Daylight(depth_m=5.0), Sensor(color="rgb", noise=False)
+    )
     veil = camera.water.veiling_light(camera.daylight)
     background = camera.radiance(facing_pose(STATION, 2.0, 0.0, offset_camera_m=(5.0, 0.0)))
     np.testing.assert_allclose(background, np.broadcast_to(veil, background.shape), rtol=1e-5)
@@ -181,19 +189,25 @@ def test_far_away_the_board_vanishes_into_the_veiling_light(board):
 
 def test_mono_is_the_luma_of_rgb(board):
     lamps = [Lamp((0.2, 0.0, 0.0), intensity=(1.0, 0.6, 0.3))]
-    kw = {"water": water_preset("none"), "lamps": lamps, "daylight": Daylight(surface_irradiance=(0.2, 0.3, 0.4))}
+    kw = {
+        "water": water_preset("none"),
+        "lamps": lamps,
+        "daylight": Daylight(surface_irradiance=(0.2, 0.3, 0.4)),
+    }
     mono = RenderedCamera(CAMERA, board, sensor=Sensor(noise=False), **kw)
     rgb = RenderedCamera(CAMERA, board, sensor=Sensor(color="rgb", noise=False), **kw)
     T = facing_pose(STATION, 1.2, 15.0, (1.0, 0.5, 0.0))
-    np.testing.assert_allclose(mono.radiance(T), rgb.radiance(T) @ np.array(MONO_WEIGHTS), rtol=1e-5, atol=1e-7)
+    np.testing.assert_allclose(
+        mono.radiance(T), rgb.radiance(T) @ np.array(MONO_WEIGHTS), rtol=1e-5, atol=1e-7
+    )
     image = rgb.frame(T, None)
     assert image.shape == (480, 640, 3) and rgb.detect(image).all_found
 
 
 def test_the_coarse_grid_is_fine_enough(board):
-    """The smooth terms (lamp light and backscatter, ranges) on the default 16 px grid against an 8 px grid, with
-    two narrow lamps (24° to half power) lighting a board 1 m away: within 2.5 % of the image's peak (against a
-    4 px grid: 1.8 % for 16 px, 0.6 % for 8 px)."""
+    """The smooth terms (lamp light and backscatter, ranges) on the default 16 px grid against an 8 px grid,
+    with two narrow lamps (24° to half power) lighting a board 1 m away: within 2.5 % of the image's peak
+    (against a 4 px grid: 1.8 % for 16 px, 0.6 % for 8 px)."""
     lamps = [Lamp((0.25, 0.0, 0.0), beam_exponent=8.0), Lamp((-0.25, 0.0, 0.0), beam_exponent=8.0)]
     kw = {"water": water_preset("coastal"), "lamps": lamps, "daylight": DARK, "sensor": Sensor(noise=False)}
     coarse = RenderedCamera(CAMERA, board, **kw)
@@ -205,7 +219,12 @@ def test_the_coarse_grid_is_fine_enough(board):
 
 def test_mip_levels_and_supersampling_follow_the_range(board):
     levels = [view_board(board, CAMERA, facing_pose(STATION, d)) for d in (0.5, 1.0, 3.0, 12.0)]
-    assert [v.supersample for v in levels] == [1, 2, 2, 2]  # magnified at 0.5 m: one bilinear sample per pixel
+    assert [v.supersample for v in levels] == [
+        1,
+        2,
+        2,
+        2,
+    ]  # magnified at 0.5 m: one bilinear sample per pixel
     assert [v.mip_level for v in levels] == sorted(v.mip_level for v in levels)
     assert levels[0].mip_level == 0 and levels[-1].mip_level >= 3
 
@@ -224,8 +243,8 @@ def test_a_board_out_of_sight_leaves_open_water(clear):
 
 
 def test_a_board_reaching_behind_the_camera_is_clipped(clear):
-    """The camera 5 cm from the face, turned 80°: the board crosses the camera's plane, and only its part in front
-    of the camera is drawn (a plain homography would also draw the part behind, mirrored)."""
+    """The camera 5 cm from the face, turned 80°: the board crosses the camera's plane, and only its part in
+    front of the camera is drawn (a plain homography would also draw the part behind, mirrored)."""
     background = clear.formation.background()[..., 0].mean()
     T = facing_pose(STATION, 0.05, 80.0)  # turned about camera y: the board's left half is behind the camera
     view = view_board(clear.board, CAMERA, T)
@@ -245,10 +264,14 @@ def test_without_opencv_the_error_names_the_extra(monkeypatch):
 
 
 def test_no_vision_module_imports_opencv_at_import_time():
-    """``import uvms.vision`` works without OpenCV: cv2 is imported only inside functions (uvms.vision._cv)."""
+    """``import uvms.vision`` works without OpenCV: cv2 is imported only inside functions
+    (uvms.vision._cv)."""
     folder = Path(require_cv2.__code__.co_filename).parent
     for path in folder.glob("*.py"):
         for node in ast.parse(path.read_text()).body:
-            names = [a.name for a in node.names] if isinstance(node, ast.Import) else (
-                [node.module] if isinstance(node, ast.ImportFrom) else [])
+            names = (
+                [a.name for a in node.names]
+                if isinstance(node, ast.Import)
+                else ([node.module] if isinstance(node, ast.ImportFrom) else [])
+            )
             assert "cv2" not in names, f"{path.name} imports cv2 at module level"

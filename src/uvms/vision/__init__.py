@@ -1,5 +1,6 @@
-"""Vision: pinhole camera, docking-station markers, interaction matrix and the IBVS law (CONTROLLER.md §8); the
-rendered camera (docs/camera.md): the station's marker board, its image through water, and fiducial detection.
+"""Vision: pinhole camera, docking-station markers, interaction matrix and the IBVS law (CONTROLLER.md §8);
+the rendered camera (docs/camera.md): the station's marker board, its image through water, and fiducial
+detection.
 
 Frames: the camera frame has z along the optical axis, x right, y down (``uvms.conventions``); the station
 frame has x out of the dock face, towards the vehicle (``uvms.vision.markers``). Twists are (linear,

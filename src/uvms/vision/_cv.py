@@ -1,4 +1,5 @@
-"""OpenCV, imported on first use: ``import uvms`` works without it; the rendered camera needs the ``vision`` extra.
+"""OpenCV, imported on first use: ``import uvms`` works without it; the rendered camera needs the ``vision``
+extra.
 
     pip install "uvms[vision]"        (installs opencv-python-headless)
 """
@@ -21,7 +22,7 @@ def require_cv2() -> ModuleType:
         ) from exc
     if not hasattr(cv2, "aruco"):
         raise ImportError(
-            f"the installed OpenCV {getattr(cv2, '__version__', '?')} has no cv2.aruco module (OpenCV ≥ 4.7 with "
-            f"the aruco module is needed): {INSTALL_HINT}"
+            f"the installed OpenCV {getattr(cv2, '__version__', '?')} has no cv2.aruco module (OpenCV ≥ 4.7 "
+            f"with the aruco module is needed): {INSTALL_HINT}"
         )
     return cv2

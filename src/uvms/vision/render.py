@@ -1,18 +1,19 @@
-"""Drawing the marker board at a camera pose: its view (homography, clipped outline, mip level), its supersampled
-raster (reflectance × coverage), and the range to its plane along pixel rays.
+"""Drawing the marker board at a camera pose: its view (homography, clipped outline, mip level), its
+supersampled raster (reflectance × coverage), and the range to its plane along pixel rays.
 
-Pixel convention: that of :class:`~uvms.vision.camera.PinholeCamera`, continuous coordinates in which the image
-spans [0, W] × [0, H] and pixel (column c, row r) is the unit square centred at (c + ½, r + ½). OpenCV addresses
-that pixel by its integer index, so u_opencv = u − ½; at supersampling s, continuous u is s·u − ½ on the s-times
-finer OpenCV grid, whose s × s block means (``cv2.INTER_AREA``) are exactly the camera's pixels.
+Pixel convention: that of :class:`~uvms.vision.camera.PinholeCamera`, continuous coordinates in which the
+image spans [0, W] × [0, H] and pixel (column c, row r) is the unit square centred at (c + ½, r + ½). OpenCV
+addresses that pixel by its integer index, so u_opencv = u − ½; at supersampling s, continuous u is s·u − ½ on
+the s-times finer OpenCV grid, whose s × s block means (``cv2.INTER_AREA``) are exactly the camera's pixels.
 
-The board is a plane, so one homography maps it into the image (Hartley & Zisserman 2004, §8.1):
-(u, v, 1)ᵀ ∝ K [r₁ r₂ t] (x_b, y_b, 1)ᵀ, with K the intrinsics, r₁, r₂ the board's x and y axes and t its origin
-in the camera frame. ``cv2.warpPerspective`` samples the texture bilinearly, which aliases when a screen pixel
-spans many texels. So, when the board is minified (a pixel spans more than one texel of the full-resolution
-texture), it is drawn supersampled, from the mip level (Williams 1983) at which a supersampled pixel spans 1 to 2
-texels along its most compressed direction, measured at the middle of the visible board; when it is magnified,
-bilinear interpolation alone is the right filter, and it is drawn once per pixel from the full texture.
+The board is a plane, so one homography maps it into the image (Hartley & Zisserman 2004, §8.1): (u, v, 1)ᵀ ∝
+K [r₁ r₂ t] (x_b, y_b, 1)ᵀ, with K the intrinsics, r₁, r₂ the board's x and y axes and t its origin in the
+camera frame. ``cv2.warpPerspective`` samples the texture bilinearly, which aliases when a screen pixel spans
+many texels. So, when the board is minified (a pixel spans more than one texel of the full-resolution
+texture), it is drawn supersampled, from the mip level (Williams 1983) at which a supersampled pixel spans 1
+to 2 texels along its most compressed direction, measured at the middle of the visible board; when it is
+magnified, bilinear interpolation alone is the right filter, and it is drawn once per pixel from the full
+texture.
 """
 
 from __future__ import annotations
@@ -35,13 +36,13 @@ NEAR_M = 0.01
 class BoardView:
     """The board seen from one camera pose.
 
-    ``R_camera_board``, ``p_camera_board``: the board's pose in the camera frame. ``board_to_pixels`` (3×3) maps
-    (x_b, y_b, 1) to continuous pixels (u, v, 1) up to scale. ``outline_px`` (M, 2): the board's outline clipped to
-    Z ≥ NEAR_M, in continuous pixels (M = 0: the board is behind the camera or seen from its back).
-    ``mip_level``: the texture level to draw with, ``supersample`` the samples per pixel and direction (1 when the
-    board is magnified). The board's plane is n·X = ``plane_offset_m`` in the camera
-    frame, with n = ``normal_camera`` the board's z axis (into the face); ``plane_offset_m`` > 0 when the camera
-    faces the printed side.
+    ``R_camera_board``, ``p_camera_board``: the board's pose in the camera frame. ``board_to_pixels`` (3×3)
+    maps (x_b, y_b, 1) to continuous pixels (u, v, 1) up to scale. ``outline_px`` (M, 2): the board's outline
+    clipped to Z ≥ NEAR_M, in continuous pixels (M = 0: the board is behind the camera or seen from its back).
+    ``mip_level``: the texture level to draw with, ``supersample`` the samples per pixel and direction (1 when
+    the board is magnified). The board's plane is n·X = ``plane_offset_m`` in the camera frame, with n =
+    ``normal_camera`` the board's z axis (into the face); ``plane_offset_m`` > 0 when the camera faces the
+    printed side.
     """
 
     R_camera_board: np.ndarray
@@ -66,12 +67,14 @@ class BoardView:
         return self.outline_px.shape[0] >= 3
 
     def center_camera_m(self) -> np.ndarray:
-        """The middle of the visible part of the board (the point the mip level is chosen at), camera frame."""
+        """The middle of the visible part of the board (the point the mip level is chosen at), camera
+        frame."""
         return self.R_camera_board[:, :2] @ self.center_board_m + self.p_camera_board
 
 
-def view_board(board: MarkerBoard, camera: PinholeCamera, T_world_camera: np.ndarray, *,
-               supersample: int = 2) -> BoardView:
+def view_board(
+    board: MarkerBoard, camera: PinholeCamera, T_world_camera: np.ndarray, *, supersample: int = 2
+) -> BoardView:
     """The :class:`BoardView` of ``board`` from the camera pose ``T_world_camera`` (4×4)."""
     T = np.asarray(T_world_camera, dtype=float)
     if T.shape != (4, 4) or not np.all(np.isfinite(T)):
@@ -129,8 +132,9 @@ def mip_level(texels_per_sample: float) -> int:
 
 
 def texels_per_pixel(board: MarkerBoard, board_to_pixels: np.ndarray, center_board: np.ndarray) -> float:
-    """ρ: the full-resolution texels that one pixel spans along the most compressed screen direction at the board
-    point ``center_board`` (the larger column norm of the inverse Jacobian of texels → pixels; ∞ when singular)."""
+    """ρ: the full-resolution texels that one pixel spans along the most compressed screen direction at the
+    board point ``center_board`` (the larger column norm of the inverse Jacobian of texels → pixels; ∞ when
+    singular)."""
     S0 = board.texel_to_board(0)
     H = board_to_pixels @ S0  # texels → continuous pixels
     q = np.linalg.solve(S0, np.array([center_board[0], center_board[1], 1.0]))
@@ -146,8 +150,8 @@ def texels_per_pixel(board: MarkerBoard, board_to_pixels: np.ndarray, center_boa
 @dataclass(frozen=True, eq=False)
 class BoardRaster:
     """The board drawn into a window of the image: ``rows``, ``cols`` (slices of the camera's pixels);
-    ``coverage`` (h, w) α, the fraction of each pixel the board covers; ``reflectance`` (h, w) ρ·α, the board's
-    reflectance premultiplied by its coverage (float32)."""
+    ``coverage`` (h, w) α, the fraction of each pixel the board covers; ``reflectance`` (h, w) ρ·α, the
+    board's reflectance premultiplied by its coverage (float32)."""
 
     rows: slice
     cols: slice
@@ -155,15 +159,16 @@ class BoardRaster:
     reflectance: np.ndarray
 
 
-def rasterize_board(board: MarkerBoard, camera: PinholeCamera, view: BoardView, *,
-                    pad_px: int = 0) -> BoardRaster | None:
+def rasterize_board(
+    board: MarkerBoard, camera: PinholeCamera, view: BoardView, *, pad_px: int = 0
+) -> BoardRaster | None:
     """The board's raster over its bounding box in the image, widened by ``pad_px`` (room for a blur), or None
     when no part of it is in the image.
 
     Drawn at the view's supersampling and block-averaged (``cv2.INTER_AREA``): the texture by
     ``cv2.warpPerspective`` at the view's mip level (bilinear; the texture's edge replicated), the coverage by
-    filling the clipped outline (``cv2.fillConvexPoly``, 8 bits of sub-pixel precision; with anti-aliased edges
-    when not supersampled).
+    filling the clipped outline (``cv2.fillConvexPoly``, 8 bits of sub-pixel precision; with anti-aliased
+    edges when not supersampled).
     """
     cv2 = require_cv2()
     s = view.supersample
@@ -179,12 +184,18 @@ def rasterize_board(board: MarkerBoard, camera: PinholeCamera, view: BoardView, 
     to_window = np.array([[s, 0.0, -0.5 - s * x0], [0.0, s, -0.5 - s * y0], [0.0, 0.0, 1.0]])
     level = view.mip_level
     M = to_window @ view.board_to_pixels @ board.texel_to_board(level)
-    ink = cv2.warpPerspective(board.mip_levels[level], M, (w * s, h * s), flags=cv2.INTER_LINEAR,
-                              borderMode=cv2.BORDER_REPLICATE)
+    ink = cv2.warpPerspective(
+        board.mip_levels[level], M, (w * s, h * s), flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE
+    )
     mask = np.zeros((h * s, w * s), np.uint8)
     vertices = np.column_stack([view.outline_px, np.ones(len(view.outline_px))]) @ to_window[:2].T
-    cv2.fillConvexPoly(mask, np.round(vertices * 256.0).astype(np.int32), 255,
-                       lineType=cv2.LINE_8 if s > 1 else cv2.LINE_AA, shift=8)
+    cv2.fillConvexPoly(
+        mask,
+        np.round(vertices * 256.0).astype(np.int32),
+        255,
+        lineType=cv2.LINE_8 if s > 1 else cv2.LINE_AA,
+        shift=8,
+    )
     if s > 1:
         ink = cv2.resize(ink, (w, h), interpolation=cv2.INTER_AREA)
         mask = cv2.resize(mask, (w, h), interpolation=cv2.INTER_AREA)
@@ -196,13 +207,16 @@ def rasterize_board(board: MarkerBoard, camera: PinholeCamera, view: BoardView, 
 
 def check_supersample(supersample: int) -> int:
     if not (isinstance(supersample, (int, np.integer)) and 1 <= supersample <= 8):
-        raise ConfigError("camera.supersample", f"must be an integer from 1 to 8, got {supersample!r}", "1 … 8")
+        raise ConfigError(
+            "camera.supersample", f"must be an integer from 1 to 8, got {supersample!r}", "1 … 8"
+        )
     return int(supersample)
 
 
 def pixel_grid(camera: PinholeCamera, step_px: int) -> tuple[np.ndarray, np.ndarray]:
-    """Continuous pixel coordinates (u, v), each (rows, cols), of a grid about ``step_px`` apart whose points are
-    where ``cv2.resize(…, (W, H), cv2.INTER_LINEAR)`` puts the samples of a (rows, cols) array: u_j = (j + ½)·W/cols.
+    """Continuous pixel coordinates (u, v), each (rows, cols), of a grid about ``step_px`` apart whose points
+    are where ``cv2.resize(…, (W, H), cv2.INTER_LINEAR)`` puts the samples of a (rows, cols) array: u_j = (j +
+    ½)·W/cols.
     """
     cols = max(2, math.ceil(camera.width_px / step_px))
     rows = max(2, math.ceil(camera.height_px / step_px))
@@ -213,14 +227,17 @@ def pixel_grid(camera: PinholeCamera, step_px: int) -> tuple[np.ndarray, np.ndar
 
 def ray_directions(camera: PinholeCamera, u: np.ndarray, v: np.ndarray) -> np.ndarray:
     """Rays d = ((u − c_x)/f_x, (v − c_y)/f_y, 1) (..., 3) through continuous pixels (u, v), camera frame."""
-    return np.stack([(u - camera.cx_px) / camera.fx_px, (v - camera.cy_px) / camera.fy_px, np.ones_like(u)], axis=-1)
+    return np.stack(
+        [(u - camera.cx_px) / camera.fx_px, (v - camera.cy_px) / camera.fy_px, np.ones_like(u)], axis=-1
+    )
 
 
 def plane_hits(view: BoardView, rays: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Where rays (..., 3) from the camera centre meet the board's plane: (range_m (...), points_camera (..., 3)).
+    """Where rays (..., 3) from the camera centre meet the board's plane: (range_m (...), points_camera (...,
+    3)).
 
-    X = λ d with λ = h / (n·d) (plane n·X = h); the range is ‖X‖. A ray that misses the plane (λ ≤ 0, or a camera
-    behind it) has range ∞ and point 0.
+    X = λ d with λ = h / (n·d) (plane n·X = h); the range is ‖X‖. A ray that misses the plane (λ ≤ 0, or a
+    camera behind it) has range ∞ and point 0.
     """
     n, h = view.normal_camera, view.plane_offset_m
     along = rays @ n

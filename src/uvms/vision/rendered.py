@@ -6,8 +6,8 @@ One frame (docs/camera.md):
 1. the board's view at the pose (``uvms.vision.render``): homography, outline, mip level;
 2. the image model's terms on a coarse grid of pixels (``uvms.vision.optics``), bilinearly upsampled: ranges,
    lamp light and backscatter vary slowly over the image;
-3. the board's supersampled raster (reflectance × coverage), composed with those terms over its window, with the
-   forward-scatter blur; the rest of the image is open water;
+3. the board's supersampled raster (reflectance × coverage), composed with those terms over its window, with
+   the forward-scatter blur; the rest of the image is open water;
 4. the sensor (``uvms.vision.sensor``): exposure, noise, 8 bits.
 """
 
@@ -34,8 +34,8 @@ from uvms.vision.render import (
 from uvms.vision.sensor import Sensor
 
 GRID_STEP_PX = 16
-"""Default spacing of the coarse grid on which the image model's smooth terms are evaluated (tests/vision compare
-it with a 4 px grid)."""
+"""Default spacing of the coarse grid on which the image model's smooth terms are evaluated (tests/vision
+compare it with a 4 px grid)."""
 
 _MIN_BLUR_PX = 0.25
 """A forward-scatter blur narrower than this (σ, px) is skipped: it would change no 8-bit value."""
@@ -44,16 +44,26 @@ _MIN_BLUR_PX = 0.25
 class RenderedCamera:
     """A camera that renders the marker ``board`` through ``water`` and detects its markers.
 
-    ``camera`` the intrinsics; ``lamps`` fixed to the camera; ``daylight`` the ambient light; ``sensor`` colour,
-    noise, exposure; ``supersample`` s (s × s samples per pixel); ``refinement`` the detector's corner refinement;
-    ``detector_parameters`` overrides of ``cv2.aruco.DetectorParameters``; ``grid_step_px`` the spacing of the
-    grid of the image model's smooth terms.
+    ``camera`` the intrinsics; ``lamps`` fixed to the camera; ``daylight`` the ambient light; ``sensor``
+    colour, noise, exposure; ``supersample`` s (s × s samples per pixel); ``refinement`` the detector's corner
+    refinement; ``detector_parameters`` overrides of ``cv2.aruco.DetectorParameters``; ``grid_step_px`` the
+    spacing of the grid of the image model's smooth terms.
     """
 
-    def __init__(self, camera: PinholeCamera, board: MarkerBoard, water: Water | None = None,
-                 lamps: Sequence[Lamp] = (), daylight: Daylight | None = None, sensor: Sensor | None = None, *,
-                 supersample: int = 2, refinement: str = "contour", detector_parameters: dict | None = None,
-                 grid_step_px: int = GRID_STEP_PX):
+    def __init__(
+        self,
+        camera: PinholeCamera,
+        board: MarkerBoard,
+        water: Water | None = None,
+        lamps: Sequence[Lamp] = (),
+        daylight: Daylight | None = None,
+        sensor: Sensor | None = None,
+        *,
+        supersample: int = 2,
+        refinement: str = "contour",
+        detector_parameters: dict | None = None,
+        grid_step_px: int = GRID_STEP_PX,
+    ):
         require_cv2()
         self.camera = camera
         self.board = board
@@ -65,25 +75,43 @@ class RenderedCamera:
         self.detector = MarkerDetector(board, camera, refinement, detector_parameters)
         u, v = pixel_grid(camera, grid_step_px)
         self._grid_rays = ray_directions(camera, u, v)
-        self.formation = ImageFormation(self._grid_rays, self.water, self.daylight, self.lamps,
-                                        self.sensor.channel_weights, float(np.sqrt(camera.fx_px * camera.fy_px)))
+        self.formation = ImageFormation(
+            self._grid_rays,
+            self.water,
+            self.daylight,
+            self.lamps,
+            self.sensor.channel_weights,
+            float(np.sqrt(camera.fx_px * camera.fy_px)),
+        )
         self._background = self._upsample(self.formation.background())
 
     @classmethod
-    def for_station(cls, station: DockingStation, camera: PinholeCamera | None = None, *,
-                    marker_dictionary: str = DEFAULT_MARKER_DICTIONARY, marker_size_m: float = DEFAULT_MARKER_SIZE_M,
-                    water: Water | str = "clear_ocean", **options) -> RenderedCamera:
-        """The rendered camera of ``station``'s default board (``dock.marker_dictionary``, ``dock.marker_size_m``)
-        in ``water`` (a :class:`Water` or a preset name); ``options`` as in the constructor."""
+    def for_station(
+        cls,
+        station: DockingStation,
+        camera: PinholeCamera | None = None,
+        *,
+        marker_dictionary: str = DEFAULT_MARKER_DICTIONARY,
+        marker_size_m: float = DEFAULT_MARKER_SIZE_M,
+        water: Water | str = "clear_ocean",
+        **options,
+    ) -> RenderedCamera:
+        """The rendered camera of ``station``'s default board (``dock.marker_dictionary``,
+        ``dock.marker_size_m``) in ``water`` (a :class:`Water` or a preset name); ``options`` as in the
+        constructor."""
         board = MarkerBoard.for_station(station, dictionary=marker_dictionary, marker_size_m=marker_size_m)
-        return cls(camera or PinholeCamera(), board, water_preset(water) if isinstance(water, str) else water,
-                   **options)
+        return cls(
+            camera or PinholeCamera(),
+            board,
+            water_preset(water) if isinstance(water, str) else water,
+            **options,
+        )
 
     @property
     def n_channels(self) -> int:
         return 1 if self.sensor.color == "mono" else 3
 
-    # -- per frame --------------------------------------------------------------------------------------------
+    # -- per frame -------------------------------------------------------------------------------------------
 
     def frame(self, T_world_camera: np.ndarray, rng: np.random.Generator | None) -> np.ndarray:
         """The 8-bit image at the camera pose ``T_world_camera`` (4×4): H×W (mono) or H×W×3 (RGB) uint8.
@@ -91,8 +119,8 @@ class RenderedCamera:
         return self.sensor.capture(self.radiance(T_world_camera), rng)
 
     def detect(self, image: np.ndarray) -> Detection:
-        """The markers detected in ``image`` (:class:`~uvms.vision.detect.Detection`: ``features`` (2N,) NaN for
-        a missed marker, ``found`` (N,), corners and centres in pixels)."""
+        """The markers detected in ``image`` (:class:`~uvms.vision.detect.Detection`: ``features`` (2N,) NaN
+        for a missed marker, ``found`` (N,), corners and centres in pixels)."""
         return self.detector.detect(image)
 
     def observe(self, T_world_camera: np.ndarray, rng: np.random.Generator | None) -> Detection:
@@ -126,7 +154,7 @@ class RenderedCamera:
         stacked = np.concatenate([maps.direct, maps.forward, maps.board], axis=-1)
         window = self._upsample(stacked, rows, cols)
         C = self.n_channels
-        direct, forward, board = window[..., :C], window[..., C:2 * C], window[..., 2 * C:]
+        direct, forward, board = window[..., :C], window[..., C : 2 * C], window[..., 2 * C :]
         rho, alpha = raster.reflectance, raster.coverage
         out = image[rows, cols]
         out += rho[..., None] * direct + alpha[..., None] * board
@@ -135,12 +163,14 @@ class RenderedCamera:
             out[..., k] += scattered * forward[..., k]
         return self._squeeze(image)
 
-    # -- internals ----------------------------------------------------------------------------------------------
+    # -- internals -------------------------------------------------------------------------------------------
 
     def _squeeze(self, image: np.ndarray) -> np.ndarray:
         return image[..., 0] if image.shape[-1] == 1 else image
 
-    def _upsample(self, coarse: np.ndarray, rows: slice | None = None, cols: slice | None = None) -> np.ndarray:
+    def _upsample(
+        self, coarse: np.ndarray, rows: slice | None = None, cols: slice | None = None
+    ) -> np.ndarray:
         """The coarse grid's maps (rows, cols, C) bilinearly upsampled to the image, or to its window."""
         cv2 = require_cv2()
         W, H = self.camera.width_px, self.camera.height_px
@@ -153,12 +183,22 @@ class RenderedCamera:
         M = np.array([[sx, 0.0, (cols.start + 0.5) * sx - 0.5], [0.0, sy, (rows.start + 0.5) * sy - 0.5]])
         size = (cols.stop - cols.start, rows.stop - rows.start)
         flags = cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP
-        parts = [cv2.warpAffine(np.ascontiguousarray(coarse[..., k:k + 4]), M, size, flags=flags,
-                                borderMode=cv2.BORDER_REPLICATE) for k in range(0, c, 4)]
+        parts = [
+            cv2.warpAffine(
+                np.ascontiguousarray(coarse[..., k : k + 4]),
+                M,
+                size,
+                flags=flags,
+                borderMode=cv2.BORDER_REPLICATE,
+            )
+            for k in range(0, c, 4)
+        ]
         parts = [p[..., None] if p.ndim == 2 else p for p in parts]
         return np.concatenate(parts, axis=-1) if len(parts) > 1 else parts[0]
 
     def __repr__(self) -> str:
-        return (f"RenderedCamera({self.camera.width_px}×{self.camera.height_px} px, {self.board.n_markers} × "
-                f"{self.board.dictionary} {self.board.marker_size_m:g} m, {self.sensor.color}, "
-                f"ss {self.supersample}, {len(self.lamps)} lamps)")
+        return (
+            f"RenderedCamera({self.camera.width_px}×{self.camera.height_px} px, {self.board.n_markers} × "
+            f"{self.board.dictionary} {self.board.marker_size_m:g} m, {self.sensor.color}, "
+            f"ss {self.supersample}, {len(self.lamps)} lamps)"
+        )

@@ -9,13 +9,13 @@ electrons s·N_fw (N_fw = ``full_well_e``, the electrons at full scale), plus Ga
 
 The standard normals come from the frame's ``numpy.random.Generator`` only (as 16-bit uniform integers mapped
 through the normal quantile function: a normal law on 65 536 equiprobable levels, |n| ≤ 4.3, indistinguishable
-from N(0, 1) after 8-bit quantization and 4 times cheaper than ``Generator.standard_normal``), so one seed gives
-one image.
+from N(0, 1) after 8-bit quantization and 4 times cheaper than ``Generator.standard_normal``), so one seed
+gives one image.
 
-Exposure: fixed (``exposure_gain``), or automatic: the mean of the frame metered to ``exposure_target``, unless
-that would push the brightest pixel past ``highlight_level`` (highlight priority: a small white board on dark water
-stays unsaturated), within [``min_exposure_gain``, ``max_exposure_gain``]. It is instantaneous, set frame by frame
-from the frame itself (a real auto-exposure lags by a few frames).
+Exposure: fixed (``exposure_gain``), or automatic: the mean of the frame metered to ``exposure_target``,
+unless that would push the brightest pixel past ``highlight_level`` (highlight priority: a small white board
+on dark water stays unsaturated), within [``min_exposure_gain``, ``max_exposure_gain``]. It is instantaneous,
+set frame by frame from the frame itself (a real auto-exposure lags by a few frames).
 """
 
 from __future__ import annotations
@@ -45,7 +45,8 @@ def _normal_quantiles() -> np.ndarray:
 
 
 def standard_normals(rng: np.random.Generator, shape: tuple[int, ...]) -> np.ndarray:
-    """Standard normals (float32) of ``shape`` from ``rng`` (the 16-bit quantile method of the module docstring)."""
+    """Standard normals (float32) of ``shape`` from ``rng`` (the 16-bit quantile method of the module
+    docstring)."""
     codes = rng.integers(0, 65536, size=shape, dtype=np.uint16)
     return np.take(_normal_quantiles(), codes)
 
@@ -53,7 +54,8 @@ def standard_normals(rng: np.random.Generator, shape: tuple[int, ...]) -> np.nda
 @dataclass(frozen=True)
 class Sensor:
     """``color``: ``"mono"`` (one channel, :data:`MONO_WEIGHTS`) or ``"rgb"`` (the three bands); noise
-    (``full_well_e``, ``read_noise_e``; ``noise = False`` for none) and exposure as in the module docstring."""
+    (``full_well_e``, ``read_noise_e``; ``noise = False`` for none) and exposure as in the module
+    docstring."""
 
     color: str = "mono"
     full_well_e: float = 2500.0
@@ -73,18 +75,28 @@ class Sensor:
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and np.isfinite(value) and value > 0.0):
                 raise ConfigError(f"camera.{name}", f"must be a positive number, got {value!r}", "> 0")
-        if not (isinstance(self.read_noise_e, (int, float)) and np.isfinite(self.read_noise_e)
-                and self.read_noise_e >= 0.0):
-            raise ConfigError("camera.read_noise_e", f"must be a non-negative number, got {self.read_noise_e!r}",
-                              ">= 0")
+        if not (
+            isinstance(self.read_noise_e, (int, float))
+            and np.isfinite(self.read_noise_e)
+            and self.read_noise_e >= 0.0
+        ):
+            raise ConfigError(
+                "camera.read_noise_e", f"must be a non-negative number, got {self.read_noise_e!r}", ">= 0"
+            )
         for name in ("exposure_target", "highlight_level"):
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and 0.0 < value <= 1.0):
-                raise ConfigError(f"camera.{name}", f"must lie in (0, 1], got {value!r}",
-                                  "0 < level ≤ 1 (a fraction of full scale)")
+                raise ConfigError(
+                    f"camera.{name}",
+                    f"must lie in (0, 1], got {value!r}",
+                    "0 < level ≤ 1 (a fraction of full scale)",
+                )
         if self.min_exposure_gain > self.max_exposure_gain:
-            raise ConfigError("camera.min_exposure_gain", f"{self.min_exposure_gain!r} exceeds max_exposure_gain "
-                              f"{self.max_exposure_gain!r}", "min ≤ max")
+            raise ConfigError(
+                "camera.min_exposure_gain",
+                f"{self.min_exposure_gain!r} exceeds max_exposure_gain {self.max_exposure_gain!r}",
+                "min ≤ max",
+            )
 
     @property
     def channel_weights(self) -> np.ndarray:
@@ -92,8 +104,8 @@ class Sensor:
         return np.array([MONO_WEIGHTS]) if self.color == "mono" else np.eye(3)
 
     def exposure_for(self, radiance: np.ndarray) -> float:
-        """The exposure gain for a frame of ``radiance``: when ``auto_exposure``, metered on every 2nd pixel in each
-        direction (module docstring), else ``exposure_gain``."""
+        """The exposure gain for a frame of ``radiance``: when ``auto_exposure``, metered on every 2nd pixel
+        in each direction (module docstring), else ``exposure_gain``."""
         if not self.auto_exposure:
             return float(self.exposure_gain)
         sample = radiance[::2, ::2]
@@ -103,9 +115,11 @@ class Sensor:
         gain = min(self.exposure_target / mean, self.highlight_level / peak)
         return float(np.clip(gain, self.min_exposure_gain, self.max_exposure_gain))
 
-    def capture(self, radiance: np.ndarray, rng: np.random.Generator | None, gain: float | None = None) -> np.ndarray:
-        """The 8-bit image (uint8, the shape of ``radiance``) of a radiance image (float32); ``gain`` defaults to
-        :meth:`exposure_for`. ``rng`` may be None only without noise."""
+    def capture(
+        self, radiance: np.ndarray, rng: np.random.Generator | None, gain: float | None = None
+    ) -> np.ndarray:
+        """The 8-bit image (uint8, the shape of ``radiance``) of a radiance image (float32); ``gain`` defaults
+        to :meth:`exposure_for`. ``rng`` may be None only without noise."""
         cv2 = require_cv2()
         k = self.exposure_for(radiance) if gain is None else float(gain)
         if self.noise:
