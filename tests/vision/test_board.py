@@ -7,7 +7,6 @@ import itertools
 
 import numpy as np
 import pytest
-from camera_views import default_station
 
 from uvms.errors import ConfigError
 from uvms.vision import DockingStation
@@ -21,14 +20,16 @@ from uvms.vision.board import (
 
 cv2 = pytest.importorskip("cv2")
 
+STATION = DockingStation.facing(np.zeros(3), 0.0)
+
 
 @pytest.fixture(scope="module")
 def board() -> MarkerBoard:
-    return MarkerBoard.for_station(default_station())
+    return MarkerBoard.for_station(STATION)
 
 
 def test_the_marker_centres_are_the_station_features(board):
-    station = default_station()
+    station = STATION
     np.testing.assert_allclose(board.centers_world(), station.markers_world(), atol=1e-15)
     assert board.dictionary == "apriltag_36h11" and board.marker_size_m == DEFAULT_MARKER_SIZE_M
     assert board.marker_ids.tolist() == [0, 1, 2, 3]
@@ -40,7 +41,7 @@ def test_the_marker_centres_are_the_station_features(board):
 
 def test_the_board_is_seen_upright_from_the_docked_pose(board):
     """The board frame is the docked camera's: the board's x, y axes are the image's right and down."""
-    station = default_station()
+    station = STATION
     T = station.docked_camera_pose(1.0)
     R_camera_board = T[:3, :3].T @ board.T_world_board[:3, :3]
     np.testing.assert_allclose(R_camera_board, np.eye(3), atol=1e-15)
@@ -71,7 +72,7 @@ def test_the_mip_levels_halve_and_the_texture_is_a_whole_number_of_granules(boar
 
 def test_another_dictionary_size_and_ids():
     board = MarkerBoard.for_station(
-        default_station(), dictionary="DICT_4X4_50", marker_size_m=0.1, marker_ids=(7, 3, 12, 40)
+        STATION, dictionary="DICT_4X4_50", marker_size_m=0.1, marker_ids=(7, 3, 12, 40)
     )
     assert board.dictionary == "DICT_4X4_50" and board.marker_size_m == 0.1
     texture = cv2.copyMakeBorder(board.mip_levels[0], 32, 32, 32, 32, cv2.BORDER_CONSTANT, value=255)
@@ -125,7 +126,7 @@ def test_a_board_off_the_default_square():
 )
 def test_configuration_errors_name_the_field(kwargs, field):
     with pytest.raises(ConfigError) as info:
-        MarkerBoard.for_station(default_station(), **kwargs)
+        MarkerBoard.for_station(STATION, **kwargs)
     assert info.value.field == field
 
 

@@ -12,19 +12,19 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from camera_views import default_station, facing_pose, random_view
 
-from uvms.vision import PinholeCamera
+from uvms.vision import DockingStation, PinholeCamera
 from uvms.vision._cv import require_cv2
 from uvms.vision.board import MarkerBoard
 from uvms.vision.optics import Daylight, Lamp, Water, water_preset
 from uvms.vision.render import view_board
 from uvms.vision.rendered import RenderedCamera
 from uvms.vision.sensor import MONO_WEIGHTS, Sensor
+from uvms.vision.views import facing_pose, random_view
 
 cv2 = pytest.importorskip("cv2")
 
-STATION = default_station()
+STATION = DockingStation.facing(np.zeros(3), 0.0)
 CAMERA = PinholeCamera()
 NO_SCATTER = Water((0.3, 0.2, 0.4), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
 DARK = Daylight(surface_irradiance=(0.0, 0.0, 0.0))

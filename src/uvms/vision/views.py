@@ -1,17 +1,12 @@
-"""Camera poses that look at a docking station, shared by the rendered-camera tests and bench/camera.py."""
+"""Camera poses that look at a docking station: for tests, benchmarks and studies of the rendered camera."""
 
 from __future__ import annotations
 
 import numpy as np
 
 from uvms.spatial import rotation_about_axis, transform
-from uvms.vision import DockingStation, PinholeCamera
-
-
-def default_station() -> DockingStation:
-    """The docking scenario's default station: the face at (−3, 1.876, 0) m, facing north, the 0.30 m
-    square."""
-    return DockingStation.facing(np.array([-3.0, 1.876, 0.0]), 0.0)
+from uvms.vision.camera import PinholeCamera
+from uvms.vision.markers import DockingStation
 
 
 def facing_pose(
