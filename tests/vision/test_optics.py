@@ -129,39 +129,44 @@ def test_lamp_backscatter_grows_with_range_and_saturates():
     np.testing.assert_allclose(B[-1], table.total()[0, 0], rtol=1e-6)
     assert np.all(B[3] > 0.5 * B[-1])  # most of it comes from the first metres, where the beams are strong
     # doubling the lamps' intensity doubles it; no scattering, no backscatter
-    brighter = LampBackscatter(
-        [Lamp((0.3, 0, 0), intensity=(2, 2, 2)), Lamp((-0.3, 0, 0), intensity=(2, 2, 2))],
-        WATER_PRESETS["coastal"],
-        rays,
-    )
+    twice = [Lamp((0.3, 0.0, 0.0), intensity=(0.06,) * 3), Lamp((-0.3, 0.0, 0.0), intensity=(0.06,) * 3)]
+    brighter = LampBackscatter(twice, WATER_PRESETS["coastal"], rays)
     np.testing.assert_allclose(brighter.total(), 2.0 * table.total(), rtol=1e-6)
     assert np.all(LampBackscatter(lamps, WATER_PRESETS["none"], rays).total() == 0.0)
 
 
 def test_sensor_noise_is_poisson_gaussian():
-    """The variance of the 8-bit signal is σ_r² + s/N_fw (in full-scale units), plus quantization's 1/12
-    DN²."""
-    sensor = Sensor(auto_exposure=False, exposure_gain=1.0, full_well_e=1000.0, read_noise_e=10.0)
+    """At gain g the variance of the signal is g s/N_fw + (g σ_r/N_fw)² (full-scale units), plus the 8-bit
+    quantization's 1/12 DN²."""
+    sensor = Sensor(auto_exposure=False, exposure=1 / 400, gain=4.0, full_well_e=1000.0, read_noise_e=10.0,
+                    sensitivity_e=1e5)
+    assert sensor.exposure_for(np.zeros((2, 2), np.float32)).scale == pytest.approx(1.0)  # s = L
     rng = np.random.default_rng(3)
-    for s in (0.05, 0.3, 0.7):
+    for s in (0.2, 0.4, 0.7):
         image = sensor.capture(np.full((200, 300), s, np.float32), rng).astype(float)
-        expected = (255.0**2) * ((10.0 / 1000.0) ** 2 + s / 1000.0) + 1.0 / 12.0
-        assert image.mean() == pytest.approx(255 * s, abs=0.1)
+        expected = 255.0**2 * (4.0 * s / 1000.0 + (4.0 * 10.0 / 1000.0) ** 2) + 1.0 / 12.0
+        assert image.mean() == pytest.approx(255 * s, abs=0.25)  # 5 standard errors
         assert image.var() == pytest.approx(expected, rel=0.05)
     z = standard_normals(rng, (1000, 1000))
     assert z.dtype == np.float32 and abs(z.mean()) < 3e-3 and z.std() == pytest.approx(1.0, abs=2e-3)
 
 
-def test_auto_exposure_meters_the_mean_and_protects_highlights():
-    sensor = Sensor(noise=False)
+def test_auto_exposure_meters_the_mean_protects_highlights_and_gains_in_the_dark():
+    sensor = Sensor(noise=False)  # S = 5e6 e⁻, N_fw = 1e4 e⁻: unity gain and full exposure give k = 500
     flat = np.full((100, 100), 0.01, np.float32)
-    assert sensor.exposure_for(flat) == pytest.approx(40.0)
+    x = sensor.exposure_for(flat)
+    assert x.scale == pytest.approx(40.0) and x.gain == 1.0 and x.fraction == pytest.approx(0.08)
     spot = flat.copy()
     spot[40:60, 40:60] = 1.0
-    assert sensor.exposure_for(spot) == pytest.approx(0.9)  # the white spot would saturate at 40
+    assert sensor.exposure_for(spot).scale == pytest.approx(0.9)  # the white spot would saturate at 40
     assert sensor.capture(spot, None).max() == round(0.9 * 255)
+    dark = sensor.exposure_for(np.full((10, 10), 1e-6, np.float32))
+    assert (dark.fraction, dark.gain) == (1.0, 16.0) and dark.scale == pytest.approx(8000.0)
     with pytest.raises(ValueError, match="Generator"):
         Sensor().capture(flat, None)
     with pytest.raises(ConfigError) as info:
         Sensor(color="bgr")
     assert info.value.field == "camera.color"
+    with pytest.raises(ConfigError) as info:
+        Sensor(gain=0.5)
+    assert info.value.field == "camera.gain"

@@ -145,8 +145,9 @@ def board_centre_value(image: np.ndarray, half: int = 6) -> np.ndarray:
 def test_lamp_light_falls_as_the_inverse_square_of_distance(board):
     """One lamp at the camera, in the dark: the board's brightness ∝ 1/z² in clear air (8-bit image, fixed
     exposure), and ∝ e^{−2 β_D z}/z² in absorbing water (to the board and back)."""
-    lamp = Lamp((0.0, 0.0, 0.0), (0.0, 0.0, 1.0), beam_exponent=2.0)
-    sensor = Sensor(noise=False, auto_exposure=False, exposure_gain=0.9 / 0.85)
+    lamp = Lamp((0.0, 0.0, 0.0), (0.0, 0.0, 1.0), beam_exponent=2.0, intensity=(1.0, 1.0, 1.0))
+    # a fixed exposure that puts the white board (ρ = 0.85) 1 m away at 90 % of full scale: k = S τ / N_fw
+    sensor = Sensor(noise=False, auto_exposure=False, exposure=(0.9 / 0.85) * 1e4 / 5e6)
     air = RenderedCamera(CAMERA, board, water_preset("none"), [lamp], DARK, sensor)
     z = np.array([1.0, 1.5, 2.0])
     values = np.array([board_centre_value(air.frame(facing_pose(STATION, d), None)) for d in z])

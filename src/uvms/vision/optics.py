@@ -258,12 +258,14 @@ class Daylight:
 class Lamp:
     """A vehicle lamp fixed to the camera: ``position_camera_m`` and ``direction_camera`` (normalized) in the
     camera frame, beam pattern D(θ) = cos^m θ (m = ``beam_exponent``; 0 outside the front half-space),
-    ``intensity`` (R, G, B) the irradiance on the axis 1 m away without water."""
+    ``intensity`` (R, G, B) the irradiance on the axis 1 m away without water, relative to the surface
+    daylight (about 100 klux): the default 0.03 is a 3000 cd lamp, a diver's or a small ROV's LED lamp of a few
+    thousand lumens."""
 
     position_camera_m: tuple[float, float, float] = (0.0, 0.0, 0.0)
     direction_camera: tuple[float, float, float] = (0.0, 0.0, 1.0)
     beam_exponent: float = 4.0
-    intensity: tuple[float, float, float] = (1.0, 1.0, 1.0)
+    intensity: tuple[float, float, float] = (0.03, 0.03, 0.03)
 
     def __post_init__(self) -> None:
         p = np.asarray(self.position_camera_m, float)
