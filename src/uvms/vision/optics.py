@@ -442,19 +442,22 @@ class ImageFormation:
         (rows, cols, 3); the blur is that of the range of ``center_camera`` (3,), the middle of the board."""
         w = self.water
         hit = np.isfinite(ranges_m)
-        E = self.ambient + lamp_irradiance(self.lamps, w, points_camera, normal_into_board)
-        E = np.where(hit[..., None], E, 0.0)
-        t = w.transmission(ranges_m)
-        forward = w.forward_scatter(ranges_m)
+        # the grid's points and the board's middle in one evaluation of the lamps
+        points = np.concatenate([points_camera.reshape(-1, 3), np.reshape(center_camera, (1, 3))])
+        E_all = self.ambient + lamp_irradiance(self.lamps, w, points, normal_into_board)
+        E = np.where(hit[..., None], E_all[:-1].reshape(points_camera.shape), 0.0)
+        ranges_all = np.append(ranges_m.reshape(-1), np.linalg.norm(center_camera))
+        t_all = w.transmission(ranges_all)
+        forward_all = np.maximum(np.exp(-np.multiply.outer(ranges_all, w.forward_attenuation_per_m)) - t_all, 0.0)
+        t, forward = t_all[:-1].reshape(E.shape), forward_all[:-1].reshape(E.shape)
         board = (
             self.lamp_backscatter.along(ranges_m)
             - self._open_water
             - self.veil * np.exp(-np.multiply.outer(ranges_m, w.beta_backscatter_per_m))
         )
-        center_range = float(np.linalg.norm(center_camera))
-        sigma_bands = self.focal_px * w.forward_blur_rad * np.asarray(w.scattering_per_m) * center_range
-        E_center = self.ambient + lamp_irradiance(self.lamps, w, center_camera, normal_into_board)
-        forward_center = self.weights * (E_center * w.forward_scatter(center_range))
+        # the blur of each output channel: the bands' σ weighted by their forward-scattered light there
+        sigma_bands = self.focal_px * w.forward_blur_rad * np.asarray(w.scattering_per_m) * ranges_all[-1]
+        forward_center = self.weights * (E_all[-1] * forward_all[-1])
         total = forward_center.sum(axis=1)
         blur = np.divide(forward_center @ sigma_bands, total, out=np.zeros(len(total)), where=total > 0.0)
         return FormationMaps(

@@ -28,6 +28,9 @@ from uvms.vision._cv import require_cv2
 from uvms.vision.board import MAX_MIP_LEVEL, MarkerBoard
 from uvms.vision.camera import PinholeCamera
 
+_UNIT_LUT = np.linspace(0.0, 1.0, 256, dtype=np.float32)
+"""8-bit value → fraction (i/255), as a cv2.LUT table."""
+
 NEAR_M = 0.01
 """The board is clipped to depths Z ≥ NEAR_M in the camera frame (a board that reaches behind the camera)."""
 
@@ -133,18 +136,20 @@ def mip_level(texels_per_sample: float) -> int:
 
 def texels_per_pixel(board: MarkerBoard, board_to_pixels: np.ndarray, center_board: np.ndarray) -> float:
     """ρ: the full-resolution texels that one pixel spans along the most compressed screen direction at the
-    board point ``center_board`` (the larger column norm of the inverse Jacobian of texels → pixels; ∞ when
-    singular)."""
-    S0 = board.texel_to_board(0)
-    H = board_to_pixels @ S0  # texels → continuous pixels
-    q = np.linalg.solve(S0, np.array([center_board[0], center_board[1], 1.0]))
-    w = H[2] @ q
-    uv = (H[:2] @ q) / w
-    J = (H[:2, :2] - np.outer(uv, H[2, :2])) / w  # ∂(u, v)/∂(i, j)
-    if abs(np.linalg.det(J)) < 1e-300:
+    board point ``center_board``: the larger column norm of the inverse Jacobian of texels → pixels (∞ when
+    singular). With J = ∂(u, v)/∂(x_b, y_b) = (B₂ₓ₂ − (u, v) ⊗ b₃)/w for the homography B, it is
+    texels_per_m · max(‖(J₂₂, −J₁₀)‖, ‖(−J₀₁, J₀₀)‖)/|det J|."""
+    B = board_to_pixels
+    x, y = float(center_board[0]), float(center_board[1])
+    w = B[2, 0] * x + B[2, 1] * y + B[2, 2]
+    u = (B[0, 0] * x + B[0, 1] * y + B[0, 2]) / w
+    v = (B[1, 0] * x + B[1, 1] * y + B[1, 2]) / w
+    a, b = (B[0, 0] - u * B[2, 0]) / w, (B[0, 1] - u * B[2, 1]) / w
+    c, d = (B[1, 0] - v * B[2, 0]) / w, (B[1, 1] - v * B[2, 1]) / w
+    det = abs(a * d - b * c)
+    if not det > 1e-300:
         return math.inf
-    J_inverse = np.linalg.inv(J)
-    return float(max(np.linalg.norm(J_inverse[:, 0]), np.linalg.norm(J_inverse[:, 1])))
+    return board.texels_per_m * max(math.hypot(d, c), math.hypot(b, a)) / det
 
 
 @dataclass(frozen=True, eq=False)
@@ -199,9 +204,9 @@ def rasterize_board(
     if s > 1:
         ink = cv2.resize(ink, (w, h), interpolation=cv2.INTER_AREA)
         mask = cv2.resize(mask, (w, h), interpolation=cv2.INTER_AREA)
-    coverage = mask.astype(np.float32) * np.float32(1.0 / 255.0)
-    contrast = np.float32((board.reflectance_white - board.reflectance_black) / 255.0)
-    reflectance = (ink.astype(np.float32) * contrast + np.float32(board.reflectance_black)) * coverage
+    coverage = cv2.LUT(mask, _UNIT_LUT)
+    ink_to_reflectance = np.linspace(board.reflectance_black, board.reflectance_white, 256, dtype=np.float32)
+    reflectance = cv2.multiply(cv2.LUT(ink, ink_to_reflectance), coverage)
     return BoardRaster(slice(y0, y1), slice(x0, x1), coverage, reflectance)
 
 

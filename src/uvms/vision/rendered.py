@@ -140,61 +140,50 @@ class RenderedCamera:
         """The linear radiance image (float32, H×W or H×W×3) at the camera pose, before the sensor."""
         cv2 = require_cv2()
         view = view_board(self.board, self.camera, T_world_camera, supersample=self.supersample)
-        image = self._background.copy()
-        if not view.in_front:
-            return self._squeeze(image)
-        ranges, points = plane_hits(view, self._grid_rays)
-        maps = self.formation.maps(ranges, points, view.normal_camera, view.center_camera_m())
-        blur = [float(s) if s >= _MIN_BLUR_PX else 0.0 for s in maps.blur_px]
-        pad = int(np.ceil(3.0 * max(blur))) if blur else 0
-        raster = rasterize_board(self.board, self.camera, view, pad_px=pad)
-        if raster is None:
-            return self._squeeze(image)
-        rows, cols = raster.rows, raster.cols
-        stacked = np.concatenate([maps.direct, maps.forward, maps.board], axis=-1)
-        window = self._upsample(stacked, rows, cols)
-        C = self.n_channels
-        direct, forward, board = window[..., :C], window[..., C : 2 * C], window[..., 2 * C :]
-        rho, alpha = raster.reflectance, raster.coverage
-        out = image[rows, cols]
-        out += rho[..., None] * direct + alpha[..., None] * board
-        for k in range(C):
-            scattered = cv2.GaussianBlur(rho, (0, 0), blur[k]) if blur[k] > 0.0 else rho
-            out[..., k] += scattered * forward[..., k]
-        return self._squeeze(image)
+        image = self._background.copy()  # planar: (C, H, W)
+        if view.in_front:
+            self._draw_board(image, view)
+        return image[0] if len(image) == 1 else cv2.merge(list(image))
 
     # -- internals -------------------------------------------------------------------------------------------
 
-    def _squeeze(self, image: np.ndarray) -> np.ndarray:
-        return image[..., 0] if image.shape[-1] == 1 else image
+    def _draw_board(self, image: np.ndarray, view) -> None:
+        """Adds the board's terms to the open-water ``image`` (C, H, W) over the board's window, in place:
+        ρα·direct + α·board + (ρα ⊛ g)·forward (``uvms.vision.optics.FormationMaps``)."""
+        cv2 = require_cv2()
+        ranges, points = plane_hits(view, self._grid_rays)
+        maps = self.formation.maps(ranges, points, view.normal_camera, view.center_camera_m())
+        blur = [float(s) if s >= _MIN_BLUR_PX else 0.0 for s in maps.blur_px]
+        raster = rasterize_board(self.board, self.camera, view, pad_px=int(np.ceil(3.0 * max(blur))))
+        if raster is None:
+            return
+        rows, cols = raster.rows, raster.cols
+        C = len(image)
+        window = self._upsample(np.concatenate([maps.direct, maps.forward, maps.board], axis=-1), rows, cols)
+        rho, alpha = raster.reflectance, raster.coverage
+        for k in range(C):
+            plane = image[k, rows, cols]  # a view: the products accumulate into the image
+            cv2.accumulateProduct(rho, window[k], plane)
+            cv2.accumulateProduct(alpha, window[2 * C + k], plane)
+            scattered = cv2.GaussianBlur(rho, (0, 0), blur[k]) if blur[k] > 0.0 else rho
+            cv2.accumulateProduct(scattered, window[C + k], plane)
 
-    def _upsample(
-        self, coarse: np.ndarray, rows: slice | None = None, cols: slice | None = None
-    ) -> np.ndarray:
-        """The coarse grid's maps (rows, cols, C) bilinearly upsampled to the image, or to its window."""
+    def _upsample(self, coarse: np.ndarray, rows: slice | None = None, cols: slice | None = None) -> np.ndarray:
+        """The coarse grid's maps (rows, cols, M) bilinearly upsampled to the image, or to its window: (M, h, w)
+        float32, one plane per map."""
         cv2 = require_cv2()
         W, H = self.camera.width_px, self.camera.height_px
-        c = coarse.shape[-1]
         if rows is None:
             rows, cols = slice(0, H), slice(0, W)
-        gh, gw = coarse.shape[:2]
+        gh, gw, m = coarse.shape
         # the affine map of cv2.resize (dst → src: x_s = (x_d + ½)·gw/W − ½), restricted to the window
         sx, sy = gw / W, gh / H
         M = np.array([[sx, 0.0, (cols.start + 0.5) * sx - 0.5], [0.0, sy, (rows.start + 0.5) * sy - 0.5]])
-        size = (cols.stop - cols.start, rows.stop - rows.start)
-        flags = cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP
-        parts = [
-            cv2.warpAffine(
-                np.ascontiguousarray(coarse[..., k : k + 4]),
-                M,
-                size,
-                flags=flags,
-                borderMode=cv2.BORDER_REPLICATE,
-            )
-            for k in range(0, c, 4)
-        ]
-        parts = [p[..., None] if p.ndim == 2 else p for p in parts]
-        return np.concatenate(parts, axis=-1) if len(parts) > 1 else parts[0]
+        out = np.empty((m, rows.stop - rows.start, cols.stop - cols.start), np.float32)
+        for k in range(m):
+            cv2.warpAffine(np.ascontiguousarray(coarse[..., k]), M, out.shape[:0:-1], dst=out[k],
+                           flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP, borderMode=cv2.BORDER_REPLICATE)
+        return out
 
     def __repr__(self) -> str:
         return (
