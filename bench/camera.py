@@ -33,6 +33,9 @@ except ImportError:  # imported as bench.camera
 
 TARGET_FRAME_MS = 10.0
 DISTANCES_M = (0.5, 1.0, 2.0, 4.0)
+NEAREST_M = 0.75
+"""Nearer than this, a view tilted by 8° loses markers off the image's edge: the field of view, not the water,
+limits it (the turbidity table leaves those cells out)."""
 
 
 def timing(camera, station, calls: int, passes: int) -> list[tuple]:
@@ -95,7 +98,7 @@ def turbidity(station, views: int) -> tuple[list, list]:
     from uvms.vision import Daylight, PinholeCamera, RenderedCamera, water_preset
     from uvms.vision.views import facing_pose
 
-    fractions = (0.3, 0.5, 0.6, 0.7, 0.8, 1.0, 1.2)
+    fractions = (0.4, 0.5, 0.6, 0.7, 0.8, 1.0, 1.2)
     base = water_preset("coastal")
     rows = []
     for c in (0.8, 1.2, 1.6, 2.2, 3.0):
@@ -105,6 +108,9 @@ def turbidity(station, views: int) -> tuple[list, list]:
         rates = []
         for f in fractions:
             d = f * water.visibility_m()
+            if d < NEAREST_M:
+                rates.append(None)
+                continue
             found = 0
             for _ in range(views):
                 T = facing_pose(station, d, 8.0, rng.normal(size=3))
@@ -169,7 +175,8 @@ def main(argv=None) -> int:
     if args.turbidity:
         fractions, rows = turbidity(station, 2 if args.quick else 6)
         print()
-        print("## Detection rate against turbidity (coastal water scaled to c, daylight at 1 m depth)")
+        print("## Detection rate against turbidity (coastal water scaled to c, daylight at 1 m depth; — nearer than "
+              f"{NEAREST_M:g} m)")
         print()
         print_table(
             ("c (green) [1/m]", "4.6/c [m]") + tuple(f"{f:g}·4.6/c" for f in fractions),
