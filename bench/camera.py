@@ -11,9 +11,9 @@ points. Figures are medians of single calls, the candidates timed in turn (inter
 (``--threads``), as in a batch worker.
 
 ``--accuracy`` adds the centre error of the detected markers against the ideal projection, over random views
-at 1.5–4 m in clear water, for each corner refinement (the bias quoted in docs/camera.md);
-``--turbidity`` adds the detection rate against the beam attenuation c and the range in units of the visibility
-4.6/c (coastal water scaled, ample daylight).
+at 1.5–4 m in clear water, for each corner refinement (the bias quoted in docs/camera.md); ``--turbidity``
+adds the detection rate against the beam attenuation c and the range in units of the visibility 4.6/c (coastal
+water scaled, ample daylight).
 
     /work/venv/bin/python bench/camera.py [--quick] [--accuracy] [--turbidity] [--threads N]
 """
@@ -89,8 +89,20 @@ def accuracy(station, n_views: int, refinements) -> list[tuple]:
         e, r = np.concatenate(errors), np.concatenate(radial)
         rms = math.sqrt(np.mean(np.sum(e**2, axis=1)))
         sd = e.std(axis=0, ddof=1)
-        rows.append((refinement, len(e), missed, rms, e[:, 0].mean(), e[:, 1].mean(), sd, np.abs(e).max(),
-                     r.mean(), float(np.median(seconds)) * 1e3))
+        rows.append(
+            (
+                refinement,
+                len(e),
+                missed,
+                rms,
+                e[:, 0].mean(),
+                e[:, 1].mean(),
+                sd,
+                np.abs(e).max(),
+                r.mean(),
+                float(np.median(seconds)) * 1e3,
+            )
+        )
     return rows
 
 
@@ -103,7 +115,9 @@ def turbidity(station, views: int) -> tuple[list, list]:
     rows = []
     for c in (0.8, 1.2, 1.6, 2.2, 3.0):
         water = base.scaled(c / base.beam_attenuation_per_m[1])
-        camera = RenderedCamera.for_station(station, PinholeCamera(), water=water, daylight=Daylight(depth_m=1.0))
+        camera = RenderedCamera.for_station(
+            station, PinholeCamera(), water=water, daylight=Daylight(depth_m=1.0)
+        )
         rng = np.random.default_rng(7)
         rates = []
         for f in fractions:
@@ -144,39 +158,79 @@ def main(argv=None) -> int:
     print(f"# uvms rendered camera ({'quick' if args.quick else 'full'}: medians of {calls * passes} calls)")
     print()
     print(environment(opencv=cv2.__version__) + f" OpenCV threads: {cv2.getNumThreads()}.")
-    print(f"{camera!r}, coastal water, 640×480 mono frames; built in {t_build * 1e3:.0f} ms (board textures, "
-          f"lamp backscatter table).")
+    print(
+        f"{camera!r}, coastal water, 640×480 mono frames; built in {t_build * 1e3:.0f} ms (board textures, "
+        f"lamp backscatter table)."
+    )
     print()
     print_table(
-        ("distance [m]", "render [ms]", "detect [ms]", "render + detect [ms]", "ideal observe [µs]",
-         "ratio", "markers found"),
+        (
+            "distance [m]",
+            "render [ms]",
+            "detect [ms]",
+            "render + detect [ms]",
+            "ideal observe [µs]",
+            "ratio",
+            "markers found",
+        ),
         [(fmt(d, 1), fmt(r), fmt(dt), fmt(t), fmt(i, 1), f"{q:,.0f}", n) for d, r, dt, t, i, q, n in rows],
     )
-    worst = max(r[3] for r in rows)
+    worst = max(rows, key=lambda r: r[3])
     print()
-    verdict = "met" if worst <= TARGET_FRAME_MS else "NOT met"
-    print(f"Target: render + detect of a 640×480 frame ≤ {TARGET_FRAME_MS:g} ms: {verdict} (worst {worst:.2f} ms, "
-          f"at {rows[[r[3] for r in rows].index(worst)][0]:g} m).")
+    verdict = "met" if worst[3] <= TARGET_FRAME_MS else "NOT met"
+    print(
+        f"Target: render + detect of a 640×480 frame ≤ {TARGET_FRAME_MS:g} ms: {verdict} "
+        f"(worst {worst[3]:.2f} "
+        f"ms, at {worst[0]:g} m)."
+    )
 
     if args.accuracy:
         n_views = 30 if args.quick else 200
-        refinements = ("contour", "subpix", "none") if args.quick else ("contour", "subpix", "none", "apriltag")
+        refinements = (
+            ("contour", "subpix", "none") if args.quick else ("contour", "subpix", "none", "apriltag")
+        )
         print()
-        print(f"## Centre error against the ideal projection ({n_views} random views, 1.5–4 m, up to 25° off "
-              f"the axis, clear water)")
+        print(
+            f"## Centre error against the ideal projection ({n_views} random views, 1.5–4 m, up to 25° off "
+            f"the axis, clear water)"
+        )
         print()
         print_table(
-            ("refinement", "markers", "missed", "RMS [px]", "bias u [px]", "bias v [px]", "σ u, v [px]",
-             "max [px]", "corner radial bias [px]", "detect [ms]"),
-            [(name, n, m, fmt(rms, 3), fmt(bu, 3), fmt(bv, 3), f"{sd[0]:.3f}, {sd[1]:.3f}", fmt(mx, 2),
-              fmt(rb, 3), fmt(ms)) for name, n, m, rms, bu, bv, sd, mx, rb, ms in accuracy(station, n_views,
-                                                                                          refinements)],
+            (
+                "refinement",
+                "markers",
+                "missed",
+                "RMS [px]",
+                "bias u [px]",
+                "bias v [px]",
+                "σ u, v [px]",
+                "max [px]",
+                "corner radial bias [px]",
+                "detect [ms]",
+            ),
+            [
+                (
+                    name,
+                    n,
+                    m,
+                    fmt(rms, 3),
+                    fmt(bu, 3),
+                    fmt(bv, 3),
+                    f"{sd[0]:.3f}, {sd[1]:.3f}",
+                    fmt(mx, 2),
+                    fmt(rb, 3),
+                    fmt(ms),
+                )
+                for name, n, m, rms, bu, bv, sd, mx, rb, ms in accuracy(station, n_views, refinements)
+            ],
         )
     if args.turbidity:
         fractions, rows = turbidity(station, 2 if args.quick else 6)
         print()
-        print("## Detection rate against turbidity (coastal water scaled to c, daylight at 1 m depth; — nearer than "
-              f"{NEAREST_M:g} m)")
+        print(
+            "## Detection rate against turbidity (coastal water scaled to c, daylight at 1 m depth; — nearer "
+            f"than {NEAREST_M:g} m)"
+        )
         print()
         print_table(
             ("c (green) [1/m]", "4.6/c [m]") + tuple(f"{f:g}·4.6/c" for f in fractions),

@@ -138,8 +138,14 @@ def test_lamp_backscatter_grows_with_range_and_saturates():
 def test_sensor_noise_is_poisson_gaussian():
     """At gain g the variance of the signal is g s/N_fw + (g σ_r/N_fw)² (full-scale units), plus the 8-bit
     quantization's 1/12 DN²."""
-    sensor = Sensor(auto_exposure=False, exposure=1 / 400, gain=4.0, full_well_e=1000.0, read_noise_e=10.0,
-                    sensitivity_e=1e5)
+    sensor = Sensor(
+        auto_exposure=False,
+        exposure=1 / 400,
+        gain=4.0,
+        full_well_e=1000.0,
+        read_noise_e=10.0,
+        sensitivity_e=1e5,
+    )
     assert sensor.exposure_for(np.zeros((2, 2), np.float32)).scale == pytest.approx(1.0)  # s = L
     rng = np.random.default_rng(3)
     for s in (0.2, 0.4, 0.7):

@@ -259,8 +259,8 @@ class Lamp:
     """A vehicle lamp fixed to the camera: ``position_camera_m`` and ``direction_camera`` (normalized) in the
     camera frame, beam pattern D(θ) = cos^m θ (m = ``beam_exponent``; 0 outside the front half-space),
     ``intensity`` (R, G, B) the irradiance on the axis 1 m away without water, relative to the surface
-    daylight (about 100 klux): the default 0.03 is a 3000 cd lamp, a diver's or a small ROV's LED lamp of a few
-    thousand lumens."""
+    daylight (about 100 klux): the default 0.03 is a 3000 cd lamp, a diver's or a small ROV's LED lamp of a
+    few thousand lumens."""
 
     position_camera_m: tuple[float, float, float] = (0.0, 0.0, 0.0)
     direction_camera: tuple[float, float, float] = (0.0, 0.0, 1.0)
@@ -448,7 +448,9 @@ class ImageFormation:
         E = np.where(hit[..., None], E_all[:-1].reshape(points_camera.shape), 0.0)
         ranges_all = np.append(ranges_m.reshape(-1), np.linalg.norm(center_camera))
         t_all = w.transmission(ranges_all)
-        forward_all = np.maximum(np.exp(-np.multiply.outer(ranges_all, w.forward_attenuation_per_m)) - t_all, 0.0)
+        forward_all = np.maximum(
+            np.exp(-np.multiply.outer(ranges_all, w.forward_attenuation_per_m)) - t_all, 0.0
+        )
         t, forward = t_all[:-1].reshape(E.shape), forward_all[:-1].reshape(E.shape)
         board = (
             self.lamp_backscatter.along(ranges_m)

@@ -168,9 +168,11 @@ class RenderedCamera:
             scattered = cv2.GaussianBlur(rho, (0, 0), blur[k]) if blur[k] > 0.0 else rho
             cv2.accumulateProduct(scattered, window[C + k], plane)
 
-    def _upsample(self, coarse: np.ndarray, rows: slice | None = None, cols: slice | None = None) -> np.ndarray:
-        """The coarse grid's maps (rows, cols, M) bilinearly upsampled to the image, or to its window: (M, h, w)
-        float32, one plane per map."""
+    def _upsample(
+        self, coarse: np.ndarray, rows: slice | None = None, cols: slice | None = None
+    ) -> np.ndarray:
+        """The coarse grid's maps (rows, cols, M) bilinearly upsampled to the image, or to its window: (M, h,
+        w) float32, one plane per map."""
         cv2 = require_cv2()
         W, H = self.camera.width_px, self.camera.height_px
         if rows is None:
@@ -181,8 +183,14 @@ class RenderedCamera:
         M = np.array([[sx, 0.0, (cols.start + 0.5) * sx - 0.5], [0.0, sy, (rows.start + 0.5) * sy - 0.5]])
         out = np.empty((m, rows.stop - rows.start, cols.stop - cols.start), np.float32)
         for k in range(m):
-            cv2.warpAffine(np.ascontiguousarray(coarse[..., k]), M, out.shape[:0:-1], dst=out[k],
-                           flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP, borderMode=cv2.BORDER_REPLICATE)
+            cv2.warpAffine(
+                np.ascontiguousarray(coarse[..., k]),
+                M,
+                out.shape[:0:-1],
+                dst=out[k],
+                flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP,
+                borderMode=cv2.BORDER_REPLICATE,
+            )
         return out
 
     def __repr__(self) -> str:
