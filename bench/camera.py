@@ -43,11 +43,11 @@ def timing(camera, station, calls: int, passes: int) -> list[tuple]:
 
     rows = []
     rng = np.random.default_rng(0)
+    points = station.markers_world()
     for d in DISTANCES_M:
         T = facing_pose(station, d, 0.0 if d < 1.0 else 10.0, (1.0, 1.0, 0.0))
         image = camera.frame(T, rng)
         n_found = camera.detect(image).n_found
-        points = station.markers_world()
         render, detect, ideal = interleaved_medians(
             [
                 lambda T=T: call_samples_us(camera.frame, [(T, rng)], calls),
@@ -180,8 +180,7 @@ def main(argv=None) -> int:
     verdict = "met" if worst[3] <= TARGET_FRAME_MS else "NOT met"
     print(
         f"Target: render + detect of a 640×480 frame ≤ {TARGET_FRAME_MS:g} ms: {verdict} "
-        f"(worst {worst[3]:.2f} "
-        f"ms, at {worst[0]:g} m)."
+        f"(worst {worst[3]:.2f} ms, at {worst[0]:g} m)."
     )
 
     if args.accuracy:
