@@ -176,3 +176,23 @@ def test_auto_exposure_meters_the_mean_protects_highlights_and_gains_in_the_dark
     with pytest.raises(ConfigError) as info:
         Sensor(gain=0.5)
     assert info.value.field == "camera.gain"
+
+
+def test_the_coefficients_validate_as_config():
+    """Water, Lamp, Daylight and Sensor are plain dataclasses: pydantic validates them from config tables, and
+    their own checks come through as validation errors naming the field."""
+    pydantic = pytest.importorskip("pydantic")
+    table = {
+        "absorption_per_m": [0.2, 0.1, 0.1],
+        "scattering_per_m": [0.1] * 3,
+        "diffuse_attenuation_per_m": [0.1] * 3,
+    }
+    water = pydantic.TypeAdapter(Water).validate_python(table | {"veil_fraction": 0.2})
+    assert water.absorption_per_m == (0.2, 0.1, 0.1) and water.veil_fraction == 0.2
+    lamp = pydantic.TypeAdapter(Lamp).validate_python(
+        {"position_camera_m": [0.2, 0, 0], "direction_camera": [0, 0, 2]}
+    )
+    assert lamp.direction_camera == (0.0, 0.0, 1.0)
+    assert pydantic.TypeAdapter(Sensor).validate_python({"color": "rgb"}).color == "rgb"
+    with pytest.raises(pydantic.ValidationError, match="water.absorption_per_m"):
+        pydantic.TypeAdapter(Water).validate_python(table | {"absorption_per_m": [0.2, 0.1, -1.0]})

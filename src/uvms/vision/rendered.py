@@ -24,6 +24,7 @@ from uvms.vision.detect import Detection, MarkerDetector
 from uvms.vision.markers import DockingStation
 from uvms.vision.optics import Daylight, ImageFormation, Lamp, Water, water_preset
 from uvms.vision.render import (
+    BoardView,
     check_supersample,
     pixel_grid,
     plane_hits,
@@ -34,8 +35,8 @@ from uvms.vision.render import (
 from uvms.vision.sensor import Sensor
 
 GRID_STEP_PX = 16
-"""Default spacing of the coarse grid on which the image model's smooth terms are evaluated (tests/vision
-compare it with a 4 px grid)."""
+"""Default spacing of the coarse grid on which the image model's smooth terms are evaluated (docs/camera.md
+gives its error against finer grids)."""
 
 _MIN_BLUR_PX = 0.25
 """A forward-scatter blur narrower than this (σ, px) is skipped: it would change no 8-bit value."""
@@ -147,7 +148,7 @@ class RenderedCamera:
 
     # -- internals -------------------------------------------------------------------------------------------
 
-    def _draw_board(self, image: np.ndarray, view) -> None:
+    def _draw_board(self, image: np.ndarray, view: BoardView) -> None:
         """Adds the board's terms to the open-water ``image`` (C, H, W) over the board's window, in place:
         ρα·direct + α·board + (ρα ⊛ g)·forward (``uvms.vision.optics.FormationMaps``)."""
         cv2 = require_cv2()
@@ -186,7 +187,7 @@ class RenderedCamera:
             cv2.warpAffine(
                 np.ascontiguousarray(coarse[..., k]),
                 M,
-                out.shape[:0:-1],
+                (out.shape[2], out.shape[1]),
                 dst=out[k],
                 flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP,
                 borderMode=cv2.BORDER_REPLICATE,
