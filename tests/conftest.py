@@ -13,7 +13,7 @@ import signal
 
 import numpy as np
 import pytest
-from helpers import random_state  # noqa: F401  (re-exported for tests that take it from here)
+from helpers import PACKAGED_VEHICLES, random_state  # noqa: F401  (random_state re-exported for tests that take it from here)
 
 from uvms import load_vehicle
 
@@ -67,10 +67,6 @@ def rigid_aiauv():
 @pytest.fixture
 def rng():
     return np.random.default_rng(1234)
-
-
-PACKAGED_VEHICLES = ("aiauv", "bluerov2-heavy-alpha5")
-"""The packaged vehicles that the general property tests run on: the snake and the vehicle with an arm."""
 
 
 @pytest.fixture(scope="session", params=PACKAGED_VEHICLES)

@@ -13,6 +13,10 @@ from uvms.dynamics.integrator import integrate_configuration
 from uvms.spatial import rotation_log, skew
 
 
+PACKAGED_VEHICLES = ("aiauv", "bluerov2-heavy-alpha5")
+"""The packaged vehicles that the general property tests run on: the snake and the vehicle with an arm."""
+
+
 def random_quaternion(rng: np.random.Generator) -> np.ndarray:
     """A uniformly distributed unit quaternion [w, x, y, z]."""
     quat = rng.normal(size=4)

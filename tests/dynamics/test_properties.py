@@ -13,7 +13,7 @@ import math
 
 import numpy as np
 import pytest
-from conftest import PACKAGED_VEHICLES
+from helpers import PACKAGED_VEHICLES
 from helpers import assert_close, base_rotation, fd_along, fd_body_twist, random_state
 from hypothesis import given, settings
 from hypothesis import strategies as st

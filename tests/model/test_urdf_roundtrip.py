@@ -10,7 +10,7 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
-from conftest import PACKAGED_VEHICLES
+from helpers import PACKAGED_VEHICLES
 from helpers import assert_close, random_state
 
 from uvms import dynamics as dyn
