@@ -215,6 +215,22 @@ SCENARIO_BASE = KIND_BASE["docking"]
 VEHICLE_BASE = vehicle_base()
 
 
+def _in_base(path: tuple, base: dict) -> bool:
+    """Whether every list of tables on ``path`` has an entry in ``base`` (a field of a list that the base leaves
+    empty, such as a vehicle's extra frames, has no entry to change)."""
+    node = base
+    for part in path:
+        if part == ITEM:
+            if not node:
+                return False
+            node = node[0]
+        elif isinstance(node, dict) and part in node and node[part] is not None:
+            node = node[part]
+        else:
+            return True  # (a field the base leaves out: the case sets it)
+    return True
+
+
 def get_at(data, path: tuple):
     for part in path:
         data = data[part]
@@ -366,7 +382,7 @@ def check_scenario_case(case, run):
 # --- the vehicle --------------------------------------------------------------------------------------------------
 @st.composite
 def vehicle_case(draw):
-    path, shape = draw(st.sampled_from(VEHICLE_FIELDS))
+    path, shape = draw(st.sampled_from([f for f in VEHICLE_FIELDS if _in_base(f[0], VEHICLE_BASE)]))
     path = concrete(path, VEHICLE_BASE, draw)
     below, value = draw(mutation(shape, get_at(VEHICLE_BASE, path)))
     data = copy.deepcopy(VEHICLE_BASE)
@@ -409,14 +425,17 @@ def test_every_field_has_a_known_shape():
             "camera.rotation"} <= {dotted(p) for p, _ in VEHICLE_FIELDS}
 
 
-def number_entries(fields_) -> list[tuple[tuple, str]]:
+def number_entries(fields_, lengths: dict | None = None) -> list[tuple[tuple, str]]:
     """(path of one number, its field's name) for every number field and the first number of every vector
-    field; the first entry of each list of tables."""
+    field; the first entry of each list of tables. ``lengths`` (if given) receives the length of each vector
+    of fixed length, by the path of its first number."""
     out = []
     for path, shape in fields_:
         path = tuple(0 if p == ITEM else p for p in path)
         entry, element = path, shape
         while element.kind == "vector":
+            if lengths is not None and element.length is not None:
+                lengths[entry + (0,)] = element.length
             entry, element = entry + (0,), element.element
         if element.kind == "number":
             out.append((entry, dotted(path)))
@@ -442,11 +461,31 @@ def test_every_scenario_number_rejects_nan_and_inf_but_the_documented_limits(kin
 
 def test_every_vehicle_number_rejects_nan_and_inf(tmp_path):
     path = tmp_path / "vehicle.toml"
-    for entry, _ in number_entries(VEHICLE_FIELDS):
+    length: dict = {}
+
+    def filled(prefix: tuple, value):
+        """The vector (or matrix) at ``prefix`` at its full length, every number ``value``."""
+        n = length.get(prefix + (0,))
+        return value if n is None else [filled(prefix + (0,), value) for _ in range(n)]
+
+    for entry, _ in number_entries(VEHICLE_FIELDS, length):
         for value in (NAN, INF, -INF):
             data = copy.deepcopy(VEHICLE_BASE)
-            if isinstance(entry[-1], int) and get_at(data, entry[:-1]) is None:  # a vector the base leaves out
-                set_at(data, entry[:-1], [value] * (entry[-1] + 3))
+            node, left_out, empty = data, None, False
+            for i, part in enumerate(entry):  # the vector (or matrix) that the base leaves out, if any
+                if isinstance(node, list) and part >= len(node):  # a list of tables that the base leaves empty
+                    empty = True
+                    break
+                if node[part] is None:
+                    left_out = entry[:i + 1]
+                    break
+                node = node[part]
+                if not isinstance(node, (dict, list)):
+                    break
+            if empty:
+                continue
+            if left_out is not None:
+                set_at(data, left_out, filled(left_out, value))
             else:
                 set_at(data, entry, value)
             path.write_text(toml_text(data))

@@ -171,8 +171,8 @@ def test_the_divergence_limits_accept_inf_but_not_nan(tmp_path):
     ("obstacle.center_m=[-1.2, 1e8, 0.25]", "obstacle.center_m[1]", "a coordinate of a local NED frame"),
     ("controller.obstacle_stiffness=1e16", "controller.obstacle_stiffness", "magnitude at most 1e+15"),
     ("vehicle.mass_error=11", "vehicle.mass_error", "a number <= 10"),
-    ("vehicle.name=no_such_vehicle", "vehicle.name", "a TOML file or one of ['aiauv']"),
-    ("vehicle.name='absent.toml'", "vehicle.name", "a vehicle TOML file or one of ['aiauv']"),
+    ("vehicle.name=no_such_vehicle", "vehicle.name", "a TOML, URDF or xacro file, or one of ['aiauv', "),
+    ("vehicle.name='absent.toml'", "vehicle.name", "a vehicle TOML file or one of ['aiauv', "),
     ("obstacle=3", "obstacle", "a table of keys"),
 ])
 def test_a_value_of_the_wrong_kind_names_the_field_and_what_is_allowed(override, field, allowed):
