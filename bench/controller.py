@@ -3,7 +3,7 @@
 The hierarchy is the paper's active mode: [SphereDistanceTask (1); CameraTask (6); JointTask minus one
 joint (7)]; a second one has three hull set tasks active (issue 14): [HullDistanceTask (1) × 3; CameraTask (6);
 JointTask minus three joints (5)], each a sphere 0.1 m beside a random link. "uvms" is ``HierarchicalComplianceController.compute``: the Cholesky + QR numerics of
-CONTROLLER.md §5, J̄̇ and Ȧ (by default exactly, differentiated through the factorizations; the directional
+docs/controller.md §2, J̄̇ and Ȧ (by default exactly, differentiated through the factorizations; the directional
 central difference of §4a is timed too), the compact torque law of §3.
 "uvms with the observer" is the same step with the momentum observer of τ_ext (``uvms.control.observer``):
 p = Mζ and β = Cᵀζ − Dζ − g from the step's own model terms, the observer update, τ − τ_c (target ≤ 50 µs).
@@ -204,7 +204,7 @@ def main(argv=None) -> int:
         ("dynamics_terms (M, C, D, g)", lambda p: dyn.dynamics_terms(model, p["q"], p["zeta"])),
         ("stacked_jacobian (A)", lambda p: p["ctl"].stacked_jacobian(p["q"])),
         ("mass_matrix", lambda p: dyn.mass_matrix(model, p["q"])),
-        ("decompose_kernel (§5)", lambda p: decompose_kernel(p["M"], p["A"], p["ctl"].offsets)),
+        ("decompose_kernel (§2)", lambda p: decompose_kernel(p["M"], p["A"], p["ctl"].offsets)),
         ("extended_jacobian_kernel", lambda p: extended_jacobian_kernel(p["M"], p["A"], p["ctl"].offsets)),
         ("compact_torque_kernel (§3)", lambda p: compact_torque_kernel(*p["kernel"])),
         ("ctl.derivatives (J̄̇, Ȧ; exact)", lambda p: p["ctl"].derivatives(p["q"], p["zeta"])),

@@ -1,7 +1,7 @@
 """Build the AIAUV model and look at it: sizes, the mass matrix, free motion, and the effect of added mass.
 
 The model is a frozen description of the vehicle (links, joints, thrusters, hydrodynamic coefficients); the
-dynamics are free functions of (model, q, ζ) (ARCHITECTURE.md "model and data apart"):
+dynamics are free functions of (model, q, ζ) (docs/architecture.md, design rules: "model and data apart"):
 
     q = [p (3, NED), quaternion (4, w first), θ (8)]      ζ = [v (3, body), ω (3, body), θ̇ (8)]
 

@@ -59,7 +59,7 @@ def main() -> None:
     T_goal[:3, :3] = T_start[:3, :3] @ rotation_about_axis(np.array([0.0, 0.0, 1.0]), np.radians(10.0))
 
     # which joint may the joint task give up? the one that keeps the hierarchy best conditioned (largest
-    # smallest singular value σ_min of its levels, CONTROLLER.md §5); a poor choice makes it algorithmically singular
+    # smallest singular value σ_min of its levels, docs/controller.md §2); a poor choice makes it algorithmically singular
     full = JointTask(n_joints=model.n_joints)
     M = dynamics.mass_matrix(model, q)
     above = [sphere.jacobian(model, q), camera.jacobian(model, q)]

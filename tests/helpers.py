@@ -101,7 +101,7 @@ def base_rotation(q: np.ndarray) -> np.ndarray:
 
 def nonsingular_dropped_joint(model, q, tasks_above, joint_task, bound: float = 1e-3) -> int:
     """The joint k whose removal from ``joint_task`` makes the hierarchy [*tasks_above; joint_task − k] the
-    best conditioned at q (largest min_i σ_min(L_ii), CONTROLLER.md §7 "dropped joint"); asserts that it beats
+    best conditioned at q (largest min_i σ_min(L_ii), docs/controller.md §7 "dropped joint"); asserts that it beats
     ``bound``."""
     from uvms import dynamics
     from uvms.control.hierarchy import decompose

@@ -133,6 +133,7 @@ CITED = re.compile(r"(?<![\w/.:-])((?:\.{1,2}/)*[\w.-]+(?:/[\w.-]+)*\.md)\b")
 CITING = ["README.md", "CHANGELOG.md", "src", "tests", "docs", "bench", "examples", "studies", "tools", ".ci",
           "mkdocs.yml", "pyproject.toml"]
 TEXT_SUFFIXES = {".py", ".md", ".toml", ".yml", ".yaml", ".txt", ".cfg", ".urdf", ".xacro", ""}
+OUTSIDE = ("shared/" + "design", "shared/" + "seed")  # folders beside the repository (spelled apart: not cited here)
 # markdown files that code writes, named where it says so: not citations
 WRITTEN = {"table.md": "studies/baselines/study.py writes OUT/table.md", "OUT/table.md": "the same"}
 
@@ -152,7 +153,7 @@ def test_every_cited_markdown_file_is_in_the_repository():
     for path in _citing_files():
         text = path.read_text(errors="replace")
         where = path.relative_to(ROOT)
-        if "shared/design" in text or "shared/seed" in text:
+        if any(folder in text for folder in OUTSIDE):
             missing.append(f"{where}: cites a design folder outside the repository")
         for m in CITED.finditer(text):
             cited = m.group(1)

@@ -1,4 +1,5 @@
-"""The layering of ARCHITECTURE.md: a module imports only modules of its own layer or of the layers below it.
+"""The layering of docs/architecture.md ("Layout"): a module imports only modules of its own layer or of the
+layers below it.
 
 Every ``import`` and ``from … import`` in ``src/uvms`` counts, including the lazy ones inside functions and those
 under ``TYPE_CHECKING``: a lower layer that reaches up, even lazily, ties the layers into one.
@@ -42,7 +43,7 @@ def layer_of(module: str) -> int | None:
     for index, names in enumerate(LAYERS):
         if parts[1] in names:
             return index
-    raise AssertionError(f"module {module} is in no layer of ARCHITECTURE.md: add it to LAYERS")
+    raise AssertionError(f"module {module} is in no layer of docs/architecture.md: add it to LAYERS")
 
 
 def module_name(path: Path) -> str:

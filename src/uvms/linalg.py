@@ -1,7 +1,8 @@
 """Dense linear algebra for small matrices (n ≲ 30) as numba loops.
 
-At this size LAPACK's call overhead dominates the arithmetic (ARCHITECTURE.md: numpy ``solve`` of a 14×14 costs
-5.6 µs, a hand-written Cholesky solve 1.1 µs), so the controller's factorizations are written out here.
+At this size LAPACK's call overhead dominates the arithmetic (numpy ``solve`` of a 14×14 costs 5.6 µs, a
+hand-written Cholesky solve 1.1 µs, as measured when this module was written), so the controller's
+factorizations are written out here.
 """
 
 from __future__ import annotations

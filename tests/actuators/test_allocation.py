@@ -15,7 +15,7 @@ from uvms.actuators import FirstOrderLag, ThrusterAllocator, actuator_bounds, ac
 from uvms.actuators.allocation import allocate_kernel
 from uvms.errors import ConfigError
 
-C_SHAPE_RAD = np.array([np.pi / 4, 0.0] * 4)  # VEHICLE.md row 17: four yaw joints at 45°
+C_SHAPE_RAD = np.array([np.pi / 4, 0.0] * 4)  # docs/vehicle-model.md row 17: four yaw joints at 45°
 
 
 @pytest.fixture(scope="module")

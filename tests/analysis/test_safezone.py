@@ -1,4 +1,4 @@
-"""The safe-zone bound d_min of the obstacle task (the paper's Section V-C, eq. 25; CONTROLLER.md §9.7).
+"""The safe-zone bound d_min of the obstacle task (the paper's Section V-C, eq. 25; docs/controller.md §13, item 7).
 
 * ``penetration_depth``: the closed-form deepest excursion of Λẍ + cẋ + Kx = 0, x(0) = 0, ẋ(0) = −v, against a
   numerical integration (under-, critically and over-damped), and its monotonicity.
@@ -119,7 +119,7 @@ def test_obstacle_task_inertia_is_inverse_of_J_Minv_Jt(aiauv):
         expected_lam = 1.0 / float(J @ np.linalg.solve(M, J))
         assert lam == pytest.approx(expected_lam, rel=1e-10)
         assert lam > 0.0
-        # μ_11 + δ_11 = Zᵀ(C + D)Z − Λ J̇ Z with Z = M⁻¹JᵀΛ (CONTROLLER.md §3), J̇ by an independent difference
+        # μ_11 + δ_11 = Zᵀ(C + D)Z − Λ J̇ Z with Z = M⁻¹JᵀΛ (docs/controller.md §3), J̇ by an independent difference
         Z = np.linalg.solve(M, J) * expected_lam
         Jdot = fd_along(lambda qs, task=task: task.jacobian(aiauv, qs)[0], q, zeta, h=1e-6)
         expected_damp = float(Z @ (C + D) @ Z - expected_lam * (Jdot @ Z))

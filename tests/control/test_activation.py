@@ -1,7 +1,7 @@
-"""Activation policies of set-based tasks (CONTROLLER.md §7, the paper's Algorithm 1 and its fixes).
+"""Activation policies of set-based tasks (docs/controller.md §6, the paper's Algorithm 1 and its fixes).
 
 Every branch of Algorithm 1 is exercised on constructed :class:`SetTaskState` values; ``may_be_inactive`` returns
-True when the task may stay out of the hierarchy (the paper's inverted name, §9.6). The robust policy replaces the
+True when the task may stay out of the hierarchy (the paper's inverted name, docs/controller.md §13 item 6). The robust policy replaces the
 exact σ̇ = 0 test by the look-ahead σ̇ + t_h σ̈_pri, adds a hysteresis band and a minimum dwell time; the smooth
 policy is the robust one with a torque blend.
 """

@@ -1,4 +1,4 @@
-"""Closed loop with a perfect model (CONTROLLER.md §3 and §10): the plant and the controller share the AIAUV
+"""Closed loop with a perfect model (docs/controller.md §3 and §14): the plant and the controller share the AIAUV
 model (linear damping, restoring on), τ is applied directly (no allocation, no saturation), and the controller
 is updated at every RK4 plant step (dt = 2 ms, zero-order hold).
 

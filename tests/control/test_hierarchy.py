@@ -1,4 +1,4 @@
-"""The core numerics of the hierarchical compliance controller (CONTROLLER.md §2-5 and the checks of §10).
+"""The core numerics of the hierarchical compliance controller (docs/controller.md §2–5 and the checks of §14).
 
 Two kinds of system: synthetic ones (a random SPD M of size 6-14 and random full-rank task Jacobians, several
 partitions including a 1-D top level), where everything is exact linear algebra, and the AIAUV at random
@@ -91,7 +91,7 @@ def synthetic(request):
 
 
 def test_qr_extended_jacobian_equals_the_projector_form(synthetic):
-    """J̄_i = L_ii Q_i Lᵀ (§5) equals J_i N_iᵀ (eq. 10), and Λ_i = L_ii⁻ᵀL_ii⁻¹ equals (J̄_iM⁻¹J̄_iᵀ)⁻¹."""
+    """J̄_i = L_ii Q_i Lᵀ (§2) equals J_i N_iᵀ (eq. 10), and Λ_i = L_ii⁻ᵀL_ii⁻¹ equals (J̄_iM⁻¹J̄_iᵀ)⁻¹."""
     dims, M, jacobians, _ = synthetic
     dec = decompose(M, jacobians)
     Jbar_ref, lambdas_ref, _ = textbook_extended_jacobian(M, jacobians)
@@ -435,7 +435,7 @@ def _gamma_dots_by_fd(model, tasks, q, zeta, step=1e-4):
 
 
 def test_compact_torque_equals_textbook_torque_on_the_vehicle(aiauv, vehicle_cases):
-    """ctl.compute τ (compact law, §5 numerics) vs textbook_torque with J̄̇ from ctl.derivatives and Γ̇ by FD."""
+    """ctl.compute τ (compact law, §2 numerics) vs textbook_torque with J̄̇ from ctl.derivatives and Γ̇ by FD."""
     for q, zeta, ctl, tasks, refs, K_blocks, D_blocks in vehicle_cases:
         out = ctl.compute(0.0, q, zeta, refs)
         M, C, D, g = dyn.dynamics_terms(aiauv, q, zeta)
@@ -457,7 +457,7 @@ def _mu_delta(M, C, D, Jbar, Jbar_dot):
 
 
 def closed_loop_levels(model, q, zeta, ctl, tasks, refs, K_blocks, D_blocks):
-    """The closed loop of every level with the plant = ``model`` (§3/§10), from the textbook quantities: per level
+    """The closed loop of every level with the plant = ``model`` (§3/§14), from the textbook quantities: per level
     (its rows, μ_ii + δ_ii, Λ_i, the terms [Λ_i(v̇_i − v̇_i^d), (μ_ii+δ_ii)ṽ_i, D_iẋ̃_i, K_ix̃_i] that sum to zero,
     and Λ_i v̇_i for the scale); then the stack's (ζ̇, Jacobians, x̃, ẋ̃, ẍ^d)."""
     tau = ctl.compute(0.0, q, zeta, refs).tau
@@ -495,7 +495,7 @@ def assert_closed_loop(levels, names, rtol: float) -> None:
 
 
 def test_instantaneous_closed_loop_residual(aiauv, vehicle_cases):
-    """§3/§10: with the plant = the controller's model,
+    """§3/§14: with the plant = the controller's model,
     Λ_i(v̇_i − v̇_i^d) + (μ_ii+δ_ii)ṽ_i + D_iẋ̃_i + K_ix̃_i = 0 for every level, and at level 1 also eq. 17
     without γ: Λ_1ẍ̃_1 + (μ_11+δ_11+D_1)ẋ̃_1 + K_1x̃_1 = 0 (in ẍ̃ from the analytic J̇_1ζ)."""
     for q, zeta, ctl, tasks, refs, K_blocks, D_blocks in vehicle_cases:

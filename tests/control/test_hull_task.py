@@ -1,4 +1,4 @@
-"""The hull's distance to a body as a set task (HullDistanceTask, docs/controller.md §12; EXTENSIONS.md §1-2).
+"""The hull's distance to a body as a set task (HullDistanceTask, docs/controller.md §12; docs/geometry.md §1–2).
 
 σ is the smooth minimum (log-sum-exp, 1/κ = softness) of the signed distances of the vehicle's capsules to one
 body, or against a plane of the capsules' end spheres. Checked: σ, J and J̇ζ and the J̇ row against finite

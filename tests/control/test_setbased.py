@@ -1,4 +1,4 @@
-"""The set-based layer on the AIAUV (the paper's Sections IV, V-C, V-D; CONTROLLER.md §7).
+"""The set-based layer on the AIAUV (the paper's Sections IV, V-C, V-D; docs/controller.md §7).
 
 Regular hierarchy [camera (6, K = 0, D = 300); joints (8, K = 20, D = 15)] plus the obstacle SphereDistanceTask as
 a set task (safe set [d_min, ∞)). Checked: a far obstacle changes nothing; an approach activates the task on top
@@ -88,7 +88,7 @@ def candidate_sigma_min(model, q, tasks_above, joints: JointTask, k) -> float:
 
 def base_motion_of_joints(model, q) -> np.ndarray:
     """3 × 8: the world velocity of the base origin produced by θ̇_k = 1 with the camera held still
-    (ν_k = −J_c,base⁻¹ J_c,arm e_k, CONTROLLER.md §7)."""
+    (ν_k = −J_c,base⁻¹ J_c,arm e_k, docs/controller.md §7)."""
     J = CameraTask().jacobian(model, q)
     nu = -np.linalg.solve(J[:, :6], J[:, 6:])
     return base_rotation(q) @ nu[0:3]
@@ -283,7 +283,7 @@ def test_singular_dropped_joints_are_found_by_s_k(aiauv):
     assert singular == {0, 1}, f"σ_min per dropped joint {sig}"
     assert singular == {k for k in range(8) if abs(s[k]) < 1e-12}, f"s_k = {s}"
     assert all(sig[k] > 1e-4 for k in range(8) if k not in singular)
-    # det A ∝ s_k (CONTROLLER.md §7): |det A| / |s_k| is the same for every joint
+    # det A ∝ s_k (docs/controller.md §7): |det A| / |s_k| is the same for every joint
     A = [np.vstack([obstacle.jacobian(aiauv, q), CameraTask().jacobian(aiauv, q), JointTask().without(k)
                     .jacobian(aiauv, q)]) for k in range(8)]
     ratios = [abs(np.linalg.det(A[k])) / abs(s[k]) for k in range(8) if k not in singular]

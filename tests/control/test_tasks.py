@@ -1,4 +1,4 @@
-"""The tasks of the hierarchy (CONTROLLER.md §7-8): every Jacobian against finite differences of the task
+"""The tasks of the hierarchy (docs/controller.md §7–8): every Jacobian against finite differences of the task
 value (the camera against the body twist of its pose), every analytic J̇ζ against the central difference of
 J(q ⊕ ±hζ)ζ, and the sign and zero of the errors x̃ = x − x^d.
 """

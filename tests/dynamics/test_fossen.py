@@ -85,7 +85,7 @@ def fossen_model():
     m_a = C_A * RHO * math.pi * R_HULL**2  # sectional added mass [kg/m]
     M_a = strip_integral(m_a)
     M_a[0, 0] = ALPHA * m_a * L
-    c = RHO * R_HULL * L * C_L  # VEHICLE.md row 12
+    c = RHO * R_HULL * L * C_L  # docs/vehicle-model.md row 12
     D = strip_integral(c / L)
     D[0, 0] = 0.1 * c
     D[3, 3] = 0.1 * c * R_HULL**2

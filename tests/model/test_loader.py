@@ -1,4 +1,4 @@
-"""The vehicle file: the default AIAUV's numbers (VEHICLE.md §1.2), the effect switches, and one ConfigError
+"""The vehicle file: the default AIAUV's numbers (docs/vehicle-model.md §1), the effect switches, and one ConfigError
 per validation rule, each naming the field path and what is allowed."""
 
 from __future__ import annotations
@@ -44,7 +44,7 @@ def test_aiauv_joints_alternate_yaw_and_pitch(aiauv):
 
 
 def test_aiauv_joint_positions_when_straight(aiauv):
-    """VEHICLE.md row 13: at zero angles the joints sit at x = 0.62, 0.72, 1.31, 1.41, 2.21, 2.31, 2.90 and
+    """docs/vehicle-model.md row 13: at zero angles the joints sit at x = 0.62, 0.72, 1.31, 1.41, 2.21, 2.31, 2.90 and
     3.00 m."""
     poses = dyn.link_poses(aiauv, aiauv.neutral_configuration())
     np.testing.assert_allclose(poses[1:, 0, 3], [0.62, 0.72, 1.31, 1.41, 2.21, 2.31, 2.90, 3.00], atol=1e-12)
@@ -61,12 +61,12 @@ def test_aiauv_links_lengths_radii_and_neutral_masses(aiauv):
         assert link.displaced_volume_m3 == pytest.approx(volume, rel=1e-14)
         assert link.mass_kg == pytest.approx(RHO * volume, rel=1e-14)
         np.testing.assert_allclose(link.cob_m, (link.length_m / 2, 0.0, 0.0), atol=1e-15)
-    assert aiauv.total_mass_kg() == pytest.approx(88.0, abs=0.05)  # VEHICLE.md row 4 (at 1026 kg/m³)
+    assert aiauv.total_mass_kg() == pytest.approx(88.0, abs=0.05)  # docs/vehicle-model.md row 4 (at 1026 kg/m³)
     assert aiauv.description.fluid_density_kg_m3 == RHO
 
 
 def test_aiauv_thrusters(aiauv):
-    """VEHICLE.md row 14: seven ±60 N thrusters at x = 0.96, 1.07, 1.65, 1.94, 1.94, 2.55 and 2.66 m
+    """docs/vehicle-model.md row 14: seven ±60 N thrusters at x = 0.96, 1.07, 1.65, 1.94, 1.94, 2.55 and 2.66 m
     (straight body)."""
     thrusters = aiauv.description.thrusters
     np.testing.assert_array_equal(aiauv.thrust_limits_N, np.full(7, 60.0))
@@ -92,7 +92,7 @@ def test_aiauv_camera(aiauv):
 
 
 def test_middle_link_strip_theory_numbers(aiauv):
-    """VEHICLE.md row 7 (given at ρ = 1000: A22 20.4 kg, A26 8.14 kg m, A66 4.34 kg m²), scaled to ρ = 1026,
+    """docs/vehicle-model.md row 7 (given at ρ = 1000: A22 20.4 kg, A26 8.14 kg m, A66 4.34 kg m²), scaled to ρ = 1026,
     and the formulas A22 = ρπr²L, A26 = ρπr²L²/2, A66 = ρπr²L³/3 exactly."""
     link = aiauv.description.links[aiauv.link_names.index("link3")]
     A = link.added_mass

@@ -1,5 +1,5 @@
 """The docking scenario end to end: the default run docks safely, runs are reproducible, failures and bad input
-end cleanly (ARCHITECTURE.md "every run is reproducible and complete", "errors say what to do").
+end cleanly (docs/architecture.md, design rules: "every run is reproducible and complete", "errors say what to do").
 
 One default 60 s run (about 5 s of wall time) is shared by every test that only reads its results; the failure
 cases use settings found numerically to fail within the first few simulated seconds:

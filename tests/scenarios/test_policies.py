@@ -1,4 +1,4 @@
-"""The three activation policies on the fixed default docking scenario (45 s; CONTROLLER.md §7 (i)-(iii)).
+"""The three activation policies on the fixed default docking scenario (45 s; docs/controller.md §6).
 
 The paper reports that Algorithm 1 re-activates the obstacle task over and over while the state travels along the
 cone border, and that the switching saturates the actuators (its Figs. 5-6). Here: "paper" chatters, "robust"

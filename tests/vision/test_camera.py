@@ -1,4 +1,4 @@
-"""Pinhole camera, visibility errors and the docking station's docked view (VEHICLE.md §4)."""
+"""Pinhole camera, visibility errors and the docking station's docked view (docs/vehicle-model.md §4)."""
 
 from __future__ import annotations
 

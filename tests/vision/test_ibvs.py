@@ -1,4 +1,4 @@
-"""IBVS law (Eq. (22) of the paper, CONTROLLER.md §8) on a free-flying camera, and the filtered derivative."""
+"""IBVS law (Eq. (22) of the paper, docs/controller.md §8) on a free-flying camera, and the filtered derivative."""
 
 from __future__ import annotations
 

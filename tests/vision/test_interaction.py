@@ -1,4 +1,4 @@
-"""Interaction matrix (Eq. (19) of the paper, CONTROLLER.md §8): finite differences, stacking, depth modes."""
+"""Interaction matrix (Eq. (19) of the paper, docs/controller.md §8): finite differences, stacking, depth modes."""
 
 from __future__ import annotations
 

@@ -1,7 +1,7 @@
 """The configuration-dependent actuator matrix: thruster forces and joint torques to generalized forces.
 
 A thruster k on body b at r_k with unit direction d_k (body frame) applies the wrench B_k = [d_k; r_k × d_k]
-f_k on body b, i.e. the generalized force J_bᵀ B_k f_k (VEHICLE.md §2.3). Joint servos act on their own
+f_k on body b, i.e. the generalized force J_bᵀ B_k f_k (docs/vehicle-model.md §2.3). Joint servos act on their own
 coordinate. Stacking: τ = B(q) u with u = [f_1 … f_7, τ_joint,1 … τ_joint,8].
 """
 

@@ -2,7 +2,7 @@
 
 When a distance task is active it sits at the top of the hierarchy, so its closed loop is exactly (eq. 17
 without γ, eq. 25) Λ σ̈ + (μ + δ + D_obs) σ̇ + K_obs(σ − d_min) = 0. Λ, μ and δ are state dependent
-(CONTROLLER.md §9.7): the curvature term of J̇ grows like 1/σ, and for a hull task they depend on which link is
+(docs/controller.md §13, item 7): the curvature term of J̇ grows like 1/σ, and for a hull task they depend on which link is
 closest. So we bound them over sampled states of the operating envelope (joint angles around the C-shape, base
 attitude, every approach direction, velocities up to the largest speeds the scenario can reach), with the task
 placed at σ = ``evaluated_at_m`` from the body, or **at σ = d_min itself** (``evaluated_at_m=None``: a fixed
@@ -21,7 +21,7 @@ Two ways to bound the penetration (``method``):
 
 * ``"corners"`` — eq. 25 as the paper reads it: Λ and μ + δ taken as constants, the worst corner of their sampled
   bounds (μ + δ as a damping coefficient, which can be negative: then no bound);
-* ``"energy"`` — for a scalar task at the top of the hierarchy μ = Λ̇/2 (Λ̇ − 2μ is skew, CONTROLLER.md §2), which
+* ``"energy"`` — for a scalar task at the top of the hierarchy μ = Λ̇/2 (Λ̇ − 2μ is skew, docs/controller.md §2), which
   does no work: V = ½Λσ̇² + ½K(σ − d_min)² obeys V̇ = −(δ + D)σ̇² ≤ 0 whatever Λ(t) does. With s the depth below
   d_min and W = ½Λṡ² its kinetic part, dW/ds = −(δ + D)ṡ − Ks ≤ −c√(2W/Λ_max) − Ks with c = D + min δ (δ ≥ 0),
   the equation of the constant-inertia system Λ_max at damping c; by comparison W reaches 0 (the deepest point)
@@ -129,7 +129,7 @@ def penetration_depth(lam: float, damping: float, stiffness: float, speed: float
 
 def top_level_dynamics(M, C, D, J, J_dot) -> tuple[float, float, float]:
     """(Λ, μ + δ, δ) of a scalar task J at the top of the hierarchy: Λ_1 = (J_1M⁻¹J_1ᵀ)⁻¹, Z_1 = M⁻¹J_1ᵀΛ_1,
-    μ_11 + δ_11 = Z_1ᵀ(C + D)Z_1 − Λ_1 J̇_1 Z_1 and δ_11 = Z_1ᵀDZ_1 (CONTROLLER.md §3), J̇_1 the row along ζ."""
+    μ_11 + δ_11 = Z_1ᵀ(C + D)Z_1 − Λ_1 J̇_1 Z_1 and δ_11 = Z_1ᵀDZ_1 (docs/controller.md §3), J̇_1 the row along ζ."""
     Minv_J = np.linalg.solve(M, J)
     lam = 1.0 / float(J @ Minv_J)
     Z = Minv_J * lam
@@ -341,7 +341,7 @@ def _base_task_batch(model, samples):
 
 def _base_task_dynamics(batch, sigma):
     """(Λ, μ + δ, δ) per sample of the base-point task with the centre σ from the base along each direction:
-    J = [−uᵀ, 0, 0] with u = R_bᵀn̂, J̇ = [((I − n̂n̂ᵀ)ṗ_b/σ)ᵀR_b + (ω × u)ᵀ, 0, 0] (CONTROLLER.md §7)."""
+    J = [−uᵀ, 0, 0] with u = R_bᵀn̂, J̇ = [((I − n̂n̂ᵀ)ṗ_b/σ)ᵀR_b + (ω × u)ᵀ, 0, 0] (docs/controller.md §7)."""
     Minv, CD, DD, R, Z, n = batch
     N, nv = Z.shape
     u = np.einsum("sij,si->sj", R, n)

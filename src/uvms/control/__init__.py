@@ -1,4 +1,4 @@
-"""The hierarchical compliance controller, its tasks and its core numerics (CONTROLLER.md §2-7)."""
+"""The hierarchical compliance controller, its tasks and its core numerics (docs/controller.md §2–8)."""
 
 from uvms.control.activation import PaperPolicy, RobustPolicy, SmoothPolicy, make_policy
 from uvms.control.controller import ControlOutput, HierarchicalComplianceController, Level

@@ -1,4 +1,4 @@
-"""Activation policies of set-based tasks: when must a set task enter the hierarchy (CONTROLLER.md §7)?
+"""Activation policies of set-based tasks: when must a set task enter the hierarchy (docs/controller.md §6)?
 
 A set task σ with safe set [σ_min, σ_max] is activated when its absence would let σ leave the extended tangent
 cone (eq. 18). At torque level the paper tests the **acceleration prior** σ̈_pri of the hierarchy without the
@@ -33,7 +33,7 @@ def may_be_inactive(family, look_ahead_s, velocity_tolerance_m_s, hysteresis, mi
     * PAPER — Algorithm 1 as printed: inside the set; or on/over a boundary moving inward; or on/over it at rest
       (σ̇ = 0 exactly) with the acceleration prior σ̈_pri pointing inward;
     * ROBUST — look-ahead σ̇ + t_h σ̈_pri instead of the σ̇ = 0 test, release only after ``min_dwell_s`` and beyond
-      half the hysteresis band with an inward prediction (CONTROLLER.md §7).
+      half the hysteresis band with an inward prediction (docs/controller.md §6).
     """
     if family == PAPER:
         if lower < sigma < upper:
@@ -86,7 +86,7 @@ class PaperPolicy(_Policy):
     blend_time_s: float = 0.0
 
     def setpoint(self, lower: float, upper: float, sigma: float) -> float:
-        """x^d of the active task: the violated boundary (CONTROLLER.md §7)."""
+        """x^d of the active task: the violated boundary (docs/controller.md §6)."""
         return lower if sigma <= 0.5 * (lower + upper) or math.isinf(upper) else upper
 
     @property
@@ -97,7 +97,7 @@ class PaperPolicy(_Policy):
 
 @dataclass(frozen=True)
 class RobustPolicy(_Policy):
-    """Algorithm 1 with the fixes of CONTROLLER.md §7 (i)-(ii).
+    """Algorithm 1 with the fixes of docs/controller.md §6 and §13 (item 6).
 
     * Activation (inactive task): outside or on the lower boundary and the look-ahead velocity
       σ̇ + t_h σ̈_pri is below ``velocity_tolerance_m_s`` (heading out, or not clearly heading back).

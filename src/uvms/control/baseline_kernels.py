@@ -1,6 +1,5 @@
 """The baselines' controller steps in compiled code: kinematic task priority (TPIK) and the operational space
-formulation (OSF), on the task programs of :mod:`uvms.control.compiled` (EXTENSIONS.md §5, docs/controller.md
-§10).
+formulation (OSF), on the task programs of :mod:`uvms.control.compiled` (docs/controller.md §10).
 
 Both take the arguments of :func:`~uvms.control.compiled.controller_step_kernel` plus their own parameters, and
 write the same ``out`` layout, so the compiled loop (:func:`uvms.sim.compiled.run_chunk`) runs any of the three

@@ -1,7 +1,7 @@
 """One whole controller step in compiled code, for hierarchies of the built-in tasks.
 
 The Python path of :class:`~uvms.control.controller.HierarchicalComplianceController` calls the model and every
-task separately; this kernel does the same §6 algorithm in one call: the body Jacobians and their derivatives of
+task separately; this kernel does the same algorithm (docs/controller.md §5) in one call: the body Jacobians and their derivatives of
 one kinematic pass give M, C, D, g, every task Jacobian and Ȧ at q, hence the exact J̄̇; the directional
 difference of §4a, when asked for, needs only M and the task Jacobians at q ⊕ ±hζ. Tasks are encoded per level as
 (kind, argument):
@@ -81,7 +81,7 @@ def stack_task_jacobians(frames, ints, J, Jd, R_base, p_base, zeta, kinds, args,
         elif kind == JOINTS:  # constant rows: J̇ = 0
             for r in range(offsets[lvl + 1] - row0):
                 A[row0 + r, 6 + joint_list[args[lvl] + r]] = 1.0
-        elif kind == SPHERE:  # (CONTROLLER.md §7): J = [−uᵀ, 0, 0] with u = R_bᵀn̂; J̇ = [((I − n̂n̂ᵀ)ṗ_b/σ)ᵀR_b + (ω × u)ᵀ, 0, 0]
+        elif kind == SPHERE:  # (docs/controller.md §7): J = [−uᵀ, 0, 0] with u = R_bᵀn̂; J̇ = [((I − n̂n̂ᵀ)ṗ_b/σ)ᵀR_b + (ω × u)ᵀ, 0, 0]
             o = args[lvl]
             d = np.empty(3)
             for k in range(3):
@@ -139,8 +139,8 @@ def hull_rows_into(body, ints, q, zeta, kinds, args, task_floats, offsets, A, A_
 
 @jit
 def model_and_tasks(body, frames, ints, vc, q, zeta, kinds, args, joint_list, task_floats, offsets, hull_derivative):
-    """One kinematic pass at (q, ζ): M, C, D, g (§6.2; the hydrodynamic terms at the fluid-relative ζ_r), A and
-    Ȧ (§6.1), plus the world poses and σ of the HULL levels (NaN for the others). Ȧ takes the body J̇ along ζ_r,
+    """One kinematic pass at (q, ζ): M, C, D, g (step 2 of docs/controller.md §5; the hydrodynamic terms at the fluid-relative ζ_r), A and
+    Ȧ (step 1), plus the world poses and σ of the HULL levels (NaN for the others). Ȧ takes the body J̇ along ζ_r,
     so it is the exact derivative only for a model without current (callers check); the HULL rows of Ȧ only
     with ``hull_derivative``."""
     nb = ints[0]
@@ -217,7 +217,7 @@ def _frame_pose_error(frames, ints, R_w, p_w, f, pose_des, out, o):
 @jit
 def controller_step_kernel(body, frames, ints, vc, q, zeta, kinds, args, joint_list, task_floats, offsets,
                            x_des, pose_des, has_position, xd_des, xdd_des, K, D_K, fd_step, exact, sigma_bound, out):
-    """τ of the compact law (CONTROLLER.md §3) with §5 numerics, in one call.
+    """τ of the compact law (docs/controller.md §3) with §2 numerics, in one call.
 
     J̄̇ and Ȧ: with ``exact`` (and a model without current) exactly, from Ṁ = C + Cᵀ and the analytic Ȧ of the
     same kinematic pass (:func:`~uvms.control.hierarchy.jbar_dot_from_factors`); otherwise by the directional
@@ -258,7 +258,7 @@ def controller_step_kernel(body, frames, ints, vc, q, zeta, kinds, args, joint_l
             _frame_pose_error(frames, ints, R_w, p_w, args[lvl], pose_des[lvl], x_err, offsets[lvl])
         elif has_position[lvl] != 0 and kinds[lvl] == HULL:
             x_err[offsets[lvl]] = values[lvl] - x_des[offsets[lvl]]
-    # §5 at q, without forming Q, T, J̄, J̄⁻¹ or A⁻¹ (they are only applied to vectors)
+    # the §2 decomposition at q, without forming Q, T, J̄, J̄⁻¹ or A⁻¹ (they are only applied to vectors)
     L, B, Lb = whiten(M, A)
     Ld_inv, Lam = lower_block_inverses(Lb, offsets)
     Y = solve_lower(Lb, A)  # L_b⁻¹A = blkdiag(L_ii)⁻¹ J̄

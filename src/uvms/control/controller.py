@@ -1,8 +1,8 @@
-"""The hierarchical compliance controller (the paper's Section III, CONTROLLER.md §2-6).
+"""The hierarchical compliance controller (the paper's Section III, docs/controller.md §2–5).
 
 Strict, dynamically consistent task priority at torque level: every level i is inertially decoupled with its
 natural inertia Λ_i and shaped damping D_i and stiffness K_i, and no level's force changes the acceleration of a
-higher level. One step is §6: kinematics, model terms, §5 decomposition, J̄̇ and Ȧ (exactly, through the
+higher level. One step is docs/controller.md §5: kinematics, model terms, the §2 decomposition, J̄̇ and Ȧ (exactly, through the
 factorizations, or by the directional central difference of §4a), then the compact torque law (§3).
 """
 
@@ -96,7 +96,7 @@ class HierarchicalComplianceController:
     """Hierarchical compliance controller on its own model (normally linear damping, no current).
 
     ``levels`` is the ordered hierarchy (highest priority first); their dimensions must add up to nv
-    (the paper's Assumption 1). ``singular_value_bound`` is the smallest acceptable σ_min(L_ii) (§5.4):
+    (the paper's Assumption 1). ``singular_value_bound`` is the smallest acceptable σ_min(L_ii) (§2):
     below it ``on_singularity="raise"`` raises :class:`SingularityError`, ``"report"`` flags the level in the output.
     ``jbar_dot`` chooses how J̄̇ and Ȧ are obtained: ``"exact"`` differentiates J̄ = blkdiag(L_ii)L_b⁻¹A through
     the Cholesky and LQ factors with Ṁ = C + Cᵀ and the tasks' analytic J̇ (:func:`~uvms.control.hierarchy.

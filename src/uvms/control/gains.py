@@ -1,4 +1,4 @@
-"""Gains of the baselines from the compliance controller's, in the same physical units (EXTENSIONS.md §5).
+"""Gains of the baselines from the compliance controller's, in the same physical units (docs/controller.md §10).
 
 Every task axis is mapped on its linearized closed loop **at a nominal configuration** (the start with the joints
 at θ_C): the OSF gets the natural frequency and damping ratio that the compliance controller gives the axis, TPIK
@@ -66,7 +66,7 @@ class AxisDynamics:
 
 def nominal_dynamics(model: VehicleModel, q, levels: Sequence[Level]):
     """Per level the nominal axis dynamics of the hierarchy ``levels`` at q (at rest: D is the controller
-    model's damping at ζ = 0), and M and the §5 decomposition there."""
+    model's damping at ζ = 0), and M and the §2 decomposition there (docs/controller.md)."""
     q = np.asarray(q, dtype=float)
     M = dynamics.mass_matrix(model, q)
     _, _, D, _ = dynamics.dynamics_terms(model, q, np.zeros(model.nv))

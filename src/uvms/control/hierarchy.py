@@ -1,11 +1,11 @@
 """The core numerics of the hierarchical compliance controller: pure functions on matrices.
 
 They work on any mechanical system (M SPD, stacked task Jacobians A square and invertible), so they are tested
-on synthetic systems as well as on the vehicle. References are to ``CONTROLLER.md`` (the paper's equations with
+on synthetic systems as well as on the vehicle. References are to ``docs/controller.md`` (the paper's equations with
 its typos corrected, §9).
 
-* :func:`extended_jacobian` — J̄ and Λ_i by Cholesky + QR (§5), never by explicit inverses.
-* :func:`decompose` — everything else §5 gives: J̄⁻¹ = [J̄_1^{M+} … J̄_r^{M+}], T = J̄A⁻¹, A⁻¹, σ_min(L_ii).
+* :func:`extended_jacobian` — J̄ and Λ_i by Cholesky + QR (§2), never by explicit inverses.
+* :func:`decompose` — everything else §2 gives: J̄⁻¹ = [J̄_1^{M+} … J̄_r^{M+}], T = J̄A⁻¹, A⁻¹, σ_min(L_ii).
 * :func:`extended_jacobian_derivative_kernel` — J̄̇ exactly from Ṁ and Ȧ, through both factorizations (an
   exact alternative to the directional difference of §4a).
 * :func:`compact_torque` — the torque law in its compact form (§3), with J̄̇ and Ȧ given.
@@ -77,14 +77,14 @@ def apply_T(Lb, x, offsets):
 
 @jit
 def extended_jacobian_kernel(M, A, offsets):
-    """J̄ = blkdiag(L_ii) L_b⁻¹ A (§5; equal to blkdiag(L_ii) Q Lᵀ since B Lᵀ = A)."""
+    """J̄ = blkdiag(L_ii) L_b⁻¹ A (§2; equal to blkdiag(L_ii) Q Lᵀ since B Lᵀ = A)."""
     Lb = lq_lower_inplace(solve_right_lower_transposed(A, cholesky_lower(M)))
     return block_rows_times(Lb, solve_lower(Lb, A), offsets)
 
 
 @jit
 def jbar_dot_from_factors(L, B, Lb, Qt, Y, M_dot, A_dot, offsets):
-    """J̄̇ = d/dt[blkdiag(L_ii) L_b⁻¹ A] from the factors of §5 (M = LLᵀ, B = AL⁻ᵀ = L_bQ, Qt = Qᵀ, Y = L_b⁻¹A) and
+    """J̄̇ = d/dt[blkdiag(L_ii) L_b⁻¹ A] from the factors of §2 (M = LLᵀ, B = AL⁻ᵀ = L_bQ, Qt = Qᵀ, Y = L_b⁻¹A) and
     the derivatives Ṁ, Ȧ along the motion, exactly (no difference step):
 
     * Cholesky: L⁻¹ṀL⁻ᵀ = Φ + Φᵀ with Φ = L⁻¹L̇ lower triangular, so Φ = lower(L⁻¹ṀL⁻ᵀ) with half its diagonal;
@@ -117,7 +117,7 @@ def jbar_dot_from_factors(L, B, Lb, Qt, Y, M_dot, A_dot, offsets):
 
 @jit
 def extended_jacobian_derivative_kernel(M, A, M_dot, A_dot, offsets):
-    """J̄̇ of J̄ = blkdiag(L_ii) L_b⁻¹ A (§5) for given Ṁ (symmetric) and Ȧ: see :func:`jbar_dot_from_factors`."""
+    """J̄̇ of J̄ = blkdiag(L_ii) L_b⁻¹ A (§2) for given Ṁ (symmetric) and Ȧ: see :func:`jbar_dot_from_factors`."""
     L, B, Lb = whiten(M, A)
     Y = solve_lower(Lb, A)
     Qt = solve_lower(Lb, B).T.copy()
@@ -150,7 +150,7 @@ def lower_block_inverses(Lb, offsets):
 
 @jit
 def level_sigma_min(Lb, offsets, sigma):
-    """σ_min(L_ii) of every level into ``sigma`` (§5.4)."""
+    """σ_min(L_ii) of every level into ``sigma`` (§2)."""
     for lvl in range(offsets.shape[0] - 1):
         a, b = offsets[lvl], offsets[lvl + 1]
         sigma[lvl] = smallest_singular_value_lower(Lb[a:b, a:b].copy())
@@ -158,7 +158,7 @@ def level_sigma_min(Lb, offsets, sigma):
 
 @jit
 def decompose_kernel(M, A, offsets):
-    """§5: M = L Lᵀ, B = A L⁻ᵀ = L_b Q (LQ by Householder reflections), then
+    """§2: M = L Lᵀ, B = A L⁻ᵀ = L_b Q (LQ by Householder reflections), then
     J̄_i = L_ii Q_i Lᵀ = blkdiag(L_ii) L_b⁻¹ A (since B Lᵀ = A), Λ_i = L_ii⁻ᵀ L_ii⁻¹,
     J̄⁻¹ = L⁻ᵀ Qᵀ blkdiag(L_ii)⁻¹ with Qᵀ = Bᵀ L_b⁻ᵀ, T = blkdiag(L_ii) L_b⁻¹, A⁻¹ = L⁻ᵀ Qᵀ L_b⁻¹,
     and σ_min(L_ii) per level. Q itself is never formed.
@@ -184,7 +184,7 @@ def decompose_kernel(M, A, offsets):
 @jit
 def compact_torque_kernel(CD, g, zeta, A, A_dot, Jbar, Jbar_dot, Jbar_inv, Lam, T, A_inv, offsets,
                           xd_des, xdd_des, x_err, K, D):
-    """Compact torque law (CONTROLLER.md §3, recommended form), written with J̄ᵀM̄ = M J̄⁻¹:
+    """Compact torque law (docs/controller.md §3, recommended form), written with J̄ᵀM̄ = M J̄⁻¹:
 
         τ = g + (C + D)ζ + J̄ᵀ F,   F = Λ(v̇^d − J̄̇ζ) − bd(μ + δ) ṽ − D_K ẋ̃ − K x̃
 
@@ -211,7 +211,7 @@ def compact_torque_kernel(CD, g, zeta, A, A_dot, Jbar, Jbar_dot, Jbar_inv, Lam, 
 
 
 def extended_jacobian(M: np.ndarray, jacobians) -> tuple[np.ndarray, list[np.ndarray]]:
-    """J̄ = [J̄_1; …; J̄_r] (J̄_i = J_i N_iᵀ) and the level inertias Λ_i, by Cholesky + QR (CONTROLLER.md §5).
+    """J̄ = [J̄_1; …; J̄_r] (J̄_i = J_i N_iᵀ) and the level inertias Λ_i, by Cholesky + QR (docs/controller.md §2).
 
     ``jacobians`` is the list of task Jacobians in priority order; their stacked dimension must be nv.
     """
@@ -221,7 +221,7 @@ def extended_jacobian(M: np.ndarray, jacobians) -> tuple[np.ndarray, list[np.nda
 
 @dataclass(frozen=True)
 class Decomposition:
-    """The quantities §5 gives for one configuration."""
+    """The quantities §2 gives for one configuration."""
 
     offsets: np.ndarray  # level start indices (r + 1)
     A: np.ndarray  # stacked task Jacobian J^aug_r
@@ -251,7 +251,7 @@ def _stack(M: np.ndarray, jacobians) -> tuple[np.ndarray, np.ndarray]:
 
 
 def decompose(M: np.ndarray, jacobians) -> Decomposition:
-    """All of §5 for the hierarchy ``jacobians`` (priority order) at mass matrix ``M``."""
+    """All of §2 for the hierarchy ``jacobians`` (priority order) at mass matrix ``M``."""
     M = np.ascontiguousarray(M, dtype=float)
     A, offsets = _stack(M, jacobians)
     Jbar, Lam, Jbar_inv, T, A_inv, sigma = decompose_kernel(M, A, offsets)
@@ -273,7 +273,7 @@ def compact_torque(dec: Decomposition, C, D, g, zeta, A_dot, Jbar_dot, xd_des, x
 # ----------------------------------------------------------------------------------------------------------------
 def textbook_extended_jacobian(M, jacobians):
     """J̄_i = J_i N_iᵀ with N_i = I − J^augᵀ_{i−1}(J^{aug,M+}_{i−1})ᵀ (eq. 10), Λ_i = (J̄_i M⁻¹ J̄_iᵀ)⁻¹ and
-    Γ_i = J_i J^{aug,M+}_{i−1} (CONTROLLER.md §2), all with explicit inverses."""
+    Γ_i = J_i J^{aug,M+}_{i−1} (docs/controller.md §2), all with explicit inverses."""
     n = M.shape[0]
     Minv = np.linalg.inv(M)
     rows, lambdas, gammas = [], [], []

@@ -2,7 +2,7 @@
 
 Khatib's operational space formulation (1987) in its hierarchical, dynamically consistent form (Nakanishi et al.
 2008; Dietrich, Ott and Albu-Schäffer 2015), on the same extended Jacobians J̄ and level inertias Λ_i as the
-compliance controller (CONTROLLER.md §2, §5). Each level's inertia is **shaped** to a desired Λ_d,i:
+compliance controller (docs/controller.md §2). Each level's inertia is **shaped** to a desired Λ_d,i:
 
     τ = g + (C + D)ζ + J̄ᵀF,   F_i = Λ_i(v̇_i^d − (J̄̇ζ)_i) − Λ_iΛ_d,i⁻¹(D_iẋ̃_i + K_ix̃_i)
 
@@ -51,7 +51,7 @@ class OperationalSpaceController(HierarchyPlumbing):
 
     ``levels`` are :class:`OSFLevel` in priority order, their dimensions adding up to nv; either every level
     has a desired inertia or none has (the natural inertias). The rest is as for
-    :class:`~uvms.control.HierarchicalComplianceController` (the same §5 numerics, singularity check and J̄̇);
+    :class:`~uvms.control.HierarchicalComplianceController` (the same numerics of docs/controller.md §2, singularity check and J̄̇);
     the step runs in one kernel when every task has a compiled form.
     """
 

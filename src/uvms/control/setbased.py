@@ -8,7 +8,7 @@ set task may stay inactive is applied (Moe et al. 2016).
 
 Assumption 1 (Σm_i = nv) is kept by the joint task giving up one joint per active set task:
 k = argmin_i |θ_i − θ_C,i| (eq. 26) with the hysteresis θ_δ of eq. 28, chosen only among joints that keep the
-hierarchy non-singular (the s_k test of CONTROLLER.md §7: the higher levels restricted to the base and the
+hierarchy non-singular (the s_k test of docs/controller.md §7: the higher levels restricted to the base and the
 dropped joints must be invertible), slot by slot for several active set tasks.
 
 When no joint passes the s_k test for a set task (a hull task whose closest point is on the link that carries the
@@ -343,7 +343,7 @@ class SetBasedController:
         return float(abs_determinant(np.ascontiguousarray(top[:, cols])))
 
     def _swap_valid(self, top, excluded) -> bool:
-        """The s_k test of CONTROLLER.md §7: the levels above the joint task (``top``), restricted to the base and
+        """The s_k test of docs/controller.md §7: the levels above the joint task (``top``), restricted to the base and
         the dropped joints, must be invertible, or the active hierarchy is algorithmically singular. For one set
         task on [camera; joints] this determinant is ±s_k (the camera block restricted to the base is an adjoint,
         of determinant 1): the speed of σ per unit rate of joint k with the camera held still [m/rad]."""

@@ -3,7 +3,7 @@
 The kinematic layer is the singularity-robust multiple task-priority inverse kinematics of Chiaverini (1997) and
 Antonelli (2009), with set-based tasks after Moe, Antonelli, Teel, Pettersen and Schrimpf (2016):
 
-    ζ_ref = Σ_i N_{i−1} J_i^# (ẋ_i^d − G_i x̃_i),   x̃ = x − x^d (CONTROLLER.md §3's sign; hence the minus)
+    ζ_ref = Σ_i N_{i−1} J_i^# (ẋ_i^d − G_i x̃_i),   x̃ = x − x^d (docs/controller.md §3's sign; hence the minus)
 
 with N_{i−1} the orthogonal projector onto the null space of the stacked higher-priority Jacobians and
 J_i^# = J_iᵀ(J_iJ_iᵀ + λ_i²I)⁻¹ a damped pseudo-inverse whose damping grows only within ε of a singularity

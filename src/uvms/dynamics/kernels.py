@@ -121,7 +121,7 @@ def _inertia_times(body, i, x, out):
 
 @jit
 def _cross_bias(nu, Mnu, out):
-    """out = −ad_νᵀ M ν = [ω × p; v × p + ω × h] with (p; h) = M ν (Kirchhoff, VEHICLE.md §2.2)."""
+    """out = −ad_νᵀ M ν = [ω × p; v × p + ω × h] with (p; h) = M ν (Kirchhoff, docs/vehicle-model.md §2.2)."""
     v0, v1, v2, w0, w1, w2 = nu[0], nu[1], nu[2], nu[3], nu[4], nu[5]
     p0, p1, p2, h0, h1, h2 = Mnu[0], Mnu[1], Mnu[2], Mnu[3], Mnu[4], Mnu[5]
     out[0] = w1 * p2 - w2 * p1
@@ -198,7 +198,7 @@ def link_damping_matrix(body, i, n_strips, nu, out):
 
 @jit
 def restoring_wrench(body, i, R_world_body, out):
-    """Gravity plus buoyancy on one link, in its frame (VEHICLE.md §2.3):
+    """Gravity plus buoyancy on one link, in its frame (docs/vehicle-model.md §2.3):
     w = [(m − ρ∇) g_b; (m r_g − ρ∇ r_b) × g_b] with g_b = R_world_bodyᵀ e_z (unit); the row stores the products
     with g."""
     gx, gy, gz = R_world_body[2, 0], R_world_body[2, 1], R_world_body[2, 2]

@@ -1,5 +1,5 @@
 """Compliant contact between the vehicle's shapes and static environment bodies, and the plant step with it
-(EXTENSIONS.md §3).
+(docs/geometry.md §3).
 
 **Contact points.** A pair (vehicle shape, environment body) touches where its signed distance d < 0; the
 penetration is δ = −d. Against a plane, every point of a shape's manifold counts on its own, so that a body lying
@@ -79,7 +79,7 @@ GUARD_M = 0.005  # the contact-mode margin beyond the distance the hull's points
 
 @dataclass(frozen=True)
 class Material:
-    """The contact of the vehicle's skin with one environment body (EXTENSIONS.md §3): Hunt–Crossley stiffness
+    """The contact of the vehicle's skin with one environment body (docs/geometry.md §3): Hunt–Crossley stiffness
     [N/mⁿ] and dissipation [s/m], exponent n, Coulomb friction μ and stiction speed [m/s]."""
 
     stiffness_N_m: float = 5e4

@@ -49,7 +49,7 @@ and the witness moves with the body. Where the closest features change (a capsul
 box's vertex becoming an edge) d stays continuous and, for convex shapes apart, differentiable, but J̇ζ jumps;
 where the witness itself jumps (parallel faces, a capsule across a funnel) J jumps too. A controller sees a step
 in the curvature term, as with any task whose active constraint switches; set-based tasks cope because their
-activation looks at σ and σ̇, which stay continuous (EXTENSIONS.md §2 for the switch between links).
+activation looks at σ and σ̇, which stay continuous (docs/geometry.md §2 for the switch between links).
 
 **J̇ as a row** (the exact J̄̇ of a hierarchy needs every task's J̇ along ζ as a matrix, not only J̇ζ). With
 G_c(x) the world velocity of the material point at x per unit ζ_c (the columns of J_p: R_0e_c; (R_0e_c) × (x − p_0);

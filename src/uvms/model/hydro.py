@@ -1,7 +1,7 @@
 """Hydrodynamic and inertial parameters of a cylindrical link from its geometry (strip theory).
 
 Every formula is about the link frame: origin at the proximal joint, x along the axis from 0 to L
-(VEHICLE.md §1.2 rows 6-12). Links are hydrodynamically independent: no interaction, no end effects.
+(docs/vehicle-model.md §1, rows 6–12). Links are hydrodynamically independent: no interaction, no end effects.
 """
 
 from __future__ import annotations
@@ -37,7 +37,7 @@ def rigid_body_inertia(mass_kg: float, cog_m: np.ndarray, inertia_cog: np.ndarra
 
 
 def strip_added_mass(length_m: float, radius_m: float, rho: float, c_a: float, alpha: float) -> np.ndarray:
-    """Slender-body added mass about the proximal end (VEHICLE.md rows 7-8).
+    """Slender-body added mass about the proximal end (docs/vehicle-model.md rows 7–8).
 
     With m_a' = C_A ρ π r² per unit length: A22 = A33 = m_a' L, A26 = m_a' L²/2, A35 = −m_a' L²/2,
     A55 = A66 = m_a' L³/3, A11 = α m_a' L, A44 = 0 (a circular section has no roll added mass).
@@ -54,7 +54,7 @@ def strip_added_mass(length_m: float, radius_m: float, rho: float, c_a: float, a
 
 
 def strip_linear_damping(length_m: float, radius_m: float, rho: float, c_l: float) -> np.ndarray:
-    """Linear damping about the proximal end (VEHICLE.md row 12), c = ρ r L c_l.
+    """Linear damping about the proximal end (docs/vehicle-model.md row 12), c = ρ r L c_l.
 
     Sway/heave: c(v + L r/2), c(w − L q/2); pitch/yaw: −cL w/2 + cL² q/3, cL v/2 + cL² r/3;
     surge 0.1 c, roll 0.1 c r². The matrix is symmetric positive definite.
@@ -72,7 +72,7 @@ def strip_linear_damping(length_m: float, radius_m: float, rho: float, c_l: floa
 
 
 def quadratic_drag_gains(length_m: float, radius_m: float, rho: float, c_d: float, c_x: float, c_k: float):
-    """Gains of the quadratic drag (VEHICLE.md rows 9-11).
+    """Gains of the quadratic drag (docs/vehicle-model.md rows 9–11).
 
     Returns (k_cross, k_surge, k_roll): cross-flow force per unit length −k_cross |v⊥| v⊥ with
     k_cross = ½ ρ C_D (2r); surge X = −k_surge |u| u with k_surge = ½ ρ π r² C_x; roll K = −k_roll |p| p with

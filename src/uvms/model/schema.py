@@ -24,7 +24,7 @@ class _Strict(BaseModel):
 
 
 class HydroCoefficients(_Strict):
-    """Strip-theory coefficients (VEHICLE.md table rows 7-12). Per link they override the vehicle defaults."""
+    """Strip-theory coefficients (docs/vehicle-model.md rows 7–12). Per link they override the vehicle defaults."""
 
     lateral_added_mass_coefficient: NonNegative | None = None  # C_A [-]
     axial_added_mass_ratio: NonNegative | None = None  # alpha: A11 = alpha * C_A rho pi r^2 L [-]

@@ -1,4 +1,4 @@
-"""The environment of a scenario: static bodies with materials, and the contact settings (EXTENSIONS.md §3).
+"""The environment of a scenario: static bodies with materials, and the contact settings (docs/geometry.md §3).
 
 Every scenario file may list bodies::
 

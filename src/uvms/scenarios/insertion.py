@@ -1,5 +1,5 @@
 """Docking into the station: a probe on the vehicle's head, a funnel on the station's face, and an insertion phase
-of the docking scenario under the compliance of the camera task (EXTENSIONS.md §4).
+of the docking scenario under the compliance of the camera task (docs/geometry.md §4).
 
 **Geometry.** The probe is a capsule of ``probe.length_m`` and ``probe.radius_m`` on the camera's link, along
 the camera's optical axis (z), from the camera forwards. The receptacle is a funnel (a cone body) about the

@@ -1,6 +1,6 @@
 """The closed-loop engine: one loop for every scenario, in Python and compiled.
 
-One control period (zero-order hold, ARCHITECTURE.md "data flow"): sensors measure the plant → the mission
+One control period (zero-order hold, docs/architecture.md, "Data flow"): sensors measure the plant → the mission
 gives the task references of its phase (plus the routed sensor twist) → the controller computes τ → actuation
 allocates, saturates and lags it → the plant integrates ``substeps`` RK4 steps of ``dt_s`` under the held force
 → the period is logged through the scenario's :class:`~uvms.sim.channels.LogSpec`, checked for divergence and for

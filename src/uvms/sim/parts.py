@@ -178,7 +178,7 @@ class CameraIBVS:
 
     Each period: the camera pose of the plant, the markers projected (a marker leaving the image or coming too
     close raises :class:`~uvms.errors.VisibilityError`), white pixel noise from the run's generator, the twist
-    ν_c = λE⁺(p* − p) and its filtered derivative (CONTROLLER.md §8). ``route`` names the task whose velocity
+    ν_c = λE⁺(p* − p) and its filtered derivative (docs/controller.md §8). ``route`` names the task whose velocity
     and acceleration references receive ν_c and ν̇_c. The noise is drawn from a generator seeded by ``seed`` in
     blocks of periods, the same stream whichever loop runs.
 

@@ -1,4 +1,4 @@
-"""Vision: pinhole camera, docking-station markers, interaction matrix and the IBVS law (CONTROLLER.md §8);
+"""Vision: pinhole camera, docking-station markers, interaction matrix and the IBVS law (docs/controller.md §8);
 the rendered camera (docs/camera.md): the station's marker board, its image through water, and fiducial
 detection.
 

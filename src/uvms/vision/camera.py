@@ -2,7 +2,7 @@
 
 Camera frame (``uvms.conventions``): z along the optical axis, x to the right of the image, y down the image.
 Normalized image coordinates are ``(x, y) = (X/Z, Y/Z)`` of a point ``(X, Y, Z)`` in the camera frame;
-pixels are ``u = f_x x + c_x``, ``v = f_y y + c_y`` (no distortion). Defaults are the camera of VEHICLE.md §4:
+pixels are ``u = f_x x + c_x``, ``v = f_y y + c_y`` (no distortion). Defaults are the camera of docs/vehicle-model.md §4:
 640×480 px, f_x = f_y = 500 px, principal point (320, 240) px.
 
 Marker numbers in errors are 1-based (``marker 1`` is row 0 of the points), both in the message and in
@@ -83,7 +83,7 @@ class Observation:
 
 @dataclass(frozen=True)
 class PinholeCamera:
-    """Ideal pinhole camera without distortion (VEHICLE.md §4).
+    """Ideal pinhole camera without distortion (docs/vehicle-model.md §4).
 
     All parameters are in pixels; the image spans [0, width_px] × [0, height_px].
     """

@@ -1,8 +1,8 @@
-"""Image-based visual servoing law and a filtered numerical derivative (CONTROLLER.md §8, VEHICLE.md §4).
+"""Image-based visual servoing law and a filtered numerical derivative (docs/controller.md §8, docs/vehicle-model.md §4).
 
 Sign convention (Corke style): the feature error is p̃ = p* − p, **desired minus actual**, and the gain λ is
 positive: ν_c = λ E⁺ (p* − p), which is the paper's Eq. (22) (= −λ E⁺ (p − p*), Chaumette & Hutchinson).
-This is the opposite of the controller's x̃ = x − x^d (CONTROLLER.md §3); do not mix the two.
+This is the opposite of the controller's x̃ = x − x^d (docs/controller.md §3); do not mix the two.
 """
 
 from __future__ import annotations
@@ -168,7 +168,7 @@ def _check_positive(field: str, value: float | None, allow_none: bool) -> float:
 
 @dataclass(frozen=True)
 class IBVS:
-    """IBVS law ν_c = λ E⁺ (p* − p), Eq. (22) of the paper with E of Eqs. (19)–(20) (CONTROLLER.md §8).
+    """IBVS law ν_c = λ E⁺ (p* − p), Eq. (22) of the paper with E of Eqs. (19)–(20) (docs/controller.md §8).
 
     Parameters
         gain: λ (1/s), positive (the error is desired − actual, module docstring).
@@ -303,7 +303,7 @@ def filtered_derivative_step(y, last, h, tau_s, x):
 
 
 class FilteredDerivative:
-    """First-order low-pass filtered numerical derivative of a vector signal (for ẍ_c^des, CONTROLLER.md §8).
+    """First-order low-pass filtered numerical derivative of a vector signal (for ẍ_c^des, docs/controller.md §8).
 
     Discretisation: the backward difference d_k = (x_k − x_{k−1}) / h_k, h_k = t_k − t_{k−1}, drives the
     filter τ ẏ = d − y, discretised **exactly** for a d held constant over the step (zero-order hold):

@@ -1,4 +1,4 @@
-"""Interaction matrix (image Jacobian) of point features, Eq. (19) of the paper (CONTROLLER.md §8).
+"""Interaction matrix (image Jacobian) of point features, Eq. (19) of the paper (docs/controller.md §8).
 
 For a normalized image point (x, y) = (X/Z, Y/Z) of a point static in the world, ṗ = L(x, y, Z) ν_c with
 ν_c = (v_c, ω_c) the camera twist **expressed in the camera frame**, linear part first:
@@ -9,7 +9,7 @@ For a normalized image point (x, y) = (X/Z, Y/Z) of a point static in the world,
 (identical to Chaumette & Hutchinson 2006 and ViSP's ``vpFeaturePoint``). Stacking N points gives
 E ∈ R^{2N×6} (Eq. (20); four non-degenerate points make E full column rank).
 
-Depth modes (the Z_i used in E; CONTROLLER.md §8, VEHICLE.md §4):
+Depth modes (the Z_i used in E; docs/controller.md §8, docs/vehicle-model.md §4):
     * ``"true"``:    E(p, Z)   current features, current depths (measured, or estimated by PnP);
     * ``"desired"``: E(p*, Z*) the constant matrix at the goal (ViSP's ``DESIRED``);
     * ``"mean"``:    ½(E(p, Z) + E(p*, Z*)) (ViSP's ``MEAN``, Malis' choice).
@@ -106,7 +106,7 @@ def _output(out: np.ndarray | None, n: int) -> np.ndarray:
 
 
 def point_interaction_matrix(x: float, y: float, Z: float) -> np.ndarray:
-    """L (2×6) of one normalized point (x, y) at depth Z (m): Eq. (19) of the paper, CONTROLLER.md §8.
+    """L (2×6) of one normalized point (x, y) at depth Z (m): Eq. (19) of the paper, docs/controller.md §8.
 
     ṗ = L ν_c with ν_c = (v_c, ω_c) the camera twist in the camera frame, points static in the world.
     """

@@ -1,6 +1,6 @@
 """Docking station: connector pose, marker lights, docked camera pose and desired image features.
 
-Station frame (origin at the connector centre, VEHICLE.md §4):
+Station frame (origin at the connector centre, docs/vehicle-model.md §4):
     * x is the face normal, pointing **out of the face**, towards an approaching vehicle;
     * y and z span the face; for a vertical face (:meth:`DockingStation.facing`) z points down (NED z) and
       y = z × x completes the right-handed frame, so the station frame is the NED frame turned by the yaw of
@@ -30,10 +30,10 @@ from uvms.spatial import rotation_about_axis, transform
 from uvms.vision.camera import Observation, PinholeCamera
 
 DEFAULT_MARKER_SIDE_M = 0.30
-"""Side of the default marker square (VEHICLE.md §4)."""
+"""Side of the default marker square (docs/vehicle-model.md §4)."""
 
 DEFAULT_STANDOFF_M = 0.5
-"""Camera distance Z* from the station face when docked (VEHICLE.md §4)."""
+"""Camera distance Z* from the station face when docked (docs/vehicle-model.md §4)."""
 
 R_STATION_CAMERA_DOCKED = np.array(
     [

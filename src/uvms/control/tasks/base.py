@@ -1,7 +1,7 @@
 """The task interface: a name, a dimension, a value, an error, a Jacobian and J̇ζ.
 
 A task maps the configuration to x = f(ξ) ∈ R^m with ẋ = J(ξ)ζ and ẍ = Jζ̇ + J̇ζ (the paper's eqs. 5-7,
-with J built directly in ζ, CONTROLLER.md §1). Task names key the log channels.
+with J built directly in ζ, docs/controller.md §1). Task names key the log channels.
 """
 
 from __future__ import annotations
@@ -58,7 +58,7 @@ class Task(ABC):
         return None
 
     def error(self, model: VehicleModel, q: np.ndarray, reference: TaskReference | None) -> np.ndarray:
-        """x̃ = x − x^d (CONTROLLER.md §3: this sign, or −K x̃ destabilizes); zero without a position reference."""
+        """x̃ = x − x^d (docs/controller.md §3: this sign, or −K x̃ destabilizes); zero without a position reference."""
         if reference is None or reference.position is None:
             return np.zeros(self.dim)
         return self.value(model, q) - np.asarray(reference.position, dtype=float)

@@ -1,4 +1,4 @@
-"""The camera (end-effector) task: 6-D, camera-frame body Jacobian (CONTROLLER.md §8)."""
+"""The camera (end-effector) task: 6-D, camera-frame body Jacobian (docs/controller.md §8)."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""The scalar distance task to a sphere (CONTROLLER.md §7): the obstacle-avoidance task of the paper."""
+"""The scalar distance task to a sphere (docs/controller.md §7): the obstacle-avoidance task of the paper."""
 
 from __future__ import annotations
 
@@ -12,7 +12,7 @@ from uvms.spatial import jit, quat_to_rotation
 
 @jit
 def sphere_distance_kinematics(center, q, zeta):
-    """(σ, J (nv,), J̇ζ) of the distance from the base origin to ``center`` (CONTROLLER.md §7)."""
+    """(σ, J (nv,), J̇ζ) of the distance from the base origin to ``center`` (docs/controller.md §7)."""
     d0, d1, d2 = center[0] - q[0], center[1] - q[1], center[2] - q[2]
     sigma = (d0 * d0 + d1 * d1 + d2 * d2) ** 0.5
     n = np.empty(3)

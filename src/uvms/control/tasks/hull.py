@@ -1,4 +1,4 @@
-"""The hull's distance to an environment body as one scalar task (EXTENSIONS.md §1-2, docs/controller.md §12).
+"""The hull's distance to an environment body as one scalar task (docs/geometry.md §1–2, docs/controller.md §12).
 
 σ is the signed distance of the whole vehicle (its collision shapes, one capsule per link by default) to one static
 body, through a **smooth minimum** over the pairs (vehicle shape i, body):
