@@ -38,15 +38,28 @@ validation:
     unrecognized_links: warn
 nav:
   - Home: index.md
-  - Conventions: conventions.md
-  - The controller: controller.md
-  - Vehicles: vehicles.md
-  - The rendered camera: camera.md
-  - ROS 2: ros2.md
+  - Getting started: getting-started.md
+  - Using uvms:
+      - The run folder: run-folder.md
+      - The engine: engine.md
+      - Sweeps: sweeps.md
+      - Vehicles: vehicles.md
+      - The rendered camera: camera.md
+      - ROS 2: ros2.md
   - How-tos:
       - A new task: howto-new-task.md
       - A new vehicle: howto-new-vehicle.md
       - A new scenario: howto-new-scenario.md
+  - Design:
+      - The controller: controller.md
+      - The vehicle model: vehicle-model.md
+      - Geometry and contact: geometry.md
+      - Conventions: conventions.md
+      - Architecture: architecture.md
+  - Results:
+      - Studies: results.md
+      - Benchmarks: benchmarks.md
+      - Tests: tests.md
   - API reference:
       - uvms: api/uvms.md
       - uvms.model: api/model.md
