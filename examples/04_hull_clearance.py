@@ -2,12 +2,12 @@
 
 The paper's collision measure (eq. 23, ``collision_base_origin`` in a summary) is the base origin inside the
 obstacle sphere. A run's ``collision`` is the hull's: one capsule per link touching a body. This script runs
-placements of the README's safety-study distribution (paper policy, seeded as ``uvms sweep --seed 1`` plans them)
+placements of the safety study's distribution (docs/results.md) (paper policy, seeded as ``uvms sweep --seed 1`` plans them)
 twice: with ``contact.enabled = false``, where the hull passes through the obstacle and its clearance says how
 deep; and with contact on (the default), where the obstacle pushes back (Hunt–Crossley, 5e4 N/m) and the summary
 reports the peak contact force and the time in contact.
 
-Run:  python examples/04_hull_clearance.py [--runs N]   (default 10; the README quotes --runs 40)
+Run:  python examples/04_hull_clearance.py [--runs N]   (default 10; docs/results.md quotes --runs 40)
 """
 
 from __future__ import annotations

@@ -8,7 +8,7 @@ from U(0, 0.2 m/s) and K_c from a log-uniform over a decade (300-3000 N/m), plan
 plans them. The figure (``--figure PATH``) shows the latches over (offset, K_c), the peak contact force against
 K_c, and the seated push against K_c δ.
 
-Run:  python examples/05_insertion_study.py [--runs N] [--figure PATH]   (default 8 runs; the README's: 60)
+Run:  python examples/05_insertion_study.py [--runs N] [--figure PATH]   (default 8 runs; docs/results.md's: 60)
 """
 
 from __future__ import annotations

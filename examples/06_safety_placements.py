@@ -1,11 +1,12 @@
-"""Obstacle centres anywhere in the volume the whole vehicle sweeps: the placements of the README's safety study.
+"""Obstacle centres anywhere in the volume the whole vehicle sweeps: the placements of the safety study
+(docs/results.md).
 
 The obstacle-free run of the docking scenario gives the hull's capsules every 0.1 s; centres are drawn uniformly
 in the swept volume, clear of the hull at the start and in the docked pose by 0.6 m (a 0.4 m sphere and 0.2 m:
 an obstacle the vehicle starts next to gives no guarantee, one in the docked pose nothing to avoid it for). With
 ``--out FILE`` they are written as ``values = [...]`` for ``uvms sweep --vary 'obstacle.center_m=@FILE'``.
 
-Run:  python examples/06_safety_placements.py [--count N] [--seed S] [--out FILE]   (the README: 5000, seed 1)
+Run:  python examples/06_safety_placements.py [--count N] [--seed S] [--out FILE]   (docs/results.md: 5000, seed 1)
 """
 
 from __future__ import annotations

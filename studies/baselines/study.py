@@ -5,11 +5,11 @@ Every scenario of ``SCENARIOS`` (one that is not packaged is skipped, and the ta
 condition of ``CONDITIONS`` with every controller; the nominal runs are repeated with the lower task (the joint
 task) switched off, ``controller.joint_stiffness = 0`` and ``controller.joint_damping = 0``, for the priority
 check: the top task's error with the lower one and without it.
-The baselines' gains are mapped from the compliance gains (uvms.control.gains; README "Baselines").
+The baselines' gains are mapped from the compliance gains (uvms.control.gains; docs/controller.md §10).
 
     python studies/baselines/study.py [--out studies/baselines/results] [--images docs/images] [--workers 2]
 
-writes ``OUT/results.json`` (every run's metrics), ``OUT/table.md`` (the README's tables) and the figures
+writes ``OUT/results.json`` (every run's metrics), ``OUT/table.md`` (the tables of docs/results.md) and the figures
 ``baselines_free.png``, ``baselines_contact.png`` and ``baselines_priority.png`` into ``--images``. About a minute
 on two workers once the kernels are cached.
 """

@@ -31,7 +31,7 @@ HULL = ['obstacle.distance="hull"', 'obstacle.d_min_method="energy"', "obstacle.
 
 
 def test_the_reproductions_estimate_is_unchanged():
-    """0.48114302394 m (the README's 0.481 m). The estimate solves and inverts small matrices through LAPACK, whose
+    """0.48114302394 m (the 0.481 m of docs/results.md). The estimate solves and inverts small matrices through LAPACK, whose
     kernels (chosen by processor) move its last bits: 3e-13 m between OpenBLAS's Zen, Sandybridge and Prescott
     kernels. 1e-9 m is far above that and far below any change of the method or the bounds (1e-4 m and more)."""
     assert d_min_estimate(load_scenario()).d_min_m == pytest.approx(0.4811430239452, abs=1e-9)

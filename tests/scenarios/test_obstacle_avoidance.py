@@ -239,4 +239,4 @@ def test_hull_tasks_keep_the_whole_vehicle_out_fast(swept_centres):
 @pytest.mark.slow
 def test_hull_tasks_keep_the_whole_vehicle_out_many_placements(swept_centres):
     records, log, errors = hull_runs(swept_centres, N_HULL)
-    check_hull_safety(records, log, errors, N_HULL)  # (30 s runs: docking is the study's, README)
+    check_hull_safety(records, log, errors, N_HULL)  # (30 s runs: docking is the study's, docs/results.md)
