@@ -1,5 +1,6 @@
-"""Shared fixtures: the default vehicle (full and rigid), a seeded generator, ``random_state``; Ctrl-C raising
-``KeyboardInterrupt`` in the test process however the run was started.
+"""Shared fixtures: the default vehicle (full and rigid), every packaged vehicle (``vehicle``, parametrized), a
+seeded generator, ``random_state``; Ctrl-C raising ``KeyboardInterrupt`` in the test process however the run was
+started.
 
 The helpers that several test modules use live in ``tests/helpers.py`` (pytest puts this folder on
 ``sys.path``, so test modules import them with ``from helpers import ...``).
@@ -12,7 +13,7 @@ import signal
 
 import numpy as np
 import pytest
-from helpers import random_state  # noqa: F401  (re-exported for tests that take it from here)
+from helpers import PACKAGED_VEHICLES, random_state  # noqa: F401  (random_state re-exported for tests that take it from here)
 
 from uvms import load_vehicle
 
@@ -66,3 +67,15 @@ def rigid_aiauv():
 @pytest.fixture
 def rng():
     return np.random.default_rng(1234)
+
+
+@pytest.fixture(scope="session", params=PACKAGED_VEHICLES)
+def vehicle(request):
+    """Each packaged vehicle with every default effect (a test taking it runs once per vehicle)."""
+    return load_vehicle(request.param)
+
+
+@pytest.fixture(scope="session")
+def rigid_vehicle(vehicle):
+    """``vehicle`` as a plain rigid multibody: no added mass, no damping, no gravity or buoyancy."""
+    return vehicle.with_options(added_mass=False, damping=False, restoring=False)

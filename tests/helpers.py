@@ -13,6 +13,10 @@ from uvms.dynamics.integrator import integrate_configuration
 from uvms.spatial import rotation_log, skew
 
 
+PACKAGED_VEHICLES = ("aiauv", "bluerov2-heavy-alpha5")
+"""The packaged vehicles that the general property tests run on: the snake and the vehicle with an arm."""
+
+
 def random_quaternion(rng: np.random.Generator) -> np.ndarray:
     """A uniformly distributed unit quaternion [w, x, y, z]."""
     quat = rng.normal(size=4)
@@ -101,7 +105,7 @@ def base_rotation(q: np.ndarray) -> np.ndarray:
 
 def nonsingular_dropped_joint(model, q, tasks_above, joint_task, bound: float = 1e-3) -> int:
     """The joint k whose removal from ``joint_task`` makes the hierarchy [*tasks_above; joint_task − k] the
-    best conditioned at q (largest min_i σ_min(L_ii), CONTROLLER.md §7 "dropped joint"); asserts that it beats
+    best conditioned at q (largest min_i σ_min(L_ii), docs/controller.md §7 "dropped joint"); asserts that it beats
     ``bound``."""
     from uvms import dynamics
     from uvms.control.hierarchy import decompose

@@ -1,8 +1,8 @@
 """One whole controller step in compiled code, on a hierarchy's :data:`~uvms.control.program.TaskProgram`.
 
 The Python path of :class:`~uvms.control.controller.HierarchicalComplianceController` (the textbook forms of
-:mod:`uvms.control.hierarchy`) calls the model and every task separately; these kernels do the same §6
-algorithm in one call: the body Jacobians and their derivatives of one kinematic pass give M, C, D, g, every task
+:mod:`uvms.control.hierarchy`) calls the model and every task separately; these kernels do the same
+algorithm (docs/controller.md §5) in one call: the body Jacobians and their derivatives of one kinematic pass give M, C, D, g, every task
 Jacobian and Ȧ at q, hence the exact J̄̇; the directional difference of §4a, when asked for, needs only M and the
 task Jacobians at q ⊕ ±hζ. The task kinds are those of :mod:`uvms.control.program` (tests compare both paths).
 
@@ -196,8 +196,8 @@ def task_jacobians_at(model, program, q, R_w, p_w, R_rel, where, values):
 
 @jit
 def model_and_tasks(model, program, q, zeta, derivative):
-    """One kinematic pass at (q, ζ): M, C, D, g (§6.2; the hydrodynamic terms at the fluid-relative ζ_r), A and
-    Ȧ (§6.1), the world poses, and σ of the HULL (and EXTERNAL) levels (NaN for the others). Ȧ takes the body J̇
+    """One kinematic pass at (q, ζ): M, C, D, g (step 2 of docs/controller.md §5; the hydrodynamic terms at the fluid-relative ζ_r), A and
+    Ȧ (step 1), the world poses, and σ of the HULL (and EXTERNAL) levels (NaN for the others). Ȧ takes the body J̇
     along ζ_r, so it is the exact derivative only for a model without current (callers check); the HULL rows of Ȧ
     only with ``derivative``."""
     body, ints = model.body, model.ints
@@ -353,7 +353,7 @@ def _frame_pose_error(frames, ints, R_w, p_w, f, pose_des, out, o):
 
 @jit
 def controller_step_kernel(model, program, refs, q, zeta, out):
-    """τ of the compact law (docs/controller.md §3) with §5 numerics, in one call, into ``out`` (module docstring).
+    """τ of the compact law (docs/controller.md §3) with §2 numerics, in one call, into ``out`` (module docstring).
 
     J̄̇ and Ȧ: with ``program.exact`` (and a model without current) exactly, from Ṁ = C + Cᵀ and the analytic Ȧ
     of the same kinematic pass (:func:`~uvms.control.hierarchy.jbar_dot_from_factors`); otherwise by the
@@ -376,7 +376,7 @@ def controller_step_kernel(model, program, refs, q, zeta, out):
         for j in range(nv):
             CD[i, j] = C[i, j] + D[i, j]
             M_dot[i, j] = C[i, j] + C[j, i]
-    # §5 at q, without forming Q, T, J̄, J̄⁻¹ or A⁻¹ (they are only applied to vectors)
+    # the §2 decomposition at q, without forming Q, T, J̄, J̄⁻¹ or A⁻¹ (they are only applied to vectors)
     L, B, Lb = whiten(M, A)
     Ld_inv, Lam = lower_block_inverses(Lb, offsets)
     Y = solve_lower(Lb, A)  # L_b⁻¹A = blkdiag(L_ii)⁻¹ J̄

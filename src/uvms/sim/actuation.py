@@ -20,9 +20,9 @@ from uvms.records import record
 from uvms.sim import channels as ch
 from uvms.spatial import jit
 
-ActuationParams = record("ActuationParams", "thruster_body thruster_wrench w_inv limits scale lag_alpha", """The
-allocation's constants: each thruster's body and unit wrench (body frame), the weights W⁻¹ and the limits of
-every actuator (thrusters [N], then joint servos [N m]), whether saturation scales the whole command (else it
+ActuationParams = record("ActuationParams", "thruster_body thruster_wrench w_inv bounds scale lag_alpha", """The
+allocation's constants: each thruster's body and unit wrench (body frame), the weights W⁻¹ and the bounds of
+every actuator per direction (2, n): −bounds[1] ≤ u ≤ bounds[0] (thrusters [N], then joint servos [N m]), whether saturation scales the whole command (else it
 clips each actuator), and the lag's exact ZOH weights 1 − exp(−h/T_k) (None: no lag).""")
 
 ActuationState = record("ActuationState", "lagged", """The actuators' outputs through the lag (n_actuators,
@@ -34,7 +34,7 @@ def actuation_stage(act, state, model, q, io):
     """The controller's τ allocated to the actuators at q: ``io.u``, ``io.applied``, ``io.allocated``,
     ``io.saturated``."""
     B = actuator_matrix_kernel(model.body, model.ints, q, act.thruster_body, act.thruster_wrench)
-    _, u, applied, saturated, _ = allocate_kernel(B, io.decision.tau, act.w_inv, act.limits, act.scale)
+    _, u, applied, saturated, _ = allocate_kernel(B, io.decision.tau, act.w_inv, act.bounds, act.scale)
     io.allocated[:] = applied
     any_saturated = False
     for j in range(saturated.shape[0]):
@@ -90,9 +90,9 @@ class Actuation:
         self.columns = tuple(ch.actuator_columns(m.n_thrusters, m.n_joints))
 
     def params(self) -> ActuationParams:
-        bodies, wrenches, w_inv, limits, scale = self.allocator.kernel_parameters
+        bodies, wrenches, w_inv, bounds, scale = self.allocator.kernel_parameters
         alpha = None if self.lag is None else np.ascontiguousarray(self.lag.alpha(self.period_s), dtype=float)
-        return ActuationParams(bodies, wrenches, w_inv, limits, bool(scale), alpha)
+        return ActuationParams(bodies, wrenches, w_inv, bounds, bool(scale), alpha)
 
     def new_state(self) -> ActuationState:
         return ActuationState(np.zeros(self.n_actuators))
