@@ -5,9 +5,14 @@ Each probe is a new Python process that imports uvms and simulates the default s
 excluded). The cold probes start with an empty ``NUMBA_CACHE_DIR``, so every kernel is compiled (and cached);
 the baseline, in the same run, is a warm probe on the cache the first cold probe left, which only loads it.
 numba's compile events give the number of compiled signatures, the time spent in LLVM (optimization and
-machine code) and the functions with the largest exclusive compile times.
+machine code) and the functions with the largest exclusive compile times; ``--signatures`` lists every compiled
+signature's function (how many of each).
 
-    /work/venv/bin/python bench/coldstart.py [--quick]
+``--against SRC`` runs a cold probe of another version in the same run, for a ratio that holds on a busy
+machine: SRC is the root of its source tree (``git worktree add /tmp/uvms-a12f434 a12f434``), imported in place
+of this one.
+
+    python bench/coldstart.py [--quick] [--signatures] [--against SRC]
 """
 
 from __future__ import annotations
@@ -27,7 +32,7 @@ try:
 except ImportError:  # imported as bench.coldstart
     from bench._common import environment, fmt, print_table, run_main
 
-TARGET_S = 15.0
+TARGET_S = 40.0  # a cold start of the default run on the 2-core machine
 TOP = int(os.environ.get("UVMS_COLDSTART_TOP", "8"))
 
 
@@ -37,6 +42,7 @@ def probe() -> dict:
     from numba.core import event
 
     events: list[tuple[str, str | None, float]] = []
+    names: dict[str, int] = {}
 
     class Recorder(event.Listener):
         def on_start(self, ev):
@@ -44,6 +50,7 @@ def probe() -> dict:
             if ev.kind == "numba:compile":
                 fn = ev.data["dispatcher"].py_func
                 name = f"{fn.__module__}.{fn.__qualname__}"
+                names[name] = names.get(name, 0) + 1
             events.append((ev.kind, name, time.perf_counter()))
 
         def on_end(self, ev):
@@ -52,10 +59,11 @@ def probe() -> dict:
     for kind in ("numba:compile", "numba:llvm_lock"):
         event.register(kind, Recorder())
     from uvms.scenarios.config import load_scenario
-    from uvms.scenarios.run import simulate
+    from uvms.scenarios.run import simulate, summarize
 
     t1 = time.perf_counter()
     run = simulate(load_scenario())
+    summarize(run)
     t2 = time.perf_counter()
     exclusive: dict[str, float] = {}
     stack: list[str] = []
@@ -79,12 +87,16 @@ def probe() -> dict:
             last = t
     top = sorted(exclusive.items(), key=lambda kv: -kv[1])[:TOP]
     return {"import_s": t1 - t0, "simulate_s": t2 - t1, "total_s": t2 - t0, "compiles": compiles, "llvm_s": llvm_s,
-            "compile_s": sum(exclusive.values()), "top": top, "status": run.status, "simulated_s": run.t_end_s}
+            "compile_s": sum(exclusive.values()), "top": top, "status": run.status, "simulated_s": run.t_end_s,
+            "signatures": sorted(names.items())}
 
 
-def run_probe(cache_dir: str) -> dict:
-    """One probe in a new process on ``cache_dir``; its wall time includes the interpreter start."""
+def run_probe(cache_dir: str, source: str | None = None) -> dict:
+    """One probe in a new process on ``cache_dir`` (of the version at ``source``, else this one); its wall time
+    includes the interpreter start."""
     env = dict(os.environ, NUMBA_CACHE_DIR=cache_dir)
+    if source is not None:
+        env["PYTHONPATH"] = str(Path(source).resolve() / "src")
     start = time.perf_counter()
     out = subprocess.run([sys.executable, str(Path(__file__).resolve()), "--probe"], env=env, check=True,
                          capture_output=True, text=True).stdout
@@ -96,6 +108,8 @@ def run_probe(cache_dir: str) -> dict:
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="one cold probe instead of two")
+    parser.add_argument("--signatures", action="store_true", help="list every compiled signature's function")
+    parser.add_argument("--against", metavar="SRC", help="also a cold probe of the version at this source tree")
     parser.add_argument("--probe", action="store_true", help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
     if args.probe:
@@ -110,9 +124,13 @@ def main(argv=None) -> int:
         for k in range(1 if args.quick else 2):
             cold.append(run_probe(os.path.join(root, f"cold{k}")))
         warm = run_probe(os.path.join(root, "cold0"))  # the baseline: the first cold probe's cache, loaded
+        other = run_probe(os.path.join(root, "against"), args.against) if args.against else None
     first = cold[0]
     rows = [(f"cold (empty cache), probe {k + 1}", fmt(c["process_s"], 1), fmt(c["simulate_s"], 1), c["compiles"],
              fmt(c["compile_s"], 1), fmt(c["llvm_s"], 1)) for k, c in enumerate(cold)]
+    if other is not None:
+        rows.append((f"cold, the version at {args.against}", fmt(other["process_s"], 1), fmt(other["simulate_s"], 1),
+                     other["compiles"], fmt(other["compile_s"], 1), fmt(other["llvm_s"], 1)))
     rows.append(("baseline: warm (the cache loaded)", fmt(warm["process_s"], 1), fmt(warm["simulate_s"], 1),
                  warm["compiles"], fmt(warm["compile_s"], 1), fmt(warm["llvm_s"], 1)))
     print()
@@ -120,11 +138,17 @@ def main(argv=None) -> int:
                 rows)
     print("\nLargest exclusive compile times (cold probe 1; LLVM work of a kernel includes the callees it links):\n")
     print_table(["function", "[s]"], [(name.removeprefix("uvms."), fmt(t, 2)) for name, t in first["top"]])
+    if args.signatures:
+        print(f"\nThe {first['compiles']} signatures compiled by cold probe 1, by function:\n")
+        print_table(["function", "signatures"], [(n.removeprefix("uvms."), k) for n, k in first["signatures"]])
     median_cold = statistics.median(c["process_s"] for c in cold)
     ok = "met" if median_cold < TARGET_S else "MISSED"
     print(f"\nCold start (process wall time, median): {median_cold:.1f} s (target < {TARGET_S:g} s, {ok}); "
           f"{median_cold / warm['process_s']:.0f}× the warm start ({warm['process_s']:.1f} s). Each run: "
           f"{first['status']}, {first['simulated_s']:.0f} s simulated.")
+    if other is not None:
+        print(f"Against the version at {args.against} in the same run: {median_cold / other['process_s']:.2f}× its "
+              f"cold start ({other['process_s']:.1f} s).")
     return 0
 
 
