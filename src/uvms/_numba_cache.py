@@ -28,7 +28,7 @@ from numba.core import event
 from uvms.atomic import write_text_atomic
 
 MARKER = ".uvms-numba-cache"  # in every cache folder that uvms created: only such folders are ever pruned
-PYTHON_ONLY = ("analysis/", "batch/", "envs/", "scenarios/", "viz/", "cli.py", "conventions.py",
+PYTHON_ONLY = ("analysis/", "batch/", "envs/", "export/", "scenarios/", "viz/", "cli.py", "conventions.py",
                "model/describe.py", "model/pinocchio.py", "sim/engine.py", "sim/plugins.py", "sim/runfolder.py",
                "sim/trajectory.py", "warmup.py")
 """The modules (paths under ``src/uvms``; a trailing ``/``: the whole package) that define no kernel and that no

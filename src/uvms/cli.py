@@ -119,10 +119,19 @@ def _run_into(args, config, command: str, out: Path, workers) -> int:
         print(f"{command}: interrupted ({', '.join(signals.received)}): {out} holds what was done"
               + (f" (figures missing: {', '.join(missing)})" if missing else ""), file=sys.stderr)
         return 130
+    if args.ros2_bag:  # (a failed run's folder is complete too: its bag shows how it failed)
+        _export_bag(command, out, args.ros2_bag, force=args.force)
     if s["status"] != "ok":
         print(f"{command}: run failed: {s['reason']}", file=sys.stderr)
         return 1
     return 0
+
+
+def _export_bag(command: str, run_dir: Path, out: str, *, force: bool) -> None:
+    from uvms.export import write_ros2_bag
+
+    report = write_ros2_bag(run_dir, out, force=force)
+    print(f"{command}: wrote {report.path} ({report.messages} messages on {len(report.counts)} topics)")
 
 
 def _view(args) -> int:
@@ -258,6 +267,8 @@ def build_parser() -> argparse.ArgumentParser:
         p.add_argument("--3d", dest="view_3d", action="store_true",
                        help="the static 3-D view too (trajectory_3d.png; replay.html has the interactive one)")
         p.add_argument("--no-animation", action="store_true", help=argparse.SUPPRESS)  # (the default now)
+        p.add_argument("--ros2-bag", metavar="OUT", help="also write the run as a ROS 2 bag (MCAP) at the end, as uvms "
+                       "export RUN_DIR --ros2-bag OUT does (needs the extra 'ros'; OUT is replaced with --force)")
         p.add_argument("--figure-workers", type=int, default=2, metavar="N",
                        help="processes that draw the figures while the run simulates and writes its results "
                        "(default 2; 0: drawn in this process, one after another)")

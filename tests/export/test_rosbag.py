@@ -279,6 +279,20 @@ def test_the_command_writes_a_bag_and_says_input_errors_in_one_line(run_dir, tmp
         check_bag_target(out)
 
 
+def test_dock_writes_the_bag_at_the_end_of_the_run(tmp_path, capsys):
+    """``uvms dock --ros2-bag OUT``: the run folder, then its bag, as ``uvms export`` writes it."""
+    run_dir, out = tmp_path / "run", tmp_path / "bag"
+    assert main(["dock", "--out", str(run_dir), "--quiet", "--figure-workers", "0", "--set",
+                 "simulation.duration_s=0.2", "--ros2-bag", str(out)]) == 0
+    assert "uvms dock: wrote" in capsys.readouterr().out
+    assert (run_dir / "summary.json").is_file() and (out / "metadata.yaml").is_file()
+    from rosbags.highlevel import AnyReader
+
+    with AnyReader([out]) as reader:
+        joint_states = [c for c in reader.connections if c.topic == "/joint_states"]
+        assert sum(1 for _ in reader.messages(connections=joint_states)) == 20  # one per logged period
+
+
 def test_a_missing_rosbags_names_the_extra(monkeypatch):
     import sys
 
