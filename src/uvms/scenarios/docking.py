@@ -5,7 +5,7 @@ markers seen by its end-effector camera (camera task, velocity reference, K_c = 
 the base's path is avoided by the set-based obstacle task, which enters the top of the hierarchy through the
 acceleration-prior activation; the joint task then gives up one joint (eqs. 26-28).
 
-The parts (:mod:`uvms.sim.parts`): the plant (quadratic drag, current, parameter errors of the controller model by
+The parts (:mod:`uvms.sim`): the plant (quadratic drag, current, parameter errors of the controller model by
 option), the camera + IBVS sensor routed to the camera task, the set-based controller, allocation to 7 thrusters +
 8 servos with saturation and an optional thruster lag, and a mission of one phase whose event is "docked".
 """

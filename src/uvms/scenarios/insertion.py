@@ -15,7 +15,7 @@ criteria hold for ``simulation.settle_time_s`` the *insertion* starts:
   station axis, the lateral and angular stiffnesses across it) and the damping D_c: the task's closed loop is then
   Λ ẍ̃ + (μ + D_c) ẋ̃ + K_c x̃ = F_contact (eq. 17), a compliance with no force measurement;
 * the reference moves along the station axis at ``insertion.speed_m_s`` until it is ``insertion.preload_m`` past
-  the seat (a :class:`~uvms.sim.parts.PoseRamp`): seated, the probe pushes with K_c δ;
+  the seat (a :class:`~uvms.sim.mission.PoseRamp`): seated, the probe pushes with K_c δ;
 * with the disturbance observer on, its compensation freezes at the insertion's start: it keeps cancelling the
   current's drag estimated during the approach, and the contact force meets the compliance instead of being
   compensated away (``Mission.freeze_compensation``).

@@ -44,7 +44,7 @@ def simulate(config, *, progress: bool = False, fast: bool = True, log_dir: str 
     """Simulate a scenario of any kind; failures end the run with ``status = "failed"`` and the reason (never
     raise; a configuration error found while building the scenario is raised as :class:`~uvms.errors.ConfigError`).
 
-    ``fast`` runs the periods without a decision in compiled chunks (:mod:`uvms.sim.compiled`); ``fast=False``
+    ``fast`` runs the periods without a decision in compiled chunks (:func:`uvms.sim.loop.run_chunk`); ``fast=False``
     steps every period in Python (the reference loop; both give the same run). ``log_dir``: where the log spills
     the rows beyond its in-memory bound (the run folder; None: the temp dir)."""
     start = time.perf_counter()

@@ -1,6 +1,6 @@
 """The log's columns: their names (units in the names) and the small writers that fill a row's slices.
 
-Each part of the loop declares the columns it logs (:attr:`uvms.sim.parts.Part.columns`) and writes them into
+Each part of the loop declares the columns it logs (its ``columns``) and writes them into
 its slice of the period's row; the row is the parts' slices in the loop's order. The names are built here, so
 that every part names the same quantity the same way; the writers are the jitted pieces the parts' log stages
 share (the state, a frame's pose against a target, image features, a twist).
