@@ -15,8 +15,8 @@ from uvms.control import CameraTask
 class CameraPD:
     def __init__(self, model, options):
         self.model, self.camera = model, CameraTask()
-        self.kp = np.array(options.get("kp", [800.0] * 3 + [80.0] * 3))  # [N/m, N m/rad]
-        self.kd = np.array(options.get("kd", [400.0] * 3 + [40.0] * 3))  # [N s/m, N m s/rad]
+        self.kp = np.array(options.get("kp", [2000.0] * 3 + [1000.0] * 3))  # [N/m, N m/rad]
+        self.kd = np.array(options.get("kd", [400.0] * 3 + [150.0] * 3))  # [N s/m, N m s/rad]
         self.k_theta, self.d_theta = options.get("k_theta", 20.0), options.get("d_theta", 15.0)
 
     def reset(self):

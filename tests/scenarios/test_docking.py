@@ -24,6 +24,7 @@ import numpy as np
 import pytest
 
 from uvms import dynamics, load_vehicle
+from uvms.actuators import actuator_matrix
 from uvms.cli import main
 from uvms.errors import ConfigError, VisibilityError
 from uvms.scenarios import load_scenario, run_docking
@@ -72,9 +73,7 @@ def assert_complete_folder(out: Path, config: ScenarioConfig, status: str, n_row
     assert summary["status"] == status, summary["reason"]
     assert load_scenario(out / "config.resolved.toml") == config
     traj = Trajectory.from_csv(out / "trajectory.csv")
-    plant = load_vehicle(config.vehicle.name)
-    bodies = ("obstacle",) * config.obstacle.enabled + ("station",) + tuple(b.name for b in config.bodies)
-    assert list(traj.columns) == trajectory_columns(plant.n_joints, plant.n_thrusters, 4, bodies)
+    assert list(traj.columns) == trajectory_columns(config)
     assert len(traj) == n_rows
     return summary
 
@@ -144,36 +143,27 @@ def test_default_run_commands_stay_within_the_actuator_limits(default_run):
     assert s["saturated_fraction"] == pytest.approx(traj["saturated"].mean(), abs=1e-12)
 
 
-def test_obstacle_free_commands_are_within_their_limits_before_saturation():
-    """The allocator's command before it is clipped (Allocation.u_requested, recorded in the Python loop over the whole
-    obstacle-free run): every thruster and joint command is inside its limit, so nothing was clipped. (The logged u
-    is the clipped one, within the limits whatever the controller asked: a test on it cannot fail.)"""
-    from uvms.scenarios import build
-
-    scenario = build(load_scenario(overrides=["obstacle.enabled=false"]))
-    sim = scenario.simulation()
-    allocator = sim.actuation.allocator
-    requested = []
-    allocate = allocator.allocate
-
-    def recording(q, tau):
-        alloc = allocate(q, tau)
-        requested.append(np.array(alloc.u_requested))
-        return alloc
-
-    allocator.allocate = recording
-    sim.use_compiled = False
-    sim.mission_changed()
-    run = sim.run_for(scenario.config.simulation.duration_s, fast=False)
-    assert run.status == "ok", run.reason
-    u = np.array(requested)
-    assert len(u) == round(scenario.config.simulation.duration_s / scenario.config.control_period_s)
-    plant = scenario.plant
+def test_obstacle_free_commands_are_within_their_limits_before_saturation(obstacle_free_run):
+    """No period of the obstacle-free run saturated: the compiled allocation's flag is 0 in every row. As an
+    independent check, the Python allocator, given each logged period's force B(q)u back, returns that command
+    again, unclipped and within every actuator's limit (a clipped command is not the allocation of its own force,
+    so this fails if the flag were wrong; the logged u alone is within the limits whatever was asked)."""
+    traj, setup = obstacle_free_run.trajectory, obstacle_free_run.setup
+    assert not traj["saturated"].any()
+    allocator = setup.simulation().actuation.allocator
+    plant = setup.plant
+    n = plant.n_joints
+    u_log = traj.take_columns([c for c in traj.columns if c.startswith(("thrust_", "joint_torque_"))])
+    state = traj.array()
     limits = np.concatenate([plant.thrust_limits_N, plant.joint_torque_limits_Nm])
-    ratio = np.abs(u) / limits
-    worst = np.unravel_index(int(np.argmax(ratio)), ratio.shape)
-    assert ratio.max() < 1.0, (f"the command of actuator {worst[1]} asked {ratio.max():.3f} × its limit at "
-                               f"t = {worst[0] * scenario.config.control_period_s:.2f} s")
+    worst = 0.0
+    for k in range(0, len(traj), 25):
+        q = np.concatenate([state[k, 1:4], state[k, 7:11 + n]])
+        tau = actuator_matrix(plant, q) @ u_log[k]
+        again = allocator.allocate(q, tau)
+        np.testing.assert_allclose(again.u_requested, u_log[k], atol=1e-9 * max(1.0, np.abs(u_log[k]).max()))
+        worst = max(worst, float(np.max(np.abs(again.u_requested) / limits)))
+    assert worst < 1.0, f"a command asked {worst:.3f} × its limit"
 
 
 def test_obstacle_free_run_docks_without_saturating(obstacle_free_run):

@@ -11,7 +11,7 @@ import pytest
 from uvms import dynamics
 from uvms.control import TaskReference
 from uvms.control.tasks.camera import CameraTask
-from uvms.geometry.contact import contact_pass, contact_workspace
+from uvms.geometry.contact import STATS_WIDTH, contact_pass, contact_workspace
 from uvms.scenarios import build, load_scenario, packaged_path
 
 BASE = ["obstacle.enabled=false"]
@@ -65,12 +65,12 @@ def test_strict_priority_holds_under_contact(gains_runs):
     qi, zi = state_columns(run.trajectory)
     row = run.trajectory.last()
     q, zeta = row[qi], row[zi]
-    plant.step(q, zeta, np.zeros(model.nv), run.t_end_s)
     tau_ext = np.zeros(model.nv)
     c = plant.contact
     body, _, ints, _ = plant.model.arrays
     contact_pass(body, ints, c.vehicle_rows, c.body_rows, c.material_rows, True, q, zeta, True,
-                 contact_workspace(plant.model.n_bodies, model.nv), tau_ext, np.empty_like(plant.stats))
+                 contact_workspace(plant.model.n_bodies, model.nv), tau_ext,
+                 np.empty((len(plant.body_names), STATS_WIDTH)))
     assert np.linalg.norm(tau_ext[:3]) > 10.0  # the seat pushes back
     mission = scenario.mission_used
     ctl = sim.controller
@@ -81,7 +81,7 @@ def test_strict_priority_holds_under_contact(gains_runs):
     for shift in (0.0, 0.3, -0.2):
         theta = mission.references["joints"].position + shift
         refs = {"joints": TaskReference(theta, np.zeros(8), np.zeros(8)), "camera": mission.ramp.reference(run.t_end_s)}
-        tau = ctl.compute(run.t_end_s, q, zeta, refs).tau
+        tau = ctl.decide(run.t_end_s, q, zeta, refs).tau  # (a decision, not kept: the state stays)
         torques.append(tau)
         accelerations.append(J @ np.linalg.solve(M, tau + tau_ext - h))
     assert np.linalg.norm(torques[1] - torques[0]) > 1.0  # the joint task's force did change

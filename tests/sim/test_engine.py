@@ -229,7 +229,7 @@ def test_an_external_force_acts_on_the_plant_and_keeps_the_plant_in_python():
     # one period, either plant: the Python plant with the source is the compiled plant under τ + τ_ext
     io = pushed._io
     io.applied[:] = 1.0
-    pushed_plant.step(pushed.params.plant, pushed.state.plant, pushed.state.q, pushed.state.zeta, 0.0, io)
+    pushed_plant.step_python(pushed.params.plant, pushed.state.plant, pushed.state.q, pushed.state.zeta, 0.0, io)
     with_source = io.zeta_next.copy()
     io.applied[:] = 1.0 + push
     plant_stage(sim.params.plant, sim.state.plant, sim.state.q, sim.state.zeta, io)

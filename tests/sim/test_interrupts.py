@@ -111,7 +111,7 @@ def test_a_period_of_more_substeps_than_a_compiled_call_runs_in_python():
     sim = build(load_scenario(packaged_path("station-keeping.toml"))).simulation()
     sim.plant.dt_s, sim.plant.substeps = 2e-6, 5000
     sim.reset()
-    assert sim.plant.substeps > CHUNK_SUBSTEPS and sim.fast_path_ready()
+    assert sim.plant.substeps > CHUNK_SUBSTEPS and not sim.fast_path_ready()  # (its plant step is Python's)
     advanced = []
     advance = sim.advance
     sim.advance = lambda n: advanced.append(n) or advance(n)

@@ -32,7 +32,7 @@ FAULTY = EXAMPLES / "faulty.py"
 
 
 def station_keeping(*overrides: str):
-    return load_scenario("station-keeping", ["simulation.duration_s=20", *overrides])
+    return load_scenario("station-keeping", ["simulation.duration_s=30", *overrides])
 
 
 def test_a_pd_of_the_users_holds_the_camera_in_station_keeping():
@@ -40,8 +40,8 @@ def test_a_pd_of_the_users_holds_the_camera_in_station_keeping():
     s = summarize(run)
     assert s["status"] == "ok", s["reason"]
     assert s["controller"] == PD
-    assert s["max_position_error_after_m"] < 0.02 and s["max_attitude_error_after_deg"] < 1.0, s
-    assert s["periods_python"] == len(run.trajectory) == 2000 and s["periods_compiled"] == 0
+    assert s["held"] and s["max_position_error_after_m"] < 0.01 and s["max_attitude_error_after_deg"] < 1.0, s
+    assert s["periods_python"] == len(run.trajectory) == 3000 and s["periods_compiled"] == 0
     assert not any(c.startswith("sigma_min") for c in run.trajectory.columns)  # (a plug-in has no levels)
 
 
@@ -52,8 +52,8 @@ def test_the_same_pd_from_python_gives_the_same_run():
     by_key = simulate(config)
     model = load_vehicle("aiauv")
     sim = Simulation.from_scenario("station-keeping", controller=CameraPD(model, {}),
-                                   overrides=["simulation.duration_s=20"])
-    run = sim.run_for(20.0)
+                                   overrides=["simulation.duration_s=30"])
+    run = sim.run_for(30.0)
     np.testing.assert_array_equal(run.trajectory.array(), by_key.trajectory.array())
 
 

@@ -421,7 +421,7 @@ class SetBasedController:
             excluded_joints=tuple(e for e in plan if not isinstance(e, tuple)),
             sigma={n: float(values[i, 0]) for i, n in enumerate(self._names)},
             sigma_dot={n: float(values[i, 1]) for i, n in enumerate(self._names)},
-            sigma_ddot_prior={n: float(values[i, 2]) for i, n in enumerate(self._names) if i not in active},
+            sigma_ddot_prior={n: float(values[i, 2]) for i, n in enumerate(self._names)},  # NaN: not evaluated
             blend=float(out.blend[0]), switched=bool(out.switched[0]),
             yielded=tuple(s for s in range(k) if isinstance(plan[s], tuple)), skipped_modes=skipped,
             tau_ext_estimate=None if obs is None else obs.estimate,

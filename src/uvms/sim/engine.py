@@ -541,7 +541,7 @@ class Simulation:
 
 
 def _plugin_log(ctl: PluginController) -> ControlLog:
-    return ControlLog(len(ctl.set_task_names), np.zeros(0, dtype=np.int64), False, False)
+    return ControlLog(len(ctl.set_task_names), np.zeros(0, dtype=np.int64), False)
 
 
 __all__ = ["DivergenceError", "DivergenceLimits", "Run", "Simulation", "SingularityError", "VisibilityError"]

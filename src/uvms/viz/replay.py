@@ -286,7 +286,8 @@ def _series(log: Log, ctx: FigureContext, tasks: list[dict], col, group, arrays:
 
     def add(title, columns, labels, values, *, unit="", scale=1.0, log_scale=False, refs=(), shade=None,
             colors=None):
-        values = np.asarray(values, dtype=float).reshape(len(values), -1)
+        values = np.asarray(values, dtype=float)
+        values = values.reshape(len(values), -1) if len(values) else np.zeros((0, len(columns)))  # (no period run)
         keys = []
         for i, column in enumerate(columns):
             key = column if column in arrays else f"series_{column}"
