@@ -31,6 +31,7 @@ LAYERS = (
     ("scenarios",),
     ("envs",),
     ("batch",),
+    ("warmup",),
     ("cli",),
 )
 

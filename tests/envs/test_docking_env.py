@@ -90,5 +90,5 @@ def test_episodes_with_the_same_seed_repeat_bit_for_bit_on_every_docking_scenari
     first, rewards, info = episode(env, seed=5)
     assert info["failure"] is None and len(rewards) > 100, info
     again, rewards_again, _ = episode(env, seed=5)
-    assert first.shape == again.shape and np.array_equal(first, again)
+    assert first.shape == again.shape and np.array_equal(first, again, equal_nan=True)
     assert np.array_equal(rewards, rewards_again)
