@@ -407,20 +407,19 @@ def test_ctrl_c_between_compiled_chunks_ends_the_run_with_a_complete_folder(tmp_
 
 
 def test_a_failed_factorization_ends_the_run_with_a_complete_folder(tmp_path, monkeypatch):
-    """A numerical failure mid-run (here the allocation's Cholesky, as when the actuators lose rank) is a failed
-    run with its reason, not a lost one."""
-    from uvms.actuators import ThrusterAllocator
+    """A numerical failure mid-run (here raised from a Python part of the controller's step, as a factorization
+    that finds the actuators or a level rank-deficient would) is a failed run with its reason, not a lost one."""
+    from uvms.sim.control import BuiltinController
 
-    original = ThrusterAllocator.allocate
     calls = []
 
-    def failing_allocate(self, q, tau):
+    def failing_before_control(self, q, zeta, refs):
         calls.append(1)
         if len(calls) == 5:
             raise np.linalg.LinAlgError("matrix is not positive definite")
-        return original(self, q, tau)
 
-    monkeypatch.setattr(ThrusterAllocator, "allocate", failing_allocate)
+    monkeypatch.setattr(BuiltinController, "needs_python", property(lambda self: True))
+    monkeypatch.setattr(BuiltinController, "before_control", failing_before_control)
     monkeypatch.setattr(Simulation, "fast_path_ready", lambda self: False)
     config = load_scenario()
     result = run_docking(config, tmp_path, figures=False)
@@ -507,8 +506,9 @@ def test_cli_dock_says_when_it_starts_by_compiling(empty, tmp_path, capsys, monk
     code = main(["dock", "--out", str(tmp_path / "run"), "--no-animation", "--set", "simulation.duration_s=1"])
     out = capsys.readouterr().out
     assert code == 0
-    assert ("first run of this version: compiling the numba kernels into" in out) == empty
+    assert ("first run of this version: compiling the kernels this run uses" in out) == empty
     assert str(_numba_cache.cache_dir()) in out or not empty
+    assert ("kernel signatures in" in out) == empty  # and, after the run, how many and how long
 
 
 def test_cli_describe_lists_links_and_thrusters(capsys):
