@@ -117,7 +117,7 @@ def test_a_mission_freeze_runs_compiled_like_the_python_loop():
         sim = build(config).simulation()
         m = sim.mission
         sim.mission = ContactPhase(references=m.references, criteria={"t_s": 1e9}, settle_periods=299,
-                                   watch_events=True)
+                                   watch_events=True, targets=m.targets)  # (the camera's pose logged against its hold)
         sim.reset()
         runs.append(sim.run_for(config.simulation.duration_s, fast=fast).trajectory)
     a, b = runs
