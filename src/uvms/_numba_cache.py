@@ -66,7 +66,7 @@ def cache_dir() -> Path:
 
 def cache_is_empty() -> bool:
     """Whether no kernel of this version of the sources is cached yet: the next run compiles them all (a cold
-    start, about two minutes on a 2-core machine; ``bench/coldstart.py``)."""
+    start, about three minutes on a 2-core machine; ``bench/coldstart.py``)."""
     return not any(cache_dir().rglob("*.nbi"))
 
 

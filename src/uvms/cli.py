@@ -155,7 +155,7 @@ def _cold_start_notice(command: str) -> None:
 
     if _numba_cache.cache_is_empty():
         print(f"{command}: first run of this version: compiling the numba kernels into {_numba_cache.cache_dir()} "
-              "(about two minutes on a 2-core machine; later runs load them in about a second)", flush=True)
+              "(about three minutes on a 2-core machine; later runs load them in about a second)", flush=True)
 
 
 def _summary_table(s: dict) -> str:
