@@ -1,14 +1,17 @@
 """Named, typed records: the constant parameters of the loop's parts and everything that changes during a run.
 
-A record is a ``collections.namedtuple`` of arrays, numbers and other records. numba types it field by field, so
-a jitted stage reads ``params.frame`` and ``state.q`` by name, never by position, and a field that is ``None`` is
-a part that is absent: the stages test it (``if params is None``) on an argument, which numba prunes when it
-compiles, so the compiled loop of a run contains the code of the parts that run has and no other (a default
-docking run compiles no hull, baseline, ramp or observer code).
+A record is a ``collections.namedtuple`` of arrays, numbers and other records. numba types it field by field, so a
+jitted stage reads ``params.frame`` and ``state.q`` by name, never by position, and a field that is ``None`` is a
+part that is absent: the stages test it (``if params is None``) on an argument, which numba prunes when it
+compiles, so the compiled loop of a run contains the code of the large parts that run has and no other (a default
+docking run compiles no hull-distance task, no baseline and no plain hierarchy). A small part (the actuators' lag,
+the observer, the insertion's ramp and probe) is instead always a record, absent by a value its stage tests at run
+time: every combination of parts is a loop of its own to compile, and a few lines of unused code cost less than
+one more loop.
 
-Records are built once, in Python. What changes during a run lives in arrays (a stage writes into them in
-place; numbers that change are arrays of one element), so that :func:`copy_record` is a snapshot of the whole
-state and :func:`restore_record` puts one back without changing which arrays the parts hold.
+Records are built once, in Python. What changes during a run lives in arrays (a stage writes into them in place;
+numbers that change are arrays of one element), so that :func:`copy_record` is a snapshot of the whole state and
+:func:`restore_record` puts one back without changing which arrays the parts hold.
 """
 
 from __future__ import annotations
@@ -31,30 +34,48 @@ def record(name: str, fields: str, doc: str) -> type:
     return cls
 
 
-def by_part(argument: str, absent):
-    """A kernel that is the decorated function when ``argument`` is a record and ``absent`` (a function of the
-    same arguments) when it is None, chosen by the argument's type when its jitted caller is compiled.
+def by_type(choose):
+    """A kernel whose implementation ``choose(*argument_types)`` picks (a Python function of the kernel's
+    arguments, compiled for them) from the types of its arguments, when its jitted caller is compiled. The
+    decorated function names the kernel and documents it. Such a kernel is called from compiled code only.
 
     numba prunes ``if part is None:`` only when the part *is* None: for a part that is present it compiles both
     branches, so a kernel that tests for an absent part compiles the absent case's code as well. This compiles
-    the one case the types call for. Such a kernel is called from compiled code only."""
+    the one case the types call for, as one library (one level of the tree of compiled code: numba optimizes the
+    whole tree below a library again for each library above it)."""
 
     def decorate(func):
-        index = list(inspect.signature(func).parameters).index(argument)
-
         def kernel(*args):
             raise TypeError(f"{func.__qualname__} is called from compiled code only")
 
         kernel.__name__, kernel.__qualname__, kernel.__module__ = func.__name__, func.__qualname__, func.__module__
         kernel.__doc__ = func.__doc__
-
-        def choose(*arg_types):
-            return absent if isinstance(arg_types[index], types.NoneType) else func
-
-        overload(kernel, strict=False, jit_options={"fastmath": {"contract"}, "error_model": "numpy"})(choose)
+        overload(kernel, strict=False, jit_options={"fastmath": {"contract"}, "error_model": "numpy",
+                                                    "no_cpython_wrapper": True, "no_cfunc_wrapper": True})(choose)
         return kernel
 
     return decorate
+
+
+def by_part(argument: str, absent):
+    """A kernel (:func:`by_type`) that is the decorated function when ``argument`` is a record and ``absent`` (a
+    function of the same arguments) when it is None."""
+
+    def decorate(func):
+        index = list(inspect.signature(func).parameters).index(argument)
+        return by_type(lambda *arg_types: absent if is_none(arg_types[index]) else func)(func)
+
+    return decorate
+
+
+def is_none(numba_type) -> bool:
+    """Whether a numba type is None's (an absent part)."""
+    return isinstance(numba_type, types.NoneType)
+
+
+def field_type(record_type, name: str):
+    """The numba type of field ``name`` of a record's numba type."""
+    return record_type.types[record_type.instance_class._fields.index(name)]
 
 
 def is_record(value) -> bool:

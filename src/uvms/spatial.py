@@ -7,7 +7,9 @@ Twists and wrenches are (linear, angular). ``Ad(R, p)`` maps a twist expressed i
 
 from __future__ import annotations
 
+import functools
 import math
+import types
 
 import numba as nb
 import numpy as np
@@ -20,12 +22,59 @@ configure_cache()  # before the first kernel is defined: every module's kernels 
 # on where a kernel is inlined. Reassociation (reordering sums to vectorize them), reciprocals and signed zeros stay
 # strict: they made a kernel round differently in each module it was optimized in, so a first run (compiling) and
 # a later one (loading the cache) differed in the last bits (tests/test_numba_cache.py checks a run bit for bit).
-jit = nb.njit(cache=True, fastmath={"contract"}, error_model="numpy")
+_OPTIONS = dict(cache=True, fastmath={"contract"}, error_model="numpy")
+
+
+class Kernel:
+    """A jitted kernel compiled twice over, each compile for one kind of caller.
+
+    Jitted code calls a compile without Python's wrappers (the code that unboxes the arguments from Python objects
+    and boxes the result, and a C-callable twin): they are never run there, yet numba generates, optimizes and
+    links them into every caller's module, at every level of the tree above the kernel. Python calls a second
+    dispatcher of the same function, with the wrappers, compiled (and cached, under its own name) only when Python
+    calls it."""
+
+    def __init__(self, py_func):
+        functools.update_wrapper(self, py_func)
+        self.py_func = py_func
+        self._inner = nb.njit(no_cpython_wrapper=True, no_cfunc_wrapper=True, **_OPTIONS)(py_func)
+        self._outer = None
+
+    @property
+    def _numba_type_(self):  # what jitted code sees: the compile without wrappers
+        return self._inner._numba_type_
+
+    @property
+    def dispatcher(self):
+        """The dispatcher Python calls (its signatures, its cache statistics)."""
+        if self._outer is None:
+            f = self.py_func
+            twin = types.FunctionType(f.__code__, f.__globals__, f.__name__, f.__defaults__, f.__closure__)
+            twin.__qualname__ = f.__qualname__ + "_py"  # its own cache index: its entries carry the wrappers
+            twin.__module__, twin.__doc__ = f.__module__, f.__doc__
+            self._outer = nb.njit(**_OPTIONS)(twin)
+        return self._outer
+
+    def __call__(self, *args):
+        return self.dispatcher(*args)
+
+    def __getattr__(self, name):
+        return getattr(self.dispatcher, name)
+
+    def __repr__(self):
+        return f"<kernel {self.py_func.__module__}.{self.py_func.__qualname__}>"
+
+
+def jit(py_func):
+    """The decorator of a kernel (:class:`Kernel`)."""
+    return Kernel(py_func)
+
+
 # A kernel that numba inlines into each jitted caller (its IR, before typing) instead of compiling it on its own:
 # for the loop's orchestration (a period, its stages' sequence), which would otherwise be one more library that
 # links, optimizes and generates machine code for the whole tree below it (numba does that at every level, so the
 # compile time of a tree grows with its depth). Still callable from Python, where it compiles as a kernel.
-inlined = nb.njit(cache=True, fastmath={"contract"}, error_model="numpy", inline="always")
+inlined = nb.njit(inline="always", **_OPTIONS)
 
 # Booleans to pass between kernels as values: a literal True or False passed from jitted code is a type of its own,
 # so the callee would compile once per literal (and a large callee costs seconds each time)

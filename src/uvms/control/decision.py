@@ -80,7 +80,8 @@ in progress (its start [s], NaN: none, and the mode it blends from), and how man
 Controller = record("Controller", "model program baseline sets observer", """A built-in controller: its model's
 :class:`~uvms.model.vehicle.ModelArrays`, the :data:`~uvms.control.program.TaskProgram` of its regular hierarchy
 (the inactive mode), its :data:`~uvms.control.program.Baseline` (None: the compliance controller), its
-:data:`SetTasks` (None: a plain hierarchy) and its :data:`~uvms.control.observer.ObserverParams` (None: none).""")
+:data:`SetTasks` (None: a plain hierarchy) and its :data:`~uvms.control.observer.ObserverParams`
+(:data:`~uvms.control.observer.NO_OBSERVER`: none).""")
 
 ControllerState = record("ControllerState", "mode next observer observer_flags observer_next observer_flags_next",
                          """What a controller carries from period to period: its :data:`Mode`, the mode its last
@@ -646,16 +647,16 @@ def decide(ctl, state, refs, q, zeta, t, out):
 
 
 def _plain_hierarchy(sets, ctl, state, refs, q, zeta, t, out):
-    return _plain(ctl, state, refs, q, zeta, out)
+    return plain_decision(ctl, state, refs, q, zeta, out)
 
 
 @by_part("sets", absent=_plain_hierarchy)  # (a hierarchy with set tasks compiles no code of a plain one)
 def _decide(sets, ctl, state, refs, q, zeta, t, out):
-    return _set_based(ctl, sets, state, refs, q, zeta, t, out)
+    return set_based_decision(ctl, sets, state, refs, q, zeta, t, out)
 
 
 @jit
-def _plain(ctl, state, refs, q, zeta, out):
+def plain_decision(ctl, state, refs, q, zeta, out):
     """A hierarchy without set tasks: its step, its observer."""
     nv = zeta.shape[0]
     r = ctl.program.offsets.shape[0] - 1
@@ -681,7 +682,7 @@ def _plain(ctl, state, refs, q, zeta, out):
 @jit
 def _observe(observer, state, step, nv, r, out):
     """The observer's update from a step's p and β; its compensation subtracted from τ (``out.tau``)."""
-    if observer is None:
+    if observer.h == 0.0:  # (NO_OBSERVER)
         return
     m = 5 * nv + r + 1
     observer_step(observer, state.observer, state.observer_flags, step[m:m + nv], step[m + nv:m + 2 * nv],
@@ -694,7 +695,7 @@ def _observe(observer, state, step, nv, r, out):
 
 
 @inlined
-def _set_based(ctl, sets, state, refs, q, zeta, t, out):
+def set_based_decision(ctl, sets, state, refs, q, zeta, t, out):
     model, base = ctl.model, ctl.program
     nv = zeta.shape[0]
     n = sets.kinds.shape[0]
@@ -742,7 +743,7 @@ def _set_based(ctl, sets, state, refs, q, zeta, t, out):
     evaluated = np.zeros(n_modes, dtype=np.bool_)
     compensation = np.zeros(nv)
     prior_force = np.zeros(nv)
-    observed = ctl.observer is None
+    observed = ctl.observer.h == 0.0  # (NO_OBSERVER: nothing to observe)
     chosen = -1
     last_candidate = -1
     for m in range(n_modes):
@@ -908,7 +909,7 @@ def _mode_offsets(base, sets, choice, offsets):
 def _observe_into(observer, state, step, nv, r, compensation, prior_force, out):
     """The observer's update from the first hierarchy of the period: its compensation (when it compensates), the
     force the acceleration prior assumes (τ̂_ext, when in the prior), the estimate and freeze flag logged."""
-    if observer is None:
+    if observer.h == 0.0:  # (NO_OBSERVER)
         return
     m = 5 * nv + r + 1
     observer_step(observer, state.observer, state.observer_flags, step[m:m + nv], step[m + nv:m + 2 * nv],
@@ -969,7 +970,7 @@ def _plan_context(model, base, sets, q, set_rows, distance, joints):
     return PlanContext(set_rows, top, yield_rows, distance, _sorted_joints(distance, joints)), yield_in_top
 
 
-@jit
+@inlined
 def _blend_from(ctl, sets, nxt, refs, q, zeta, sigma, steps, plans, directions, evaluated):
     """τ (without compensation) of the mode a blend starts from: evaluated this period with the same plan, or
     its hierarchy now."""
@@ -1013,7 +1014,7 @@ def _copy_mode(src, dst):
     dst.skipped[:] = src.skipped
 
 
-@jit
+@inlined
 def commit(ctl, state):
     """Keep the period's decision: the new mode and the observer's update (its τ_{k−1} row as it was, until
     :func:`actuated`)."""
@@ -1023,7 +1024,7 @@ def commit(ctl, state):
 
 @jit
 def _commit_observer(observer, state):
-    if observer is None:
+    if observer.h == 0.0:  # (NO_OBSERVER)
         return
     state.observer[:, :] = state.observer_next
     state.observer_flags[:] = state.observer_flags_next
@@ -1038,7 +1039,7 @@ def actuated(ctl, state, allocated, delivered):
 
 @jit
 def _actuated(observer, state, allocated, delivered):
-    if observer is None:
+    if observer.h == 0.0:  # (NO_OBSERVER)
         return
     force = delivered if observer.delivered else allocated
     for c in range(force.shape[0]):

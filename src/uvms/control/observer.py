@@ -55,7 +55,10 @@ ObserverParams = record("ObserverParams", "a h b threshold compensate in_prior d
 kernels take it: a = exp(−K_O h), the control period h [s], b = exp(−h/T_c) of the compensation's low-pass (0:
 none), the freeze threshold [N, N m] (inf: none), whether τ_c is subtracted from the torque, whether τ̂_ext
 enters the acceleration prior, and whether the momentum balance takes the force delivered through the
-actuators' lag (else the allocated one).""")
+actuators' lag (else the allocated one). No observer: h = 0 (:data:`NO_OBSERVER`); the kernels test it at run
+time, so a controller compiles one loop with an observer or without.""")
+
+NO_OBSERVER = ObserverParams(0.0, 0.0, 0.0, math.inf, False, False, False)
 
 
 @jit

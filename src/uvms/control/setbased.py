@@ -58,7 +58,7 @@ from uvms.control.decision import (
     commit,
     decide,
 )
-from uvms.control.observer import DisturbanceObserver
+from uvms.control.observer import NO_OBSERVER, DisturbanceObserver
 from uvms.control.program import EXTERNAL, HAS, HULL, JOINTS, ExternalRows, TaskProgram, encode_references, \
     encode_tasks, level_offsets
 from uvms.control.tasks.base import Task, TaskReference
@@ -272,7 +272,7 @@ class SetBasedController:
             -1 if self._yield_level is None else int(self._yield_level), HAS if HULL in set_kinds else None)
         obs = self.observer
         self._params = Controller(model.arrays, self.program, self._baseline(), self.sets,
-                                  None if obs is None else obs.parameters)
+                                  NO_OBSERVER if obs is None else obs.parameters)
         if obs is not None:
             observer, flags = obs.state, obs.flags
         else:

@@ -18,18 +18,18 @@ from uvms.actuators.thrusters import actuator_matrix_kernel
 from uvms.linalg import matvec
 from uvms.records import record
 from uvms.sim import channels as ch
-from uvms.spatial import jit
+from uvms.spatial import inlined, jit
 
 ActuationParams = record("ActuationParams", "thruster_body thruster_wrench w_inv bounds scale lag_alpha", """The
 allocation's constants: each thruster's body and unit wrench (body frame), the weights W⁻¹ and the bounds of
 every actuator per direction (2, n): −bounds[1] ≤ u ≤ bounds[0] (thrusters [N], then joint servos [N m]), whether saturation scales the whole command (else it
-clips each actuator), and the lag's exact ZOH weights 1 − exp(−h/T_k) (None: no lag).""")
+clips each actuator), and the lag's exact ZOH weights 1 − exp(−h/T_k) (empty: no lag; one kernel for both).""")
 
 ActuationState = record("ActuationState", "lagged", """The actuators' outputs through the lag (n_actuators,
 zeros at the start; unused without a lag).""")
 
 
-@jit
+@inlined
 def actuation_stage(act, state, model, q, io):
     """The controller's τ allocated to the actuators at q: ``io.u``, ``io.applied``, ``io.allocated``,
     ``io.saturated``."""
@@ -46,7 +46,7 @@ def actuation_stage(act, state, model, q, io):
 @jit
 def _lag(alpha, state, B, u, applied, io):
     """The command through the lag (none: as allocated) into ``io.u`` and the force B(q)u it gives."""
-    if alpha is None:
+    if alpha.shape[0] == 0:
         io.u[:] = u
         io.applied[:] = applied
         return
@@ -55,14 +55,14 @@ def _lag(alpha, state, B, u, applied, io):
     io.applied[:] = matvec(B, io.u)
 
 
-@jit
+@inlined
 def actuation_commit(act, state, io):
     _commit_lag(act.lag_alpha, state, io)
 
 
 @jit
 def _commit_lag(alpha, state, io):
-    if alpha is not None:
+    if alpha.shape[0] > 0:
         state.lagged[:] = io.u
 
 
@@ -91,7 +91,7 @@ class Actuation:
 
     def params(self) -> ActuationParams:
         bodies, wrenches, w_inv, bounds, scale = self.allocator.kernel_parameters
-        alpha = None if self.lag is None else np.ascontiguousarray(self.lag.alpha(self.period_s), dtype=float)
+        alpha = np.zeros(0) if self.lag is None else np.ascontiguousarray(self.lag.alpha(self.period_s), dtype=float)
         return ActuationParams(bodies, wrenches, w_inv, bounds, bool(scale), alpha)
 
     def new_state(self) -> ActuationState:

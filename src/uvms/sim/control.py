@@ -25,13 +25,15 @@ from uvms.control.decision import (
     Decision,
     actuated,
     commit,
-    decide,
+    plain_decision,
+    set_based_decision,
 )
+from uvms.control.observer import NO_OBSERVER
 from uvms.control.program import References
 from uvms.control.setbased import SetBasedController, _new_mode
 from uvms.control.tasks.base import TaskReference
 from uvms.control.tasks.distance import SphereDistanceTask
-from uvms.records import record
+from uvms.records import by_type, field_type, is_none, record
 from uvms.sim import channels as ch
 from uvms.spatial import inlined, jit
 
@@ -42,14 +44,33 @@ whether it has an observer (its estimate and freeze flag).""")
 NEEDS_PYTHON = -1  # the stage's report when the controller's step is Python's (a controller of the user's)
 
 
-@jit
-def control_stage(ctl, state, q, zeta, t, io):
-    """τ of the period and what the controller logs, into ``io.decision``; returns OK, the decision's error, or
-    NEEDS_PYTHON when the controller's step is Python's (``ctl`` None)."""
-    if ctl is None:
-        return NEEDS_PYTHON
+def _python_step(ctl, state, q, zeta, t, io):
+    return NEEDS_PYTHON
+
+
+def _plain_step(ctl, state, q, zeta, t, io):
     io.control_in_python[0] = 0.0
-    return decide(ctl, state, io.refs, q, zeta, t, io.decision)
+    return plain_decision(ctl, state, io.refs, q, zeta, io.decision)
+
+
+def _set_based_step(ctl, state, q, zeta, t, io):
+    io.control_in_python[0] = 0.0
+    return set_based_decision(ctl, ctl.sets, state, io.refs, q, zeta, t, io.decision)
+
+
+def _step_of(ctl, *_):
+    """The stage's code for a controller's type: none (its step is Python's), a plain hierarchy, or one with
+    set tasks (the decision inlined: one library between the loop and the controller's kernels)."""
+    if is_none(ctl):
+        return _python_step
+    return _plain_step if is_none(field_type(ctl, "sets")) else _set_based_step
+
+
+@by_type(_step_of)
+def control_stage(ctl, state, q, zeta, t, io):
+    """τ of the period and what the controller logs, into ``io.decision``
+    (:func:`~uvms.control.decision.decide`); returns OK, the decision's error, or NEEDS_PYTHON when the
+    controller's step is Python's (``ctl`` None)."""
 
 
 @jit
@@ -213,7 +234,7 @@ class BuiltinController:
             return None
         obs = self.observer
         return Controller(c.model.arrays, c.kernel_program, getattr(c, "baseline", None), None,
-                          None if obs is None else obs.parameters)
+                          NO_OBSERVER if obs is None else obs.parameters)
 
     def params(self) -> Controller | None:
         """The compiled stage's constants (None: a plain hierarchy with a task of the user's: its Python path)."""

@@ -43,7 +43,7 @@ from uvms.sim.actuation import Actuation
 from uvms.sim.camera import CameraIBVS
 from uvms.control.program import References
 from uvms.sim.control import BuiltinController, ControlLog, ControlStep, new_decision
-from uvms.sim.mission import Mission, MissionParams, ProbeParams
+from uvms.sim.mission import NO_PROBE, NO_RAMP, Mission, MissionParams, ProbeParams
 from uvms.sim.plant import CHUNK_SUBSTEPS, Plant
 from uvms.sim.plugins import PluginController, PluginSensor
 from uvms.sim.trajectory import Trajectory
@@ -244,7 +244,7 @@ class Simulation:
         if freeze is not None:
             self.controller.freeze_compensation(bool(freeze))
         ctl = self.controller
-        refs, route_row, ramp, control = None, -1, None, None
+        refs, route_row, ramp, control = None, -1, NO_RAMP, None
         if isinstance(ctl, BuiltinController):
             base_refs = dict(mission.references)
             if mission.ramp is not None:  # its pose (the stage moves the position), no velocity of its own
@@ -261,7 +261,7 @@ class Simulation:
         mission_params = MissionParams(
             refs, int(route_row), ramp, np.array([t.frame for t in targets], dtype=np.int64),
             np.array([t.T_world_target for t in targets], dtype=float).reshape(-1, 4, 4),
-            None if probe is None else ProbeParams(int(probe.frame), np.array(probe.T_world_funnel, dtype=float),
+            NO_PROBE if probe is None else ProbeParams(int(probe.frame), np.array(probe.T_world_funnel, dtype=float),
                                                    float(probe.length_m), float(probe.target_force_N),
                                                    int(probe.seat_body)),
             np.array([columns.index(c) for c in mission.criteria], dtype=np.int64),

@@ -30,22 +30,28 @@ from uvms.dynamics.kernels import frame_pose_kernel
 from uvms.geometry.contact import FORCE
 from uvms.records import record
 from uvms.sim import channels as ch
-from uvms.spatial import jit
+from uvms.spatial import inlined, jit
 
 RampParams = record("RampParams", "level row p0 direction speed_m_s t0_s length_m velocity_per_speed", """A pose
 reference that moves (:class:`PoseRamp`): its level and first reference row, the start position p0 and the unit
 direction (world), the speed [m/s], the start time [s] and the length [m] of the motion, and the velocity of the
-reference in the task's frame per unit speed.""")
+reference in the task's frame per unit speed. No ramp: level −1 (:data:`NO_RAMP`); the loop compiles one
+kernel for a mission with a ramp or without.""")
 
 ProbeParams = record("ProbeParams", "frame T_world_funnel length_m target_force_N seat_body", """An insertion's
 probe for the log: ``length_m`` ahead of ``frame`` along its z axis, in a funnel whose pose is ``T_world_funnel``
-(x its axis, out of the station); the contact force of body ``seat_body`` against the target force.""")
+(x its axis, out of the station); the contact force of body ``seat_body`` against the target force. No probe:
+frame −1 (:data:`NO_PROBE`).""")
+
+NO_RAMP = RampParams(-1, -1, np.zeros(3), np.zeros(3), 0.0, 0.0, 0.0, np.zeros(3))
+NO_PROBE = ProbeParams(-1, np.eye(4), 0.0, 0.0, 0)
 
 MissionParams = record("MissionParams", "refs route_row ramp target_frames targets probe criteria_columns "
                        "thresholds settle_periods watch_events", """The mission's constants in the current phase:
 its :data:`~uvms.control.program.References` (None: the controller takes no compiled references, a controller in Python), the first
-reference row of the task the camera's twist is routed to (−1: none), a :data:`RampParams` (None: none), the
-frames whose pose the log compares with ``targets`` (4 × 4 each), a :data:`ProbeParams` (None: none), and the
+reference row of the task the camera's twist is routed to (−1: none), a :data:`RampParams` (:data:`NO_RAMP`:
+none), the frames whose pose the log compares with ``targets`` (4 × 4 each), a :data:`ProbeParams`
+(:data:`NO_PROBE`: none), and the
 event: the logged columns, their thresholds, the periods they must hold, and whether events are watched.""")
 
 
@@ -64,7 +70,7 @@ def ramp_state(ramp, t):
     return p, v
 
 
-@jit
+@inlined
 def references_stage(mission, cam, t, io):
     """The period's references into ``io.refs``: the phase's, plus the camera's
     twist and its derivative on the routed task's rows, the ramp's position and velocity on its task's (none
@@ -99,7 +105,7 @@ def route_twist(cam, row, io):
 @jit
 def apply_ramp(ramp, t, io):
     """The ramp's position into its level's pose, its velocity added to the level's rows."""
-    if ramp is None:
+    if ramp.level < 0:
         return
     p, v = ramp_state(ramp, t)
     for r in range(3):
@@ -120,7 +126,7 @@ def mission_log(mission, model, q, io, row, o):
 @jit
 def probe_log(probe, model, q, io, row, o):
     """The probe's tip in the funnel frame (axial, across, radial) and |the seat's force − the target force|."""
-    if probe is None:
+    if probe.frame < 0:
         return o
     R, pf = frame_pose_kernel(model.body, model.frames, model.ints, q, probe.frame)
     T = probe.T_world_funnel

@@ -39,7 +39,7 @@ from uvms.interrupts import safe_point
 from uvms.model.vehicle import VehicleModel
 from uvms.records import record
 from uvms.sim import channels as ch
-from uvms.spatial import jit
+from uvms.spatial import inlined, jit
 
 CHUNK_SUBSTEPS = 2000
 """RK4 substeps per call of a compiled kernel at most (about 10-40 ms): held interrupts are delivered between
@@ -66,7 +66,7 @@ class ExternalForce(Protocol):
         """τ_ext at (q, ζ, t), in the convention of τ (base wrench in the base frame, then joint torques)."""
 
 
-@jit
+@inlined
 def plant_stage(plant, state, q, zeta, io):
     """One control period under the held ``io.applied``: (q, ζ) at its end into ``io.q_next``, ``io.zeta_next``;
     with contact, the contact state at its start into ``io.stats`` and the accumulators, folded, into ``io.acc``
@@ -88,7 +88,7 @@ def _rollout(contact, plant, state, q, zeta, io):
     io.zeta_next[:] = z1
 
 
-@jit
+@inlined
 def plant_commit(plant, state, io):
     _commit_contact(plant.contact, state, io)
 
@@ -101,7 +101,7 @@ def _commit_contact(contact, state, io):
     state.acc[:, :] = io.acc
 
 
-@jit
+@inlined
 def plant_log(plant, io, row, o):
     """Per body: the hull's clearance and the magnitude of its contact force, at the period's start."""
     return _contact_log(plant.contact, io, row, o)
