@@ -108,6 +108,6 @@ def test_the_check_sees_lazy_and_relative_imports(tmp_path, monkeypatch):
     assert any("bad.py:3" in v and "uvms.viz" in v for v in found)
 
 
-@pytest.mark.parametrize("module, layer", [("uvms.model.vehicle", 2), ("uvms.cli", 14), ("uvms", None)])
+@pytest.mark.parametrize("module, layer", [("uvms.model.vehicle", 2), ("uvms.cli", 15), ("uvms", None)])
 def test_layer_of(module, layer):
     assert layer_of(module) == layer
