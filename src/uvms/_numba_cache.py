@@ -5,8 +5,8 @@ inlines) in another module does, so a cache can silently run old code after an e
 by a hash of the kernels' sources makes any edit of them start a fresh cache. The kernels' sources are every
 module except the Python-only ones of :data:`PYTHON_ONLY` (the command line, the scenarios, the engine's Python
 loop, the figures, the sweeps): no kernel imports them, so their edits cannot change a compiled kernel, and they
-keep the cache (``tests/test_numba_cache.py`` checks that no module of the kernels imports one of them). The root is ``$NUMBA_CACHE_DIR`` if set,
-else the user's cache directory (``$XDG_CACHE_HOME`` or ``~/.cache``).
+keep the cache (``tests/test_numba_cache.py`` checks that no module of the kernels imports one of them). The
+root is ``$NUMBA_CACHE_DIR`` if set, else the user's cache directory (``$XDG_CACHE_HOME`` or ``~/.cache``).
 
 The root may be shared with other folders (``$NUMBA_CACHE_DIR`` often is), so uvms marks each cache folder it
 creates with a file :data:`MARKER` and prunes old caches among the marked folders only: a folder of the user's,

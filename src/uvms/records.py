@@ -42,7 +42,8 @@ def by_type(choose):
     numba prunes ``if part is None:`` only when the part *is* None: for a part that is present it compiles both
     branches, so a kernel that tests for an absent part compiles the absent case's code as well. This compiles
     the one case the types call for, as one library (one level of the tree of compiled code: numba optimizes the
-    whole tree below a library again for each library above it)."""
+    whole tree below a library again for each library above it), cached like a kernel: each implementation is a
+    module-level function, and another caller of the same types loads it."""
 
     def decorate(func):
         def kernel(*args):
@@ -50,8 +51,9 @@ def by_type(choose):
 
         kernel.__name__, kernel.__qualname__, kernel.__module__ = func.__name__, func.__qualname__, func.__module__
         kernel.__doc__ = func.__doc__
-        overload(kernel, strict=False, jit_options={"fastmath": {"contract"}, "error_model": "numpy",
-                                                    "no_cpython_wrapper": True, "no_cfunc_wrapper": True})(choose)
+        options = {"cache": True, "fastmath": {"contract"}, "error_model": "numpy", "no_cpython_wrapper": True,
+                   "no_cfunc_wrapper": True}
+        overload(kernel, strict=False, jit_options=options)(choose)
         return kernel
 
     return decorate

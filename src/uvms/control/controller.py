@@ -22,7 +22,7 @@ from uvms.control.compiled import (
     step_output_size,
 )
 from uvms.control.hierarchy import compact_torque_kernel, decompose_kernel, extended_jacobian_kernel
-from uvms.control.program import EXTERNAL, FRAME, HAS, HULL, PROJECTED, References, TaskProgram, encode_tasks, \
+from uvms.control.program import FRAME, HAS, HULL, PROJECTED, References, TaskProgram, encode_tasks, \
     level_offsets
 from uvms.control.observer import DisturbanceObserver
 from uvms.control.tasks.base import Task, TaskReference

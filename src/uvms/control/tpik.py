@@ -36,7 +36,6 @@ from uvms.control.setbased import SetBasedController
 from uvms.control.tasks.base import Task, TaskReference
 from uvms.dynamics.integrator import integrate_configuration
 from uvms.errors import ConfigError
-from uvms.linalg import dot
 from uvms.model.vehicle import VehicleModel
 
 

@@ -13,7 +13,6 @@ option), the camera + IBVS sensor routed to the camera task, the set-based contr
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
 
 import numpy as np
 
@@ -56,7 +55,7 @@ from uvms.sim.engine import DivergenceLimits, Run, Simulation
 from uvms.sim.mission import FrameTarget, Mission, Probe
 from uvms.sim.plant import Plant
 from uvms.spatial import quat_to_rotation, rpy_to_quat
-from uvms.vision import IBVS, DockingStation, PinholeCamera
+from uvms.vision import IBVS, DockingStation
 
 INSERTION_FIGURES = ("fig_contact_forces", "fig_probe_path", "fig_compliance")
 

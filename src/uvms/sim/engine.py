@@ -45,7 +45,7 @@ from uvms.control.program import References
 from uvms.sim.control import BuiltinController, ControlLog, ControlStep, new_decision
 from uvms.sim.mission import NO_PROBE, NO_RAMP, Mission, MissionParams, ProbeParams
 from uvms.sim.plant import CHUNK_SUBSTEPS, Plant
-from uvms.sim.plugins import PluginController, PluginSensor
+from uvms.sim.plugins import PluginController
 from uvms.sim.trajectory import Trajectory
 
 CHUNK = 100  # control periods per compiled call at most (Ctrl-C and the progress bar act between calls)

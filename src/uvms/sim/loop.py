@@ -26,7 +26,6 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
 
 from uvms.records import record
 from uvms.sim.actuation import actuation_commit, actuation_log, actuation_stage
