@@ -37,6 +37,7 @@ PER_ROW = {
     "/set_tasks/obstacle/active": "std_msgs/msg/Bool", "/set_tasks/excluded_joint": "std_msgs/msg/Int32",
     **{f"/contact/{b}/{q}": "std_msgs/msg/Float64" for b in ("obstacle", "station", "seabed")
        for q in ("clearance_m", "force_N")},
+    **{f"/contact/{b}/wrench": "geometry_msgs/msg/WrenchStamped" for b in ("obstacle", "station", "seabed")},
 }
 LATCHED = {
     "/robot_description": "std_msgs/msg/String", "/tf_static": "tf2_msgs/msg/TFMessage",

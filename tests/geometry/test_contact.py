@@ -18,7 +18,9 @@ from uvms import dynamics
 from uvms.geometry.contact import (
     CLEARANCE,
     FORCE,
+    NORMAL_SUM,
     POINTS,
+    PRESSURE,
     ContactModel,
     Material,
     contact_pass,
@@ -101,6 +103,13 @@ def test_a_capsule_resting_on_a_plane_carries_its_weight(capsule_file):
     depth = -plant.state.stats[0, CLEARANCE]
     assert depth == pytest.approx(weight / 2 / 5e4, rel=1e-3)  # each end: k δ = m g / 2
     assert acc[0, 2] > 5.0  # in contact for (almost) all of the run
+    # the two ends carry equal loads, so the centre of pressure is under the capsule's middle (its centre of
+    # mass: no moment about it), on the seabed within the penetration
+    stats = plant.state.stats[0]
+    assert stats[NORMAL_SUM] == pytest.approx(weight, rel=1e-4)
+    centre = stats[PRESSURE:PRESSURE + 3] / stats[NORMAL_SUM]
+    np.testing.assert_allclose(centre[:2], [q[0] + LENGTH / 2, q[1]], atol=1e-6)
+    assert abs(centre[2] - 1.0) <= depth + 1e-9
 
 
 def test_a_neutral_vehicle_pushed_against_a_wall_by_a_constant_thrust(capsule_file):

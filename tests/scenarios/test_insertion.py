@@ -138,3 +138,24 @@ def test_the_python_loop_gives_the_compiled_run(gains_runs):
     assert a.shape == b.shape
     np.testing.assert_allclose(a, b, rtol=0, atol=1e-9)
     assert s_fast["latch_time_s"] == s_slow["latch_time_s"]
+
+
+def test_the_log_has_each_bodys_contact_force_and_centre_of_pressure(gains_runs):
+    """Per body, the logged force vector has the logged magnitude; its centre of pressure is logged exactly
+    where the body pushes (NaN elsewhere); seated, it stays put: once the reference stops, the probe rests on the
+    seat plate (the station's face) and the centre of pressure moves by less than 1 cm."""
+    scenario, _, run, _ = gains_runs["nominal"]
+    ramp = scenario.mission_used.ramp
+    traj = run.trajectory
+    a = traj.array()
+    for body in ("station", "receptacle"):
+        force = traj.take_columns([f"{body}_contact_f{c}_N" for c in "xyz"])
+        centre = traj.take_columns([f"{body}_contact_{c}_m" for c in "xyz"])
+        magnitude = a[:, traj.columns.index(f"{body}_contact_force_N")]
+        np.testing.assert_allclose(np.linalg.norm(force, axis=1), magnitude, rtol=1e-12, atol=1e-12)
+        pushing = magnitude > 0.0
+        assert np.all(np.isfinite(centre[pushing])) and np.all(np.isnan(centre[~pushing]))
+    seated = a[:, 0] >= ramp.t0_s + ramp.length_m / ramp.speed_m_s
+    centre = traj.take_columns([f"station_contact_{c}_m" for c in "xyz"])[seated]
+    assert len(centre) > 50 and np.all(np.isfinite(centre))
+    assert np.max(np.linalg.norm(centre - centre[0], axis=1)) < 0.01

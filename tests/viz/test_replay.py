@@ -129,7 +129,8 @@ def test_environment_bodies_and_contact_when_there_are_some(folder):
     """The hooks of uvms.viz.replay: scene["bodies"] as the scenarios write them (issue 13: the station, the
     obstacle and a seabed as bodies), contact columns of the log, and a force arrow's columns."""
     traj, ctx = load_run_folder(folder)
-    keep = [i for i, c in enumerate(traj.columns) if not c.endswith(("_clearance_m", "_contact_force_N"))]
+    contact = re.compile(r".+_(clearance_m|contact_force_N|contact_f[xyz]_N|contact_[xyz]_m)$")
+    keep = [i for i, c in enumerate(traj.columns) if not contact.match(c)]
     plain_log = Trajectory([traj.columns[i] for i in keep])
     plain_log.extend(traj.array()[:, keep])
     traj = plain_log

@@ -269,7 +269,8 @@ def contacts(x: Export) -> list[Topic]:
     ``/contact/<body>/force_N`` (the magnitude of its contact force), std_msgs/Float64; and, when the log has the
     force on the vehicle (``<body>_contact_fx_N``... world NED, with its point of application
     ``<body>_contact_x_m``... when known), ``/contact/<body>/wrench``: geometry_msgs/WrenchStamped in
-    ``base_link`` (FLU), the torque about the base's origin (0 without a point)."""
+    ``base_link`` (FLU), the torque about the base's origin (0 without a point, and while the body does not
+    push)."""
     out = []
     for c in x.run.columns:
         match = _CONTACT.match(c)
@@ -285,6 +286,7 @@ def contacts(x: Export) -> list[Topic]:
             f_ned = x.block(vector)
             point = [f"{body}_contact_{a}_m" for a in "xyz"]
             r_ned = x.block(point) - p_ned_base if all(v in x.run for v in point) else np.zeros_like(f_ned)
+            r_ned[~np.isfinite(r_ned)] = 0.0  # no centre of pressure while the body does not push (and F = 0)
             f, r = (_in_base_flu(R_ned_base, w) for w in (f_ned, r_ned))
             out.append(_wrench_topic(x, f"/contact/{body}/wrench", BASE_FRAME, f, np.cross(r, f)))
     return out

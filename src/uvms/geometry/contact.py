@@ -71,7 +71,9 @@ MATERIAL_WIDTH = 5
 CLEARANCE = 0  # smallest signed distance of the vehicle's shapes to the body [m] (+inf: none examined)
 FORCE = 1  # 1..3: total contact force of the body on the vehicle (world) [N]
 POINTS = 4  # contact points with a positive normal force
-STATS_WIDTH = 5
+PRESSURE = 5  # 5..7: Σ f_n·x over the contact points (world) [N m]; over NORMAL_SUM, the centre of pressure
+NORMAL_SUM = 8  # Σ f_n, the normal forces of the contact points [N]
+STATS_WIDTH = 9
 # what a run accumulates per environment body (a row of `acc`)
 ACC_CLEARANCE, ACC_MAX_FORCE, ACC_TIME = 0, 1, 2
 ACC_WIDTH = 3
@@ -213,13 +215,16 @@ def _point_force(ints, R_w, p_w, motion, b, x, n, depth, material, jrow, tau, st
         tau[c] += jrow[0, 0, c]
     for a in range(3):
         stats[j, FORCE + a] += F[a]
+        stats[j, PRESSURE + a] += fn * x[a]
     stats[j, POINTS] += 1.0
+    stats[j, NORMAL_SUM] += fn
     return fn
 
 
 @jit
 def contact_pass(body, ints, vehicle, bodies, materials, forces, q, zeta, exact, ws, tau, stats):
-    """The contact state at (q, ζ): per environment body j, ``stats[j]`` = [clearance, force (3), points]; with
+    """The contact state at (q, ζ): per environment body j, ``stats[j]`` = [clearance, force (3), points, Σ f_n·x
+    (3), Σ f_n] (:data:`CLEARANCE` … :data:`NORMAL_SUM`); with
     ``forces``, τ += τ_c (the generalized contact force). (The pair's work stays inline here: as a function of its
     twenty arguments, numba's call made the pass four times slower.)
 

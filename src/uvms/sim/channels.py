@@ -74,10 +74,13 @@ def actuator_columns(n_thrusters: int, n_joints: int) -> list[str]:
 
 
 def contact_columns(bodies: Sequence[str]) -> list[str]:
-    """Per environment body: the hull's smallest distance to it and the magnitude of its contact force."""
+    """Per environment body: the hull's smallest distance to it, the magnitude of its contact force on the
+    vehicle, the force (world NED) and its centre of pressure (world NED; NaN without contact): the contact
+    points weighted by their normal forces."""
     out = []
     for name in bodies:
         out += [f"{name}_clearance_m", f"{name}_contact_force_N"]
+        out += [f"{name}_contact_f{a}_N" for a in "xyz"] + [f"{name}_contact_{a}_m" for a in "xyz"]
     return out
 
 

@@ -26,6 +26,8 @@ from uvms.geometry.contact import (
     ACC_WIDTH,
     CLEARANCE,
     FORCE,
+    NORMAL_SUM,
+    PRESSURE,
     STATS_WIDTH,
     ContactModel,
     accumulate,
@@ -103,7 +105,8 @@ def _commit_contact(contact, state, io):
 
 @inlined
 def plant_log(plant, io, row, o):
-    """Per body: the hull's clearance and the magnitude of its contact force, at the period's start."""
+    """Per body, at the period's start: the hull's clearance, the magnitude of its contact force, the force and
+    its centre of pressure (world)."""
     return _contact_log(plant.contact, io, row, o)
 
 
@@ -111,10 +114,14 @@ def plant_log(plant, io, row, o):
 def _contact_log(contact, io, row, o):
     if contact is None:
         return o
-    for j in range(io.stats.shape[0]):
-        row[o] = io.stats[j, CLEARANCE]
-        row[o + 1] = np.sqrt(io.stats[j, FORCE] ** 2 + io.stats[j, FORCE + 1] ** 2 + io.stats[j, FORCE + 2] ** 2)
-        o += 2
+    stats = io.stats
+    for j in range(stats.shape[0]):
+        row[o] = stats[j, CLEARANCE]
+        row[o + 1] = np.sqrt(stats[j, FORCE] ** 2 + stats[j, FORCE + 1] ** 2 + stats[j, FORCE + 2] ** 2)
+        for a in range(3):
+            row[o + 2 + a] = stats[j, FORCE + a]
+            row[o + 5 + a] = stats[j, PRESSURE + a] / stats[j, NORMAL_SUM] if stats[j, NORMAL_SUM] > 0.0 else np.nan
+        o += 8
     return o
 
 
