@@ -339,6 +339,8 @@ def synthetic(run_dir, tmp_path_factory):
         extra[f"station_contact_{a}_m"] = point[:, i]
     for i, c in enumerate(("fx_N", "fy_N", "fz_N", "mx_Nm", "my_Nm", "mz_Nm")):
         extra[f"tau_ext_{c}"] = np.full(n, float(i + 1))
+    keep = [i for i, c in enumerate(columns) if c not in extra]  # (the run's own station contact: replaced)
+    columns, table = [columns[i] for i in keep], table[:, keep]
     with open(folder / "trajectory.csv", "w", newline="") as f:
         writer = csv.writer(f)
         writer.writerow(columns + list(extra))
@@ -413,7 +415,10 @@ def test_contact_vectors_give_a_wrench_on_the_base(synthetic):
     assert np.allclose(got_f, f, atol=1e-12) and np.allclose(got_m, np.cross(r, f), atol=1e-12)
     observer = msgs["/observer/wrench"][i][1].wrench
     assert [observer.force.x, observer.force.y, observer.force.z] == [1.0, -2.0, -3.0]  # FRD → FLU
-    assert "/contact/obstacle/wrench" not in msgs  # no vector logged for it
+    # nothing touches the obstacle: its logged force is 0 and its centre of pressure NaN, its wrench 0
+    untouched = [m.wrench for _, m in msgs["/contact/obstacle/wrench"]]
+    assert untouched and all([v.force.x, v.force.y, v.force.z, v.torque.x, v.torque.y, v.torque.z] == [0.0] * 6
+                             for v in untouched)
 
 
 def test_the_foxglove_layout_plots_topics_of_the_bag(bag, synthetic, run_dir):
