@@ -21,6 +21,7 @@ from uvms.geometry.contact import (
     NORMAL_SUM,
     POINTS,
     PRESSURE,
+    STATS_WIDTH,
     ContactModel,
     Material,
     contact_pass,
@@ -236,7 +237,7 @@ def test_the_contact_force_is_the_hunt_crossley_force_at_the_witness(capsule_fil
     zeta = np.zeros(model.nv)
     zeta[0], zeta[2], zeta[4] = 0.03, 0.02, 0.1  # surge, heave, pitch rate
     tau = np.zeros(model.nv)
-    stats = np.empty((1, 5))
+    stats = np.empty((1, STATS_WIDTH))
     contact_pass(body, ints, contact.vehicle_rows, contact.body_rows, contact.material_rows, True, q, zeta, True,
                  contact_workspace(model.n_bodies, model.nv), tau, stats)
     depth = 0.01
