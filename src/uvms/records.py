@@ -24,6 +24,8 @@ import numpy as np
 from numba.core import types
 from numba.extending import overload
 
+from uvms.spatial import INTERNAL_OPTIONS
+
 
 def record(name: str, fields: str, doc: str) -> type:
     """A record type ``name`` with the space-separated ``fields`` and its docstring ``doc`` (which says what each
@@ -51,9 +53,7 @@ def by_type(choose):
 
         kernel.__name__, kernel.__qualname__, kernel.__module__ = func.__name__, func.__qualname__, func.__module__
         kernel.__doc__ = func.__doc__
-        options = {"cache": True, "fastmath": {"contract"}, "error_model": "numpy", "no_cpython_wrapper": True,
-                   "no_cfunc_wrapper": True}
-        overload(kernel, strict=False, jit_options=options)(choose)
+        overload(kernel, strict=False, jit_options=INTERNAL_OPTIONS)(choose)
         return kernel
 
     return decorate

@@ -23,6 +23,8 @@ configure_cache()  # before the first kernel is defined: every module's kernels 
 # strict: they made a kernel round differently in each module it was optimized in, so a first run (compiling) and
 # a later one (loading the cache) differed in the last bits (tests/test_numba_cache.py checks a run bit for bit).
 _OPTIONS = dict(cache=True, fastmath={"contract"}, error_model="numpy")
+INTERNAL_OPTIONS = dict(no_cpython_wrapper=True, no_cfunc_wrapper=True, **_OPTIONS)
+"""The options of a compile that only compiled code calls (:class:`Kernel`, :func:`uvms.records.by_type`)."""
 
 
 class Kernel:
@@ -37,7 +39,7 @@ class Kernel:
     def __init__(self, py_func):
         functools.update_wrapper(self, py_func)
         self.py_func = py_func
-        self._inner = nb.njit(no_cpython_wrapper=True, no_cfunc_wrapper=True, **_OPTIONS)(py_func)
+        self._inner = nb.njit(**INTERNAL_OPTIONS)(py_func)
         self._outer = None
 
     @property

@@ -30,7 +30,7 @@ import numpy as np
 from uvms.control.activation import PAPER, may_be_inactive
 from uvms.control.baseline_kernels import controller_step
 from uvms.control.compiled import AT_Q, step_output_size, task_jacobians_at
-from uvms.control.observer import APPLIED, COMPENSATION, ESTIMATE, FROZEN, observer_step
+from uvms.control.observer import APPLIED, COMPENSATION, ESTIMATE, FROZEN, observer_step, observing
 from uvms.control.program import (
     EXTERNAL,
     HULL,
@@ -682,7 +682,7 @@ def plain_decision(ctl, state, refs, q, zeta, out):
 @jit
 def _observe(observer, state, step, nv, r, out):
     """The observer's update from a step's p and β; its compensation subtracted from τ (``out.tau``)."""
-    if observer.h == 0.0:  # (NO_OBSERVER)
+    if not observing(observer):
         return
     m = 5 * nv + r + 1
     observer_step(observer, state.observer, state.observer_flags, step[m:m + nv], step[m + nv:m + 2 * nv],
@@ -743,7 +743,7 @@ def set_based_decision(ctl, sets, state, refs, q, zeta, t, out):
     evaluated = np.zeros(n_modes, dtype=np.bool_)
     compensation = np.zeros(nv)
     prior_force = np.zeros(nv)
-    observed = ctl.observer.h == 0.0  # (NO_OBSERVER: nothing to observe)
+    observed = not observing(ctl.observer)  # (nothing to observe)
     chosen = -1
     last_candidate = -1
     for m in range(n_modes):
@@ -909,7 +909,7 @@ def _mode_offsets(base, sets, choice, offsets):
 def _observe_into(observer, state, step, nv, r, compensation, prior_force, out):
     """The observer's update from the first hierarchy of the period: its compensation (when it compensates), the
     force the acceleration prior assumes (τ̂_ext, when in the prior), the estimate and freeze flag logged."""
-    if observer.h == 0.0:  # (NO_OBSERVER)
+    if not observing(observer):
         return
     m = 5 * nv + r + 1
     observer_step(observer, state.observer, state.observer_flags, step[m:m + nv], step[m + nv:m + 2 * nv],
@@ -1024,7 +1024,7 @@ def commit(ctl, state):
 
 @jit
 def _commit_observer(observer, state):
-    if observer.h == 0.0:  # (NO_OBSERVER)
+    if not observing(observer):
         return
     state.observer[:, :] = state.observer_next
     state.observer_flags[:] = state.observer_flags_next
@@ -1039,7 +1039,7 @@ def actuated(ctl, state, allocated, delivered):
 
 @jit
 def _actuated(observer, state, allocated, delivered):
-    if observer.h == 0.0:  # (NO_OBSERVER)
+    if not observing(observer):
         return
     force = delivered if observer.delivered else allocated
     for c in range(force.shape[0]):

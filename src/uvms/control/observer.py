@@ -44,7 +44,7 @@ import numpy as np
 
 from uvms.errors import ConfigError
 from uvms.records import record
-from uvms.spatial import jit
+from uvms.spatial import inlined, jit
 
 # rows of the observer state (5, nv) and entries of its flags
 ESTIMATE, COMPENSATION, MOMENTUM, BIAS, APPLIED = range(5)
@@ -59,6 +59,12 @@ actuators' lag (else the allocated one). No observer: h = 0 (:data:`NO_OBSERVER`
 time, so a controller compiles one loop with an observer or without.""")
 
 NO_OBSERVER = ObserverParams(0.0, 0.0, 0.0, math.inf, False, False, False)
+
+
+@inlined
+def observing(params):
+    """Whether ``params`` is an observer's (not :data:`NO_OBSERVER`)."""
+    return params.h != 0.0
 
 
 @jit

@@ -22,8 +22,9 @@ from uvms.spatial import inlined, jit
 
 ActuationParams = record("ActuationParams", "thruster_body thruster_wrench w_inv bounds scale lag_alpha", """The
 allocation's constants: each thruster's body and unit wrench (body frame), the weights W⁻¹ and the bounds of
-every actuator per direction (2, n): −bounds[1] ≤ u ≤ bounds[0] (thrusters [N], then joint servos [N m]), whether saturation scales the whole command (else it
-clips each actuator), and the lag's exact ZOH weights 1 − exp(−h/T_k) (empty: no lag; one kernel for both).""")
+every actuator per direction (2, n): −bounds[1] ≤ u ≤ bounds[0] (thrusters [N], then joint servos [N m]), whether
+saturation scales the whole command (else it clips each actuator), and the lag's exact ZOH weights
+1 − exp(−h/T_k) (empty: no lag; one kernel for both).""")
 
 ActuationState = record("ActuationState", "lagged", """The actuators' outputs through the lag (n_actuators,
 zeros at the start; unused without a lag).""")
@@ -57,12 +58,8 @@ def _lag(alpha, state, B, u, applied, io):
 
 @inlined
 def actuation_commit(act, state, io):
-    _commit_lag(act.lag_alpha, state, io)
-
-
-@jit
-def _commit_lag(alpha, state, io):
-    if alpha.shape[0] > 0:
+    """Keep the period's command through the lag (none: nothing to keep)."""
+    if act.lag_alpha.shape[0] > 0:
         state.lagged[:] = io.u
 
 
@@ -91,7 +88,8 @@ class Actuation:
 
     def params(self) -> ActuationParams:
         bodies, wrenches, w_inv, bounds, scale = self.allocator.kernel_parameters
-        alpha = np.zeros(0) if self.lag is None else np.ascontiguousarray(self.lag.alpha(self.period_s), dtype=float)
+        alpha = np.zeros(0) if self.lag is None else \
+            np.ascontiguousarray(self.lag.alpha(self.period_s), dtype=float)
         return ActuationParams(bodies, wrenches, w_inv, bounds, bool(scale), alpha)
 
     def new_state(self) -> ActuationState:

@@ -262,8 +262,8 @@ class Simulation:
             refs, int(route_row), ramp, np.array([t.frame for t in targets], dtype=np.int64),
             np.array([t.T_world_target for t in targets], dtype=float).reshape(-1, 4, 4),
             NO_PROBE if probe is None else ProbeParams(int(probe.frame), np.array(probe.T_world_funnel, dtype=float),
-                                                   float(probe.length_m), float(probe.target_force_N),
-                                                   int(probe.seat_body)),
+                                                       float(probe.length_m), float(probe.target_force_N),
+                                                       int(probe.seat_body)),
             np.array([columns.index(c) for c in mission.criteria], dtype=np.int64),
             np.array(list(mission.criteria.values()), dtype=float), int(mission.settle_periods),
             bool(mission.watch_events))

@@ -26,7 +26,6 @@ from __future__ import annotations
 
 import math
 
-
 from uvms.records import record
 from uvms.sim.actuation import actuation_commit, actuation_log, actuation_stage
 from uvms.sim.camera import OK, camera_commit, camera_log, camera_stage

@@ -118,9 +118,10 @@ def _contact_log(contact, io, row, o):
     for j in range(stats.shape[0]):
         row[o] = stats[j, CLEARANCE]
         row[o + 1] = np.sqrt(stats[j, FORCE] ** 2 + stats[j, FORCE + 1] ** 2 + stats[j, FORCE + 2] ** 2)
+        normal = stats[j, NORMAL_SUM]
         for a in range(3):
             row[o + 2 + a] = stats[j, FORCE + a]
-            row[o + 5 + a] = stats[j, PRESSURE + a] / stats[j, NORMAL_SUM] if stats[j, NORMAL_SUM] > 0.0 else np.nan
+            row[o + 5 + a] = stats[j, PRESSURE + a] / normal if normal > 0.0 else np.nan
         o += 8
     return o
 
