@@ -5,8 +5,9 @@ station-keeping scenario (60 s in a 0.2 m/s current) and docking-safety (60 s, f
 active at once for a while, robust policy) are simulated several times in one process, figures excluded. The first run carries the JIT compile or the cache load; it is reported apart, as ``setup_time_s`` is
 in every ``summary.json``. The real-time factor is simulated time over the wall time of the loop. The baseline,
 timed in the same process, is the same run with every period stepped in Python (``simulate(..., fast=False)``);
-both must give the same trajectory (checked before timing). A 2 ms plant step is timed too, and the docking run
-with each baseline controller of issue 16 (``controller.kind = "tpik"``, ``"osf"``).
+both must give the same trajectory (checked before timing). A 2 ms plant step is timed too, the docking run
+with each baseline controller of issue 16 (``controller.kind = "tpik"``, ``"osf"``), and the docking run with the
+rendered camera (``camera.model = "rendered"``: 10 Hz frames rendered and detected with OpenCV, clear ocean).
 
     /work/venv/bin/python bench/docking.py [--quick]
 """
@@ -25,6 +26,8 @@ except ImportError:  # imported as bench.docking
     from bench._common import environment, fmt, print_table, run_main
 
 TARGET_RTF = {"docking": 120.0, "station keeping": 100.0, "docking-safety": 50.0}
+TARGET_RENDERED_RTF = 10.0
+RENDERED = "docking, rendered camera at 10 Hz, clear ocean (compiled chunks)"
 
 
 def main(argv=None) -> int:
@@ -56,6 +59,7 @@ def main(argv=None) -> int:
                  load_scenario(overrides=['controller.kind="tpik"']), True),
                 ("docking with the OSF baseline (compiled chunks)",
                  load_scenario(overrides=['controller.kind="osf"']), True),
+                (RENDERED, load_scenario(overrides=['camera.model="rendered"']), True),
                 ("station keeping (compiled chunks)", holding, True),
                 ("baseline: station keeping, Python loop", holding, False),
                 ("docking-safety (compiled chunks)", safety, True),
@@ -82,6 +86,9 @@ def main(argv=None) -> int:
         verdict = "met" if fast >= target else "MISSED"
         print(f"Real-time factor of {scenario}: {fast:.0f} (target ≥ {target:g}, {verdict}); "
               f"{fast / slow:.1f}× its Python loop.")
+    print(f"Real-time factor of docking with the rendered camera at 10 Hz: {rtf[RENDERED]:.1f} (target ≥ "
+          f"{TARGET_RENDERED_RTF:g}, {'met' if rtf[RENDERED] >= TARGET_RENDERED_RTF else 'MISSED'}); "
+          f"{rtf['docking (compiled chunks)'] / rtf[RENDERED]:.1f}× slower than with the ideal camera.")
     print(f"First run in this process (JIT compile or cache load, then the run): {t_first:.1f} s, of which setup "
           f"{s_first['setup_time_s']:.1f} s.")
     return 0

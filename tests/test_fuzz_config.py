@@ -24,10 +24,11 @@ import math
 import re
 import traceback
 import types
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Annotated, Any, Literal, Union, get_args, get_origin
 
+import numpy as np
 import pytest
 from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
@@ -36,6 +37,7 @@ from pydantic import BaseModel
 from uvms import load_vehicle
 from uvms.configfile import field_path, read_toml
 from uvms.errors import ConfigError
+from uvms.vision.optics import water_preset
 from uvms.model.describe import describe_vehicle
 from uvms.model.loader import resolve_vehicle_path
 from uvms.model.schema import VehicleSpec
@@ -191,6 +193,13 @@ def scenario_base(kind: str = "docking") -> dict:
         body["material"] = dict(material)
     if "obstacle" in data:  # an optional number written out (d_min_joint_rate_rad_s omitted: the IBVS bound)
         data["obstacle"]["d_min_joint_rate_rad_s"] = 0.15
+    if "water" in data:  # the water's coefficients written out (omitted: the preset's, c for β_D and β_B)
+        water = water_preset(data["water"]["preset"])
+        for key, value in data["water"].items():
+            if value is None:
+                value = getattr(water, key)
+                data["water"][key] = list(water.beam_attenuation_per_m) if value is None else \
+                    (list(value) if isinstance(value, tuple) else value)
     return data
 
 
@@ -511,4 +520,10 @@ def test_the_fuzzers_starting_points_are_valid(tmp_path):
     data["obstacle"]["d_min_joint_rate_rad_s"] = None
     for body in data["bodies"]:
         body["material"] = None
+    written = scenario_from_dict(data).water.water()
+    data["water"] = {"preset": data["water"]["preset"]}
+    preset = scenario_from_dict(data).water.water()  # the coefficients written out are the preset's (c for β)
+    assert replace(written, direct_attenuation_per_m=None, backscatter_attenuation_per_m=None) == preset
+    np.testing.assert_array_equal(written.beta_direct_per_m, preset.beta_direct_per_m)
+    np.testing.assert_array_equal(written.beta_backscatter_per_m, preset.beta_backscatter_per_m)
     assert scenario_from_dict(data) == scenario_from_dict(read_toml(default_scenario_path()))

@@ -192,9 +192,34 @@ def test_a_folder_with_an_unknown_marker_is_refused(marker, tmp_path):
     assert (tmp_path / "summary.json").exists()
 
 
+def test_the_camera_subfolder_is_the_runs_own(tmp_path):
+    """A run may write into ``camera/``; the next run into the folder removes those files and the folder, but
+    never a file of the user's there, nor anything behind a linked ``camera``."""
+    with prepare_run_folder(tmp_path) as folder:
+        folder.write_bytes("camera/frame_00000.png", b"png")
+        folder.write_text("camera/frames.csv", "t_s,file\n")
+    assert (tmp_path / "camera" / "frame_00000.png").read_bytes() == b"png"
+    prepare_run_folder(tmp_path).close()
+    assert not (tmp_path / "camera").exists()
+    with prepare_run_folder(tmp_path) as folder:
+        folder.write_text("camera/frames.csv", "t_s,file\n")
+    (tmp_path / "camera" / "mine.txt").write_text("keep")
+    prepare_run_folder(tmp_path).close()
+    assert (tmp_path / "camera" / "mine.txt").read_text() == "keep"
+    elsewhere = tmp_path.parent / f"{tmp_path.name}-elsewhere"
+    elsewhere.mkdir()
+    (elsewhere / "frames.csv").write_text("keep")
+    (tmp_path / "camera" / "mine.txt").unlink()
+    (tmp_path / "camera").rmdir()
+    (tmp_path / "camera").symlink_to(elsewhere)
+    (tmp_path / MARKER_NAME).write_text(json.dumps({"format": 1, "files": ["camera/frames.csv"]}))
+    prepare_run_folder(tmp_path, force=True).close()
+    assert (elsewhere / "frames.csv").read_text() == "keep"
+
+
 def test_a_file_name_with_a_folder_part_is_rejected(tmp_path):
     with prepare_run_folder(tmp_path) as folder:
-        for name in ("../x", "a/b", "", MARKER_NAME, LOCK_NAME):
+        for name in ("../x", "a/b", "camera/../x", "camera/", "", MARKER_NAME, LOCK_NAME):
             with pytest.raises(ValueError, match="plain file name"):
                 folder.path(name)
     with pytest.raises(ValueError, match="closed"):

@@ -119,3 +119,27 @@ def test_play_advances_the_time(browser):
     browser.evaluate("document.getElementById('play').click()")
     assert not browser.evaluate("window.uvmsReplay.state().playing")
     assert browser.errors == [], f"console errors: {browser.errors}"
+
+
+def test_the_image_plane_shows_the_rendered_cameras_frame_nearest_the_cursor(tmp_path):
+    """A rendered camera's saved frames are in the page; the image plane shows the one nearest the cursor, under
+    the features."""
+    pytest.importorskip("cv2")
+    folder = tmp_path / "run"
+    result = run_scenario(load_scenario(None, ['camera.model="rendered"', "simulation.duration_s=3",
+                                               "camera.frames_every_s=1"]), folder, figures=False)
+    assert result.summary["status"] == "ok" and result.summary["camera_frames_saved"] == 3
+    alone = tmp_path / "alone" / "replay.html"
+    alone.parent.mkdir()
+    shutil.copy(folder / "replay.html", alone)
+    with Chromium(CHROMIUM, width=1280, height=800) as chromium:
+        chromium.open(alone.as_uri(), ready="window.uvmsReplay && window.uvmsReplay.ready", timeout_s=60)
+        for t, shown in ((0.3, 0.0), (1.4, 1.0), (1.6, 2.0), (2.9, 2.0)):
+            chromium.evaluate(f"window.uvmsReplay.setTime({t})")
+            chromium.wait_for(f"window.uvmsReplay.state().cameraImageTime === {shown}", timeout_s=10)
+        state = chromium.evaluate("window.uvmsReplay.state()")
+        image = _crop(chromium.screenshot(), state["imageBox"], pad=-3)
+        # the frame: dark open water around a bright board (the empty plane is a light grey)
+        assert np.median(image) < 120.0 and image.max() > 150.0, (np.median(image), image.max())
+        assert state["featuresDrawn"] == 4
+        assert chromium.errors == [], f"console errors: {chromium.errors}"

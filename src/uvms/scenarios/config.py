@@ -34,6 +34,7 @@ from uvms.configfile import (
     numbers,
 )
 from uvms.configfile import Section as _Section
+from uvms.scenarios.camera import CameraSection, WaterSection, check_camera
 from uvms.scenarios.controllers import ControllerKind, OSFSection, TPIKSection
 from uvms.scenarios.environment import BodySection, ContactSection, MaterialSection, check_body_names
 from uvms.scenarios.insertion import InsertionSection, ProbeSection, ReceptacleSection
@@ -89,6 +90,8 @@ class DockSection(_Section):
     standoff_m: Positive = 0.5  # camera distance from the face when docked
     station_size_m: numbers(3, Positive) = (0.5, 1.2, 1.2)  # the station: a box behind its face (depth, width, height)
     station_material: MaterialSection | None = None  # default: contact.material
+    marker_dictionary: str = "apriltag_36h11"  # the rendered camera's markers (an OpenCV ArUco/AprilTag dictionary)
+    marker_size_m: Positive = 0.15  # their printed side (the black square)
 
 
 class ObstacleSection(_Section):
@@ -108,11 +111,6 @@ class ObstacleSection(_Section):
     d_min_fixed_point: bool = True  # eq. 25's task dynamics bounded at σ = d_min (false: at d_min_evaluated_at_m)
     d_min_evaluated_at_m: Positive = 1.0  # the body's distance for them when d_min_fixed_point is false
     d_min_method: Literal["corners", "energy"] = "energy"  # eq. 25's penetration bound (uvms.analysis.safezone)
-
-
-class CameraSection(_Section):
-    pixel_noise_px: NonNegative = 0.0  # σ of Gaussian pixel noise on every marker
-    margin_px: NonNegative = 0.0  # a marker closer than this to the image border counts as lost
 
 
 class IBVSSection(_Section):
@@ -322,6 +320,7 @@ class ScenarioConfig(ScenarioBase):
     dock: DockSection = DockSection()
     obstacle: ObstacleSection = ObstacleSection()
     camera: CameraSection = CameraSection()
+    water: WaterSection = WaterSection()  # what the rendered camera looks through
     ibvs: IBVSSection = IBVSSection()
     controller: ControllerSection = ControllerSection()
     docking: DockingCriteria = DockingCriteria()
@@ -331,6 +330,7 @@ class ScenarioConfig(ScenarioBase):
 
     def check_fields(self) -> None:
         _check_obstacle(self.obstacle, self.bodies)
+        check_camera(self, self.simulation.control_rate_hz)
 
 
 def check_against_vehicle(config: ScenarioConfig, plant: VehicleModel) -> None:
@@ -397,6 +397,11 @@ def _check_docked_view(config: ScenarioConfig, mount, vehicle: str) -> None:
             f"{dock.marker_side_m:g} m square falls outside the {image} (margin camera.margin_px = "
             f"{cam.margin_px:g} px)",
             "a smaller dock.marker_side_m, a larger dock.standoff_m, or a camera (vehicle.name) that sees them all")
+    if cam.model == "rendered":
+        from uvms.scenarios.camera import check_docked_corners, marker_board
+
+        check_docked_corners(marker_board(config, station), camera, station, dock.standoff_m, dock.marker_side_m,
+                             image)
 
 
 def default_scenario_path() -> Path:

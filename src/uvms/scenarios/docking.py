@@ -25,6 +25,7 @@ from uvms.errors import ConfigError
 from uvms.model.shapes import Box, PlacedShape, Sphere
 from uvms.model.vehicle import VehicleModel, load_vehicle
 from uvms.scenarios.base import Scenario, register
+from uvms.scenarios.camera import frame_sampler, visibility_anchor_m
 from uvms.scenarios.common import (
     actuation_of,
     base_origin_distance,
@@ -169,7 +170,8 @@ class DockingScenario(Scenario):
         "obstacle_activations", "excluded_joint_switches", "max_thrust_N", "max_joint_torque_Nm",
         "saturated_fraction", "sim_time_s", "wall_time_s", "setup_time_s", "real_time_factor", "distance",
         "d_min_envelope_ok", "latched", "latch_time_s", "peak_contact_force_N", "preload_force_N",
-        "insertion_failure", "periods_compiled", "periods_python")
+        "insertion_failure", "periods_compiled", "periods_python", "camera_model", "final_measured_feature_error",
+        "camera_frames", "detection_rate", "detected_feature_error_rms_px")
 
     def __init__(self, config: ScenarioConfig):
         super().__init__(config)
@@ -226,7 +228,10 @@ class DockingScenario(Scenario):
         self.set_tasks, self.policy = set_tasks, make_policy(cc.activation, **policy_params)
         self.controller = self.build_controller(levels)
         self.feature_filter_s = feature_filter_s(config)
-        self.feature_column = "feature_error_filtered" if self.feature_filter_s > 0.0 else "feature_error_norm"
+        self.rendered = config.camera.model == "rendered"
+        # the criterion reads what the vehicle measures: the rendered camera's measurement, not the exact projection
+        self.feature_column = ("feature_error_filtered" if self.feature_filter_s > 0.0
+                               else "measured_error_norm" if self.rendered else "feature_error_norm")
         ib = config.ibvs
         self.ibvs = IBVS(gain=ib.gain, max_linear_m_s=ib.max_linear_m_s, max_angular_rad_s=ib.max_angular_rad_s,
                          depth=ib.depth)
@@ -254,12 +259,15 @@ class DockingScenario(Scenario):
         return contact_model(plant, config.contact, config.bodies, own_bodies(config)).bodies
 
     def sensor(self) -> CameraIBVS:
-        """The camera and IBVS, routed to the camera task."""
+        """The camera and IBVS, routed to the camera task; the rendered camera's frames beside it when
+        ``camera.model = "rendered"`` (:mod:`uvms.scenarios.camera`)."""
         cfg = self.config
-        return CameraIBVS(self.plant, self.camera, self.station.markers_world(), self.ibvs, self.p_star,
-                          self.Z_star, cfg.ibvs.derivative_tau_s, cfg.camera.pixel_noise_px, cfg.camera.margin_px,
-                          seed=cfg.simulation.seed, feature_filter_s=self.feature_filter_s,
-                          integral_gain_per_s2=cfg.ibvs.integral_gain)
+        self.camera_part = CameraIBVS(
+            self.plant, self.camera, self.station.markers_world(), self.ibvs, self.p_star, self.Z_star,
+            cfg.ibvs.derivative_tau_s, cfg.camera.pixel_noise_px, cfg.camera.margin_px, seed=cfg.simulation.seed,
+            feature_filter_s=self.feature_filter_s, integral_gain_per_s2=cfg.ibvs.integral_gain,
+            frames=frame_sampler(cfg, self.plant, self.camera, self.station))
+        return self.camera_part
 
     def mission(self) -> Mission:
         """One phase: the camera task follows the IBVS twist (routed by the sensor), the joint task holds θ_C; the
@@ -362,6 +370,13 @@ class DockingScenario(Scenario):
             summary.update(latch_summary(self, run, self.mission_used))
             summary["docked"] = not math.isnan(self.mission_used.insertion_start_s)
             summary["docking_time_s"] = self.mission_used.insertion_start_s - cfg.simulation.settle_time_s
+        summary["camera_model"] = cfg.camera.model
+        frames = getattr(getattr(self, "camera_part", None), "frames", None)
+        if frames is not None:
+            summary.update(frames.summary())
+            summary["final_measured_feature_error"] = last("measured_error_norm")
+            summary["water"] = cfg.water.preset
+            summary["visibility_4_6_over_c_m"] = visibility_anchor_m(cfg.water.water())
         if self.d_min_report is not None:
             r = self.d_min_report
             summary["d_min_estimate"] = {k: getattr(r, k) for k in r.__dataclass_fields__}

@@ -26,6 +26,7 @@ from uvms.viz.workers import FigureWorkers
 CONFIG_NAME = "config.resolved.toml"
 TRAJECTORY_NAME = "trajectory.csv"
 SCENE_NAME = "scene.json"
+CAMERA_DIR = "camera"  # a rendered camera's frames
 
 
 @dataclass
@@ -109,10 +110,24 @@ def write_run_folder(run: Run, out_dir: str | Path | RunFolder, *, figures: bool
             plan.update(figure_files(run, animation=animation, formats=formats, names=names))
         return plan
 
-    return write_run(out_dir, files={CONFIG_NAME: lambda: to_toml(scenario.config),
-                                     TRAJECTORY_NAME: TextStream(run.trajectory.write_csv),
-                                     SCENE_NAME: lambda: json.dumps(jsonable(run.scene), indent=1) + "\n"},
-                     summary=summarize(run), figures=figure_plan if figures or replay or animation else None)
+    files = {CONFIG_NAME: lambda: to_toml(scenario.config), TRAJECTORY_NAME: TextStream(run.trajectory.write_csv),
+             SCENE_NAME: lambda: json.dumps(jsonable(run.scene), indent=1) + "\n", **camera_frame_files(run)}
+    return write_run(out_dir, files=files, summary=summarize(run),
+                     figures=figure_plan if figures or replay or animation else None)
+
+
+def camera_frame_files(run: Run) -> dict:
+    """A rendered camera's saved frames: ``camera/frame_NNNNN.png`` and ``camera/frames.csv`` (``t_s,file``, the
+    file relative to ``camera/``)."""
+    if not run.camera_frames:
+        return {}
+    files, lines = {}, ["t_s,file"]
+    for i, (t_s, png) in enumerate(run.camera_frames):
+        name = f"frame_{i:05d}.png"
+        files[f"{CAMERA_DIR}/{name}"] = lambda png=png: png
+        lines.append(f"{t_s:.6f},{name}")
+    files[f"{CAMERA_DIR}/frames.csv"] = lambda: "\n".join(lines) + "\n"
+    return files
 
 
 def run_scenario(config, out_dir: str | Path | RunFolder | None = None, *, progress: bool = False,

@@ -6,6 +6,12 @@ its filtered derivative (docs/controller.md §8). The mission routes ν_c and ν
 acceleration references of a task. The features are also low-passed (time constant T_f) for the mission's
 criteria: p_f ← a p_f + (1 − a) p, a = exp(−h/T_f), p_f = p at the first sample (T_f = 0: p_f = p).
 
+A rendered camera (``frames``: a :class:`~uvms.sim.frames.FrameSampler`) measures at its own frame rate instead:
+between compiled chunks, in Python, it renders and detects the markers and writes the measurement into the state
+(``measured``, held between frames); the stage then runs IBVS on that measurement and keeps the exact projection
+only for the log, beside the detections (:func:`~uvms.sim.channels.detection_columns`). A marker the detector
+misses is the frames' to bridge or to fail on, never the stage's.
+
 What the stage cannot do it reports, and the period then runs in Python: a marker leaving the image or coming too
 close (:meth:`CameraIBVS.explain` raises the :class:`~uvms.errors.VisibilityError` with its marker and time), and
 an interaction matrix of deficient rank (the period's twist is then the minimum-norm solution of
@@ -27,6 +33,7 @@ from uvms.dynamics.kernels import frame_pose_kernel
 from uvms.model.vehicle import VehicleModel
 from uvms.records import record
 from uvms.sim import channels as ch
+from uvms.sim.frames import FrameSampler
 from uvms.spatial import jit
 from uvms.vision import IBVS, PinholeCamera
 from uvms.vision.camera import MIN_DEPTH_M, _project_and_check
@@ -36,21 +43,25 @@ NOISE_BLOCK = 256  # control periods of pixel noise drawn at a time (the stream 
 OK, LOST, RANK_DEFICIENT = 0, 1, 2  # what the stage reports
 
 CameraParams = record("CameraParams", "frame intrinsics markers noise_scale ibvs p_star Z_star derivative_tau_s "
-                      "filter_s", """The camera sensor's constants: the plant frame it sits on, the projection
+                      "filter_s sampled", """The camera sensor's constants: the plant frame it sits on, the projection
 [f_x, f_y, c_x, c_y, width, height, margin, min depth] (pixels, metres), the markers (N × 3, world), the pixel
 noise in normalized coordinates (σ/f_x, σ/f_y), the :data:`IBVSParams`, the desired features p* (2N) and depths
-Z* (N, m), the derivative filter's τ [s] and the feature filter's T_f [s] (0: none).""")
+Z* (N, m), the derivative filter's τ [s], the feature filter's T_f [s] (0: none), and whether the features are
+sampled by frames (the rendered camera: :mod:`uvms.sim.frames` writes the state's ``measured``) rather than
+projected every period.""")
 
 IBVSParams = record("IBVSParams", "depth_code gain adaptive lambda0 lambda_inf slope0 v_max w_max kappa", """IBVS of
 eq. 22 as the kernels take it: the depth mode of E, the gain λ or the adaptive gain (λ_0, λ_∞, λ'_0), the caps
 on ‖v_c‖ and ‖ω_c‖, and κ = k_I/λ of the integral action (0: none).""")
 
 CameraState = record("CameraState", "active t_meas t_sample last estimate filtered integral noise noise_start "
-                     "next_last next_estimate next_filtered next_integral", """What the camera carries from
-period to period: on or off (1, 0), the time of the last measurement and of the derivative's last sample (NaN:
-none yet), the derivative's last sample and its estimate (6), the filtered features and the integral ∫(p* − p) dt
-(2N), the pixel noise of the periods from ``noise_start`` on (standard normals, rows × N × 2), and the period's
-new values of the four (committed with the period).""")
+                     "next_last next_estimate next_filtered next_integral measured detected n_detected t_frame",
+                     """What the camera carries from period to period: on or off (1, 0), the time of the last
+measurement and of the derivative's last sample (NaN: none yet), the derivative's last sample and its estimate
+(6), the filtered features and the integral ∫(p* − p) dt (2N), the pixel noise of the periods from
+``noise_start`` on (standard normals, rows × N × 2), the period's new values of the four (committed with the
+period); with sampled features, the measurement in use (2N, NaN: none yet), the last frame's detections (2N, NaN
+where missed), how many markers it found and its capture time [s].""")
 
 
 @jit
@@ -75,13 +86,24 @@ def camera_stage(cam, state, model, q, k, t, io):
         T_wc[a, 3] = p_wc[a]
     x = cam.intrinsics
     _, xy, _, depth, kind, _ = _project_and_check(T_wc, cam.markers, x[0], x[1], x[2], x[3], x[4], x[5], x[6], x[7])
-    if kind != 0:
-        return LOST
-    p = io.features
-    noise = state.noise[k - state.noise_start[0]]
-    for m in range(n):
-        p[2 * m] = xy[m, 0] + cam.noise_scale[0] * noise[m, 0]
-        p[2 * m + 1] = xy[m, 1] + cam.noise_scale[1] * noise[m, 1]
+    if cam.sampled:  # the features are the frames' (io.features: the exact projection, logged beside them)
+        for m in range(n):
+            io.features[2 * m] = xy[m, 0] if depth[m] > 0.0 else np.nan
+            io.features[2 * m + 1] = xy[m, 1] if depth[m] > 0.0 else np.nan
+        p = state.measured
+        if not math.isfinite(p[0]):  # no frame has arrived yet: no twist
+            io.filtered[:] = np.nan
+            io.twist[:] = 0.0
+            io.twist_rate[:] = 0.0
+            return OK
+    else:
+        if kind != 0:
+            return LOST
+        p = io.features
+        noise = state.noise[k - state.noise_start[0]]
+        for m in range(n):
+            p[2 * m] = xy[m, 0] + cam.noise_scale[0] * noise[m, 0]
+            p[2 * m + 1] = xy[m, 1] + cam.noise_scale[1] * noise[m, 1]
     first = math.isnan(state.t_meas[0])
     h = 0.0 if first else t - state.t_meas[0]
     state.next_filtered[:] = state.filtered
@@ -126,7 +148,7 @@ def camera_commit(cam, state, t, restart_derivative):
     so the derivative restarts at the next sample (no kick from the switch)."""
     if cam is None:
         return
-    if state.active[0] == 0.0:
+    if state.active[0] == 0.0 or (cam.sampled and not math.isfinite(state.measured[0])):
         return
     state.filtered[:] = state.next_filtered
     state.integral[:] = state.next_integral
@@ -137,11 +159,22 @@ def camera_commit(cam, state, t, restart_derivative):
 
 
 @jit
-def camera_log(cam, io, row, o):
-    """‖p − p*‖ and p, the IBVS twist, and with a feature filter ‖p_f − p*‖."""
+def camera_log(cam, state, io, t, row, o):
+    """‖p − p*‖ and p, the IBVS twist, and with a feature filter ‖p_f − p*‖. With sampled features, p is the
+    exact projection, and ‖p_m − p*‖ of the measurement p_m, the last frame's detections, how many markers it
+    found and the measurement's age [s] follow p."""
     if cam is None:
         return o
     o = ch.features_into(row, o, io.features, cam.p_star)
+    if cam.sampled:
+        e = 0.0
+        for j in range(state.measured.shape[0]):
+            e += (state.measured[j] - cam.p_star[j]) ** 2
+        row[o] = math.sqrt(e)
+        o = ch.copy_into(row, o + 1, state.detected)
+        row[o] = state.n_detected[0]
+        row[o + 1] = t - state.t_frame[0]
+        o += 2
     o = ch.copy_into(row, o, io.twist)
     if cam.filter_s > 0.0:
         e = 0.0
@@ -177,13 +210,15 @@ class CameraIBVS:
     integral_gain_per_s2: float = 0.0
     active: bool = True
     name: str = "camera"
+    frames: FrameSampler | None = None
 
     def __post_init__(self):
         self.markers_world = np.ascontiguousarray(self.markers_world, dtype=float)
         self.p_star = np.ascontiguousarray(self.p_star, dtype=float)
         self.Z_star = np.ascontiguousarray(self.Z_star, dtype=float)
         self.n_markers = len(self.markers_world)
-        self.columns = tuple(ch.feature_columns(self.n_markers) + ch.twist_columns("ibvs")
+        sampled = ch.detection_columns(self.n_markers) if self.frames is not None else []
+        self.columns = tuple(ch.feature_columns(self.n_markers) + sampled + ch.twist_columns("ibvs")
                              + (["feature_error_filtered"] if self.feature_filter_s > 0.0 else []))
         self._noise_scale = self.camera.noise_scale(self.pixel_noise_px)
 
@@ -195,16 +230,21 @@ class CameraIBVS:
         return CameraParams(int(self.plant_model.frame_index(self.frame)),
                             np.array(self.camera.projection_parameters(self.margin_px, MIN_DEPTH_M), dtype=float),
                             self.markers_world, np.asarray(self._noise_scale, dtype=float), ibvs, self.p_star,
-                            self.Z_star, float(self.derivative_tau_s), float(self.feature_filter_s))
+                            self.Z_star, float(self.derivative_tau_s), float(self.feature_filter_s),
+                            self.frames is not None)
 
     def new_state(self) -> CameraState:
-        """The state at a run's start: on or off as configured, no sample yet, the noise stream from its seed."""
+        """The state at a run's start: on or off as configured, no sample yet (and no frame), the noise streams
+        from their seeds."""
         m = 2 * self.n_markers
         self.rng = np.random.default_rng(self.seed)
+        if self.frames is not None:
+            self.frames.reset()
         noise = np.zeros((0, self.n_markers, 2))
         return CameraState(np.array([1.0 if self.active else 0.0]), np.array([np.nan]), np.array([np.nan]),
                            np.zeros(6), np.zeros(6), np.zeros(m), np.zeros(m), noise, np.zeros(1, dtype=np.int64),
-                           np.zeros(6), np.zeros(6), np.zeros(m), np.zeros(m))
+                           np.zeros(6), np.zeros(6), np.zeros(m), np.zeros(m), np.full(m, np.nan),
+                           np.full(m, np.nan), np.zeros(1), np.array([np.nan]))
 
     def with_noise(self, state: CameraState, k: int, n: int) -> CameraState:
         """``state`` whose noise rows cover periods k … k + n − 1 (drawn in blocks of :data:`NOISE_BLOCK` from the
@@ -238,14 +278,18 @@ class CameraIBVS:
         """A period whose interaction matrix is rank deficient: ν_c by the SVD (:meth:`~uvms.vision.IBVS.
         velocity`), the rest of the stage as usual (the features, the filter and the derivative)."""
         T_wc = dynamics.frame_pose(self.plant_model, q, self.frame)
-        obs = self.camera.observe(T_wc, self.markers_world, t=t, margin_px=self.margin_px)
-        p = np.array(io.features)
+        if self.frames is None:
+            depth = self.camera.observe(T_wc, self.markers_world, t=t, margin_px=self.margin_px).depth_m
+            p = np.array(io.features)
+        else:  # (the frames' features: no visibility check of the exact projection)
+            depth = (self.markers_world - T_wc[:3, 3]) @ T_wc[:3, 2]
+            p = np.array(state.measured)
         h = 0.0 if math.isnan(state.t_meas[0]) else t - state.t_meas[0]
         if params.ibvs.kappa > 0.0:
-            nu = self.ibvs.velocity_with_integral(p, self.p_star, obs.depth_m, self.Z_star, state.next_integral, h,
+            nu = self.ibvs.velocity_with_integral(p, self.p_star, depth, self.Z_star, state.next_integral, h,
                                                   self.integral_gain_per_s2)
         else:
-            nu = self.ibvs.velocity(p, self.p_star, obs.depth_m, self.Z_star)
+            nu = self.ibvs.velocity(p, self.p_star, depth, self.Z_star)
         io.twist[:] = nu
         derivative_step(params, state, t, io)
 

@@ -46,6 +46,15 @@ def feature_columns(n_points: int) -> list[str]:
     return out
 
 
+def detection_columns(n_points: int) -> list[str]:
+    """What a camera sampled by frames logs beside the exact projection: ‖p_m − p*‖ of its measurement, the last
+    frame's detected features (NaN where missed), how many markers it found, and the measurement's age [s]."""
+    out = ["measured_error_norm"]
+    for i in range(n_points):
+        out += [f"detected_u_{i + 1}", f"detected_v_{i + 1}"]
+    return out + ["markers_detected", "frame_age_s"]
+
+
 def twist_columns(name: str) -> list[str]:
     return [f"{name}_{axis}" for axis in TWIST_AXES]
 

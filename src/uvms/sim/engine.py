@@ -88,6 +88,7 @@ class Run:
     setup_time_s: float = 0.0
     scenario: object = None  # the built scenario that ran (set by the scenario layer)
     scene: dict | None = None  # what its figures draw besides the log (scene.json; set by the scenario layer)
+    camera_frames: list = field(default_factory=list)  # a rendered camera's saved frames [(t_s, PNG bytes)]
 
     def contact_summary(self) -> tuple[dict, dict]:
         """({"min_hull_clearance_m", "max_contact_force_N", "contact_time_s"} over all bodies (the time: in
@@ -215,6 +216,8 @@ class Simulation:
         return {"state": copy_record(self.state), "k": self.k, "mission": self.mission.phase_state(),
                 "controller": self.controller.python_state(),
                 "camera_rng": None if self.camera is None else copy.deepcopy(self.camera.rng.bit_generator.state),
+                "frames": None if self.camera is None or self.camera.frames is None
+                else self.camera.frames.python_state(),
                 "periods": dict(self.periods)}
 
     def restore(self, snap: dict) -> None:
@@ -223,6 +226,8 @@ class Simulation:
         if self.camera is not None:
             self.state = self.state._replace(camera=self.state.camera._replace(noise=snap["state"].camera.noise.copy()))
             self.camera.rng.bit_generator.state = copy.deepcopy(snap["camera_rng"])
+            if self.camera.frames is not None:
+                self.camera.frames.restore_python_state(snap["frames"])
         self.k = snap["k"]
         self.mission.restore_phase_state(snap["mission"])
         self.controller.restore_python_state(snap["controller"])
@@ -284,6 +289,7 @@ class Simulation:
         diverged period is logged, then raises."""
         k, t = self.k, self.k * self.period_s
         p, io, row = self.params, self._io, self._row
+        self._frames(k)
         st = self._camera_noise(k, 1) if self.camera is not None else self.state
         io.control_in_python[0] = 0.0
         # as few calls as the Python parts allow (each call of a compiled stage from Python costs some 30 µs)
@@ -329,6 +335,16 @@ class Simulation:
         """Stages ``first`` … ``last`` of the current period, through the compiled chunk's own entry point;
         returns the period's status (COMPLETED, EVENT, or why it stopped)."""
         return L.run_chunk(self.params, self.state, self._io, self.k, 1, self._rows, first, last)[1]
+
+    def _frames(self, k: int) -> int:
+        """A rendered camera's captures and arrivals at period k (:mod:`uvms.sim.frames`); returns the next
+        period after k at which it has work (the compiled loop stops there), or a large number."""
+        frames = self.camera.frames if self.camera is not None else None
+        if frames is None or self.state.camera.active[0] == 0.0:
+            return 1 << 62
+        if frames.due(k):
+            frames.sample(k, self.state.q, self.state.camera)
+        return frames.next_stop(k + 1)
 
     def _camera_noise(self, k: int, n: int) -> L.LoopState:
         camera = self.camera.with_noise(self.state.camera, k, n)
@@ -410,6 +426,8 @@ class Simulation:
         run.saturated_steps = int(st.counters[L.SATURATED])
         run.control_steps = int(st.counters[L.CONTROL_STEPS])
         run.periods_compiled, run.periods_python = self.periods["compiled"], self.periods["python"]
+        if self.camera is not None and self.camera.frames is not None:
+            run.camera_frames = self.camera.frames.stats.images
 
     def _raise_divergence(self, t, q, zeta):
         finite, speed, rate = L.state_speeds(q, zeta)
@@ -436,6 +454,7 @@ class Simulation:
         """Run up to ``n_max`` periods compiled; returns why it stopped (``COMPLETED``, ``EVENT``, or another
         code: the next period needs :meth:`step`)."""
         k0 = self.k
+        n_max = min(n_max, self._frames(k0) - k0)
         if self.camera is not None:
             self._camera_noise(k0, max(n_max, 1))
         rows = np.empty((n_max, len(self.columns)))

@@ -147,7 +147,7 @@ def write_row(loop, state, io, t, row):
     m = loop.plant.model
     o = state_into(row, 0, t, state.q, state.zeta)
     o = mission_log(loop.mission, m, state.q, io, row, o)
-    o = camera_log(loop.camera, io, row, o)
+    o = camera_log(loop.camera, state.camera, io, t, row, o)
     o = control_log(loop.control_log, io, row, o)
     o = actuation_log(io, row, o)
     o = plant_log(loop.plant, io, row, o)

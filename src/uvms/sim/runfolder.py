@@ -1,7 +1,8 @@
 """Run folders: one run's files, checked before the run starts, written whole, never mixed with another run's.
 
 A run folder holds the files of one run and a marker, ``.uvms-run`` (JSON: the format version and the names of
-the files the run wrote). :func:`prepare_run_folder` takes a new or empty folder, or an earlier run folder (whose
+the files the run wrote; plain names, or names in the run's own subfolders, :data:`SUBFOLDERS`, which a rendered
+camera's frames go into). :func:`prepare_run_folder` takes a new or empty folder, or an earlier run folder (whose
 listed files it removes first, so that no stale figure stays beside the new ones), and refuses anything else
 unless forced. While a run writes, it holds ``.uvms-run.lock``: an advisory ``flock``, which the kernel drops
 when its process ends, in a file that names the holder (pid, host, start time). A second run into the same
@@ -50,6 +51,8 @@ LOCK_NAME = ".uvms-run.lock"
 """Held (``flock``) by the run that writes the folder; its text names the holder."""
 FORMAT_VERSION = 1
 SUMMARY_NAME = "summary.json"
+SUBFOLDERS = ("camera",)
+"""The subfolders a run may write files into (a rendered camera's frames); any other name is a plain file name."""
 
 Render = Callable[[], Mapping[str, bytes]]
 """Draws one figure and returns its files: {file name: content}."""
@@ -66,7 +69,7 @@ class TextStream:
     write: Callable[[TextIO], object]
 
 
-Content = Callable[[], str] | TextStream
+Content = Callable[[], str | bytes] | TextStream
 """A result file for :func:`write_run`: a function giving its text, or a :class:`TextStream`."""
 
 
@@ -94,7 +97,8 @@ class RunFolder:
     def path(self, name: str) -> Path:
         """The path of the file ``name`` in the folder, listed in the marker from now on (so a later run removes
         it). For a file the caller writes itself; :meth:`write_bytes` and :meth:`write_text` go through it.
-        ``name`` is a plain file name (no folder part)."""
+        ``name`` is a plain file name, or one in a subfolder of :data:`SUBFOLDERS` (``camera/frame_00001.png``),
+        made when needed."""
         if self._lock is None:
             raise ValueError(f"the run folder {self.root} is closed")
         if not _is_plain_name(name):
@@ -102,7 +106,10 @@ class RunFolder:
         if name not in self._files:
             self._files.append(name)
             self._write_marker()
-        return self.root / name
+        path = self.root / name
+        if "/" in name:
+            path.parent.mkdir(parents=True, exist_ok=True)
+        return path
 
     def write_bytes(self, name: str, data: bytes) -> Path:
         """Write the file ``name`` whole (temporary file and rename); return its path."""
@@ -282,7 +289,11 @@ def _write_results(folder: RunFolder, files: Mapping[str, Content], summary: dic
             if isinstance(content, TextStream):
                 folder.write_stream(name, content)
             else:
-                folder.write_text(name, content())
+                value = content()
+                if isinstance(value, bytes):
+                    folder.write_bytes(name, value)
+                else:
+                    folder.write_text(name, value)
         except OSError as exc:
             unwritten[name] = _describe(exc)
     if unwritten:
@@ -444,16 +455,31 @@ def _marker_files(root: Path) -> list[str] | None:
 
 
 def _remove_files(root: Path, names: list[str]) -> None:
-    """Remove the listed files of an earlier run (plain files and links only: never a folder, never outside root)."""
+    """Remove the listed files of an earlier run (plain files and links only: never outside root), then the
+    subfolders they leave empty."""
+    folders = set()
     for name in names:
         path = root / name
+        if "/" in name and (path.parent.is_symlink() or not path.parent.is_dir()):  # (a linked folder: not ours)
+            continue
         if path.is_symlink() or path.is_file():
             path.unlink(missing_ok=True)
+        if "/" in name:
+            folders.add(path.parent)
+    for folder in sorted(folders, key=lambda f: len(f.parts), reverse=True):
+        try:
+            folder.rmdir()
+        except OSError:  # not empty (a file of the user's), or gone
+            pass
 
 
 def _is_plain_name(name: str) -> bool:
-    """A file name without a folder part, and not one of the run folder's own files."""
-    return (bool(name) and name not in (".", "..", MARKER_NAME, LOCK_NAME) and "/" not in name
+    """A file name without a folder part, or one in a subfolder of :data:`SUBFOLDERS` (``camera/frame_00001.png``),
+    and not one of the run folder's own files."""
+    folder, _, base = name.rpartition("/")
+    if folder and folder not in SUBFOLDERS:
+        return False
+    return (bool(base) and base not in (".", "..") and (folder or base not in (MARKER_NAME, LOCK_NAME))
             and "\\" not in name and "\0" not in name)
 
 

@@ -6,7 +6,8 @@ no other file, and a run folder opened years later still replays. On a timeline 
 scrubs it shows, in 3-D (inertial NED, drawn z up): the vehicle's collision hull (one capsule a link and the extra
 shapes), the camera, the station face with its markers, the docked (or held) camera position, the environment
 bodies, the base and camera paths, and contact-force arrows; beside it, the camera's image plane with the features
-p and their desired positions p*, the set tasks and whether each is active, and the key time series with a cursor.
+p and their desired positions p* (over the rendered camera's saved frame nearest the cursor, when the run saved
+frames), the set tasks and whether each is active, and the key time series with a cursor.
 
 The data are frames of the log, evenly spaced rows at about ``fps`` per second of simulated time (at most
 ``max_frames``), stored as little-endian float32 arrays in base64. :func:`read_replay` decodes them again; a test
@@ -57,6 +58,8 @@ FPS = 30.0
 """Frames per second of simulated time that the page stores (the log has 100 a second by default)."""
 MAX_FRAMES = 5400
 """Frames at most (3 min at 30 fps, about 2 MB of data): a longer run is stored at a lower rate."""
+MAX_CAMERA_IMAGES = 60
+"""A rendered camera's saved frames shown at most (evenly chosen; some 50–150 kB of PNG each)."""
 
 _DATA_ID = "uvms-data"
 _DATA_RE = re.compile(r'<script type="application/json" id="uvms-data">(.*?)</script>', re.DOTALL)
@@ -97,13 +100,16 @@ def _frames(data, ctx: FigureContext | None, fps: float, max_frames: int) -> tup
     return Log.of_array(traj.columns, frames, n), rows, ctx
 
 
-def replay_data(data, ctx: FigureContext | None = None, *, fps: float = FPS, max_frames: int = MAX_FRAMES) -> dict:
-    """The page's data, JSON-ready: the scene, the vehicle, the time series to plot, and ``arrays``, {name:
+def replay_data(data, ctx: FigureContext | None = None, *, fps: float = FPS, max_frames: int = MAX_FRAMES,
+                camera_images=None) -> dict:
+    """The page's data, JSON-ready: the scene, the vehicle, the time series to plot, ``arrays``, {name:
     ``{"dtype", "shape", "data"}``} with the frames (base64 of little-endian float32, ``row`` uint32: the row of
-    ``trajectory.csv``).
+    ``trajectory.csv``), and ``camera_images``, a rendered camera's saved frames [{"t_s", "src"}] (PNG data URLs,
+    at most :data:`MAX_CAMERA_IMAGES`), which the image plane shows nearest the cursor.
 
-    ``data``: a :class:`~uvms.sim.engine.Run`, or a Trajectory with ``ctx`` (e.g. from
-    :func:`uvms.viz.load_run_folder`).
+    ``data``: a :class:`~uvms.sim.engine.Run` (its ``camera_frames`` are the images), or a Trajectory with
+    ``ctx`` (e.g. from :func:`uvms.viz.load_run_folder`); ``camera_images`` [(t_s, PNG bytes)] in place of the
+    run's.
     """
     log, rows, ctx = _frames(data, ctx, fps, max_frames)
     frames = log.data
@@ -173,7 +179,18 @@ def replay_data(data, ctx: FigureContext | None = None, *, fps: float = FPS, max
             ("camera_path", C.CAMERA_PATH), ("vehicle", C.VEHICLE), ("module", C.JOINT_DOT),
             ("obstacle", C.OBSTACLE), ("station", C.STATION))},
         "arrays": {name: _encode(a) for name, a in arrays.items()},
+        "camera_images": _camera_images(data.camera_frames if camera_images is None and isinstance(data, Run)
+                                        else camera_images or ()),
     }
+
+
+def _camera_images(frames) -> list[dict]:
+    """At most MAX_CAMERA_IMAGES of the frames [(t_s, PNG bytes)], evenly chosen, as data URLs."""
+    frames = list(frames)
+    if len(frames) > MAX_CAMERA_IMAGES:
+        frames = [frames[i] for i in np.linspace(0, len(frames) - 1, MAX_CAMERA_IMAGES).round().astype(int)]
+    return [{"t_s": float(t), "src": "data:image/png;base64," + base64.b64encode(png).decode("ascii")}
+            for t, png in frames]
 
 
 def _vehicle(ctx: FigureContext) -> dict | None:
@@ -358,10 +375,11 @@ def _asset(name: str) -> str:
     return (resources.files("uvms.viz") / "web" / name).read_text(encoding="utf-8")
 
 
-def replay_html(data, ctx: FigureContext | None = None, *, fps: float = FPS, max_frames: int = MAX_FRAMES) -> bytes:
+def replay_html(data, ctx: FigureContext | None = None, *, fps: float = FPS, max_frames: int = MAX_FRAMES,
+                camera_images=None) -> bytes:
     """The replay page of a run (:func:`replay_data` inlined with the viewer and the page's script), as the bytes
     of an HTML file (UTF-8)."""
-    payload = replay_data(data, ctx, fps=fps, max_frames=max_frames)
+    payload = replay_data(data, ctx, fps=fps, max_frames=max_frames, camera_images=camera_images)
     scene = payload["scene"]
     title = f"uvms replay: {scene['name'] or 'run'}" + ("" if scene["status"] == "ok" else f" ({scene['status']})")
     # "<" never appears in the JSON text (written as \u003c), so no "</script>" can end the data early

@@ -218,7 +218,18 @@
   const cam = S.camera, pStar = S.p_star;
   const nFeatures = A.features ? SHAPE.features[1] : 0;
   const image = document.getElementById("image");
-  let featuresDrawn = 0;
+  let featuresDrawn = 0, cameraImage = -1;
+  const cameraImages = (D.camera_images || []).map((f) => {  // the rendered camera's saved frames
+    const img = new Image();
+    img.onload = () => { if (frame >= 0) drawImage(frame); };
+    img.src = f.src;
+    return { t: f.t_s, img };
+  });
+  function nearestCameraImage(t) {
+    let best = -1;
+    cameraImages.forEach((f, i) => { if (best < 0 || Math.abs(f.t - t) < Math.abs(cameraImages[best].t - t)) best = i; });
+    return best;
+  }
   function drawImage(k) {
     const dpr = window.devicePixelRatio || 1, w = image.clientWidth, h = w * cam.height_px / cam.width_px;
     if (image.width !== Math.round(w * dpr)) { image.width = Math.round(w * dpr); image.height = Math.round(h * dpr); image.style.height = `${h}px`; }
@@ -227,6 +238,12 @@
     const px = (x, y) => [s * (cam.fx_px * x + cam.cx_px), s * (cam.fy_px * y + cam.cy_px)];
     g.setTransform(1, 0, 0, 1, 0, 0);
     g.fillStyle = "#fafbfc"; g.fillRect(0, 0, image.width, image.height);
+    cameraImage = k >= 0 ? nearestCameraImage(T[k]) : -1;
+    if (cameraImage >= 0 && cameraImages[cameraImage].img.complete) {
+      g.drawImage(cameraImages[cameraImage].img, 0, 0, image.width, image.height);
+    } else {
+      cameraImage = -1;
+    }
     g.strokeStyle = "#000"; g.lineWidth = 1.5 * dpr; g.strokeRect(0, 0, image.width, image.height);
     g.font = `${11 * dpr}px system-ui, sans-serif`;
     for (let i = 0; i < pStar.length / 2; i++) {  // desired p*: red crosses
@@ -265,8 +282,9 @@
       g.beginPath(); g.arc(u, v, 5 * dpr, 0, 2 * Math.PI); g.fill();
       featuresDrawn++;
     }
-    g.fillStyle = "#39424c";
-    g.fillText(`p (blue) → p* (red)   ${cam.width_px}×${cam.height_px} px`, 6 * dpr, image.height - 6 * dpr);
+    g.fillStyle = cameraImage >= 0 ? "#fafbfc" : "#39424c";
+    const shot = cameraImage >= 0 ? `   frame at t = ${cameraImages[cameraImage].t.toFixed(2)} s` : "";
+    g.fillText(`p (blue) → p* (red)   ${cam.width_px}×${cam.height_px} px${shot}`, 6 * dpr, image.height - 6 * dpr);
   }
 
   // --- set tasks ---------------------------------------------------------------------------------------------
@@ -497,7 +515,8 @@
     play() { play(); },
     pause() { pause(); },
     state() {
-      return { t: frame >= 0 ? T[frame] : null, frame, playing, featuresDrawn, vehicleBox: vehicleBox(),
+      return { t: frame >= 0 ? T[frame] : null, frame, playing, featuresDrawn, cameraImage,
+               cameraImageTime: cameraImage >= 0 ? cameraImages[cameraImage].t : null, vehicleBox: vehicleBox(),
                viewBox: rectOf(viewer.renderer.domElement), imageBox: rectOf(image) };
     },
   };
