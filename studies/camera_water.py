@@ -4,13 +4,14 @@ The default docking scenario with ``camera.model = "rendered"`` (10 Hz, AprilTag
 obstacle off so that only the camera decides), over a grid:
 
 * the water preset: ``clear_ocean``, ``coastal``, ``turbid_harbor``;
-* the start distance: the station moved back along its normal so that the camera starts 3.6, 5.6 or 7.6 m from
-  the face (the default start is 3.6 m);
+* the start distance: the station moved along its normal by −1.5, −0.75, 0 or +1 m, so that the camera starts
+  1.9, 2.6, 3.4 or 4.4 m from the connector (0: the default start);
 * the lamp power: no lamps (daylight at 10 m only), the two default lamps, and ten times them;
 * two seeds (the sensor's noise).
 
-Then a last row in which the detector, not the water, limits the result: clear water, the default start, and
-markers printed at 0.06 m instead of 0.15 m, too few pixels a cell for the decoder at the start's range.
+Then two rows in which the detector, not the water, limits the result, in clear water: the station moved back by
+2 m (the camera starts 5.4 m away), and the default start with markers printed at 0.06 m instead of 0.15 m. Both
+leave the decoder too few pixels a cell of the markers at the start (AprilTag 36h11: 8 cells across).
 
 Each run ends docked (the criteria held for the settling time), failed (markers lost: not detected for longer than
 ``camera.dropout_hold_s``), or undocked at the end of its 120 s. The report: a Markdown table on standard output
@@ -34,10 +35,9 @@ from pathlib import Path
 import numpy as np
 
 WATERS = ("clear_ocean", "coastal", "turbid_harbor")
-START_DISTANCES_M = (3.6, 5.6, 7.6)
+BACK_M = (-1.5, -0.75, 0.0, 1.0)  # the station moved back along its normal [m]
 LAMP_FACTORS = (0.0, 1.0, 10.0)
 SEEDS = (1, 2)
-DEFAULT_START_M = 3.6  # the camera's distance to the face at the default start (measured by start_distance_m)
 BASE = ('camera.model="rendered"', "obstacle.enabled=false", "simulation.duration_s=120",
         "simulation.stop_when_docked=true")
 FIGURE = Path(__file__).resolve().parents[1] / "docs" / "images" / "camera_water.png"
@@ -55,27 +55,26 @@ def lamps(factor: float) -> str:
     return f"camera.lamps=[{lamp.format(x=0.25, i=i)}, {lamp.format(x=-0.25, i=i)}]"
 
 
-def dock_override(start_m: float) -> str:
-    """The station moved back along its normal (+x) by the extra distance."""
-    x = -3.0 - (start_m - DEFAULT_START_M)
-    return f"dock.position_m=[{x:.3f}, 1.876, 0.0]"
+def dock_override(back_m: float) -> str:
+    """The default station moved back along its normal (+x) by ``back_m``."""
+    return f"dock.position_m=[{-3.0 - back_m:.3f}, 1.876, 0.0]"
 
 
 def cases() -> list[dict]:
-    out = [{"water": w, "start_m": d, "lamps": f, "seed": s, "marker_size_m": 0.15}
-           for w in WATERS for d in START_DISTANCES_M for f in LAMP_FACTORS for s in SEEDS]
-    out += [{"water": "clear_ocean", "start_m": DEFAULT_START_M, "lamps": 1.0, "seed": s, "marker_size_m": 0.06}
-            for s in SEEDS]
+    out = [{"water": w, "back_m": d, "lamps": f, "seed": s, "marker_size_m": 0.15}
+           for w in WATERS for d in BACK_M for f in LAMP_FACTORS for s in SEEDS]
+    out += [{"water": "clear_ocean", "back_m": back, "lamps": 1.0, "seed": s, "marker_size_m": size}
+            for back, size in ((2.0, 0.15), (0.0, 0.06)) for s in SEEDS]
     return out
 
 
 def overrides(case: dict) -> list[str]:
-    return [*BASE, f'water.preset="{case["water"]}"', dock_override(case["start_m"]), lamps(case["lamps"]),
+    return [*BASE, f'water.preset="{case["water"]}"', dock_override(case["back_m"]), lamps(case["lamps"]),
             f"simulation.seed={case['seed']}", f"dock.marker_size_m={case['marker_size_m']}"]
 
 
 def name_of(case: dict) -> str:
-    return (f"{case['water']}_{case['start_m']:.1f}m_lamps{case['lamps']:g}_markers{case['marker_size_m']:g}_"
+    return (f"{case['water']}_back{case['back_m']:g}m_lamps{case['lamps']:g}_markers{case['marker_size_m']:g}_"
             f"seed{case['seed']}")
 
 
@@ -87,11 +86,11 @@ def run_case(case: dict) -> dict:
 
     cv2.setNumThreads(1)
     summary = summarize(simulate(load_scenario(None, overrides(case))))
-    return {**case, **{k: summary.get(k) for k in FIELDS}}
+    return {**case, "start_m": start_distance_m(case), **{k: summary.get(k) for k in FIELDS}}
 
 
 def start_distance_m(case: dict) -> float:
-    """The camera's distance to the station's face at the start (the face's normal through the connector)."""
+    """The camera's distance to the connector at the start [m]."""
     from uvms import dynamics
     from uvms.scenarios import load_scenario
     from uvms.scenarios.base import build
@@ -117,10 +116,12 @@ def _num(x) -> float:
 
 
 def groups(rows):
-    keys = sorted({(r["water"], r["start_m"], r["lamps"], r["marker_size_m"]) for r in rows},
+    """((water, start [m], lamps, marker size), the rows of that cell) for every cell, the seeds together."""
+    keys = sorted({(r["water"], r["back_m"], r["lamps"], r["marker_size_m"]) for r in rows},
                   key=lambda k: (-k[3], WATERS.index(k[0]), k[1], k[2]))
     for key in keys:
-        yield key, [r for r in rows if (r["water"], r["start_m"], r["lamps"], r["marker_size_m"]) == key]
+        group = [r for r in rows if (r["water"], r["back_m"], r["lamps"], r["marker_size_m"]) == key]
+        yield (key[0], group[0]["start_m"], key[2], key[3]), group
 
 
 def markdown(rows) -> str:
@@ -182,10 +183,6 @@ def main(argv=None) -> int:
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--figure", type=Path, default=FIGURE)
     args = parser.parse_args(argv)
-    for start in START_DISTANCES_M:
-        measured = start_distance_m({"water": "clear_ocean", "start_m": start, "lamps": 1.0, "seed": 1,
-                                     "marker_size_m": 0.15})
-        print(f"start {start:.1f} m: the camera starts {measured:.2f} m from the connector")
     rows = run_all(args.out, args.workers)
     print()
     print(markdown(rows))

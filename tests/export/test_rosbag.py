@@ -294,6 +294,29 @@ def test_dock_writes_the_bag_at_the_end_of_the_run(tmp_path, capsys):
         assert sum(1 for _ in reader.messages(connections=joint_states)) == 20  # one per logged period
 
 
+def test_a_rendered_docking_run_puts_its_frames_and_detections_in_the_bag(tmp_path):
+    """``uvms dock`` with the rendered camera and ``--ros2-bag``: the PNGs it saved are the bag's compressed
+    images, at their capture times; the detected features are the log's."""
+    pytest.importorskip("cv2")
+    run_dir, out = tmp_path / "run", tmp_path / "bag"
+    assert main(["dock", "--out", str(run_dir), "--quiet", "--figure-workers", "0", "--set",
+                 "simulation.duration_s=1.2", "--set", 'camera.model="rendered"', "--set", "camera.frames_every_s=0.5",
+                 "--ros2-bag", str(out)]) == 0
+    msgs = _read_all(out)
+    with open(run_dir / "camera" / "frames.csv", newline="") as f:
+        frames = list(csv.DictReader(f))
+    assert [float(r["t_s"]) for r in frames] == [0.0, 0.5, 1.0]
+    images = msgs["/camera/image/compressed"]
+    assert [t for t, _ in images] == [EPOCH_NS + round(float(r["t_s"]) * 1e9) for r in frames]
+    for (_, image), r in zip(images, frames):
+        assert bytes(image.data) == (run_dir / "camera" / r["file"]).read_bytes()
+    columns, table = _csv(run_dir)
+    detected = msgs["/camera/features/detected"]
+    expected = table[:, [columns.index(f"detected_{uv}_{k}") for k in range(1, 5) for uv in "uv"]]
+    assert len(detected) == len(table) and np.isfinite(expected).all()
+    assert np.array_equal(np.array([m.data for _, m in detected]), expected)
+
+
 def test_a_missing_rosbags_names_the_extra(monkeypatch):
     import sys
 
