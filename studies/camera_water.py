@@ -4,14 +4,15 @@ The default docking scenario with ``camera.model = "rendered"`` (10 Hz, AprilTag
 obstacle off so that only the camera decides), over a grid:
 
 * the water preset: ``clear_ocean``, ``coastal``, ``turbid_harbor``;
-* the start distance: the station moved along its normal by −1.5, −0.75, 0 or +1 m, so that the camera starts
-  1.9, 2.6, 3.4 or 4.4 m from the connector (0: the default start);
+* the start distance: the camera starts 1.9, 2.6, 3.4 (the default) or 4.4 m from the station's connector, the
+  station moved along the camera's line of sight at the start (the markers then start at the same place in the
+  image, smaller or larger); in the turbid harbour, whose 4.6/c is 2.1 m, 0.8, 1.0, 1.2, 1.4, 1.6 and 1.9 m;
 * the lamp power: no lamps (daylight at 10 m only), the two default lamps, and ten times them;
 * two seeds (the sensor's noise).
 
-Then two rows in which the detector, not the water, limits the result, in clear water: the station moved back by
-2 m (the camera starts 5.4 m away), and the default start with markers printed at 0.06 m instead of 0.15 m. Both
-leave the decoder too few pixels a cell of the markers at the start (AprilTag 36h11: 8 cells across).
+Then two rows in which the detector, not the water, limits the result, in clear water: a start 5.5 m away, and
+the default start with markers printed at 0.06 m instead of 0.15 m. Both leave the decoder too few pixels a cell
+of the markers at the start (AprilTag 36h11: 8 cells across).
 
 Each run ends docked (the criteria held for the settling time), failed (markers lost: not detected for longer than
 ``camera.dropout_hold_s``), or undocked at the end of its 120 s. The report: a Markdown table on standard output
@@ -35,7 +36,10 @@ from pathlib import Path
 import numpy as np
 
 WATERS = ("clear_ocean", "coastal", "turbid_harbor")
-BACK_M = (-1.5, -0.75, 0.0, 1.0)  # the station moved back along its normal [m]
+STARTS_M = (1.9, 2.6, 3.4, 4.4)  # the camera's distance to the connector at the start
+TURBID_STARTS_M = (0.8, 1.0, 1.2, 1.4, 1.6, 1.9)
+DECODER_LIMITED_START_M = 5.5  # clear water: the decoder's limit, not the water's
+DOCK_M = np.array([-3.0, 1.876, 0.0])  # the default station's connector
 LAMP_FACTORS = (0.0, 1.0, 10.0)
 SEEDS = (1, 2)
 BASE = ('camera.model="rendered"', "obstacle.enabled=false", "simulation.duration_s=120",
@@ -55,26 +59,45 @@ def lamps(factor: float) -> str:
     return f"camera.lamps=[{lamp.format(x=0.25, i=i)}, {lamp.format(x=-0.25, i=i)}]"
 
 
-def dock_override(back_m: float) -> str:
-    """The default station moved back along its normal (+x) by ``back_m``."""
-    return f"dock.position_m=[{-3.0 - back_m:.3f}, 1.876, 0.0]"
+def camera_start_m() -> np.ndarray:
+    """The camera's position at the default start (world NED)."""
+    from uvms import dynamics
+    from uvms.scenarios import load_scenario
+    from uvms.scenarios.base import build
+
+    s = build(load_scenario(None, list(BASE)))
+    return dynamics.frame_pose(s.plant, s.q0, "camera")[:3, 3]
+
+
+CAMERA_START_M = None
+
+
+def dock_override(start_m: float) -> str:
+    """The station on the camera's line of sight at the start, its connector ``start_m`` from the camera."""
+    global CAMERA_START_M
+    if CAMERA_START_M is None:
+        CAMERA_START_M = camera_start_m()
+    ray = DOCK_M - CAMERA_START_M
+    x, y, z = CAMERA_START_M + ray * (start_m / np.linalg.norm(ray))
+    return f"dock.position_m=[{x:.4f}, {y:.4f}, {z:.4f}]"
 
 
 def cases() -> list[dict]:
-    out = [{"water": w, "back_m": d, "lamps": f, "seed": s, "marker_size_m": 0.15}
-           for w in WATERS for d in BACK_M for f in LAMP_FACTORS for s in SEEDS]
-    out += [{"water": "clear_ocean", "back_m": back, "lamps": 1.0, "seed": s, "marker_size_m": size}
-            for back, size in ((2.0, 0.15), (0.0, 0.06)) for s in SEEDS]
+    out = [{"water": w, "start_m": d, "lamps": f, "seed": s, "marker_size_m": 0.15}
+           for w in WATERS for d in (TURBID_STARTS_M if w == "turbid_harbor" else STARTS_M)
+           for f in LAMP_FACTORS for s in SEEDS]
+    out += [{"water": "clear_ocean", "start_m": start, "lamps": 1.0, "seed": s, "marker_size_m": size}
+            for start, size in ((DECODER_LIMITED_START_M, 0.15), (3.4, 0.06)) for s in SEEDS]
     return out
 
 
 def overrides(case: dict) -> list[str]:
-    return [*BASE, f'water.preset="{case["water"]}"', dock_override(case["back_m"]), lamps(case["lamps"]),
+    return [*BASE, f'water.preset="{case["water"]}"', dock_override(case["start_m"]), lamps(case["lamps"]),
             f"simulation.seed={case['seed']}", f"dock.marker_size_m={case['marker_size_m']}"]
 
 
 def name_of(case: dict) -> str:
-    return (f"{case['water']}_back{case['back_m']:g}m_lamps{case['lamps']:g}_markers{case['marker_size_m']:g}_"
+    return (f"{case['water']}_{case['start_m']:g}m_lamps{case['lamps']:g}_markers{case['marker_size_m']:g}_"
             f"seed{case['seed']}")
 
 
@@ -86,18 +109,7 @@ def run_case(case: dict) -> dict:
 
     cv2.setNumThreads(1)
     summary = summarize(simulate(load_scenario(None, overrides(case))))
-    return {**case, "start_m": start_distance_m(case), **{k: summary.get(k) for k in FIELDS}}
-
-
-def start_distance_m(case: dict) -> float:
-    """The camera's distance to the connector at the start [m]."""
-    from uvms import dynamics
-    from uvms.scenarios import load_scenario
-    from uvms.scenarios.base import build
-
-    s = build(load_scenario(None, overrides(case)))
-    p = dynamics.frame_pose(s.plant, s.q0, "camera")[:3, 3]
-    return float(np.linalg.norm(p - s.station.position_m))
+    return {**case, **{k: summary.get(k) for k in FIELDS}}
 
 
 def run_all(out: Path, workers: int) -> list[dict]:
@@ -117,11 +129,10 @@ def _num(x) -> float:
 
 def groups(rows):
     """((water, start [m], lamps, marker size), the rows of that cell) for every cell, the seeds together."""
-    keys = sorted({(r["water"], r["back_m"], r["lamps"], r["marker_size_m"]) for r in rows},
+    keys = sorted({(r["water"], r["start_m"], r["lamps"], r["marker_size_m"]) for r in rows},
                   key=lambda k: (-k[3], WATERS.index(k[0]), k[1], k[2]))
     for key in keys:
-        group = [r for r in rows if (r["water"], r["back_m"], r["lamps"], r["marker_size_m"]) == key]
-        yield (key[0], group[0]["start_m"], key[2], key[3]), group
+        yield key, [r for r in rows if (r["water"], r["start_m"], r["lamps"], r["marker_size_m"]) == key]
 
 
 def markdown(rows) -> str:
@@ -131,7 +142,8 @@ def markdown(rows) -> str:
         docked = [r for r in group if r["docked"]]
         times = [_num(r["docking_time_s"]) for r in docked]
         rate = np.nanmean([_num(r["detection_rate"]) for r in group])
-        err = np.nanmean([_num(r["detected_feature_error_rms_px"]) for r in group])
+        errors = [_num(r["detected_feature_error_rms_px"]) for r in group]
+        err = np.nanmean(errors) if np.isfinite(errors).any() else math.nan
         others = sorted({("markers lost" if "markers lost" in str(r["reason"]) else str(r["reason"]).split(":")[0])
                          for r in group if not r["docked"]})
         visibility = _num(group[0]["visibility_4_6_over_c_m"])
@@ -160,6 +172,9 @@ def figure(rows, path: Path) -> None:
         style = dict(color=colors[water], marker=markers[lamp], linestyle="none", markersize=8, alpha=0.8)
         axes[0].plot(x, 100.0 * docked, **style)
         axes[1].plot(x, rate if np.isfinite(rate) else 0.0, **style)
+        if start == DECODER_LIMITED_START_M:
+            axes[0].annotate(f"{start:.1f} m: too few pixels\na cell for the decoder", (x, 100.0 * docked),
+                             xytext=(x * 1.3, 25.0), fontsize=8, arrowprops={"arrowstyle": "->", "lw": 0.8})
     for ax, label in ((axes[0], "docked [% of seeds]"), (axes[1], "frames with all 4 markers detected")):
         ax.axvline(1.0, color="k", linestyle="--", linewidth=1)
         ax.set_xscale("log")

@@ -155,7 +155,7 @@ def test_a_marker_missing_longer_than_the_hold_fails_the_run_with_its_reason(tmp
     drop_marker(sim, 2, 1.0, 10.0)
     run = sim.run_for(3.0)
     assert run.status == "failed"
-    assert "markers lost: marker 2 not detected since t = 0.900 s" in run.reason
+    assert "markers lost: marker 3 not detected since t = 0.900 s" in run.reason
     assert "camera.dropout_hold_s = 0.3 s" in run.reason
     assert run.t_end_s == pytest.approx(1.3, abs=0.011)  # the first frame past the hold
 
@@ -212,3 +212,14 @@ def test_the_ideal_camera_has_no_frames():
     sim = build(load_scenario()).simulation()
     assert sim.camera.frames is None and "detected_u_1" not in sim.columns
     assert "camera_frames" not in build(load_scenario()).summarize(sim.run_for(0.02))
+
+
+def test_frames_missed_while_the_camera_was_off_are_not_taken_later():
+    """A camera switched off (the insertion's phase) and on again takes one frame at its return, not the ones it
+    missed."""
+    scenario, sim = rendered_sim()
+    frames, state = sim.camera.frames, sim.state
+    frames.sample(0, state.q, state.camera)
+    assert frames.stats.frames == 1 and frames.next_stop(1) == 10
+    frames.sample(57, state.q, state.camera)  # frames 1 … 5 fell while it was off
+    assert frames.stats.frames == 2 and frames.next_stop(58) == 60

@@ -45,14 +45,10 @@ OK, LOST, RANK_DEFICIENT = 0, 1, 2  # what the stage reports
 CameraParams = record("CameraParams", "frame intrinsics markers noise_scale ibvs p_star Z_star derivative_tau_s "
                       "filter_s sampled", """The camera sensor's constants: the plant frame it sits on, the projection
 [f_x, f_y, c_x, c_y, width, height, margin, min depth] (pixels, metres), the markers (N × 3, world), the pixel
-noise in normalized coordinates (σ/f_x, σ/f_y), the :data:`IBVSParams`, the desired features p* (2N) and depths
-Z* (N, m), the derivative filter's τ [s], the feature filter's T_f [s] (0: none), and whether the features are
-sampled by frames (the rendered camera: :mod:`uvms.sim.frames` writes the state's ``measured``) rather than
-projected every period.""")
-
-IBVSParams = record("IBVSParams", "depth_code gain adaptive lambda0 lambda_inf slope0 v_max w_max kappa", """IBVS of
-eq. 22 as the kernels take it: the depth mode of E, the gain λ or the adaptive gain (λ_0, λ_∞, λ'_0), the caps
-on ‖v_c‖ and ‖ω_c‖, and κ = k_I/λ of the integral action (0: none).""")
+noise in normalized coordinates (σ/f_x, σ/f_y), IBVS (:data:`~uvms.vision.ibvs.IBVSGains`), the desired
+features p* (2N) and depths Z* (N, m), the derivative filter's τ [s], the feature filter's T_f [s] (0: none),
+and whether the features are sampled by frames (the rendered camera: :mod:`uvms.sim.frames` writes the state's
+``measured``) rather than projected every period.""")
 
 CameraState = record("CameraState", "active t_meas t_sample last estimate filtered integral noise noise_start "
                      "next_last next_estimate next_filtered next_integral measured detected n_detected t_frame",
@@ -115,12 +111,9 @@ def camera_stage(cam, state, model, q, k, t, io):
     io.filtered[:] = state.next_filtered
     b = cam.ibvs
     if b.kappa > 0.0:
-        solved, _ = ibvs_integral_twist(b.depth_code, p, depth, cam.p_star, cam.Z_star, state.next_integral, h,
-                                        b.kappa, b.gain, b.adaptive, b.lambda0, b.lambda_inf, b.slope0, b.v_max,
-                                        b.w_max, io.twist)
+        solved, _ = ibvs_integral_twist(b, p, depth, cam.p_star, cam.Z_star, state.next_integral, h, io.twist)
     else:
-        solved, _ = _ibvs_twist(b.depth_code, p, depth, cam.p_star, cam.Z_star, b.gain, b.adaptive, b.lambda0,
-                                b.lambda_inf, b.slope0, b.v_max, b.w_max, io.twist)
+        solved, _ = _ibvs_twist(b, p, depth, cam.p_star, cam.Z_star, io.twist)
     if not solved:
         return RANK_DEFICIENT
     derivative_step(cam, state, t, io)
@@ -223,10 +216,7 @@ class CameraIBVS:
         self._noise_scale = self.camera.noise_scale(self.pixel_noise_px)
 
     def params(self) -> CameraParams:
-        code, floats = self.ibvs.kernel_parameters
-        kappa = self.integral_gain_per_s2 / self.ibvs.integral_ratio if self.integral_gain_per_s2 > 0.0 else 0.0
-        ibvs = IBVSParams(int(code), float(floats[0]), bool(floats[1] != 0.0), float(floats[2]), float(floats[3]),
-                          float(floats[4]), float(floats[5]), float(floats[6]), float(kappa))
+        ibvs = self.ibvs.gains(self.integral_gain_per_s2)
         return CameraParams(int(self.plant_model.frame_index(self.frame)),
                             np.array(self.camera.projection_parameters(self.margin_px, MIN_DEPTH_M), dtype=float),
                             self.markers_world, np.asarray(self._noise_scale, dtype=float), ibvs, self.p_star,

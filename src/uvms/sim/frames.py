@@ -13,8 +13,8 @@ instead of projecting the markers itself. This part, in Python, fills it in, bet
   (``dropout = "hold"``), or predicted from the camera's motion since then (``"predict"``, the default: the
   marker's last centre back-projected at its depth then, ``X = Z [x, y, 1]``, moved into the camera's frame of
   now and projected again; the vehicle's navigation gives the motion, the depth is the one IBVS uses). A marker
-  missing longer than that ends the run: a :class:`~uvms.errors.VisibilityError` that names the markers, since
-  when they are missing and the hold.
+  missing longer than that ends the run: a :class:`~uvms.errors.VisibilityError` that names the markers (numbered
+  from 1, as the log's columns), since when they are missing and the hold.
 
 Until the first frame arrives (a latency) there is no measurement, and the camera commands no twist.
 
@@ -153,8 +153,10 @@ class FrameSampler:
         missing longer than the hold."""
         t = k * self.period_s
         T_wc = None
-        while self.capture_period(self.next_frame) <= k:
-            T_wc = dynamics.frame_pose(self.plant_model, q, self.frame) if T_wc is None else T_wc
+        if self.capture_period(self.next_frame) <= k:
+            while self.capture_period(self.next_frame + 1) <= k:  # frames of a time the camera was off: none
+                self.next_frame += 1
+            T_wc = dynamics.frame_pose(self.plant_model, q, self.frame)
             self._capture(k, t, T_wc)
             self.next_frame += 1
         while self.pending and self.pending[0].k_arrival <= k:
@@ -196,12 +198,13 @@ class FrameSampler:
         missing = np.flatnonzero(~found)
         stale = [int(m) for m in missing if t - self.last_seen_s[m] > self.dropout_hold_s + 1e-9]
         if stale:
-            since = min(self.last_seen_s[m] for m in stale)
-            seen = "since" if np.all(np.isfinite(self.last_xy[stale])) else "from the start, up to"
+            never = not np.all(np.isfinite(self.last_xy[stale]))
+            since = "since the run began" if never else f"since t = {min(self.last_seen_s[stale]):.3f} s"
             raise VisibilityError(
                 f"t = {t:.3f} s: markers lost: marker{'s' if len(stale) > 1 else ''} "
-                f"{', '.join(str(m) for m in stale)} not detected {seen} t = {since:.3f} s, longer than "
-                f"camera.dropout_hold_s = {self.dropout_hold_s:g} s", t=t, marker=stale[0])
+                f"{', '.join(str(m + 1) for m in stale)} not detected {since}, longer than camera.dropout_hold_s "
+                f"= {self.dropout_hold_s:g} s (the water, the range or the view: see the frames, "
+                "camera.frames_every_s)", t=t, marker=stale[0] + 1)
         measured = xy.copy()
         for m in missing:
             measured[m] = self._bridged(m, T_wc_now)

@@ -15,8 +15,15 @@ import numpy as np
 
 from uvms.errors import ConfigError
 from uvms.linalg import least_squares_qr as _least_squares_qr
+from uvms.records import record
 from uvms.spatial import jit
 from uvms.vision.interaction import _as_depths, _as_features, _fill_interaction_for_mode, depth_mode_code
+
+
+IBVSGains = record("IBVSGains", "depth_code gain adaptive lambda0 lambda_inf slope0 v_max w_max kappa", """IBVS of
+eq. 22 as the kernels take it (:meth:`IBVS.gains`): the depth mode of E (:func:`~uvms.vision.interaction.
+depth_mode_code`), the gain λ [1/s] or the adaptive gain (whether, λ_0, λ_∞, λ'_0), the caps on ‖v_c‖ [m/s] and
+‖ω_c‖ [rad/s] (inf: none), and κ = k_I/λ of the integral action (0: none).""")
 
 
 @jit
@@ -30,28 +37,29 @@ def _adaptive_gain(error_inf, lambda0, lambda_inf, slope0):
 
 
 @jit
-def _scale_twist(nu, error_inf, gain, adaptive, lambda0, lambda_inf, slope0, v_max, w_max):
-    """In place: ν ← s λ ν with λ the (adaptive) gain and one common s ≤ 1 for the caps."""
-    lam = _adaptive_gain(error_inf, lambda0, lambda_inf, slope0) if adaptive else gain
+def _scale_twist(nu, error_inf, g):
+    """In place: ν ← s λ ν with λ the (adaptive) gain of ``g`` (:data:`IBVSGains`) and one common s ≤ 1 for the
+    caps."""
+    lam = _adaptive_gain(error_inf, g.lambda0, g.lambda_inf, g.slope0) if g.adaptive else g.gain
     speed = math.sqrt(nu[0] ** 2 + nu[1] ** 2 + nu[2] ** 2)
     turn = math.sqrt(nu[3] ** 2 + nu[4] ** 2 + nu[5] ** 2)
     scale = lam
-    if scale * speed > v_max:
-        scale = v_max / speed
-    if scale * turn > w_max:
-        scale = w_max / turn
+    if scale * speed > g.v_max:
+        scale = g.v_max / speed
+    if scale * turn > g.w_max:
+        scale = g.w_max / turn
     for k in range(6):
         nu[k] *= scale
     return nu
 
 
 @jit
-def _ibvs_twist(code, p, Z, p_star, Z_star, gain, adaptive, lambda0, lambda_inf, slope0, v_max, w_max, nu):
-    """ν_c = s λ E⁺ (p* − p) into ``nu`` (see IBVS.velocity). Returns (solved, ‖e‖_∞); solved is False when
-    E is rank deficient, and the caller then solves with the SVD."""
+def _ibvs_twist(g, p, Z, p_star, Z_star, nu):
+    """ν_c = s λ E⁺ (p* − p) into ``nu`` (see IBVS.velocity), ``g`` the :data:`IBVSGains`. Returns (solved,
+    ‖e‖_∞); solved is False when E is rank deficient, and the caller then solves with the SVD."""
     m = p.shape[0]
     E = np.empty((m, 6))
-    _fill_interaction_for_mode(code, p, Z, p_star, Z_star, E)
+    _fill_interaction_for_mode(g.depth_code, p, Z, p_star, Z_star, E)
     e = np.empty(m)
     e_inf = 0.0
     for i in range(m):
@@ -59,23 +67,22 @@ def _ibvs_twist(code, p, Z, p_star, Z_star, gain, adaptive, lambda0, lambda_inf,
         e_inf = max(e_inf, abs(e[i]))
     if not _least_squares_qr(E, e, nu):
         return False, e_inf
-    _scale_twist(nu, e_inf, gain, adaptive, lambda0, lambda_inf, slope0, v_max, w_max)
+    _scale_twist(nu, e_inf, g)
     return True, e_inf
 
 
 @jit
-def _capped(nu, error_inf, gain, adaptive, lambda0, lambda_inf, slope0, v_max, w_max):
+def _capped(nu, error_inf, g):
     """Whether :func:`_scale_twist` would cap ν (scale it by less than λ)."""
-    lam = _adaptive_gain(error_inf, lambda0, lambda_inf, slope0) if adaptive else gain
+    lam = _adaptive_gain(error_inf, g.lambda0, g.lambda_inf, g.slope0) if g.adaptive else g.gain
     speed = math.sqrt(nu[0] ** 2 + nu[1] ** 2 + nu[2] ** 2)
     turn = math.sqrt(nu[3] ** 2 + nu[4] ** 2 + nu[5] ** 2)
-    return lam * speed > v_max or lam * turn > w_max
+    return lam * speed > g.v_max or lam * turn > g.w_max
 
 
 @jit
-def ibvs_integral_twist(code, p, Z, p_star, Z_star, integral, h, kappa, gain, adaptive, lambda0, lambda_inf,
-                        slope0, v_max, w_max, nu):
-    """PI visual servoing: ν_c = λ E⁺ (e + κ s) with e = p* − p, s = ∫e dt and κ = k_I/λ, so that
+def ibvs_integral_twist(g, p, Z, p_star, Z_star, integral, h, nu):
+    """PI visual servoing: ν_c = λ E⁺ (e + κ s) with e = p* − p, s = ∫e dt and κ = k_I/λ (``g.kappa``), so that
     ν_c = λE⁺e + k_I E⁺s; then the caps of :func:`_scale_twist`.
 
     Conditional integration (anti-windup): s ← s + h e only in a period whose twist is not capped; a capped
@@ -83,7 +90,7 @@ def ibvs_integral_twist(code, p, Z, p_star, Z_star, integral, h, kappa, gain, ad
     :func:`_ibvs_twist` (False: E is rank deficient, ``integral`` untouched)."""
     m = p.shape[0]
     E = np.empty((m, 6))
-    _fill_interaction_for_mode(code, p, Z, p_star, Z_star, E)
+    _fill_interaction_for_mode(g.depth_code, p, Z, p_star, Z_star, E)
     E_copy = E.copy()
     e = np.empty(m)
     rhs = np.empty(m)
@@ -91,18 +98,18 @@ def ibvs_integral_twist(code, p, Z, p_star, Z_star, integral, h, kappa, gain, ad
     for i in range(m):
         e[i] = p_star[i] - p[i]
         e_inf = max(e_inf, abs(e[i]))
-        rhs[i] = e[i] + kappa * (integral[i] + h * e[i])
+        rhs[i] = e[i] + g.kappa * (integral[i] + h * e[i])
     if not _least_squares_qr(E, rhs, nu):
         return False, e_inf
-    if _capped(nu, e_inf, gain, adaptive, lambda0, lambda_inf, slope0, v_max, w_max):
+    if _capped(nu, e_inf, g):
         for i in range(m):
-            rhs[i] = e[i] + kappa * integral[i]
+            rhs[i] = e[i] + g.kappa * integral[i]
         if not _least_squares_qr(E_copy, rhs, nu):
             return False, e_inf
     else:
         for i in range(m):
             integral[i] += h * e[i]
-    _scale_twist(nu, e_inf, gain, adaptive, lambda0, lambda_inf, slope0, v_max, w_max)
+    _scale_twist(nu, e_inf, g)
     return True, e_inf
 
 
@@ -165,13 +172,14 @@ class IBVS:
             object.__setattr__(self, "adaptive", adaptive)
         object.__setattr__(self, "_code", code)
         object.__setattr__(self, "_adaptive_args", adaptive)
-        # the arguments of _ibvs_twist / _scale_twist after the features: gain, adaptive, λ_0, λ_∞, slope, caps
-        object.__setattr__(self, "_twist_args", (float(self.gain), self.adaptive is not None, *adaptive, v_max, w_max))
+        object.__setattr__(self, "_gains", IBVSGains(int(code), float(self.gain), self.adaptive is not None,
+                                                     *(float(a) for a in adaptive), v_max, w_max, 0.0))
 
-    @property
-    def kernel_parameters(self) -> tuple[int, np.ndarray]:
-        """(depth-mode code, [gain, adaptive, λ_0, λ_∞, slope, v_max, ω_max]) as ``_ibvs_twist`` takes them."""
-        return self._code, np.array(self._twist_args, dtype=float)
+    def gains(self, integral_gain: float = 0.0) -> IBVSGains:
+        """The law as the kernels take it, with the integral action of ``integral_gain`` k_I [1/s²] (κ = k_I/λ,
+        λ_0 with ``adaptive``; 0: none)."""
+        kappa = integral_gain / self.integral_ratio if integral_gain > 0.0 else 0.0
+        return self._gains._replace(kappa=float(kappa))
 
     def gain_at(self, error_inf: float) -> float:
         """λ (1/s) used for a feature error of infinity norm ``error_inf`` (constant unless ``adaptive``)."""
@@ -195,15 +203,14 @@ class IBVS:
             raise ValueError(f"p and p_star differ in size: {2 * n} and {p_goal.shape[0]}")
         Z_now = _as_depths(Z, n)
         Z_goal = _as_depths(Z_star, n)
-        args = self._twist_args
         nu = np.empty(6)
-        solved, error_inf = _ibvs_twist(self._code, p_now, Z_now, p_goal, Z_goal, *args, nu)
+        solved, error_inf = _ibvs_twist(self._gains, p_now, Z_now, p_goal, Z_goal, nu)
         if not solved:
             # rank-deficient E (degenerate marker image): minimum-norm solution by the SVD
             E = np.empty((2 * n, 6))
             _fill_interaction_for_mode(self._code, p_now, Z_now, p_goal, Z_goal, E)
             nu = np.linalg.pinv(E) @ (p_goal - p_now)
-            _scale_twist(nu, error_inf, *args)
+            _scale_twist(nu, error_inf, self._gains)
         return nu
 
     def velocity_with_integral(self, p, p_star, Z, Z_star, integral: np.ndarray, h: float,
@@ -216,15 +223,14 @@ class IBVS:
         p_goal = _as_features(p_star)
         n = p_now.shape[0] // 2
         Z_now, Z_goal = _as_depths(Z, n), _as_depths(Z_star, n)
-        kappa = integral_gain / (self.adaptive[0] if self.adaptive is not None else self.gain)
+        g = self.gains(integral_gain)
         nu = np.empty(6)
-        solved, error_inf = ibvs_integral_twist(self._code, p_now, Z_now, p_goal, Z_goal, integral, float(h),
-                                                kappa, *self._twist_args, nu)
+        solved, error_inf = ibvs_integral_twist(g, p_now, Z_now, p_goal, Z_goal, integral, float(h), nu)
         if not solved:  # rank-deficient E: the minimum-norm solution by the SVD, the integral held
             E = np.empty((2 * n, 6))
             _fill_interaction_for_mode(self._code, p_now, Z_now, p_goal, Z_goal, E)
-            nu = np.linalg.pinv(E) @ (p_goal - p_now + kappa * integral)
-            _scale_twist(nu, error_inf, *self._twist_args)
+            nu = np.linalg.pinv(E) @ (p_goal - p_now + g.kappa * integral)
+            _scale_twist(nu, error_inf, g)
         return nu
 
     @property
