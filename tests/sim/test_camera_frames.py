@@ -201,6 +201,9 @@ def test_a_snapshot_restores_the_frames_too():
     ('dock.marker_dictionary="no_such_tags"', "dock.marker_dictionary"),
     ('water.preset="mud"', "water.preset"),
     ("water.veil_fraction=1.5", "water.veil_fraction"),
+    ("water.scattering_per_m=[0.1, -0.2, 0.3]", "water.scattering_per_m"),
+    ("camera.lamps=[{direction = [0.0, 0.0, 0.0]}]", "camera.lamps[0].direction"),
+    ("camera.lamps=[{intensity = [0.1, -1.0, 0.1]}]", "camera.lamps[0].intensity"),
 ])
 def test_bad_camera_settings_name_their_field(override, field):
     with pytest.raises(ConfigError) as info:

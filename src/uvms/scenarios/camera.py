@@ -133,22 +133,29 @@ def rendered_camera(config, camera, station):
 
     cam = config.camera
     board = marker_board(config, station)
-    lamps = [Lamp(tuple(lamp.position_m), tuple(lamp.direction), lamp.beam_exponent, tuple(lamp.intensity))
-             for lamp in cam.lamps]
+    lamps = []
+    for i, lamp in enumerate(cam.lamps):
+        try:
+            lamps.append(Lamp(tuple(lamp.position_m), tuple(lamp.direction), lamp.beam_exponent,
+                              tuple(lamp.intensity)))
+        except ConfigError as exc:  # (named as the model names it: the config's name instead)
+            key = {"position_camera_m": "position_m", "direction_camera": "direction"}.get(
+                exc.field.rsplit(".", 1)[-1], exc.field.rsplit(".", 1)[-1])
+            raise ConfigError(f"camera.lamps[{i}].{key}", exc.problem, exc.allowed) from None
     return RenderedCamera(camera, board, config.water.water(), lamps, config.water.daylight(),
                           Sensor(color=cam.color, noise=cam.sensor_noise), supersample=cam.supersample,
                           refinement=cam.corner_refinement)
 
 
-def frame_sampler(config, plant, camera, station):
-    """The rendered camera's part in the loop (:class:`~uvms.sim.frames.FrameSampler`), or None for the ideal
-    camera."""
+def frame_sampler(config, plant, rendered):
+    """The rendered camera's part in the loop (:class:`~uvms.sim.frames.FrameSampler`) around ``rendered`` (a
+    :func:`rendered_camera`; None: the ideal camera, no part)."""
     cam = config.camera
-    if cam.model != "rendered":
+    if rendered is None:
         return None
     from uvms.sim.frames import FrameSampler
 
-    return FrameSampler(rendered_camera(config, camera, station), plant, "camera", config.control_period_s,
+    return FrameSampler(rendered, plant, "camera", config.control_period_s,
                         rate_hz=cam.rate_hz, latency_s=cam.latency_s, dropout_hold_s=cam.dropout_hold_s,
                         dropout=cam.dropout, frames_every_s=cam.frames_every_s, seed=config.simulation.seed)
 

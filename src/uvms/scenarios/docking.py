@@ -25,7 +25,7 @@ from uvms.errors import ConfigError
 from uvms.model.shapes import Box, PlacedShape, Sphere
 from uvms.model.vehicle import VehicleModel, load_vehicle
 from uvms.scenarios.base import Scenario, register
-from uvms.scenarios.camera import frame_sampler, visibility_anchor_m
+from uvms.scenarios.camera import frame_sampler, rendered_camera, visibility_anchor_m
 from uvms.scenarios.common import (
     actuation_of,
     base_origin_distance,
@@ -229,6 +229,8 @@ class DockingScenario(Scenario):
         self.controller = self.build_controller(levels)
         self.feature_filter_s = feature_filter_s(config)
         self.rendered = config.camera.model == "rendered"
+        # (built here, so that a bad [water] or lamp is a ConfigError of the scenario; frames share it)
+        self.rendered_camera = rendered_camera(config, self.camera, self.station) if self.rendered else None
         # the criterion reads what the vehicle measures: the rendered camera's measurement, not the exact projection
         self.feature_column = ("feature_error_filtered" if self.feature_filter_s > 0.0
                                else "measured_error_norm" if self.rendered else "feature_error_norm")
@@ -266,7 +268,7 @@ class DockingScenario(Scenario):
             self.plant, self.camera, self.station.markers_world(), self.ibvs, self.p_star, self.Z_star,
             cfg.ibvs.derivative_tau_s, cfg.camera.pixel_noise_px, cfg.camera.margin_px, seed=cfg.simulation.seed,
             feature_filter_s=self.feature_filter_s, integral_gain_per_s2=cfg.ibvs.integral_gain,
-            frames=frame_sampler(cfg, self.plant, self.camera, self.station))
+            frames=frame_sampler(cfg, self.plant, self.rendered_camera))
         return self.camera_part
 
     def mission(self) -> Mission:
