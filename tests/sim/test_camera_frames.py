@@ -211,6 +211,20 @@ def test_bad_camera_settings_name_their_field(override, field):
     assert info.value.field == field, str(info.value)
 
 
+def test_a_rendered_camera_without_opencv_is_an_input_error(monkeypatch, capsys):
+    """Without the extra ``vision``, ``uvms dock`` with the rendered camera says so in one line (exit 2)."""
+    import sys
+
+    from uvms.cli import main
+
+    monkeypatch.setitem(sys.modules, "cv2", None)  # (import cv2 then raises ImportError)
+    with pytest.raises(ConfigError, match=r'camera.model: "rendered" needs OpenCV.*uvms\[vision\]'):
+        build(load_scenario(None, [RENDERED]))
+    assert main(["dock", "--set", RENDERED, "--set", "simulation.duration_s=0.1"]) == 2
+    err = capsys.readouterr().err
+    assert "camera.model" in err and "Traceback" not in err
+
+
 def test_the_ideal_camera_has_no_frames():
     sim = build(load_scenario()).simulation()
     assert sim.camera.frames is None and "detected_u_1" not in sim.columns

@@ -106,8 +106,14 @@ def check_camera(config, control_rate_hz: float) -> None:
 def marker_board(config, station):
     """The station's marker board of ``[dock]`` (a ConfigError naming ``dock.marker_size_m`` or
     ``dock.marker_dictionary`` when the markers cannot be printed so)."""
+    from uvms.vision._cv import require_cv2
     from uvms.vision.board import MarkerBoard
 
+    try:
+        require_cv2()
+    except ImportError as exc:  # an input error of the run (one line from the command), not a traceback
+        raise ConfigError("camera.model", f'"rendered" needs OpenCV: {exc}',
+                          '"ideal", or install the extra: pip install "uvms[vision]"') from None
     dock = config.dock
     return MarkerBoard.for_station(station, dictionary=dock.marker_dictionary, marker_size_m=dock.marker_size_m)
 
