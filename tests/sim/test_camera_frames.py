@@ -218,7 +218,7 @@ def test_a_rendered_camera_without_opencv_is_an_input_error(monkeypatch, capsys)
     from uvms.cli import main
 
     monkeypatch.setitem(sys.modules, "cv2", None)  # (import cv2 then raises ImportError)
-    with pytest.raises(ConfigError, match=r'camera.model: "rendered" needs OpenCV.*uvms\[vision\]'):
+    with pytest.raises(ConfigError, match=r'camera.model: "rendered": .*needs OpenCV.*uvms\[vision\]'):
         build(load_scenario(None, [RENDERED]))
     assert main(["dock", "--set", RENDERED, "--set", "simulation.duration_s=0.1"]) == 2
     err = capsys.readouterr().err

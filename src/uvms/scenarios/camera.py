@@ -112,8 +112,7 @@ def marker_board(config, station):
     try:
         require_cv2()
     except ImportError as exc:  # an input error of the run (one line from the command), not a traceback
-        raise ConfigError("camera.model", f'"rendered" needs OpenCV: {exc}',
-                          '"ideal", or install the extra: pip install "uvms[vision]"') from None
+        raise ConfigError("camera.model", f'"rendered": {exc}', '"ideal", or "rendered" with the extra') from None
     dock = config.dock
     return MarkerBoard.for_station(station, dictionary=dock.marker_dictionary, marker_size_m=dock.marker_size_m)
 
