@@ -172,3 +172,33 @@ def test_moving_the_camera_towards_the_target_reduces_the_error(aiauv, states):
         rate = fd_along(lambda qs: 0.5 * task.error(aiauv, qs, ref) @ task.error(aiauv, qs, ref), q, zeta)
         assert rate == pytest.approx(err @ task.jacobian(aiauv, q) @ zeta, rel=1e-6)
         assert rate < 0.0
+
+
+def test_roll_pitch_task_rates_and_its_compiled_rows(aiauv, states):
+    """The attitude task: Jζ = d/dt (φ, θ) and J̇ζ = d/dt (Jζ) by central differences (away from θ = ±90°, where
+    the Euler rates are singular), and the rows of the compiled ROLL_PITCH kind are the same matrices."""
+    from uvms.control import RollPitchTask
+    from uvms.control.compiled import roll_pitch_rows
+    from uvms.spatial import quat_to_rotation
+
+    task = RollPitchTask()
+    checked = 0
+    for q, zeta in states:
+        roll, pitch = task.value(aiauv, q)
+        if abs(pitch) > 1.2 or abs(abs(roll) - np.pi) < 0.1:  # (singular, or the roll's wrap at ±π)
+            continue
+        checked += 1
+        J = task.jacobian(aiauv, q)
+        assert J.shape == (2, aiauv.nv)
+        assert_close(J @ zeta, fd_along(lambda qs: task.value(aiauv, qs), q, zeta), 1e-6, atol=1e-10,
+                     what="attitude: J ζ vs d/dt x")
+        assert_close(task.jdot_zeta(aiauv, q, zeta), fd_along(lambda qs: task.jacobian(aiauv, qs) @ zeta, q, zeta),
+                     1e-6, atol=1e-10, what="attitude: J̇ζ")
+        A, A_dot = np.zeros((2, aiauv.nv)), np.zeros((2, aiauv.nv))
+        roll_pitch_rows(np.ascontiguousarray(quat_to_rotation(q[3:7])), zeta, A, A_dot, 0)
+        assert_close(A, J, 1e-14, atol=1e-14, what="compiled rows")
+        assert_close(A_dot @ zeta, task.jdot_zeta(aiauv, q, zeta), 1e-14, atol=1e-14, what="compiled J̇ζ")
+    assert checked >= 5
+    level = np.zeros(7)
+    level[3] = 1.0
+    assert_close(task.value(aiauv, np.concatenate([level, np.zeros(aiauv.n_joints)])), np.zeros(2), 0, atol=1e-15)

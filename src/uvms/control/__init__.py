@@ -11,7 +11,7 @@ from uvms.control.hierarchy import (
     textbook_torque,
 )
 from uvms.control.setbased import SetBasedController, SetBasedOutput, SetBasedTask
-from uvms.control.tasks import CameraTask, JointTask, SphereDistanceTask, Task, TaskReference
+from uvms.control.tasks import CameraTask, JointTask, RollPitchTask, SphereDistanceTask, Task, TaskReference
 
 __all__ = [
     "PaperPolicy",
@@ -27,6 +27,7 @@ __all__ = [
     "HierarchicalComplianceController",
     "JointTask",
     "Level",
+    "RollPitchTask",
     "SphereDistanceTask",
     "Task",
     "TaskReference",
