@@ -35,6 +35,7 @@ import numpy as np
 from uvms import dynamics
 from uvms.errors import VisibilityError
 from uvms.vision import RenderedCamera
+from uvms.vision._cv import require_cv2
 
 FRAMES_SEED_OFFSET = 0x5EED_F4A3  # the frames' noise stream: the run's seed with this, apart from the pixel noise
 
@@ -135,16 +136,17 @@ class FrameSampler:
         """The control period of frame i's capture."""
         return int(round(i * self.periods_per_frame))
 
+    def _first_work(self) -> int:
+        """The period of the next capture or arrival."""
+        return min([self.capture_period(self.next_frame)] + [c.k_arrival for c in self.pending])
+
     def next_stop(self, k: int) -> int:
         """The first period ≥ k at which this part has work (a capture or an arrival): the compiled loop runs up
         to it."""
-        stop = self.capture_period(self.next_frame)
-        for capture in self.pending:
-            stop = min(stop, capture.k_arrival)
-        return max(stop, k)
+        return max(self._first_work(), k)
 
     def due(self, k: int) -> bool:
-        return self.capture_period(self.next_frame) <= k or any(c.k_arrival <= k for c in self.pending)
+        return self._first_work() <= k
 
     # --- one stop -------------------------------------------------------------------------------------------
     def sample(self, k: int, q: np.ndarray, camera_state) -> None:
@@ -232,8 +234,7 @@ class FrameSampler:
 
 def _png(image: np.ndarray) -> bytes:
     """The frame as PNG bytes (an RGB frame stored as RGB)."""
-    import cv2
-
+    cv2 = require_cv2()
     bgr = image if image.ndim == 2 else cv2.cvtColor(image, cv2.COLOR_RGB2BGR)
     ok, data = cv2.imencode(".png", bgr)
     if not ok:
