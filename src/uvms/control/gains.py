@@ -23,6 +23,15 @@ task axis of level i with natural inertia Λ (the diagonal entry of Λ_i), the c
 
 Set tasks are mapped on their own nominal dynamics at the top of the hierarchy: Λ = (JM⁻¹Jᵀ)⁻¹ and
 δ = Λ²JM⁻¹DM⁻¹Jᵀ. Off-diagonal gain entries are ignored (the packaged gains are diagonal).
+
+**Gains shaped by the inertia** (:func:`shaped_gains`). A light arm on a heavy vehicle gives a task whose natural
+inertia Λ_i spans orders of magnitude and is far from diagonal (the end-effector of a BlueROV2 with an Alpha 5:
+eigenvalues from 1e-4 kg m² about the jaw's axis to 25 kg). Diagonal gains tuned in N/m then put some direction's
+closed-loop pole D/Λ far beyond what a 100 Hz controller can follow, and the loop diverges within a few periods.
+K_i = ω²Λ_i and D_i = 2ζωΛ_i (Λ_i at the nominal configuration) give every direction of the level the same
+natural frequency ω and damping ratio ζ there: Λ⁻¹K = ω²I, Λ⁻¹D = 2ζωI. One direction ``e`` may keep a stiffness
+of its own, K_e [N/m] (a compliance whose contact force K_e δ is the point, as a push): then K = K_e eeᵀ +
+PᵀP K PᵀP with P the projection onto the complement of e, and D likewise with 2ζ√(K_e eᵀΛe) along e.
 """
 
 from __future__ import annotations
@@ -82,6 +91,31 @@ def nominal_dynamics(model: VehicleModel, q, levels: Sequence[Level]):
                                 np.diag(gain_matrix(lv.stiffness, m, f"{lv.name}.stiffness")).copy(),
                                 np.diag(gain_matrix(lv.damping, m, f"{lv.name}.damping")).copy()))
     return out, M, dec
+
+
+def level_inertias(model: VehicleModel, q, levels: Sequence[Level]) -> list[np.ndarray]:
+    """Per level its natural inertia Λ_i (the level's diagonal block of the §2 decomposition) at q."""
+    q = np.asarray(q, dtype=float)
+    dec = decompose(dynamics.mass_matrix(model, q), [lv.task.jacobian(model, q) for lv in levels])
+    return [dec.Lam[a:b, a:b].copy() for a, b in zip(dec.offsets[:-1], dec.offsets[1:])]
+
+
+def shaped_gains(inertia, frequency_rad_s: float, damping_ratio: float, axis=None,
+                 axis_stiffness: float | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """(K, D) of one level shaped by its natural inertia Λ (module docstring): K = ω²Λ, D = 2ζωΛ; with ``axis``
+    (a unit vector of the level's space) that direction gets the stiffness ``axis_stiffness`` and the damping
+    2ζ√(K_e eᵀΛe), decoupled from the others."""
+    lam = np.atleast_2d(np.asarray(inertia, dtype=float))
+    w, z = float(frequency_rad_s), float(damping_ratio)
+    K, D = w * w * lam, 2.0 * z * w * lam
+    if axis is None:
+        return K, D
+    e = np.asarray(axis, dtype=float)
+    e = e / np.linalg.norm(e)
+    P = np.eye(len(e)) - np.outer(e, e)
+    k_e = float(axis_stiffness)
+    m_e = float(e @ lam @ e)
+    return P @ K @ P + k_e * np.outer(e, e), P @ D @ P + 2.0 * z * math.sqrt(k_e * m_e) * np.outer(e, e)
 
 
 def set_task_dynamics(model: VehicleModel, q, set_task: SetBasedTask) -> AxisDynamics:

@@ -9,7 +9,9 @@ set task may stay inactive is applied (Moe et al. 2016).
 Assumption 1 (Σm_i = nv) is kept by the joint task giving up one joint per active set task:
 k = argmin_i |θ_i − θ_C,i| (eq. 26) with the hysteresis θ_δ of eq. 28, chosen only among joints that keep the
 hierarchy non-singular (the s_k test of docs/controller.md §7: the higher levels restricted to the base and the
-dropped joints must be invertible), slot by slot for several active set tasks.
+dropped joints must be invertible), slot by slot for several active set tasks. There may be more set tasks than
+the joint task has joints (one limit task per joint of an arm over a posture of two): the modes then hold at most
+that many active tasks at once.
 
 When no joint passes the s_k test for a set task (a hull task whose closest point is on the link that carries the
 camera: that point moves only with the camera, so no joint moves it while the camera holds still), the
@@ -198,8 +200,6 @@ class SetBasedController:
         joints = self.levels[self._joint_level].task
         if not isinstance(joints, JointTask):
             raise ConfigError("joint_task", f"level {self.joint_task!r} is not a JointTask", "a JointTask level")
-        if len(self.set_tasks) > joints.dim:
-            raise ConfigError("set_tasks", "more set tasks than joints to give up", f"at most {joints.dim}")
         self._yield_level = None
         if self.yielding_task is not None:
             if self.yielding_task not in names or self.yielding_task == self.joint_task:
@@ -208,7 +208,8 @@ class SetBasedController:
             self._yield_level = names.index(self.yielding_task)
         self._controllers: dict = {}
         n = len(self.set_tasks)
-        self._modes = [m for size in range(n + 1) for m in itertools.combinations(range(n), size)]
+        # at most as many set tasks active at once as the joint task has joints to give up
+        self._modes = [m for size in range(min(n, joints.dim) + 1) for m in itertools.combinations(range(n), size)]
         self._names = tuple(st.name for st in self.set_tasks)
         self._build_records()
         self.reset()
