@@ -1,4 +1,4 @@
-"""The gain mapping between the three controllers (uvms.control.gains): at the nominal configuration the OSF has
+"""The gains of uvms.control.gains. The mapping between the three controllers: at the nominal configuration the OSF has
 the compliance controller's natural frequency and damping ratio on every task axis, and TPIK's cascade its
 slower pole; the velocity loop is uniform."""
 
@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from uvms.control import CameraTask, JointTask, Level, SphereDistanceTask
-from uvms.control.gains import AxisDynamics, map_gains, nominal_dynamics, osf_levels, tpik_axis_gains
+from uvms.control.gains import AxisDynamics, map_gains, nominal_dynamics, osf_levels, shaped_gains, tpik_axis_gains
 from uvms.control.setbased import SetBasedTask
 
 
@@ -56,3 +56,30 @@ def test_the_velocity_loop_is_the_slowest_top_axis(aiauv):
     assert mapped.velocity_gain == pytest.approx(top.min())
     assert mapped.velocity_gain >= max(float(np.max(g)) for g in mapped.tpik_gains)
     assert np.all(mapped.tpik_gains[0] == 0.0)  # the velocity-mode camera task (K = 0): no CLIK gain
+
+
+def test_inertia_shaped_gains_give_every_direction_one_frequency_and_damping_ratio():
+    """K = ω²Λ, D = 2ζωΛ: Λ⁻¹K = ω²I and Λ⁻¹D = 2ζωI, however far Λ is from diagonal."""
+    rng = np.random.default_rng(3)
+    A = rng.normal(size=(6, 6))
+    lam = A @ A.T + np.diag([1e-4, 1e-2, 0.1, 1.0, 5.0, 25.0])  # a light wrist on a heavy vehicle
+    K, D = shaped_gains(lam, 4.0, 0.8)
+    np.testing.assert_allclose(np.linalg.solve(lam, K), 16.0 * np.eye(6), atol=1e-9)
+    np.testing.assert_allclose(np.linalg.solve(lam, D), 6.4 * np.eye(6), atol=1e-9)
+
+
+def test_a_shaped_gain_keeps_the_stiffness_of_its_own_along_one_axis():
+    """Along e: K e = K_e e (a push's force law K_e δ), D e = 2ζ√(K_e eᵀΛe) e; across e: ω²Λ projected."""
+    rng = np.random.default_rng(4)
+    A = rng.normal(size=(6, 6))
+    lam = A @ A.T + 0.1 * np.eye(6)
+    e = np.zeros(6)
+    e[2] = 1.0
+    K, D = shaped_gains(lam, 3.0, 1.0, axis=e, axis_stiffness=250.0)
+    np.testing.assert_allclose(K @ e, 250.0 * e, atol=1e-12)
+    np.testing.assert_allclose(D @ e, 2.0 * np.sqrt(250.0 * lam[2, 2]) * e, atol=1e-12)
+    P = np.eye(6) - np.outer(e, e)
+    np.testing.assert_allclose(P @ K @ P, 9.0 * P @ lam @ P, atol=1e-12)
+    for G in (K, D):
+        np.testing.assert_allclose(G, G.T, atol=1e-12)
+        assert np.linalg.eigvalsh(G).min() > 0.0

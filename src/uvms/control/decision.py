@@ -456,9 +456,10 @@ def _sorted_joints(distance, joints):
     return order
 
 
-PlanContext = record("PlanContext", "set_rows top yield_rows distance order", """What the plan of every mode
+PlanContext = record("PlanContext", "set_rows top yield_rows distance order free", """What the plan of every mode
 needs at q: the set tasks' rows, the rows of the regular levels but the joint level (the higher levels of the s_k
-test; the yield level's first), the yield level's rows, each joint's |θ − θ_C| and the joints in that order.""")
+test; the yield level's first), the yield level's rows, each joint's |θ − θ_C|, the joint level's joints in that
+order, and the joints outside the joint level (free for the higher levels in every mode).""")
 
 
 @jit
@@ -493,18 +494,21 @@ def _top(ctx, tasks, slot, directions, n_dirs, yield_in_top):
 
 
 @jit
-def _measure(top, done, n_done, j):
-    """|det| of the s_k test: ``top`` on the base, the joints done and j (j < 0: none); inf when that is not
-    square (σ_min guards the hierarchy then)."""
-    n = 6 + n_done + (1 if j >= 0 else 0)
+def _measure(top, free, done, n_done, j):
+    """|det| of the s_k test: ``top`` on the base, the joints outside the joint level (``free``), the joints done
+    and j (j < 0: none); inf when that is not square (σ_min guards the hierarchy then)."""
+    n_free = free.shape[0]
+    n = 6 + n_free + n_done + (1 if j >= 0 else 0)
     if top.shape[0] != n:
         return math.inf
     M = np.empty((n, n))
     for a in range(n):
         for c in range(6):
             M[a, c] = top[a, c]
+        for c in range(n_free):
+            M[a, 6 + c] = top[a, 6 + free[c]]
         for c in range(n_done):
-            M[a, 6 + c] = top[a, 6 + done[c]]
+            M[a, 6 + n_free + c] = top[a, 6 + done[c]]
         if j >= 0:
             M[a, n - 1] = top[a, 6 + j]
     return abs_determinant(M)
@@ -572,7 +576,8 @@ def choose_plan(ctx, sets, mode, choice, yield_in_top):
                 for c in range(6):
                     dirs[n_dirs, c] = mode.kept_directions[tasks[slot], c]
                 top = _top(ctx, tasks, slot, dirs, n_dirs + 1, yield_in_top)
-                if abs(cos) >= opts.yield_cos and _measure(top, done, n_done, NO_JOINT) > opts.swap_tolerance:
+                if abs(cos) >= opts.yield_cos and \
+                        _measure(top, ctx.free, done, n_done, NO_JOINT) > opts.swap_tolerance:
                     choice.plan[slot] = YIELDED
                     for c in range(6):
                         choice.directions[slot, c] = dirs[n_dirs, c]
@@ -597,7 +602,7 @@ def choose_plan(ctx, sets, mode, choice, yield_in_top):
         if opts.swap_relative > 0.0:  # valid: |s_k| beyond the tolerance and that fraction of the best
             best = 0.0
             for a in range(n_c):
-                measure[candidates[a]] = _measure(top, done, n_done, candidates[a])
+                measure[candidates[a]] = _measure(top, ctx.free, done, n_done, candidates[a])
                 best = max(best, measure[candidates[a]])
             bound = max(opts.swap_tolerance, opts.swap_relative * best)
             kept_bound = max(opts.swap_tolerance, 0.5 * opts.swap_relative * best)  # (hysteresis for k_p)
@@ -609,7 +614,7 @@ def choose_plan(ctx, sets, mode, choice, yield_in_top):
             if opts.swap_relative > 0.0:
                 value = measure[j]
             elif j == kp or other == NO_JOINT:
-                value = _measure(top, done, n_done, j)
+                value = _measure(top, ctx.free, done, n_done, j)
             else:
                 value = 0.0
             if j == kp:
@@ -731,7 +736,7 @@ def set_based_decision(ctl, sets, state, refs, q, zeta, t, out):
         theta_C = refs.x_des[a_j + i] if refs.has_position[jl] != 0 else q[7 + joints[i]]
         distance[joints[i]] = abs(q[7 + joints[i]] - theta_C)
     ctx_ready = False
-    ctx = PlanContext(set_rows, np.zeros((0, nv)), np.zeros((0, nv)), distance, joints)
+    ctx = PlanContext(set_rows, np.zeros((0, nv)), np.zeros((0, nv)), distance, joints, np.zeros(0, dtype=np.int64))
     yield_in_top = -1
     # 2. the modes in order
     n_modes = sets.modes.shape[0]
@@ -868,8 +873,8 @@ def set_based_decision(ctl, sets, state, refs, q, zeta, t, out):
         nxt.kept[i] = plans[chosen, s]
         for c in range(6):
             nxt.kept_directions[i, c] = directions[chosen, s, c]
-    # what the caller logs
-    n_joints = b_j - a_j
+    # what the caller logs (a yielded slot reads n_joints + 1, past every joint of the vehicle)
+    n_joints = nv - 6
     for i in range(n):
         out.active[i] = 0.0
         out.excluded[i] = 0.0
@@ -967,7 +972,16 @@ def _plan_context(model, base, sets, q, set_rows, distance, joints):
     yield_rows = np.zeros((0, nv))
     if yl >= 0:
         yield_rows = A[offsets[yl]:offsets[yl + 1]].copy()
-    return PlanContext(set_rows, top, yield_rows, distance, _sorted_joints(distance, joints)), yield_in_top
+    in_level = np.zeros(nv - 6, dtype=np.bool_)
+    for i in range(joints.shape[0]):
+        in_level[joints[i]] = True
+    free = np.empty(nv - 6 - joints.shape[0], dtype=np.int64)
+    at = 0
+    for j in range(nv - 6):
+        if not in_level[j]:
+            free[at] = j
+            at += 1
+    return PlanContext(set_rows, top, yield_rows, distance, _sorted_joints(distance, joints), free), yield_in_top
 
 
 @inlined

@@ -8,8 +8,8 @@ set task may stay inactive is applied (Moe et al. 2016).
 
 Assumption 1 (Σm_i = nv) is kept by the joint task giving up one joint per active set task:
 k = argmin_i |θ_i − θ_C,i| (eq. 26) with the hysteresis θ_δ of eq. 28, chosen only among joints that keep the
-hierarchy non-singular (the s_k test of docs/controller.md §7: the higher levels restricted to the base and the
-dropped joints must be invertible), slot by slot for several active set tasks. There may be more set tasks than
+hierarchy non-singular (the s_k test of docs/controller.md §7: the higher levels restricted to the base, the
+joints outside the joint task and the dropped joints must be invertible), slot by slot for several active set tasks. There may be more set tasks than
 the joint task has joints (one limit task per joint of an arm over a posture of two): the modes then hold at most
 that many active tasks at once.
 

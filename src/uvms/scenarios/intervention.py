@@ -68,10 +68,11 @@ from uvms.scenarios.config import (
     check_joint_angles,
 )
 from uvms.scenarios.controllers import ControllerKind, OSFSection, TPIKSection, make_controller
-from uvms.scenarios.environment import MaterialSection, body_scene, contact_model
+from uvms.scenarios.environment import ContactSection, MaterialSection, body_scene, contact_model
 from uvms.sim.engine import DivergenceLimits, Run, Simulation
 from uvms.sim.mission import FrameTarget, Mission, PoseRamp, Probe
 from uvms.sim.plant import Plant
+from uvms.spatial import quat_to_rotation, rpy_to_quat
 
 VEHICLE = "bluerov2-heavy-alpha5"
 POSTURE_DEG = [180.0, 60.0, 140.0, 90.0]  # the Alpha 5 reaching forward, its jaw ahead of every other shape
@@ -90,10 +91,13 @@ class ToolSection(_Section):
 
 class HandleSection(_Section):
     position_m: Position = (0.85, 0.05, 0.25)  # the centre of the handle's face that the tool pushes, NED
-    yaw_deg: Finite = 0.0  # heading of the push (horizontal, into the panel)
+    yaw_deg: Finite = 0.0  # heading of the push, into the panel
+    pitch_deg: Finite = 0.0  # elevation of the push (FRD pitch: positive up, negative down into a sloped panel)
     half_extents_m: numbers(3, Positive) = (0.02, 0.10, 0.015)  # along the push, across it, vertical
     panel_half_extents_m: numbers(3, Positive) = (0.02, 0.60, 0.40)  # the panel behind the handle
-    material: MaterialSection | None = None  # default: contact.material
+    # the handle's contact: Coulomb friction regularized over 0.05 m/s, so that its slope μF/v_s on the wrist's
+    # small roll inertia stays within what the contact substep integrates (0.01 m/s there makes the jaw chatter)
+    material: MaterialSection = MaterialSection(friction=0.3, stiction_speed_m_s=0.05)
 
 
 class ApproachSection(_Section):
@@ -114,10 +118,12 @@ class PushSection(_Section):
 
 class InterventionController(DisturbanceObserverKeys):
     disturbance_observer: bool = True
-    tool_bandwidth_rad_s: Positive = 3.0  # ω of the tool's pose task (all directions but the push's)
-    attitude_bandwidth_rad_s: Positive = 2.0  # ω of the vehicle's roll and pitch
-    posture_bandwidth_rad_s: Positive = 1.0  # ω of the arm's posture
-    limit_bandwidth_rad_s: Positive = 5.0  # ω of a joint-limit task while active
+    tool_bandwidth_rad_s: Positive = 10.0  # ω of the tool's pose task (all directions but the push's)
+    attitude_bandwidth_rad_s: Positive = 5.0  # ω of the vehicle's roll and pitch
+    posture_bandwidth_rad_s: Positive = 2.0  # ω of the arm's posture
+    # ω of a joint-limit task while active: stiff, as a held joint must resist the contact's torque on it alone
+    # (the lower levels cannot help it), K = ω²Λ; ωh ≈ 0.5 at 100 Hz
+    limit_bandwidth_rad_s: Positive = 50.0
     damping_ratio: Positive = 1.0  # ζ of every level
     posture_joints: tuple[Integer, Integer] = (0, 1)  # 0-based: the two joints the posture holds
     posture_deg: PerVehicle = POSTURE_DEG  # θ_C [deg], every joint (eq. 26 reads all of them)
@@ -141,13 +147,14 @@ class InterventionConfig(ScenarioBase):
     approach: ApproachSection = ApproachSection()
     push: PushSection = PushSection()
     controller: InterventionController = InterventionController()
+    contact: ContactSection = ContactSection(dt_s=0.0025)  # the contact substep (the jaw's contact needs no finer)
 
 
 def handle_frame(handle: HandleSection) -> np.ndarray:
-    """T_world_handle: at the centre of the handle's face, x along the push (into the panel), z down."""
-    c, s = math.cos(math.radians(handle.yaw_deg)), math.sin(math.radians(handle.yaw_deg))
+    """T_world_handle: at the centre of the handle's face, x along the push (into the panel), R = R_z(yaw) R_y(pitch)
+    (ZYX Euler angles, no roll)."""
     T = np.eye(4)
-    T[:3, :3] = [[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]]
+    T[:3, :3] = quat_to_rotation(rpy_to_quat(0.0, math.radians(handle.pitch_deg), math.radians(handle.yaw_deg)))
     T[:3, 3] = handle.position_m
     return T
 
@@ -225,6 +232,10 @@ class InterventionScenario(Scenario):
         super().__init__(config)
         self.plant, self.control_model = plant_and_control_models(config.vehicle)
         plant, n, cc, name = self.plant, self.plant.n_joints, config.controller, config.vehicle.name
+        if n != 4:  # Assumption 1: the tool 6 + roll and pitch 2 + the posture 2 = 6 + 4 DOF
+            raise ConfigError("vehicle.name", f"vehicle {name!r} has {n} joints",
+                              "a vehicle with an arm of 4 joints (the tool's 6 + roll and pitch 2 + the posture's 2 "
+                              "= its 10 DOF)")
         check_joint_angles("initial.joint_angles_deg", config.initial.joint_angles_deg, plant, name)
         check_joint_angles("controller.posture_deg", cc.posture_deg, plant, name)
         check_initial_velocity(config.initial.velocity, plant, name)
@@ -235,9 +246,6 @@ class InterventionScenario(Scenario):
         if len(set(posture)) != 2 or not all(0 <= j < n for j in posture):
             raise ConfigError("controller.posture_joints", f"got {list(posture)}",
                               f"two distinct joint indices in [0, {n})")
-        if plant.nv != 6 + 2 + len(posture):
-            raise ConfigError("vehicle.name", f"vehicle {name!r} has {n} joints",
-                              "an arm of 4 joints: the tool 6 + roll and pitch 2 + the posture 2 = 6 + 4 DOF")
         self.q0, self.zeta0 = initial_state(plant, config.initial)
         self.theta_C = np.radians(cc.posture_deg)
         self.posture = posture
@@ -303,8 +311,6 @@ class InterventionScenario(Scenario):
         p0, p1 = self.T_tool0[:3, 3], self.T_standoff[:3, 3]
         distance = float(np.linalg.norm(p1 - p0))
         direction = (p1 - p0) / distance if distance > 0.0 else np.array([1.0, 0.0, 0.0])
-        T0 = self.T_standoff.copy()
-        T0[:3, 3] = p0
         n = len(self.posture)
         frame = self.plant.frame_index(cfg.tool.frame)
         funnel = self.T_handle.copy()
@@ -317,7 +323,7 @@ class InterventionScenario(Scenario):
             criteria={"tool_position_error_m": ap.position_tolerance_m,
                       "tool_attitude_error_deg": ap.attitude_tolerance_deg},
             settle_periods=int(round(ap.settle_time_s / cfg.control_period_s)), watch_events=True,
-            event_reason="the tool at its standoff", ramp=PoseRamp("tool", T0, direction, ap.speed_m_s, 0.0, distance),
+            event_reason="the tool at its standoff", ramp=PoseRamp("tool", self.T_tool0, direction, ap.speed_m_s, 0.0, distance, R1=self.T_standoff[:3, :3]),
             targets=(FrameTarget("tool", frame, self.T_standoff),),
             probe=Probe(frame, cfg.tool.sign * cfg.tool.tip_m, funnel, self.contact.body_names.index("handle"),
                         self.push_force_reference_N))

@@ -297,7 +297,7 @@ class BuiltinController:
         joints = iter(out.excluded_joints)
         c = self.controller
         for slot in range(len(out.active)):  # a slot the yielding task took reads n_joints + 1
-            excluded[slot] = len(c.levels[c._joint_level].task.joints) + 1 if slot in out.yielded else \
+            excluded[slot] = c.model.n_joints + 1 if slot in out.yielded else \
                 next(joints) + 1
         return ControlStep(out.tau, values, active, excluded, float(out.blend), bool(out.switched),
                            dict(zip(out.control.level_names, out.control.sigma_min)), out.tau_ext_estimate, frozen)

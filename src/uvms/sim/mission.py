@@ -30,20 +30,21 @@ from uvms.dynamics.kernels import frame_pose_kernel
 from uvms.geometry.contact import FORCE
 from uvms.records import record
 from uvms.sim import channels as ch
-from uvms.spatial import inlined, jit
+from uvms.spatial import inlined, jit, rotation_about_axis, rotation_log
 
-RampParams = record("RampParams", "level row p0 direction speed_m_s t0_s length_m velocity_per_speed", """A pose
+RampParams = record("RampParams", "level row p0 direction speed_m_s t0_s length_m R0 axis angle_per_m", """A pose
 reference that moves (:class:`PoseRamp`): its level and first reference row, the start position p0 and the unit
-direction (world), the speed [m/s], the start time [s] and the length [m] of the motion, and the velocity of the
-reference in the task's frame per unit speed. No ramp: level −1 (:data:`NO_RAMP`); the loop compiles one
-kernel for a mission with a ramp or without.""")
+direction (world), the speed [m/s], the start time [s] and the length [m] of the motion, the start rotation R0
+(world) and the turn that goes with it: about the unit ``axis`` (in R0's frame) by ``angle_per_m`` [rad/m] of the
+motion. No ramp: level −1 (:data:`NO_RAMP`); the loop compiles one kernel for a mission with a ramp or
+without.""")
 
 ProbeParams = record("ProbeParams", "frame T_world_funnel length_m target_force_N seat_body", """An insertion's
 probe for the log: ``length_m`` ahead of ``frame`` along its z axis, in a funnel whose pose is ``T_world_funnel``
 (x its axis, out of the station); the contact force of body ``seat_body`` against the target force. No probe:
 frame −1 (:data:`NO_PROBE`).""")
 
-NO_RAMP = RampParams(-1, -1, np.zeros(3), np.zeros(3), 0.0, 0.0, 0.0, np.zeros(3))
+NO_RAMP = RampParams(-1, -1, np.zeros(3), np.zeros(3), 0.0, 0.0, 0.0, np.eye(3), np.array([1.0, 0.0, 0.0]), 0.0)
 NO_PROBE = ProbeParams(-1, np.eye(4), 0.0, 0.0, 0)
 
 MissionParams = record("MissionParams", "refs route_row ramp target_frames targets probe criteria_columns "
@@ -57,17 +58,24 @@ event: the logged columns, their thresholds, the periods they must hold, and whe
 
 @jit
 def ramp_state(ramp, t):
-    """(position (3), velocity in the task frame (3)) of a pose ramp at time t: p0 + s·dir with
-    s = clip(speed·(t − t0), 0, length), moving (velocity ≠ 0) while 0 ≤ s < length."""
+    """(position (3), rotation (3 × 3), twist in the task frame (6)) of a pose ramp at time t: p0 + s·dir and
+    R0 exp(s κ [a]×) with s = clip(speed·(t − t0), 0, length), κ the angle per metre and a the axis; moving
+    (twist ≠ 0) while 0 ≤ s < length: v = Rᵀ dir · speed, ω = a κ speed (the axis is fixed in the moving frame)."""
     s = min(max(ramp.speed_m_s * (t - ramp.t0_s), 0.0), ramp.length_m)
     moving = t >= ramp.t0_s and s < ramp.length_m
+    R = ramp.R0 @ rotation_about_axis(ramp.axis, s * ramp.angle_per_m)
     p = np.empty(3)
-    v = np.zeros(3)
+    twist = np.zeros(6)
     for r in range(3):
         p[r] = ramp.p0[r] + s * ramp.direction[r]
-        if moving:
-            v[r] = ramp.speed_m_s * ramp.velocity_per_speed[r]
-    return p, v
+    if moving:
+        for c in range(3):
+            v = 0.0
+            for r in range(3):
+                v += R[r, c] * ramp.direction[r]
+            twist[c] = ramp.speed_m_s * v
+            twist[3 + c] = ramp.speed_m_s * ramp.angle_per_m * ramp.axis[c]
+    return p, R, twist
 
 
 @inlined
@@ -104,13 +112,16 @@ def route_twist(cam, row, io):
 
 @jit
 def apply_ramp(ramp, t, io):
-    """The ramp's position into its level's pose, its velocity added to the level's rows."""
+    """The ramp's pose into its level's, its twist added to the level's rows."""
     if ramp.level < 0:
         return
-    p, v = ramp_state(ramp, t)
+    p, R, twist = ramp_state(ramp, t)
     for r in range(3):
         io.refs.pose_des[ramp.level, r, 3] = p[r]
-        io.refs.xd[ramp.row + r] += v[r]
+        for c in range(3):
+            io.refs.pose_des[ramp.level, r, c] = R[r, c]
+    for r in range(6):
+        io.refs.xd[ramp.row + r] += twist[r]
 
 
 @jit
@@ -146,8 +157,9 @@ def probe_log(probe, model, q, io, row, o):
 @dataclass(frozen=True, eq=False)
 class PoseRamp:
     """A pose reference that moves: the pose ``T0`` (4×4, world) translated by s·``direction`` (world, unit) with
-    s = clip(``speed_m_s``·(t − ``t0_s``), 0, ``length_m``), and the velocity of that motion as the velocity
-    reference (in the frame of ``T0``'s rotation, the task's frame at x̃ = 0) while it moves."""
+    s = clip(``speed_m_s``·(t − ``t0_s``), 0, ``length_m``) and, with ``R1``, turned from T0's rotation to R1 in
+    proportion (about the fixed axis of R0ᵀR1); the twist of that motion is the velocity reference (in the moving
+    reference's frame, the task's frame at x̃ = 0) while it moves."""
 
     task: str
     T0: np.ndarray
@@ -155,18 +167,26 @@ class PoseRamp:
     speed_m_s: float
     t0_s: float
     length_m: float
+    R1: np.ndarray | None = None  # the rotation at the end of the motion (None: T0's throughout)
 
     def params(self, level: int, row: int) -> RampParams:
         d = np.asarray(self.direction, dtype=float)
-        R = np.asarray(self.T0, dtype=float)[:3, :3]
-        return RampParams(int(level), int(row), np.array(self.T0, dtype=float)[:3, 3].copy(), d.copy(),
-                          float(self.speed_m_s), float(self.t0_s), float(self.length_m), R.T @ d)
+        T0 = np.asarray(self.T0, dtype=float)
+        R0 = T0[:3, :3].copy()
+        axis, angle_per_m = np.array([1.0, 0.0, 0.0]), 0.0
+        if self.R1 is not None and self.length_m > 0.0:
+            phi = rotation_log(R0.T @ np.asarray(self.R1, dtype=float))
+            angle = float(np.linalg.norm(phi))
+            if angle > 0.0:
+                axis, angle_per_m = phi / angle, angle / float(self.length_m)
+        return RampParams(int(level), int(row), T0[:3, 3].copy(), d.copy(), float(self.speed_m_s),
+                          float(self.t0_s), float(self.length_m), R0, axis, angle_per_m)
 
     def reference(self, t: float) -> TaskReference:
-        p, v = ramp_state(self.params(0, 0), float(t))
-        T = np.array(self.T0, dtype=float)
-        T[:3, 3] = p
-        return TaskReference(T, np.concatenate([v, np.zeros(3)]), np.zeros(6))
+        p, R, twist = ramp_state(self.params(0, 0), float(t))
+        T = np.eye(4)
+        T[:3, :3], T[:3, 3] = R, p
+        return TaskReference(T, twist, np.zeros(6))
 
 
 @dataclass(frozen=True)
