@@ -363,3 +363,44 @@ def test_write_animation_frames(run, tmp_path):
         last = np.asarray(gif.convert("RGB"))
     assert first.shape == (352, 800, 3)
     assert np.abs(first.astype(int) - last).sum() > 0  # the vehicle and the markers move
+
+
+def test_a_general_body_vehicle_is_drawn_by_its_collision_shapes():
+    """The BlueROV2 Heavy with its Alpha 5: the hull box and the jaw box by their 12 edges, each arm link by its
+    capsule's axis; every edge of the hull's box lies on that box at the vehicle's pose."""
+    from uvms.model.vehicle import load_vehicle
+    from uvms.spatial import rpy_to_quat
+
+    plant = load_vehicle("bluerov2-heavy-alpha5")
+    ctx = FigureContext(p_star=np.zeros(8), plant=plant)
+    q = plant.neutral_configuration()
+    q[0:3] = [1.0, -2.0, 3.0]
+    q[3:7] = rpy_to_quat(0.1, -0.2, 0.7)
+    q[7:] = np.radians([180.0, 60.0, 140.0, 90.0])
+    seg = link_segments(ctx, q)
+    shapes = plant.description.shapes
+    boxes = [s for s in shapes if type(s.shape).__name__ == "Box"]
+    capsules = [s for s in shapes if type(s.shape).__name__ == "Capsule"]
+    assert seg.shape == (12 * len(boxes) + len(capsules), 2, 3)
+    hull = next(s for s in shapes if s.name == "hull")
+    from uvms.dynamics import link_poses
+
+    T = link_poses(plant, q)[0]
+    R, p = T[:3, :3] @ hull.rotation, T[:3, :3] @ hull.position_m + T[:3, 3]
+    local = np.einsum("ji,mkj->mki", R, seg[:12] - p)  # the hull's edges in the box's frame
+    h = np.array(hull.shape.half_extents_m)
+    np.testing.assert_allclose(np.abs(local), np.broadcast_to(h, local.shape), atol=1e-12)
+    lengths = np.sort(np.linalg.norm(seg[:12, 1] - seg[:12, 0], axis=1))
+    np.testing.assert_allclose(lengths, np.sort(np.repeat(2.0 * h, 4)), atol=1e-12)
+
+
+def test_box_corners_are_the_rotated_box():
+    from uvms.spatial import quat_to_rotation, rpy_to_quat
+    from uvms.viz.scene import BOX_EDGES, box_corners
+
+    R = quat_to_rotation(rpy_to_quat(0.3, -0.5, 1.1))
+    p, h = np.array([1.0, 2.0, 3.0]), np.array([0.1, 0.2, 0.4])
+    corners = box_corners(R, p, h)
+    np.testing.assert_allclose(np.abs((corners - p) @ R), np.broadcast_to(h, (8, 3)), atol=1e-12)
+    lengths = sorted(np.linalg.norm(corners[a] - corners[b]) for a, b in BOX_EDGES)
+    np.testing.assert_allclose(lengths, np.sort(np.repeat(2.0 * h, 4)), atol=1e-12)

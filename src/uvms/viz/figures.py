@@ -224,19 +224,28 @@ def _hull_distances(ax, log, tasks) -> None:
               handlelength=1.5, columnspacing=1.2)
 
 
-def _limit_lines(ax, limits: np.ndarray, unit: str) -> None:
+def _limit_lines(ax, limits: np.ndarray, unit: str, reverse: np.ndarray | None = None) -> None:
+    """The actuators' limits dashed: +``limits`` and −``reverse`` (the magnitudes of the reverse limits; None:
+    symmetric), one black pair when every actuator has the same, else one pair per actuator in its colour."""
     limits = np.asarray(limits, dtype=float)
-    if len(limits) and np.allclose(limits, limits[0]):
-        lim = float(limits[0])
-        ax.axhline(lim, color="black", linestyle="--", linewidth=1.0, label=f"±{lim:g} {unit} limit")
-        ax.axhline(-lim, color="black", linestyle="--", linewidth=1.0)
+    reverse = limits if reverse is None else np.asarray(reverse, dtype=float)
+    if len(limits) and np.allclose(limits, limits[0]) and np.allclose(reverse, reverse[0]):
+        hi, lo = float(limits[0]), float(reverse[0])
+        label = f"±{hi:g} {unit} limit" if hi == lo else f"+{hi:g}/−{lo:g} {unit}"
+        ax.axhline(hi, color="black", linestyle="--", linewidth=1.0, label=label)
+        ax.axhline(-lo, color="black", linestyle="--", linewidth=1.0)
     else:
-        for i, lim in enumerate(limits):
-            for sign in (1.0, -1.0):
-                ax.axhline(sign * lim, color=S.indexed_color(i), linestyle="--", linewidth=0.8)
+        for i, (hi, lo) in enumerate(zip(limits, reverse)):
+            for value in (hi, -lo):
+                ax.axhline(value, color=S.indexed_color(i), linestyle="--", linewidth=0.8)
     if len(limits):
-        m = float(np.max(limits))
-        ax.set_ylim(-1.15 * m, 1.15 * m)
+        ax.set_ylim(-1.15 * float(np.max(reverse)), 1.15 * float(np.max(limits)))
+
+
+def _vehicle_label(ctx: FigureContext) -> str:
+    """The vehicle the figures name: the AIAUV (the paper's), else the vehicle's own name."""
+    name = ctx.plant.description.name if ctx.plant is not None else "aiauv"
+    return "the AIAUV" if name == "aiauv" else name
 
 
 def fig6_actuators(data, ctx: FigureContext | None = None, *, title: bool = True) -> Figure:
@@ -251,15 +260,17 @@ def fig6_actuators(data, ctx: FigureContext | None = None, *, title: bool = True
         fig = new_figure(6.8, 5.4, (0.54, 1.30, 0.42, 0.30 if title else 0.08), gap_in=0.10, n_rows=2)
         axes = fig.subplots(2, 1, sharex=True)
         t = log.t
-        for ax, prefix, limits, sym, unit, ylabel in (
-                (axes[0], "thrust", ctx.thrust_limits_N, "T", "N", "thruster force [N]"),
-                (axes[1], "joint_torque", ctx.joint_torque_limits_Nm, r"\tau", "N m", "joint torque [N m]")):
+        reverse = ctx.plant.reverse_thrust_limits_N if ctx.plant is not None and len(
+            ctx.plant.reverse_thrust_limits_N) == len(ctx.thrust_limits_N) else None
+        for ax, prefix, limits, back, sym, unit, ylabel in (
+                (axes[0], "thrust", ctx.thrust_limits_N, reverse, "T", "N", "thruster force [N]"),
+                (axes[1], "joint_torque", ctx.joint_torque_limits_Nm, None, r"\tau", "N m", "joint torque [N m]")):
             style_axes(ax)
             values = log.group(prefix)
             for i in range(values.shape[1]):
                 ax.plot(t, values[:, i], color=S.indexed_color(i), linewidth=0.9,
                         label=f"${sym}_{{{i + 1}}}$")
-            _limit_lines(ax, limits, unit)
+            _limit_lines(ax, limits, unit, back)
             ax.set_ylabel(ylabel)
             ax.legend(loc="center left", bbox_to_anchor=(1.01, 0.5), borderaxespad=0.0, handlelength=1.5)
             if len(log) == 0:
@@ -267,7 +278,7 @@ def fig6_actuators(data, ctx: FigureContext | None = None, *, title: bool = True
         axes[1].set_xlabel(TIME_LABEL)
         _time_limits(axes[1], t)
         fig.align_ylabels(axes)
-        _title(fig, "Fig. 6: forces and torques produced by the AIAUV", title)
+        _title(fig, f"Fig. 6: forces and torques produced by {_vehicle_label(ctx)}", title)
         return _finish(fig, ctx)
 
 
@@ -296,7 +307,8 @@ def fig7_joint_angles(data, ctx: FigureContext | None = None, *, title: bool = T
         ax.set_xlabel(TIME_LABEL)
         ax.set_ylabel(r"joint angle $\theta_i$ [deg]")
         ax.legend(loc="center left", bbox_to_anchor=(1.01, 0.5), borderaxespad=0.0, handlelength=1.5)
-        _title(fig, "Fig. 7: joint angles and the C-shape reference", title)
+        shape = "C-shape" if _vehicle_label(ctx) == "the AIAUV" else "posture"
+        _title(fig, f"Fig. 7: joint angles and the {shape} reference", title)
         return _finish(fig, ctx)
 
 

@@ -1,4 +1,4 @@
-"""The 3-D scene of a docking run (inertial NED frame): vehicle links, paths, docking station, obstacle.
+"""The 3-D scene of a run (inertial NED frame): the vehicle's outline, paths, docking station, obstacle.
 
 Drawn with ``mpl_toolkits.mplot3d``. NED has z down, so the z axis is inverted ("down" is down in the plot);
 the y axis is inverted as well, which makes the displayed frame (x, −y, −z) a proper rotation of NED
@@ -23,19 +23,66 @@ MODULE_LENGTH_M = 0.2
 
 
 # --- geometry ---------------------------------------------------------------------------------------------
+BOX_EDGES = [(a, b) for a in range(8) for b in range(a + 1, 8) if bin(a ^ b).count("1") == 1]  # corners a, b
+"""The 12 edges of a box as pairs of its corners, corner i at the signs (bit 0: x, bit 1: y, bit 2: z)."""
+
+
+def box_corners(R: np.ndarray, p: np.ndarray, half_extents_m) -> np.ndarray:
+    """(8, 3): the corners of a box of ``half_extents_m`` at the pose (R, p), corner i as in BOX_EDGES."""
+    signs = np.array([[(c >> a) & 1 for a in range(3)] for c in range(8)]) * 2.0 - 1.0
+    return p + (signs * np.asarray(half_extents_m, float)) @ np.asarray(R, float).T
+
+
+def vehicle_outline(ctx: FigureContext) -> tuple[np.ndarray, np.ndarray, list[str], list[float]]:
+    """What the figures draw of the vehicle, in link frames: (link index (m,), segment ends (m, 2, 3), colours,
+    widths [pt]). A cylinder link is its axis from the frame origin along x for its length (a joint module, shorter
+    than MODULE_LENGTH_M, darker and thinner); a general body is its collision shapes: a capsule its axis (width
+    by its radius), a box its 12 edges, a sphere three diameters."""
+    description = ctx.plant.description
+    links, ends, colors, widths = [], [], [], []
+
+    def add(link, p0, p1, color, width):
+        links.append(link)
+        ends.append((p0, p1))
+        colors.append(color)
+        widths.append(width)
+
+    for i, link in enumerate(description.links):
+        if link.kind == "cylinder":
+            module = link.length_m < MODULE_LENGTH_M
+            add(i, np.zeros(3), np.array([link.length_m, 0.0, 0.0]), S.JOINT_DOT if module else S.VEHICLE,
+                4.5 if module else 5.0)
+    for placed in description.shapes:
+        if placed.link is None or description.links[placed.link].kind == "cylinder":
+            continue
+        R, p, shape = np.asarray(placed.rotation, float), np.asarray(placed.position_m, float), placed.shape
+        kind = type(shape).__name__.lower()
+        if kind == "capsule":
+            h = shape.half_length_m * R[:, 0]
+            add(placed.link, p - h, p + h, S.VEHICLE, float(np.clip(60.0 * shape.radius_m, 1.5, 6.0)))
+        elif kind == "box":
+            corners = box_corners(R, p, shape.half_extents_m)
+            for a, b in BOX_EDGES:
+                add(placed.link, corners[a], corners[b], S.VEHICLE, 1.2)
+        elif kind == "sphere":
+            for a in range(3):
+                add(placed.link, p - shape.radius_m * R[:, a], p + shape.radius_m * R[:, a], S.VEHICLE, 1.2)
+    return np.array(links, dtype=int), np.array(ends, dtype=float).reshape(-1, 2, 3), colors, widths
+
+
 def link_segments(ctx: FigureContext, q: np.ndarray) -> np.ndarray:
-    """(n_bodies, 2, 3): each body from its frame origin along its x axis for its length, world NED [m]."""
+    """(m, 2, 3): the vehicle's outline (:func:`vehicle_outline`) at q, world NED [m]."""
     from uvms.dynamics import link_poses
 
     T = link_poses(ctx.plant, q)
-    start = T[:, :3, 3]
-    end = start + T[:, :3, 0] * ctx.link_lengths_m[:, None]
-    return np.stack([start, end], axis=1)
+    links, ends, _, _ = vehicle_outline(ctx)
+    R, p = T[links, :3, :3], T[links, :3, 3]
+    return np.einsum("mij,mkj->mki", R, ends) + p[:, None, :]
 
 
 def vehicle_segments(log: Log, ctx: FigureContext, rows) -> np.ndarray | None:
-    """Link segments (len(rows), n_bodies, 2, 3) at the given samples; None without a plant model."""
-    if ctx.plant is None or ctx.link_lengths_m is None or len(log) == 0:
+    """The outline's segments (len(rows), m, 2, 3) at the given samples; None without a plant model."""
+    if ctx.plant is None or len(log) == 0:
         return None
     q = log.configurations()
     if q.shape[1] != ctx.plant.nq:
@@ -45,7 +92,7 @@ def vehicle_segments(log: Log, ctx: FigureContext, rows) -> np.ndarray | None:
         qk = q[k].copy()
         norm = np.linalg.norm(qk[3:7])
         if not np.all(np.isfinite(qk)) or norm == 0.0:
-            out.append(np.full((ctx.plant.n_bodies, 2, 3), np.nan))
+            out.append(np.full((len(vehicle_outline(ctx)[0]), 2, 3), np.nan))
             continue
         qk[3:7] /= norm
         out.append(link_segments(ctx, qk))
@@ -95,13 +142,11 @@ def station_face(ctx: FigureContext, scale: float = 2.0) -> np.ndarray | None:
 
 
 def segment_colors(ctx: FigureContext) -> list[str]:
-    lengths = ctx.link_lengths_m if ctx.link_lengths_m is not None else []
-    return [S.JOINT_DOT if length < MODULE_LENGTH_M else S.VEHICLE for length in lengths]
+    return vehicle_outline(ctx)[2] if ctx.plant is not None else []
 
 
 def segment_widths(ctx: FigureContext, scale: float = 1.0) -> list[float]:
-    lengths = ctx.link_lengths_m if ctx.link_lengths_m is not None else []
-    return [scale * (4.5 if length < MODULE_LENGTH_M else 5.0) for length in lengths]
+    return [scale * w for w in vehicle_outline(ctx)[3]] if ctx.plant is not None else []
 
 
 # --- drawing ----------------------------------------------------------------------------------------------
@@ -127,6 +172,14 @@ def draw_static(ax, ctx: FigureContext, *, wire_stride: int = 1) -> list[np.ndar
         ax.plot([d[0]], [d[1]], [d[2]], "*", color=S.CAMERA_PATH, markersize=9, markeredgecolor="black",
                 markeredgewidth=0.5)
         points.append(d[None, :])
+    for body in ctx.bodies:  # the environment's boxes (the station is its face, drawn above)
+        if body.get("shape") == "box" and body.get("name") != "station":
+            R, p = np.asarray(body["rotation"], float), np.asarray(body["position_m"], float)
+            h = np.asarray(body["half_extents_m"], float)
+            corners = box_corners(R, p, h)
+            edges = [(corners[a], corners[b]) for a, b in BOX_EDGES]
+            ax.add_collection3d(Line3DCollection(edges, colors="0.35", linewidths=0.9, gid=f"body_{body['name']}"))
+            points.append(corners)
     if ctx.obstacle_enabled:
         c = ctx.obstacle_center_m
         X, Y, Z = sphere_mesh(c, ctx.obstacle_radius_m)
@@ -184,13 +237,14 @@ def trajectory_3d(data, ctx: FigureContext | None = None, *, n_snapshots: int = 
         n = len(log)
         if n:
             base = np.column_stack([log.get("base_x_m"), log.get("base_y_m"), log.get("base_z_m")])
-            cam = np.column_stack([log.get("camera_x_m"), log.get("camera_y_m"), log.get("camera_z_m")])
+            target = "camera" if "camera_x_m" in log or "tool_x_m" not in log else "tool"  # the frame logged
+            cam = np.column_stack([log.get(f"{target}_{a}_m") for a in "xyz"])
             ax.plot(base[:, 0], base[:, 1], base[:, 2], color=S.BASE_PATH, linewidth=1.3)
             ax.plot(cam[:, 0], cam[:, 1], cam[:, 2], color=S.CAMERA_PATH, linewidth=1.3, linestyle="--")
             ax.plot(*base[0], "o", color=S.BASE_PATH, markersize=4)
             ax.plot(*cam[0], "o", color=S.CAMERA_PATH, markersize=4)
             handles += [Line2D([], [], color=S.BASE_PATH, label="base path"),
-                        Line2D([], [], color=S.CAMERA_PATH, linestyle="--", label="camera path")]
+                        Line2D([], [], color=S.CAMERA_PATH, linestyle="--", label=f"{target} path")]
             points += [base, cam]
             rows = snapshot_rows(log, n_snapshots)
             segs = vehicle_segments(log, ctx, rows)
