@@ -86,9 +86,16 @@ class ScenarioEnv(gym.Env):
         truncated = not terminated and self._steps >= self.max_steps
         return self.observe(), float(self.reward(action)), terminated, truncated, self.info()
 
+    def intended_bodies(self) -> tuple[str, ...]:
+        """The environment bodies the mission means to touch (default: none)."""
+        return ()
+
     def collided(self) -> bool:
-        """Whether the run counts as a collision (default: never; the docking environment's obstacle)."""
-        return False
+        """The hull touched an environment body other than the :meth:`intended_bodies`: some vehicle shape's
+        clearance to it fell below zero."""
+        intended = self.intended_bodies()
+        acc = self.sim.state.plant.acc
+        return any(acc[j, 0] < 0.0 for j, name in enumerate(self.sim.plant.body_names) if name not in intended)
 
     def info(self) -> dict:
         return {"t_s": self.sim.k * self.sim.period_s, "event": self.sim.run.event, "failure": self.failure}
@@ -159,12 +166,9 @@ class DockingEnv(ScenarioEnv):
             sets += [float(sigma[0]) - st.lower, float(J[0] @ zeta), row.get(f"{name}_task_active", 0.0)]
         return np.concatenate([p - s.p_star, q[0:3], rpy, q[7:], zeta, sets]).astype(np.float64)
 
-    def collided(self) -> bool:
-        """The hull touched an environment body other than those the mission means to touch (the station and
-        its receptacle in an insertion): some vehicle shape's clearance to it fell below zero."""
-        intended = ("station", "receptacle") if self.scenario.config.insertion.enabled else ()
-        acc = self.sim.state.plant.acc
-        return any(acc[j, 0] < 0.0 for j, name in enumerate(self.sim.plant.body_names) if name not in intended)
+    def intended_bodies(self) -> tuple[str, ...]:
+        """The station and its receptacle in an insertion."""
+        return ("station", "receptacle") if self.scenario.config.insertion.enabled else ()
 
     def reward(self, action) -> float:
         row = self.last_row()

@@ -43,7 +43,7 @@ from uvms.sim.actuation import Actuation
 from uvms.sim.camera import CameraIBVS
 from uvms.control.program import References
 from uvms.sim.control import BuiltinController, ControlLog, ControlStep, new_decision
-from uvms.sim.mission import NO_PROBE, NO_RAMP, Mission, MissionParams, ProbeParams
+from uvms.sim.mission import NO_PROBE, NO_RAMP, Mission, MissionParams, ProbeParams, own_rates
 from uvms.sim.plant import CHUNK_SUBSTEPS, Plant
 from uvms.sim.plugins import PluginController
 from uvms.sim.trajectory import Trajectory
@@ -252,9 +252,10 @@ class Simulation:
         refs, route_row, ramp, control = None, -1, NO_RAMP, None
         if isinstance(ctl, BuiltinController):
             base_refs = dict(mission.references)
-            if mission.ramp is not None:  # its pose (the stage moves the position), no velocity of its own
-                zero = np.zeros(6)
-                base_refs[mission.ramp.task] = TaskReference(np.array(mission.ramp.T0, dtype=float), zero, zero)
+            if mission.ramp is not None:  # its pose (the stage moves it), the ramp's twist added to the task's own
+                own = mission.references.get(mission.ramp.task)
+                base_refs[mission.ramp.task] = TaskReference(np.array(mission.ramp.T0, dtype=float),
+                                                             *own_rates(own, 6))
                 level = ctl.level_index(mission.ramp.task)
                 ramp = mission.ramp.params(level, ctl.route_row(mission.ramp.task))
             if ctl.compiled:

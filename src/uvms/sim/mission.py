@@ -154,6 +154,16 @@ def probe_log(probe, model, q, io, row, o):
     return o + 5
 
 
+def own_rates(reference: TaskReference | None, dim: int) -> tuple[np.ndarray, np.ndarray]:
+    """(ẋ^d, ẍ^d) of a task's reference, zeros where it has none: what a ramp's own twist is added to."""
+    zero = np.zeros(dim)
+    if reference is None:
+        return zero, zero.copy()
+    velocity = zero if reference.velocity is None else np.asarray(reference.velocity, dtype=float)
+    acceleration = zero if reference.acceleration is None else np.asarray(reference.acceleration, dtype=float)
+    return velocity.copy(), acceleration.copy()
+
+
 @dataclass(frozen=True, eq=False)
 class PoseRamp:
     """A pose reference that moves: the pose ``T0`` (4×4, world) translated by s·``direction`` (world, unit) with
@@ -267,8 +277,11 @@ class Mission:
         ramp's, plus the routed sensor outputs ``routed`` (task → (velocity, acceleration)) added to their
         tasks' velocity and acceleration references."""
         refs = dict(self.references)
-        if self.ramp is not None:
-            refs[self.ramp.task] = self.ramp.reference(t)
+        if self.ramp is not None:  # the ramp's pose and twist, the task's own velocity and acceleration added
+            ramp = self.ramp.reference(t)
+            velocity, acceleration = own_rates(refs.get(self.ramp.task), 6)
+            refs[self.ramp.task] = TaskReference(ramp.position, ramp.velocity + velocity,
+                                                 ramp.acceleration + acceleration)
         for task, (velocity, acceleration) in (routed or {}).items():
             base = refs.get(task)
             v = velocity if base is None or base.velocity is None else velocity + base.velocity
