@@ -44,6 +44,7 @@ nav:
       - The engine: engine.md
       - Sweeps: sweeps.md
       - Vehicles: vehicles.md
+      - The intervention: intervention.md
       - The rendered camera: camera.md
       - ROS 2: ros2.md
   - How-tos:

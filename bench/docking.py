@@ -1,8 +1,9 @@
 """Benchmark of whole runs of the packaged scenarios: real-time factor, JIT apart (not a test; always exits 0).
 
 The default docking scenario (60 s, controller at 100 Hz, one 10 ms RK4 step per period, paper policy), the
-station-keeping scenario (60 s in a 0.2 m/s current) and docking-safety (60 s, four hull set tasks, two of them
-active at once for a while, robust policy) are simulated several times in one process, figures excluded. The first run carries the JIT compile or the cache load; it is reported apart, as ``setup_time_s`` is
+station-keeping scenario (60 s in a 0.2 m/s current), docking-safety (60 s, four hull set tasks, two of them
+active at once for a while, robust policy) and the intervention (the BlueROV2 Heavy with its Alpha 5 to the push,
+13.6 s, half of it in contact at 2.5 ms substeps) are simulated several times in one process, figures excluded. The first run carries the JIT compile or the cache load; it is reported apart, as ``setup_time_s`` is
 in every ``summary.json``. The real-time factor is simulated time over the wall time of the loop. The baseline,
 timed in the same process, is the same run with every period stepped in Python (``simulate(..., fast=False)``);
 both must give the same trajectory (checked before timing). A 2 ms plant step is timed too, the docking run
@@ -25,7 +26,7 @@ try:
 except ImportError:  # imported as bench.docking
     from bench._common import environment, fmt, print_table, run_main
 
-TARGET_RTF = {"docking": 120.0, "station keeping": 100.0, "docking-safety": 50.0}
+TARGET_RTF = {"docking": 120.0, "station keeping": 100.0, "docking-safety": 50.0, "intervention": 100.0}
 TARGET_RENDERED_RTF = 10.0
 RENDERED = "docking, rendered camera at 10 Hz, clear ocean (compiled chunks)"
 
@@ -47,8 +48,10 @@ def main(argv=None) -> int:
     holding = load_scenario(packaged_path("station-keeping.toml"))
     safety = load_scenario(packaged_path("docking-safety.toml"))
     simulate(safety)  # (compile or load the hull and set-based kernels)
+    intervention = load_scenario(packaged_path("intervention.toml"))
+    simulate(intervention)
     worst = 0.0
-    for cfg in (config, holding, safety):
+    for cfg in (config, holding, safety, intervention):
         a, b = simulate(cfg).trajectory.array(), simulate(cfg, fast=False).trajectory.array()
         worst = max(worst, float(np.abs(a - b).max()))
     assert worst <= 1e-9, f"the compiled and Python loops disagree by {worst:.2e}"
@@ -63,7 +66,9 @@ def main(argv=None) -> int:
                 ("station keeping (compiled chunks)", holding, True),
                 ("baseline: station keeping, Python loop", holding, False),
                 ("docking-safety (compiled chunks)", safety, True),
-                ("baseline: docking-safety, Python loop", safety, False)]
+                ("baseline: docking-safety, Python loop", safety, False),
+                ("intervention (compiled chunks)", intervention, True),
+                ("baseline: intervention, Python loop", intervention, False)]
     rows = []
     rtf = {}
     for name, cfg, fast in variants:
@@ -77,7 +82,7 @@ def main(argv=None) -> int:
     print(environment())
     print(f"Docking: {config.simulation.duration_s:g} s, controller {config.simulation.control_rate_hz:g} Hz, "
           f"plant step {config.simulation.dt_s * 1e3:g} ms, policy {config.controller.activation!r}; the two loops "
-          f"agree to {worst:.1e} (station keeping and docking-safety included).")
+          f"agree to {worst:.1e} (station keeping, docking-safety and the intervention included).")
     print()
     print_table(("run", "real-time factor", "loop [s]", "setup [s]"), rows)
     print()

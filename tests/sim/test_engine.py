@@ -59,6 +59,7 @@ CASES = {
         "simulation.duration_s=12", "vehicle.current_m_s=[0.0, 0.2, 0.0]", "controller.disturbance_observer=true"]),
     "docking-safety, TPIK": ("docking-safety.toml", ["simulation.duration_s=12", 'controller.kind="tpik"']),
     "docking-safety, OSF": ("docking-safety.toml", ["simulation.duration_s=12", 'controller.kind="osf"']),
+    "intervention: approach and push": ("intervention.toml", ["simulation.duration_s=9"]),
 }
 SUMMARY_FIELDS = ("status", "docked", "held", "docking_time_s", "obstacle_activations", "excluded_joint_switches",
                   "saturated_fraction", "sim_time_s")
