@@ -8,7 +8,14 @@ import numpy as np
 import pytest
 
 from uvms.control import CameraTask, JointTask, Level, SphereDistanceTask
-from uvms.control.gains import AxisDynamics, map_gains, nominal_dynamics, osf_levels, shaped_gains, tpik_axis_gains
+from uvms.control.gains import (
+    AxisDynamics,
+    map_gains,
+    nominal_dynamics,
+    osf_levels,
+    shaped_gains,
+    tpik_axis_gains,
+)
 from uvms.control.setbased import SetBasedTask
 
 

@@ -116,7 +116,6 @@ def test_bad_input_names_its_field(override, field):
 def test_a_turning_pose_ramp_moves_position_and_rotation_together():
     """The ramp's reference: the rotation goes from R0 to R1 about one axis in proportion to the distance, and its
     twist is the derivative of that pose in the moving frame."""
-    R0 = np.eye(3)
     c, s_ = math.cos(0.6), math.sin(0.6)
     R1 = np.array([[c, 0.0, s_], [0.0, 1.0, 0.0], [-s_, 0.0, c]])
     T0 = np.eye(4)

@@ -12,8 +12,8 @@ try:
 except ImportError as exc:  # pragma: no cover - the extra is missing
     raise ImportError("uvms.envs needs gymnasium: pip install 'uvms[rl]'") from exc
 
-from uvms.envs.intervention import InterventionEnv  # noqa: E402
-from uvms.envs.scenario import DockingEnv, ScenarioEnv  # noqa: E402
+from uvms.envs.intervention import InterventionEnv
+from uvms.envs.scenario import DockingEnv, ScenarioEnv
 
 for _id, _entry in (("uvms/Docking-v0", "uvms.envs.scenario:DockingEnv"),
                     ("uvms/Intervention-v0", "uvms.envs.intervention:InterventionEnv")):

@@ -17,8 +17,8 @@ from uvms.scenarios.base import (
 )
 from uvms.scenarios.config import ScenarioConfig, load_scenario, scenario_from_dict
 from uvms.scenarios.docking import DockingScenario, build_docking
-from uvms.scenarios.run import RunResult, run_docking, run_scenario, simulate, summarize, write_run_folder
 from uvms.scenarios.intervention import InterventionConfig, InterventionScenario
+from uvms.scenarios.run import RunResult, run_docking, run_scenario, simulate, summarize, write_run_folder
 from uvms.scenarios.station_keeping import StationKeepingConfig, StationKeepingScenario
 from uvms.sim.engine import Simulation
 

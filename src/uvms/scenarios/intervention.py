@@ -206,7 +206,7 @@ class InterventionMission(Mission):
                              s.config.approach.standoff_m + push.depth_m)
         self.phase, self.push_start_s = "push", t
         self.criteria = {"latch_force_error_N": push.force_tolerance * s.push_force_reference_N}
-        self.settle_periods = int(round(push.hold_time_s / s.config.control_period_s))
+        self.settle_periods = round(push.hold_time_s / s.config.control_period_s)
         self.event_reason = (f"pushed: {s.push_force_reference_N:g} N ± {100 * push.force_tolerance:g} % for "
                              f"{push.hold_time_s:g} s")
         self.freeze_compensation = True  # the observer's compensation keeps the current's drag, not the contact
@@ -242,7 +242,7 @@ class InterventionScenario(Scenario):
         if config.tool.frame not in plant.frame_names:
             raise ConfigError("tool.frame", f"vehicle {name!r} has no frame {config.tool.frame!r}",
                               f"one of {list(plant.frame_names)}")
-        posture = tuple(int(j) for j in cc.posture_joints)
+        posture = tuple(cc.posture_joints)
         if len(set(posture)) != 2 or not all(0 <= j < n for j in posture):
             raise ConfigError("controller.posture_joints", f"got {list(posture)}",
                               f"two distinct joint indices in [0, {n})")
@@ -322,8 +322,9 @@ class InterventionScenario(Scenario):
                         "posture": TaskReference(self.theta_C[list(self.posture)], np.zeros(n), np.zeros(n))},
             criteria={"tool_position_error_m": ap.position_tolerance_m,
                       "tool_attitude_error_deg": ap.attitude_tolerance_deg},
-            settle_periods=int(round(ap.settle_time_s / cfg.control_period_s)), watch_events=True,
-            event_reason="the tool at its standoff", ramp=PoseRamp("tool", self.T_tool0, direction, ap.speed_m_s, 0.0, distance, R1=self.T_standoff[:3, :3]),
+            settle_periods=round(ap.settle_time_s / cfg.control_period_s), watch_events=True,
+            event_reason="the tool at its standoff",
+            ramp=PoseRamp("tool", self.T_tool0, direction, ap.speed_m_s, 0.0, distance, R1=self.T_standoff[:3, :3]),
             targets=(FrameTarget("tool", frame, self.T_standoff),),
             probe=Probe(frame, cfg.tool.sign * cfg.tool.tip_m, funnel, self.contact.body_names.index("handle"),
                         self.push_force_reference_N))

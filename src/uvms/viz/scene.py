@@ -23,7 +23,7 @@ MODULE_LENGTH_M = 0.2
 
 
 # --- geometry ---------------------------------------------------------------------------------------------
-BOX_EDGES = [(a, b) for a in range(8) for b in range(a + 1, 8) if bin(a ^ b).count("1") == 1]  # corners a, b
+BOX_EDGES = [(a, b) for a in range(8) for b in range(a + 1, 8) if (a ^ b).bit_count() == 1]  # corners a, b
 """The 12 edges of a box as pairs of its corners, corner i at the signs (bit 0: x, bit 1: y, bit 2: z)."""
 
 

@@ -36,7 +36,7 @@ class RollPitchTask(Task):
         return self._rows(model, q, np.zeros(model.nv))[0]
 
     def jdot_zeta(self, model, q, zeta):
-        A, A_dot = self._rows(model, q, zeta)
+        _, A_dot = self._rows(model, q, zeta)
         return A_dot @ np.asarray(zeta, dtype=float)
 
     def _rows(self, model, q, zeta):
