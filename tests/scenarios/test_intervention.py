@@ -76,6 +76,7 @@ def test_near_a_limit_the_limit_task_holds_the_elbow_and_the_push_still_succeeds
     # while the elbow's limit task is active, the posture gave up the shoulder (joint 2, 1-based in the log)
     active = traj["limit_3_task_active"] > 0.0
     assert set(np.unique(traj["excluded_joint"][active])) <= {2.0}
+    assert traj["limit_3_angle_rad"].max() < theta_max  # (a joint-limit task logs its angle)
 
 
 def test_the_s_k_test_counts_the_joints_outside_the_posture():

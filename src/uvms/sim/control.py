@@ -32,7 +32,6 @@ from uvms.control.observer import NO_OBSERVER
 from uvms.control.program import References
 from uvms.control.setbased import SetBasedController, _new_mode
 from uvms.control.tasks.base import TaskReference
-from uvms.control.tasks.distance import SphereDistanceTask
 from uvms.records import by_type, field_type, is_none, record
 from uvms.sim import channels as ch
 from uvms.spatial import inlined, jit
@@ -163,8 +162,7 @@ class BuiltinController:
         if self.logged_levels is None:
             self.logged_levels = self.level_names
         self._offsets = c.program.offsets if self.set_based else c.offsets
-        self.columns = tuple(ch.set_task_columns(self.set_task_names,
-                                                 [SphereDistanceTask.quantity] * len(self.set_task_names))
+        self.columns = tuple(ch.set_task_columns(self.set_task_names, [st.task.quantity for st in tasks])
                              + [f"sigma_min_{n}" for n in self.logged_levels]
                              + (ch.observer_columns(c.model.nv - 6) if self.observer is not None else []))
         self._params = self._build_params()

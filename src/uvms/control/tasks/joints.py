@@ -16,6 +16,7 @@ class JointTask(Task):
     ``joints`` are 0-based joint indices in the vehicle's order.
     """
 
+    quantity = ("angle", "rad")  # a one-joint set task logs its angle (a joint-limit task)
     name: str = "joints"
     joints: tuple[int, ...] = ()
     n_joints: int = 8
