@@ -129,6 +129,22 @@ def loop_summary(run: Run, period_s: float) -> dict:
     }
 
 
+def settings_summary(run: Run, cfg, intended: tuple[str, ...] = ()) -> dict:
+    """The fields of a pose-holding scenario's summary after its own: the current and the controller, the hull's
+    contact (:func:`contact_summary`), the observer, the loop (:func:`loop_summary`) and the simulation's
+    settings."""
+    return {
+        "current_m_s": list(cfg.vehicle.current_m_s),
+        "controller": cfg.controller.plugin or cfg.controller.kind,
+        **contact_summary(run, intended),
+        "disturbance_observer": cfg.controller.disturbance_observer,
+        **loop_summary(run, cfg.control_period_s),
+        "seed": cfg.simulation.seed,
+        "control_rate_hz": cfg.simulation.control_rate_hz,
+        "dt_s": cfg.simulation.dt_s,
+    }
+
+
 def contact_summary(run: Run, intended: tuple[str, ...] = ()) -> dict:
     """The summary fields of the hull's contact (every scenario): ``collision`` (the vehicle's shapes penetrated a
     body other than the ``intended`` ones, which the mission means to touch: the station in an insertion), the

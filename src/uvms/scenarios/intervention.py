@@ -45,15 +45,14 @@ from uvms.model.shapes import Box, PlacedShape
 from uvms.scenarios.base import Scenario, register
 from uvms.scenarios.common import (
     actuation_of,
-    contact_summary,
     controller_part,
     disturbance_observer,
     initial_state,
     last_values,
-    loop_summary,
     plant_and_control_models,
     sensor_parts,
     set_task_activity,
+    settings_summary,
     vehicle_scene,
 )
 from uvms.scenarios.config import (
@@ -386,14 +385,7 @@ class InterventionScenario(Scenario):
             "final_tool_axial_m": last("probe_axial_m"),
             "final_tool_radial_m": last("probe_radial_m"),
             "vehicle": cfg.vehicle.name,
-            "current_m_s": list(cfg.vehicle.current_m_s),
-            "controller": cfg.controller.plugin or cfg.controller.kind,
-            **contact_summary(run, intended=("handle",)),
-            "disturbance_observer": cfg.controller.disturbance_observer,
-            **loop_summary(run, cfg.control_period_s),
-            "seed": cfg.simulation.seed,
-            "control_rate_hz": cfg.simulation.control_rate_hz,
-            "dt_s": cfg.simulation.dt_s,
+            **settings_summary(run, cfg, ("handle",)),
         }
 
     def scene(self) -> dict:

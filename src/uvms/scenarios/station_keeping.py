@@ -16,6 +16,17 @@ from uvms.configfile import Finite, NonNegative, Positive, numbers
 from uvms.control import CameraTask, JointTask, Level, TaskReference
 from uvms.dynamics import frame_pose
 from uvms.scenarios.base import Scenario, register
+from uvms.scenarios.common import (
+    actuation_of,
+    controller_part,
+    disturbance_observer,
+    initial_state,
+    last_values,
+    plant_and_control_models,
+    sensor_parts,
+    settings_summary,
+    vehicle_scene,
+)
 from uvms.scenarios.config import (
     DisturbanceObserverKeys,
     PerVehicle,
@@ -26,19 +37,13 @@ from uvms.scenarios.config import (
     check_initial_velocity,
     check_joint_angles,
 )
-from uvms.scenarios.common import (
-    actuation_of,
-    contact_summary,
-    controller_part,
-    disturbance_observer,
-    initial_state,
-    last_values,
-    loop_summary,
-    plant_and_control_models,
-    sensor_parts,
-    vehicle_scene,
+from uvms.scenarios.controllers import (
+    ControllerKind,
+    OSFSection,
+    TPIKSection,
+    make_controller,
+    nominal_configuration,
 )
-from uvms.scenarios.controllers import ControllerKind, OSFSection, TPIKSection, make_controller, nominal_configuration
 from uvms.scenarios.environment import body_scene, contact_model
 from uvms.sim.engine import DivergenceLimits, Run, Simulation
 from uvms.sim.mission import FrameTarget, Mission
@@ -158,14 +163,7 @@ class StationKeepingScenario(Scenario):
             "settle_time_s": crit.after_s,
             "final_position_error_m": last("camera_position_error_m"),
             "final_attitude_error_deg": last("camera_attitude_error_deg"),
-            "current_m_s": list(cfg.vehicle.current_m_s),
-            "controller": cfg.controller.plugin or cfg.controller.kind,
-            **contact_summary(run),
-            "disturbance_observer": cfg.controller.disturbance_observer,
-            **loop_summary(run, cfg.control_period_s),
-            "seed": cfg.simulation.seed,
-            "control_rate_hz": cfg.simulation.control_rate_hz,
-            "dt_s": cfg.simulation.dt_s,
+            **settings_summary(run, cfg),
         }
 
     def scene(self) -> dict:
