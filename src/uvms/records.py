@@ -24,7 +24,7 @@ import numpy as np
 from numba.core import types
 from numba.extending import overload
 
-from uvms.spatial import INTERNAL_OPTIONS
+from uvms.spatial import INTERNAL_OPTIONS, inlined
 
 
 def record(name: str, fields: str, doc: str) -> type:
@@ -110,3 +110,21 @@ def restore_record(target, source) -> None:
                 continue
             restore_record(a, b)
 
+
+
+# Copies between a part's arrays in compiled code, element by element and inlined into the caller: a slice
+# assignment (``dst[:] = src``) builds a view of each side and checks their overlap, reference counts and all, which
+# costs several times the copy itself for the loop's small arrays.
+@inlined
+def copy_vector(dst, src):
+    """dst[:] = src (1-D arrays of one length)."""
+    for i in range(src.shape[0]):
+        dst[i] = src[i]
+
+
+@inlined
+def copy_matrix(dst, src):
+    """dst[:, :] = src (2-D arrays of one shape)."""
+    for i in range(src.shape[0]):
+        for j in range(src.shape[1]):
+            dst[i, j] = src[i, j]

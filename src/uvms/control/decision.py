@@ -48,7 +48,7 @@ from uvms.control.tasks.hull import HULL_HEADER, hull_task_floats_kinematics
 from uvms.dynamics.kernels import forward_dynamics_kernel
 from uvms.linalg import abs_determinant, cholesky_lower, cholesky_solve, dot, least_squares_qr
 from uvms.model.layout import SHAPE_WIDTH
-from uvms.records import by_part, record
+from uvms.records import by_part, copy_matrix, copy_vector, record
 from uvms.spatial import FALSE, inlined, jit
 
 OK, SINGULAR_INACTIVE, SINGULAR = 0, 1, 2  # what a decision reports
@@ -1011,21 +1011,21 @@ def _blend_from(ctl, sets, nxt, refs, q, zeta, sigma, steps, plans, directions, 
     return step[0:nv].copy()
 
 
-@jit
+@inlined
 def _copy_mode(src, dst):
-    dst.active[:] = src.active
-    dst.n_active[:] = src.n_active
-    dst.plan[:] = src.plan
-    dst.directions[:, :] = src.directions
-    dst.kept[:] = src.kept
-    dst.kept_directions[:, :] = src.kept_directions
-    dst.switch_times[:] = src.switch_times
-    dst.blend_t0[:] = src.blend_t0
-    dst.blend_active[:] = src.blend_active
-    dst.blend_n[:] = src.blend_n
-    dst.blend_plan[:] = src.blend_plan
-    dst.blend_directions[:, :] = src.blend_directions
-    dst.skipped[:] = src.skipped
+    copy_vector(dst.active, src.active)
+    copy_vector(dst.n_active, src.n_active)
+    copy_vector(dst.plan, src.plan)
+    copy_matrix(dst.directions, src.directions)
+    copy_vector(dst.kept, src.kept)
+    copy_matrix(dst.kept_directions, src.kept_directions)
+    copy_vector(dst.switch_times, src.switch_times)
+    copy_vector(dst.blend_t0, src.blend_t0)
+    copy_vector(dst.blend_active, src.blend_active)
+    copy_vector(dst.blend_n, src.blend_n)
+    copy_vector(dst.blend_plan, src.blend_plan)
+    copy_matrix(dst.blend_directions, src.blend_directions)
+    copy_vector(dst.skipped, src.skipped)
 
 
 @inlined
@@ -1036,22 +1036,22 @@ def commit(ctl, state):
     _commit_observer(ctl.observer, state)
 
 
-@jit
+@inlined
 def _commit_observer(observer, state):
     if not observing(observer):
         return
-    state.observer[:, :] = state.observer_next
-    state.observer_flags[:] = state.observer_flags_next
+    copy_matrix(state.observer, state.observer_next)
+    copy_vector(state.observer_flags, state.observer_flags_next)
 
 
-@jit
+@inlined
 def actuated(ctl, state, allocated, delivered):
     """The observer's τ_{k−1} for the next period: the force allocated in this period, or the one delivered
     through the actuators' lag."""
     _actuated(ctl.observer, state, allocated, delivered)
 
 
-@jit
+@inlined
 def _actuated(observer, state, allocated, delivered):
     if not observing(observer):
         return

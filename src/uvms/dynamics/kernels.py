@@ -29,13 +29,16 @@ import math
 import numpy as np
 
 from uvms.model.layout import AXIS, DAMPING, INERTIA, P_TREE, QUADRATIC_DAMPING, R_TREE, RESTORING, STRIP_DRAG
-from uvms.spatial import jit, quat_to_rotation
+from uvms.spatial import inlined, jit, quat_to_rotation
 
 
 # --------------------------------------------------------------------------------------------------------------
 # structured spatial transforms
 # --------------------------------------------------------------------------------------------------------------
-@jit
+# The small per-body helpers below are inlined into the passes that call them (``inlined``): their arguments are
+# views of the per-body arrays (R_i, ν_i, J_i[c], ...), and a call of a compiled kernel counts a reference on each
+# view it passes, which costs more than the helper's own work at this size; inlined, the counts cancel.
+@inlined
 def _twist_to_child(R, p, nu, out):
     """out = Ad_{g⁻¹} ν for g = (R, p): [Rᵀ(v + ω × p); Rᵀω]."""
     w0, w1, w2 = nu[3], nu[4], nu[5]
@@ -47,7 +50,7 @@ def _twist_to_child(R, p, nu, out):
         out[3 + r] = R[0, r] * w0 + R[1, r] * w1 + R[2, r] * w2
 
 
-@jit
+@inlined
 def _wrench_to_parent_add(R, p, f, out):
     """out += Ad_{g⁻¹}ᵀ f = [R f_lin; R f_ang + p × R f_lin]."""
     l0 = R[0, 0] * f[0] + R[0, 1] * f[1] + R[0, 2] * f[2]
@@ -61,7 +64,7 @@ def _wrench_to_parent_add(R, p, f, out):
     out[5] += R[2, 0] * f[3] + R[2, 1] * f[4] + R[2, 2] * f[5] + p[0] * l1 - p[1] * l0
 
 
-@jit
+@inlined
 def _inertia_to_parent_add(R, p, I, out, tmp):
     """out += Ad_{g⁻¹}ᵀ I Ad_{g⁻¹} for a symmetric 6×6 I (tmp: 6×6 scratch).
 
@@ -109,7 +112,7 @@ def _inertia_to_parent_add(R, p, I, out, tmp):
         out[5, 3 + c] += tmp[5, 3 + c] + sb2 - (W[0, 2] * s0 + W[1, 2] * s1 + W[2, 2] * s2)
 
 
-@jit
+@inlined
 def _inertia_times(body, i, x, out):
     """out = M_i x (body i's 6×6 inertia)."""
     for r in range(6):
@@ -119,7 +122,7 @@ def _inertia_times(body, i, x, out):
         out[r] = s
 
 
-@jit
+@inlined
 def _cross_bias(nu, Mnu, out):
     """out = −ad_νᵀ M ν = [ω × p; v × p + ω × h] with (p; h) = M ν (Kirchhoff, docs/vehicle-model.md §2.2)."""
     v0, v1, v2, w0, w1, w2 = nu[0], nu[1], nu[2], nu[3], nu[4], nu[5]
@@ -132,7 +135,7 @@ def _cross_bias(nu, Mnu, out):
     out[5] = v0 * p1 - v1 * p0 + w0 * h1 - w1 * h0
 
 
-@jit
+@inlined
 def _twist_cross_screw(nu, body, i, qd, out):
     """out = ad_ν Φ θ̇ with Φ = [0; axis]: [v × a; ω × a] θ̇."""
     a0, a1, a2 = body[i, AXIS], body[i, AXIS + 1], body[i, AXIS + 2]
@@ -144,7 +147,7 @@ def _twist_cross_screw(nu, body, i, qd, out):
     out[5] = (nu[3] * a1 - nu[4] * a0) * qd
 
 
-@jit
+@inlined
 def _axis_dot_ang(body, i, f):
     """Φ_iᵀ f = axis · f_ang."""
     return body[i, AXIS] * f[3] + body[i, AXIS + 1] * f[4] + body[i, AXIS + 2] * f[5]
@@ -234,7 +237,7 @@ def damping_force(body, i, n_strips, nu, out):
             out[r] += d * abs(nu[r]) * nu[r]
 
 
-@jit
+@inlined
 def _external_bias(body, i, n_strips, R_world_body, nu, w_tmp, out):
     """out = D_i(ν_i) ν_i − w_restoring,i: the damping and hydrostatic part of body i's bias."""
     damping_force(body, i, n_strips, nu, out)

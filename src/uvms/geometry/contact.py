@@ -225,12 +225,12 @@ def _point_force(ints, R_w, p_w, motion, b, x, n, depth, material, jrow, tau, st
 def contact_pass(body, ints, vehicle, bodies, materials, forces, q, zeta, exact, ws, tau, stats):
     """The contact state at (q, ζ): per environment body j, ``stats[j]`` = [clearance, force (3), points, Σ f_n·x
     (3), Σ f_n] (:data:`CLEARANCE` … :data:`NORMAL_SUM`); with
-    ``forces``, τ += τ_c (the generalized contact force). (The pair's work stays inline here: as a function of its
-    twenty arguments, numba's call made the pass four times slower.)
+    ``forces``, τ += τ_c (the generalized contact force).
 
-    ``exact``: the clearance of every body is its exact smallest distance to the vehicle's shapes (pairs whose
-    bound exceeds the body's best so far are skipped); otherwise only penetrating pairs are examined and a body
-    that none touches reads +inf. ``ws``: :func:`contact_workspace`."""
+    ``exact``: the clearance of every body is its exact smallest distance to the vehicle's shapes
+    (:func:`_clearances`); otherwise only penetrating pairs are examined and a body that none touches reads +inf.
+    The forces come from the penetrating pairs, in the order of the vehicle's shapes (:func:`_penetrations`).
+    ``ws``: :func:`contact_workspace`."""
     nv = zeta.shape[0]
     R_w, R_rel, p_w, motion, c, tmp, _ = workspace_views(ws, ints[0])
     jrow = ws[ws.shape[0] - nv:].reshape((1, 1, nv))
@@ -241,6 +241,84 @@ def contact_pass(body, ints, vehicle, bodies, materials, forces, q, zeta, exact,
     if vehicle.shape[0] == 0 or bodies.shape[0] == 0:
         return
     kinematics_into(body, ints, q, R_w, p_w, R_rel)
+    if exact:
+        _clearances(vehicle, bodies, R_w, p_w, c, tmp, stats)
+    if forces or not exact:
+        _penetrations(body, ints, vehicle, bodies, materials, forces, zeta, R_w, p_w, motion, c, tmp, jrow, tau,
+                      stats)
+
+
+@jit
+def _clearances(vehicle, bodies, R_w, p_w, c, tmp, stats):
+    """Each environment body's exact clearance into ``stats[:, CLEARANCE]``: its pairs examined in the order of
+    their lower bounds (:func:`~uvms.geometry.distance.pair_lower_bound`), up to the first whose bound is not
+    below the best distance so far (every later pair's is not either), so that usually one pair per body is
+    computed exactly."""
+    n = vehicle.shape[0]
+    bound = np.empty(n)
+    for j in range(bodies.shape[0]):
+        p_e = shape_origin(bodies, j, R_w, p_w)
+        for i in range(n):
+            bound[i] = pair_lower_bound(bodies, j, shape_origin(vehicle, i, R_w, p_w), vehicle[i, K.SHAPE_BOUND],
+                                        p_e)
+        for _ in range(n):
+            i = 0
+            for r in range(1, n):
+                if bound[r] < bound[i]:
+                    i = r
+            if not bound[i] < stats[j, CLEARANCE]:
+                break
+            bound[i] = math.inf
+            d = _pair_distance(vehicle, i, bodies, j, R_w, p_w, c, tmp)
+            stats[j, CLEARANCE] = min(stats[j, CLEARANCE], d)
+
+
+@jit
+def _pair_distance(vehicle, i, bodies, j, R_w, p_w, c, tmp):
+    """The signed distance of vehicle shape i and environment body j (against a plane: the smallest over the
+    shape's manifold, as :func:`_penetrations` takes it)."""
+    p_v = shape_origin(vehicle, i, R_w, p_w)
+    axes_v = shape_axes(vehicle, i, R_w)
+    par_v = shape_params(vehicle, i)
+    kind_v = int(vehicle[i, K.SHAPE_KIND])
+    p_e = shape_origin(bodies, j, R_w, p_w)
+    axes_e = shape_axes(bodies, j, R_w)
+    if int(bodies[j, K.SHAPE_KIND]) == K.KIND_PLANE:
+        d = math.inf
+        for m in range(_manifold_count(kind_v)):
+            point_plane(_manifold_point(kind_v, p_v, axes_v, par_v, m), p_e, axes_e, c)
+            d = min(d, c[RHO] - (par_v[0] if kind_v != K.KIND_BOX else 0.0))
+        return d
+    r_v, r_e = core_contact(kind_v, p_v, axes_v, par_v, int(bodies[j, K.SHAPE_KIND]), p_e, axes_e,
+                            shape_params(bodies, j), c, tmp)
+    return c[RHO] - r_v - r_e
+
+
+@jit
+def _manifold_count(kind_v):
+    """The points of a vehicle shape's manifold against a plane: a capsule's two end spheres' centres, a box's
+    eight vertices, a sphere's centre."""
+    return 2 if kind_v == K.KIND_CAPSULE else (8 if kind_v == K.KIND_BOX else 1)
+
+
+@jit
+def _manifold_point(kind_v, p_v, axes_v, par_v, m):
+    """Point m of a vehicle shape's manifold (:func:`_manifold_count`), world."""
+    x = p_v
+    if kind_v == K.KIND_CAPSULE:
+        x = axpy(par_v[1] if m == 1 else -par_v[1], axes_v[0], p_v)
+    elif kind_v == K.KIND_BOX:
+        for a in range(3):
+            x = axpy(par_v[a] if (m >> a) & 1 else -par_v[a], axes_v[a], x)
+    return x
+
+
+@jit
+def _penetrations(body, ints, vehicle, bodies, materials, forces, zeta, R_w, p_w, motion, c, tmp, jrow, tau, stats):
+    """The pairs whose lower bound is negative, in the order of the vehicle's shapes: the clearance of each
+    (folded into ``stats[:, CLEARANCE]``) and, with ``forces``, the force of each penetrating point into τ and
+    ``stats`` (:func:`_point_force`). (The pair's work stays inline here: as a function of its twenty arguments,
+    numba's call made the pass four times slower.)"""
     moving = False
     for i in range(vehicle.shape[0]):
         b = int(vehicle[i, K.SHAPE_BODY])
@@ -251,10 +329,7 @@ def contact_pass(body, ints, vehicle, bodies, materials, forces, q, zeta, exact,
         posed = False
         for j in range(bodies.shape[0]):
             p_e = shape_origin(bodies, j, R_w, p_w)
-            limit = stats[j, CLEARANCE] if exact else 0.0
-            if forces:  # every penetrating pair pushes, the deepest or not
-                limit = max(limit, 0.0)
-            if not pair_lower_bound(bodies, j, p_v, vehicle[i, K.SHAPE_BOUND], p_e) < limit:
+            if not pair_lower_bound(bodies, j, p_v, vehicle[i, K.SHAPE_BOUND], p_e) < 0.0:
                 continue
             if not posed:
                 axes_v = shape_axes(vehicle, i, R_w)
@@ -262,15 +337,9 @@ def contact_pass(body, ints, vehicle, bodies, materials, forces, q, zeta, exact,
             axes_e = shape_axes(bodies, j, R_w)
             kind_e = int(bodies[j, K.SHAPE_KIND])
             if kind_e == K.KIND_PLANE:  # the shape's manifold: capsule ends, box vertices, sphere centre
-                count = 2 if kind_v == K.KIND_CAPSULE else (8 if kind_v == K.KIND_BOX else 1)
                 r_v = par_v[0] if kind_v != K.KIND_BOX else 0.0
-                for m in range(count):
-                    x = p_v
-                    if kind_v == K.KIND_CAPSULE:
-                        x = axpy(par_v[1] if m == 1 else -par_v[1], axes_v[0], p_v)
-                    elif kind_v == K.KIND_BOX:
-                        for a in range(3):
-                            x = axpy(par_v[a] if (m >> a) & 1 else -par_v[a], axes_v[a], x)
+                for m in range(_manifold_count(kind_v)):
+                    x = _manifold_point(kind_v, p_v, axes_v, par_v, m)
                     point_plane(x, p_e, axes_e, c)
                     d = c[RHO] - r_v
                     stats[j, CLEARANCE] = min(stats[j, CLEARANCE], d)

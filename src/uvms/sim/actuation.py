@@ -16,7 +16,7 @@ from uvms.actuators import FirstOrderLag, ThrusterAllocator
 from uvms.actuators.allocation import allocate_kernel, lag_step
 from uvms.actuators.thrusters import actuator_matrix_kernel
 from uvms.linalg import matvec
-from uvms.records import record
+from uvms.records import copy_vector, record
 from uvms.sim import channels as ch
 from uvms.spatial import inlined, jit
 
@@ -36,7 +36,7 @@ def actuation_stage(act, state, model, q, io):
     ``io.saturated``."""
     B = actuator_matrix_kernel(model.body, model.ints, q, act.thruster_body, act.thruster_wrench)
     _, u, applied, saturated, _ = allocate_kernel(B, io.decision.tau, act.w_inv, act.bounds, act.scale)
-    io.allocated[:] = applied
+    copy_vector(io.allocated, applied)
     any_saturated = False
     for j in range(saturated.shape[0]):
         any_saturated = any_saturated or saturated[j]
@@ -48,10 +48,10 @@ def actuation_stage(act, state, model, q, io):
 def _lag(alpha, state, B, u, applied, io):
     """The command through the lag (none: as allocated) into ``io.u`` and the force B(q)u it gives."""
     if alpha.shape[0] == 0:
-        io.u[:] = u
-        io.applied[:] = applied
+        copy_vector(io.u, u)
+        copy_vector(io.applied, applied)
         return
-    io.u[:] = state.lagged
+    copy_vector(io.u, state.lagged)
     lag_step(io.u, u, alpha)
     io.applied[:] = matvec(B, io.u)
 
@@ -60,7 +60,7 @@ def _lag(alpha, state, B, u, applied, io):
 def actuation_commit(act, state, io):
     """Keep the period's command through the lag (none: nothing to keep)."""
     if act.lag_alpha.shape[0] > 0:
-        state.lagged[:] = io.u
+        copy_vector(state.lagged, io.u)
 
 
 @jit

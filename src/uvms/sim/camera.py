@@ -31,7 +31,7 @@ import numpy as np
 from uvms import dynamics
 from uvms.dynamics.kernels import frame_pose_kernel
 from uvms.model.vehicle import VehicleModel
-from uvms.records import record
+from uvms.records import copy_vector, record
 from uvms.sim import channels as ch
 from uvms.sim.frames import FrameSampler
 from uvms.spatial import jit
@@ -102,13 +102,13 @@ def camera_stage(cam, state, model, q, k, t, io):
             p[2 * m + 1] = xy[m, 1] + cam.noise_scale[1] * noise[m, 1]
     first = math.isnan(state.t_meas[0])
     h = 0.0 if first else t - state.t_meas[0]
-    state.next_filtered[:] = state.filtered
-    state.next_integral[:] = state.integral
+    copy_vector(state.next_filtered, state.filtered)
+    copy_vector(state.next_integral, state.integral)
     if first or not cam.filter_s > 0.0:
-        state.next_filtered[:] = p
+        copy_vector(state.next_filtered, p)
     else:
         low_pass_step(state.next_filtered, p, math.exp(-h / cam.filter_s))
-    io.filtered[:] = state.next_filtered
+    copy_vector(io.filtered, state.next_filtered)
     b = cam.ibvs
     if b.kappa > 0.0:
         solved, _ = ibvs_integral_twist(b, p, depth, cam.p_star, cam.Z_star, state.next_integral, h, io.twist)
@@ -124,15 +124,15 @@ def camera_stage(cam, state, model, q, k, t, io):
 def derivative_step(cam, state, t, io):
     """ν̇_c: the filtered derivative of the twist (:class:`~uvms.vision.FilteredDerivative`) into
     ``io.twist_rate`` and the state's new values; the first sample after a reset gives zero."""
-    state.next_last[:] = state.last
-    state.next_estimate[:] = state.estimate
+    copy_vector(state.next_last, state.last)
+    copy_vector(state.next_estimate, state.estimate)
     if math.isnan(state.t_sample[0]):
-        state.next_last[:] = io.twist
+        copy_vector(state.next_last, io.twist)
         state.next_estimate[:] = 0.0
     elif t - state.t_sample[0] > 0.0:
         filtered_derivative_step(state.next_estimate, state.next_last, t - state.t_sample[0], cam.derivative_tau_s,
                                  io.twist)
-    io.twist_rate[:] = state.next_estimate
+    copy_vector(io.twist_rate, state.next_estimate)
 
 
 @jit
@@ -143,10 +143,10 @@ def camera_commit(cam, state, t, restart_derivative):
         return
     if state.active[0] == 0.0 or (cam.sampled and not math.isfinite(state.measured[0])):
         return
-    state.filtered[:] = state.next_filtered
-    state.integral[:] = state.next_integral
-    state.last[:] = state.next_last
-    state.estimate[:] = state.next_estimate
+    copy_vector(state.filtered, state.next_filtered)
+    copy_vector(state.integral, state.next_integral)
+    copy_vector(state.last, state.next_last)
+    copy_vector(state.estimate, state.next_estimate)
     state.t_meas[0] = t
     state.t_sample[0] = np.nan if restart_derivative else t
 

@@ -26,7 +26,7 @@ from __future__ import annotations
 
 import math
 
-from uvms.records import record
+from uvms.records import copy_vector, record
 from uvms.sim.actuation import actuation_commit, actuation_log, actuation_stage
 from uvms.sim.camera import OK, camera_commit, camera_log, camera_stage
 from uvms.sim.channels import copy_into, criteria_met, state_into
@@ -163,5 +163,5 @@ def commit(loop, state, io, t):
     plant_commit(loop.plant, state.plant, io)
     state.counters[SATURATED] += 1 if io.saturated[0] != 0.0 else 0
     state.counters[CONTROL_STEPS] += 1
-    state.q[:] = io.q_next
-    state.zeta[:] = io.zeta_next
+    copy_vector(state.q, io.q_next)
+    copy_vector(state.zeta, io.zeta_next)

@@ -39,7 +39,7 @@ from uvms.geometry.contact import (
 )
 from uvms.interrupts import safe_point
 from uvms.model.vehicle import VehicleModel
-from uvms.records import record
+from uvms.records import copy_matrix, copy_vector, record
 from uvms.sim import channels as ch
 from uvms.spatial import inlined, jit
 
@@ -83,11 +83,11 @@ def _rollout(contact, plant, state, q, zeta, io):
         q1, z1, _ = rk4_rollout_path_kernel(m.body, m.ints, m.current, q, zeta, io.applied, plant.dt_s,
                                            plant.substeps)
     else:
-        io.acc[:, :] = state.acc
+        copy_matrix(io.acc, state.acc)
         q1, z1, _ = plant_period(m.body, m.ints, m.current, plant.dt_s, plant.substeps, contact, plant.period_s,
                                  q, zeta, io.applied, io.stats, io.acc, state.workspace)
-    io.q_next[:] = q1
-    io.zeta_next[:] = z1
+    copy_vector(io.q_next, q1)
+    copy_vector(io.zeta_next, z1)
 
 
 @inlined
@@ -99,8 +99,8 @@ def plant_commit(plant, state, io):
 def _commit_contact(contact, state, io):
     if contact is None:
         return
-    state.stats[:, :] = io.stats
-    state.acc[:, :] = io.acc
+    copy_matrix(state.stats, io.stats)
+    copy_matrix(state.acc, io.acc)
 
 
 @inlined
