@@ -4,7 +4,7 @@
 
 Each prints its own tables: dynamics vs Pinocchio, the controller step vs the numpy textbook implementation, one
 plant step vs MuJoCo, the hull's distance queries vs one plant step, the whole default docking run vs its Python
-loop, the cost growth with vehicle size, a cold start (empty numba cache) vs a warm one, a whole warm
+loop, a compiled period stage by stage, the cost growth with vehicle size, a cold start (empty numba cache) vs a warm one, a whole warm
 ``uvms dock`` vs the simulation alone, and the default run's ROS 2 bag vs reading its folder.
 """
 
@@ -18,8 +18,8 @@ try:
 except ImportError:  # imported as bench.all
     from bench._common import run_main
 
-BENCHMARKS = ("dynamics", "controller", "integration", "contact", "docking", "scaling", "coldstart", "endtoend",
-              "rosbag")
+BENCHMARKS = ("dynamics", "controller", "integration", "contact", "docking", "period", "scaling", "coldstart",
+              "endtoend", "rosbag")
 
 
 def main(argv=None) -> int:

@@ -276,3 +276,35 @@ def test_the_aiauv_hull_rests_on_the_seabed():
     F = total_force(plant, q, zeta)
     assert F[2] == pytest.approx(-net, rel=2e-3)
     assert plant.state.stats[0, POINTS] >= 9
+
+
+@pytest.mark.parametrize("scenario", ["docking", "intervention"])
+def test_the_exact_clearance_is_the_smallest_distance_over_every_pair(scenario):
+    """The contact state's clearance of each environment body (its pairs examined in the order of their lower
+    bounds, the rest skipped) equals the smallest exact distance over all of the vehicle's shapes, computed pair by
+    pair (uvms.geometry.DistanceQuery), apart and penetrating, for vehicles of capsules (the AIAUV: a sphere, a
+    box and the seabed) and of boxes and capsules (the BlueROV2 with its arm: the handle and its panel)."""
+    from uvms.geometry.api import DistanceQuery
+    from uvms.sim.engine import Simulation
+
+    sim = Simulation.from_scenario(scenario)
+    contact, model = sim.plant.contact, sim.plant.model
+    body, _, ints, _ = model.arrays
+    query = DistanceQuery(model, contact.vehicle_shapes, contact.bodies)
+    rng = np.random.default_rng(7)
+    stats = np.empty((len(contact.bodies), STATS_WIDTH))
+    ws = contact_workspace(model.n_bodies, model.nv)
+    zeta = np.zeros(model.nv)
+    touching = 0
+    for k in range(40):
+        q = sim.q0.copy()
+        target = contact.bodies[k % len(contact.bodies)].position_m
+        reach = rng.uniform(0.3, 1.1)  # from part of the way to past the body's centre
+        q[:3] = q[:3] + reach * (np.asarray(target) - q[:3]) + rng.normal(0.0, 0.15, 3)
+        q[7:] = q[7:] + rng.normal(0.0, 0.4, model.nv - 6)
+        contact_pass(body, ints, contact.vehicle_rows, contact.body_rows, contact.material_rows, False, q, zeta,
+                     True, ws, np.zeros(model.nv), stats)
+        smallest = query(q).distance_m.min(axis=0)
+        np.testing.assert_allclose(stats[:, CLEARANCE], smallest, rtol=0, atol=1e-12)
+        touching += int((smallest < 0.0).any())
+    assert 0 < touching < 40  # both cases were met

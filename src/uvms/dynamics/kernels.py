@@ -156,7 +156,7 @@ def _axis_dot_ang(body, i, f):
 # --------------------------------------------------------------------------------------------------------------
 # per-link hydrodynamic and hydrostatic wrenches
 # --------------------------------------------------------------------------------------------------------------
-@jit
+@inlined
 def _strip_flow(body, i, n_strips, nu, s):
     """Strip s of link i's cross-flow drag (trapezoid rule over x ∈ [0, L]): its position x_s, its coefficient
     k_s = w_s k_cross |v⊥(x_s)| and v⊥ = B_s ν = (v + x r, w − x q)."""
@@ -169,7 +169,7 @@ def _strip_flow(body, i, n_strips, nu, s):
     return x, w * k_cross * math.sqrt(vy * vy + vz * vz), vy, vz
 
 
-@jit
+@inlined
 def link_damping_matrix(body, i, n_strips, nu, out):
     """D_i(ν) of one link (body frame, about its origin): linear damping plus quadratic drag written as a
     symmetric positive semi-definite matrix, D_i(ν) ν = damping force.
@@ -199,7 +199,7 @@ def link_damping_matrix(body, i, n_strips, nu, out):
             out[r, r] += d * abs(nu[r])
 
 
-@jit
+@inlined
 def restoring_wrench(body, i, R_world_body, out):
     """Gravity plus buoyancy on one link, in its frame (docs/vehicle-model.md §2.3):
     w = [(m − ρ∇) g_b; (m r_g − ρ∇ r_b) × g_b] with g_b = R_world_bodyᵀ e_z (unit); the row stores the products
@@ -215,7 +215,7 @@ def restoring_wrench(body, i, R_world_body, out):
     out[5] = rx * gy - ry * gx
 
 
-@jit
+@inlined
 def damping_force(body, i, n_strips, nu, out):
     """out = D_i(ν) ν, the damping force of one link, without forming D_i (same terms as
     :func:`link_damping_matrix`; the per-DOF part is d_k |ν_k| ν_k, Fossen 2021 ch. 6)."""
@@ -499,7 +499,7 @@ def rnea(body, ints, q, zeta, zeta_dot):
     return tau
 
 
-@jit
+@inlined
 def _solve_spd6(A, b, out, L, y):
     """Solve A x = b for a 6×6 SPD matrix by Cholesky (loops; L and y are scratch)."""
     for j in range(6):
