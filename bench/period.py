@@ -11,8 +11,9 @@ Each scenario is run to a moment of interest, then its period is timed inside th
 reference count) per period and per stage. perf cannot see into JIT-compiled code, and these operations, which
 numba emits whenever compiled code takes an array out of a record or passes a view to another kernel, are a
 cost that no profile of the Python side shows. The count patches numba's runtime before anything is compiled or
-loaded, so it is a diagnostic for this script only; the times it prints then include the counting's own small
-cost.
+loaded, so it is a diagnostic for this script only: its kernels are compiled into a cache of their own (code
+compiled with the count calls the counter, and must never be loaded by a process without it), and the times it
+prints then include the counting's own small cost.
 
     /work/venv/bin/python bench/period.py [--quick] [--refcounts] [SCENARIO@T_S ...]
 """
@@ -21,7 +22,11 @@ from __future__ import annotations
 
 import argparse
 import ctypes
+import os
+import sys
+import tempfile
 import time
+from pathlib import Path
 
 try:
     from _common import environment, fmt, print_table, run_main
@@ -29,12 +34,18 @@ except ImportError:  # imported as bench.period
     from bench._common import environment, fmt, print_table, run_main
 
 DEFAULT = ("docking@20", "station-keeping@10", "docking-safety@5", "intervention@4", "intervention@11")
+REFCOUNT_CACHE = Path(tempfile.gettempdir()) / "uvms-bench-period-refcounts"
+"""The numba cache of ``--refcounts`` runs (their code calls the counter: no other process may load it)."""
 STAGES = ("SENSE", "REFERENCES", "CONTROL", "ACTUATE", "PLANT", "COMMIT")
 
 
 def count_reference_operations() -> ctypes.c_int64:
     """Make numba's runtime count its atomic reference-count operations into the returned counter (before any
-    kernel is compiled or loaded: every compiled module calls the runtime's atomic add and subtract)."""
+    kernel is compiled or loaded: every compiled module calls the runtime's atomic add and subtract), with the
+    kernels compiled into a cache of their own (:data:`REFCOUNT_CACHE`)."""
+    if "numba" in sys.modules:
+        raise RuntimeError("count the reference operations before numba is imported")
+    os.environ["NUMBA_CACHE_DIR"] = str(REFCOUNT_CACHE)
     import llvmlite.binding as llvm
     from llvmlite import ir
     from numba.core.runtime import nrtdynmod
