@@ -83,6 +83,8 @@ def profile(spec: str, periods: int, rounds: int, counter):
     name, t_s = spec.split("@")
     sim = uvms.Simulation.from_scenario(name)
     sim.run_for(float(t_s))
+    if sim.camera is not None:  # the camera's pixel noise of the periods to come, as a compiled chunk gets it
+        sim._camera_noise(sim.k, periods)
     rows = np.empty((periods, len(sim.columns)))
     snap = copy_record(sim.state)
 
