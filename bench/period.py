@@ -67,7 +67,6 @@ def count_reference_operations() -> ctypes.c_int64:
         return fn
 
     nrtdynmod._define_atomic_inc_dec = define_atomic
-    counter.keep = define_atomic  # (held with the counter)
     return counter
 
 

@@ -111,7 +111,6 @@ def restore_record(target, source) -> None:
             restore_record(a, b)
 
 
-
 # Copies between a part's arrays in compiled code, element by element and inlined into the caller: a slice
 # assignment (``dst[:] = src``) builds a view of each side and checks their overlap, reference counts and all, which
 # costs several times the copy itself for the loop's small arrays.
