@@ -149,7 +149,7 @@ def main(argv=None) -> int:
     contacts = []
     for _, q, zeta, query, _ in cases:
         model_contact = ContactModel.of(model, query.environment_shapes, [Material()] * len(query.environment_shapes))
-        program = model_contact.compiled(DT_S)
+        program = model_contact.program(DT_S)
         stats = np.empty((len(query.environment_shapes), STATS_WIDTH))
         state_loop(body, ints, program, q, zeta, stats, 1)
         contacts.append((program, stats))
@@ -161,15 +161,15 @@ def main(argv=None) -> int:
         samplers.append(state)
     # in contact: the C-shape lowered 5 mm into the seabed (several capsules touch)
     q_in = q0.copy()
-    program_in = ContactModel.of(model, [cases[0][3].environment_shapes[2]], [Material()]).compiled(DT_S)
+    program_in = ContactModel.of(model, [cases[0][3].environment_shapes[2]], [Material()]).program(DT_S)
     stats_in = np.empty((1, STATS_WIDTH))
     state_loop(body, ints, program_in, q_in, zeta0, stats_in, 1)
     q_in[2] += stats_in[0, 0] + 0.005
     acc_in = np.zeros((2, 3))
-    contact_rollout(body, ints, vc, program_in, q_in, zeta0, tau, 1e-3, 1, acc_in)
+    contact_rollout(model.arrays, program_in, q_in, zeta0, tau, 1e-3, 1, acc_in)
 
     def rk4_in_contact():
-        return round_samples_us(lambda: contact_rollout(body, ints, vc, program_in, q_in, zeta0, tau, 1e-3, LOOP,
+        return round_samples_us(lambda: contact_rollout(model.arrays, program_in, q_in, zeta0, tau, 1e-3, LOOP,
                                                         acc_in), rounds // PASSES, LOOP)
 
     def rk4_plain_short():

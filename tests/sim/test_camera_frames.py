@@ -240,3 +240,22 @@ def test_frames_missed_while_the_camera_was_off_are_not_taken_later():
     assert frames.stats.frames == 1 and frames.next_stop(1) == 10
     frames.sample(57, state.q, state.camera)  # frames 1 … 5 fell while it was off
     assert frames.stats.frames == 2 and frames.next_stop(58) == 60
+
+
+def test_a_scenario_prints_its_marker_board_once(monkeypatch):
+    """The config's check of the docked view and the camera share one board: the markers are printed once."""
+    from uvms.scenarios import camera as scenario_camera
+    from uvms.vision.board import MarkerBoard
+
+    built = []
+    real = MarkerBoard.for_station.__func__
+
+    def counting(cls, *args, **kwargs):
+        built.append(kwargs)
+        return real(cls, *args, **kwargs)
+
+    scenario_camera._board.cache_clear()
+    monkeypatch.setattr(MarkerBoard, "for_station", classmethod(counting))
+    scenario = build(load_scenario(None, [RENDERED]))
+    assert len(built) == 1
+    assert scenario.rendered_camera.board is scenario_camera.marker_board(scenario.config, scenario.station)

@@ -21,10 +21,25 @@ from uvms.control.compiled import (
     momentum_terms_into,
     step_output_size,
 )
-from uvms.control.hierarchy import compact_torque_kernel, decompose_kernel, extended_jacobian_kernel
-from uvms.control.program import FRAME, HAS, HULL, PROJECTED, References, TaskProgram, encode_tasks, \
-    level_offsets
+from uvms.control.hierarchy import (
+    Decomposition,
+    LawTargets,
+    LawTerms,
+    compact_torque_kernel,
+    decompose_kernel,
+    extended_jacobian_kernel,
+)
 from uvms.control.observer import DisturbanceObserver
+from uvms.control.program import (
+    FRAME,
+    HAS,
+    HULL,
+    PROJECTED,
+    References,
+    TaskProgram,
+    encode_tasks,
+    level_offsets,
+)
 from uvms.control.tasks.base import Task, TaskReference
 from uvms.dynamics.integrator import integrate_configuration
 from uvms.errors import ConfigError, SingularityError
@@ -278,9 +293,8 @@ class HierarchicalComplianceController:
         Jbar_dot, A_dot = self.derivatives(q, zeta)
         xd, xdd, x_err = self._references(q, references)
         tau, F, xd_err, v_err = compact_torque_kernel(
-            C + D, g_law, zeta, A, A_dot, Jbar, Jbar_dot, Jbar_inv, Lam, T, A_inv, self._offsets, xd, xdd, x_err,
-            self._K, self._D,
-        )
+            Decomposition(self._offsets, A, Jbar, Lam, Jbar_inv, T, A_inv, sigma),
+            LawTerms(C + D, g_law, zeta, A_dot, Jbar_dot), LawTargets(xd, xdd, x_err, self._K, self._D))
         p, beta = np.empty(self.model.nv), np.empty(self.model.nv)
         momentum_terms_into(M, C, D, g, dynamics.relative_velocity(self.model, q, zeta), p, beta)
         return self._observed(ControlOutput(tau, self.level_names, self._offsets, x_err, xd_err, v_err, F, sigma,

@@ -15,8 +15,6 @@ its typos corrected, §9).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 
 from uvms.linalg import (
@@ -29,6 +27,7 @@ from uvms.linalg import (
     solve_right_lower_transposed,
     solve_upper,
 )
+from uvms.records import record
 from uvms.spatial import jit
 
 
@@ -181,10 +180,17 @@ def decompose_kernel(M, A, offsets):
     return Jbar, Lam, Jbar_inv, T, A_inv, sigma
 
 
+LawTerms = record("LawTerms", "CD g zeta A_dot Jbar_dot", """The model's side of the torque law at (q, ζ): C + D,
+g (in a current, the g of the relative-velocity law), ζ, Ȧ and J̄̇.""")
+
+LawTargets = record("LawTargets", "xd_des xdd_des x_err K D", """The levels' side of the torque law: the stacked
+references ẋ^d and ẍ^d, the position error x̃, and the block-diagonal stiffness K and damping D_K (n × n).""")
+
+
 @jit
-def compact_torque_kernel(CD, g, zeta, A, A_dot, Jbar, Jbar_dot, Jbar_inv, Lam, T, A_inv, offsets,
-                          xd_des, xdd_des, x_err, K, D):
-    """Compact torque law (docs/controller.md §3, recommended form), written with J̄ᵀM̄ = M J̄⁻¹:
+def compact_torque_kernel(dec, terms, targets):
+    """Compact torque law (docs/controller.md §3, recommended form) for a :class:`Decomposition`, the model's
+    :data:`LawTerms` and the levels' :data:`LawTargets`, written with J̄ᵀM̄ = M J̄⁻¹:
 
         τ = g + (C + D)ζ + J̄ᵀ F,   F = Λ(v̇^d − J̄̇ζ) − bd(μ + δ) ṽ − D_K ẋ̃ − K x̃
 
@@ -194,6 +200,9 @@ def compact_torque_kernel(CD, g, zeta, A, A_dot, Jbar, Jbar_dot, Jbar_inv, Lam, 
 
     Returns (τ, F, ẋ̃, ṽ).
     """
+    offsets, A, Jbar, Lam, Jbar_inv, T, A_inv = dec.offsets, dec.A, dec.Jbar, dec.Lam, dec.Jbar_inv, dec.T, dec.A_inv
+    CD, g, zeta, A_dot, Jbar_dot = terms.CD, terms.g, terms.zeta, terms.A_dot, terms.Jbar_dot
+    xd_des, xdd_des, x_err, K, D = targets.xd_des, targets.xdd_des, targets.x_err, targets.K, targets.D
     r = offsets.shape[0] - 1
     xd_err = A @ zeta - xd_des
     v_err = T @ xd_err
@@ -219,18 +228,16 @@ def extended_jacobian(M: np.ndarray, jacobians) -> tuple[np.ndarray, list[np.nda
     return dec.Jbar, dec.Lambdas
 
 
-@dataclass(frozen=True)
-class Decomposition:
-    """The quantities §2 gives for one configuration."""
+_DecompositionFields = record("_DecompositionFields", "offsets A Jbar Lam Jbar_inv T A_inv sigma_min", """The
+fields of a :class:`Decomposition`.""")
 
-    offsets: np.ndarray  # level start indices (r + 1)
-    A: np.ndarray  # stacked task Jacobian J^aug_r
-    Jbar: np.ndarray  # extended Jacobian
-    Lam: np.ndarray  # blkdiag(Λ_i) = M̄
-    Jbar_inv: np.ndarray  # J̄⁻¹ = [J̄_1^{M+} … J̄_r^{M+}]
-    T: np.ndarray  # J̄ A⁻¹, unit lower block-triangular
-    A_inv: np.ndarray
-    sigma_min: np.ndarray  # σ_min(L_ii) per level
+
+class Decomposition(_DecompositionFields):
+    """The quantities §2 gives for one configuration: the level start indices (r + 1), the stacked task Jacobian
+    A = J^aug_r, the extended Jacobian J̄, blkdiag(Λ_i) = M̄, J̄⁻¹ = [J̄_1^{M+} … J̄_r^{M+}], T = J̄ A⁻¹ (unit lower
+    block-triangular), A⁻¹ and σ_min(L_ii) per level. A record: the compiled torque law takes it as it is."""
+
+    __slots__ = ()
 
     @property
     def Lambdas(self) -> list[np.ndarray]:
@@ -261,11 +268,9 @@ def decompose(M: np.ndarray, jacobians) -> Decomposition:
 def compact_torque(dec: Decomposition, C, D, g, zeta, A_dot, Jbar_dot, xd_des, xdd_des, x_err, K, D_K):
     """τ of the compact law for a decomposition; ``K`` and ``D_K`` are block-diagonal n × n matrices.
     Returns (τ, F, ẋ̃, ṽ)."""
-    f = lambda x: np.ascontiguousarray(x, dtype=float)  # noqa: E731
-    return compact_torque_kernel(
-        f(np.asarray(C) + np.asarray(D)), f(g), f(zeta), dec.A, f(A_dot), dec.Jbar, f(Jbar_dot), dec.Jbar_inv,
-        dec.Lam, dec.T, dec.A_inv, dec.offsets, f(xd_des), f(xdd_des), f(x_err), f(K), f(D_K),
-    )
+    f = lambda x: np.ascontiguousarray(x, dtype=float)
+    terms = LawTerms(f(np.asarray(C) + np.asarray(D)), f(g), f(zeta), f(A_dot), f(Jbar_dot))
+    return compact_torque_kernel(dec, terms, LawTargets(f(xd_des), f(xdd_des), f(x_err), f(K), f(D_K)))
 
 
 # ----------------------------------------------------------------------------------------------------------------

@@ -41,7 +41,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from uvms.dynamics.integrator import delta_dot, rk4_combine, rk4_rollout_path_kernel, rk4_stage, rk4_workspace
+from uvms.dynamics.integrator import delta_dot, rk4_combine, rk4_stage, rk4_workspace
 from uvms.dynamics.kernels import forward_dynamics_into, kinematics_into
 from uvms.errors import ConfigError
 from uvms.geometry.distance import (
@@ -384,11 +384,20 @@ def near_contact(contact, zeta, period, stats):
     return False
 
 
+ContactRolloutWorkspace = record("ContactRolloutWorkspace", "rk4 contact tau_stage scratch", """The scratch of
+:func:`contact_rollout`: an RK4 step's (:func:`~uvms.dynamics.integrator.rk4_workspace`), the contact pass's
+(:func:`contact_workspace`), the generalized force of a stage (nv) and the contact state of the stages after
+the first (one row per body).""")
+
+
 @jit
-def rk4_contact_into(body, ints, vc, rk_ws, contact, c_ws, q, zeta, tau, dt, tau_stage, stats, scratch):
+def rk4_contact_into(model, contact, ws, q, zeta, tau, dt, stats):
     """One RK4 step of (q, ζ) under the held τ plus the contact force of each stage's own state; ``stats`` gets
-    the contact state at the step's start (:func:`contact_pass`, penetrating pairs only)."""
-    aba_ws, acc, vel, delta, z_stage, zr = rk_ws
+    the contact state at the step's start (:func:`contact_pass`, penetrating pairs only); ``ws``:
+    :data:`ContactRolloutWorkspace`."""
+    body, ints, vc = model.body, model.ints, model.current
+    aba_ws, acc, vel, delta, z_stage, zr = ws.rk4
+    tau_stage = ws.tau_stage
     for r in range(zeta.shape[0]):
         delta[r] = 0.0
         z_stage[r] = zeta[r]
@@ -397,7 +406,7 @@ def rk4_contact_into(body, ints, vc, rk_ws, contact, c_ws, q, zeta, tau, dt, tau
         for r in range(zeta.shape[0]):
             tau_stage[r] = tau[r]
         contact_pass(body, ints, contact.vehicle, contact.bodies, contact.materials, TRUE, q_stage, z_stage, FALSE,
-                     c_ws, tau_stage, stats if k == 0 else scratch)
+                     ws.contact, tau_stage, stats if k == 0 else ws.scratch)
         forward_dynamics_into(body, ints, vc, q_stage, z_stage, tau_stage, aba_ws, zr, acc[k])
         delta_dot(delta, z_stage, vel[k])
         if k < 3:
@@ -425,19 +434,18 @@ def accumulate(acc, stats, h):
 
 
 @jit
-def contact_rollout(body, ints, vc, contact, q, zeta, tau, h, n_steps, acc):
-    """``n_steps`` RK4 steps of ``h`` with contact (:func:`rk4_contact_into`), folding each step's contact state
-    into ``acc``; returns (q, ζ, base positions after each step)."""
+def contact_rollout(model, contact, q, zeta, tau, h, n_steps, acc):
+    """``n_steps`` RK4 steps of ``h`` with contact (:func:`rk4_contact_into`) for the model's arrays
+    (:data:`~uvms.model.vehicle.ModelArrays`), folding each step's contact state into ``acc``; returns (q, ζ,
+    base positions after each step)."""
     nv = zeta.shape[0]
-    bodies = contact.bodies
-    rk_ws = rk4_workspace(ints[0], nv)
-    c_ws = contact_workspace(ints[0], nv)
-    tau_stage = np.empty(nv)
-    stats = np.empty((bodies.shape[0], STATS_WIDTH))
-    scratch = np.empty((bodies.shape[0], STATS_WIDTH))
+    nb, n_env = model.ints[0], contact.bodies.shape[0]
+    ws = ContactRolloutWorkspace(rk4_workspace(nb, nv), contact_workspace(nb, nv), np.empty(nv),
+                                 np.empty((n_env, STATS_WIDTH)))
+    stats = np.empty((n_env, STATS_WIDTH))
     path = np.empty((n_steps, 3))
     for s in range(n_steps):
-        q, zeta = rk4_contact_into(body, ints, vc, rk_ws, contact, c_ws, q, zeta, tau, h, tau_stage, stats, scratch)
+        q, zeta = rk4_contact_into(model, contact, ws, q, zeta, tau, h, stats)
         accumulate(acc, stats, h)
         for r in range(3):
             path[s, r] = q[r]
@@ -460,19 +468,3 @@ def contact_state(body, ints, contact, q, zeta, stats, ws):
 def contact_state_workspace(n_bodies, nv):
     """The scratch of :func:`contact_state` (allocate it once, outside a loop of periods)."""
     return contact_workspace(n_bodies, nv), np.zeros(nv)
-
-
-@jit
-def plant_period(body, ints, vc, dt, substeps, contact, period, q, zeta, tau, stats, acc, ws):
-    """One control period of the plant under the held τ: (q, ζ, base positions after each substep).
-
-    ``stats`` gets the exact contact state at the period's start (what the log records at its time) and ``acc``
-    folds it in. Far from contact (:func:`near_contact`) the period is ``substeps`` RK4 steps of ``dt`` without
-    contact, as a plant without bodies takes them; near it, the contact substeps of h = period / n_c. ``ws``:
-    :func:`contact_state_workspace`."""
-    contact_state(body, ints, contact, q, zeta, stats, ws)
-    accumulate(acc, stats, 0.0)
-    if near_contact(contact, zeta, period, stats):
-        n_c = max(substeps, contact.substeps)
-        return contact_rollout(body, ints, vc, contact, q, zeta, tau, period / n_c, n_c, acc)
-    return rk4_rollout_path_kernel(body, ints, vc, q, zeta, tau, dt, substeps)

@@ -12,6 +12,7 @@ depth), the lamps (``[[camera.lamps]]``, in the camera frame), the board (``dock
 
 from __future__ import annotations
 
+import functools
 import math
 from typing import Annotated, Literal
 
@@ -105,16 +106,28 @@ def check_camera(config, control_rate_hz: float) -> None:
 
 def marker_board(config, station):
     """The station's marker board of ``[dock]`` (a ConfigError naming ``dock.marker_size_m`` or
-    ``dock.marker_dictionary`` when the markers cannot be printed so)."""
+    ``dock.marker_dictionary`` when the markers cannot be printed so). The board is read-only and built once for
+    the config's check and the scenario's camera (:func:`_board`)."""
     from uvms.vision._cv import require_cv2
-    from uvms.vision.board import MarkerBoard
 
     try:
         require_cv2()
     except ImportError as exc:  # an input error of the run (one line from the command), not a traceback
         raise ConfigError("camera.model", f'"rendered": {exc}', '"ideal", or "rendered" with the extra') from None
     dock = config.dock
-    return MarkerBoard.for_station(station, dictionary=dock.marker_dictionary, marker_size_m=dock.marker_size_m)
+    return _board(dock.marker_dictionary, float(dock.marker_size_m), tuple(station.position_m.tolist()),
+                  tuple(map(tuple, station.rotation.tolist())), tuple(map(tuple, station.marker_offsets_m.tolist())))
+
+
+@functools.lru_cache(maxsize=4)
+def _board(dictionary: str, marker_size_m: float, position_m, rotation, marker_offsets_m):
+    """The :class:`~uvms.vision.board.MarkerBoard` of a station given by its position, rotation and marker
+    offsets (tuples: the cache's key), printing its markers once."""
+    from uvms.vision.board import MarkerBoard
+    from uvms.vision.markers import DockingStation
+
+    station = DockingStation(np.array(position_m), np.array(rotation), np.array(marker_offsets_m))
+    return MarkerBoard.for_station(station, dictionary=dictionary, marker_size_m=marker_size_m)
 
 
 def check_docked_corners(board, camera, station, standoff_m: float, side_m: float, image: str) -> None:

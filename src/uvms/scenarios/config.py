@@ -35,7 +35,7 @@ from uvms.configfile import (
 )
 from uvms.configfile import Section as _Section
 from uvms.scenarios.camera import CameraSection, WaterSection, check_camera
-from uvms.scenarios.controllers import ControllerKind, OSFSection, TPIKSection
+from uvms.scenarios.controllers import ControllerChoice
 from uvms.scenarios.environment import BodySection, ContactSection, MaterialSection, check_body_names
 from uvms.scenarios.insertion import InsertionSection, ProbeSection, ReceptacleSection
 from uvms.errors import ConfigError, VisibilityError
@@ -169,7 +169,7 @@ class DisturbanceObserverKeys(PluginKeys):
     observer_force: Literal["allocated", "delivered"] = "allocated"
 
 
-class ControllerSection(DisturbanceObserverKeys):
+class ControllerSection(DisturbanceObserverKeys, ControllerChoice):
     activation: Literal["paper", "robust", "smooth"] = "paper"
     camera_damping: CameraDamping = [300.0, 300.0, 300.0, 60.0, 60.0, 60.0]
     joint_stiffness: NonNegative = 20.0  # K_θ [N m/rad]
@@ -184,9 +184,6 @@ class ControllerSection(DisturbanceObserverKeys):
     min_dwell_s: NonNegative = 0.5  # robust/smooth
     blend_time_s: NonNegative = 0.5  # smooth
     singular_value_bound: Positive = 1e-6
-    kind: ControllerKind = "compliance"  # or a baseline, gains mapped from these: "tpik", "osf" (scenarios.controllers)
-    tpik: TPIKSection = TPIKSection()
-    osf: OSFSection = OSFSection()
 
 
 class ActuatorSection(_Section):

@@ -43,6 +43,15 @@ class OSFSection(_Section):
     desired_inertia: Literal["nominal", "natural"] = "nominal"  # Λ_d: the nominal natural inertia, or Λ_i itself
 
 
+class ControllerChoice(_Section):
+    """The keys of a scenario's ``[controller]`` that choose its kind, and each baseline's own table (every
+    scenario's controller section has them)."""
+
+    kind: ControllerKind = "compliance"  # or a baseline, gains mapped from the compliance gains: "tpik", "osf"
+    tpik: TPIKSection = TPIKSection()
+    osf: OSFSection = OSFSection()
+
+
 def nominal_configuration(q0, theta_C) -> np.ndarray:
     """The configuration at which the gains are mapped: the start with the joints at θ_C."""
     q = np.array(q0, dtype=float)
@@ -50,15 +59,13 @@ def nominal_configuration(q0, theta_C) -> np.ndarray:
     return q
 
 
-def make_controller(kind: str, model: VehicleModel, levels: Sequence[Level], set_tasks: Sequence[SetBasedTask],
-                    q_nominal, tpik: TPIKSection | None = None, osf: OSFSection | None = None,
-                    set_based: bool = True, **options):
-    """The controller of ``kind`` for the compliance ``levels`` and ``set_tasks`` (gains mapped at
-    ``q_nominal``). With ``set_based`` it is the set-based form (:class:`~uvms.control.SetBasedController` or a
-    subclass; ``options`` are its policy, θ_δ, bounds...), else the plain hierarchy (no set tasks; ``options``
-    may give ``singular_value_bound``)."""
-    tpik = tpik or TPIKSection()
-    osf = osf or OSFSection()
+def make_controller(choice: ControllerChoice, model: VehicleModel, levels: Sequence[Level],
+                    set_tasks: Sequence[SetBasedTask], q_nominal, set_based: bool = True, **options):
+    """The controller of ``choice.kind`` (a scenario's ``[controller]`` section, or a :class:`ControllerChoice`)
+    for the compliance ``levels`` and ``set_tasks`` (gains mapped at ``q_nominal``). With ``set_based`` it is the
+    set-based form (:class:`~uvms.control.SetBasedController` or a subclass; ``options`` are its policy, θ_δ,
+    bounds...), else the plain hierarchy (no set tasks; ``options`` may give ``singular_value_bound``)."""
+    kind, tpik, osf = choice.kind, choice.tpik, choice.osf
     if kind != "compliance" and options.pop("observer", None) is not None:
         raise ConfigError("controller.disturbance_observer", f"the {kind!r} baseline takes no estimate of τ_ext",
                           'false, or controller.kind = "compliance"')

@@ -247,8 +247,8 @@ class DockingScenario(Scenario):
         the scenario's set tasks, the baselines' gains mapped at the start with the joints at θ_C; with hull set
         tasks the camera task yields a direction when no joint can realize one."""
         cc = self.config.controller
-        return make_controller(cc.kind, self.control_model, levels, self.set_tasks,
-                               nominal_configuration(self.q0, self.theta_C), cc.tpik, cc.osf, policy=self.policy,
+        return make_controller(cc, self.control_model, levels, self.set_tasks,
+                               nominal_configuration(self.q0, self.theta_C), policy=self.policy,
                                theta_delta_rad=math.radians(cc.theta_delta_deg),
                                singular_value_bound=cc.singular_value_bound, observer=self.observer,
                                yielding_task="camera" if self.config.obstacle.distance == "hull" else None,

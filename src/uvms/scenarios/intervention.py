@@ -66,7 +66,7 @@ from uvms.scenarios.config import (
     check_initial_velocity,
     check_joint_angles,
 )
-from uvms.scenarios.controllers import ControllerKind, OSFSection, TPIKSection, make_controller
+from uvms.scenarios.controllers import ControllerChoice, make_controller
 from uvms.scenarios.environment import ContactSection, MaterialSection, body_scene, contact_model
 from uvms.sim.engine import DivergenceLimits, Run, Simulation
 from uvms.sim.mission import FrameTarget, Mission, PoseRamp, Probe
@@ -115,7 +115,7 @@ class PushSection(_Section):
     hold_time_s: Positive = 2.0
 
 
-class InterventionController(DisturbanceObserverKeys):
+class InterventionController(DisturbanceObserverKeys, ControllerChoice):
     disturbance_observer: bool = True
     tool_bandwidth_rad_s: Positive = 10.0  # ω of the tool's pose task (all directions but the push's)
     attitude_bandwidth_rad_s: Positive = 5.0  # ω of the vehicle's roll and pitch
@@ -128,9 +128,6 @@ class InterventionController(DisturbanceObserverKeys):
     posture_deg: PerVehicle = POSTURE_DEG  # θ_C [deg], every joint (eq. 26 reads all of them)
     limit_margin_deg: NonNegative = 10.0  # the safe set of joint j: [θ_min + margin, θ_max − margin]
     singular_value_bound: Positive = 1e-6
-    kind: ControllerKind = "compliance"  # or a baseline, gains mapped from these: "tpik", "osf"
-    tpik: TPIKSection = TPIKSection()
-    osf: OSFSection = OSFSection()
 
 
 class InterventionConfig(ScenarioBase):
@@ -262,7 +259,7 @@ class InterventionScenario(Scenario):
         self.levels = self.hierarchy()
         self.set_tasks = self.limit_tasks(margin)
         self.controller = make_controller(
-            cc.kind, self.control_model, self.levels, self.set_tasks, self.q_nominal, cc.tpik, cc.osf,
+            cc, self.control_model, self.levels, self.set_tasks, self.q_nominal,
             joint_task="posture", singular_value_bound=cc.singular_value_bound,
             observer=disturbance_observer(cc, self.control_model.nv, config.control_period_s))
         self.actuation = actuation_of(plant, config.actuators, config.control_period_s)

@@ -38,9 +38,7 @@ from uvms.scenarios.config import (
     check_joint_angles,
 )
 from uvms.scenarios.controllers import (
-    ControllerKind,
-    OSFSection,
-    TPIKSection,
+    ControllerChoice,
     make_controller,
     nominal_configuration,
 )
@@ -58,16 +56,13 @@ class HoldSection(_Section):
     rpy_deg: numbers(3, Finite) | None = None  # camera attitude to hold (roll, pitch, yaw of R_world_camera)
 
 
-class StationKeepingController(DisturbanceObserverKeys):
+class StationKeepingController(DisturbanceObserverKeys, ControllerChoice):
     camera_stiffness: CameraGains = [2000.0, 2000.0, 2000.0, 200.0, 200.0, 200.0]  # K_c [N/m ×3, N m/rad ×3]
     camera_damping: CameraGains = [400.0, 400.0, 400.0, 40.0, 40.0, 40.0]  # D_c [N s/m ×3, N m s/rad ×3]
     joint_stiffness: NonNegative = 20.0  # K_θ [N m/rad]
     joint_damping: NonNegative = 15.0  # D_θ [N m s/rad]
     joint_reference_deg: PerVehicle = [45.0, 0.0, 45.0, 0.0, 45.0, 0.0, 45.0, 0.0]  # θ_C (the C-shape)
     singular_value_bound: Positive = 1e-6
-    kind: ControllerKind = "compliance"  # or a baseline, gains mapped from these: "tpik", "osf" (scenarios.controllers)
-    tpik: TPIKSection = TPIKSection()
-    osf: OSFSection = OSFSection()
 
 
 class HoldCriteria(_Section):
@@ -121,10 +116,10 @@ class StationKeepingScenario(Scenario):
             self.T_hold[:3, :3] = quat_to_rotation(rpy_to_quat(*np.radians(hold.rpy_deg)))
         self.theta_C = np.radians(cc.joint_reference_deg)
         self.controller = make_controller(
-            cc.kind, self.control_model,
+            cc, self.control_model,
             [Level(CameraTask(), np.array(cc.camera_stiffness), np.array(cc.camera_damping)),
              Level(JointTask(n_joints=n), cc.joint_stiffness, cc.joint_damping)], (),
-            nominal_configuration(self.q0, self.theta_C), cc.tpik, cc.osf, set_based=False,
+            nominal_configuration(self.q0, self.theta_C), set_based=False,
             singular_value_bound=cc.singular_value_bound,
             observer=disturbance_observer(cc, self.control_model.nv, config.control_period_s))
         self.actuation = actuation_of(self.plant, config.actuators, config.control_period_s)

@@ -160,21 +160,13 @@ def camera_log(cam, state, io, t, row, o):
         return o
     o = ch.features_into(row, o, io.features, cam.p_star)
     if cam.sampled:
-        e = 0.0
-        for j in range(state.measured.shape[0]):
-            e += (state.measured[j] - cam.p_star[j]) ** 2
-        row[o] = math.sqrt(e)
-        o = ch.copy_into(row, o + 1, state.detected)
+        o = ch.copy_into(row, ch.distance_into(row, o, state.measured, cam.p_star), state.detected)
         row[o] = state.n_detected[0]
         row[o + 1] = t - state.t_frame[0]
         o += 2
     o = ch.copy_into(row, o, io.twist)
     if cam.filter_s > 0.0:
-        e = 0.0
-        for j in range(io.filtered.shape[0]):
-            e += (io.filtered[j] - cam.p_star[j]) ** 2
-        row[o] = math.sqrt(e)
-        o += 1
+        o = ch.distance_into(row, o, io.filtered, cam.p_star)
     return o
 
 

@@ -134,14 +134,19 @@ def frame_pose_into(row, o, body, frames, ints, q, frame, T_target):
 
 
 @jit
+def distance_into(row, o, x, x_ref):
+    """‖x − x_ref‖ at ``row[o]``; returns the next offset."""
+    e = 0.0
+    for j in range(x.shape[0]):
+        e += (x[j] - x_ref[j]) ** 2
+    row[o] = math.sqrt(e)
+    return o + 1
+
+
+@jit
 def features_into(row, o, p, p_star):
     """‖p − p*‖ and p at ``row[o:]``; returns the next offset."""
-    e = 0.0
-    for j in range(p.shape[0]):
-        e += (p[j] - p_star[j]) ** 2
-        row[o + 1 + j] = p[j]
-    row[o] = math.sqrt(e)
-    return o + 1 + p.shape[0]
+    return copy_into(row, distance_into(row, o, p, p_star), p)
 
 
 @jit

@@ -2,9 +2,9 @@
 
 The actuators' force is held over the period (ZOH). Far from contact the period is ``substeps`` RK4 steps of
 ``dt_s``; near contact (:func:`~uvms.geometry.contact.near_contact`) it runs in the contact substeps, each RK4
-stage with its own contact force (:func:`~uvms.geometry.contact.plant_period`). The contact state at the period's
-start is what the log records; the accumulators (the smallest clearance, the largest force, the time in contact
-per body, over every contact substep) are the plant's part of the run's summary.
+stage with its own contact force (:func:`~uvms.geometry.contact.contact_rollout`). The contact state at the
+period's start is what the log records; the accumulators (the smallest clearance, the largest force, the time in
+contact per body, over every contact substep) are the plant's part of the run's summary.
 
 :func:`plant_stage` is the period in compiled code, for both loops. A plant with external force sources in Python
 (:class:`ExternalForce`), or a period of more RK4 substeps than :data:`CHUNK_SUBSTEPS`, runs in Python
@@ -35,7 +35,6 @@ from uvms.geometry.contact import (
     contact_state,
     contact_state_workspace,
     near_contact,
-    plant_period,
 )
 from uvms.interrupts import safe_point
 from uvms.model.vehicle import VehicleModel
@@ -78,14 +77,23 @@ def plant_stage(plant, state, q, zeta, io):
 
 @jit
 def _rollout(contact, plant, state, q, zeta, io):
+    """The period's RK4 substeps: ``substeps`` of ``dt_s`` without contact, as a plant without bodies takes
+    them, unless the contact state at the period's start (exact, into ``io.stats``, folded into ``io.acc``) is
+    near contact (:func:`~uvms.geometry.contact.near_contact`); then the contact substeps of h = period / n_c."""
     m = plant.model
     if contact is None:
         q1, z1, _ = rk4_rollout_path_kernel(m.body, m.ints, m.current, q, zeta, io.applied, plant.dt_s,
                                            plant.substeps)
     else:
         copy_matrix(io.acc, state.acc)
-        q1, z1, _ = plant_period(m.body, m.ints, m.current, plant.dt_s, plant.substeps, contact, plant.period_s,
-                                 q, zeta, io.applied, io.stats, io.acc, state.workspace)
+        contact_state(m.body, m.ints, contact, q, zeta, io.stats, state.workspace)
+        accumulate(io.acc, io.stats, 0.0)
+        if near_contact(contact, zeta, plant.period_s, io.stats):
+            n_c = max(plant.substeps, contact.substeps)
+            q1, z1, _ = contact_rollout(m, contact, q, zeta, io.applied, plant.period_s / n_c, n_c, io.acc)
+        else:
+            q1, z1, _ = rk4_rollout_path_kernel(m.body, m.ints, m.current, q, zeta, io.applied, plant.dt_s,
+                                               plant.substeps)
     copy_vector(io.q_next, q1)
     copy_vector(io.zeta_next, z1)
 
@@ -207,7 +215,7 @@ class Plant:
 
         def rollout(q, zeta, force, count):
             if near:
-                q, zeta, _ = contact_rollout(body, ints, vc, contact, q, zeta, force, h, count, io.acc)
+                q, zeta, _ = contact_rollout(self.model.arrays, contact, q, zeta, force, h, count, io.acc)
             else:
                 q, zeta, _ = rk4_rollout_path_kernel(body, ints, vc, q, zeta, force, h, count)
             return q, zeta
