@@ -68,8 +68,8 @@ def test_the_kinematic_layer_tracks_the_top_task_exactly_and_lower_levels_act_in
     for level, (a, b) in enumerate(((1, 7), (7, 14))):
         bumped = r.copy()
         bumped[a:b] += rng.normal(0.0, 0.2, b - a)
-        change = srmtp_velocity(A, ctl.offsets, bumped, ctl.baseline.tpik.eps, ctl.baseline.tpik.lam2_max) - \
-            srmtp_velocity(A, ctl.offsets, r, ctl.baseline.tpik.eps, ctl.baseline.tpik.lam2_max)
+        change = srmtp_velocity(A, ctl.offsets, bumped, ctl.baseline.eps, ctl.baseline.lam2_max) - \
+            srmtp_velocity(A, ctl.offsets, r, ctl.baseline.eps, ctl.baseline.lam2_max)
         assert np.linalg.norm(change) > 1e-3
         assert_close(A[:a] @ change, np.zeros(a), rtol=0.0, atol=1e-12, what=f"level {level + 2} above")
     # SRMTP: the lowest level moves within the null space of both higher ones, not necessarily onto its reference

@@ -12,21 +12,26 @@ through :func:`controller_step`:
   derivative ζ̇_ref; σ_min per level is that of J_i N_{i−1} (the unweighted counterpart of σ_min(L_ii)), and no
   level is ever flagged singular: the damped pseudo-inverse copes (the method is singularity-robust).
 
-:func:`controller_step` chooses the step by the program's :data:`~uvms.control.program.Baseline` (None: the
-compliance controller) when it is compiled, so a loop of the compliance controller (the default run) never
-compiles the baselines' kernels, and one of a baseline compiles only its own.
+A baseline is its parameters record (a controller's ``baseline``; None: the compliance controller), and its kind
+is the record's type: the module of a kind registers its compiled parts under it (:func:`register_baseline`,
+:class:`BaselineKind`), and :func:`controller_step`, :func:`~uvms.control.decision.mode_baseline` and the set-based
+activation test choose them by type when they are compiled. A loop of the compliance controller (the default run)
+never compiles a baseline's kernels, one of a baseline compiles only its own, and a new kind touches no module
+here.
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
+from dataclasses import dataclass
 
 import numpy as np
 
 from uvms.control.compiled import (
     AT_MINUS,
-    AT_Q,
     AT_PLUS,
+    AT_Q,
     controller_step_kernel,
     difference_derivatives,
     model_and_tasks,
@@ -51,27 +56,56 @@ from uvms.linalg import (
     solve_lower_vec,
     solve_upper_vec,
 )
+from uvms.records import by_type, is_none
 from uvms.spatial import TRUE, jit
 
 GS_TOLERANCE = 1e-10  # a row whose part outside the higher rows' span is below this (relative) adds no direction
 
 
-@jit
+@dataclass(frozen=True)
+class BaselineKind:
+    """The compiled parts of a baseline kind, module-level Python functions that numba compiles for the types they
+    are called with:
+
+    * ``step(model, program, refs, params, q, zeta, out)``: its step into ``out`` (the module docstring's layout);
+    * ``mode(params, sets, choice, S)``: its parameters in a set-based mode, the mode's set tasks on top of the
+      regular rows that ``S`` selects (:func:`~uvms.control.decision.mode_program`);
+    * ``cone(params, row, sd, sdd, step, nv)``: (σ̇, σ̈) of an inactive set task's activation test from the
+      candidate mode's ``step`` (None: the measured σ̇ and the acceleration prior, as the compliance controller).
+    """
+
+    step: Callable
+    mode: Callable
+    cone: Callable | None = None
+
+
+BASELINES: dict[type, BaselineKind] = {}
+"""The registered kinds, by the record type of their parameters."""
+
+
+def register_baseline(params: type, kind: BaselineKind) -> None:
+    """Register the compiled parts of the baseline whose parameters are records of type ``params`` (at the import
+    of the kind's module, which defines both)."""
+    BASELINES[params] = kind
+
+
+def baseline_kind(params_type) -> BaselineKind:
+    """The :class:`BaselineKind` of a baseline's parameters, given their numba type."""
+    return BASELINES[params_type.instance_class]
+
+
+def _compliance_step(model, program, refs, baseline, q, zeta, out):
+    controller_step_kernel(model, program, refs, q, zeta, out)
+
+
+def _step_of(model, program, refs, baseline, *_):
+    return _compliance_step if is_none(baseline) else baseline_kind(baseline).step
+
+
+@by_type(_step_of)
 def controller_step(model, program, refs, baseline, q, zeta, out):
-    """The step of a program's controller into ``out``: the compliance law (``baseline`` None), TPIK or the OSF
-    (:data:`~uvms.control.program.Baseline`)."""
-    if baseline is None:
-        controller_step_kernel(model, program, refs, q, zeta, out)
-    else:
-        _baseline_step(baseline.tpik, baseline.osf, model, program, refs, q, zeta, out)
-
-
-@jit
-def _baseline_step(tpik, osf, model, program, refs, q, zeta, out):
-    if tpik is not None:
-        tpik_step_kernel(model, program, refs, tpik, q, zeta, out)
-    if osf is not None:
-        osf_step_kernel(model, program, refs, osf, q, zeta, out)
+    """The step of a program's controller into ``out``: the compliance law (``baseline`` None) or the step of the
+    baseline's kind (:class:`BaselineKind`)."""
 
 
 # ----------------------------------------------------------------------------------------------------------------

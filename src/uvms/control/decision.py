@@ -28,7 +28,7 @@ import math
 import numpy as np
 
 from uvms.control.activation import PAPER, may_be_inactive
-from uvms.control.baseline_kernels import controller_step
+from uvms.control.baseline_kernels import baseline_kind, controller_step
 from uvms.control.compiled import AT_Q, step_output_size, task_jacobians_at
 from uvms.control.observer import APPLIED, COMPENSATION, ESTIMATE, FROZEN, observer_step, observing
 from uvms.control.program import (
@@ -37,18 +37,15 @@ from uvms.control.program import (
     JOINTS,
     PROJECTED,
     SPHERE,
-    Baseline,
-    OSFParams,
     References,
     TaskProgram,
-    TPIKParams,
 )
 from uvms.control.tasks.distance import sphere_distance_kinematics
 from uvms.control.tasks.hull import HULL_HEADER, hull_task_floats_kinematics
 from uvms.dynamics.kernels import forward_dynamics_kernel
-from uvms.linalg import abs_determinant, cholesky_lower, cholesky_solve, dot, least_squares_qr
+from uvms.linalg import abs_determinant, dot, least_squares_qr
 from uvms.model.layout import SHAPE_WIDTH
-from uvms.records import by_part, copy_matrix, copy_vector, record
+from uvms.records import by_part, by_type, copy_matrix, copy_vector, is_none, record
 from uvms.spatial import FALSE, inlined, jit
 
 OK, SINGULAR_INACTIVE, SINGULAR = 0, 1, 2  # what a decision reports
@@ -79,7 +76,7 @@ in progress (its start [s], NaN: none, and the mode it blends from), and how man
 
 Controller = record("Controller", "model program baseline sets observer", """A built-in controller: its model's
 :class:`~uvms.model.vehicle.ModelArrays`, the :data:`~uvms.control.program.TaskProgram` of its regular hierarchy
-(the inactive mode), its :data:`~uvms.control.program.Baseline` (None: the compliance controller), its
+(the inactive mode), its baseline's parameters (None: the compliance controller; :mod:`uvms.control.baseline_kernels`), its
 :data:`SetTasks` (None: a plain hierarchy) and its :data:`~uvms.control.observer.ObserverParams`
 (:data:`~uvms.control.observer.NO_OBSERVER`: none).""")
 
@@ -372,68 +369,18 @@ def mode_program(base, refs, sets, choice, sigma):
     return program, References(x_des, pose_des, has_position, xd, xdd), S
 
 
-@jit
+def _unchanged(baseline, sets, choice, S):
+    return baseline
+
+
+def _mode_of(baseline, *_):
+    return _unchanged if is_none(baseline) else baseline_kind(baseline).mode
+
+
+@by_type(_mode_of)
 def mode_baseline(baseline, sets, choice, S):
-    """The baseline's parameters of a mode (TPIK: the set tasks' CLIK gains, the regular ones through S; the OSF:
-    the set tasks' desired inertias and the regular ones through S, each block inverted)."""
-    if baseline is None:
-        return baseline
-    return Baseline(_mode_tpik(baseline.tpik, sets, choice, S), _mode_osf(baseline.osf, sets, choice, S))
-
-
-@jit
-def _mode_tpik(tpik, sets, choice, S):
-    if tpik is None:
-        return tpik
-    k = choice.k
-    nv = tpik.G.shape[0]
-    G = np.zeros((nv, nv))
-    G_r = _reduce(S, tpik.G)
-    for s in range(k):
-        G[s, s] = sets.tpik_gains[choice.tasks[s]]
-    for a in range(nv - k):
-        for b in range(nv - k):
-            G[k + a, k + b] = G_r[a, b]
-    return TPIKParams(G, tpik.K_v, tpik.eps, tpik.lam2_max)
-
-
-@jit
-def _mode_osf(osf, sets, choice, S):
-    if osf is None:
-        return osf
-    if osf.natural:
-        return osf
-    k = choice.k
-    nv = osf.Lam_d.shape[0]
-    inv = np.zeros((nv, nv))
-    for s in range(k):
-        inv[s, s] = 1.0 / sets.inertias[choice.tasks[s]]
-    Lam_r = _reduce(S, osf.Lam_d)
-    n = nv - k
-    start = 0
-    while start < n:  # the regular blocks, each inverted (the rows of one level couple only among themselves)
-        end = start + 1
-        while end < n:
-            coupled = False
-            for a in range(start, end):
-                coupled = coupled or Lam_r[a, end] != 0.0
-            if not coupled:
-                break
-            end += 1
-        m = end - start
-        block = np.empty((m, m))
-        for a in range(m):
-            for b in range(m):
-                block[a, b] = Lam_r[start + a, start + b]
-        L = cholesky_lower(block)
-        for c in range(m):
-            e = np.zeros(m)
-            e[c] = 1.0
-            col = cholesky_solve(L, e)
-            for a in range(m):
-                inv[k + start + a, k + start + c] = col[a]
-        start = end
-    return OSFParams(osf.Lam_d, inv, osf.natural)
+    """The baseline's parameters in a mode (its kind's ``mode``, :class:`~uvms.control.baseline_kernels.
+    BaselineKind`; the compliance controller has none)."""
 
 
 Choice = record("Choice", "tasks k plan directions", """A mode and its plan: the active tasks in order and how many,
@@ -926,23 +873,20 @@ def _observe_into(observer, state, step, nv, r, compensation, prior_force, out):
     out.frozen[0] = state.observer_flags_next[FROZEN]
 
 
-@jit
+def _measured_rates(baseline, row, sd, sdd, step, nv):
+    return sd, sdd
+
+
+def _cone_of(baseline, *_):
+    if is_none(baseline) or baseline_kind(baseline).cone is None:
+        return _measured_rates
+    return baseline_kind(baseline).cone
+
+
+@by_type(_cone_of)
 def _cone_rates(baseline, row, sd, sdd, step, nv):
-    """(σ̇, σ̈) of an inactive set task's activation test: the measured σ̇ and the acceleration prior, or for TPIK
-    the velocity-level cone σ̇ = J_σζ_ref of the candidate mode and no acceleration."""
-    if baseline is None:
-        return sd, sdd
-    return _tpik_cone(baseline.tpik, row, sd, sdd, step, nv)
-
-
-@jit
-def _tpik_cone(tpik, row, sd, sdd, step, nv):
-    if tpik is None:
-        return sd, sdd
-    s = 0.0
-    for c in range(nv):
-        s += row[c] * step[nv + c]
-    return s, 0.0
+    """(σ̇, σ̈) of an inactive set task's activation test: the measured σ̇ and the acceleration prior, or the
+    baseline kind's own (TPIK: the velocity-level cone σ̇ = J_σζ_ref of the candidate mode and no acceleration)."""
 
 
 @jit

@@ -22,23 +22,73 @@ acceleration prior of the OSF's own torque, and the joint swap (docs/controller.
 from __future__ import annotations
 
 import math
-
 from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
 
 from uvms import dynamics
-from uvms.control.baseline_kernels import controller_step
+from uvms.control.baseline_kernels import BaselineKind, osf_step_kernel, register_baseline
 from uvms.control.compiled import step_output_size
-from uvms.control.program import Baseline, OSFParams
 from uvms.control.controller import ControlOutput, HierarchicalComplianceController, Level, gain_matrix
+from uvms.control.decision import _reduce
 from uvms.control.hierarchy import decompose_kernel
 from uvms.control.setbased import SetBasedController
 from uvms.control.tasks.base import TaskReference
 from uvms.control.tpik import HierarchyPlumbing, stacked_references
 from uvms.errors import ConfigError
+from uvms.linalg import cholesky_lower, cholesky_solve
 from uvms.model.vehicle import VehicleModel
+from uvms.records import record
+
+OSFParams = record("OSFParams", "Lam_d Lam_d_inv natural", """The OSF's parameters, its kind's record for the
+compiled loop: blkdiag(Λ_d,i) and its inverse (nv × nv), and whether the desired inertia is the natural one (then
+both are unused).""")
+
+
+def _osf_step(model, program, refs, osf, q, zeta, out):
+    osf_step_kernel(model, program, refs, osf, q, zeta, out)
+
+
+def _osf_mode(osf, sets, choice, S):
+    """The desired inertias of a mode: the set tasks' on top, the regular rows' through S, each block inverted
+    (the rows of one level couple only among themselves)."""
+    if osf.natural:
+        return osf
+    k = choice.k
+    nv = osf.Lam_d.shape[0]
+    inv = np.zeros((nv, nv))
+    for s in range(k):
+        inv[s, s] = 1.0 / sets.inertias[choice.tasks[s]]
+    Lam_r = _reduce(S, osf.Lam_d)
+    n = nv - k
+    start = 0
+    while start < n:
+        end = start + 1
+        while end < n:
+            coupled = False
+            for a in range(start, end):
+                coupled = coupled or Lam_r[a, end] != 0.0
+            if not coupled:
+                break
+            end += 1
+        m = end - start
+        block = np.empty((m, m))
+        for a in range(m):
+            for b in range(m):
+                block[a, b] = Lam_r[start + a, start + b]
+        L = cholesky_lower(block)
+        for c in range(m):
+            e = np.zeros(m)
+            e[c] = 1.0
+            col = cholesky_solve(L, e)
+            for a in range(m):
+                inv[k + start + a, k + start + c] = col[a]
+        start = end
+    return OSFParams(osf.Lam_d, inv, osf.natural)
+
+
+register_baseline(OSFParams, BaselineKind(_osf_step, _osf_mode))
 
 
 @dataclass(eq=False)
@@ -97,9 +147,9 @@ class OperationalSpaceController(HierarchyPlumbing):
         return self._plumbing.jbar_dot_method
 
     @property
-    def baseline(self) -> Baseline:
-        """Its :data:`~uvms.control.program.Baseline` for the compiled step."""
-        return Baseline(None, OSFParams(self._Lam_d.copy(), self._Lam_d_inv.copy(), bool(self._natural)))
+    def baseline(self) -> OSFParams:
+        """Its :data:`OSFParams` for the compiled step."""
+        return OSFParams(self._Lam_d.copy(), self._Lam_d_inv.copy(), bool(self._natural))
 
     @property
     def desired_inertia_inverse(self) -> np.ndarray | None:
@@ -120,7 +170,7 @@ class OperationalSpaceController(HierarchyPlumbing):
         if not self.compiled:
             return self._compute_numpy(t, q, zeta, references)
         out = np.empty(step_output_size(n, r))
-        controller_step(self.model.arrays, self._plumbing.kernel_program, self._plumbing.reference_arrays(references),
+        osf_step_kernel(self.model.arrays, self._plumbing.kernel_program, self._plumbing.reference_arrays(references),
                         self.baseline, q, zeta, out)
         sigma = out[5 * n:5 * n + r]
         singular = () if out[5 * n + r] < 0.0 else self._plumbing._singular_levels(sigma, t)

@@ -45,15 +45,6 @@ ExternalRows = record("ExternalRows", "rows rows_plus rows_minus jdz values erro
 are evaluated in Python, at q: their Jacobian rows J (n × nv), the same at q ⊕ ±hζ (h‖ζ‖ = the program's
 ``fd_step``: for the difference of J̄̇ and Ȧ), J̇ζ, the values x and the errors x̃ = x − x^d (n each).""")
 
-TPIKParams = record("TPIKParams", "G K_v eps lam2_max", """TPIK's own parameters: the block-diagonal CLIK gain G
-[1/s] and the velocity loop's K_v [1/s] (nv × nv), ε and λ²_max of the damped pseudo-inverse.""")
-
-OSFParams = record("OSFParams", "Lam_d Lam_d_inv natural", """The OSF's own parameters: blkdiag(Λ_d,i) and its
-inverse (nv × nv), and whether the desired inertia is the natural one (then both are unused).""")
-
-Baseline = record("Baseline", "tpik osf", """A baseline controller of a program: TPIK (:data:`TPIKParams`) or the
-OSF (:data:`OSFParams`), the other None. A program without a Baseline is the compliance controller's.""")
-
 
 def level_offsets(dims: Sequence[int]) -> np.ndarray:
     """[0, m_1, m_1 + m_2, …]: where each level starts in the stacked task vectors."""

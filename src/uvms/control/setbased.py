@@ -295,7 +295,8 @@ class SetBasedController:
                 np.full(n, np.nan))
 
     def _baseline(self):
-        """The :data:`~uvms.control.program.Baseline` of the hierarchy (None: the compliance law)."""
+        """The baseline's parameters record of the hierarchy (None: the compliance law; its type is the baseline's
+        kind, :mod:`uvms.control.baseline_kernels`)."""
         return None
 
     def params(self) -> Controller:

@@ -28,15 +28,49 @@ from dataclasses import dataclass
 import numpy as np
 
 from uvms import dynamics
-from uvms.control.baseline_kernels import controller_step
+from uvms.control.baseline_kernels import BaselineKind, register_baseline, tpik_step_kernel
 from uvms.control.compiled import step_output_size
-from uvms.control.program import Baseline, TPIKParams
 from uvms.control.controller import ControlOutput, HierarchicalComplianceController, Level, gain_matrix
+from uvms.control.decision import _reduce
 from uvms.control.setbased import SetBasedController
 from uvms.control.tasks.base import Task, TaskReference
 from uvms.dynamics.integrator import integrate_configuration
 from uvms.errors import ConfigError
 from uvms.model.vehicle import VehicleModel
+from uvms.records import record
+
+TPIKParams = record("TPIKParams", "G K_v eps lam2_max", """TPIK's parameters, its kind's record for the compiled
+loop: the block-diagonal CLIK gain G [1/s] and the velocity loop's K_v [1/s] (nv × nv), ε and λ²_max of the
+damped pseudo-inverse.""")
+
+
+def _tpik_step(model, program, refs, tpik, q, zeta, out):
+    tpik_step_kernel(model, program, refs, tpik, q, zeta, out)
+
+
+def _tpik_mode(tpik, sets, choice, S):
+    """The CLIK gains of a mode: the set tasks' on top, the regular rows' through S."""
+    k = choice.k
+    nv = tpik.G.shape[0]
+    G = np.zeros((nv, nv))
+    G_r = _reduce(S, tpik.G)
+    for s in range(k):
+        G[s, s] = sets.tpik_gains[choice.tasks[s]]
+    for a in range(nv - k):
+        for b in range(nv - k):
+            G[k + a, k + b] = G_r[a, b]
+    return TPIKParams(G, tpik.K_v, tpik.eps, tpik.lam2_max)
+
+
+def _tpik_cone(tpik, row, sd, sdd, step, nv):
+    """The activation test at velocity level: σ̇ = J_σ ζ_ref of the candidate mode (its F slot), no σ̈."""
+    s = 0.0
+    for c in range(nv):
+        s += row[c] * step[nv + c]
+    return s, 0.0
+
+
+register_baseline(TPIKParams, BaselineKind(_tpik_step, _tpik_mode, _tpik_cone))
 
 
 @dataclass(eq=False)
@@ -142,10 +176,9 @@ class TaskPriorityIK(HierarchyPlumbing):
         self._scalars = np.array([float(self.singular_region), float(self.max_damping) ** 2])
 
     @property
-    def baseline(self) -> Baseline:
-        """Its :data:`~uvms.control.program.Baseline` for the compiled step."""
-        return Baseline(TPIKParams(self._G.copy(), self._K_v.copy(), float(self._scalars[0]), float(self._scalars[1])),
-                        None)
+    def baseline(self) -> TPIKParams:
+        """Its :data:`TPIKParams` for the compiled step."""
+        return TPIKParams(self._G.copy(), self._K_v.copy(), float(self._scalars[0]), float(self._scalars[1]))
 
     @property
     def gain(self) -> np.ndarray:
@@ -166,8 +199,8 @@ class TaskPriorityIK(HierarchyPlumbing):
         n, r = self.model.nv, len(self.levels)
         if self.compiled:
             out = np.empty(step_output_size(n, r))
-            controller_step(self.model.arrays, self._plumbing.kernel_program,
-                            self._plumbing.reference_arrays(references), self.baseline, q, zeta, out)
+            tpik_step_kernel(self.model.arrays, self._plumbing.kernel_program,
+                             self._plumbing.reference_arrays(references), self.baseline, q, zeta, out)
             tau, x_err, xd_err = out[0:n], out[2 * n:3 * n], out[3 * n:4 * n]
             zeta_ref, zeta_ref_dot, sigma = out[n:2 * n], out[4 * n:5 * n], out[5 * n:5 * n + r]
         else:
