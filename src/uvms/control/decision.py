@@ -76,9 +76,9 @@ in progress (its start [s], NaN: none, and the mode it blends from), and how man
 
 Controller = record("Controller", "model program baseline sets observer", """A built-in controller: its model's
 :class:`~uvms.model.vehicle.ModelArrays`, the :data:`~uvms.control.program.TaskProgram` of its regular hierarchy
-(the inactive mode), its baseline's parameters (None: the compliance controller; :mod:`uvms.control.baseline_kernels`), its
-:data:`SetTasks` (None: a plain hierarchy) and its :data:`~uvms.control.observer.ObserverParams`
-(:data:`~uvms.control.observer.NO_OBSERVER`: none).""")
+(the inactive mode), its baseline's parameters record (None: the compliance controller;
+:mod:`uvms.control.baseline_kernels`), its :data:`SetTasks` (None: a plain hierarchy) and its
+:data:`~uvms.control.observer.ObserverParams` (:data:`~uvms.control.observer.NO_OBSERVER`: none).""")
 
 ControllerState = record("ControllerState", "mode next observer observer_flags observer_next observer_flags_next",
                          """What a controller carries from period to period: its :data:`Mode`, the mode its last
@@ -223,8 +223,9 @@ def _row_map(program, sets, plan, directions, k):
 
 
 @jit
-def _reduce(S, G):
-    """S G Sᵀ."""
+def reduced(S, G):
+    """S G Sᵀ: the matrix G on the rows and columns that the selection S (n × m) keeps, as a mode reduces the
+    regular levels' gains."""
     n, m = S.shape
     T = np.zeros((n, m))
     for i in range(n):
@@ -340,7 +341,7 @@ def mode_program(base, refs, sets, choice, sigma):
     offsets[r] = row
     K = np.zeros((nv, nv))
     D = np.zeros((nv, nv))
-    K_r, D_r = _reduce(S, base.K), _reduce(S, base.D)
+    K_r, D_r = reduced(S, base.K), reduced(S, base.D)
     x_des = np.zeros(nv)
     xd = np.zeros(nv)
     xdd = np.zeros(nv)

@@ -31,7 +31,7 @@ from uvms import dynamics
 from uvms.control.baseline_kernels import BaselineKind, osf_step_kernel, register_baseline
 from uvms.control.compiled import step_output_size
 from uvms.control.controller import ControlOutput, HierarchicalComplianceController, Level, gain_matrix
-from uvms.control.decision import _reduce
+from uvms.control.decision import reduced
 from uvms.control.hierarchy import decompose_kernel
 from uvms.control.setbased import SetBasedController
 from uvms.control.tasks.base import TaskReference
@@ -60,7 +60,7 @@ def _osf_mode(osf, sets, choice, S):
     inv = np.zeros((nv, nv))
     for s in range(k):
         inv[s, s] = 1.0 / sets.inertias[choice.tasks[s]]
-    Lam_r = _reduce(S, osf.Lam_d)
+    Lam_r = reduced(S, osf.Lam_d)
     n = nv - k
     start = 0
     while start < n:

@@ -31,7 +31,7 @@ from uvms import dynamics
 from uvms.control.baseline_kernels import BaselineKind, register_baseline, tpik_step_kernel
 from uvms.control.compiled import step_output_size
 from uvms.control.controller import ControlOutput, HierarchicalComplianceController, Level, gain_matrix
-from uvms.control.decision import _reduce
+from uvms.control.decision import reduced
 from uvms.control.setbased import SetBasedController
 from uvms.control.tasks.base import Task, TaskReference
 from uvms.dynamics.integrator import integrate_configuration
@@ -53,7 +53,7 @@ def _tpik_mode(tpik, sets, choice, S):
     k = choice.k
     nv = tpik.G.shape[0]
     G = np.zeros((nv, nv))
-    G_r = _reduce(S, tpik.G)
+    G_r = reduced(S, tpik.G)
     for s in range(k):
         G[s, s] = sets.tpik_gains[choice.tasks[s]]
     for a in range(nv - k):
