@@ -12,7 +12,6 @@ from uvms.control import HierarchicalComplianceController, Level
 from uvms.control.baseline_kernels import BASELINES, BaselineKind, controller_step, register_baseline
 from uvms.control.compiled import controller_step_kernel, step_output_size
 from uvms.control.osf import OSFParams
-from uvms.control.program import References
 from uvms.control.tpik import TPIKParams
 from uvms.records import record
 
@@ -45,9 +44,7 @@ def test_the_packaged_kinds_are_registered():
 def test_the_step_is_the_one_registered_under_the_baselines_type(aiauv):
     q, zeta, tasks, refs = case(aiauv, np.random.default_rng(0))
     ctl = HierarchicalComplianceController(aiauv, [Level(t, 10.0, 5.0) for t in tasks])
-    ctl._fill_references(refs)
-    buf = ctl._ref_buffer
-    arrays = References(buf[0], ctl._pose_des, ctl._has_position, buf[1], buf[2])
+    arrays = ctl.reference_arrays(refs)
     n, r = aiauv.nv, len(tasks)
     compliance, own, direct = (np.zeros(step_output_size(n, r)) for _ in range(3))
     step(aiauv.arrays, ctl.kernel_program, arrays, None, q, zeta, compliance)
