@@ -36,10 +36,14 @@ def record(name: str, fields: str, doc: str) -> type:
     return cls
 
 
-def by_type(choose):
+def by_type(choose, *, inline: bool = False):
     """A kernel whose implementation ``choose(*argument_types)`` picks (a Python function of the kernel's
     arguments, compiled for them) from the types of its arguments, when its jitted caller is compiled. The
     decorated function names the kernel and documents it. Such a kernel is called from compiled code only.
+
+    ``inline``: the implementation is inlined into its caller, once typed (a guard of a few lines, which then
+    costs nothing where the part is absent: a compiled call costs a reference count for every array of the
+    records it is passed, and the loop's records hold dozens).
 
     numba prunes ``if part is None:`` only when the part *is* None: for a part that is present it compiles both
     branches, so a kernel that tests for an absent part compiles the absent case's code as well. This compiles
@@ -53,19 +57,19 @@ def by_type(choose):
 
         kernel.__name__, kernel.__qualname__, kernel.__module__ = func.__name__, func.__qualname__, func.__module__
         kernel.__doc__ = func.__doc__
-        overload(kernel, strict=False, jit_options=INTERNAL_OPTIONS)(choose)
+        overload(kernel, strict=False, jit_options=INTERNAL_OPTIONS, inline="always" if inline else "never")(choose)
         return kernel
 
     return decorate
 
 
-def by_part(argument: str, absent):
+def by_part(argument: str, absent, *, inline: bool = False):
     """A kernel (:func:`by_type`) that is the decorated function when ``argument`` is a record and ``absent`` (a
-    function of the same arguments) when it is None."""
+    function of the same arguments) when it is None; ``inline``: see :func:`by_type`."""
 
     def decorate(func):
         index = list(inspect.signature(func).parameters).index(argument)
-        return by_type(lambda *arg_types: absent if is_none(arg_types[index]) else func)(func)
+        return by_type(lambda *arg_types: absent if is_none(arg_types[index]) else func, inline=inline)(func)
 
     return decorate
 

@@ -40,7 +40,8 @@ from uvms.dynamics.kernels import (
     relative_velocity,
 )
 from uvms.linalg import matvec, matvec_transposed, solve_lower, solve_lower_vec, solve_upper_vec
-from uvms.spatial import FALSE, TRUE, jit, rotation_log, rotation_to_rpy
+from uvms.records import by_part
+from uvms.spatial import FALSE, TRUE, inlined, jit, rotation_log, rotation_to_rpy
 
 # where EXTERNAL rows are taken (q, or q ⊕ ±hζ): values, not literals (one compiled signature, see uvms.spatial.TRUE)
 AT_Q, AT_PLUS, AT_MINUS = np.int64(0), np.int64(1), np.int64(-1)
@@ -138,18 +139,27 @@ def roll_pitch_rows(R_base, zeta, A, A_dot, row0):
     A_dot[row0 + 1, 5] = -cf * roll_rate
 
 
-@jit
+@inlined
 def special_rows(model, program, q, zeta, A, A_dot, derivative, values, where):
     """The rows of the HULL levels (their σ into ``values``; with ``derivative`` their analytic J̇ into Ȧ) and of
-    the EXTERNAL levels (the rows evaluated in Python at q, or at q ⊕ ±hζ: ``where``)."""
+    the EXTERNAL levels (the rows evaluated in Python at q, or at q ⊕ ±hζ: ``where``). A program without such
+    levels calls no kernel (a compiled call costs a reference count for every array of the records it is
+    passed)."""
     _hull_rows(program.hull, model, program, q, zeta, A, A_dot, derivative, values)
     _external_rows(program.external, program, A, values, where)
 
 
-@jit
+def _no_hull_rows(hull, model, program, q, zeta, A, A_dot, derivative, values):
+    return
+
+
+@by_part("hull", absent=_no_hull_rows, inline=True)
 def _hull_rows(hull, model, program, q, zeta, A, A_dot, derivative, values):
-    if hull is None:
-        return
+    _hull_rows_kernel(model, program, q, zeta, A, A_dot, derivative, values)
+
+
+@jit
+def _hull_rows_kernel(model, program, q, zeta, A, A_dot, derivative, values):
     nv = zeta.shape[0]
     J = np.empty(nv)
     J_dot = np.empty(nv)
@@ -165,11 +175,18 @@ def _hull_rows(hull, model, program, q, zeta, A, A_dot, derivative, values):
                 A_dot[row, c] = J_dot[c]
 
 
-@jit
+def _no_external_rows(external, program, A, values, where):
+    return
+
+
+@by_part("external", absent=_no_external_rows, inline=True)
 def _external_rows(external, program, A, values, where):
+    _external_rows_kernel(external, program, A, values, where)
+
+
+@jit
+def _external_rows_kernel(external, program, A, values, where):
     """(Ȧ of the EXTERNAL rows is the §4a difference: such a program has no exact J̄̇.)"""
-    if external is None:
-        return
     rows = external.rows if where == AT_Q else (external.rows_plus if where == AT_PLUS else external.rows_minus)
     for lvl in range(program.kinds.shape[0]):
         if program.kinds[lvl] != EXTERNAL:

@@ -108,7 +108,7 @@ def smoothstep(x):
     return x * x * (3.0 - 2.0 * x)
 
 
-@jit
+@inlined
 def set_task_kinematics(model, sets, external, i, q, zeta, J):
     """(σ, J̇ζ) of set task i, its Jacobian row into J."""
     kind = sets.kinds[i]
@@ -632,7 +632,7 @@ def plain_decision(ctl, state, refs, q, zeta, out):
     return OK
 
 
-@jit
+@inlined
 def _observe(observer, state, step, nv, r, out):
     """The observer's update from a step's p and β; its compensation subtracted from τ (``out.tau``)."""
     if not observing(observer):
@@ -858,7 +858,7 @@ def _mode_offsets(base, sets, choice, offsets):
         offsets[choice.k + lvl + 1] = row
 
 
-@jit
+@inlined
 def _observe_into(observer, state, step, nv, r, compensation, prior_force, out):
     """The observer's update from the first hierarchy of the period: its compensation (when it compensates), the
     force the acceleration prior assumes (τ̂_ext, when in the prior), the estimate and freeze flag logged."""

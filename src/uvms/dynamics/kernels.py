@@ -697,10 +697,11 @@ def relative_velocity(vc, q, zeta):
     return zr
 
 
-@jit
+@inlined
 def forward_dynamics_into(body, ints, vc, q, zeta, tau, ws, zr, zeta_dot):
     """ζ̇ for absolute ζ. A constant uniform current leaves the fluid frame inertial, so the equations hold in
-    ζ_r (Fossen 2021 §10.3 for an irrotational current): ζ̇ = ζ̇_r + d/dt[R_bᵀ v_c; 0] = ζ̇_r − [ω × R_bᵀ v_c; 0]."""
+    ζ_r (Fossen 2021 §10.3 for an irrotational current): ζ̇ = ζ̇_r + d/dt[R_bᵀ v_c; 0] = ζ̇_r − [ω × R_bᵀ v_c; 0].
+    (Inlined into the integrators' stages: a compiled call would pass the workspace's arrays once more.)"""
     for r in range(zeta.shape[0]):
         zr[r] = zeta[r]
     c0 = c1 = c2 = 0.0

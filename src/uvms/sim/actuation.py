@@ -41,19 +41,20 @@ def actuation_stage(act, state, model, q, io):
     for j in range(saturated.shape[0]):
         any_saturated = any_saturated or saturated[j]
     io.saturated[0] = 1.0 if any_saturated else 0.0
-    _lag(act.lag_alpha, state, B, u, applied, io)
+    _lag(act.lag_alpha, state, B, u, applied, io.u, io.applied)
 
 
 @jit
-def _lag(alpha, state, B, u, applied, io):
-    """The command through the lag (none: as allocated) into ``io.u`` and the force B(q)u it gives."""
+def _lag(alpha, state, B, u, applied, u_out, applied_out):
+    """The command through the lag (none: as allocated) into ``u_out`` and the force B(q)u it gives into
+    ``applied_out``."""
     if alpha.shape[0] == 0:
-        copy_vector(io.u, u)
-        copy_vector(io.applied, applied)
+        copy_vector(u_out, u)
+        copy_vector(applied_out, applied)
         return
-    copy_vector(io.u, state.lagged)
-    lag_step(io.u, u, alpha)
-    io.applied[:] = matvec(B, io.u)
+    copy_vector(u_out, state.lagged)
+    lag_step(u_out, u, alpha)
+    applied_out[:] = matvec(B, u_out)
 
 
 @inlined
@@ -63,7 +64,7 @@ def actuation_commit(act, state, io):
         copy_vector(state.lagged, io.u)
 
 
-@jit
+@inlined
 def actuation_log(io, row, o):
     """The command of every actuator (after the lag), then the saturation flag."""
     o = ch.copy_into(row, o, io.u)

@@ -31,7 +31,7 @@ import numpy as np
 from uvms import dynamics
 from uvms.dynamics.kernels import frame_pose_kernel
 from uvms.model.vehicle import VehicleModel
-from uvms.records import copy_vector, record
+from uvms.records import by_part, copy_vector, record
 from uvms.sim import channels as ch
 from uvms.sim.frames import FrameSampler
 from uvms.spatial import jit
@@ -60,12 +60,20 @@ period); with sampled features, the measurement in use (2N, NaN: none yet), the 
 where missed), how many markers it found and its capture time [s].""")
 
 
-@jit
+def _no_camera_stage(cam, state, model, q, k, t, io):
+    return OK
+
+
+@by_part("cam", absent=_no_camera_stage, inline=True)
 def camera_stage(cam, state, model, q, k, t, io):
     """The camera's measurement and IBVS twist of period k (time t) into ``io.features``, ``io.filtered``,
-    ``io.twist``, ``io.twist_rate``; returns OK, LOST or RANK_DEFICIENT (nothing of the period is kept then)."""
-    if cam is None:
-        return OK
+    ``io.twist``, ``io.twist_rate``; returns OK, LOST or RANK_DEFICIENT (nothing of the period is kept then).
+    Without a camera, nothing (no kernel called)."""
+    return _camera_stage(cam, state, model, q, k, t, io)
+
+
+@jit
+def _camera_stage(cam, state, model, q, k, t, io):
     n = cam.markers.shape[0]
     if state.active[0] == 0.0:  # off: no features, no twist
         for j in range(2 * n):
@@ -151,13 +159,20 @@ def camera_commit(cam, state, t, restart_derivative):
     state.t_sample[0] = np.nan if restart_derivative else t
 
 
-@jit
+def _no_camera_log(cam, state, io, t, row, o):
+    return o
+
+
+@by_part("cam", absent=_no_camera_log, inline=True)
 def camera_log(cam, state, io, t, row, o):
     """‖p − p*‖ and p, the IBVS twist, and with a feature filter ‖p_f − p*‖. With sampled features, p is the
     exact projection, and ‖p_m − p*‖ of the measurement p_m, the last frame's detections, how many markers it
-    found and the measurement's age [s] follow p."""
-    if cam is None:
-        return o
+    found and the measurement's age [s] follow p. Without a camera, nothing."""
+    return _camera_log(cam, state, io, t, row, o)
+
+
+@jit
+def _camera_log(cam, state, io, t, row, o):
     o = ch.features_into(row, o, io.features, cam.p_star)
     if cam.sampled:
         o = ch.copy_into(row, ch.distance_into(row, o, state.measured, cam.p_star), state.detected)

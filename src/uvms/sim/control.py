@@ -32,9 +32,9 @@ from uvms.control.observer import NO_OBSERVER
 from uvms.control.program import References
 from uvms.control.setbased import SetBasedController, _new_mode
 from uvms.control.tasks.base import TaskReference
-from uvms.records import by_type, field_type, is_none, record
+from uvms.records import by_part, by_type, field_type, is_none, record
 from uvms.sim import channels as ch
-from uvms.spatial import inlined, jit
+from uvms.spatial import inlined
 
 ControlLog = record("ControlLog", "n_set logged_levels observing", """What the controller logs (whichever runs its
 step): its number of set tasks, the levels of its regular hierarchy whose σ_min is logged (−1: not a level), and
@@ -43,18 +43,18 @@ whether it has an observer (its estimate and freeze flag).""")
 NEEDS_PYTHON = -1  # the stage's report when the controller's step is Python's (a controller of the user's)
 
 
-def _python_step(ctl, state, q, zeta, t, io):
+def _python_step(ctl, state, q, zeta, t, refs, decision, in_python):
     return NEEDS_PYTHON
 
 
-def _plain_step(ctl, state, q, zeta, t, io):
-    io.control_in_python[0] = 0.0
-    return plain_decision(ctl, state, io.refs, q, zeta, io.decision)
+def _plain_step(ctl, state, q, zeta, t, refs, decision, in_python):
+    in_python[0] = 0.0
+    return plain_decision(ctl, state, refs, q, zeta, decision)
 
 
-def _set_based_step(ctl, state, q, zeta, t, io):
-    io.control_in_python[0] = 0.0
-    return set_based_decision(ctl, ctl.sets, state, io.refs, q, zeta, t, io.decision)
+def _set_based_step(ctl, state, q, zeta, t, refs, decision, in_python):
+    in_python[0] = 0.0
+    return set_based_decision(ctl, ctl.sets, state, refs, q, zeta, t, decision)
 
 
 def _step_of(ctl, *_):
@@ -65,18 +65,30 @@ def _step_of(ctl, *_):
     return _plain_step if is_none(field_type(ctl, "sets")) else _set_based_step
 
 
-@by_type(_step_of)
+@inlined
 def control_stage(ctl, state, q, zeta, t, io):
     """τ of the period and what the controller logs, into ``io.decision``
     (:func:`~uvms.control.decision.decide`); returns OK, the decision's error, or NEEDS_PYTHON when the
-    controller's step is Python's (``ctl`` None)."""
+    controller's step is Python's (``ctl`` None). The step gets the period's references, its decision and the
+    flag it clears, not the whole ``io``: a compiled call costs a reference count for every array of the records
+    it is passed."""
+    return _control_step(ctl, state, q, zeta, t, io.refs, io.decision, io.control_in_python)
 
 
-@jit
+@by_type(_step_of)
+def _control_step(ctl, state, q, zeta, t, refs, decision, in_python):
+    """:func:`control_stage`'s kernel, for the controller's type."""
+
+
+def _no_commit(ctl, state, io):
+    return
+
+
+@by_part("ctl", absent=_no_commit, inline=True)
 def control_commit(ctl, state, io):
     """Keep the period's decision and the observer's update; its τ_{k−1} is the force allocated (or delivered)
     in this period (a step in Python keeps its own)."""
-    if ctl is None or io.control_in_python[0] != 0.0:
+    if io.control_in_python[0] != 0.0:
         return
     commit(ctl, state)
     actuated(ctl, state, io.allocated, io.applied)

@@ -146,7 +146,7 @@ def write_row(loop, state, io, t, row):
     metrics, the camera, the controller, the actuators, the plant's contact), then the Python parts'."""
     m = loop.plant.model
     o = state_into(row, 0, t, state.q, state.zeta)
-    o = mission_log(loop.mission, m, state.q, io, row, o)
+    o = mission_log(loop.mission, m, state.q, io.stats, row, o)
     o = camera_log(loop.camera, state.camera, io, t, row, o)
     o = control_log(loop.control_log, io, row, o)
     o = actuation_log(io, row, o)

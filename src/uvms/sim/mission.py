@@ -28,7 +28,7 @@ import numpy as np
 from uvms.control.tasks.base import TaskReference
 from uvms.dynamics.kernels import frame_pose_kernel
 from uvms.geometry.contact import FORCE
-from uvms.records import record
+from uvms.records import by_part, copy_matrix, copy_vector, record
 from uvms.sim import channels as ch
 from uvms.spatial import inlined, jit, rotation_about_axis, rotation_log
 
@@ -82,28 +82,45 @@ def ramp_state(ramp, t):
 def references_stage(mission, cam, t, io):
     """The period's references into ``io.refs``: the phase's, plus the camera's
     twist and its derivative on the routed task's rows, the ramp's position and velocity on its task's (none
-    without compiled references: a controller in Python takes them by task name)."""
+    without compiled references: a controller in Python takes them by task name). Each kernel gets the arrays
+    it reads and writes, not the period's ``io``: a compiled call costs a reference count for every array of the
+    records it is passed."""
     _references(mission.refs, mission, cam, t, io)
 
 
-@jit
+def _no_references(refs, mission, cam, t, io):
+    return
+
+
+@by_part("refs", absent=_no_references, inline=True)
 def _references(refs, mission, cam, t, io):
-    if refs is None:
-        return
-    out = io.refs
-    out.x_des[:] = refs.x_des
-    out.has_position[:] = refs.has_position
-    out.xd[:] = refs.xd
-    out.xdd[:] = refs.xdd
-    out.pose_des[:, :, :] = refs.pose_des
+    """:func:`references_stage` with the phase's references ``refs`` (None: nothing to do)."""
+    _copy_references(io.refs, refs)
     route_twist(cam, mission.route_row, io)
-    apply_ramp(mission.ramp, t, io)
+    apply_ramp(mission.ramp, t, io.refs)
 
 
 @jit
+def _copy_references(out, refs):
+    """The phase's references into ``out`` (element by element: a slice assignment checks the two sides'
+    overlap, reference counts and all, at several times the copy's cost)."""
+    copy_vector(out.x_des, refs.x_des)
+    copy_vector(out.has_position, refs.has_position)
+    copy_vector(out.xd, refs.xd)
+    copy_vector(out.xdd, refs.xdd)
+    pose, pose_des = out.pose_des, refs.pose_des
+    for lvl in range(pose_des.shape[0]):
+        copy_matrix(pose[lvl], pose_des[lvl])
+
+
+def _no_twist(cam, row, io):
+    return
+
+
+@by_part("cam", absent=_no_twist, inline=True)
 def route_twist(cam, row, io):
     """The camera's twist and its derivative added to the routed task's velocity and acceleration references."""
-    if cam is None or row < 0:
+    if row < 0:
         return
     for j in range(6):
         io.refs.xd[row + j] += io.twist[j]
@@ -111,31 +128,31 @@ def route_twist(cam, row, io):
 
 
 @jit
-def apply_ramp(ramp, t, io):
-    """The ramp's pose into its level's, its twist added to the level's rows."""
+def apply_ramp(ramp, t, refs):
+    """The ramp's pose into its level's, its twist added to the level's rows (of the period's ``refs``)."""
     if ramp.level < 0:
         return
     p, R, twist = ramp_state(ramp, t)
     for r in range(3):
-        io.refs.pose_des[ramp.level, r, 3] = p[r]
+        refs.pose_des[ramp.level, r, 3] = p[r]
         for c in range(3):
-            io.refs.pose_des[ramp.level, r, c] = R[r, c]
+            refs.pose_des[ramp.level, r, c] = R[r, c]
     for r in range(6):
-        io.refs.xd[ramp.row + r] += twist[r]
+        refs.xd[ramp.row + r] += twist[r]
 
 
 @jit
-def mission_log(mission, model, q, io, row, o):
+def mission_log(mission, model, q, stats, row, o):
     """The frames' poses against their targets, then the probe: its tip in the funnel frame (axial, across,
-    radial) and |the seat's contact force − the target force|."""
+    radial) and |the seat's contact force − the target force| (``stats``: the contact state, one row per body)."""
     for i in range(mission.target_frames.shape[0]):
         o = ch.frame_pose_into(row, o, model.body, model.frames, model.ints, q, mission.target_frames[i],
                                mission.targets[i])
-    return probe_log(mission.probe, model, q, io, row, o)
+    return probe_log(mission.probe, model, q, stats, row, o)
 
 
 @jit
-def probe_log(probe, model, q, io, row, o):
+def probe_log(probe, model, q, stats, row, o):
     """The probe's tip in the funnel frame (axial, across, radial) and |the seat's force − the target force|."""
     if probe.frame < 0:
         return o
@@ -149,7 +166,7 @@ def probe_log(probe, model, q, io, row, o):
     row[o], row[o + 1], row[o + 2] = d[0], d[1], d[2]
     row[o + 3] = math.sqrt(d[1] ** 2 + d[2] ** 2)
     s = probe.seat_body
-    force = math.sqrt(io.stats[s, FORCE] ** 2 + io.stats[s, FORCE + 1] ** 2 + io.stats[s, FORCE + 2] ** 2)
+    force = math.sqrt(stats[s, FORCE] ** 2 + stats[s, FORCE + 1] ** 2 + stats[s, FORCE + 2] ** 2)
     row[o + 4] = abs(force - probe.target_force_N)
     return o + 5
 

@@ -71,8 +71,9 @@ class ExternalForce(Protocol):
 def plant_stage(plant, state, q, zeta, io):
     """One control period under the held ``io.applied``: (q, ζ) at its end into ``io.q_next``, ``io.zeta_next``;
     with contact, the contact state at its start into ``io.stats`` and the accumulators, folded, into ``io.acc``
-    (committed with the period)."""
-    _rollout(plant.contact, plant, state, q, zeta, io)
+    (committed with the period). The kernel gets only the five arrays of the period it reads and writes: a
+    compiled call costs a reference count for every array of the records it is passed."""
+    _rollout(plant.contact, plant, state, q, zeta, _PlantIO(io.applied, io.q_next, io.zeta_next, io.stats, io.acc))
 
 
 @jit
@@ -103,7 +104,7 @@ def plant_commit(plant, state, io):
     _commit_contact(plant.contact, state, io)
 
 
-@jit
+@inlined
 def _commit_contact(contact, state, io):
     if contact is None:
         return
@@ -115,14 +116,13 @@ def _commit_contact(contact, state, io):
 def plant_log(plant, io, row, o):
     """Per body, at the period's start: the hull's clearance, the magnitude of its contact force, the force and
     its centre of pressure (world)."""
-    return _contact_log(plant.contact, io, row, o)
+    return _contact_log(plant.contact, io.stats, row, o)
 
 
 @jit
-def _contact_log(contact, io, row, o):
+def _contact_log(contact, stats, row, o):
     if contact is None:
         return o
-    stats = io.stats
     for j in range(stats.shape[0]):
         row[o] = stats[j, CLEARANCE]
         row[o + 1] = np.sqrt(stats[j, FORCE] ** 2 + stats[j, FORCE + 1] ** 2 + stats[j, FORCE + 2] ** 2)
