@@ -108,23 +108,25 @@ def smoothstep(x):
     return x * x * (3.0 - 2.0 * x)
 
 
-@inlined
-def set_task_kinematics(model, sets, external, i, q, zeta, J):
-    """(σ, J̇ζ) of set task i, its Jacobian row into J."""
-    kind = sets.kinds[i]
-    if kind == HULL:
-        return _hull_set_task(sets.hull, model, sets, i, q, zeta, J)
-    if kind == JOINTS:
-        for c in range(J.shape[0]):
-            J[c] = 0.0
-        J[6 + sets.args[i]] = 1.0
-        return q[7 + sets.args[i]], 0.0
-    if kind == EXTERNAL:
-        return _external_set_task(external, sets.args[i], J)
-    sigma, row, jdz = sphere_distance_kinematics(sets.table[i, 0:3], q, zeta)
-    for c in range(J.shape[0]):
-        J[c] = row[c]
-    return sigma, jdz
+@jit
+def set_tasks_kinematics(model, sets, external, q, zeta, sigma, jdz, rows):
+    """(σ, J̇ζ) of every set task into ``sigma`` and ``jdz``, its Jacobian row into ``rows`` (zeros on entry).
+    One call for all of them: a call per task would pass the model and the set table, array by array, again."""
+    for i in range(sigma.shape[0]):
+        J = rows[i]
+        kind = sets.kinds[i]
+        if kind == HULL:
+            sigma[i], jdz[i] = _hull_set_task(sets.hull, model, sets, i, q, zeta, J)
+        elif kind == JOINTS:
+            J[6 + sets.args[i]] = 1.0
+            sigma[i], jdz[i] = q[7 + sets.args[i]], 0.0
+        elif kind == EXTERNAL:
+            sigma[i], jdz[i] = _external_set_task(external, sets.args[i], J)
+        else:
+            s, row, d = sphere_distance_kinematics(sets.table[i, 0:3], q, zeta)
+            for c in range(J.shape[0]):
+                J[c] = row[c]
+            sigma[i], jdz[i] = s, d
 
 
 @jit
@@ -661,12 +663,9 @@ def set_based_decision(ctl, sets, state, refs, q, zeta, t, out):
     sd = np.empty(n)
     jdz = np.empty(n)
     set_rows = np.zeros((n, nv))
+    set_tasks_kinematics(model, sets, base.external, q, zeta, sigma, jdz, set_rows)
     for i in range(n):
-        J = np.empty(nv)
-        sigma[i], jdz[i] = set_task_kinematics(model, sets, base.external, i, q, zeta, J)
-        for c in range(nv):
-            set_rows[i, c] = J[c]
-        sd[i] = dot(J, zeta)
+        sd[i] = dot(set_rows[i], zeta)
         out.set_values[i, 0], out.set_values[i, 1], out.set_values[i, 2] = sigma[i], sd[i], math.nan
     candidate = np.empty(n, dtype=np.bool_)
     for i in range(n):
@@ -977,8 +976,14 @@ def _copy_mode(src, dst):
 def commit(ctl, state):
     """Keep the period's decision: the new mode and the observer's update (its τ_{k−1} row as it was, until
     :func:`actuated`)."""
+    commit_mode(ctl.observer, state)
+
+
+@inlined
+def commit_mode(observer, state):
+    """:func:`commit` with the controller's observer parameters (all it reads of the controller)."""
     _copy_mode(state.next, state.mode)
-    _commit_observer(ctl.observer, state)
+    _commit_observer(observer, state)
 
 
 @inlined
@@ -993,11 +998,12 @@ def _commit_observer(observer, state):
 def actuated(ctl, state, allocated, delivered):
     """The observer's τ_{k−1} for the next period: the force allocated in this period, or the one delivered
     through the actuators' lag."""
-    _actuated(ctl.observer, state, allocated, delivered)
+    observer_actuated(ctl.observer, state, allocated, delivered)
 
 
 @inlined
-def _actuated(observer, state, allocated, delivered):
+def observer_actuated(observer, state, allocated, delivered):
+    """:func:`actuated` with the controller's observer parameters."""
     if not observing(observer):
         return
     force = delivered if observer.delivered else allocated

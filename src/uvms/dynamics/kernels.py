@@ -689,11 +689,8 @@ def assemble_from_jacobians(body, ints, R_w, nu, J, Jd):
 @jit
 def relative_velocity(vc, q, zeta):
     """ζ_r = ζ − [R_bᵀ v_c; 0]: the base velocity relative to a uniform, constant current v_c (inertial)."""
-    zr = zeta.copy()
-    if vc[0] != 0.0 or vc[1] != 0.0 or vc[2] != 0.0:
-        R = quat_to_rotation(q[3:7])
-        for r in range(3):
-            zr[r] -= R[0, r] * vc[0] + R[1, r] * vc[1] + R[2, r] * vc[2]
+    zr = np.empty(zeta.shape[0])
+    _relative_velocity_into(vc, q, zeta, zr)
     return zr
 
 
@@ -701,7 +698,19 @@ def relative_velocity(vc, q, zeta):
 def forward_dynamics_into(body, ints, vc, q, zeta, tau, ws, zr, zeta_dot):
     """ζ̇ for absolute ζ. A constant uniform current leaves the fluid frame inertial, so the equations hold in
     ζ_r (Fossen 2021 §10.3 for an irrotational current): ζ̇ = ζ̇_r + d/dt[R_bᵀ v_c; 0] = ζ̇_r − [ω × R_bᵀ v_c; 0].
-    (Inlined into the integrators' stages: a compiled call would pass the workspace's arrays once more.)"""
+    (Inlined into the integrators' stages, and without a branch of its own: an inlined function with a branch
+    would cost a reference count for each array it is passed, the workspace's seven among them.)"""
+    c0, c1, c2 = _relative_velocity_into(vc, q, zeta, zr)
+    aba_into(body, ints, q, zr, tau, ws, zeta_dot)
+    w0, w1, w2 = zeta[3], zeta[4], zeta[5]
+    zeta_dot[0] -= w1 * c2 - w2 * c1
+    zeta_dot[1] -= w2 * c0 - w0 * c2
+    zeta_dot[2] -= w0 * c1 - w1 * c0
+
+
+@jit
+def _relative_velocity_into(vc, q, zeta, zr):
+    """ζ_r = ζ − [R_bᵀ v_c; 0] into ``zr``; returns R_bᵀ v_c (body frame; zeros without current)."""
     for r in range(zeta.shape[0]):
         zr[r] = zeta[r]
     c0 = c1 = c2 = 0.0
@@ -713,11 +722,7 @@ def forward_dynamics_into(body, ints, vc, q, zeta, tau, ws, zr, zeta_dot):
         zr[0] -= c0
         zr[1] -= c1
         zr[2] -= c2
-    aba_into(body, ints, q, zr, tau, ws, zeta_dot)
-    w0, w1, w2 = zeta[3], zeta[4], zeta[5]
-    zeta_dot[0] -= w1 * c2 - w2 * c1
-    zeta_dot[1] -= w2 * c0 - w0 * c2
-    zeta_dot[2] -= w0 * c1 - w1 * c0
+    return c0, c1, c2
 
 
 @jit

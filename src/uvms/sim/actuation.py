@@ -36,12 +36,19 @@ def actuation_stage(act, state, model, q, io):
     ``io.saturated``."""
     B = actuator_matrix_kernel(model.body, model.ints, q, act.thruster_body, act.thruster_wrench)
     _, u, applied, saturated, _ = allocate_kernel(B, io.decision.tau, act.w_inv, act.bounds, act.scale)
-    copy_vector(io.allocated, applied)
-    any_saturated = False
-    for j in range(saturated.shape[0]):
-        any_saturated = any_saturated or saturated[j]
-    io.saturated[0] = 1.0 if any_saturated else 0.0
+    _allocated_into(applied, saturated, io.allocated, io.saturated)
     _lag(act.lag_alpha, state, B, u, applied, io.u, io.applied)
+
+
+@jit
+def _allocated_into(applied, saturated, allocated, any_saturated):
+    """The allocated force and whether any actuator saturated (the stage inlines calls only: a branch or a
+    loop there would cost a reference count for every array of the period's ``io``)."""
+    copy_vector(allocated, applied)
+    flag = False
+    for j in range(saturated.shape[0]):
+        flag = flag or saturated[j]
+    any_saturated[0] = 1.0 if flag else 0.0
 
 
 @jit
@@ -60,8 +67,13 @@ def _lag(alpha, state, B, u, applied, u_out, applied_out):
 @inlined
 def actuation_commit(act, state, io):
     """Keep the period's command through the lag (none: nothing to keep)."""
-    if act.lag_alpha.shape[0] > 0:
-        copy_vector(state.lagged, io.u)
+    _keep_lagged(act.lag_alpha, state.lagged, io.u)
+
+
+@jit
+def _keep_lagged(alpha, lagged, u):
+    if alpha.shape[0] > 0:
+        copy_vector(lagged, u)
 
 
 @inlined

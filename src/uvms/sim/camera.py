@@ -168,20 +168,20 @@ def camera_log(cam, state, io, t, row, o):
     """‖p − p*‖ and p, the IBVS twist, and with a feature filter ‖p_f − p*‖. With sampled features, p is the
     exact projection, and ‖p_m − p*‖ of the measurement p_m, the last frame's detections, how many markers it
     found and the measurement's age [s] follow p. Without a camera, nothing."""
-    return _camera_log(cam, state, io, t, row, o)
+    return _camera_log(cam, state, io.features, io.filtered, io.twist, t, row, o)
 
 
 @jit
-def _camera_log(cam, state, io, t, row, o):
-    o = ch.features_into(row, o, io.features, cam.p_star)
+def _camera_log(cam, state, features, filtered, twist, t, row, o):
+    o = ch.features_into(row, o, features, cam.p_star)
     if cam.sampled:
         o = ch.copy_into(row, ch.distance_into(row, o, state.measured, cam.p_star), state.detected)
         row[o] = state.n_detected[0]
         row[o + 1] = t - state.t_frame[0]
         o += 2
-    o = ch.copy_into(row, o, io.twist)
+    o = ch.copy_into(row, o, twist)
     if cam.filter_s > 0.0:
-        o = ch.distance_into(row, o, io.filtered, cam.p_star)
+        o = ch.distance_into(row, o, filtered, cam.p_star)
     return o
 
 

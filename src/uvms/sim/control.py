@@ -23,8 +23,8 @@ from uvms.control.decision import (
     Controller,
     ControllerState,
     Decision,
-    actuated,
-    commit,
+    commit_mode,
+    observer_actuated,
     plain_decision,
     set_based_decision,
 )
@@ -34,7 +34,7 @@ from uvms.control.setbased import SetBasedController, _new_mode
 from uvms.control.tasks.base import TaskReference
 from uvms.records import by_part, by_type, field_type, is_none, record
 from uvms.sim import channels as ch
-from uvms.spatial import inlined
+from uvms.spatial import inlined, jit
 
 ControlLog = record("ControlLog", "n_set logged_levels observing", """What the controller logs (whichever runs its
 step): its number of set tasks, the levels of its regular hierarchy whose σ_min is logged (−1: not a level), and
@@ -88,17 +88,21 @@ def _no_commit(ctl, state, io):
 def control_commit(ctl, state, io):
     """Keep the period's decision and the observer's update; its τ_{k−1} is the force allocated (or delivered)
     in this period (a step in Python keeps its own)."""
-    if io.control_in_python[0] != 0.0:
+    _commit(ctl.observer, state, io.control_in_python, io.allocated, io.applied)
+
+
+@jit
+def _commit(observer, state, in_python, allocated, applied):
+    if in_python[0] != 0.0:
         return
-    commit(ctl, state)
-    actuated(ctl, state, io.allocated, io.applied)
+    commit_mode(observer, state)
+    observer_actuated(observer, state, allocated, applied)
 
 
-@inlined
-def control_log(log, io, row, o):
+@jit
+def control_log(log, d, row, o):
     """The set tasks [σ, σ̇, σ̈_prior, active] each, the excluded joint of each slot and the blend; σ_min of the
-    logged levels; the observer's τ̂_ext and its freeze flag."""
-    d = io.decision
+    logged levels; the observer's τ̂_ext and its freeze flag (from the period's decision ``d``)."""
     n_set = log.n_set
     for i in range(n_set):
         row[o], row[o + 1], row[o + 2] = d.set_values[i, 0], d.set_values[i, 1], d.set_values[i, 2]

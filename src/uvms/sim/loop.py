@@ -9,8 +9,7 @@ A period (zero-order hold) is a fixed sequence of stages, each a part's jitted s
     PLANT       the plant's RK4 substeps under the held force, with contact         (:mod:`uvms.sim.plant`)
     COMMIT      the divergence check, the log row, the event's count, and the period kept
 
-:func:`period` runs the stages ``first`` … ``last`` of one period; :func:`run_chunk` runs periods until one
-needs Python. Both loops of :class:`~uvms.sim.engine.Simulation` go through :func:`run_chunk`: the compiled chunk
+:func:`run_chunk` runs the stages ``first`` … ``last`` of each period until one needs Python. Both loops of :class:`~uvms.sim.engine.Simulation` go through :func:`run_chunk`: the compiled chunk
 for the periods in which nothing needs Python (whole periods), the Python step for the others (one period), which runs the stages around the
 parts that are Python's (a controller or a sensor of the user's, a decision that changes the hierarchy, an
 error to raise with its message). A stage that cannot finish its period says so, and nothing of the period is
@@ -63,59 +62,52 @@ was Python's; the actuators' command, the applied and the allocated force, the s
 state, its contact state at the period's start and the accumulators.""")
 
 
-@inlined
-def period(loop, state, io, k, row, first, last):
-    """Stages ``first`` … ``last`` of period k (time k·h), the row into ``row``; returns COMPLETED, or why the
-    period stopped (nothing kept): LOST, RANK_DEFICIENT (the camera), CONTROL_PROBLEM (a singular hierarchy, or
-    a controller whose step is Python's), DIVERGED
-    (the plant's next state; COMMIT keeps it then all the same when ``last`` is KEEP_DIVERGED: the Python step,
-    which raises), or EVENT after a kept period whose criteria held long enough."""
-    t = k * loop.period_s
-    m = loop.plant.model
-    if first <= SENSE <= last:
-        status = camera_stage(loop.camera, state.camera, m, state.q, k, t, io)
-        if status != OK:
-            return LOST if status == 1 else RANK_DEFICIENT
-    if first <= REFERENCES <= last:
-        references_stage(loop.mission, loop.camera, t, io)
-    if first <= CONTROL <= last:
-        if control_stage(loop.control, state.control, state.q, state.zeta, t, io) != 0:
-            return CONTROL_PROBLEM
-    if first <= ACTUATE <= last:
-        actuation_stage(loop.actuation, state.actuation, m, state.q, io)
-    if first <= PLANT <= last:
-        plant_stage(loop.plant, state.plant, state.q, state.zeta, io)
-    if first <= COMMIT <= last:
-        diverged = _diverged(loop.limits, io.q_next, io.zeta_next)
-        if diverged and last < KEEP_DIVERGED:  # (the compiled chunk: Python redoes the period and raises)
-            return DIVERGED
-        write_row(loop, state, io, t, row)
-        commit(loop, state, io, t)
-        if diverged:
-            return DIVERGED
-        mission = loop.mission
-        if mission.watch_events:
-            met = mission.criteria_columns.shape[0] > 0 and criteria_met(row, mission.criteria_columns,
-                                                                          mission.thresholds)
-            state.counters[EVENT_COUNT] = state.counters[EVENT_COUNT] + 1 if met else 0
-            if state.counters[EVENT_COUNT] > mission.settle_periods:
-                return EVENT
-    return COMPLETED
-
-
 @jit
 def run_chunk(loop, state, io, k0, n, rows, first, last):
     """Periods k0 … k0 + n − 1, stages ``first`` … ``last`` of each, while each completes (the rows into
     ``rows``); returns (periods kept, COMPLETED or why the next one stopped, EVENT after the period whose
     criteria held long enough). The compiled chunk runs whole periods (SENSE … COMMIT); the Python step runs
     one period's stages around its Python parts (n = 1). One entry point for both: numba compiles the loop's
-    tree of kernels once."""
+    tree of kernels once.
+
+    A period stops (nothing of it kept) with LOST or RANK_DEFICIENT (the camera), CONTROL_PROBLEM (a singular
+    hierarchy, or a controller whose step is Python's) or DIVERGED (the plant's next state; COMMIT keeps it then
+    all the same when ``last`` is KEEP_DIVERGED: the Python step, which raises). The period is written here, in
+    the loop, rather than as a function of the three records: an inlined function with a branch costs a
+    reference count for each of their arrays (docs/engine.md, "What a period costs"), every period."""
+    m = loop.plant.model
+    mission = loop.mission
     for i in range(n):
-        why = period(loop, state, io, k0 + i, rows[i], first, last)
-        if why == EVENT:
-            return i + 1, EVENT
-        if why != COMPLETED:
-            return i, why
+        k = k0 + i
+        t = k * loop.period_s
+        if first <= SENSE <= last:
+            status = camera_stage(loop.camera, state.camera, m, state.q, k, t, io)
+            if status != OK:
+                return i, LOST if status == 1 else RANK_DEFICIENT
+        if first <= REFERENCES <= last:
+            references_stage(mission, loop.camera, t, io)
+        if first <= CONTROL <= last:
+            if control_stage(loop.control, state.control, state.q, state.zeta, t, io) != 0:
+                return i, CONTROL_PROBLEM
+        if first <= ACTUATE <= last:
+            actuation_stage(loop.actuation, state.actuation, m, state.q, io)
+        if first <= PLANT <= last:
+            plant_stage(loop.plant, state.plant, state.q, state.zeta, io)
+        if first <= COMMIT <= last:
+            diverged = _diverged(loop.limits, io.q_next, io.zeta_next)
+            if diverged and last < KEEP_DIVERGED:  # (the compiled chunk: Python redoes the period and raises)
+                return i, DIVERGED
+            row = rows[i]
+            write_row(loop, state, io, t, row)
+            commit(loop, state, io, t)
+            if diverged:
+                return i, DIVERGED
+            if mission.watch_events:
+                met = mission.criteria_columns.shape[0] > 0 and criteria_met(row, mission.criteria_columns,
+                                                                              mission.thresholds)
+                state.counters[EVENT_COUNT] = state.counters[EVENT_COUNT] + 1 if met else 0
+                if state.counters[EVENT_COUNT] > mission.settle_periods:
+                    return i + 1, EVENT
     return n, COMPLETED
 
 
@@ -143,12 +135,13 @@ def state_speeds(q, zeta):
 @inlined
 def write_row(loop, state, io, t, row):
     """The period's row: the state at its start, then each part's columns in the loop's order (the mission's
-    metrics, the camera, the controller, the actuators, the plant's contact), then the Python parts'."""
+    metrics, the camera, the controller, the actuators, the plant's contact), then the Python parts'. (Calls
+    only, no branch or loop of its own or of what it inlines: see :func:`run_chunk`.)"""
     m = loop.plant.model
     o = state_into(row, 0, t, state.q, state.zeta)
     o = mission_log(loop.mission, m, state.q, io.stats, row, o)
     o = camera_log(loop.camera, state.camera, io, t, row, o)
-    o = control_log(loop.control_log, io, row, o)
+    o = control_log(loop.control_log, io.decision, row, o)
     o = actuation_log(io, row, o)
     o = plant_log(loop.plant, io, row, o)
     copy_into(row, loop.python_columns, state.python_columns)
@@ -156,12 +149,19 @@ def write_row(loop, state, io, t, row):
 
 @inlined
 def commit(loop, state, io, t):
-    """Keep the period: the parts' new states, the counters, the next (q, ζ)."""
+    """Keep the period: the parts' new states, the counters, the next (q, ζ). (Calls only, as
+    :func:`write_row`.)"""
     camera_commit(loop.camera, state.camera, t, io.decision.switched[0] != 0.0)
     control_commit(loop.control, state.control, io)
     actuation_commit(loop.actuation, state.actuation, io)
     plant_commit(loop.plant, state.plant, io)
-    state.counters[SATURATED] += 1 if io.saturated[0] != 0.0 else 0
-    state.counters[CONTROL_STEPS] += 1
-    copy_vector(state.q, io.q_next)
-    copy_vector(state.zeta, io.zeta_next)
+    _keep(state.counters, io.saturated, state.q, state.zeta, io.q_next, io.zeta_next)
+
+
+@jit
+def _keep(counters, saturated, q, zeta, q_next, zeta_next):
+    """The counters of a kept period, and its next (q, ζ)."""
+    counters[SATURATED] += 1 if saturated[0] != 0.0 else 0
+    counters[CONTROL_STEPS] += 1
+    copy_vector(q, q_next)
+    copy_vector(zeta, zeta_next)

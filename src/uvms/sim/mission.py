@@ -120,11 +120,16 @@ def _no_twist(cam, row, io):
 @by_part("cam", absent=_no_twist, inline=True)
 def route_twist(cam, row, io):
     """The camera's twist and its derivative added to the routed task's velocity and acceleration references."""
+    _add_twist(row, io.twist, io.twist_rate, io.refs)
+
+
+@jit
+def _add_twist(row, twist, twist_rate, refs):
     if row < 0:
         return
     for j in range(6):
-        io.refs.xd[row + j] += io.twist[j]
-        io.refs.xdd[row + j] += io.twist_rate[j]
+        refs.xd[row + j] += twist[j]
+        refs.xdd[row + j] += twist_rate[j]
 
 
 @jit

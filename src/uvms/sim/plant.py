@@ -101,15 +101,15 @@ def _rollout(contact, plant, state, q, zeta, io):
 
 @inlined
 def plant_commit(plant, state, io):
-    _commit_contact(plant.contact, state, io)
+    _commit_contact(plant.contact, state, io.stats, io.acc)
 
 
-@inlined
-def _commit_contact(contact, state, io):
+@jit
+def _commit_contact(contact, state, stats, acc):
     if contact is None:
         return
-    copy_matrix(state.stats, io.stats)
-    copy_matrix(state.acc, io.acc)
+    copy_matrix(state.stats, stats)
+    copy_matrix(state.acc, acc)
 
 
 @inlined
