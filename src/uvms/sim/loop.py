@@ -9,9 +9,10 @@ A period (zero-order hold) is a fixed sequence of stages, each a part's jitted s
     PLANT       the plant's RK4 substeps under the held force, with contact         (:mod:`uvms.sim.plant`)
     COMMIT      the divergence check, the log row, the event's count, and the period kept
 
-:func:`run_chunk` runs the stages ``first`` … ``last`` of each period until one needs Python. Both loops of :class:`~uvms.sim.engine.Simulation` go through :func:`run_chunk`: the compiled chunk
-for the periods in which nothing needs Python (whole periods), the Python step for the others (one period), which runs the stages around the
-parts that are Python's (a controller or a sensor of the user's, a decision that changes the hierarchy, an
+:func:`run_chunk` runs the stages ``first`` … ``last`` of each period until one needs Python. Both loops of
+:class:`~uvms.sim.engine.Simulation` go through it: the compiled chunk for the periods in which nothing needs
+Python (whole periods), the Python step for the others (one period), which runs the stages around the parts
+that are Python's (a controller or a sensor of the user's, a decision that changes the hierarchy, an
 error to raise with its message). A stage that cannot finish its period says so, and nothing of the period is
 kept: the stages write into the period's :data:`PeriodIO` and the parts' ``next_`` buffers, and only COMMIT
 keeps them.
