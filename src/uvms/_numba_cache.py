@@ -29,8 +29,8 @@ from uvms.atomic import write_text_atomic
 
 MARKER = ".uvms-numba-cache"  # in every cache folder that uvms created: only such folders are ever pruned
 PYTHON_ONLY = ("analysis/", "batch/", "envs/", "export/", "scenarios/", "viz/", "cli.py", "conventions.py",
-               "model/describe.py", "model/pinocchio.py", "sim/engine.py", "sim/plugins.py", "sim/runfolder.py",
-               "sim/trajectory.py", "warmup.py")
+               "model/describe.py", "model/pinocchio.py", "sim/compiling.py", "sim/engine.py", "sim/plugins.py",
+               "sim/runfolder.py", "sim/trajectory.py", "warmup.py")
 """The modules (paths under ``src/uvms``; a trailing ``/``: the whole package) that define no kernel and that no
 kernel's module imports: their edits leave the cache as it is."""
 
@@ -83,8 +83,9 @@ def cache_dir() -> Path:
 
 class CompileClock(event.Listener):
     """numba's compiles while it is open (a context manager): ``signatures`` compiled (every kernel and
-    specialization, the ones compiled inside others included) and ``seconds`` spent compiling (the outermost
-    compiles' wall time, so nested ones are not counted twice)."""
+    specialization, the ones compiled inside others included, and those a helper process compiled for this one:
+    :func:`count_elsewhere`) and ``seconds`` spent compiling in this process (the outermost compiles' wall time,
+    so nested ones are not counted twice)."""
 
     def __init__(self):
         self.signatures, self.seconds, self._depth, self._t0 = 0, 0.0, 0, 0.0
@@ -102,10 +103,57 @@ class CompileClock(event.Listener):
 
     def __enter__(self) -> CompileClock:
         event.register("numba:compile", self)
+        _OPEN_CLOCKS.append(self)
         return self
 
     def __exit__(self, *exc) -> None:
         event.unregister("numba:compile", self)
+        _OPEN_CLOCKS.remove(self)
+
+
+_OPEN_CLOCKS: list[CompileClock] = []
+
+
+def count_elsewhere(signatures: int) -> None:
+    """Add the signatures that another process compiled for this one to the open clocks."""
+    for clock in _OPEN_CLOCKS:
+        clock.signatures += signatures
+
+
+def argument_types(args: tuple) -> tuple:
+    """numba's types of the arguments ``args`` (as a dispatcher types those of a call from Python)."""
+    from numba.core.typing.typeof import Purpose, typeof
+
+    return tuple(typeof(a, Purpose.argument) for a in args)
+
+
+def is_cached(dispatcher, args: tuple) -> bool:
+    """Whether ``dispatcher`` has its compile for the arguments ``args`` in this process or in the cache (True
+    also when numba's cache cannot be read here: then nothing is done ahead of the compile)."""
+    try:
+        signature = argument_types(args)
+        if signature in dispatcher.overloads:
+            return True
+        cache = dispatcher._cache
+        return cache._index_key(signature, dispatcher.targetctx.codegen()) in cache._cache_file._load_index()
+    except Exception:  # noqa: BLE001 - numba's cache internals differ (another version): assume it is cached
+        return True
+
+
+def type_only(py_func, signature: tuple) -> None:
+    """Type the Python function ``py_func`` for ``signature`` as a kernel would be, without compiling it:
+    every kernel it calls is compiled (and cached) as its call types it, but its own code is not optimized nor
+    made into machine code (the caller of those kernels that will run does that)."""
+    from numba.core import compiler
+    from numba.core.compiler_lock import global_compiler_lock
+    from numba.core.registry import cpu_target
+
+    flags = compiler.Flags()
+    flags.no_compile = flags.no_cpython_wrapper = flags.no_cfunc_wrapper = flags.nrt = True
+    with global_compiler_lock:
+        cpu_target.target_context.refresh()
+        compiler.compile_extra(cpu_target.typing_context, cpu_target.target_context, py_func, signature, None,
+                               flags, {})
 
 
 def cache_is_empty() -> bool:

@@ -183,12 +183,15 @@ def _warmup(args) -> int:
 def _cold_start_notice(command: str) -> bool:
     """Say so when the kernels of this version are not cached yet (the run starts by compiling them); True then."""
     from uvms import _numba_cache
+    from uvms.sim.compiling import compile_processes
 
     if not _numba_cache.cache_is_empty():
         return False
+    processes = compile_processes()
+    where = f", its loop in {processes} processes" if processes > 1 else ""
     print(f"{command}: first run of this version: compiling the kernels this run uses (its loop's parts, its "
-          f"setup and its summary) into {_numba_cache.cache_dir()}; later runs load them (uvms warmup compiles "
-          "them ahead)", flush=True)
+          f"setup and its summary{where}) into {_numba_cache.cache_dir()}; later runs load them (uvms warmup "
+          "compiles them ahead)", flush=True)
     return True
 
 

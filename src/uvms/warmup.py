@@ -5,14 +5,20 @@ use: the loop of its parts (one entry point, :func:`uvms.sim.loop.run_chunk`) an
 its summary. Several scenarios warm in parallel processes (``--jobs``): each compiles its own entry points into
 the one cache directory (numba writes each index atomically; two processes that compile a shared kernel at
 once only cost a recompile). A Dockerfile or a CI job runs it once, after installing.
+
+A scenario's run compiles its loop on two cores (:func:`uvms.sim.compiling.compile_loop`), when the cache does
+not hold it yet; with several scenarios and ``jobs`` above 1, each compiles in its own process, without a helper.
 """
 
 from __future__ import annotations
 
 import multiprocessing
+import os
 import time
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
+
+from uvms.sim.compiling import PROCESSES_ENV
 
 WARM_PERIODS = 3  # control periods: the first runs through the Python step, the others in a compiled chunk
 
@@ -52,6 +58,6 @@ def warm(names: list[str], jobs: int = 1) -> list[Warmed]:
         load_scenario(name)
     if jobs <= 1 or len(names) <= 1:
         return [warm_scenario(name) for name in names]
-    with ProcessPoolExecutor(max_workers=min(jobs, len(names)),
-                             mp_context=multiprocessing.get_context("spawn")) as pool:
-        return list(pool.map(warm_scenario, names))
+    with ProcessPoolExecutor(max_workers=min(jobs, len(names)), mp_context=multiprocessing.get_context("spawn"),
+                             initializer=os.environ.__setitem__, initargs=(PROCESSES_ENV, "1")) as pool:
+        return list(pool.map(warm_scenario, names))  # (the scenarios keep the cores busy: no helper each)

@@ -289,10 +289,10 @@ def mode_program(base, refs, sets, choice, sigma):
     if sets.yield_level >= 0:
         n_yield = 2 + 6 * dims[sets.yield_level]
     floats = np.zeros(n_floats + n_yield + 1)
-    floats[:base.floats.shape[0]] = base.floats
+    copy_vector(floats, base.floats)  # (element by element: a slice assignment compiles numba's shape check)
     n_joint = base.joint_list.shape[0] + k + nv
     joint_list = np.zeros(n_joint, dtype=np.int64)
-    joint_list[:base.joint_list.shape[0]] = base.joint_list
+    copy_vector(joint_list, base.joint_list)
     at, at_joint = base.floats.shape[0], base.joint_list.shape[0]
     for s in range(k):
         i = tasks[s]
@@ -366,7 +366,7 @@ def mode_program(base, refs, sets, choice, sigma):
         has_position[s] = 1
     for lvl in range(r0):
         has_position[k + lvl] = refs.has_position[lvl]
-        pose_des[k + lvl] = refs.pose_des[lvl]
+        copy_matrix(pose_des[k + lvl], refs.pose_des[lvl])
     program = TaskProgram(kinds, args, joint_list, floats, offsets, K, D, base.fd_step, base.exact, base.sigma_bound,
                           base.hull, base.external)
     return program, References(x_des, pose_des, has_position, xd, xdd), S

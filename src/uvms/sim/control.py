@@ -16,6 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from uvms.control.baseline_kernels import controller_step
 from uvms.control.compiled import step_output_size
 from uvms.control.decision import (
     OK,
@@ -78,6 +79,18 @@ def control_stage(ctl, state, q, zeta, t, io):
 @by_type(_step_of)
 def _control_step(ctl, state, q, zeta, t, refs, decision, in_python):
     """:func:`control_stage`'s kernel, for the controller's type."""
+
+
+def _no_controller_step(ctl, q, zeta, refs, decision):
+    return
+
+
+@by_part("ctl", absent=_no_controller_step, inline=True)
+def controller_step_of(ctl, q, zeta, refs, decision):
+    """The step of the controller's hierarchy (below its decision) into ``decision.step``, with the types
+    :func:`control_stage` calls it with: typed on its own, it compiles (and caches) apart from the decision
+    (:data:`uvms.sim.loop.COMPILE_GROUPS`). Never run."""
+    controller_step(ctl.model, ctl.program, refs, ctl.baseline, q, zeta, decision.step)
 
 
 def _no_commit(ctl, state, io):

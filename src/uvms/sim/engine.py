@@ -139,6 +139,7 @@ class Simulation:
         self.zeta0 = np.array(self.zeta0, dtype=float)
         for sensor in self.python_sensors:
             sensor.discover(self.q0, self.zeta0)
+        self._loop_checked = False  # whether the compiled loop was checked for a cold cache (compile_loop)
         self.reset()
 
     @classmethod
@@ -335,6 +336,8 @@ class Simulation:
     def _stages(self, first: int, last: int) -> int:
         """Stages ``first`` … ``last`` of the current period, through the compiled chunk's own entry point;
         returns the period's status (COMPLETED, EVENT, or why it stopped)."""
+        if not self._loop_checked:
+            self._compile_loop()
         return L.run_chunk(self.params, self.state, self._io, self.k, 1, self._rows, first, last)[1]
 
     def _frames(self, k: int) -> int:
@@ -459,6 +462,8 @@ class Simulation:
         if self.camera is not None:
             self._camera_noise(k0, max(n_max, 1))
         rows = np.empty((n_max, len(self.columns)))
+        if not self._loop_checked:
+            self._compile_loop()
         done, why = L.run_chunk(self.params, self.state, self._io, k0, n_max, rows, L.SENSE, L.COMMIT)
         if done:
             self.trajectory.extend(rows[:done])
@@ -466,6 +471,15 @@ class Simulation:
             self.periods["compiled"] += done
             self._sync_run()
         return why
+
+    def _compile_loop(self) -> None:
+        """Before the loop's first compiled call: on a cold cache, its kernels compile in two processes
+        (:func:`uvms.sim.compiling.compile_loop`). Once per simulation: a later phase whose parts differ in kind
+        compiles its loop in this process."""
+        from uvms.sim.compiling import compile_loop
+
+        self._loop_checked = True
+        compile_loop(self.params, self.state, self._io, self._rows)
 
     # --- driving a run -----------------------------------------------------------------------------------------
     def run_periods(self, n: int, *, fast: bool = True, on_periods: Callable[[int], None] | None = None) -> bool:

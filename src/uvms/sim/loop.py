@@ -19,7 +19,8 @@ keeps them.
 
 A part that is absent is ``None`` in :data:`LoopParams` (no camera, a controller in Python, no contact, no ramp,
 no observer, no lag); numba compiles the loop for the kinds of parts present, so a run compiles only the code of
-the parts it has.
+the parts it has. On a cold cache, two processes compile the loop's kernels (:data:`COMPILE_GROUPS`) before
+:func:`run_chunk` itself compiles (:func:`uvms.sim.compiling.compile_loop`).
 """
 
 from __future__ import annotations
@@ -30,7 +31,7 @@ from uvms.records import copy_vector, record
 from uvms.sim.actuation import actuation_commit, actuation_log, actuation_stage
 from uvms.sim.camera import OK, camera_commit, camera_log, camera_stage
 from uvms.sim.channels import copy_into, criteria_met, state_into
-from uvms.sim.control import control_commit, control_log, control_stage
+from uvms.sim.control import control_commit, control_log, control_stage, controller_step_of
 from uvms.sim.mission import mission_log, references_stage
 from uvms.sim.plant import plant_commit, plant_log, plant_stage
 from uvms.spatial import inlined, jit
@@ -166,3 +167,31 @@ def _keep(counters, saturated, q, zeta, q_next, zeta_next):
     counters[CONTROL_STEPS] += 1
     copy_vector(q, q_next)
     copy_vector(zeta, zeta_next)
+
+
+# --- the loop's kernels, compiled in two processes (uvms.sim.compiling.compile_loop) ------------------------------------
+def _dynamics_group(loop, state, io, rows, k, t):
+    """The kernels of the controller's step, the actuators and the plant, as :func:`run_chunk` calls them."""
+    controller_step_of(loop.control, state.q, state.zeta, io.refs, io.decision)
+    actuation_stage(loop.actuation, state.actuation, loop.plant.model, state.q, io)
+    plant_stage(loop.plant, state.plant, state.q, state.zeta, io)
+
+
+def _decision_group(loop, state, io, rows, k, t):
+    """The kernels of the camera, the references, the controller's decision, the log row and the commit, as
+    :func:`run_chunk` calls them (the controller's step among them: see :data:`COMPILE_GROUPS`)."""
+    camera_stage(loop.camera, state.camera, loop.plant.model, state.q, k, t, io)
+    references_stage(loop.mission, loop.camera, t, io)
+    control_stage(loop.control, state.control, state.q, state.zeta, t, io)
+    write_row(loop, state, io, t, rows[0])
+    commit(loop, state, io, t)
+
+
+COMPILE_GROUPS = (_dynamics_group, _decision_group)
+"""The kernels of :func:`run_chunk` in two groups of about equal compile time, for two processes: the arguments of
+each are run_chunk's (``k`` and ``t`` as the period's), and typing a group compiles and caches every kernel its
+stages call, which run_chunk's compile then loads. They are typed, never run, nor compiled themselves (their own
+code would be optimized with the whole tree below it, which run_chunk does anyway). The first group goes to a
+helper process; the second, in the process that runs the loop, types the camera and the references first, and
+reaches the controller's step (within the decision) after the helper has compiled it. A stage whose call here
+differs from run_chunk's costs a compile of its kernels in run_chunk, never a wrong result."""
