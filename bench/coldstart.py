@@ -5,7 +5,7 @@ Each probe is a new Python process that imports uvms and simulates the default s
 excluded). The cold probes start with an empty ``NUMBA_CACHE_DIR``, so every kernel is compiled (and cached);
 the baseline, in the same run, is a warm probe on the cache the first cold probe left, which only loads it.
 The cold probes alternate between one process (``UVMS_COMPILE_PROCESSES=1``) and the parallel compile of the
-loop (2: a helper process compiles half of the loop's kernels, ``uvms.warmup.compile_loop``).
+loop (2: a helper process compiles half of the loop's kernels, ``uvms.sim.compiling.compile_loop``).
 numba's compile events give the number of compiled signatures, the time spent in LLVM (optimization and
 machine code) and the functions with the largest exclusive compile times; ``--signatures`` lists every compiled
 signature's function (how many of each).
@@ -156,11 +156,11 @@ def main(argv=None) -> int:
     median_parallel = statistics.median(c["process_s"] for c in parallel)
     ok = "met" if median_cold < TARGET_S else "MISSED"
     ok_parallel = "met" if median_parallel < TARGET_PARALLEL_S else "MISSED"
+    ratio = median_parallel / median_cold
     print(f"\nCold start (process wall time, median): {median_cold:.1f} s in one process (target < {TARGET_S:g} s, "
           f"{ok}); {median_parallel:.1f} s with the loop compiled in 2 processes (target < {TARGET_PARALLEL_S:g} "
-          f"s, {ok_parallel}), {median_parallel / median_cold:.2f}× the one process's; {median_cold / warm['process_s']:.0f}× "
-          f"the warm start ({warm['process_s']:.1f} s). Each run: {first['status']}, {first['simulated_s']:.0f} s "
-          "simulated.")
+          f"s, {ok_parallel}), {ratio:.2f}× the one process's; {median_cold / warm['process_s']:.0f}× the warm "
+          f"start ({warm['process_s']:.1f} s). Each run: {first['status']}, {first['simulated_s']:.0f} s simulated.")
     if other is not None:
         print(f"Against the version at {args.against} in the same run: {median_cold / other['process_s']:.2f}× its "
               f"cold start ({other['process_s']:.1f} s).")

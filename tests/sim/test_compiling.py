@@ -26,6 +26,9 @@ def docking():
     return sim
 
 
+HELPER = "from uvms.sim.compiling import _helper; _helper()"
+
+
 def _loop_args(sim):
     return sim.params, sim.state, sim._io, sim._rows
 
@@ -68,8 +71,8 @@ def test_the_helper_types_its_group_in_a_fresh_process(docking, tmp_path):
     job = tmp_path / "job.pickle"
     job.write_bytes(pickle.dumps((L.COMPILE_GROUPS[0].__name__, signature, str(_numba_cache.cache_dir()))))
     env = dict(os.environ, NUMBA_CACHE_DIR=str(_numba_cache.cache_dir().parent))
-    out = subprocess.run([sys.executable, "-c", "from uvms.sim.compiling import _helper; _helper()", str(job)], env=env,
-                         capture_output=True, text=True, check=True)
+    out = subprocess.run([sys.executable, "-c", HELPER, str(job)], env=env, capture_output=True, text=True,
+                         check=True)
     report = json.loads(out.stdout)
     assert report["error"] is None and report["signatures"] == 0
 
@@ -78,8 +81,7 @@ def test_the_helper_refuses_another_cache_folder(docking, tmp_path):
     signature = _numba_cache.argument_types((*_loop_args(docking), 0, 0.0))
     job = tmp_path / "job.pickle"
     job.write_bytes(pickle.dumps((L.COMPILE_GROUPS[0].__name__, signature, str(tmp_path / "elsewhere"))))
-    out = subprocess.run([sys.executable, "-c", "from uvms.sim.compiling import _helper; _helper()", str(job)],
-                         capture_output=True, text=True, check=True)
+    out = subprocess.run([sys.executable, "-c", HELPER, str(job)], capture_output=True, text=True, check=True)
     report = json.loads(out.stdout)
     assert report["signatures"] == 0 and "RuntimeError: the helper's cache is" in report["error"]
 

@@ -143,8 +143,7 @@ def roll_pitch_rows(R_base, zeta, A, A_dot, row0):
 def special_rows(model, program, q, zeta, A, A_dot, derivative, values, where):
     """The rows of the HULL levels (their σ into ``values``; with ``derivative`` their analytic J̇ into Ȧ) and of
     the EXTERNAL levels (the rows evaluated in Python at q, or at q ⊕ ±hζ: ``where``). A program without such
-    levels calls no kernel (a compiled call costs a reference count for every array of the records it is
-    passed)."""
+    levels calls no kernel (docs/engine.md, "What a period costs")."""
     _hull_rows(program.hull, model, program, q, zeta, A, A_dot, derivative, values)
     _external_rows(program.external, program, A, values, where)
 

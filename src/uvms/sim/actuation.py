@@ -43,7 +43,7 @@ def actuation_stage(act, state, model, q, io):
 @jit
 def _allocated_into(applied, saturated, allocated, any_saturated):
     """The allocated force and whether any actuator saturated (the stage inlines calls only: a branch or a
-    loop there would cost a reference count for every array of the period's ``io``)."""
+    loop there would count the references of the period's ``io``, docs/engine.md, "What a period costs")."""
     copy_vector(allocated, applied)
     flag = False
     for j in range(saturated.shape[0]):

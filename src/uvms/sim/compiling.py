@@ -21,16 +21,18 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
+from uvms import _numba_cache
 from uvms.errors import ConfigError
+from uvms.sim.loop import COMPILE_GROUPS, SENSE, run_chunk
 
 PROCESSES_ENV = "UVMS_COMPILE_PROCESSES"
 
 
 @dataclass(frozen=True)
 class LoopCompile:
-    """What :func:`compile_loop` did: the ``signatures`` its helper process compiled (of the kernels of
-    :data:`~uvms.sim.loop.COMPILE_GROUPS`\\[0]) in ``helper_s`` seconds, and its wall time ``wall_s``; ``error``:
-    why the helper compiled nothing (its kernels then compile in this process), or None."""
+    """What :func:`compile_loop` did: the ``signatures`` its helper process compiled (those of the first group of
+    :data:`~uvms.sim.loop.COMPILE_GROUPS`) in ``helper_s`` seconds, and its wall time ``wall_s``; ``error``: why
+    the helper compiled nothing (its kernels then compile in this process), or None."""
 
     signatures: int
     helper_s: float
@@ -60,13 +62,10 @@ def compile_loop(loop, state, io, rows, processes: int | None = None) -> LoopCom
     """Before the first call of :func:`uvms.sim.loop.run_chunk` for these records (its arguments: the loop's
     parameters, its state, the period's records and a block of rows): when that compile is not cached yet and
     ``processes`` (default :func:`compile_processes`) is 2 or more, compile the kernels of the loop's stages in two
-    processes at once, :data:`~uvms.sim.loop.COMPILE_GROUPS`\\[0] in a helper and [1] here, so that run_chunk's
-    own compile loads them. None when there is nothing to do. An interrupt (Ctrl-C, SIGTERM under
+    processes at once, the first group of :data:`~uvms.sim.loop.COMPILE_GROUPS` in a helper and the second here,
+    so that run_chunk's own compile loads them. None when there is nothing to do. An interrupt (Ctrl-C, SIGTERM under
     :func:`~uvms.sim.runfolder.terminate_as_interrupt`) ends the helper and is raised; a helper that fails
     costs only its kernels' compile here."""
-    from uvms import _numba_cache
-    from uvms.sim.loop import COMPILE_GROUPS, SENSE, run_chunk
-
     processes = compile_processes() if processes is None else processes
     args = (loop, state, io, 0, 1, rows, SENSE, SENSE)
     if processes < 2 or _numba_cache.is_cached(run_chunk.dispatcher, args):
@@ -103,8 +102,6 @@ def _start_helper(job: Path) -> subprocess.Popen:
     """The helper process of :func:`compile_loop`, on the job in the file ``job``, in a session of its own (Ctrl-C
     at the terminal reaches only this process, which ends it), importing this uvms (the same sources, so the same
     cache folder)."""
-    from uvms import _numba_cache
-
     source_root = str(Path(__file__).resolve().parent.parent)
     paths = [source_root] + [p for p in os.environ.get("PYTHONPATH", "").split(os.pathsep) if p]
     env = dict(os.environ, NUMBA_CACHE_DIR=str(_numba_cache.cache_dir().parent), PYTHONPATH=os.pathsep.join(paths))
@@ -117,16 +114,13 @@ def _start_helper(job: Path) -> subprocess.Popen:
 def _helper() -> None:
     """The helper process of :func:`compile_loop`: reads (group, signature, cache folder) from the file its
     argument names, types the group, and writes {signatures, seconds, error} as JSON to stdout."""
-    from uvms import _numba_cache
-    from uvms.sim import loop
-
     report = {"signatures": 0, "seconds": 0.0, "error": None}
     try:
         group, signature, cache = pickle.loads(Path(sys.argv[1]).read_bytes())
         if str(_numba_cache.cache_dir()) != cache:
             raise RuntimeError(f"the helper's cache is {_numba_cache.cache_dir()}, not {cache}")
         with _numba_cache.CompileClock() as clock:
-            _numba_cache.type_only(getattr(loop, group), signature)
+            _numba_cache.type_only({g.__name__: g for g in COMPILE_GROUPS}[group], signature)
         report.update(signatures=clock.signatures, seconds=clock.seconds)
     except Exception as exc:  # noqa: BLE001 - reported: the run's process compiles what is missing
         report["error"] = f"{type(exc).__name__}: {exc}"

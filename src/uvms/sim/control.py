@@ -71,8 +71,7 @@ def control_stage(ctl, state, q, zeta, t, io):
     """τ of the period and what the controller logs, into ``io.decision``
     (:func:`~uvms.control.decision.decide`); returns OK, the decision's error, or NEEDS_PYTHON when the
     controller's step is Python's (``ctl`` None). The step gets the period's references, its decision and the
-    flag it clears, not the whole ``io``: a compiled call costs a reference count for every array of the records
-    it is passed."""
+    flag it clears, not the whole ``io`` (docs/engine.md, "What a period costs")."""
     return _control_step(ctl, state, q, zeta, t, io.refs, io.decision, io.control_in_python)
 
 

@@ -169,7 +169,7 @@ def _keep(counters, saturated, q, zeta, q_next, zeta_next):
     copy_vector(zeta, zeta_next)
 
 
-# --- the loop's kernels, compiled in two processes (uvms.sim.compiling.compile_loop) ------------------------------------
+# --- the loop's kernels, compiled in two processes (uvms.sim.compiling.compile_loop) -------------------------
 def _dynamics_group(loop, state, io, rows, k, t):
     """The kernels of the controller's step, the actuators and the plant, as :func:`run_chunk` calls them."""
     controller_step_of(loop.control, state.q, state.zeta, io.refs, io.decision)

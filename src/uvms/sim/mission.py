@@ -83,8 +83,7 @@ def references_stage(mission, cam, t, io):
     """The period's references into ``io.refs``: the phase's, plus the camera's
     twist and its derivative on the routed task's rows, the ramp's position and velocity on its task's (none
     without compiled references: a controller in Python takes them by task name). Each kernel gets the arrays
-    it reads and writes, not the period's ``io``: a compiled call costs a reference count for every array of the
-    records it is passed."""
+    it reads and writes, not the period's ``io`` (docs/engine.md, "What a period costs")."""
     _references(mission.refs, mission, cam, t, io)
 
 

@@ -71,8 +71,8 @@ class ExternalForce(Protocol):
 def plant_stage(plant, state, q, zeta, io):
     """One control period under the held ``io.applied``: (q, ζ) at its end into ``io.q_next``, ``io.zeta_next``;
     with contact, the contact state at its start into ``io.stats`` and the accumulators, folded, into ``io.acc``
-    (committed with the period). The kernel gets only the five arrays of the period it reads and writes: a
-    compiled call costs a reference count for every array of the records it is passed."""
+    (committed with the period). The kernel gets only the five arrays of the period it reads and writes
+    (docs/engine.md, "What a period costs")."""
     _rollout(plant.contact, plant, state, q, zeta, _PlantIO(io.applied, io.q_next, io.zeta_next, io.stats, io.acc))
 
 
