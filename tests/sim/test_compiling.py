@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import json
 import os
-import pickle
 import subprocess
 import sys
 
@@ -68,8 +67,7 @@ def test_the_helper_types_its_group_in_a_fresh_process(docking, tmp_path):
     """The helper's side of the protocol: it unpickles the group's types, finds the same cache folder, and types
     its group there without an error; every kernel is cached already in this session, so it compiles none."""
     signature = _numba_cache.argument_types((*_loop_args(docking), 0, 0.0))
-    job = tmp_path / "job.pickle"
-    job.write_bytes(pickle.dumps((L.COMPILE_GROUPS[0].__name__, signature, str(_numba_cache.cache_dir()))))
+    job = compiling.write_job(tmp_path / "job.pickle", L.COMPILE_GROUPS[0], signature, _numba_cache.cache_dir())
     env = dict(os.environ, NUMBA_CACHE_DIR=str(_numba_cache.cache_dir().parent))
     out = subprocess.run([sys.executable, "-c", HELPER, str(job)], env=env, capture_output=True, text=True,
                          check=True)
@@ -79,8 +77,7 @@ def test_the_helper_types_its_group_in_a_fresh_process(docking, tmp_path):
 
 def test_the_helper_refuses_another_cache_folder(docking, tmp_path):
     signature = _numba_cache.argument_types((*_loop_args(docking), 0, 0.0))
-    job = tmp_path / "job.pickle"
-    job.write_bytes(pickle.dumps((L.COMPILE_GROUPS[0].__name__, signature, str(tmp_path / "elsewhere"))))
+    job = compiling.write_job(tmp_path / "job.pickle", L.COMPILE_GROUPS[0], signature, tmp_path / "elsewhere")
     out = subprocess.run([sys.executable, "-c", HELPER, str(job)], capture_output=True, text=True, check=True)
     report = json.loads(out.stdout)
     assert report["signatures"] == 0 and "RuntimeError: the helper's cache is" in report["error"]

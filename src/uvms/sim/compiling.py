@@ -73,8 +73,7 @@ def compile_loop(loop, state, io, rows, processes: int | None = None) -> LoopCom
     start = time.perf_counter()
     signature = _numba_cache.argument_types((loop, state, io, rows, 0, 0.0))  # a group's arguments
     with tempfile.TemporaryDirectory(prefix="uvms-compile-") as tmp:
-        job = Path(tmp) / "job.pickle"
-        job.write_bytes(pickle.dumps((COMPILE_GROUPS[0].__name__, signature, str(_numba_cache.cache_dir()))))
+        job = write_job(Path(tmp) / "job.pickle", COMPILE_GROUPS[0], signature, _numba_cache.cache_dir())
         try:
             helper = _start_helper(job)
         except OSError as exc:  # no process to be had: all of it compiles here
@@ -96,6 +95,13 @@ def compile_loop(loop, state, io, rows, processes: int | None = None) -> LoopCom
         signatures, seconds, error = 0, 0.0, f"the helper process ended with status {helper.returncode}"
     _numba_cache.count_elsewhere(signatures)
     return LoopCompile(signatures, seconds, time.perf_counter() - start, error)
+
+
+def write_job(path: Path, group, signature: tuple, cache: Path) -> Path:
+    """Write the helper's job into ``path``: the group (one of :data:`~uvms.sim.loop.COMPILE_GROUPS`), its
+    argument types and the cache folder it must compile into (:func:`_helper` reads it); returns ``path``."""
+    path.write_bytes(pickle.dumps((group.__name__, signature, str(cache))))
+    return path
 
 
 def _start_helper(job: Path) -> subprocess.Popen:

@@ -336,9 +336,7 @@ class Simulation:
     def _stages(self, first: int, last: int) -> int:
         """Stages ``first`` … ``last`` of the current period, through the compiled chunk's own entry point;
         returns the period's status (COMPLETED, EVENT, or why it stopped)."""
-        if not self._loop_checked:
-            self._compile_loop()
-        return L.run_chunk(self.params, self.state, self._io, self.k, 1, self._rows, first, last)[1]
+        return self._run_chunk(self.k, 1, self._rows, first, last)[1]
 
     def _frames(self, k: int) -> int:
         """A rendered camera's captures and arrivals at period k (:mod:`uvms.sim.frames`); returns the next
@@ -462,9 +460,7 @@ class Simulation:
         if self.camera is not None:
             self._camera_noise(k0, max(n_max, 1))
         rows = np.empty((n_max, len(self.columns)))
-        if not self._loop_checked:
-            self._compile_loop()
-        done, why = L.run_chunk(self.params, self.state, self._io, k0, n_max, rows, L.SENSE, L.COMMIT)
+        done, why = self._run_chunk(k0, n_max, rows, L.SENSE, L.COMMIT)
         if done:
             self.trajectory.extend(rows[:done])
             self.k = k0 + done
@@ -472,14 +468,16 @@ class Simulation:
             self._sync_run()
         return why
 
-    def _compile_loop(self) -> None:
-        """Before the loop's first compiled call: on a cold cache, its kernels compile in two processes
-        (:func:`uvms.sim.compiling.compile_loop`). Once per simulation: a later phase whose parts differ in kind
-        compiles its loop in this process."""
-        from uvms.sim.compiling import compile_loop
+    def _run_chunk(self, k0: int, n: int, rows: np.ndarray, first: int, last: int) -> tuple[int, int]:
+        """:func:`~uvms.sim.loop.run_chunk` on this loop's records. Before its first call: on a cold cache, the
+        loop's kernels compile in two processes (:func:`uvms.sim.compiling.compile_loop`). Once per simulation:
+        a later phase whose parts differ in kind compiles its loop in this process."""
+        if not self._loop_checked:
+            from uvms.sim.compiling import compile_loop
 
-        self._loop_checked = True
-        compile_loop(self.params, self.state, self._io, self._rows)
+            self._loop_checked = True
+            compile_loop(self.params, self.state, self._io, self._rows)
+        return L.run_chunk(self.params, self.state, self._io, k0, n, rows, first, last)
 
     # --- driving a run -----------------------------------------------------------------------------------------
     def run_periods(self, n: int, *, fast: bool = True, on_periods: Callable[[int], None] | None = None) -> bool:
