@@ -6,6 +6,7 @@ print one clear line naming the field and exit with status 2, before anything is
 still writes its complete folder and exits with status 1 (also when a full disk refused its log or a file: the
 summary says which); a run interrupted by Ctrl-C or SIGTERM writes what it has (``summary.json`` says what is
 missing) and exits with status 130. A folder that cannot take even the summary is one line and status 1.
+A warning (a URDF's mesh replaced by its bounding box, a parallel compile that failed) is one line too.
 """
 
 from __future__ import annotations
@@ -14,7 +15,9 @@ import argparse
 import os
 import sys
 import time
+import warnings
 from datetime import datetime
+from functools import partial
 from pathlib import Path
 
 from uvms.errors import ConfigError, RunFolderError
@@ -331,7 +334,9 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
-        code = args.func(args)
+        with warnings.catch_warnings():  # (restores the usual display when the command ends)
+            warnings.showwarning = partial(_show_warning, args.command)
+            code = args.func(args)
         sys.stdout.flush()  # (here, so that a reader gone away is caught below and not at the interpreter's exit)
         return code
     except BrokenPipeError:  # the reader went away (``uvms describe | head``): stop quietly, as Unix tools do
@@ -343,6 +348,11 @@ def main(argv: list[str] | None = None) -> int:
     except RunFolderError as exc:
         print(f"uvms {args.command}: {exc}", file=sys.stderr)
         return 1
+
+
+def _show_warning(command: str, message, category, filename, lineno, file=None, line=None) -> None:
+    """A warning of the command's (a URDF's mesh replaced, a failed parallel compile) as one line of its own."""
+    print(f"uvms {command}: warning: {message}", file=sys.stderr if file is None else file)
 
 
 def _silence_stdout() -> None:

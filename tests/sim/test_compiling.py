@@ -116,8 +116,27 @@ def test_a_helper_that_fails_costs_only_its_compile(docking, monkeypatch):
     monkeypatch.setattr(_numba_cache, "is_cached", lambda dispatcher, args: False)
     monkeypatch.setattr(compiling, "_start_helper", lambda job: subprocess.Popen(
         [sys.executable, "-c", "raise SystemExit(3)"], stdout=subprocess.PIPE))
-    report = compiling.compile_loop(*_loop_args(docking), processes=2)
+    with pytest.warns(compiling.ParallelCompileWarning, match="ended with status 3.*UVMS_COMPILE_PROCESSES=1"):
+        report = compiling.compile_loop(*_loop_args(docking), processes=2)
     assert report.signatures == 0 and report.error == "the helper process ended with status 3"
+
+
+def test_the_command_line_shows_a_warning_as_one_line(monkeypatch, capsys):
+    """A warning of a command (here the helper's failure, raised by the command itself) is one line of the
+    command's, and the usual display is back afterwards."""
+    import warnings
+
+    from uvms import cli
+
+    def warns(args):
+        warnings.warn("the parallel compile of the loop's kernels failed (…)", compiling.ParallelCompileWarning)
+        return 0
+
+    shown = warnings.showwarning
+    monkeypatch.setattr(cli, "_scenarios", warns)
+    assert cli.main(["scenarios"]) == 0
+    assert capsys.readouterr().err == "uvms scenarios: warning: the parallel compile of the loop's kernels failed (…)\n"
+    assert warnings.showwarning is shown
 
 
 COLD = """

@@ -5,7 +5,9 @@ Before the first call of :func:`uvms.sim.loop.run_chunk` for a loop's records, :
 helper process that types one group of the loop's stages while this process types the other
 (:data:`uvms.sim.loop.COMPILE_GROUPS`): typing a group compiles and caches every kernel it calls, for the types the
 loop will use, and run_chunk's own compile then loads them. ``$UVMS_COMPILE_PROCESSES`` = 1 compiles in the run's
-process only (the default on one core, and in a daemonic worker process, such as a Dask worker's).
+process only (the default on one core, and in a daemonic worker process, such as a Dask worker's). A helper that
+compiles nothing costs time, never a result: its kernels compile in the run's process, and
+:class:`ParallelCompileWarning` says why.
 """
 
 from __future__ import annotations
@@ -18,6 +20,7 @@ import subprocess
 import sys
 import tempfile
 import time
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -26,6 +29,11 @@ from uvms.errors import ConfigError
 from uvms.sim.loop import COMPILE_GROUPS, SENSE, run_chunk
 
 PROCESSES_ENV = "UVMS_COMPILE_PROCESSES"
+
+
+class ParallelCompileWarning(RuntimeWarning):
+    """The helper process of a loop's parallel compile compiled nothing (the message says why): the run goes on,
+    its kernels compiled in its own process, one after another."""
 
 
 @dataclass(frozen=True)
@@ -65,7 +73,7 @@ def compile_loop(loop, state, io, rows, processes: int | None = None) -> LoopCom
     processes at once, the first group of :data:`~uvms.sim.loop.COMPILE_GROUPS` in a helper and the second here,
     so that run_chunk's own compile loads them. None when there is nothing to do. An interrupt (Ctrl-C, SIGTERM under
     :func:`~uvms.sim.runfolder.terminate_as_interrupt`) ends the helper and is raised; a helper that fails
-    costs only its kernels' compile here."""
+    costs only its kernels' compile here, and a :class:`ParallelCompileWarning`."""
     processes = compile_processes() if processes is None else processes
     args = (loop, state, io, 0, 1, rows, SENSE, SENSE)
     if processes < 2 or _numba_cache.is_cached(run_chunk.dispatcher, args):
@@ -77,7 +85,7 @@ def compile_loop(loop, state, io, rows, processes: int | None = None) -> LoopCom
         try:
             helper = _start_helper(job)
         except OSError as exc:  # no process to be had: all of it compiles here
-            return LoopCompile(0, 0.0, time.perf_counter() - start, f"no helper process: {exc}")
+            return _reported(LoopCompile(0, 0.0, time.perf_counter() - start, f"no helper process: {exc}"))
         try:
             try:
                 _numba_cache.type_only(COMPILE_GROUPS[1], signature)
@@ -94,7 +102,15 @@ def compile_loop(loop, state, io, rows, processes: int | None = None) -> LoopCom
     except (ValueError, KeyError, TypeError):
         signatures, seconds, error = 0, 0.0, f"the helper process ended with status {helper.returncode}"
     _numba_cache.count_elsewhere(signatures)
-    return LoopCompile(signatures, seconds, time.perf_counter() - start, error)
+    return _reported(LoopCompile(signatures, seconds, time.perf_counter() - start, error))
+
+
+def _reported(report: LoopCompile) -> LoopCompile:
+    """``report``, after a :class:`ParallelCompileWarning` if its helper failed."""
+    if report.error is not None:
+        warnings.warn(f"the parallel compile of the loop's kernels failed ({report.error}); they compile in this "
+                      f"process instead ({PROCESSES_ENV}=1 skips the helper)", ParallelCompileWarning, stacklevel=3)
+    return report
 
 
 def write_job(path: Path, group, signature: tuple, cache: Path) -> Path:
