@@ -239,3 +239,23 @@ def test_an_external_force_acts_on_the_plant_and_keeps_the_plant_in_python():
     free = simulate(config)
     assert run.status == "ok" and run.periods_compiled == 0
     assert run.trajectory["camera_position_error_m"][-1] > 1.5 * free.trajectory["camera_position_error_m"][-1]
+
+
+@pytest.mark.parametrize("name, overrides", [
+    (None, ["camera.pixel_noise_px=0.5", "simulation.seed=5"]),  # the camera's noise stream
+    ("docking-insertion.toml", []),  # the mission's phases
+    ("docking-safety.toml", []),  # hull set tasks: the decision's mode and switch times
+])
+def test_a_snapshot_goes_on_as_the_run_it_was_taken_from(name, overrides):
+    """restore(snapshot) then the same periods gives the same rows, bit for bit, also after a longer stretch of
+    the run in between (the camera's noise buffer, sized by the chunks that drew it, has grown since)."""
+    sim = Simulation.from_scenario(load_scenario(None if name is None else packaged_path(name), overrides))
+    sim.run_for(2.0)
+    snap = sim.snapshot()
+    sim.run_for(1.5)
+    first = np.vstack(list(sim.trajectory.chunks(sim.columns)))[-150:]  # (the log holds the run from t = 0)
+    sim.run_for(25.0)
+    for _ in range(2):
+        sim.restore(snap)
+        sim.run_for(1.5)
+        np.testing.assert_array_equal(np.vstack(list(sim.trajectory.chunks(sim.columns))), first)

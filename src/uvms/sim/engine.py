@@ -223,9 +223,10 @@ class Simulation:
 
     def restore(self, snap: dict) -> None:
         """Go on from a :meth:`snapshot`, with an empty log."""
+        if self.camera is not None:  # its pixel noise, of as many periods as the chunks since then asked for
+            self.state = self.state._replace(camera=self.state.camera._replace(noise=snap["state"].camera.noise.copy()))
         restore_record(self.state, snap["state"])
         if self.camera is not None:
-            self.state = self.state._replace(camera=self.state.camera._replace(noise=snap["state"].camera.noise.copy()))
             self.camera.rng.bit_generator.state = copy.deepcopy(snap["camera_rng"])
             if self.camera.frames is not None:
                 self.camera.frames.restore_python_state(snap["frames"])
