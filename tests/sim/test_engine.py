@@ -254,7 +254,7 @@ def test_a_snapshot_goes_on_as_the_run_it_was_taken_from(name, overrides):
     snap = sim.snapshot()
     sim.run_for(1.5)
     first = np.vstack(list(sim.trajectory.chunks(sim.columns)))[-150:]  # (the log holds the run from t = 0)
-    sim.run_for(25.0)
+    sim.run_for(45.0)  # (past the docking: the insertion then is in its next phase)
     for _ in range(2):
         sim.restore(snap)
         sim.run_for(1.5)
