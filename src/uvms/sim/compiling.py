@@ -6,7 +6,7 @@ helper process that types one group of the loop's stages while this process type
 (:data:`uvms.sim.loop.COMPILE_GROUPS`): typing a group compiles and caches every kernel it calls, for the types the
 loop will use, and run_chunk's own compile then loads them. ``$UVMS_COMPILE_PROCESSES`` = 1 compiles in the run's
 process only (the default on one core, and in a daemonic worker process, such as a Dask worker's). A helper that
-compiles nothing costs time, never a result: its kernels compile in the run's process, and
+fails costs time, never a result: what it did not compile compiles in the run's process, and
 :class:`ParallelCompileWarning` says why.
 """
 
@@ -32,8 +32,8 @@ PROCESSES_ENV = "UVMS_COMPILE_PROCESSES"
 
 
 class ParallelCompileWarning(RuntimeWarning):
-    """The helper process of a loop's parallel compile compiled nothing (the message says why): the run goes on,
-    its kernels compiled in its own process, one after another."""
+    """The helper process of a loop's parallel compile failed (the message says why): the run goes on, and the
+    kernels the helper did not compile compile in the run's own process, after its own."""
 
 
 @dataclass(frozen=True)
