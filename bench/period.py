@@ -67,6 +67,9 @@ def count_reference_operations() -> ctypes.c_int64:
         return fn
 
     nrtdynmod._define_atomic_inc_dec = define_atomic
+    from uvms import _refcounts
+
+    _refcounts.COUNT_INTO = "uvms_bench_refcount_ops"  # the loop's plain counts (uvms._refcounts) count too
     return counter
 
 

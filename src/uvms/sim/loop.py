@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import math
 
+from uvms._refcounts import plain_reference_counts
 from uvms.records import copy_vector, record
 from uvms.sim.actuation import actuation_commit, actuation_log, actuation_stage
 from uvms.sim.camera import OK, camera_commit, camera_log, camera_stage
@@ -111,6 +112,9 @@ def run_chunk(loop, state, io, k0, n, rows, first, last):
                 if state.counters[EVENT_COUNT] > mission.settle_periods:
                     return i + 1, EVENT
     return n, COMPLETED
+
+
+plain_reference_counts(run_chunk)  # it runs with the GIL held: its arrays' counts need no atomic instruction
 
 
 @jit
