@@ -46,6 +46,7 @@ def count_reference_operations() -> ctypes.c_int64:
     if "numba" in sys.modules:
         raise RuntimeError("count the reference operations before numba is imported")
     os.environ["NUMBA_CACHE_DIR"] = str(REFCOUNT_CACHE)
+    os.environ["UVMS_COMPILE_PROCESSES"] = "1"  # (a helper process would compile without the counter, or abort)
     import llvmlite.binding as llvm
     from llvmlite import ir
     from numba.core.runtime import nrtdynmod

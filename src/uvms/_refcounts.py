@@ -98,7 +98,7 @@ def _plain_functions(declared: bool = False) -> str:
                  f"  store i64 %c1, ptr @{COUNT_INTO}, align 8\n")
         declare = "" if declared else f"@{COUNT_INTO} = external global i64\n"
     return f"""{declare}
-define internal void @{PLAIN_INCREF}(ptr %mi) {{
+define internal void @{PLAIN_INCREF}(ptr %mi) alwaysinline {{
 entry:
   %null = icmp eq ptr %mi, null
   br i1 %null, label %done, label %count
@@ -111,7 +111,7 @@ done:
   ret void
 }}
 
-define internal void @{PLAIN_DECREF}(ptr %mi) {{
+define internal void @{PLAIN_DECREF}(ptr %mi) alwaysinline {{
 entry:
   %null = icmp eq ptr %mi, null
   br i1 %null, label %done, label %count
@@ -130,6 +130,18 @@ done:
 """
 
 
+def _inline_counts(module, target_machine) -> None:
+    """Inline the plain counts into their callers (LLVM's always-inliner alone: it visits only their calls). An
+    llvmlite without the new pass manager leaves them calls."""
+    try:
+        builder = ll.create_pass_builder(target_machine, ll.create_pipeline_tuning_options())
+        passes = ll.create_new_module_pass_manager()
+        passes.add_always_inliner_pass()
+    except AttributeError:
+        return
+    passes.run(module, builder)
+
+
 def _install() -> None:
     """Wrap numba's final optimization of a library once: after it, a registered kernel's module is made plain."""
     library_class = codegen.CPUCodeLibrary
@@ -143,6 +155,7 @@ def _install() -> None:
             module = ll.parse_assembly(plain_module_text(str(self._final_module)))
             module.name = self._final_module.name
             module.verify()
+            _inline_counts(module, self._codegen._tm)
             self._final_module = module
 
     optimize_final_module._uvms_plain = True
