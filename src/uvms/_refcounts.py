@@ -8,16 +8,15 @@ at once. The loop's entry point (:func:`uvms.sim.loop.run_chunk`) never does: no
 so while it runs, no other thread can run Python or any compiled code that holds the GIL, and none can touch
 the counts of its arrays (the arrays are the loop's own state, never shared with code that releases it).
 
-So the compiled module of a kernel registered here (:func:`plain_reference_counts`) calls plain counts: a load,
-an add and a store, in functions of its own module (``uvms_plain_incref``, ``uvms_plain_decref``, which free the
-array at zero as the runtime does). The substitution is made on the module after numba's final optimization,
-just before its machine code: numba's pruning of redundant count pairs (which finds the runtime's functions by
-their names) has run unchanged, and every count left, in the kernel and in all the code linked into its module
-(the kernels it calls, numba's own array functions), is made plain. It changes no value the code computes, and
-the code is cached as any other. A numba whose internals differ (no ``_optimize_final_module``) keeps the atomic
-counts: slower, never wrong.
-
-A period is 9–15 % faster (``bench/period.py``, alternated with the atomic counts: docs/benchmarks.md).
+So the compiled module of a kernel registered here (:func:`plain_reference_counts`) counts plainly: a load, an
+add and a store, written as two functions of its own module (``uvms_plain_incref``, ``uvms_plain_decref``, which
+free the array at zero as the runtime does) and inlined where the counts are made. The substitution is made on
+the module after numba's final optimization, just before its machine code: numba's pruning of redundant count
+pairs (which finds the runtime's functions by their names) has run unchanged, and every count left, in the kernel
+and in all the code linked into its module (the kernels it calls, numba's own array functions), is made plain.
+No other module changes. It changes no value the code computes, and the code is cached as any other. A numba
+whose internals differ (no ``_optimize_final_module``) keeps the atomic counts: slower, never wrong. What it
+gains is in docs/engine.md ("What a period costs").
 """
 
 from __future__ import annotations
