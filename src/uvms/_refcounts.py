@@ -88,45 +88,24 @@ def plain_module_text(text: str) -> str:
 
 
 def _plain_functions(declared: bool = False) -> str:
-    """The LLVM IR of the plain counts (a null MemInfo is no array: nothing to count, as in the runtime);
-    ``declared``: the module declares :data:`COUNT_INTO` already."""
+    """The LLVM IR of the plain counts; ``declared``: the module declares :data:`COUNT_INTO` already."""
     w = _WORD
-    count, declare = "", ""
-    if COUNT_INTO is not None:
-        count = (f"  %c = load i64, ptr @{COUNT_INTO}, align 8\n  %c1 = add i64 %c, 1\n"
-                 f"  store i64 %c1, ptr @{COUNT_INTO}, align 8\n")
-        declare = "" if declared else f"@{COUNT_INTO} = external global i64\n"
-    return f"""{declare}
-define internal void @{PLAIN_INCREF}(ptr %mi) alwaysinline {{
-entry:
-  %null = icmp eq ptr %mi, null
-  br i1 %null, label %done, label %count
-count:
-{count}  %n = load {w}, ptr %mi
-  %n1 = add {w} %n, 1
-  store {w} %n1, ptr %mi
-  br label %done
-done:
-  ret void
-}}
+    at_zero = (f"  %zero = icmp eq {w} %n1, 0\n  br i1 %zero, label %free, label %done\n"
+               "free:\n  call void @NRT_MemInfo_call_dtor(ptr %mi)\n")  # freed at zero, as the runtime does
+    declare = f"@{COUNT_INTO} = external global i64\n" if COUNT_INTO is not None and not declared else ""
+    return declare + _plain_function(PLAIN_INCREF, "add", "") + _plain_function(PLAIN_DECREF, "sub", at_zero)
 
-define internal void @{PLAIN_DECREF}(ptr %mi) alwaysinline {{
-entry:
-  %null = icmp eq ptr %mi, null
-  br i1 %null, label %done, label %count
-count:
-{count}  %n = load {w}, ptr %mi
-  %n1 = sub {w} %n, 1
-  store {w} %n1, ptr %mi
-  %zero = icmp eq {w} %n1, 0
-  br i1 %zero, label %free, label %done
-free:
-  call void @NRT_MemInfo_call_dtor(ptr %mi)
-  br label %done
-done:
-  ret void
-}}
-"""
+
+def _plain_function(name: str, op: str, then: str) -> str:
+    """One plain count: the MemInfo's count ``op`` 1, then the IR ``then`` (a null MemInfo is no array: nothing
+    to count, as in the runtime), and :data:`COUNT_INTO` plus 1 when it is set."""
+    w = _WORD
+    count = "" if COUNT_INTO is None else (f"  %c = load i64, ptr @{COUNT_INTO}, align 8\n  %c1 = add i64 %c, 1\n"
+                                           f"  store i64 %c1, ptr @{COUNT_INTO}, align 8\n")
+    return (f"\ndefine internal void @{name}(ptr %mi) alwaysinline {{\n"
+            "entry:\n  %null = icmp eq ptr %mi, null\n  br i1 %null, label %done, label %count\n"
+            f"count:\n{count}  %n = load {w}, ptr %mi\n  %n1 = {op} {w} %n, 1\n  store {w} %n1, ptr %mi\n"
+            f"{then}  br label %done\ndone:\n  ret void\n}}\n")
 
 
 def _inline_counts(module, target_machine) -> None:
