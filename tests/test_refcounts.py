@@ -63,6 +63,15 @@ def test_a_module_without_counts_or_with_typed_pointers_is_left_as_it_is():
     assert _refcounts.plain_module_text(typed) == typed
 
 
+def test_a_module_that_llvm_cannot_read_back_keeps_its_atomic_counts(monkeypatch):
+    monkeypatch.setattr(_refcounts, "plain_module_text", lambda text: text + "\nnot llvm ir\n")
+    kernel = nb.njit(_twin(_windows, "_windows_unreadable"))
+    _refcounts.plain_reference_counts(kernel)
+    a = np.arange(10.0)
+    assert kernel(a, 10) == _windows(a, 10)
+    assert "call void @NRT_decref(" in kernel.overloads[kernel.signatures[0]].library.get_llvm_str()
+
+
 def test_the_compiled_loop_counts_plainly_and_leaks_nothing_period_after_period():
     from uvms.sim.loop import run_chunk
 

@@ -110,7 +110,9 @@ def _plain_function(name: str, op: str, then: str) -> str:
 
 def _inline_counts(module, target_machine) -> None:
     """Inline the plain counts into their callers (LLVM's always-inliner alone: it visits only their calls). An
-    llvmlite without the new pass manager leaves them calls."""
+    llvmlite without the new pass manager (or a numba without its target machine) leaves them calls."""
+    if target_machine is None:
+        return
     try:
         builder = ll.create_pass_builder(target_machine, ll.create_pipeline_tuning_options())
         passes = ll.create_new_module_pass_manager()
@@ -130,10 +132,13 @@ def _install() -> None:
     def optimize_final_module(self):
         original(self)
         if _PREFIXES and is_plain(self):
-            module = ll.parse_assembly(plain_module_text(str(self._final_module)))
+            try:
+                module = ll.parse_assembly(plain_module_text(str(self._final_module)))
+                module.verify()
+            except RuntimeError:  # (LLVM's IR reads differently here: the module keeps its atomic counts)
+                return
             module.name = self._final_module.name
-            module.verify()
-            _inline_counts(module, self._codegen._tm)
+            _inline_counts(module, getattr(self._codegen, "_tm", None))
             self._final_module = module
 
     optimize_final_module._uvms_plain = True
