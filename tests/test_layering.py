@@ -18,7 +18,7 @@ SRC = Path(__file__).resolve().parents[1] / "src" / "uvms"
 # lowest first; a module belongs to the first entry that is a prefix of its dotted name (below "uvms.")
 LAYERS = (
     ("conventions", "errors", "spatial", "records", "configfile", "atomic", "interrupts", "_numba_cache",
-     "_refcounts"),
+     "_refcounts", "_linkonly"),
     ("linalg",),
     ("model",),
     ("dynamics",),

@@ -14,6 +14,7 @@ import types
 import numba as nb
 import numpy as np
 
+from uvms import _linkonly  # noqa: F401 - machine code only for the compiles that Python calls
 from uvms._numba_cache import configure_cache
 
 configure_cache()  # before the first kernel is defined: every module's kernels share this cache

@@ -1,0 +1,137 @@
+"""Machine code only for the compiles that Python calls: a compile that only compiled code calls stays LLVM IR.
+
+numba makes each compile into machine code as soon as it is lowered. Before that it links the modules of the
+kernels it calls into its own and runs LLVM's optimizer over the whole: every compile optimizes, and makes
+machine code of, the whole tree of kernels below it. A kernel that only compiled code calls (one compiled
+without Python's wrappers: :class:`uvms.spatial.Kernel`'s compile for jitted callers, numba's overloads) never
+runs that machine code, and its optimized module is only linked into its callers, which optimize it again. So
+the code at the bottom of a tree of depth d was optimized and made into machine code d times over.
+
+Here such a compile is *link-only*: its module (numba's per-function passes run on it as before) is linked
+into its callers' modules, and only a module with machine code (one that Python calls) is optimized, once, in
+full, with all the code linked into it. A link-only compile is not added to numba's JIT. Its machine code is
+made, optimized as numba would, if anything asks for the address of one of its functions (nothing in uvms
+does). Its cache entry is its module (kind :data:`LINK_ONLY`), which a later compile of a caller links as it
+would link a fresh one. When a module with machine code is added to the JIT, the environments of
+the compiles linked into it are set, as numba sets them when it loads such a module from its cache (their own
+modules, which held them before, are never added).
+
+The optimizer sees a kernel's code once, inlined where it is called, instead of optimized on its own first, so
+the machine code may round differently in the last bit (never by more: no reassociation, ``uvms.spatial``). A
+numba whose internals differ (no ``get_executable`` on its CPU context, no ``_finalize_final_module`` on its
+code library) keeps its own way: slower to compile, never wrong. What it gains is in docs/engine.md ("Compile
+cost and the cache").
+"""
+
+from __future__ import annotations
+
+from llvmlite import binding as ll
+from numba import _dynfunc
+from numba.core import codegen, cpu
+from numba.core.environment import lookup_environment
+
+LINK_ONLY = "uvms-link-only"
+"""The kind of a link-only compile's cache entry: its module (LLVM bitcode), linked as a fresh one's."""
+
+_ENV_PREFIX = "_ZN08NumbaEnv"  # numba's environment globals
+
+
+def is_link_only(library) -> bool:
+    """Whether numba's code library ``library`` is link-only (optimized IR, no machine code yet)."""
+    return getattr(library, "_uvms_link_only", False)
+
+
+def _has_wrapper(library, fndesc) -> bool:
+    """Whether the compile of ``fndesc`` in ``library`` defines a wrapper that Python or C could call."""
+    for name in (fndesc.llvm_cpython_wrapper_name, fndesc.llvm_cfunc_wrapper_name):
+        try:
+            if not library.get_function(name).is_declaration:
+                return True
+        except NameError:
+            continue
+    return False
+
+
+def _set_linked_environments(library) -> None:
+    """Point the environment globals of every compile linked into ``library`` (now in the JIT) at their
+    environments, as numba does for a module it loads from its cache."""
+    for variable in library._final_module.global_variables:
+        if variable.name.startswith(_ENV_PREFIX):
+            env = lookup_environment(variable.name)
+            if env is not None:
+                library.codegen.set_env(variable.name, env)
+
+
+def _install() -> None:
+    """Wrap numba's CPU context and code library once (module docstring)."""
+    context_class, library_class = cpu.CPUContext, codegen.JITCodeLibrary
+    get_executable = getattr(context_class, "get_executable", None)
+    finalize_module = getattr(library_class, "_finalize_final_module", None)
+    unserialize = getattr(library_class, "_unserialize", None)
+    if None in (get_executable, finalize_module, unserialize) or getattr(get_executable, "_uvms", False):
+        return
+    serialize = library_class.serialize_using_object_code
+    get_pointer = library_class.get_pointer_to_function
+    set_environment = codegen.JITCPUCodegen.set_env
+    optimize = codegen.CPUCodeLibrary._optimize_final_module
+
+    def executable(self, library, fndesc, env):
+        if not library._finalized and not _has_wrapper(library, fndesc):
+            library._uvms_link_only = True
+        if not is_link_only(library):
+            cfunc = get_executable(self, library, fndesc, env)
+            _set_linked_environments(library)
+            return cfunc
+        library._ensure_finalized()
+        return _dynfunc.make_function(fndesc.lookup_module(), fndesc.qualname.split(".")[-1],
+                                      f"compiled wrapper for {fndesc.qualname!r}", 0, env, (library,))
+
+    def optimize_final_module(self):
+        if not is_link_only(self):  # (a link-only module is optimized in full in each module it is linked into)
+            optimize(self)
+
+    def finalize_final_module(self):
+        if not is_link_only(self):
+            return finalize_module(self)
+        self._finalize_dynamic_globals()
+        self._verify_declare_only_symbols()
+        self._finalized = True
+
+    def pointer_to_function(self, name):
+        if is_link_only(self):  # machine code asked for after all: made now, as numba would have made it
+            self._uvms_link_only = False
+            optimize(self)
+            finalize_module(self)
+            _set_linked_environments(self)
+        return get_pointer(self, name)
+
+    def serialize_using_object_code(self):
+        if is_link_only(self):
+            return self.name, LINK_ONLY, self._final_module.as_bitcode()
+        return serialize(self)
+
+    def unserialize_library(cls, codegen_, state):
+        name, kind, data = state
+        if kind != LINK_ONLY:
+            return unserialize.__func__(cls, codegen_, state)
+        self = codegen_.create_library(name)
+        self._final_module = ll.parse_bitcode(data)
+        self._uvms_link_only = True
+        self._finalize_final_module()
+        return self
+
+    def set_env(self, env_name, env):
+        if self._engine.is_symbol_defined(env_name):  # (not a link-only compile's: it has no address)
+            set_environment(self, env_name, env)
+
+    executable._uvms = True
+    context_class.get_executable = executable
+    codegen.CPUCodeLibrary._optimize_final_module = optimize_final_module
+    library_class._finalize_final_module = finalize_final_module
+    library_class.get_pointer_to_function = pointer_to_function
+    library_class.serialize_using_object_code = serialize_using_object_code
+    library_class._unserialize = classmethod(unserialize_library)
+    codegen.JITCPUCodegen.set_env = set_env
+
+
+_install()

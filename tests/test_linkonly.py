@@ -1,0 +1,154 @@
+"""Link-only compiles (uvms._linkonly): a compile that only compiled code calls is optimized IR without machine code,
+its callers compute with it what they did, its cache entry is its IR, and its machine code is made on demand."""
+
+from __future__ import annotations
+
+import ctypes
+import json
+import os
+import subprocess
+import sys
+import textwrap
+
+import numba as nb
+import numpy as np
+from numba.core.environment import lookup_environment
+
+from uvms import _linkonly
+from uvms.spatial import INTERNAL_OPTIONS, Kernel
+
+_MODULE = """
+import numpy as np
+import uvms  # installs the link-only compiles and the cache of this version
+from uvms.spatial import jit
+
+
+@jit
+def inner(a):
+    b = np.empty(a.shape[0])
+    for i in range(a.shape[0]):
+        b[i] = a[i] * a[i] + 1.0
+    return b
+
+
+@jit
+def outer(a):
+    return inner(a).sum()
+
+
+@jit
+def another_outer(a):
+    return inner(a)[0] - 1.0
+"""
+
+
+def _squares_plus_one(a):
+    b = np.empty(a.shape[0])
+    for i in range(a.shape[0]):
+        b[i] = a[i] * a[i] + 1.0
+    return b
+
+
+def _library(dispatcher):
+    return dispatcher.overloads[dispatcher.signatures[0]].library
+
+
+def test_a_compile_that_only_compiled_code_calls_is_link_only_and_its_caller_computes_with_it():
+    inner = nb.njit(**INTERNAL_OPTIONS)(_squares_plus_one)
+
+    @nb.njit
+    def total(a):
+        return inner(a).sum()
+
+    a = np.arange(5.0)
+    assert total(a) == np.sum(a * a + 1.0)
+    assert _linkonly.is_link_only(_library(inner))  # no wrapper: nothing can call its machine code
+    assert not _linkonly.is_link_only(_library(total))  # Python calls it: machine code, the inner one's inlined
+
+
+def test_the_environments_of_the_compiles_linked_into_a_module_are_set():
+    inner = nb.njit(**INTERNAL_OPTIONS)(_squares_plus_one)
+
+    @nb.njit
+    def first(a):
+        return inner(a)[0]
+
+    assert first(np.ones(2)) == 2.0
+    library = _library(first)
+    names = [v.name for v in library._final_module.global_variables if v.name.startswith("_ZN08NumbaEnv")]
+    inner_env = inner.overloads[inner.signatures[0]].environment.env_name
+    assert inner_env in names
+    for name in names:
+        address = library._codegen._engine.get_global_value_address(name)
+        assert ctypes.c_void_p.from_address(address).value == id(lookup_environment(name))
+
+
+def test_machine_code_is_made_when_its_address_is_asked_for():
+    inner = nb.njit(**INTERNAL_OPTIONS)(_squares_plus_one)
+
+    @nb.njit
+    def caller(a):
+        return inner(a)[1]
+
+    assert caller(np.ones(3)) == 2.0
+    library = _library(inner)
+    assert _linkonly.is_link_only(library)
+    name = inner.overloads[inner.signatures[0]].fndesc.llvm_func_name
+    assert library.get_pointer_to_function(name) != 0
+    assert not _linkonly.is_link_only(library)
+
+
+def test_a_python_callable_compile_has_machine_code():
+    twin = nb.njit(_squares_plus_one)
+    assert np.array_equal(twin(np.arange(3.0)), np.arange(3.0) ** 2 + 1.0)
+    assert not _linkonly.is_link_only(_library(twin))
+
+
+def test_installing_twice_wraps_once():
+    wrapped = nb.core.cpu.CPUContext.get_executable
+    _linkonly._install()
+    assert nb.core.cpu.CPUContext.get_executable is wrapped
+
+
+def test_a_cached_link_only_compile_is_its_ir_and_a_new_caller_links_it(tmp_path):
+    (tmp_path / "linkonly_probe.py").write_text(_MODULE)
+    probe = textwrap.dedent("""
+        import json, sys
+        import numpy as np
+        import linkonly_probe as m
+        from uvms._linkonly import is_link_only
+
+        fn = m.outer if sys.argv[1] == "first" else m.another_outer
+        value = float(fn(np.arange(4.0)))
+        inner = m.inner._inner
+        kinds = [is_link_only(inner.overloads[sig].library) for sig in inner.signatures]
+        print(json.dumps({"value": value, "hits": sum(inner.stats.cache_hits.values()),
+                          "misses": sum(inner.stats.cache_misses.values()), "link_only": kinds}))
+    """)
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "cache"),
+               PYTHONPATH=os.pathsep.join([str(tmp_path), *sys.path]))
+
+    def run(which):
+        out = subprocess.run([sys.executable, "-c", probe, which], env=env, cwd=tmp_path, check=True,
+                             capture_output=True, text=True).stdout
+        return json.loads(out.strip().splitlines()[-1])
+
+    first = run("first")
+    assert first == {"value": 18.0, "hits": 0, "misses": 1, "link_only": [True]}
+    second = run("second")  # a caller not in the cache: it loads the inner compile's IR and links it
+    assert second == {"value": 0.0, "hits": 1, "misses": 0, "link_only": [True]}
+    entries = list((tmp_path / "cache").rglob("linkonly_probe.inner-*.nbc"))
+    assert len(entries) == 1
+
+
+def test_the_kernels_compiled_for_jitted_callers_are_the_ones_made_link_only():
+    kernel = Kernel(_squares_plus_one)
+
+    @nb.njit
+    def caller(a):
+        return kernel(a)[2]
+
+    assert caller(np.ones(3)) == 2.0
+    assert _linkonly.is_link_only(_library(kernel._inner))
+    assert np.array_equal(kernel(np.ones(2)), np.full(2, 2.0))  # Python's twin: with its machine code
+    assert not _linkonly.is_link_only(_library(kernel.dispatcher))
