@@ -152,3 +152,14 @@ def test_the_kernels_compiled_for_jitted_callers_are_the_ones_made_link_only():
     assert _linkonly.is_link_only(_library(kernel._inner))
     assert np.array_equal(kernel(np.ones(2)), np.full(2, 2.0))  # Python's twin: with its machine code
     assert not _linkonly.is_link_only(_library(kernel.dispatcher))
+
+
+def test_a_numba_without_the_functions_it_wraps_keeps_its_own_way(monkeypatch):
+    class Context:  # a CPU context without get_executable
+        pass
+
+    library_class = nb.core.codegen.JITCodeLibrary
+    before = dict(vars(library_class))
+    monkeypatch.setattr(_linkonly.cpu, "CPUContext", Context)
+    _linkonly._install()
+    assert dict(vars(library_class)) == before and not hasattr(Context, "get_executable")

@@ -17,10 +17,11 @@ the compiles linked into it are set, as numba sets them when it loads such a mod
 modules, which held them before, are never added).
 
 The optimizer sees a kernel's code once, inlined where it is called, instead of optimized on its own first, so
-the machine code may round differently in the last bit (never by more: no reassociation, ``uvms.spatial``). A
-numba whose internals differ (no ``get_executable`` on its CPU context, no ``_finalize_final_module`` on its
-code library) keeps its own way: slower to compile, never wrong. What it gains is in docs/engine.md ("Compile
-cost and the cache").
+the machine code may round some results differently in the last bit (contraction into fused multiply-adds is
+the only freedom it has, ``uvms.spatial``): the default run's logged numbers moved by at most 3e-12. A numba whose
+internals differ (no ``get_executable`` on its CPU context, no ``_finalize_final_module`` on its code library, or
+another of the functions wrapped here) keeps its own way: slower to compile, never wrong. What it gains is in
+docs/engine.md ("Compile cost and the cache").
 """
 
 from __future__ import annotations
@@ -37,7 +38,8 @@ _ENV_PREFIX = "_ZN08NumbaEnv"  # numba's environment globals
 
 
 def is_link_only(library) -> bool:
-    """Whether numba's code library ``library`` is link-only (optimized IR, no machine code yet)."""
+    """Whether numba's code library ``library`` is link-only (its module only linked into others, no machine
+    code)."""
     return getattr(library, "_uvms_link_only", False)
 
 
@@ -64,16 +66,14 @@ def _set_linked_environments(library) -> None:
 
 def _install() -> None:
     """Wrap numba's CPU context and code library once (module docstring)."""
-    context_class, library_class = cpu.CPUContext, codegen.JITCodeLibrary
-    get_executable = getattr(context_class, "get_executable", None)
-    finalize_module = getattr(library_class, "_finalize_final_module", None)
-    unserialize = getattr(library_class, "_unserialize", None)
-    if None in (get_executable, finalize_module, unserialize) or getattr(get_executable, "_uvms", False):
+    context_class, library_class, jit_class = cpu.CPUContext, codegen.JITCodeLibrary, codegen.JITCPUCodegen
+    originals = [getattr(owner, name, None) for owner, name in (
+        (context_class, "get_executable"), (codegen.CPUCodeLibrary, "_optimize_final_module"),
+        (library_class, "_finalize_final_module"), (library_class, "get_pointer_to_function"),
+        (library_class, "serialize_using_object_code"), (library_class, "_unserialize"), (jit_class, "set_env"))]
+    if None in originals or getattr(originals[0], "_uvms", False):
         return
-    serialize = library_class.serialize_using_object_code
-    get_pointer = library_class.get_pointer_to_function
-    set_environment = codegen.JITCPUCodegen.set_env
-    optimize = codegen.CPUCodeLibrary._optimize_final_module
+    get_executable, optimize, finalize_module, get_pointer, serialize, unserialize, set_environment = originals
 
     def executable(self, library, fndesc, env):
         if not library._finalized and not _has_wrapper(library, fndesc):
@@ -82,7 +82,7 @@ def _install() -> None:
             cfunc = get_executable(self, library, fndesc, env)
             _set_linked_environments(library)
             return cfunc
-        library._ensure_finalized()
+        library._ensure_finalized()  # (its address is 0, as numba's is for a compile without wrappers)
         return _dynfunc.make_function(fndesc.lookup_module(), fndesc.qualname.split(".")[-1],
                                       f"compiled wrapper for {fndesc.qualname!r}", 0, env, (library,))
 
@@ -131,7 +131,7 @@ def _install() -> None:
     library_class.get_pointer_to_function = pointer_to_function
     library_class.serialize_using_object_code = serialize_using_object_code
     library_class._unserialize = classmethod(unserialize_library)
-    codegen.JITCPUCodegen.set_env = set_env
+    jit_class.set_env = set_env
 
 
 _install()
