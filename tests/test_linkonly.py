@@ -53,28 +53,28 @@ def _library(dispatcher):
     return dispatcher.overloads[dispatcher.signatures[0]].library
 
 
-def test_a_compile_that_only_compiled_code_calls_is_link_only_and_its_caller_computes_with_it():
+def _inner_and_caller(index):
+    """A compile without wrappers (of :func:`_squares_plus_one`) and a Python-callable caller of it that returns
+    its element ``index``, both compiled (on ones: 2.0)."""
     inner = nb.njit(**INTERNAL_OPTIONS)(_squares_plus_one)
 
     @nb.njit
-    def total(a):
-        return inner(a).sum()
+    def caller(a):
+        return inner(a)[index]
 
-    a = np.arange(5.0)
-    assert total(a) == np.sum(a * a + 1.0)
+    assert caller(np.ones(index + 1)) == 2.0
+    return inner, caller
+
+
+def test_a_compile_that_only_compiled_code_calls_is_link_only_and_its_caller_computes_with_it():
+    inner, caller = _inner_and_caller(2)
     assert _linkonly.is_link_only(_library(inner))  # no wrapper: nothing can call its machine code
-    assert not _linkonly.is_link_only(_library(total))  # Python calls it: machine code, the inner one's inlined
+    assert not _linkonly.is_link_only(_library(caller))  # Python calls it: machine code, the inner one's inlined
 
 
 def test_the_environments_of_the_compiles_linked_into_a_module_are_set():
-    inner = nb.njit(**INTERNAL_OPTIONS)(_squares_plus_one)
-
-    @nb.njit
-    def first(a):
-        return inner(a)[0]
-
-    assert first(np.ones(2)) == 2.0
-    library = _library(first)
+    inner, caller = _inner_and_caller(0)
+    library = _library(caller)
     names = [v.name for v in library._final_module.global_variables if v.name.startswith("_ZN08NumbaEnv")]
     inner_env = inner.overloads[inner.signatures[0]].environment.env_name
     assert inner_env in names
@@ -84,13 +84,7 @@ def test_the_environments_of_the_compiles_linked_into_a_module_are_set():
 
 
 def test_machine_code_is_made_when_its_address_is_asked_for():
-    inner = nb.njit(**INTERNAL_OPTIONS)(_squares_plus_one)
-
-    @nb.njit
-    def caller(a):
-        return inner(a)[1]
-
-    assert caller(np.ones(3)) == 2.0
+    inner, _ = _inner_and_caller(1)
     library = _library(inner)
     assert _linkonly.is_link_only(library)
     name = inner.overloads[inner.signatures[0]].fndesc.llvm_func_name
