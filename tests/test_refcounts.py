@@ -7,6 +7,7 @@ import types
 
 import numba as nb
 import numpy as np
+from llvmlite import binding as llvm
 from numba.core.runtime import _nrt_python, rtsys
 
 import uvms
@@ -61,6 +62,16 @@ def test_a_module_without_counts_or_with_typed_pointers_is_left_as_it_is():
     typed = ("define linkonce_odr void @NRT_incref(i8* %.1) {\n  ret void\n}\n"
              "define void @f(i8* %x) {\n  call void @NRT_incref(i8* %x)\n  ret void\n}\n")
     assert _refcounts.plain_module_text(typed) == typed
+
+
+def test_a_module_that_only_declares_the_runtime_gains_the_destructors_declaration_and_reads_back():
+    text = ("declare void @NRT_incref(ptr)\ndeclare void @NRT_decref(ptr)\n"
+            "define void @f(ptr %x) {\n  call void @NRT_incref(ptr %x)\n  call void @NRT_decref(ptr %x)\n"
+            "  ret void\n}\n")
+    plain = _refcounts.plain_module_text(text)
+    assert "declare void @NRT_MemInfo_call_dtor(ptr)" in plain and "call void @NRT_incref(" not in plain
+    llvm.parse_assembly(plain).verify()
+    assert plain.count("declare void @NRT_MemInfo_call_dtor(") == 1
 
 
 def test_a_module_that_llvm_cannot_read_back_keeps_its_atomic_counts(monkeypatch):

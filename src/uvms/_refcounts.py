@@ -81,8 +81,7 @@ def plain_module_text(text: str) -> str:
             calls += 1
     if calls == 0:
         return text
-    if not any(line.startswith("declare") and "@NRT_MemInfo_call_dtor(" in line for line in lines) and not any(
-            line.startswith("define") and "@NRT_MemInfo_call_dtor(" in line for line in lines):
+    if "@NRT_MemInfo_call_dtor(" not in text:  # (a valid module that mentions it declares or defines it)
         lines.append("declare void @NRT_MemInfo_call_dtor(ptr)")
     return "\n".join(lines) + "\n" + _plain_functions(declared=f"@{COUNT_INTO} =" in text) + "\n"
 
