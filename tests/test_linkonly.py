@@ -157,3 +157,12 @@ def test_a_numba_without_the_functions_it_wraps_keeps_its_own_way(monkeypatch):
     monkeypatch.setattr(_linkonly.cpu, "CPUContext", Context)
     _linkonly._install()
     assert dict(vars(library_class)) == before and not hasattr(Context, "get_executable")
+
+
+def test_a_cfunc_keeps_its_machine_code():
+    @nb.cfunc("float64(float64)")
+    def square_plus_one(x):
+        return x * x + 1.0
+
+    assert square_plus_one.ctypes(3.0) == 10.0
+    assert not _linkonly.is_link_only(square_plus_one._library)

@@ -3,8 +3,8 @@
 numba makes each compile into machine code as soon as it is lowered. Before that it links the modules of the
 kernels it calls into its own and runs LLVM's optimizer over the whole: every compile optimizes, and makes
 machine code of, the whole tree of kernels below it. A kernel that only compiled code calls (one compiled
-without Python's wrappers: :class:`uvms.spatial.Kernel`'s compile for jitted callers, numba's overloads) never
-runs that machine code, and its optimized module is only linked into its callers, which optimize it again. So
+without numba's wrappers, the one Python calls and the C-callable one: :class:`uvms.spatial.Kernel`'s compile
+for jitted callers) never runs that machine code, and its optimized module is only linked into its callers, which optimize it again. So
 the code at the bottom of a tree of depth d was optimized and made into machine code d times over.
 
 Here such a compile is *link-only*: its module (numba's per-function passes run on it as before) is linked
@@ -44,7 +44,9 @@ def is_link_only(library) -> bool:
 
 
 def _has_wrapper(library, fndesc) -> bool:
-    """Whether the compile of ``fndesc`` in ``library`` defines a wrapper that Python or C could call."""
+    """Whether the compile of ``fndesc`` in ``library`` defines a wrapper that Python or C could call. (A compile
+    with only the C-callable one, as numba's overloads and ``cfunc`` have, keeps its machine code: a ``cfunc``
+    asks for its address whenever it is compiled or loaded, and would otherwise make it anew at every load.)"""
     for name in (fndesc.llvm_cpython_wrapper_name, fndesc.llvm_cfunc_wrapper_name):
         try:
             if not library.get_function(name).is_declaration:
