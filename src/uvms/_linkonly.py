@@ -4,24 +4,25 @@ numba makes each compile into machine code as soon as it is lowered. Before that
 kernels it calls into its own and runs LLVM's optimizer over the whole: every compile optimizes, and makes
 machine code of, the whole tree of kernels below it. A kernel that only compiled code calls (one compiled
 without numba's wrappers, the one Python calls and the C-callable one: :class:`uvms.spatial.Kernel`'s compile
-for jitted callers) never runs that machine code, and its optimized module is only linked into its callers, which optimize it again. So
-the code at the bottom of a tree of depth d was optimized and made into machine code d times over.
+for jitted callers) never runs that machine code, and its optimized module is only linked into its callers,
+which optimize it again. So the code at the bottom of a tree of depth d was optimized and made into machine
+code d times over.
 
 Here such a compile is *link-only*: its module (numba's per-function passes run on it as before) is linked
 into its callers' modules, and only a module with machine code (one that Python calls) is optimized, once, in
 full, with all the code linked into it. A link-only compile is not added to numba's JIT. Its machine code is
 made, optimized as numba would, if anything asks for the address of one of its functions (nothing in uvms
 does). Its cache entry is its module (kind :data:`LINK_ONLY`), which a later compile of a caller links as it
-would link a fresh one. When a module with machine code is added to the JIT, the environments of
-the compiles linked into it are set, as numba sets them when it loads such a module from its cache (their own
-modules, which held them before, are never added).
+would link a fresh one. When a module with machine code is added to the JIT, the environments of the compiles
+linked into it are set, as numba sets them when it loads such a module from its cache (their own modules, which
+held them before, are never added).
 
 The optimizer sees a kernel's code once, inlined where it is called, instead of optimized on its own first, so
 the machine code may round some results differently in the last bit (contraction into fused multiply-adds is
-the only freedom it has, ``uvms.spatial``): the default run's logged numbers moved by at most 3e-12. A numba whose
-internals differ (no ``get_executable`` on its CPU context, no ``_finalize_final_module`` on its code library, or
-another of the functions wrapped here) keeps its own way: slower to compile, never wrong. What it gains is in
-docs/engine.md ("Compile cost and the cache").
+the only freedom it has, ``uvms.spatial``): the default run's logged numbers moved by at most 3e-12. A numba
+whose internals differ (no ``get_executable`` on its CPU context, no ``_finalize_final_module`` on its code
+library, or another of the functions wrapped here) keeps its own way: slower to compile, never wrong. What it
+gains is in docs/engine.md ("Compile cost and the cache").
 """
 
 from __future__ import annotations
