@@ -63,6 +63,37 @@ def configure_cache() -> Path:
     return path
 
 
+def load_without_refresh() -> bool:
+    """Let numba load a cached compile without first loading every registry of its compiler; True if installed.
+
+    numba's ``Cache.load_overload`` refreshes the target context before it looks in the cache: it imports and
+    installs all of numba's typing and lowering registries (numpy's linear algebra among them, and through it
+    scipy.linalg), 0.3–0.5 s of a warm run that compiles nothing. A cached compile needs none of them to be
+    loaded and run; its code needs numba's runtime (NRT), which is initialized here instead. A cache miss costs
+    nothing more: numba's compiler refreshes the context itself before it compiles. A numba whose cache lacks
+    the methods used here keeps its own way (slower to load, never wrong).
+    """
+    from numba.core import caching
+    from numba.core.runtime import rtsys
+
+    cache = caching.Cache
+    if getattr(cache.load_overload, "_uvms", False):
+        return True
+    if not (hasattr(cache, "_guard_against_spurious_io_errors") and hasattr(cache, "_load_overload")
+            and hasattr(rtsys, "initialize")):
+        return False
+
+    def load_overload(self, sig, target_context):
+        rtsys.initialize(target_context)
+        with self._guard_against_spurious_io_errors():
+            return self._load_overload(sig, target_context)
+        return None  # (the guard swallowed an I/O error: a miss, as in numba's)
+
+    load_overload._uvms = True
+    cache.load_overload = load_overload
+    return True
+
+
 def _create(path: Path) -> None:
     """Create the cache folder of this version, marked as uvms's; an existing folder is left as it is (it may
     not be ours), and a root we cannot write to is numba's problem to report, not an import error."""

@@ -12,6 +12,7 @@ A warning (a URDF's mesh replaced by its bounding box, a parallel compile that f
 from __future__ import annotations
 
 import argparse
+import gc
 import os
 import sys
 import time
@@ -362,5 +363,18 @@ def _silence_stdout() -> None:
     os.close(devnull)
 
 
+def entry() -> None:
+    """The ``uvms`` command: :func:`main`, then exit with its status.
+
+    Before the interpreter's teardown, the heap is frozen (:func:`gc.freeze`): the collections that the teardown
+    runs would otherwise walk every object the run made (numba's types and compiled libraries above all), which
+    took 0.6–0.8 s of a warm ``uvms dock`` that computes in about 3 s. Only the command's own process does this;
+    :func:`main` called from Python leaves the collector alone.
+    """
+    code = main()
+    gc.freeze()
+    sys.exit(code)
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    entry()

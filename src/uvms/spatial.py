@@ -15,9 +15,10 @@ import numba as nb
 import numpy as np
 
 from uvms import _linkonly  # noqa: F401 - machine code only for the compiles that Python calls
-from uvms._numba_cache import configure_cache
+from uvms._numba_cache import configure_cache, load_without_refresh
 
 configure_cache()  # before the first kernel is defined: every module's kernels share this cache
+load_without_refresh()  # a warm run imports none of numba's compiler registries
 
 # fastmath: FMA contraction only. A fused multiply-add rounds once, inside one expression, so it does not depend
 # on where a kernel is inlined. Reassociation (reordering sums to vectorize them), reciprocals and signed zeros stay
