@@ -18,6 +18,7 @@ from uvms import _linkonly
 from uvms.spatial import INTERNAL_OPTIONS, Kernel
 
 _MODULE = """
+import numba as nb
 import numpy as np
 import uvms  # installs the link-only compiles and the cache of this version
 from uvms.spatial import jit
@@ -39,6 +40,16 @@ def outer(a):
 @jit
 def another_outer(a):
     return inner(a)[0] - 1.0
+
+
+@nb.njit(cache=True)
+def plain(a):  # called from Python: a compile with machine code
+    return a * 2.0 + 1.0
+
+
+@nb.njit(cache=True)
+def plain_caller(a):  # compiled in a later process: it links plain's cached module
+    return plain(a).sum()
 """
 
 
@@ -133,6 +144,36 @@ def test_a_cached_link_only_compile_is_its_ir_and_a_new_caller_links_it(tmp_path
     assert second == {"value": 0.0, "hits": 1, "misses": 0, "link_only": [True]}
     entries = list((tmp_path / "cache").rglob("linkonly_probe.inner-*.nbc"))
     assert len(entries) == 1
+
+
+def test_a_cached_compile_with_machine_code_parses_its_module_only_when_a_caller_links_it(tmp_path):
+    (tmp_path / "linkonly_probe.py").write_text(_MODULE)
+    probe = textwrap.dedent("""
+        import json, sys
+        import numpy as np
+        import linkonly_probe as m
+
+        a = np.arange(3.0)
+        out = {"value": m.plain(a).tolist(), "misses": sum(m.plain.stats.cache_misses.values())}
+        library = m.plain.overloads[m.plain.signatures[0]].library
+        out["pending"] = getattr(library, "_uvms_linking_bitcode", None) is not None
+        if sys.argv[1] == "second":
+            out["caller"] = float(m.plain_caller(a))
+            out["pending_after"] = library._uvms_linking_bitcode is not None
+        print(json.dumps(out))
+    """)
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "cache"),
+               PYTHONPATH=os.pathsep.join([str(tmp_path), *sys.path]))
+
+    def run(which):
+        out = subprocess.run([sys.executable, "-c", probe, which], env=env, cwd=tmp_path, check=True,
+                             capture_output=True, text=True).stdout
+        return json.loads(out.strip().splitlines()[-1])
+
+    assert run("first") == {"value": [1.0, 3.0, 5.0], "misses": 1, "pending": False}  # compiled here
+    # loaded: its machine code runs, its module is left unparsed until plain_caller's compile links it
+    assert run("second") == {"value": [1.0, 3.0, 5.0], "misses": 0, "pending": True, "caller": 9.0,
+                             "pending_after": False}
 
 
 def test_the_kernels_compiled_for_jitted_callers_are_the_ones_made_link_only():

@@ -13,6 +13,7 @@ import pytest
 
 PROBE = """
 import json
+import sys
 import numpy as np
 from uvms import _numba_cache
 empty = _numba_cache.cache_is_empty()
@@ -20,9 +21,10 @@ from uvms.dynamics import kernels
 from uvms.model.vehicle import load_vehicle
 model = load_vehicle("aiauv")
 body, _, ints, _ = model.arrays
-kernels.crba(body, ints, model.neutral_configuration())
+M = kernels.crba(body, ints, model.neutral_configuration())
 stats = kernels.crba.stats
 print(json.dumps({"hits": sum(stats.cache_hits.values()), "misses": sum(stats.cache_misses.values()),
+                  "M": M.tolist(), "registries": "numba.np.linalg" in sys.modules,
                   "dir": str(_numba_cache.configure_cache()), "empty_before": empty,
                   "empty_after": _numba_cache.cache_is_empty()}))
 """
@@ -38,11 +40,26 @@ def test_a_second_process_loads_the_kernels_from_the_cache(tmp_path):
     first, second = _probe(tmp_path), _probe(tmp_path)
     assert first["misses"] == 1 and first["hits"] == 0  # compiled, and written to the cache
     assert second["hits"] == 1 and second["misses"] == 0  # loaded, not compiled again
+    assert second["M"] == first["M"]  # (it allocates its result: numba's runtime was initialized for it)
+    assert first["registries"] and not second["registries"]  # a load needs none of the compiler's registries
     assert first["empty_before"] and not first["empty_after"] and not second["empty_before"]
     from uvms._numba_cache import source_hash
 
     assert first["dir"] == second["dir"] == str(tmp_path / f"uvms-{source_hash()}")
     assert any((tmp_path / f"uvms-{source_hash()}").rglob("*.nbi"))
+
+
+def test_a_numba_whose_cache_differs_keeps_its_own_load(monkeypatch):
+    from numba.core import caching
+
+    from uvms._numba_cache import load_without_refresh
+
+    ours = caching.Cache.load_overload
+    assert ours._uvms and load_without_refresh()  # installed when uvms is imported; installing again is a no-op
+    monkeypatch.setattr(caching.Cache, "load_overload", lambda self, sig, target_context: None)
+    monkeypatch.delattr(caching.Cache, "_load_overload")
+    assert not load_without_refresh()
+    assert not getattr(caching.Cache.load_overload, "_uvms", False)
 
 
 RUN = """

@@ -17,6 +17,11 @@ would link a fresh one. When a module with machine code is added to the JIT, the
 linked into it are set, as numba sets them when it loads such a module from its cache (their own modules, which
 held them before, are never added).
 
+A compile with machine code is cached as numba caches it (its object code, and its module for linking into
+others), with the names of the symbols it defines beside them (kind :data:`MACHINE_CODE`). Loaded, its object
+code goes to the JIT and its symbols are registered from those names; its module for linking, the whole tree's
+IR for ``run_chunk`` (about a third of a second to parse), is parsed only if a compile links it.
+
 The optimizer sees a kernel's code once, inlined where it is called, instead of optimized on its own first, so
 the machine code may round some results differently in the last bit (contraction into fused multiply-adds is
 the only freedom it has, ``uvms.spatial``): the default run's logged numbers moved by at most 3e-12. A numba
@@ -34,6 +39,10 @@ from numba.core.environment import lookup_environment
 
 LINK_ONLY = "uvms-link-only"
 """The kind of a link-only compile's cache entry: its module (LLVM bitcode), linked as a fresh one's."""
+
+MACHINE_CODE = "uvms-object"
+"""The kind of a compile with machine code's cache entry: numba's (object code, module for linking) and the
+names of the symbols it defines."""
 
 _ENV_PREFIX = "_ZN08NumbaEnv"  # numba's environment globals
 
@@ -67,16 +76,25 @@ def _set_linked_environments(library) -> None:
                 library.codegen.set_env(variable.name, env)
 
 
+def _defined_names(module) -> tuple[str, ...]:
+    """The names of the functions and globals that ``module`` defines (what numba's JIT registers on a load)."""
+    return tuple(value.name for values in (module.functions, module.global_variables) for value in values
+                 if not value.is_declaration)
+
+
 def _install() -> None:
     """Wrap numba's CPU context and code library once (module docstring)."""
     context_class, library_class, jit_class = cpu.CPUContext, codegen.JITCodeLibrary, codegen.JITCPUCodegen
     originals = [getattr(owner, name, None) for owner, name in (
         (context_class, "get_executable"), (codegen.CPUCodeLibrary, "_optimize_final_module"),
         (library_class, "_finalize_final_module"), (library_class, "get_pointer_to_function"),
-        (library_class, "serialize_using_object_code"), (library_class, "_unserialize"), (jit_class, "set_env"))]
+        (library_class, "serialize_using_object_code"), (library_class, "_unserialize"), (jit_class, "set_env"),
+        (codegen.CPUCodeLibrary, "_get_module_for_linking"), (library_class, "_set_compiled_object"),
+        (library_class, "enable_object_caching"), (codegen.JitEngine, "_load_defined_symbols"))]
     if None in originals or getattr(originals[0], "_uvms", False):
         return
-    get_executable, optimize, finalize_module, get_pointer, serialize, unserialize, set_environment = originals
+    get_executable, optimize, finalize_module, get_pointer, serialize, unserialize, set_environment, \
+        module_for_linking = originals[:8]
 
     def executable(self, library, fndesc, env):
         if not library._finalized and not _has_wrapper(library, fndesc):
@@ -111,17 +129,33 @@ def _install() -> None:
     def serialize_using_object_code(self):
         if is_link_only(self):
             return self.name, LINK_ONLY, self._final_module.as_bitcode()
-        return serialize(self)
+        name, kind, data = serialize(self)
+        if kind != "object":
+            return name, kind, data
+        return name, MACHINE_CODE, (*data, _defined_names(self._get_module_for_linking()))
 
     def unserialize_library(cls, codegen_, state):
         name, kind, data = state
-        if kind != LINK_ONLY:
+        if kind not in (LINK_ONLY, MACHINE_CODE):
             return unserialize.__func__(cls, codegen_, state)
         self = codegen_.create_library(name)
-        self._final_module = ll.parse_bitcode(data)
-        self._uvms_link_only = True
+        if kind == LINK_ONLY:
+            self._final_module = ll.parse_bitcode(data)
+            self._uvms_link_only = True
+            self._finalize_final_module()
+            return self
+        object_code, self._uvms_linking_bitcode, defined = data
+        self.enable_object_caching()
+        self._set_compiled_object(object_code)
         self._finalize_final_module()
+        codegen_._engine._defined_symbols.update(defined)
         return self
+
+    def get_module_for_linking(self):
+        bitcode = getattr(self, "_uvms_linking_bitcode", None)
+        if bitcode is not None:  # (a compile with machine code loaded from the cache: linked after all)
+            self._shared_module, self._uvms_linking_bitcode = ll.parse_bitcode(bitcode), None
+        return module_for_linking(self)
 
     def set_env(self, env_name, env):
         if self._engine.is_symbol_defined(env_name):  # (not a link-only compile's: it has no address)
@@ -134,6 +168,7 @@ def _install() -> None:
     library_class.get_pointer_to_function = pointer_to_function
     library_class.serialize_using_object_code = serialize_using_object_code
     library_class._unserialize = classmethod(unserialize_library)
+    codegen.CPUCodeLibrary._get_module_for_linking = get_module_for_linking
     jit_class.set_env = set_env
 
 
