@@ -366,10 +366,10 @@ def _silence_stdout() -> None:
 def entry() -> None:
     """The ``uvms`` command: :func:`main`, then exit with its status.
 
-    Before the interpreter's teardown, the heap is frozen (:func:`gc.freeze`): the collections that the teardown
-    runs would otherwise walk every object the run made (numba's types and compiled libraries above all), which
-    took 0.6–0.8 s of a warm ``uvms dock`` that computes in about 3 s. Only the command's own process does this;
-    :func:`main` called from Python leaves the collector alone.
+    Before the interpreter's teardown the heap is frozen (:func:`gc.freeze`): the collections that the teardown
+    runs would otherwise walk every object the command made (numba's types and compiled libraries above all),
+    0.6–0.8 s at the end of a warm ``uvms dock``. Only the command's own process does this; :func:`main` called
+    from Python leaves the collector alone.
     """
     code = main()
     gc.freeze()
