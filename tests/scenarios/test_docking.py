@@ -545,6 +545,25 @@ def test_cli_output_into_a_closed_pipe_ends_quietly(args):
     assert done.returncode == 0 and done.stderr == ""
 
 
+def test_the_command_exits_with_its_status_after_freezing_the_heap(monkeypatch):
+    """The ``uvms`` console script is ``uvms.cli.entry``: main's status is the exit status, and the heap is
+    frozen first, so that the interpreter's teardown does not walk every object numba made."""
+    import gc
+    from importlib.metadata import entry_points
+
+    from uvms import cli
+
+    assert entry_points(group="console_scripts")["uvms"].value == "uvms.cli:entry"
+    monkeypatch.setattr(cli, "main", lambda: 3)
+    frozen = gc.get_freeze_count()
+    try:
+        with pytest.raises(SystemExit) as exited:
+            cli.entry()
+        assert exited.value.code == 3 and gc.get_freeze_count() > frozen
+    finally:
+        gc.unfreeze()
+
+
 def test_cli_dmin_prints_the_estimate(default_run, capsys):
     assert main(["dmin"]) == 0
     text = capsys.readouterr().out
