@@ -63,7 +63,21 @@ def _scenario(args, kind: str | None = None):
     config = load_scenario(scenario_file(args.config), overrides)
     if kind is not None and config.kind != kind:
         raise ConfigError("kind", f"the file is a {config.kind!r} scenario", f"a {kind!r} scenario (or use uvms run)")
+    _import_plugins(config)
     return config
+
+
+def _import_plugins(config) -> None:
+    """Import the classes of the scenario's plug-ins now: one that cannot be imported is a configuration error
+    before the command names its run folder or starts anything (the scenario imports them again from the
+    module cache)."""
+    from uvms.sim.plugins import load_class
+
+    spec = getattr(getattr(config, "controller", None), "plugin", None)
+    if spec:
+        load_class(spec, "controller.plugin")
+    for i, sensor in enumerate(getattr(config, "sensors", ())):
+        load_class(sensor.plugin, f"sensors[{i}].plugin")
 
 
 def _run(args) -> int:

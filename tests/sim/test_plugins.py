@@ -95,6 +95,18 @@ def test_a_faulty_plugin_on_the_command_line_is_one_line_and_no_traceback(tmp_pa
     assert "Traceback" not in proc.stderr and "returned NaN at t = 2.000 s" in proc.stderr + proc.stdout
 
 
+@pytest.mark.parametrize("spec, field", [("uvms_no_such_module:Controller", "controller.plugin"),
+                                         (f"{EXAMPLES / 'camera_pd.py'}:Nothing", "controller.plugin")],
+                         ids=["module", "class"])
+def test_a_plugin_that_cannot_be_imported_stops_the_command_before_it_names_a_folder(spec, field, tmp_path,
+                                                                                      capsys):
+    out = tmp_path / "run"
+    assert main(["run", "station-keeping", "--out", str(out), "--set", f'controller.plugin="{spec}"']) == 2
+    printed = capsys.readouterr()
+    assert printed.out == "" and printed.err.startswith(f"uvms run: configuration error: {field}: ")
+    assert len(printed.err.splitlines()) == 1 and not out.exists()
+
+
 def test_a_plugin_that_cannot_be_loaded_is_a_configuration_error_naming_the_field(tmp_path):
     with pytest.raises(ConfigError, match="controller.plugin"):
         station_keeping('controller.plugin="no/such/file.py:Controller"')
