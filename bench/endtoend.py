@@ -82,6 +82,7 @@ def main(argv=None) -> int:
     parser.add_argument("--against", metavar="SRC", help="also `uvms dock` of the version at this source tree")
     args = parser.parse_args(argv)
     passes = args.passes or (2 if args.quick else 5)
+    other_name = against_name(args.against) if args.against else None
     import numba
 
     print("# uvms end-to-end benchmark: a warm `uvms dock` (new process, warm numba cache) vs the simulation "
@@ -90,7 +91,7 @@ def main(argv=None) -> int:
           f"{os.getloadavg()[0]:.2f}.")
     with tempfile.TemporaryDirectory(prefix="uvms-endtoend-") as out:
         commands = probes(out, args.against)
-        for name in ("uvms dock", *([against_name(args.against)] if args.against else [])):
+        for name in ("uvms dock", *([other_name] if other_name else [])):
             command, env = commands[name]  # fills the cache if cold
             subprocess.run(command, check=True, stdout=subprocess.DEVNULL, env=env)
         samples: dict[str, list[tuple[float, float]]] = {name: [] for name in commands}
@@ -106,8 +107,7 @@ def main(argv=None) -> int:
     for name, s in samples.items():
         walls = [w for w, _ in s]
         rows.append((name, fmt(median[name]), fmt(min(walls)), fmt(statistics.median(c for _, c in s)),
-                     "—" if name == "simulation alone" or name.startswith(against_name("")) else
-                     f"+{median[name] - alone:.2f}",
+                     "—" if name in ("simulation alone", other_name) else f"+{median[name] - alone:.2f}",
                      f"{sizes[name] / 1e6:.1f}" if name in sizes else "—"))
     print(f"\n{passes} passes; wall and CPU time of the whole process, interpreter start included.\n")
     print_table(["probe", "wall, median [s]", "wall, best [s]", "CPU [s]", "over the simulation [s]",
@@ -119,8 +119,8 @@ def main(argv=None) -> int:
           f"+{median['uvms dock, figures in one process'] - alone:.2f} s; with PDFs and the GIF: "
           f"+{median['uvms dock --pdf --video'] - alone:.2f} s). replay.html: {page_kb:.0f} kB. Load average at the "
           f"end {os.getloadavg()[0]:.2f} (other work on a shared machine shows in the wall times).")
-    if args.against:
-        other = median[against_name(args.against)]
+    if other_name:
+        other = median[other_name]
         print(f"Against the version at {args.against} in the same run: {dock / other:.2f}× its {other:.2f} s.")
     return 0
 

@@ -115,8 +115,18 @@ def test_installing_twice_wraps_once():
     assert nb.core.cpu.CPUContext.get_executable is wrapped
 
 
-def test_a_cached_link_only_compile_is_its_ir_and_a_new_caller_links_it(tmp_path):
+def _probe(tmp_path, probe: str, which: str) -> dict:
+    """The JSON that ``probe`` prints, run with ``which`` in a new process on the cache in ``tmp_path``, beside
+    the module of :data:`_MODULE` (``linkonly_probe``)."""
     (tmp_path / "linkonly_probe.py").write_text(_MODULE)
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "cache"),
+               PYTHONPATH=os.pathsep.join([str(tmp_path), *sys.path]))
+    out = subprocess.run([sys.executable, "-c", probe, which], env=env, cwd=tmp_path, check=True,
+                         capture_output=True, text=True).stdout
+    return json.loads(out.strip().splitlines()[-1])
+
+
+def test_a_cached_link_only_compile_is_its_ir_and_a_new_caller_links_it(tmp_path):
     probe = textwrap.dedent("""
         import json, sys
         import numpy as np
@@ -130,13 +140,8 @@ def test_a_cached_link_only_compile_is_its_ir_and_a_new_caller_links_it(tmp_path
         print(json.dumps({"value": value, "hits": sum(inner.stats.cache_hits.values()),
                           "misses": sum(inner.stats.cache_misses.values()), "link_only": kinds}))
     """)
-    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "cache"),
-               PYTHONPATH=os.pathsep.join([str(tmp_path), *sys.path]))
-
     def run(which):
-        out = subprocess.run([sys.executable, "-c", probe, which], env=env, cwd=tmp_path, check=True,
-                             capture_output=True, text=True).stdout
-        return json.loads(out.strip().splitlines()[-1])
+        return _probe(tmp_path, probe, which)
 
     first = run("first")
     assert first == {"value": 18.0, "hits": 0, "misses": 1, "link_only": [True]}
@@ -147,7 +152,6 @@ def test_a_cached_link_only_compile_is_its_ir_and_a_new_caller_links_it(tmp_path
 
 
 def test_a_cached_compile_with_machine_code_parses_its_module_only_when_a_caller_links_it(tmp_path):
-    (tmp_path / "linkonly_probe.py").write_text(_MODULE)
     probe = textwrap.dedent("""
         import json, sys
         import numpy as np
@@ -162,13 +166,8 @@ def test_a_cached_compile_with_machine_code_parses_its_module_only_when_a_caller
             out["pending_after"] = library._uvms_linking_bitcode is not None
         print(json.dumps(out))
     """)
-    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "cache"),
-               PYTHONPATH=os.pathsep.join([str(tmp_path), *sys.path]))
-
     def run(which):
-        out = subprocess.run([sys.executable, "-c", probe, which], env=env, cwd=tmp_path, check=True,
-                             capture_output=True, text=True).stdout
-        return json.loads(out.strip().splitlines()[-1])
+        return _probe(tmp_path, probe, which)
 
     assert run("first") == {"value": [1.0, 3.0, 5.0], "misses": 1, "pending": False}  # compiled here
     # loaded: its machine code runs, its module is left unparsed until plain_caller's compile links it
