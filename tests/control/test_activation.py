@@ -14,12 +14,15 @@ import numpy as np
 import pytest
 
 from uvms.control.activation import (
+    PAPER,
     POLICIES,
     PaperPolicy,
     RobustPolicy,
     SetTaskState,
     SmoothPolicy,
     make_policy,
+    may_be_inactive,
+    must_stay_active,
     smoothstep,
 )
 from uvms.errors import ConfigError
@@ -235,6 +238,32 @@ def test_robust_minimum_dwell_time():
     assert p.may_be_inactive(fresh, LOWER, INF) is False
     assert RobustPolicy(min_dwell_s=0.0).may_be_inactive(SetTaskState(time_since_switch_s=0.0, **releasable),
                                                           LOWER, INF) is True
+
+
+@pytest.mark.parametrize("policy", [PaperPolicy(), RobustPolicy(hysteresis=0.05, min_dwell_s=0.5)],
+                         ids=["paper", "robust"])
+def test_must_stay_active_is_exactly_the_test_that_no_torque_passes(policy):
+    """The decision skips a mode that leaves out a task which must stay active: that is sound (no σ̇, σ̈ lets the
+    task go) and complete (otherwise σ̇ = σ̈ = 0 does), on both sides of the band, in and after the dwell time."""
+    family, _, _, hysteresis, dwell = policy.parameters
+    rates = (-INF, -1.0, -1e-3, 0.0, 1e-3, 1.0, INF)
+    held = 0
+    for lower, upper in ((LOWER, INF), (-INF, UPPER), (LOWER, UPPER)):
+        finite = [b for b in (lower, upper) if math.isfinite(b)]
+        for sigma in sorted({b + d for b in finite for d in (-0.5, -0.02, 0.0, 0.02, 0.03, 0.5)}):
+            for active in (False, True):
+                for since in (0.0, 0.49, 0.5, 10.0):
+                    must = bool(must_stay_active(family, hysteresis, dwell, sigma, active, since, lower, upper))
+                    passes = [bool(may_be_inactive(*policy.parameters, sigma, sd, sdd, active, since, lower, upper))
+                              for sd in rates for sdd in rates]
+                    where = (lower, upper, sigma, active, since)
+                    if must:
+                        assert not any(passes), where
+                    else:
+                        assert not (family != PAPER and active) or \
+                            may_be_inactive(*policy.parameters, sigma, 0.0, 0.0, active, since, lower, upper), where
+                    held += must
+    assert (held > 0) == (family != PAPER)  # (the paper's test always depends on σ̇: nothing is skipped)
 
 
 # ------------------------------------------------------------------------------------------------------------

@@ -11,7 +11,8 @@ task (Algorithm 1). Three policies:
 * :class:`SmoothPolicy` — :class:`RobustPolicy` plus blending of the torque over ``blend_time_s`` at each switch.
 
 Every policy answers one question, :meth:`may_be_inactive`, for a task in a candidate mode; the controller picks
-the first mode (in priority order) in which every inactive set task may stay inactive (Moe et al. 2016).
+the first mode (in priority order) in which every inactive set task may stay inactive (Moe et al. 2016), and
+skips the modes that leave out a task which :func:`must_stay_active` (their test fails whatever their torque).
 """
 
 from __future__ import annotations
@@ -57,6 +58,24 @@ def may_be_inactive(family, look_ahead_s, velocity_tolerance_m_s, hysteresis, mi
     if sigma >= upper:
         return predicted < -velocity_tolerance_m_s
     return True
+
+
+@jit
+def must_stay_active(family, hysteresis, min_dwell_s, sigma, active, time_since_switch_s, lower, upper):
+    """Whether :func:`may_be_inactive` is False whatever σ̇ and σ̈: a task of the ROBUST family that is active
+    within its dwell time, or short of half the hysteresis band inside its set, cannot be released, so a mode
+    without it fails the test whatever its torque (and its hierarchy need not be computed)."""
+    if family == PAPER or not active:
+        return False
+    if time_since_switch_s < min_dwell_s:
+        return True
+    inside_low = sigma >= lower + 0.5 * hysteresis
+    inside_high = sigma <= upper - 0.5 * hysteresis
+    if math.isinf(upper):
+        return not inside_low
+    if math.isinf(lower):
+        return not inside_high
+    return not (inside_low and inside_high)
 
 
 @dataclass(frozen=True)

@@ -10,7 +10,9 @@ One implementation, for the compiled loop and for :meth:`~uvms.control.setbased.
    hierarchy (:func:`mode_program`: the set tasks on top, the joint level without those joints, the yield level
    without those directions), its torque (the compliance law or a baseline's), and the activation test of every
    set task it leaves inactive on the acceleration prior (TPIK: at velocity level). The first mode whose inactive
-   tasks all pass is applied; if none does, the most active one evaluated.
+   tasks all pass is applied; if none does, the most active one evaluated. A mode (but the inactive one) that
+   leaves out a task which must stay active whatever the torque (:func:`~uvms.control.activation.
+   must_stay_active`: within its dwell time, or short of the hysteresis band) is not evaluated: it would fail.
 3. The bookkeeping: switch times, the joint each task kept (eq. 28's k_p), a torque blend after a switch, the
    momentum observer (updated once, from the first hierarchy computed; its compensation subtracted from every
    mode's torque, its estimate in the prior).
@@ -27,7 +29,7 @@ import math
 
 import numpy as np
 
-from uvms.control.activation import PAPER, may_be_inactive
+from uvms.control.activation import PAPER, may_be_inactive, must_stay_active
 from uvms.control.baseline_kernels import baseline_kind, controller_step
 from uvms.control.compiled import AT_Q, step_output_size, task_jacobians_at
 from uvms.control.observer import APPLIED, COMPENSATION, ESTIMATE, FROZEN, observer_step, observing
@@ -229,20 +231,20 @@ def reduced(S, G):
     """S G Sᵀ: the matrix G on the rows and columns that the selection S (n × m) keeps, as a mode reduces the
     regular levels' gains."""
     n, m = S.shape
-    T = np.zeros((n, m))
+    T = np.zeros((n, m))  # S G, over the non-zero entries of S only (mostly a selection: one per row)
     for i in range(n):
-        for j in range(m):
-            s = 0.0
-            for c in range(m):
-                s += S[i, c] * G[c, j]
-            T[i, j] = s
-    out = np.zeros((n, n))
-    for i in range(n):
-        for j in range(n):
-            s = 0.0
-            for c in range(m):
-                s += T[i, c] * S[j, c]
-            out[i, j] = s
+        for c in range(m):
+            s_ic = S[i, c]
+            if s_ic != 0.0:
+                for j in range(m):
+                    T[i, j] += s_ic * G[c, j]
+    out = np.zeros((n, n))  # T Sᵀ, likewise (each entry summed over c in order, as the dense product)
+    for j in range(n):
+        for c in range(m):
+            s_jc = S[j, c]
+            if s_jc != 0.0:
+                for i in range(n):
+                    out[i, j] += T[i, c] * s_jc
     return out
 
 
@@ -668,11 +670,15 @@ def set_based_decision(ctl, sets, state, refs, q, zeta, t, out):
         sd[i] = dot(set_rows[i], zeta)
         out.set_values[i, 0], out.set_values[i, 1], out.set_values[i, 2] = sigma[i], sd[i], math.nan
     candidate = np.empty(n, dtype=np.bool_)
+    held = np.empty(n, dtype=np.bool_)  # active tasks that no mode may leave out, whatever its torque
+    p = sets.policy
     for i in range(n):
         active_now = False
         for s in range(mode.n_active[0]):
             active_now = active_now or mode.active[s] == i
         candidate[i] = active_now or not (sets.table[i, 3] < sigma[i] < sets.table[i, 4])
+        held[i] = must_stay_active(p.family, p.hysteresis, p.min_dwell_s, sigma[i], active_now,
+                                   t - mode.switch_times[i], sets.table[i, 3], sets.table[i, 4])
     # θ_C: the joint task's position reference, else the joints where they are
     jl = sets.joint_level
     a_j, b_j = base.offsets[jl], base.offsets[jl + 1]
@@ -704,11 +710,23 @@ def set_based_decision(ctl, sets, state, refs, q, zeta, t, out):
             ok = ok and candidate[sets.modes[m, s]]
         if ok:
             last_candidate = m
+    n_candidates = 0
+    for i in range(n):
+        n_candidates += 1 if candidate[i] else 0
+    # the last candidate mode holds every candidate task: it passes (its inactive tasks are inside their sets), so
+    # the modes that fail whatever their torque are never needed (not even by the fallback below)
+    skip_held = sets.mode_sizes[last_candidate] == n_candidates
     for m in range(n_modes):
         k = sets.mode_sizes[m]
         ok = True
         for s in range(k):
             ok = ok and candidate[sets.modes[m, s]]
+        for i in range(n):  # (never the inactive mode: its torque is the prior and the observer's sample)
+            if skip_held and k > 0 and held[i]:
+                in_mode = False
+                for s in range(k):
+                    in_mode = in_mode or sets.modes[m, s] == i
+                ok = ok and in_mode
         if not ok:
             continue
         choice = Choice(sets.modes[m], k, plans[m], directions[m])
@@ -759,7 +777,6 @@ def set_based_decision(ctl, sets, state, refs, q, zeta, t, out):
                 for s in range(mode.n_active[0]):
                     active_now = active_now or mode.active[s] == i
                 sd_test, sdd_test = _cone_rates(ctl.baseline, set_rows[i], sd[i], sdd, step, nv)
-                p = sets.policy
                 if not may_be_inactive(p.family, p.look_ahead_s, p.velocity_tolerance, p.hysteresis, p.min_dwell_s,
                                        sigma[i], sd_test, sdd_test, active_now, t - mode.switch_times[i],
                                        sets.table[i, 3], sets.table[i, 4]):
