@@ -100,3 +100,28 @@ def test_a_python_task_falls_back_to_the_reference_path(aiauv):
     assert not ctl.compiled
     q, zeta = random_state(aiauv, np.random.default_rng(0))
     assert np.all(np.isfinite(ctl.compute(0.0, q, zeta).tau))
+
+
+def test_the_model_terms_are_the_models_dynamics_of_one_pass_and_a_kinematic_step_gets_none(aiauv):
+    """Every hierarchy of a period runs on one ModelTerms: M, C, D, g are the model's (the kernel that computes
+    them on their own gives the same bits), the poses those of forward kinematics; a kind whose step reads no
+    dynamics (TPIK) gets none computed."""
+    from uvms.control.baseline_kernels import BASELINES
+    from uvms.control.compiled import model_terms
+    from uvms.control.osf import OSFParams
+    from uvms.control.tpik import TPIKParams
+    from uvms.dynamics.kernels import dynamics_terms_kernel, forward_kinematics
+
+    q, zeta = random_state(aiauv, np.random.default_rng(3))
+    body, _, ints, current = aiauv.arrays
+    terms = model_terms(aiauv.arrays, q, zeta, True)
+    for got, expected in zip((terms.M, terms.C, terms.D, terms.g), dynamics_terms_kernel(body, ints, current, q, zeta),
+                             strict=True):
+        np.testing.assert_array_equal(got, expected)
+    for got, expected in zip((terms.R_w, terms.p_w, terms.R_rel), forward_kinematics(body, ints, q), strict=True):
+        np.testing.assert_array_equal(got, expected)
+    kinematic = model_terms(aiauv.arrays, q, zeta, False)
+    assert kinematic.M.shape == kinematic.C.shape == kinematic.D.shape == (0, 0) and kinematic.g.shape == (0,)
+    np.testing.assert_array_equal(kinematic.J, terms.J)
+    np.testing.assert_array_equal(kinematic.J_dot, terms.J_dot)
+    assert not BASELINES[TPIKParams].dynamics and BASELINES[OSFParams].dynamics

@@ -1,9 +1,10 @@
 """The baselines' controller steps in compiled code: kinematic task priority (TPIK) and the operational space
 formulation (OSF), on the task programs of :mod:`uvms.control.program` (docs/controller.md §10).
 
-Both take the arguments of :func:`~uvms.control.compiled.controller_step_kernel` plus their own parameters, and
-write the same ``out`` layout (but the momentum terms), so the compiled loop runs any of the three controllers
-through :func:`controller_step`:
+Both take the arguments of :func:`~uvms.control.compiled.controller_step_kernel` plus their own parameters (the
+period's :data:`~uvms.control.compiled.ModelTerms` among them, which every hierarchy of a set-based decision
+shares), and write the same ``out`` layout (but the momentum terms), so the compiled loop runs any of the three
+controllers through :func:`controller_step`:
 
     out = [τ, F, x̃, ẋ̃, ṽ (nv each), σ_min per level (r), the first singular level or −1]
 
@@ -31,13 +32,13 @@ import numpy as np
 from uvms.control.compiled import (
     AT_MINUS,
     AT_PLUS,
-    AT_Q,
     controller_step_kernel,
     difference_derivatives,
-    model_and_tasks,
+    model_terms,
     no_current,
     task_errors_into,
     task_jacobians_at,
+    tasks_at,
 )
 from uvms.control.hierarchy import (
     apply_T,
@@ -57,7 +58,7 @@ from uvms.linalg import (
     solve_upper_vec,
 )
 from uvms.records import by_type, is_none
-from uvms.spatial import TRUE, jit
+from uvms.spatial import FALSE, TRUE, jit
 
 GS_TOLERANCE = 1e-10  # a row whose part outside the higher rows' span is below this (relative) adds no direction
 
@@ -67,16 +68,19 @@ class BaselineKind:
     """The compiled parts of a baseline kind, module-level Python functions that numba compiles for the types they
     are called with:
 
-    * ``step(model, program, refs, params, q, zeta, out)``: its step into ``out`` (the module docstring's layout);
+    * ``step(model, terms, program, refs, params, q, zeta, out)``: its step into ``out`` (the module docstring's
+      layout), ``terms`` the :data:`~uvms.control.compiled.ModelTerms` at (q, ζ);
     * ``mode(params, sets, choice, S)``: its parameters in a set-based mode, the mode's set tasks on top of the
       regular rows that ``S`` selects (:func:`~uvms.control.decision.mode_program`);
     * ``cone(params, row, sd, sdd, step, nv)``: (σ̇, σ̈) of an inactive set task's activation test from the
-      candidate mode's ``step`` (None: the measured σ̇ and the acceleration prior, as the compliance controller).
+      candidate mode's ``step`` (None: the measured σ̇ and the acceleration prior, as the compliance controller);
+    * ``dynamics``: whether the step reads M, C, D and g of its terms (False: they are not computed).
     """
 
     step: Callable
     mode: Callable
     cone: Callable | None = None
+    dynamics: bool = True
 
 
 BASELINES: dict[type, BaselineKind] = {}
@@ -94,18 +98,37 @@ def baseline_kind(params_type) -> BaselineKind:
     return BASELINES[params_type.instance_class]
 
 
-def _compliance_step(model, program, refs, baseline, q, zeta, out):
-    controller_step_kernel(model, program, refs, q, zeta, out)
+def _compliance_step(model, terms, program, refs, baseline, q, zeta, out):
+    controller_step_kernel(model, terms, program, refs, q, zeta, out)
 
 
-def _step_of(model, program, refs, baseline, *_):
+def _step_of(model, terms, program, refs, baseline, *_):
     return _compliance_step if is_none(baseline) else baseline_kind(baseline).step
 
 
 @by_type(_step_of)
-def controller_step(model, program, refs, baseline, q, zeta, out):
+def controller_step(model, terms, program, refs, baseline, q, zeta, out):
     """The step of a program's controller into ``out``: the compliance law (``baseline`` None) or the step of the
-    baseline's kind (:class:`BaselineKind`)."""
+    baseline's kind (:class:`BaselineKind`), on the period's ``terms`` (:func:`step_terms`)."""
+
+
+def _with_dynamics(model, baseline, q, zeta):
+    return model_terms(model, q, zeta, TRUE)
+
+
+def _kinematics_only(model, baseline, q, zeta):
+    return model_terms(model, q, zeta, FALSE)
+
+
+def _terms_of(model, baseline, *_):
+    return _with_dynamics if is_none(baseline) or baseline_kind(baseline).dynamics else _kinematics_only
+
+
+@by_type(_terms_of, inline=True)
+def step_terms(model, baseline, q, zeta):
+    """The :data:`~uvms.control.compiled.ModelTerms` at (q, ζ) that the controller's step reads (M, C, D and g
+    only for a step that reads them: :attr:`BaselineKind.dynamics`), computed once per period for all its
+    hierarchies."""
 
 
 # ----------------------------------------------------------------------------------------------------------------
@@ -310,7 +333,7 @@ def srmtp_velocity(A, offsets, rhs, eps, lam2_max):
 
 
 @jit
-def tpik_step_kernel(model, program, refs, tpik, q, zeta, out):
+def tpik_step_kernel(model, terms, program, refs, tpik, q, zeta, out):
     """τ of TPIK with a computed-torque velocity loop (docs/controller.md §10.1):
 
         r = ẋ^d − G x̃,  ζ_ref = Σ_i N_{i−1} J_i^# r_i  (the kinematic layer, :func:`srmtp_factor`)
@@ -319,20 +342,15 @@ def tpik_step_kernel(model, program, refs, tpik, q, zeta, out):
         τ = M(ζ̇_ref + K_v(ζ_ref − ζ)) + (C + D)ζ + g   (one recursive Newton–Euler pass)
 
     The factors' derivative is the directional central difference along q ⊕ ±hζ (h‖ζ‖ = ``fd_step``) with r held,
-    as §4a does for J̄. Writes the layout of the module docstring into ``out``.
+    as §4a does for J̄. Writes the layout of the module docstring into ``out``; ``terms`` need no dynamics.
     """
     nv = zeta.shape[0]
     offsets, has_position = program.offsets, refs.has_position
     xd_des, xdd_des, G, K_v, eps, lam2_max = refs.xd, refs.xdd, tpik.G, tpik.K_v, tpik.eps, tpik.lam2_max
     r = offsets.shape[0] - 1
-    nb = model.ints[0]
-    R_w = np.empty((nb, 3, 3))
-    p_w = np.empty((nb, 3))
-    R_rel = np.empty((nb, 3, 3))
-    values = np.full(program.kinds.shape[0], np.nan)
-    A = task_jacobians_at(model, program, q, R_w, p_w, R_rel, AT_Q, values)
+    A, _, values = tasks_at(model, program, terms, q, zeta, FALSE)
     x_err = out[2 * nv:3 * nv]
-    task_errors_into(model, program, refs, q, R_w, p_w, values, x_err)
+    task_errors_into(model, program, refs, q, terms.R_w, terms.p_w, values, x_err)
     xd_err = out[3 * nv:4 * nv]
     Az = matvec(A, zeta)
     for i in range(nv):
@@ -357,6 +375,10 @@ def tpik_step_kernel(model, program, refs, tpik, q, zeta, out):
         speed += zeta[k] * zeta[k]
     speed = math.sqrt(speed)
     if speed > 0.0:
+        nb = model.ints[0]
+        R_w = np.empty((nb, 3, 3))  # (the kinematics at q ⊕ ±hζ: not the period's terms)
+        p_w = np.empty((nb, 3))
+        R_rel = np.empty((nb, 3, 3))
         h = program.fd_step / speed
         for sign in (1.0, -1.0):
             qs = retract(q, sign * h * zeta)
@@ -383,7 +405,7 @@ def tpik_step_kernel(model, program, refs, tpik, q, zeta, out):
 # OSF: the hierarchical operational space formulation with dynamically consistent projections
 # ----------------------------------------------------------------------------------------------------------------
 @jit
-def osf_step_kernel(model, program, refs, osf, q, zeta, out):
+def osf_step_kernel(model, terms, program, refs, osf, q, zeta, out):
     """τ of the hierarchical OSF (docs/controller.md §10.2), with the §5 numerics of the compliance controller:
 
         τ = g + (C + D)ζ + J̄ᵀF,  F = Λ(v̇^d − J̄̇ζ) − Λ Λ_d⁻¹(D_K ẋ̃ + K x̃)
@@ -396,9 +418,10 @@ def osf_step_kernel(model, program, refs, osf, q, zeta, out):
     offsets = program.offsets
     xd_des, xdd_des, K, D_K = refs.xd, refs.xdd, program.K, program.D
     r = offsets.shape[0] - 1
-    M, C, D, g, A, A_dot, R_w, p_w, values = model_and_tasks(model, program, q, zeta, TRUE)
+    M, C, D, g = terms.M, terms.C, terms.D, terms.g
+    A, A_dot, values = tasks_at(model, program, terms, q, zeta, TRUE)
     x_err = out[2 * nv:3 * nv]
-    task_errors_into(model, program, refs, q, R_w, p_w, values, x_err)
+    task_errors_into(model, program, refs, q, terms.R_w, terms.p_w, values, x_err)
     L, B, Lb = whiten(M, A)
     Ld_inv, Lam = lower_block_inverses(Lb, offsets)
     Y = solve_lower(Lb, A)

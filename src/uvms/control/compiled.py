@@ -40,7 +40,7 @@ from uvms.dynamics.kernels import (
     relative_velocity,
 )
 from uvms.linalg import matvec, matvec_transposed, solve_lower, solve_lower_vec, solve_upper_vec
-from uvms.records import by_part
+from uvms.records import by_part, record
 from uvms.spatial import FALSE, TRUE, inlined, jit, rotation_log, rotation_to_rpy
 
 # where EXTERNAL rows are taken (q, or q ⊕ ±hζ): values, not literals (one compiled signature, see uvms.spatial.TRUE)
@@ -210,12 +210,16 @@ def task_jacobians_at(model, program, q, R_w, p_w, R_rel, where, values):
     return A
 
 
+ModelTerms = record("ModelTerms", "R_w p_w R_rel J J_dot M C D g", """The model at (q, ζ) from one kinematic pass
+(:func:`model_terms`), which every hierarchy of a period shares: the bodies' world rotations and positions and
+their parent-to-child rotations, their body Jacobians J and J̇ along the fluid-relative ζ_r (n_bodies, nv, 6),
+and M, C, D, g at ζ_r (step 2 of docs/controller.md §5; empty, (0, 0) and (0,), for a step that reads none of
+them).""")
+
+
 @jit
-def model_and_tasks(model, program, q, zeta, derivative):
-    """One kinematic pass at (q, ζ): M, C, D, g (step 2 of docs/controller.md §5; the hydrodynamic terms at the fluid-relative ζ_r), A and
-    Ȧ (step 1), the world poses, and σ of the HULL (and EXTERNAL) levels (NaN for the others). Ȧ takes the body J̇
-    along ζ_r, so it is the exact derivative only for a model without current (callers check); the HULL rows of Ȧ
-    only with ``derivative``."""
+def model_terms(model, q, zeta, dynamics):
+    """The :data:`ModelTerms` at (q, ζ); M, C, D and g only with ``dynamics``."""
     body, ints = model.body, model.ints
     nb = ints[0]
     R_w = np.empty((nb, 3, 3))
@@ -223,14 +227,25 @@ def model_and_tasks(model, program, q, zeta, derivative):
     R_rel = np.empty((nb, 3, 3))
     kinematics_into(body, ints, q, R_w, p_w, R_rel)
     zr = relative_velocity(model.current, q, zeta)
-    nu = np.empty((nb, 6))
-    body_velocities_into(body, ints, R_rel, zr, nu)
     J, Jd = body_jacobians(body, ints, R_rel, zr, TRUE)
-    M, C, D, g = assemble_from_jacobians(body, ints, R_w, nu, J, Jd)
-    A, A_dot = stack_task_jacobians(model, program, J, Jd, R_w[0], p_w[0], zeta)
+    if dynamics:
+        nu = np.empty((nb, 6))
+        body_velocities_into(body, ints, R_rel, zr, nu)
+        M, C, D, g = assemble_from_jacobians(body, ints, R_w, nu, J, Jd)
+    else:
+        M, C, D, g = np.zeros((0, 0)), np.zeros((0, 0)), np.zeros((0, 0)), np.zeros(0)
+    return ModelTerms(R_w, p_w, R_rel, J, Jd, M, C, D, g)
+
+
+@jit
+def tasks_at(model, program, terms, q, zeta, derivative):
+    """A and Ȧ of a program at the configuration of ``terms`` (step 1 of docs/controller.md §5), and σ of its
+    HULL (and EXTERNAL) levels (NaN for the others). Ȧ takes the body J̇ along ζ_r, so it is the exact derivative
+    only for a model without current (callers check); the HULL rows of Ȧ only with ``derivative``."""
+    A, A_dot = stack_task_jacobians(model, program, terms.J, terms.J_dot, terms.R_w[0], terms.p_w[0], zeta)
     values = np.full(program.kinds.shape[0], np.nan)
     special_rows(model, program, q, zeta, A, A_dot, derivative, values, AT_Q)
-    return M, C, D, g, A, A_dot, R_w, p_w, values
+    return A, A_dot, values
 
 
 @jit
@@ -311,8 +326,9 @@ def current_bias(M, CD, vc, q, zeta):
 @jit
 def exact_derivatives_kernel(model, program, q, zeta):
     """(J̄̇, Ȧ) exactly (:func:`~uvms.control.hierarchy.jbar_dot_from_factors`) for a model without current."""
-    M, C, _, _, A, A_dot, _, _, _ = model_and_tasks(model, program, q, zeta, TRUE)
-    return extended_jacobian_derivative_kernel(M, A, C + C.T, A_dot, program.offsets), A_dot
+    terms = model_terms(model, q, zeta, TRUE)
+    A, A_dot, _ = tasks_at(model, program, terms, q, zeta, TRUE)
+    return extended_jacobian_derivative_kernel(terms.M, A, terms.C + terms.C.T, A_dot, program.offsets), A_dot
 
 
 @jit
@@ -368,8 +384,9 @@ def _frame_pose_error(frames, ints, R_w, p_w, f, pose_des, out, o):
 
 
 @jit
-def controller_step_kernel(model, program, refs, q, zeta, out):
-    """τ of the compact law (docs/controller.md §3) with §2 numerics, in one call, into ``out`` (module docstring).
+def controller_step_kernel(model, terms, program, refs, q, zeta, out):
+    """τ of the compact law (docs/controller.md §3) with §2 numerics, in one call, into ``out`` (module docstring),
+    on the period's :data:`ModelTerms` (with the dynamics) at (q, ζ).
 
     J̄̇ and Ȧ: with ``program.exact`` (and a model without current) exactly, from Ṁ = C + Cᵀ and the analytic Ȧ
     of the same kinematic pass (:func:`~uvms.control.hierarchy.jbar_dot_from_factors`); otherwise by the
@@ -382,10 +399,11 @@ def controller_step_kernel(model, program, refs, q, zeta, out):
     r = offsets.shape[0] - 1
     vc = model.current
     exact = program.exact and no_current(vc)
-    # model terms and task Jacobians at q (one kinematic pass)
-    M, C, D, g, A, A_dot, R_w, p_w, values = model_and_tasks(model, program, q, zeta, exact)
+    # model terms (the period's kinematic pass) and task Jacobians at q
+    M, C, D, g = terms.M, terms.C, terms.D, terms.g
+    A, A_dot, values = tasks_at(model, program, terms, q, zeta, exact)
     x_err = out[2 * nv:3 * nv]
-    task_errors_into(model, program, refs, q, R_w, p_w, values, x_err)
+    task_errors_into(model, program, refs, q, terms.R_w, terms.p_w, values, x_err)
     CD = np.empty((nv, nv))  # C + D, and Ṁ = C + Cᵀ
     M_dot = np.empty((nv, nv))
     for i in range(nv):

@@ -18,6 +18,7 @@ from uvms.control.compiled import (
     controller_step_kernel,
     current_bias,
     exact_derivatives_kernel,
+    model_terms,
     momentum_terms_into,
     step_output_size,
 )
@@ -44,6 +45,7 @@ from uvms.control.tasks.base import Task, TaskReference
 from uvms.dynamics.integrator import integrate_configuration
 from uvms.errors import ConfigError, SingularityError
 from uvms.model.vehicle import VehicleModel
+from uvms.spatial import TRUE
 
 
 def gain_matrix(value, dim: int, field_name: str) -> np.ndarray:
@@ -328,7 +330,8 @@ class HierarchicalComplianceController:
         refs = References(buf[0], self._pose_des, self._has_position, buf[1], buf[2])
         r = len(self.levels)
         out = np.empty(step_output_size(n, r))
-        controller_step_kernel(self.model.arrays, self._program, refs, q, zeta, out)
+        arrays = self.model.arrays
+        controller_step_kernel(arrays, model_terms(arrays, q, zeta, TRUE), self._program, refs, q, zeta, out)
         sigma = out[5 * n:5 * n + r]
         singular = () if out[5 * n + r] < 0.0 else self._singular_levels(sigma, t)
         m = 5 * n + r + 1

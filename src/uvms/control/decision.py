@@ -30,8 +30,8 @@ import math
 import numpy as np
 
 from uvms.control.activation import PAPER, may_be_inactive, must_stay_active
-from uvms.control.baseline_kernels import baseline_kind, controller_step
-from uvms.control.compiled import AT_Q, step_output_size, task_jacobians_at
+from uvms.control.baseline_kernels import baseline_kind, controller_step, step_terms
+from uvms.control.compiled import step_output_size, tasks_at
 from uvms.control.observer import APPLIED, COMPENSATION, ESTIMATE, FROZEN, observer_step, observing
 from uvms.control.program import (
     EXTERNAL,
@@ -618,7 +618,8 @@ def plain_decision(ctl, state, refs, q, zeta, out):
     nv = zeta.shape[0]
     r = ctl.program.offsets.shape[0] - 1
     step = out.step
-    controller_step(ctl.model, ctl.program, refs, ctl.baseline, q, zeta, step)
+    terms = step_terms(ctl.model, ctl.baseline, q, zeta)
+    controller_step(ctl.model, terms, ctl.program, refs, ctl.baseline, q, zeta, step)
     if step[5 * nv + r] >= 0.0:
         out.problem[0] = step[5 * nv + r] + 1
         out.problem[1] = step[5 * nv + int(step[5 * nv + r])]
@@ -666,6 +667,7 @@ def set_based_decision(ctl, sets, state, refs, q, zeta, t, out):
     jdz = np.empty(n)
     set_rows = np.zeros((n, nv))
     set_tasks_kinematics(model, sets, base.external, q, zeta, sigma, jdz, set_rows)
+    terms = step_terms(model, ctl.baseline, q, zeta)  # (one kinematic pass and M, C, D, g for every mode)
     for i in range(n):
         sd[i] = dot(set_rows[i], zeta)
         out.set_values[i, 0], out.set_values[i, 1], out.set_values[i, 2] = sigma[i], sd[i], math.nan
@@ -732,14 +734,14 @@ def set_based_decision(ctl, sets, state, refs, q, zeta, t, out):
         choice = Choice(sets.modes[m], k, plans[m], directions[m])
         if k > 0:
             if not ctx_ready:
-                ctx, yield_in_top = _plan_context(model, base, sets, q, set_rows, distance, joints)
+                ctx, yield_in_top = _plan_context(model, base, sets, terms, q, zeta, set_rows, distance, joints)
                 ctx_ready = True
             choose_plan(ctx, sets, mode, choice, yield_in_top)
             program, mode_refs, S = mode_program(base, refs, sets, choice, sigma)
             baseline = mode_baseline(ctl.baseline, sets, choice, S)
-            controller_step(model, program, mode_refs, baseline, q, zeta, steps[m])
+            controller_step(model, terms, program, mode_refs, baseline, q, zeta, steps[m])
         else:
-            controller_step(model, base, refs, ctl.baseline, q, zeta, steps[m])
+            controller_step(model, terms, base, refs, ctl.baseline, q, zeta, steps[m])
         r = k + r0
         step = steps[m]
         if step[5 * nv + r] >= 0.0:  # a singular level
@@ -821,7 +823,7 @@ def set_based_decision(ctl, sets, state, refs, q, zeta, t, out):
         if alpha >= 1.0:
             nxt.blend_t0[0] = np.nan
         else:
-            old = _blend_from(ctl, sets, nxt, refs, q, zeta, sigma, steps, plans, directions, evaluated)
+            old = _blend_from(ctl, sets, nxt, terms, refs, q, zeta, sigma, steps, plans, directions, evaluated)
             for c in range(nv):
                 out.tau[c] = (1.0 - alpha) * old[c] + alpha * out.tau[c]
     for c in range(nv):
@@ -907,13 +909,11 @@ def _cone_rates(baseline, row, sd, sdd, step, nv):
 
 
 @jit
-def _plan_context(model, base, sets, q, set_rows, distance, joints):
+def _plan_context(model, base, sets, terms, q, zeta, set_rows, distance, joints):
     """The rows of the regular levels at q for the plans: all but the joint level's (the yield level's first),
     and the yield level's own; the joints by their distance to θ_C. Returns (context, where the yield level's rows
     start among the top rows, −1 without one)."""
-    nb = model.ints[0]
-    A = task_jacobians_at(model, base, q, np.empty((nb, 3, 3)), np.empty((nb, 3)), np.empty((nb, 3, 3)), AT_Q,
-                          np.empty(base.kinds.shape[0]))
+    A, _, _ = tasks_at(model, base, terms, q, zeta, FALSE)
     nv = A.shape[1]
     offsets = base.offsets
     jl, yl = sets.joint_level, sets.yield_level
@@ -946,7 +946,7 @@ def _plan_context(model, base, sets, q, set_rows, distance, joints):
 
 
 @inlined
-def _blend_from(ctl, sets, nxt, refs, q, zeta, sigma, steps, plans, directions, evaluated):
+def _blend_from(ctl, sets, nxt, terms, refs, q, zeta, sigma, steps, plans, directions, evaluated):
     """τ (without compensation) of the mode a blend starts from: evaluated this period with the same plan, or
     its hierarchy now."""
     nv = zeta.shape[0]
@@ -965,10 +965,11 @@ def _blend_from(ctl, sets, nxt, refs, q, zeta, sigma, steps, plans, directions, 
     r0 = ctl.program.offsets.shape[0] - 1
     step = np.empty(step_output_size(nv, k_old + r0))
     if k_old == 0:
-        controller_step(ctl.model, ctl.program, refs, ctl.baseline, q, zeta, step)
+        controller_step(ctl.model, terms, ctl.program, refs, ctl.baseline, q, zeta, step)
     else:
         program, mode_refs, S = mode_program(ctl.program, refs, sets, choice, sigma)
-        controller_step(ctl.model, program, mode_refs, mode_baseline(ctl.baseline, sets, choice, S), q, zeta, step)
+        controller_step(ctl.model, terms, program, mode_refs, mode_baseline(ctl.baseline, sets, choice, S), q, zeta,
+                        step)
     return step[0:nv].copy()
 
 

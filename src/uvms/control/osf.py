@@ -29,7 +29,7 @@ import numpy as np
 
 from uvms import dynamics
 from uvms.control.baseline_kernels import BaselineKind, osf_step_kernel, register_baseline
-from uvms.control.compiled import step_output_size
+from uvms.control.compiled import model_terms, step_output_size
 from uvms.control.controller import ControlOutput, HierarchicalComplianceController, Level, gain_matrix
 from uvms.control.decision import reduced
 from uvms.control.hierarchy import decompose_kernel
@@ -40,14 +40,15 @@ from uvms.errors import ConfigError
 from uvms.linalg import cholesky_lower, cholesky_solve
 from uvms.model.vehicle import VehicleModel
 from uvms.records import record
+from uvms.spatial import TRUE
 
 OSFParams = record("OSFParams", "Lam_d Lam_d_inv natural", """The OSF's parameters, its kind's record for the
 compiled loop: blkdiag(Λ_d,i) and its inverse (nv × nv), and whether the desired inertia is the natural one (then
 both are unused).""")
 
 
-def _osf_step(model, program, refs, osf, q, zeta, out):
-    osf_step_kernel(model, program, refs, osf, q, zeta, out)
+def _osf_step(model, terms, program, refs, osf, q, zeta, out):
+    osf_step_kernel(model, terms, program, refs, osf, q, zeta, out)
 
 
 def _osf_mode(osf, sets, choice, S):
@@ -170,8 +171,9 @@ class OperationalSpaceController(HierarchyPlumbing):
         if not self.compiled:
             return self._compute_numpy(t, q, zeta, references)
         out = np.empty(step_output_size(n, r))
-        osf_step_kernel(self.model.arrays, self._plumbing.kernel_program, self._plumbing.reference_arrays(references),
-                        self.baseline, q, zeta, out)
+        arrays = self.model.arrays
+        osf_step_kernel(arrays, model_terms(arrays, q, zeta, TRUE), self._plumbing.kernel_program,
+                        self._plumbing.reference_arrays(references), self.baseline, q, zeta, out)
         sigma = out[5 * n:5 * n + r]
         singular = () if out[5 * n + r] < 0.0 else self._plumbing._singular_levels(sigma, t)
         return ControlOutput(out[0:n], self.level_names, self.offsets, out[2 * n:3 * n], out[3 * n:4 * n],

@@ -29,7 +29,7 @@ import numpy as np
 
 from uvms import dynamics
 from uvms.control.baseline_kernels import BaselineKind, register_baseline, tpik_step_kernel
-from uvms.control.compiled import step_output_size
+from uvms.control.compiled import model_terms, step_output_size
 from uvms.control.controller import ControlOutput, HierarchicalComplianceController, Level, gain_matrix
 from uvms.control.decision import reduced
 from uvms.control.setbased import SetBasedController
@@ -38,14 +38,15 @@ from uvms.dynamics.integrator import integrate_configuration
 from uvms.errors import ConfigError
 from uvms.model.vehicle import VehicleModel
 from uvms.records import record
+from uvms.spatial import FALSE
 
 TPIKParams = record("TPIKParams", "G K_v eps lam2_max", """TPIK's parameters, its kind's record for the compiled
 loop: the block-diagonal CLIK gain G [1/s] and the velocity loop's K_v [1/s] (nv × nv), ε and λ²_max of the
 damped pseudo-inverse.""")
 
 
-def _tpik_step(model, program, refs, tpik, q, zeta, out):
-    tpik_step_kernel(model, program, refs, tpik, q, zeta, out)
+def _tpik_step(model, terms, program, refs, tpik, q, zeta, out):
+    tpik_step_kernel(model, terms, program, refs, tpik, q, zeta, out)
 
 
 def _tpik_mode(tpik, sets, choice, S):
@@ -70,7 +71,7 @@ def _tpik_cone(tpik, row, sd, sdd, step, nv):
     return s, 0.0
 
 
-register_baseline(TPIKParams, BaselineKind(_tpik_step, _tpik_mode, _tpik_cone))
+register_baseline(TPIKParams, BaselineKind(_tpik_step, _tpik_mode, _tpik_cone, dynamics=False))
 
 
 @dataclass(eq=False)
@@ -199,7 +200,8 @@ class TaskPriorityIK(HierarchyPlumbing):
         n, r = self.model.nv, len(self.levels)
         if self.compiled:
             out = np.empty(step_output_size(n, r))
-            tpik_step_kernel(self.model.arrays, self._plumbing.kernel_program,
+            arrays = self.model.arrays
+            tpik_step_kernel(arrays, model_terms(arrays, q, zeta, FALSE), self._plumbing.kernel_program,
                              self._plumbing.reference_arrays(references), self.baseline, q, zeta, out)
             tau, x_err, xd_err = out[0:n], out[2 * n:3 * n], out[3 * n:4 * n]
             zeta_ref, zeta_ref_dot, sigma = out[n:2 * n], out[4 * n:5 * n], out[5 * n:5 * n + r]

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from uvms.control.baseline_kernels import controller_step
+from uvms.control.baseline_kernels import controller_step, step_terms
 from uvms.control.compiled import step_output_size
 from uvms.control.decision import (
     OK,
@@ -89,7 +89,8 @@ def controller_step_of(ctl, q, zeta, refs, decision):
     """The step of the controller's hierarchy (below its decision) into ``decision.step``, with the types
     :func:`control_stage` calls it with: typed on its own, it compiles (and caches) apart from the decision
     (:data:`uvms.sim.loop.COMPILE_GROUPS`). Never run."""
-    controller_step(ctl.model, ctl.program, refs, ctl.baseline, q, zeta, decision.step)
+    controller_step(ctl.model, step_terms(ctl.model, ctl.baseline, q, zeta), ctl.program, refs, ctl.baseline, q, zeta,
+                    decision.step)
 
 
 def _no_commit(ctl, state, io):
