@@ -83,6 +83,38 @@ def test_smooth_minimum_is_conservative_and_tight(aiauv, cases):
             assert exact - s * np.log(pairs.size) - 1e-12 <= smooth <= exact + 1e-12
 
 
+@pytest.mark.parametrize("softness", [0.02, 0.0])
+def test_the_pairs_left_out_change_nothing(aiauv, cases, softness):
+    """The kernel computes only the pairs within NEGLIGIBLE softnesses of the nearest's upper bound: σ, J, J̇ζ and
+    the J̇ row are those of the smooth minimum over every pair (to the last bits), and far links are left out."""
+    from uvms.control.tasks.hull import hull_distance_kernel, smooth_minimum
+    from uvms.geometry.distance import PAIR_JACOBIAN, pair_distances_and_rates, pair_workspace
+
+    body_rows, _, ints, _ = aiauv.arrays
+    left_out = 0
+    for q, zeta, body in cases:
+        task = HullDistanceTask.of(aiauv, body, softness_m=softness)
+        vehicle, environment = task._vehicle, task._environment
+        shape = (vehicle.shape[0], 1)
+        results = []
+        for cut in (True, False):
+            pairs = np.empty(shape + (PAIR_JACOBIAN + aiauv.nv,))
+            rows = np.empty(shape + (aiauv.nv,))
+            J, J_dot = np.empty(aiauv.nv), np.empty(aiauv.nv)
+            ws = pair_workspace(aiauv.n_bodies)
+            if cut:
+                sigma, jdz, _ = hull_distance_kernel(body_rows, ints, vehicle, environment, softness, q, zeta, pairs,
+                                                     ws, J, rows, J_dot)
+                left_out += int(np.isinf(pairs[:, 0, 0]).sum())
+            else:
+                pair_distances_and_rates(body_rows, ints, vehicle, environment, q, zeta, np.inf, pairs, ws, rows)
+                sigma, jdz, _ = smooth_minimum(pairs, rows, zeta, softness, J, J_dot)
+            results.append((sigma, jdz, J, J_dot))
+        for got, every in zip(*results, strict=True):
+            np.testing.assert_allclose(got, every, rtol=1e-14, atol=1e-15, err_msg=f"{body.name}, s = {softness}")
+    assert left_out > 0
+
+
 def test_plane_probes_are_the_capsules_end_spheres(aiauv):
     """Against a plane each capsule is its two end spheres; their minimum is the capsule's exact distance."""
     floor = seabed(1.0)

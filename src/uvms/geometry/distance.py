@@ -92,7 +92,9 @@ from uvms.geometry.vec3 import add, cross, dot, norm, sub
 from uvms.model.layout import (
     AXIS,
     KIND_BOX,
+    KIND_CAPSULE,
     KIND_PLANE,
+    KIND_SPHERE,
     SHAPE_BODY,
     SHAPE_BOUND,
     SHAPE_KIND,
@@ -417,6 +419,36 @@ def pair_lower_bound(environment, j, p_v, bound_v, p_e):
     return norm(r) - bound_v - environment[j, SHAPE_BOUND]
 
 
+@jit
+def pair_upper_bound(environment, j, kind_v, p_v, bound_v, p_e):
+    """An upper bound of a pair's signed distance, from the vehicle shape's origin p_v, which lies in a sphere,
+    capsule or box (the distance of p_v to the environment shape bounds the shape's own; a shape of another kind
+    adds its bounding radius): the height of p_v over a plane, its distance to a box or a sphere, and its distance
+    to the origin of any other shape plus that shape's bounding radius."""
+    kind = int(environment[j, SHAPE_KIND])
+    r = sub(p_v, p_e)
+    slack = 0.0 if kind_v == KIND_SPHERE or kind_v == KIND_CAPSULE or kind_v == KIND_BOX else bound_v
+    if kind == KIND_PLANE:
+        return dot(r, (environment[j, SHAPE_R + 2], environment[j, SHAPE_R + 5], environment[j, SHAPE_R + 8])) + slack
+    if kind == KIND_BOX:
+        return pair_lower_bound(environment, j, p_v, 0.0, p_e) + slack
+    if kind == KIND_SPHERE:
+        return norm(r) - environment[j, SHAPE_PARAMS] + slack
+    return norm(r) + environment[j, SHAPE_BOUND] + slack
+
+
+@jit
+def nearest_upper_bound(vehicle, environment, R_w, p_w):
+    """The least :func:`pair_upper_bound` over every pair: the nearest pair is at most that far."""
+    bound = math.inf
+    for i in range(vehicle.shape[0]):
+        p_v = shape_origin(vehicle, i, R_w, p_w)
+        for j in range(environment.shape[0]):
+            bound = min(bound, pair_upper_bound(environment, j, int(vehicle[i, SHAPE_KIND]), p_v,
+                                                vehicle[i, SHAPE_BOUND], shape_origin(environment, j, R_w, p_w)))
+    return bound
+
+
 # one pair's entry in the output of pair_distances: out[i, j, :] for vehicle shape i and environment shape j
 PAIR_DISTANCE = 0  # signed distance d (m), +inf beyond the margin
 PAIR_WITNESS_V = 1  # 1..3: the vehicle shape's surface witness w_v (world, m)
@@ -469,9 +501,16 @@ def pair_distances(body, ints, vehicle, environment, q, zeta, margin_m, out, ws)
 def pair_distances_and_rates(body, ints, vehicle, environment, q, zeta, margin_m, out, ws, jdot_rows):
     """:func:`pair_distances`, and with a ``jdot_rows`` of shape (nV, nE, nv) also J̇ of every pair's row along ζ
     (:func:`point_normal_jacobian_rate`; zero for the pairs beyond the margin); an empty ``jdot_rows`` skips it."""
-    with_rows = jdot_rows.shape[0] > 0
-    R_w, R_rel, p_w, motion, c, tmp, scratch = workspace_views(ws, ints[0])
+    R_w, R_rel, p_w, _, _, _, _ = workspace_views(ws, ints[0])
     kinematics_into(body, ints, q, R_w, p_w, R_rel)
+    return posed_pair_distances(body, ints, vehicle, environment, zeta, margin_m, out, ws, jdot_rows)
+
+
+@jit
+def posed_pair_distances(body, ints, vehicle, environment, zeta, margin_m, out, ws, jdot_rows):
+    """:func:`pair_distances_and_rates` with the poses of q in ``ws`` already (:func:`workspace_views`)."""
+    with_rows = jdot_rows.shape[0] > 0
+    R_w, _, p_w, motion, c, tmp, scratch = workspace_views(ws, ints[0])
     moving = False
     found = 0
     for i in range(vehicle.shape[0]):

@@ -15,6 +15,9 @@ weights) and J̇ζ stay continuous, so the set-based layer sees no step. Its J̇
 ``softness_m = 0`` is the exact minimum: the closest pair's σᵢ, Jᵢ and J̇ᵢζ (J jumps where the closest link
 changes; kept for comparison, docs/controller.md §12 measures both).
 
+Only the pairs that can weigh are computed: a pair whose lower bound is beyond the nearest pair's upper bound by
+:data:`NEGLIGIBLE` softnesses (weight below e⁻⁴⁰ of the nearest's) is left out, far links and all.
+
 Against a **plane** (the seabed: an altitude task) a capsule's distance is that of its lower end sphere, so its
 Jacobian would jump as the link passes through horizontal; the task then probes each capsule's two end spheres
 instead (the contact manifold of :mod:`uvms.geometry.contact`), whose smooth minimum is smooth through it.
@@ -29,12 +32,15 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from uvms.control.tasks.base import ScalarDistanceTask
+from uvms.dynamics.kernels import kinematics_into
 from uvms.geometry.distance import (
     PAIR_DISTANCE,
     PAIR_JACOBIAN,
     PAIR_JDOT_ZETA,
-    pair_distances_and_rates,
+    nearest_upper_bound,
     pair_workspace,
+    posed_pair_distances,
+    workspace_views,
 )
 from uvms.model import layout as K
 from uvms.model.shapes import PlacedShape, Sphere, pack_shapes
@@ -111,12 +117,21 @@ def smooth_minimum(pairs, rows, zeta, softness, J, J_dot):
     return m - softness * math.log(total), jdz / total - kappa * spread / total, best
 
 
+NEGLIGIBLE = 40.0
+"""Pairs farther than this many softnesses s beyond the nearest one are left out of the smooth minimum (their
+distance, Jacobian and J̇ζ are not computed): their weight exp(−(σᵢ − m)/s) < e⁻⁴⁰ ≈ 4e-18 of the nearest's is
+below the rounding of the sums they would enter. With s = 0 only the pairs that may be the nearest are computed."""
+
+
 @jit
 def hull_distance_kernel(body, ints, vehicle, environment, softness, q, zeta, pairs, ws, J, rows, J_dot):
     """(σ, J̇ζ, closest pair) of the hull task at (q, ζ), J (and, with a non-empty ``rows`` (nV, nE, nv), J̇ along
     ζ into ``J_dot``) filled in place; ``pairs`` (nV, nE, pair width), ``rows`` and ``ws``
     (:func:`~uvms.geometry.distance.pair_workspace`) are scratch."""
-    pair_distances_and_rates(body, ints, vehicle, environment, q, zeta, math.inf, pairs, ws, rows)
+    R_w, R_rel, p_w, _, _, _, _ = workspace_views(ws, ints[0])
+    kinematics_into(body, ints, q, R_w, p_w, R_rel)
+    margin = nearest_upper_bound(vehicle, environment, R_w, p_w) + NEGLIGIBLE * softness
+    posed_pair_distances(body, ints, vehicle, environment, zeta, margin, pairs, ws, rows)
     return smooth_minimum(pairs, rows, zeta, softness, J, J_dot)
 
 
