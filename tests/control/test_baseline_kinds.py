@@ -14,7 +14,6 @@ from uvms.control.baseline_kernels import (
     BaselineKind,
     controller_step,
     register_baseline,
-    step_terms,
 )
 from uvms.control.compiled import controller_step_kernel, model_terms, step_output_size
 from uvms.control.osf import OSFParams
@@ -40,7 +39,7 @@ register_baseline(Damper, BaselineKind(_damper_step, _same))
 
 @numba.njit
 def step(model, program, refs, baseline, q, zeta, out):
-    controller_step(model, step_terms(model, baseline, q, zeta), program, refs, baseline, q, zeta, out)
+    controller_step(model, model_terms(model, q, zeta, True), program, refs, baseline, q, zeta, out)
 
 
 def test_the_packaged_kinds_are_registered():

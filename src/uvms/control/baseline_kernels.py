@@ -34,7 +34,6 @@ from uvms.control.compiled import (
     AT_PLUS,
     controller_step_kernel,
     difference_derivatives,
-    model_terms,
     no_current,
     task_errors_into,
     task_jacobians_at,
@@ -109,26 +108,16 @@ def _step_of(model, terms, program, refs, baseline, *_):
 @by_type(_step_of)
 def controller_step(model, terms, program, refs, baseline, q, zeta, out):
     """The step of a program's controller into ``out``: the compliance law (``baseline`` None) or the step of the
-    baseline's kind (:class:`BaselineKind`), on the period's ``terms`` (:func:`step_terms`)."""
+    baseline's kind (:class:`BaselineKind`), on the period's ``terms``
+    (:func:`~uvms.control.compiled.model_terms`, with M, C, D and g if :func:`reads_dynamics`)."""
 
 
-def _with_dynamics(model, baseline, q, zeta):
-    return model_terms(model, q, zeta, TRUE)
-
-
-def _kinematics_only(model, baseline, q, zeta):
-    return model_terms(model, q, zeta, FALSE)
-
-
-def _terms_of(model, baseline, *_):
-    return _with_dynamics if is_none(baseline) or baseline_kind(baseline).dynamics else _kinematics_only
-
-
-@by_type(_terms_of, inline=True)
-def step_terms(model, baseline, q, zeta):
-    """The :data:`~uvms.control.compiled.ModelTerms` at (q, ζ) that the controller's step reads (M, C, D and g
-    only for a step that reads them: :attr:`BaselineKind.dynamics`), computed once per period for all its
-    hierarchies."""
+def reads_dynamics(baseline) -> bool:
+    """Whether the step of a controller with this baseline (None: the compliance controller) reads M, C, D and g
+    of its terms (:attr:`BaselineKind.dynamics`); a controller record holds the answer as a value. (A choice by
+    type in compiled code would compile, and cache, a library function for every kind's type: a kind defined in
+    a script would then break the cache of every process that cannot import it.)"""
+    return baseline is None or BASELINES[type(baseline)].dynamics
 
 
 # ----------------------------------------------------------------------------------------------------------------

@@ -30,8 +30,8 @@ import math
 import numpy as np
 
 from uvms.control.activation import PAPER, may_be_inactive, must_stay_active
-from uvms.control.baseline_kernels import baseline_kind, controller_step, step_terms
-from uvms.control.compiled import step_output_size, tasks_at
+from uvms.control.baseline_kernels import baseline_kind, controller_step
+from uvms.control.compiled import model_terms, step_output_size, tasks_at
 from uvms.control.observer import APPLIED, COMPENSATION, ESTIMATE, FROZEN, observer_step, observing
 from uvms.control.program import (
     EXTERNAL,
@@ -76,11 +76,12 @@ how many, the plan of each slot (the joint given up, or YIELDED with its directi
 (eq. 28's k_p: a joint, NO_JOINT, or YIELDED with its direction), when each task last changed state [s], a blend
 in progress (its start [s], NaN: none, and the mode it blends from), and how many singular modes were skipped.""")
 
-Controller = record("Controller", "model program baseline sets observer", """A built-in controller: its model's
-:class:`~uvms.model.vehicle.ModelArrays`, the :data:`~uvms.control.program.TaskProgram` of its regular hierarchy
-(the inactive mode), its baseline's parameters record (None: the compliance controller;
-:mod:`uvms.control.baseline_kernels`), its :data:`SetTasks` (None: a plain hierarchy) and its
-:data:`~uvms.control.observer.ObserverParams` (:data:`~uvms.control.observer.NO_OBSERVER`: none).""")
+Controller = record("Controller", "model program baseline sets observer dynamics", """A built-in controller: its
+model's :class:`~uvms.model.vehicle.ModelArrays`, the :data:`~uvms.control.program.TaskProgram` of its regular
+hierarchy (the inactive mode), its baseline's parameters record (None: the compliance controller;
+:mod:`uvms.control.baseline_kernels`), its :data:`SetTasks` (None: a plain hierarchy), its
+:data:`~uvms.control.observer.ObserverParams` (:data:`~uvms.control.observer.NO_OBSERVER`: none) and whether its
+step reads M, C, D and g (:func:`~uvms.control.baseline_kernels.reads_dynamics`).""")
 
 ControllerState = record("ControllerState", "mode next observer observer_flags observer_next observer_flags_next",
                          """What a controller carries from period to period: its :data:`Mode`, the mode its last
@@ -618,7 +619,7 @@ def plain_decision(ctl, state, refs, q, zeta, out):
     nv = zeta.shape[0]
     r = ctl.program.offsets.shape[0] - 1
     step = out.step
-    terms = step_terms(ctl.model, ctl.baseline, q, zeta)
+    terms = model_terms(ctl.model, q, zeta, ctl.dynamics)
     controller_step(ctl.model, terms, ctl.program, refs, ctl.baseline, q, zeta, step)
     if step[5 * nv + r] >= 0.0:
         out.problem[0] = step[5 * nv + r] + 1
@@ -667,7 +668,7 @@ def set_based_decision(ctl, sets, state, refs, q, zeta, t, out):
     jdz = np.empty(n)
     set_rows = np.zeros((n, nv))
     set_tasks_kinematics(model, sets, base.external, q, zeta, sigma, jdz, set_rows)
-    terms = step_terms(model, ctl.baseline, q, zeta)  # (one kinematic pass and M, C, D, g for every mode)
+    terms = model_terms(model, q, zeta, ctl.dynamics)  # (one kinematic pass and M, C, D, g for every mode)
     for i in range(n):
         sd[i] = dot(set_rows[i], zeta)
         out.set_values[i, 0], out.set_values[i, 1], out.set_values[i, 2] = sigma[i], sd[i], math.nan

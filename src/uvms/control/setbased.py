@@ -43,6 +43,7 @@ import numpy as np
 
 from uvms import dynamics
 from uvms.control.activation import PaperPolicy
+from uvms.control.baseline_kernels import reads_dynamics
 from uvms.control.compiled import momentum_terms_into, step_output_size
 from uvms.control.controller import ControlOutput, HierarchicalComplianceController, Level, gain_matrix
 from uvms.control.decision import (
@@ -272,8 +273,9 @@ class SetBasedController:
             modes, np.array([len(m) for m in self._modes], dtype=np.int64), int(self._joint_level),
             -1 if self._yield_level is None else int(self._yield_level), HAS if HULL in set_kinds else None)
         obs = self.observer
-        self._params = Controller(model.arrays, self.program, self._baseline(), self.sets,
-                                  NO_OBSERVER if obs is None else obs.parameters)
+        baseline = self._baseline()
+        self._params = Controller(model.arrays, self.program, baseline, self.sets,
+                                  NO_OBSERVER if obs is None else obs.parameters, reads_dynamics(baseline))
         if obs is not None:
             observer, flags = obs.state, obs.flags
         else:

@@ -16,8 +16,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from uvms.control.baseline_kernels import controller_step, step_terms
-from uvms.control.compiled import step_output_size
+from uvms.control.baseline_kernels import controller_step, reads_dynamics
+from uvms.control.compiled import model_terms, step_output_size
 from uvms.control.decision import (
     OK,
     YIELDED,
@@ -89,8 +89,8 @@ def controller_step_of(ctl, q, zeta, refs, decision):
     """The step of the controller's hierarchy (below its decision) into ``decision.step``, with the types
     :func:`control_stage` calls it with: typed on its own, it compiles (and caches) apart from the decision
     (:data:`uvms.sim.loop.COMPILE_GROUPS`). Never run."""
-    controller_step(ctl.model, step_terms(ctl.model, ctl.baseline, q, zeta), ctl.program, refs, ctl.baseline, q, zeta,
-                    decision.step)
+    controller_step(ctl.model, model_terms(ctl.model, q, zeta, ctl.dynamics), ctl.program, refs, ctl.baseline, q,
+                    zeta, decision.step)
 
 
 def _no_commit(ctl, state, io):
@@ -260,8 +260,9 @@ class BuiltinController:
         if not c.compiled:
             return None
         obs = self.observer
-        return Controller(c.model.arrays, c.kernel_program, getattr(c, "baseline", None), None,
-                          NO_OBSERVER if obs is None else obs.parameters)
+        baseline = getattr(c, "baseline", None)
+        return Controller(c.model.arrays, c.kernel_program, baseline, None,
+                          NO_OBSERVER if obs is None else obs.parameters, reads_dynamics(baseline))
 
     def params(self) -> Controller | None:
         """The compiled stage's constants (None: a plain hierarchy with a task of the user's: its Python path)."""
