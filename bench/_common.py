@@ -5,6 +5,7 @@
   the work it does, e.g. the steps of a rollout), their raw samples (:func:`call_samples_us`,
   :func:`round_samples_us`) and :func:`interleaved_medians` (candidates timed in turn, A B A B ...);
 * reporting: :func:`markdown_table`, :func:`print_table`, :func:`environment`;
+* :func:`other_version`: the environment of a process that imports another version's source tree;
 * :func:`run_main`: the "a benchmark never fails the caller" entry point (always exits 0).
 
 The scripts import it as ``_common`` (``python bench/x.py`` puts ``bench/`` on ``sys.path``) or as
@@ -14,15 +15,25 @@ The scripts import it as ``_common`` (``python bench/x.py`` puts ``bench/`` on `
 from __future__ import annotations
 
 import math
+import os
 import platform
 import statistics
 import sys
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
+from pathlib import Path
 
 import numpy as np
 
 _clock = time.perf_counter_ns
+
+
+def other_version(source: str, cache: str, env: Mapping[str, str] | None = None) -> dict[str, str]:
+    """``env`` (default: this process's) for a process that imports the version whose source tree is at
+    ``source`` (``git worktree add /tmp/uvms-REV REV``) in place of this one, with the numba cache ``cache`` (a
+    version's compiles must never share another's cache)."""
+    return dict(os.environ if env is None else env, PYTHONPATH=str(Path(source).resolve() / "src"),
+                NUMBA_CACHE_DIR=str(cache))
 
 
 def call_samples_us(fn: Callable, args_list: Sequence[tuple] = ((),), calls: int = 1000) -> list[float]:

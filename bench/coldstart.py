@@ -30,9 +30,9 @@ import time
 from pathlib import Path
 
 try:
-    from _common import environment, fmt, print_table, run_main
+    from _common import environment, fmt, other_version, print_table, run_main
 except ImportError:  # imported as bench.coldstart
-    from bench._common import environment, fmt, print_table, run_main
+    from bench._common import environment, fmt, other_version, print_table, run_main
 
 TARGET_S = 40.0  # a cold start of the default run on the 2-core machine, in one process
 TARGET_PARALLEL_S = 25.0  # the same with the parallel compile
@@ -102,7 +102,7 @@ def run_probe(cache_dir: str, source: str | None = None, processes: int = 1) -> 
     ``processes`` processes; its wall time includes the interpreter start."""
     env = dict(os.environ, NUMBA_CACHE_DIR=cache_dir, UVMS_COMPILE_PROCESSES=str(processes))
     if source is not None:
-        env["PYTHONPATH"] = str(Path(source).resolve() / "src")
+        env = other_version(source, cache_dir, env)
     start = time.perf_counter()
     out = subprocess.run([sys.executable, str(Path(__file__).resolve()), "--probe"], env=env, check=True,
                          capture_output=True, text=True).stdout

@@ -36,9 +36,9 @@ import time
 from pathlib import Path
 
 try:
-    from _common import environment, fmt, print_table, run_main
+    from _common import environment, fmt, other_version, print_table, run_main
 except ImportError:  # imported as bench.endtoend
-    from bench._common import environment, fmt, print_table, run_main
+    from bench._common import environment, fmt, other_version, print_table, run_main
 
 TARGET_S = 2.0
 SIMULATE = "from uvms.scenarios import load_scenario, simulate; simulate(load_scenario())"
@@ -56,8 +56,7 @@ def probes(out: str, against: str | None = None) -> dict[str, tuple[list[str], d
     }
     found = {name: (command, env) for name, command in commands.items()}
     if against is not None:
-        other = dict(env, PYTHONPATH=str(Path(against).resolve() / "src"), NUMBA_CACHE_DIR=f"{out}/against-cache")
-        found[against_name(against)] = (dock + [f"{out}/d"], other)
+        found[against_name(against)] = (dock + [f"{out}/d"], other_version(against, f"{out}/against-cache", env))
     return found
 
 

@@ -21,12 +21,11 @@ import statistics
 import subprocess
 import sys
 import tempfile
-from pathlib import Path
 
 try:
-    from _common import environment, fmt, print_table, run_main
+    from _common import environment, fmt, other_version, print_table, run_main
 except ImportError:  # imported as bench.side_by_side
-    from bench._common import environment, fmt, print_table, run_main
+    from bench._common import environment, fmt, other_version, print_table, run_main
 
 DEFAULT = ("docking", "station-keeping", "docking-safety")
 PROBE = ("import json, sys; from uvms.scenarios import load_scenario, simulate; from uvms.scenarios.run import "
@@ -35,9 +34,7 @@ PROBE = ("import json, sys; from uvms.scenarios import load_scenario, simulate; 
 
 def environments(against: str, cache: str) -> dict[str, dict[str, str]]:
     """{version: environment} of this version and of the one at ``against`` (its sources, its cache)."""
-    here = dict(os.environ)
-    other = dict(os.environ, PYTHONPATH=str(Path(against).resolve() / "src"), NUMBA_CACHE_DIR=cache)
-    return {"this version": here, "the other": other}
+    return {"this version": dict(os.environ), "the other": other_version(against, cache)}
 
 
 def side_by_side(scenario: str, envs: dict[str, dict[str, str]]) -> dict[str, float]:
