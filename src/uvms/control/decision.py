@@ -672,15 +672,15 @@ def set_based_decision(ctl, sets, state, refs, q, zeta, t, out):
     for i in range(n):
         sd[i] = dot(set_rows[i], zeta)
         out.set_values[i, 0], out.set_values[i, 1], out.set_values[i, 2] = sigma[i], sd[i], math.nan
+    active = np.zeros(n, dtype=np.bool_)  # (before this decision)
+    for s in range(mode.n_active[0]):
+        active[mode.active[s]] = True
     candidate = np.empty(n, dtype=np.bool_)
     held = np.empty(n, dtype=np.bool_)  # active tasks that no mode may leave out, whatever its torque
     p = sets.policy
     for i in range(n):
-        active_now = False
-        for s in range(mode.n_active[0]):
-            active_now = active_now or mode.active[s] == i
-        candidate[i] = active_now or not (sets.table[i, 3] < sigma[i] < sets.table[i, 4])
-        held[i] = must_stay_active(p.family, p.hysteresis, p.min_dwell_s, sigma[i], active_now,
+        candidate[i] = active[i] or not (sets.table[i, 3] < sigma[i] < sets.table[i, 4])
+        held[i] = must_stay_active(p.family, p.hysteresis, p.min_dwell_s, sigma[i], active[i],
                                    t - mode.switch_times[i], sets.table[i, 3], sets.table[i, 4])
     # θ_C: the joint task's position reference, else the joints where they are
     jl = sets.joint_level
@@ -713,9 +713,10 @@ def set_based_decision(ctl, sets, state, refs, q, zeta, t, out):
             ok = ok and candidate[sets.modes[m, s]]
         if ok:
             last_candidate = m
-    n_candidates = 0
+    n_candidates, n_held = 0, 0
     for i in range(n):
         n_candidates += 1 if candidate[i] else 0
+        n_held += 1 if held[i] else 0
     # the last candidate mode holds every candidate task: it passes (its inactive tasks are inside their sets), so
     # the modes that fail whatever their torque are never needed (not even by the fallback below)
     skip_held = sets.mode_sizes[last_candidate] == n_candidates
@@ -724,12 +725,11 @@ def set_based_decision(ctl, sets, state, refs, q, zeta, t, out):
         ok = True
         for s in range(k):
             ok = ok and candidate[sets.modes[m, s]]
-        for i in range(n):  # (never the inactive mode: its torque is the prior and the observer's sample)
-            if skip_held and k > 0 and held[i]:
-                in_mode = False
-                for s in range(k):
-                    in_mode = in_mode or sets.modes[m, s] == i
-                ok = ok and in_mode
+        if skip_held and k > 0:  # (never the inactive mode: its torque is the prior and the observer's sample)
+            kept = 0
+            for s in range(k):
+                kept += 1 if held[sets.modes[m, s]] else 0
+            ok = ok and kept == n_held
         if not ok:
             continue
         choice = Choice(sets.modes[m], k, plans[m], directions[m])
@@ -776,12 +776,9 @@ def set_based_decision(ctl, sets, state, refs, q, zeta, t, out):
                 sdd = dot(set_rows[i], zeta_dot) + jdz[i]
                 if k == 0:
                     out.set_values[i, 2] = sdd
-                active_now = False
-                for s in range(mode.n_active[0]):
-                    active_now = active_now or mode.active[s] == i
                 sd_test, sdd_test = _cone_rates(ctl.baseline, set_rows[i], sd[i], sdd, step, nv)
                 if not may_be_inactive(p.family, p.look_ahead_s, p.velocity_tolerance, p.hysteresis, p.min_dwell_s,
-                                       sigma[i], sd_test, sdd_test, active_now, t - mode.switch_times[i],
+                                       sigma[i], sd_test, sdd_test, active[i], t - mode.switch_times[i],
                                        sets.table[i, 3], sets.table[i, 4]):
                     passes = False
                     break
@@ -801,12 +798,10 @@ def set_based_decision(ctl, sets, state, refs, q, zeta, t, out):
         switched = switched or sets.modes[chosen, s] != mode.active[s]
     if switched:
         for i in range(n):
-            was, now = False, False
-            for s in range(mode.n_active[0]):
-                was = was or mode.active[s] == i
+            now = False
             for s in range(k):
                 now = now or sets.modes[chosen, s] == i
-            if was != now:
+            if active[i] != now:
                 nxt.switch_times[i] = t
         if sets.policy.blend_time_s > 0.0:
             nxt.blend_t0[0] = t
